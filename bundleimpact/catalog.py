@@ -1,0 +1,116 @@
+"""The robots bundleimpact loads by name: example-robot-data's and the ones in robots/."""
+
+from __future__ import annotations
+
+import importlib.metadata
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+ROOTS = ("fixed", "free-flyer", "planar")
+
+
+@dataclass(frozen=True)
+class CatalogEntry:
+    """Where a named robot's files are and how it is rooted.
+
+    Attributes:
+        name: The name `bundleimpact.load` accepts.
+        urdf: URDF path relative to example-robot-data's ``robots`` folder, or
+            the name of a template in `bundleimpact.models` for our own robots.
+        srdf: SRDF path relative to the same folder, or None.
+        root: Default root joint: "fixed", "free-flyer" or "planar".
+        reference: Name of the SRDF reference pose used as ``Robot.q0``, or None.
+        shipped: True for the robots of this project (robots/), False for
+            example-robot-data's.
+    """
+
+    name: str
+    urdf: str
+    srdf: str | None
+    root: str
+    reference: str | None
+    shipped: bool = False
+
+
+def _erd(name: str, urdf: str, srdf: str | None, root: str, ref: str | None) -> CatalogEntry:
+    return CatalogEntry(name, urdf, srdf, root, ref)
+
+
+_FF, _FIX = "free-flyer", "fixed"
+CATALOG: dict[str, CatalogEntry] = {
+    e.name: e
+    for e in (
+        # humanoids and bipeds
+        _erd("talos", "talos_data/robots/talos_reduced.urdf", "talos_data/srdf/talos.srdf", _FF, "half_sitting"),
+        _erd("talos_full", "talos_data/robots/talos_full_v2.urdf", "talos_data/srdf/talos.srdf", _FF, "half_sitting"),
+        _erd("icub", "icub_description/robots/icub_reduced.urdf", "icub_description/srdf/icub.srdf", _FF, "half_sitting"),
+        _erd("romeo", "romeo_description/urdf/romeo.urdf", "romeo_description/srdf/romeo.srdf", _FF, "half_sitting"),
+        _erd("simple_humanoid", "simple_humanoid_description/urdf/simple_humanoid.urdf",
+             "simple_humanoid_description/srdf/simple_humanoid.srdf", _FF, "half_sitting"),
+        _erd("g1", "g1_description/urdf/g1_29dof_rev_1_0.urdf", None, _FF, None),
+        _erd("bolt", "bolt_description/robots/bolt.urdf", "bolt_description/srdf/bolt.srdf", _FF, "standing"),
+        # quadrupeds
+        _erd("anymal", "anymal_b_simple_description/robots/anymal.urdf",
+             "anymal_b_simple_description/srdf/anymal.srdf", _FF, "standing"),
+        _erd("anymal_c", "anymal_c_simple_description/urdf/anymal.urdf",
+             "anymal_c_simple_description/srdf/anymal.srdf", _FF, "standing"),
+        _erd("go1", "go1_description/urdf/go1.urdf", "go1_description/srdf/go1.srdf", _FF, "standing"),
+        _erd("go2", "go2_description/urdf/go2.urdf", "go2_description/srdf/go2.srdf", _FF, "standing"),
+        _erd("a1", "a1_description/urdf/a1.urdf", "a1_description/srdf/a1.srdf", _FF, "standing"),
+        _erd("b1", "b1_description/urdf/b1.urdf", "b1_description/srdf/b1.srdf", _FF, "standing"),
+        _erd("hyq", "hyq_description/robots/hyq_no_sensors.urdf", "hyq_description/srdf/hyq.srdf", _FF, "standing"),
+        _erd("solo8", "solo_description/robots/solo.urdf", "solo_description/srdf/solo.srdf", _FF, "standing"),
+        _erd("solo12", "solo_description/robots/solo12.urdf", "solo_description/srdf/solo.srdf", _FF, "standing"),
+        # flying
+        _erd("iris", "iris_description/robots/iris_simple.urdf", None, _FF, None),
+        _erd("hector", "hector_description/robots/quadrotor_base.urdf", None, _FF, None),
+        # fixed-base arms
+        _erd("panda", "panda_description/urdf/panda.urdf", "panda_description/srdf/panda.srdf", _FIX, "default"),
+        _erd("ur3", "ur_description/urdf/ur3_robot.urdf", None, _FIX, None),
+        _erd("ur5", "ur_description/urdf/ur5_robot.urdf", "ur_description/srdf/ur5.srdf", _FIX, None),
+        _erd("ur10", "ur_description/urdf/ur10_robot.urdf", None, _FIX, None),
+        _erd("kinova", "kinova_description/robots/kinova.urdf", "kinova_description/srdf/kinova.srdf", _FIX, "arm_up"),
+        _erd("z1", "z1_description/urdf/z1.urdf", "z1_description/srdf/z1.srdf", _FIX, "home"),
+        _erd("xarm7", "xarm_description/urdf/xarm7.urdf", "xarm_description/srdf/xarm7.srdf", _FIX, None),
+        _erd("double_pendulum", "double_pendulum_description/urdf/double_pendulum.urdf", None, _FIX, None),
+        _erd("finger_edu", "finger_edu_description/robots/finger_edu.urdf",
+             "finger_edu_description/srdf/finger_edu.srdf", _FIX, None),
+        # ours, in robots/
+        CatalogEntry("pendulum_cart", "pendulum_cart", None, _FIX, None, shipped=True),
+    )
+}
+
+
+@lru_cache(maxsize=1)
+def erd_share() -> Path:
+    """The ``share`` folder of example-robot-data, found through package metadata.
+
+    Meshes are referenced as ``package://example-robot-data/robots/...``, so this
+    folder is the package directory to give pinocchio.
+
+    Raises:
+        FileNotFoundError: example-robot-data is not installed.
+    """
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError as exc:
+        raise FileNotFoundError(
+            "example-robot-data is not installed: pip install example-robot-data"
+        ) from exc
+    share = Path(str(dist.locate_file("cmeel.prefix/share")))
+    if not (share / "example-robot-data" / "robots").is_dir():
+        raise FileNotFoundError(f"example-robot-data has no robots folder under {share}")
+    return share
+
+
+def erd_path(relative: str) -> Path:
+    """Absolute path of a file in example-robot-data's ``robots`` folder."""
+    return erd_share() / "example-robot-data" / "robots" / relative
+
+
+def robots_dir() -> Path:
+    """The folder of the URDF files this project ships (``robots/``)."""
+    import bundleimpact.robots
+
+    return Path(next(iter(bundleimpact.robots.__path__)))

@@ -1,0 +1,254 @@
+"""A robot: pinocchio's model, the files it came from, reference poses, lazy geometry."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from bundleimpact import catalog, models
+from bundleimpact.errors import InvalidInputError, UnknownNameError
+
+_ROOT_JOINTS = {"free-flyer": pin.JointModelFreeFlyer, "planar": pin.JointModelPlanar}
+
+
+class Robot:
+    """A pinocchio model with the bookkeeping bundleimpact needs.
+
+    Geometry (meshes) is loaded only when ``visual_model`` is first read, so a
+    robot loaded for analysis costs the model alone (milliseconds).
+
+    Attributes:
+        name: The robot's name (catalog name, or the URDF's robot name).
+        model: The pinocchio ``Model``.
+        data: A pinocchio ``Data`` owned by this robot, for one-off calls.
+        root: "fixed", "free-flyer" or "planar".
+        reference: Named reference configurations (from the SRDF), each (nq,).
+        q0: The default configuration: the catalog's reference pose, else neutral.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        model: pin.Model,
+        root: str,
+        *,
+        urdf_path: Path | None = None,
+        urdf_text: str | None = None,
+        package_dirs: tuple[str, ...] = (),
+        reference: dict[str, np.ndarray] | None = None,
+        default_pose: str | None = None,
+    ) -> None:
+        if root not in catalog.ROOTS:
+            raise InvalidInputError(f"root must be one of {catalog.ROOTS}, got {root!r}")
+        self.name = name
+        self.model = model
+        self.data = model.createData()
+        self.root = root
+        self.urdf_path = urdf_path
+        self._urdf_text = urdf_text
+        self._package_dirs = package_dirs
+        self.reference = dict(reference or {})
+        self.default_pose = default_pose if default_pose in self.reference else None
+        base = self.reference[self.default_pose] if self.default_pose else pin.neutral(model)
+        self.q0 = np.array(base, dtype=float)
+        self.q0.setflags(write=False)
+        self._visual_model: pin.GeometryModel | None = None
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, root={self.root!r}, nq={self.model.nq}, nv={self.model.nv})"
+
+    # ------------------------------------------------------------------ names
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the model's joints, the universe excluded."""
+        return list(self.model.names)[1:]
+
+    @property
+    def frame_names(self) -> list[str]:
+        """Names of every frame of the model."""
+        return [f.name for f in self.model.frames]
+
+    def joint_id(self, name: str) -> int:
+        """Index of joint ``name`` in ``model.joints``.
+
+        Raises:
+            UnknownNameError: no such joint; the message lists the valid names.
+        """
+        if not isinstance(name, str) or not self.model.existJointName(name) or name == "universe":
+            raise UnknownNameError("joint", str(name), self.joint_names)
+        return int(self.model.getJointId(name))
+
+    def frame_id(self, name: str) -> int:
+        """Index of frame ``name`` in ``model.frames``.
+
+        Raises:
+            UnknownNameError: no such frame; the message lists the valid names.
+        """
+        if not isinstance(name, str) or not self.model.existFrame(name):
+            raise UnknownNameError("frame", str(name), self.frame_names)
+        return int(self.model.getFrameId(name))
+
+    # ---------------------------------------------------------- configurations
+    def check_q(self, q: Any) -> np.ndarray:
+        """``q`` as a float array of shape (nq,), finite.
+
+        Raises:
+            InvalidInputError: wrong shape or a non-finite entry.
+        """
+        return _vector(q, self.model.nq, "q")
+
+    def check_v(self, v: Any) -> np.ndarray:
+        """``v`` as a float array of shape (nv,), finite.
+
+        Raises:
+            InvalidInputError: wrong shape or a non-finite entry.
+        """
+        return _vector(v, self.model.nv, "v")
+
+    def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
+        """A random configuration inside the joint limits (clipped to [-pi, pi]).
+
+        Quaternions and unit complex numbers are normalised by ``pin.normalize``.
+
+        Args:
+            rng: The random generator (seeded by the caller for reproducibility).
+        """
+        lo = np.clip(self.model.lowerPositionLimit, -math.pi, math.pi)
+        hi = np.clip(self.model.upperPositionLimit, -math.pi, math.pi)
+        q = lo + rng.uniform(size=self.model.nq) * (hi - lo)
+        return pin.normalize(self.model, q)
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """The joint-space mass matrix M(q) (nv, nv), symmetric, from ``pin.crba``."""
+        M = pin.crba(self.model, self.data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    # ------------------------------------------------------------- geometry
+    @property
+    def visual_model(self) -> pin.GeometryModel:
+        """The visual geometry, loaded (meshes included) on first access."""
+        if self._visual_model is None:
+            if self._urdf_text is not None:
+                self._visual_model = pin.buildGeomFromUrdfString(
+                    self.model, self._urdf_text, pin.GeometryType.VISUAL, package_dirs=list(self._package_dirs)
+                )
+            elif self.urdf_path is not None:
+                self._visual_model = pin.buildGeomFromUrdf(
+                    self.model, str(self.urdf_path), pin.GeometryType.VISUAL, package_dirs=list(self._package_dirs)
+                )
+            else:
+                self._visual_model = pin.GeometryModel()
+        return self._visual_model
+
+
+def _vector(x: Any, n: int, what: str) -> np.ndarray:
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{what} must be an array of {n} numbers") from exc
+    if a.shape != (n,):
+        raise InvalidInputError(f"{what} must have shape ({n},), got {a.shape}")
+    if not np.isfinite(a).all():
+        raise InvalidInputError(f"{what} has non-finite entries at {np.flatnonzero(~np.isfinite(a)).tolist()}")
+    return a
+
+
+def available_robots() -> list[str]:
+    """The names `load` accepts."""
+    return sorted(catalog.CATALOG)
+
+
+def load(
+    name_or_path: str | Path,
+    *,
+    root: str | None = None,
+    gravity: Any = None,
+    **params: float,
+) -> Robot:
+    """Load a robot by catalog name or URDF path.
+
+    Args:
+        name_or_path: A name from `available_robots` (example-robot-data's, or
+            one of ours in robots/), or the path of any URDF file.
+        root: "fixed" (the URDF as written), "free-flyer" or "planar" root
+            joint. Defaults to the catalog's root for names and "fixed" for paths.
+        gravity: Gravity vector in [m/s^2] (3,), or 0 for none. Defaults to
+            pinocchio's (0, 0, -9.81).
+        **params: Parameters of a shipped robot's template (see
+            `bundleimpact.models`), e.g. ``load("pendulum_cart", M=2.0)``.
+
+    Returns:
+        The loaded `Robot` (geometry not yet loaded).
+
+    Raises:
+        UnknownNameError: neither a known name nor an existing file; lists the names.
+        InvalidInputError: a bad root or gravity, or parameters for a robot without a template.
+    """
+    if root is not None and root not in catalog.ROOTS:
+        raise InvalidInputError(f"root must be one of {catalog.ROOTS}, got {root!r}")
+    key = str(name_or_path)
+    entry = catalog.CATALOG.get(key)
+    if entry is None:
+        path = Path(key).expanduser()
+        if not path.is_file():
+            raise UnknownNameError("robot", key, available_robots() + ["<path to a .urdf file>"])
+        if params:
+            raise InvalidInputError(f"parameters {sorted(params)} apply to shipped robots only")
+        robot = _from_urdf(path.stem, root or "fixed", urdf_path=path.resolve(), package_dirs=(str(path.parent),))
+    elif entry.shipped:
+        text = models.urdf_text(entry.urdf, **params)
+        robot = _from_urdf(entry.name, root or entry.root, urdf_text=text)
+    else:
+        if params:
+            raise InvalidInputError(f"parameters {sorted(params)} apply to shipped robots only")
+        share = str(catalog.erd_share())
+        robot = _from_urdf(
+            entry.name,
+            root or entry.root,
+            urdf_path=catalog.erd_path(entry.urdf),
+            srdf_path=catalog.erd_path(entry.srdf) if entry.srdf else None,
+            package_dirs=(share,),
+            default_pose=entry.reference,
+        )
+    if gravity is not None:
+        g = np.zeros(3) if np.isscalar(gravity) and gravity == 0 else _vector(gravity, 3, "gravity")
+        robot.model.gravity.linear = g
+        robot.data = robot.model.createData()
+    return robot
+
+
+def _from_urdf(
+    name: str,
+    root: str,
+    *,
+    urdf_path: Path | None = None,
+    urdf_text: str | None = None,
+    srdf_path: Path | None = None,
+    package_dirs: tuple[str, ...] = (),
+    default_pose: str | None = None,
+) -> Robot:
+    joint = _ROOT_JOINTS[root]() if root in _ROOT_JOINTS else None
+    if urdf_text is not None:
+        model = pin.buildModelFromXML(urdf_text, joint) if joint else pin.buildModelFromXML(urdf_text)
+    else:
+        model = pin.buildModelFromUrdf(str(urdf_path), joint) if joint else pin.buildModelFromUrdf(str(urdf_path))
+    reference: dict[str, np.ndarray] = {}
+    if srdf_path is not None:
+        pin.loadReferenceConfigurations(model, str(srdf_path), False)
+        reference = {e.key(): np.array(e.data()) for e in model.referenceConfigurations}
+        if "rotor_params" in srdf_path.read_text():
+            pin.loadRotorParameters(model, str(srdf_path), False)
+    return Robot(
+        name,
+        model,
+        root,
+        urdf_path=urdf_path,
+        urdf_text=urdf_text,
+        package_dirs=package_dirs,
+        reference=reference,
+        default_pose=default_pose,
+    )

@@ -1,0 +1,1 @@
+"""URDF files of the robots bundleimpact ships (installed as bundleimpact.robots)."""
