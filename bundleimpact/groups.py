@@ -1,0 +1,272 @@
+r"""Symmetry groups acting on a robot's configuration space.
+
+Every group here is a connected Lie subgroup of :math:`SE(3) \times \mathbb{R}^m`:
+:math:`SE(3)` acting on the left of the root placement (free-flyer or planar
+root) and :math:`\mathbb{R}^m` shifting 1-DoF joint coordinates (prismatic
+joints: :math:`\mathbb{R}`, revolute and continuous joints: :math:`S^1`). The
+two factors commute, so a Lie algebra element is a pair
+:math:`\xi = (\xi_b, \xi_j)` of a world twist :math:`\xi_b = [v; \omega]` at the
+world origin and joint rates, and a subgroup is given by a basis of its
+algebra: ``base_basis`` (6, k) and ``joint_basis`` (nv, k).
+
+Defining identities (tested):
+
+.. math::
+    \xi_Q(q) = \tfrac{d}{dt}\big|_{0}\ \exp(t\xi)\cdot q
+             = \text{generators}(q)\,\xi ,\qquad
+    {}^oM_b \mapsto \exp(\hat\xi_b)\,{}^oM_b ,
+
+in pinocchio's tangent coordinates, where the free-flyer velocity is expressed
+in the base frame, so :math:`\xi_Q` has base rows :math:`\mathrm{Ad}_{{}^bM_o}\xi_b`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from bundleimpact.errors import InvalidInputError, UnknownNameError
+from bundleimpact.robot import Robot
+
+TWIST_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
+"""Names of the world-twist coordinates [lin; ang] at the world origin."""
+
+FREE_FLYER_KINDS: dict[str, tuple[int, ...]] = {
+    "se3": (0, 1, 2, 3, 4, 5),
+    "se2": (0, 1, 5),
+    "translations": (0, 1, 2),
+    "xy": (0, 1),
+    "yaw": (5,),
+    "x": (0,),
+    "y": (1,),
+    "z": (2,),
+}
+"""Named subgroups of SE(3) (gravity along -z): the twist coordinates they span."""
+
+_SE2_ROWS = (0, 1, 5)
+_ONE_DOF_PERIODIC = ("RX", "RY", "RZ", "RevoluteUnaligned", "RUBX", "RUBY", "RUBZ", "RevoluteUnboundedUnaligned")
+_ONE_DOF_LINEAR = ("PX", "PY", "PZ", "PrismaticUnaligned")
+
+
+def one_dof_joints(robot: Robot) -> dict[str, tuple[int, bool]]:
+    """The 1-DoF joints of ``robot`` whose shift can be a symmetry.
+
+    Returns:
+        name -> (velocity index, periodic), periodic True for revolute joints.
+    """
+    out: dict[str, tuple[int, bool]] = {}
+    model = robot.model
+    for jid in range(1, model.njoints):
+        if jid == 1 and robot.root != "fixed":
+            continue
+        joint = model.joints[jid]
+        kind = joint.shortname().removeprefix("JointModel")
+        if joint.nv == 1 and kind in _ONE_DOF_PERIODIC + _ONE_DOF_LINEAR:
+            out[model.names[jid]] = (joint.idx_v, kind in _ONE_DOF_PERIODIC)
+    return out
+
+
+class SymmetryGroup:
+    r"""A connected subgroup of (root SE(3)) x (1-DoF joint shifts), by its algebra.
+
+    Args:
+        robot: The robot acted on.
+        base_basis: (6, k) world twists [lin; ang] at the origin; zeros for none.
+        joint_basis: (nv, k) joint-shift rates, zero on the root's rows.
+        names: k names of the basis elements.
+        periodic: k flags, True where exp(t e_i) is periodic in t with period 2 pi.
+
+    Raises:
+        InvalidInputError: shapes do not match, the basis is not independent, it
+            is not closed under the Lie bracket, or the root cannot realise it.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        base_basis: np.ndarray,
+        joint_basis: np.ndarray,
+        names: Sequence[str],
+        periodic: Sequence[bool],
+    ) -> None:
+        nv = robot.model.nv
+        B = np.array(base_basis, dtype=float, ndmin=2)
+        V = np.array(joint_basis, dtype=float, ndmin=2)
+        k = len(names)
+        if B.shape != (6, k) or V.shape != (nv, k) or len(periodic) != k or k == 0:
+            raise InvalidInputError(
+                f"a group needs base_basis (6, k), joint_basis ({nv}, k) and k names, k >= 1; "
+                f"got {B.shape}, {V.shape}, {k} names"
+            )
+        if not (np.isfinite(B).all() and np.isfinite(V).all()):
+            raise InvalidInputError("group basis has non-finite entries")
+        self.robot = robot
+        self.base_basis = B
+        self.joint_basis = V
+        self.names = tuple(names)
+        self.periodic = tuple(bool(p) for p in periodic)
+        self._root_rows = _root_rows(robot, B)
+        full = np.vstack([B, V])
+        if np.linalg.matrix_rank(full, tol=1e-10 * max(1.0, np.abs(full).max())) < k:
+            raise InvalidInputError(f"group basis {self.names} is not linearly independent")
+        self.closure_residual = _closure_residual(B)
+        if self.closure_residual > 1e-9:
+            raise InvalidInputError(
+                f"span of {self.names} is not a Lie subalgebra of se(3): the bracket leaves it "
+                f"(residual {self.closure_residual:.2e}); add the missing directions"
+            )
+        self.is_free_flyer = robot.root == "free-flyer" and not V.any()
+        B.setflags(write=False)
+        V.setflags(write=False)
+
+    @property
+    def dim(self) -> int:
+        """Dimension k of the group."""
+        return len(self.names)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.robot.name!r}, {list(self.names)})"
+
+    def __mul__(self, other: SymmetryGroup) -> SymmetryGroup:
+        """The product group: the two algebras side by side."""
+        if not isinstance(other, SymmetryGroup):
+            return NotImplemented
+        if other.robot is not self.robot:
+            raise InvalidInputError("a product group needs both factors on the same robot")
+        return SymmetryGroup(
+            self.robot,
+            np.hstack([self.base_basis, other.base_basis]),
+            np.hstack([self.joint_basis, other.joint_basis]),
+            self.names + other.names,
+            self.periodic + other.periodic,
+        )
+
+    # ------------------------------------------------------------------ maths
+    def generators(self, q: np.ndarray) -> np.ndarray:
+        r"""Infinitesimal generators :math:`\xi_Q(q)`, (nv, k), one column per basis element."""
+        X = self.joint_basis.copy()
+        if self._root_rows is not None:
+            bMo = _root_placement(self.robot, q).actionInverse
+            X[: len(self._root_rows)] += (bMo @ self.base_basis)[self._root_rows, :]
+        return X
+
+    def act(self, xi: np.ndarray, q: np.ndarray) -> np.ndarray:
+        r"""The configuration :math:`\exp(\xi)\cdot q` for an algebra element ``xi`` (k,)."""
+        xi = np.asarray(xi, dtype=float).reshape(self.dim)
+        out = np.array(q, dtype=float)
+        twist = self.base_basis @ xi
+        if self._root_rows is not None and twist.any():
+            oMb = pin.exp6(pin.Motion(twist)) * _root_placement(self.robot, q)
+            _set_root_placement(self.robot, out, oMb)
+        shift = self.joint_basis @ xi
+        if shift.any():
+            out = pin.integrate(self.robot.model, out, shift)
+        return out
+
+
+class FreeFlyerGroup(SymmetryGroup):
+    """A subgroup of SE(3) acting on the left of the root placement.
+
+    Args:
+        robot: A robot with a free-flyer or planar root.
+        kind: One of `FREE_FLYER_KINDS` ("se3", "se2", "translations", "yaw",
+            ...), or a (6, k) array of world twists [lin; ang] spanning a subalgebra.
+
+    Raises:
+        InvalidInputError: the robot has a fixed root, the kind is unknown, or a
+            planar root cannot realise the subgroup (it needs se(2) twists).
+    """
+
+    def __init__(self, robot: Robot, kind: str | np.ndarray = "se3") -> None:
+        if robot.root == "fixed":
+            raise InvalidInputError(
+                f"{robot.name} has a fixed root: a free-flyer group needs load(..., root='free-flyer' or 'planar')"
+            )
+        if isinstance(kind, str):
+            if kind not in FREE_FLYER_KINDS:
+                raise UnknownNameError("free-flyer subgroup", kind, FREE_FLYER_KINDS)
+            rows = FREE_FLYER_KINDS[kind]
+            B = np.eye(6)[:, rows]
+            names = [TWIST_NAMES[r] for r in rows]
+            self.kind = kind
+        else:
+            B = np.array(kind, dtype=float, ndmin=2)
+            if B.shape[0] != 6:
+                raise InvalidInputError(f"a twist basis must have 6 rows [lin; ang], got shape {B.shape}")
+            names = [f"twist{i}" for i in range(B.shape[1])]
+            self.kind = "custom"
+        periodic = [not B[:3, i].any() for i in range(B.shape[1])]  # pure rotations about the origin
+        super().__init__(robot, B, np.zeros((robot.model.nv, B.shape[1])), names, periodic)
+
+
+class JointGroup(SymmetryGroup):
+    """Shifts of 1-DoF joint coordinates: R for prismatic, S^1 for revolute joints.
+
+    Args:
+        robot: The robot.
+        joints: Names of 1-DoF joints; each is shifted independently.
+
+    Raises:
+        UnknownNameError: a name is not a 1-DoF joint; lists the valid ones.
+    """
+
+    def __init__(self, robot: Robot, joints: Sequence[str]) -> None:
+        if isinstance(joints, str):
+            joints = [joints]
+        valid = one_dof_joints(robot)
+        V = np.zeros((robot.model.nv, len(joints)))
+        periodic = []
+        for i, name in enumerate(joints):
+            if name not in valid:
+                raise UnknownNameError("1-DoF joint", name, valid)
+            V[valid[name][0], i] = 1.0
+            periodic.append(valid[name][1])
+        if len(set(joints)) != len(joints):
+            raise InvalidInputError(f"joint group lists a joint twice: {list(joints)}")
+        super().__init__(robot, np.zeros((6, len(joints))), V, list(joints), periodic)
+
+
+# ---------------------------------------------------------------- helpers
+def _root_rows(robot: Robot, B: np.ndarray) -> tuple[int, ...] | None:
+    """Rows of the world twist the root joint's velocity keeps, or None (no base action)."""
+    if not B.any():
+        return None
+    if robot.root == "free-flyer":
+        return (0, 1, 2, 3, 4, 5)
+    if robot.root == "planar":
+        if np.abs(B[[2, 3, 4], :]).max() > 0:
+            raise InvalidInputError("a planar root only carries se(2) twists (x, y, yaw)")
+        return _SE2_ROWS
+    raise InvalidInputError(f"{robot.name} has a fixed root: no base twists can act")
+
+
+def _root_placement(robot: Robot, q: np.ndarray) -> pin.SE3:
+    if robot.root == "free-flyer":
+        return pin.XYZQUATToSE3(q[:7])
+    c, s = q[2], q[3]
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return pin.SE3(R, np.array([q[0], q[1], 0.0]))
+
+
+def _set_root_placement(robot: Robot, q: np.ndarray, oMb: pin.SE3) -> None:
+    if robot.root == "free-flyer":
+        q[:7] = pin.SE3ToXYZQUAT(oMb)
+    else:
+        q[0], q[1] = oMb.translation[:2]
+        q[2], q[3] = oMb.rotation[0, 0], oMb.rotation[1, 0]
+
+
+def _closure_residual(B: np.ndarray) -> float:
+    """How far the brackets of the basis twists leave their span (0 for a subalgebra)."""
+    k = B.shape[1]
+    if k < 2 or not B.any():
+        return 0.0
+    Qb, _ = np.linalg.qr(B)
+    worst = 0.0
+    for i in range(k):
+        for j in range(i + 1, k):
+            br = pin.Motion(B[:, i]).cross(pin.Motion(B[:, j])).vector
+            worst = max(worst, float(np.linalg.norm(br - Qb @ (Qb.T @ br))))
+    return worst

@@ -1,0 +1,77 @@
+r"""Infinitesimal invariance of the Lagrangian under vector fields on Q.
+
+A vector field :math:`\xi_Q` is a symmetry of :math:`L = \tfrac12 v^T M(q) v - V(q)`
+(for the actions of this package, whose tangent lift is the identity in
+pinocchio's tangent coordinates) if and only if
+
+.. math::
+    dM(q)[\xi_Q] = C(q, \xi_Q) + C(q, \xi_Q)^T = 0, \qquad dV(q)\,\xi_Q = g(q)^T \xi_Q = 0,
+
+with :math:`C` pinocchio's Coriolis matrix (:math:`\dot M = C + C^T`) and
+:math:`g` its generalized gravity. Both are exact, no finite differences.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from bundleimpact.robot import Robot
+
+LENGTH_SCALE = 1.0
+"""Length in [m] that turns a potential-energy rate into an energy scale."""
+
+
+def metric_derivative(robot: Robot, q: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """dM(q)[w] (nv, nv): the derivative of the mass matrix along the tangent vector w."""
+    C = pin.computeCoriolisMatrix(robot.model, robot.data, q, w)
+    return C + C.T
+
+
+def candidate_rows(robot: Robot, q: np.ndarray, fields: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""The linear maps :math:`c \mapsto dM[\Xi c]` and :math:`c \mapsto dV\,\Xi c`, normalised.
+
+    Args:
+        robot: The robot.
+        q: Configuration (nq,).
+        fields: (nv, N) vector fields at q, one per column.
+
+    Returns:
+        (K, P): K (nv*nv, N) with column i = vec(dM[fields_i]) / ||M||_F, and
+        P (1, N) with entry i = g(q) . fields_i / (total mass |gravity| LENGTH_SCALE)
+        (zeros without gravity).
+    """
+    M = robot.mass_matrix(q)
+    scale_k = np.linalg.norm(M)
+    K = np.column_stack([metric_derivative(robot, q, fields[:, i]).ravel() for i in range(fields.shape[1])])
+    g = pin.computeGeneralizedGravity(robot.model, robot.data, q)
+    gnorm = float(np.linalg.norm(robot.model.gravity.linear))
+    if gnorm == 0.0:
+        P = np.zeros((1, fields.shape[1]))
+    else:
+        mass = sum(inertia.mass for inertia in robot.model.inertias)
+        P = (g @ fields)[None, :] / (mass * gnorm * LENGTH_SCALE)
+    return K / scale_k, P
+
+
+def residuals(robot: Robot, qs: list[np.ndarray], generators) -> tuple[float, float]:  # noqa: ANN001
+    """Worst normalised kinetic and potential residuals of a group's generators.
+
+    Args:
+        robot: The robot.
+        qs: Sample configurations.
+        generators: Callable q -> (nv, k) generators.
+
+    Returns:
+        (kinetic, potential): the largest column norm of K and of P over the samples,
+        each column first divided by the generator's norm.
+    """
+    worst_k = worst_p = 0.0
+    for q in qs:
+        X = generators(q)
+        norms = np.linalg.norm(X, axis=0)
+        norms[norms == 0] = 1.0
+        K, P = candidate_rows(robot, q, X / norms)
+        worst_k = max(worst_k, float(np.linalg.norm(K, axis=0).max()))
+        worst_p = max(worst_p, float(np.abs(P).max()))
+    return worst_k, worst_p
