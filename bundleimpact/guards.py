@@ -1,0 +1,240 @@
+r"""Impact surfaces :math:`S = \{q : h(q) = 0\}`, the admissible side being :math:`h \ge 0`.
+
+A guard gives its value h(q) and its differential dh(q), a row of nv numbers
+in pinocchio's tangent coordinates (:math:`\tfrac{d}{dt} h(q(t)) = dh\,v`).
+An impact happens when h reaches 0 with :math:`dh\,v < 0`.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Callable
+
+import numpy as np
+import pinocchio as pin
+
+from bundleimpact.errors import GuardError, InvalidInputError, UnknownNameError
+from bundleimpact.groups import one_dof_joints
+from bundleimpact.robot import Robot
+
+SURFACE_TOL = 1e-8
+"""Largest |h(q)| (in the guard's units, [m] or [rad]) at which q counts as on S."""
+
+
+class Guard(ABC):
+    """An impact surface h(q) = 0 on a robot's configuration space.
+
+    Subclasses implement `value` and `gradient`; the rest is shared.
+
+    Attributes:
+        robot: The robot.
+        name: A label for reports.
+    """
+
+    def __init__(self, robot: Robot, name: str) -> None:
+        self.robot = robot
+        self.name = name
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.name!r})"
+
+    @abstractmethod
+    def value(self, q: np.ndarray) -> float:
+        """h(q), a float (positive on the admissible side)."""
+
+    @abstractmethod
+    def gradient(self, q: np.ndarray) -> np.ndarray:
+        """dh(q) (nv,), the differential in pinocchio's tangent coordinates."""
+
+    def rate(self, q: np.ndarray, v: np.ndarray) -> float:
+        r""":math:`\dot h = dh(q)\,v`: negative while approaching S from the admissible side."""
+        return float(self.gradient(q) @ v)
+
+    def checked_gradient(self, q: np.ndarray) -> np.ndarray:
+        """dh(q), refusing a vanishing gradient (S is not a smooth surface there).
+
+        Raises:
+            GuardError: |dh(q)| is below 1e-12.
+        """
+        dh = self.gradient(q)
+        if not np.isfinite(dh).all() or float(np.linalg.norm(dh)) < 1e-12:
+            raise GuardError(f"guard {self.name!r} has a vanishing or non-finite gradient at this q: {dh}")
+        return dh
+
+    def check_on_surface(self, q: np.ndarray, tol: float = SURFACE_TOL) -> None:
+        """Raise unless |h(q)| <= tol.
+
+        Raises:
+            GuardError: q is off the surface.
+        """
+        h = self.value(q)
+        if not abs(h) <= tol:
+            raise GuardError(f"state is not on guard {self.name!r}: h(q) = {h:.3e} (tolerance {tol:.0e})")
+
+    def project(self, q: np.ndarray, *, tol: float = 1e-12, max_iter: int = 50) -> np.ndarray:
+        r"""A nearby point of S by Newton steps :math:`q \leftarrow q \oplus (-h\,dh^T/|dh|^2)`.
+
+        Raises:
+            GuardError: no convergence within ``max_iter`` steps, or a vanishing gradient.
+        """
+        q = self.robot.check_q(q)
+        for _ in range(max_iter):
+            h = self.value(q)
+            if abs(h) <= tol:
+                return q
+            dh = self.checked_gradient(q)
+            q = pin.integrate(self.robot.model, q, -h * dh / float(dh @ dh))
+        raise GuardError(f"could not project onto guard {self.name!r}: |h| = {abs(self.value(q)):.2e}")
+
+
+class JointGuard(Guard):
+    """A joint-limit surface: h(q) = q_joint - value (``limit="lower"``) or value - q_joint.
+
+    Args:
+        robot: The robot.
+        joint: Name of a 1-DoF joint (revolute, continuous or prismatic).
+        value: The limit in [rad] or [m]; for continuous joints an angle in (-pi, pi].
+        limit: "lower" (admissible above the value) or "upper" (admissible below).
+
+    Raises:
+        UnknownNameError: ``joint`` is not a 1-DoF joint; lists the valid ones.
+    """
+
+    def __init__(self, robot: Robot, joint: str, value: float, *, limit: str = "lower") -> None:
+        valid = one_dof_joints(robot)
+        if joint not in valid:
+            raise UnknownNameError("1-DoF joint", joint, valid)
+        if limit not in ("lower", "upper"):
+            raise InvalidInputError(f"limit must be 'lower' or 'upper', got {limit!r}")
+        if not math.isfinite(value):
+            raise InvalidInputError(f"joint limit value must be finite, got {value}")
+        super().__init__(robot, f"{joint} {'>=' if limit == 'lower' else '<='} {value:g}")
+        jmodel = robot.model.joints[robot.joint_id(joint)]
+        self.joint, self.limit_value, self.limit = joint, float(value), limit
+        self._iq, self._iv = jmodel.idx_q, jmodel.idx_v
+        self._continuous = jmodel.nq == 2
+        self._sign = 1.0 if limit == "lower" else -1.0
+        self._grad = np.zeros(robot.model.nv)
+        self._grad[self._iv] = self._sign
+        self._grad.setflags(write=False)
+
+    def value(self, q: np.ndarray) -> float:
+        if self._continuous:
+            angle = math.atan2(q[self._iq + 1], q[self._iq])
+            d = math.remainder(angle - self.limit_value, 2 * math.pi)
+        else:
+            d = q[self._iq] - self.limit_value
+        return self._sign * float(d)
+
+    def gradient(self, q: np.ndarray) -> np.ndarray:
+        return self._grad.copy()
+
+
+class FrameGuard(Guard):
+    r"""A plane in the world reached by a point of a frame: :math:`h = n\cdot p(q) - c`.
+
+    p is the world position of ``point`` (in the frame's coordinates, default its
+    origin): a foot's height (n = z), a wall (n = its inward normal), a slope.
+
+    Args:
+        robot: The robot.
+        frame: Frame name (a link, joint or fixed frame of the URDF).
+        normal: Plane normal (3,) in the world, normalised here.
+        offset: c in [m]: the plane is :math:`n\cdot p = c`.
+        point: Point (3,) in the frame's coordinates, in [m].
+
+    Raises:
+        UnknownNameError: no such frame; lists the valid ones.
+        InvalidInputError: a zero or non-finite normal or point.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        frame: str,
+        normal: np.ndarray = (0.0, 0.0, 1.0),
+        offset: float = 0.0,
+        *,
+        point: np.ndarray = (0.0, 0.0, 0.0),
+    ) -> None:
+        fid = robot.frame_id(frame)
+        n = np.asarray(normal, dtype=float)
+        if n.shape != (3,) or not np.isfinite(n).all() or np.linalg.norm(n) == 0:
+            raise InvalidInputError(f"normal must be a finite non-zero 3-vector, got {normal}")
+        p = np.asarray(point, dtype=float)
+        if p.shape != (3,) or not np.isfinite(p).all() or not math.isfinite(offset):
+            raise InvalidInputError("point must be a finite 3-vector and offset a finite number")
+        super().__init__(robot, f"{frame} . {np.round(n / np.linalg.norm(n), 3).tolist()} >= {offset:g}")
+        self.frame, self.frame_index = frame, fid
+        self.normal = n / np.linalg.norm(n)
+        self.offset, self.point = float(offset), p
+        self._data = robot.model.createData()
+
+    def position(self, q: np.ndarray) -> np.ndarray:
+        """World position p(q) of the guarded point (3,), in [m]."""
+        pin.forwardKinematics(self.robot.model, self._data, q)
+        oMf = pin.updateFramePlacement(self.robot.model, self._data, self.frame_index)
+        return oMf.act(self.point)
+
+    def value(self, q: np.ndarray) -> float:
+        return float(self.normal @ self.position(q)) - self.offset
+
+    def gradient(self, q: np.ndarray) -> np.ndarray:
+        model, data = self.robot.model, self._data
+        J = pin.computeFrameJacobian(model, data, q, self.frame_index, pin.LOCAL_WORLD_ALIGNED)
+        r = data.oMf[self.frame_index].rotation @ self.point
+        # velocity of the point: v_origin + w x r  =>  n.(J_lin - [r]x J_ang) = n.J_lin + (r x n).J_ang
+        return self.normal @ J[:3] + np.cross(r, self.normal) @ J[3:]
+
+
+class FunctionGuard(Guard):
+    r"""Any surface h(q) = 0 given by a Python function.
+
+    Args:
+        robot: The robot.
+        h: Callable q (nq,) -> float.
+        gradient: Callable q -> dh (nv,) in pinocchio's tangent coordinates; if
+            None, central differences on the manifold,
+            :math:`(h(q\oplus\epsilon e_i) - h(q\oplus -\epsilon e_i)) / 2\epsilon`.
+        name: A label for reports.
+        step: The difference step :math:`\epsilon`.
+
+    Raises:
+        InvalidInputError: h is not callable, or returns a non-scalar or non-finite value.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        h: Callable[[np.ndarray], float],
+        gradient: Callable[[np.ndarray], np.ndarray] | None = None,
+        *,
+        name: str | None = None,
+        step: float = 1e-6,
+    ) -> None:
+        if not callable(h) or (gradient is not None and not callable(gradient)):
+            raise InvalidInputError("h and gradient must be callables of q")
+        super().__init__(robot, name or getattr(h, "__name__", "h"))
+        self._h, self._dh, self.step = h, gradient, float(step)
+
+    def value(self, q: np.ndarray) -> float:
+        out = np.asarray(self._h(q), dtype=float)
+        if out.size != 1 or not np.isfinite(out).all():
+            raise InvalidInputError(f"guard {self.name!r}: h(q) must be a finite scalar, got {out}")
+        return float(out.reshape(()))
+
+    def gradient(self, q: np.ndarray) -> np.ndarray:
+        nv = self.robot.model.nv
+        if self._dh is not None:
+            g = np.asarray(self._dh(q), dtype=float)
+            if g.shape != (nv,):
+                raise InvalidInputError(f"guard {self.name!r}: gradient must have shape ({nv},), got {g.shape}")
+            return g
+        model, eps = self.robot.model, self.step
+        g = np.empty(nv)
+        for i in range(nv):
+            e = np.zeros(nv)
+            e[i] = eps
+            g[i] = (self.value(pin.integrate(model, q, e)) - self.value(pin.integrate(model, q, -e))) / (2 * eps)
+        return g

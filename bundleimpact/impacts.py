@@ -1,0 +1,184 @@
+r"""Impact maps: the Weierstrass-Erdmann corner conditions, restitution, plastic contact.
+
+Elastic impact on a guard h (the paper's eq. (pH)): the momentum jumps along dh
+and the energy is kept,
+
+.. math::
+    p^+ = p^- + \lambda\, dh^T, \qquad H^+ = H^- ,
+
+whose non-trivial root in velocities is
+:math:`v^+ = v^- - (1+e)\,\dfrac{dh\,v^-}{dh\,M^{-1}dh^T}\,M^{-1}dh^T` with
+restitution e = 1; e in [0, 1] scales the normal rebound (:math:`dh\,v^+ = -e\,dh\,v^-`).
+Both maps are computed by ``pin.impulseDynamics``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg import cho_factor, cho_solve
+
+from bundleimpact.errors import InvalidInputError
+from bundleimpact.guards import SURFACE_TOL, Guard
+from bundleimpact.robot import Robot
+
+
+@dataclass(frozen=True)
+class ImpactOutcome:
+    """The result of an impact.
+
+    Attributes:
+        v_plus: Velocity after the impact (nv,).
+        impulse: Impulse magnitudes (m,): [N s] on contacts, lambda on a guard.
+        directions: Constraint rows (m, nv): dh for a guard, contact Jacobians otherwise.
+    """
+
+    v_plus: np.ndarray
+    impulse: np.ndarray
+    directions: np.ndarray
+
+
+class ImpactMap:
+    """Base class: a map v- -> v+ at a configuration q of the impact surface."""
+
+    robot: Robot
+
+    def apply(self, q: np.ndarray, v: np.ndarray) -> ImpactOutcome:  # pragma: no cover - abstract
+        """The impact at (q, v-), with impulses."""
+        raise NotImplementedError
+
+    def __call__(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """v+ (nv,) for the state (q, v-) just before the impact."""
+        return self.apply(q, v).v_plus
+
+    def momenta(self, q: np.ndarray, p: np.ndarray) -> np.ndarray:
+        r"""The same map on momenta, :math:`\tilde\Delta: p^- \mapsto p^+` with p = M(q) v."""
+        q = self.robot.check_q(q)
+        p = np.asarray(p, dtype=float)
+        M = self.robot.mass_matrix(q)
+        v_minus = cho_solve(cho_factor(M), p)
+        return M @ self(q, v_minus)
+
+
+def _restitution(e: float) -> float:
+    if not (isinstance(e, int | float) and 0.0 <= e <= 1.0):
+        raise InvalidInputError(f"restitution must be a number in [0, 1], got {e!r}")
+    return float(e)
+
+
+class ElasticImpact(ImpactMap):
+    """The corner-condition impact on a guard, with restitution e (1: elastic).
+
+    Args:
+        guard: The impact surface.
+        restitution: e in [0, 1]: dh v+ = -e dh v-.
+        surface_tol: Largest |h(q)| accepted as on the surface.
+
+    Raises:
+        InvalidInputError: restitution outside [0, 1].
+    """
+
+    def __init__(self, guard: Guard, *, restitution: float = 1.0, surface_tol: float = SURFACE_TOL) -> None:
+        if not isinstance(guard, Guard):
+            raise InvalidInputError("ElasticImpact needs a Guard")
+        self.guard = guard
+        self.robot = guard.robot
+        self.restitution = _restitution(restitution)
+        self.surface_tol = surface_tol
+        self._data = self.robot.model.createData()
+
+    def __repr__(self) -> str:
+        return f"ElasticImpact({self.guard!r}, restitution={self.restitution})"
+
+    def apply(self, q: np.ndarray, v: np.ndarray) -> ImpactOutcome:
+        """The impact at (q, v-).
+
+        Raises:
+            GuardError: q is off the surface, or dh vanishes there.
+            InvalidInputError: q or v of the wrong shape or non-finite.
+        """
+        q, v = self.robot.check_q(q), self.robot.check_v(v)
+        self.guard.check_on_surface(q, self.surface_tol)
+        dh = self.guard.checked_gradient(q)[None, :]
+        v_plus = pin.impulseDynamics(self.robot.model, self._data, q, v, dh, self.restitution, 0.0)
+        return ImpactOutcome(np.array(v_plus), np.array(self._data.impulse_c), dh)
+
+
+class ContactImpact(ImpactMap):
+    """Plastic (or partly elastic) impact of several frames on the ground, by ``pin.impulseDynamics``.
+
+    Each frame is a point contact (``contact="3d"``, three impulse components
+    in the world frame) or a flat contact (``"6d"``, a wrench), and after the
+    impact its contact velocity is -e times the one before.
+
+    Args:
+        robot: The robot.
+        frames: Names of the contact frames.
+        restitution: e in [0, 1]; 0 is plastic.
+        contact: "3d" (point) or "6d" (flat foot).
+
+    Raises:
+        UnknownNameError: a frame does not exist; lists the valid ones.
+        InvalidInputError: bad restitution or contact type, or no frames.
+    """
+
+    def __init__(
+        self, robot: Robot, frames: Sequence[str], *, restitution: float = 0.0, contact: str = "3d"
+    ) -> None:
+        if isinstance(frames, str):
+            frames = [frames]
+        if not frames:
+            raise InvalidInputError("ContactImpact needs at least one frame")
+        if contact not in ("3d", "6d"):
+            raise InvalidInputError(f"contact must be '3d' or '6d', got {contact!r}")
+        self.robot, self.frames, self.contact = robot, list(frames), contact
+        self.restitution = _restitution(restitution)
+        kind = pin.ContactType.CONTACT_3D if contact == "3d" else pin.ContactType.CONTACT_6D
+        self._models = pin.StdVec_RigidConstraintModel()
+        for name in self.frames:
+            frame = robot.model.frames[robot.frame_id(name)]
+            self._models.append(
+                pin.RigidConstraintModel(kind, robot.model, frame.parentJoint, frame.placement, pin.LOCAL_WORLD_ALIGNED)
+            )
+        self._datas = pin.StdVec_RigidConstraintData()
+        for cm in self._models:
+            self._datas.append(cm.createData())
+        self._data = robot.model.createData()
+        pin.initConstraintDynamics(robot.model, self._data, self._models, self._datas)
+        self._settings = pin.ProximalSettings(1e-12, 1e-12, 0.0, 1)
+        self._jdata = robot.model.createData()
+
+    def __repr__(self) -> str:
+        return f"ContactImpact({self.frames}, restitution={self.restitution}, contact={self.contact!r})"
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Stacked contact Jacobians (3 or 6 rows per frame, LOCAL_WORLD_ALIGNED) at q."""
+        model, data = self.robot.model, self._jdata
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        rows = 3 if self.contact == "3d" else 6
+        return np.vstack(
+            [
+                pin.getFrameJacobian(model, data, self.robot.frame_id(f), pin.LOCAL_WORLD_ALIGNED)[:rows]
+                for f in self.frames
+            ]
+        )
+
+    def apply(self, q: np.ndarray, v: np.ndarray) -> ImpactOutcome:
+        """The impact at (q, v-).
+
+        Raises:
+            InvalidInputError: q or v of the wrong shape or non-finite, or a singular contact set.
+        """
+        q, v = self.robot.check_q(q), self.robot.check_v(v)
+        v_plus = pin.impulseDynamics(
+            self.robot.model, self._data, q, v, self._models, self._datas, self.restitution, self._settings
+        )
+        v_plus = np.array(v_plus)
+        if not math.isfinite(v_plus.sum()):
+            raise InvalidInputError(f"impulse dynamics failed for contacts {self.frames} (singular contact set?)")
+        return ImpactOutcome(v_plus, np.array(self._data.impulse_c), self.jacobian(q))
