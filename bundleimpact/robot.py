@@ -200,7 +200,8 @@ def load(
             raise InvalidInputError(f"parameters {sorted(params)} apply to shipped robots only")
         robot = _from_urdf(path.stem, root or "fixed", urdf_path=path.resolve(), package_dirs=(str(path.parent),))
     elif entry.shipped:
-        text = models.urdf_text(entry.urdf, **params)
+        shipped = catalog.robots_dir() / f"{entry.urdf}.urdf"
+        text = models.urdf_text(entry.urdf, **params) if params else shipped.read_text()
         robot = _from_urdf(entry.name, root or entry.root, urdf_text=text)
     else:
         if params:
