@@ -1,0 +1,240 @@
+r"""The paper's classification of an impact surface on a principal bundle (its section 5).
+
+For a bundle :math:`\pi: Q \to Q/G` with vertical space :math:`\mathcal V = \mathrm{span}\,\Xi`
+and a guard :math:`S = \{h = 0\}` with metric normal :math:`n = M^{-1} dh^T`
+(so :math:`(TS)^\perp = \mathrm{span}\, n`):
+
+- **vertical** (:math:`S = \pi^{-1}(\Sigma)`): :math:`dh(\xi_Q) = 0` for every
+  :math:`\xi`, i.e. n is horizontal; residual :math:`|{\rm ver}\,n|_M / |n|_M`;
+- **G-invariant**: :math:`h(g\cdot q) = 0` for q on S and sampled g (Lemma 1);
+- **horizontal**: :math:`(TS)^\perp \subset \mathcal V`, i.e. n is vertical;
+  residual :math:`|{\rm hor}\,n|_M / |n|_M` (the two residuals are the sine and
+  cosine of one angle, so a surface is never both);
+- **interior** = vertical; **exterior**: :math:`\pi(S) = Q/G`, checked by
+  searching the G-orbits of sampled shapes for a zero of h;
+- the **connection** across the impact :math:`\Delta` at sampled states of
+  :math:`TQ|_S`: preserved (:math:`\mathcal A\circ\Delta = \mathcal A`),
+  reversed (:math:`= -\mathcal A`) or changed, and whether
+  :math:`T\pi\circ\Delta = T\pi` (:math:`v^+ - v^-` vertical).
+
+Every verdict comes with the residual it was decided on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from bundleimpact.bundle import Bundle
+from bundleimpact.errors import GuardError, InvalidInputError
+from bundleimpact.guards import Guard
+from bundleimpact.impacts import ElasticImpact, ImpactMap
+
+VERDICT_TOL = 1e-8
+"""Residual below which a property is taken to hold (all residuals are relative)."""
+
+
+@dataclass(frozen=True)
+class Classification:
+    """The verdicts on one guard of one bundle, with the residuals they rest on.
+
+    Attributes:
+        guard: The guard's name.
+        group: The group's generator names.
+        vertical: S is vertical (dh(xi_Q) = 0): an interior impact surface.
+        vertical_residual: max over samples of |ver n|_M / |n|_M.
+        invariant: h(g.q) = 0 for sampled q on S and g in G.
+        invariance_residual: max |h(g.q)| over those samples, in the guard's units.
+        horizontal: (TS)^perp lies in the vertical space.
+        horizontal_residual: max over samples of |hor n|_M / |n|_M.
+        interior: Same as ``vertical`` (the paper's definition).
+        exterior: pi(S) is the whole shape space: every sampled G-orbit meets S.
+        exterior_fraction: Fraction of sampled orbits found to meet S.
+        connection: "preserved", "reversed" or "changed" across the impact.
+        preserved_residual: max |A(v+) - A(v-)| / |A(v-)|.
+        reversed_residual: max |A(v+) + A(v-)| / |A(v-)|.
+        connection_factor: least-squares c in A(v+) = c A(v-) (nan when no single c fits).
+        shape_kept: T pi o Delta = T pi: v+ - v- is vertical.
+        shape_residual: max |hor(v+ - v-)|_M / |v+ - v-|_M.
+        impact: repr of the impact map used.
+        samples: Number of points of S sampled.
+        tol: The tolerance the verdicts used.
+    """
+
+    guard: str
+    group: tuple[str, ...]
+    vertical: bool
+    vertical_residual: float
+    invariant: bool
+    invariance_residual: float
+    horizontal: bool
+    horizontal_residual: float
+    interior: bool
+    exterior: bool
+    exterior_fraction: float
+    connection: str
+    preserved_residual: float
+    reversed_residual: float
+    connection_factor: float
+    shape_kept: bool
+    shape_residual: float
+    impact: str
+    samples: int
+    tol: float
+
+    def as_dict(self) -> dict:
+        """The report as plain Python types (for JSON)."""
+        out = asdict(self)
+        out["group"] = list(self.group)
+        return out
+
+
+def classify(
+    bundle: Bundle,
+    guard: Guard,
+    *,
+    impact: ImpactMap | None = None,
+    samples: int = 8,
+    orbit_samples: int = 12,
+    seed: int = 0,
+    tol: float = VERDICT_TOL,
+) -> Classification:
+    """Classify ``guard`` on ``bundle`` at points of S sampled from random configurations.
+
+    Args:
+        bundle: The principal bundle (robot and group).
+        guard: The impact surface; must be on the same robot.
+        impact: The impact map; the elastic corner-condition map on ``guard`` by default.
+        samples: Points of S (random configurations projected onto S) to test at.
+        orbit_samples: Shapes whose G-orbit is searched for S (exterior test).
+        seed: Seed of every random draw.
+        tol: Residual below which a property holds.
+
+    Returns:
+        The `Classification`.
+
+    Raises:
+        InvalidInputError: guard and bundle are on different robots.
+        GuardError: no point of S could be found.
+    """
+    robot = bundle.robot
+    if guard.robot is not robot:
+        raise InvalidInputError("guard and bundle must be built on the same robot")
+    impact = impact if impact is not None else ElasticImpact(guard)
+    rng = np.random.default_rng(seed)
+    points = _points_on(guard, rng, samples)
+
+    ver_res = hor_res = inv_res = pres = rres = shape_res = 0.0
+    a_minus, a_plus = [], []
+    for q in points:
+        dh = guard.checked_gradient(q)
+        M = bundle.mass_matrix(q)
+        n = np.linalg.solve(M, dh)
+        n_norm = math.sqrt(float(dh @ n))
+        ver_n = bundle.vertical(q, n)
+        ver_res = max(ver_res, _mnorm(M, ver_n) / n_norm)
+        hor_res = max(hor_res, _mnorm(M, n - ver_n) / n_norm)
+        for _ in range(3):
+            xi = rng.normal(size=bundle.dim)
+            inv_res = max(inv_res, abs(guard.value(bundle.group.act(xi, q))))
+        v = rng.normal(size=robot.model.nv)
+        if dh @ v > 0:
+            v = -v
+        v_plus = impact(q, v)
+        am, ap = bundle.connection(q, v), bundle.connection(q, v_plus)
+        scale = max(float(np.linalg.norm(am)), 1e-300)
+        pres = max(pres, float(np.linalg.norm(ap - am)) / scale)
+        rres = max(rres, float(np.linalg.norm(ap + am)) / scale)
+        jump = v_plus - v
+        jump_norm = _mnorm(M, jump)
+        if jump_norm > 0:
+            shape_res = max(shape_res, _mnorm(M, bundle.horizontal(q, jump)) / jump_norm)
+        a_minus.append(am)
+        a_plus.append(ap)
+
+    verdict = "preserved" if pres <= tol else "reversed" if rres <= tol else "changed"
+    am_all, ap_all = np.concatenate(a_minus), np.concatenate(a_plus)
+    c = float(am_all @ ap_all / (am_all @ am_all))
+    factor = c if np.linalg.norm(ap_all - c * am_all) <= 1e-6 * np.linalg.norm(am_all) else math.nan
+    fraction = _exterior_fraction(bundle, guard, rng, orbit_samples)
+    vertical = ver_res <= tol
+    return Classification(
+        guard=guard.name,
+        group=bundle.group.names,
+        vertical=vertical,
+        vertical_residual=ver_res,
+        invariant=inv_res <= max(tol, 1e2 * tol * _guard_scale(guard, points)),
+        invariance_residual=inv_res,
+        horizontal=hor_res <= tol,
+        horizontal_residual=hor_res,
+        interior=vertical,
+        exterior=fraction == 1.0,
+        exterior_fraction=fraction,
+        connection=verdict,
+        preserved_residual=pres,
+        reversed_residual=rres,
+        connection_factor=factor,
+        shape_kept=shape_res <= tol,
+        shape_residual=shape_res,
+        impact=repr(impact),
+        samples=len(points),
+        tol=tol,
+    )
+
+
+def _mnorm(M: np.ndarray, w: np.ndarray) -> float:
+    return math.sqrt(max(float(w @ M @ w), 0.0))
+
+
+def _guard_scale(guard: Guard, points: list[np.ndarray]) -> float:
+    return max(float(np.linalg.norm(guard.gradient(q))) for q in points)
+
+
+def _points_on(guard: Guard, rng: np.random.Generator, samples: int) -> list[np.ndarray]:
+    """Random configurations projected onto S (those that converge)."""
+    robot = guard.robot
+    points: list[np.ndarray] = []
+    for _ in range(20 * samples):
+        try:
+            q = guard.project(robot.random_configuration(rng))
+        except GuardError:
+            continue
+        if np.linalg.norm(guard.gradient(q)) > 1e-9:
+            points.append(q)
+        if len(points) == samples:
+            return points
+    raise GuardError(f"could not find {samples} points on guard {guard.name!r} from random configurations")
+
+
+def _exterior_fraction(bundle: Bundle, guard: Guard, rng: np.random.Generator, shapes: int) -> float:
+    r"""Fraction of random shapes whose G-orbit meets S.
+
+    Along rays :math:`t \mapsto h(\exp(t\xi)\cdot q)` for the basis directions and
+    random combinations, over :math:`|t| \le \pi` for periodic directions and on
+    a geometric grid out to :math:`10^3` otherwise, a sign change or a zero of h
+    means the orbit meets S.
+    """
+    group, robot = bundle.group, bundle.robot
+    k = group.dim
+    periodic = np.array(group.periodic)
+    far = np.geomspace(1e-3, 1e3, 40)
+    near = np.linspace(-math.pi, math.pi, 73)
+    hits = 0
+    for _ in range(shapes):
+        q = robot.random_configuration(rng)
+        h0 = guard.value(q)
+        directions = list(np.eye(k)) + [rng.normal(size=k) for _ in range(2 * k + 2)]
+        found = h0 == 0.0
+        for xi in directions:
+            if found:
+                break
+            xi = xi / np.linalg.norm(xi)
+            ts = near if periodic[xi != 0].all() else np.concatenate([-far[::-1], far])
+            for t in ts:
+                if h0 * guard.value(group.act(t * xi, q)) <= 0.0:
+                    found = True
+                    break
+        hits += found
+    return hits / shapes
