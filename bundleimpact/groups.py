@@ -2,8 +2,9 @@ r"""Symmetry groups acting on a robot's configuration space.
 
 Every group here is a connected Lie subgroup of :math:`SE(3) \times \mathbb{R}^m`:
 :math:`SE(3)` acting on the left of the root placement (free-flyer or planar
-root) and :math:`\mathbb{R}^m` shifting 1-DoF joint coordinates (prismatic
-joints: :math:`\mathbb{R}`, revolute and continuous joints: :math:`S^1`). The
+root) and :math:`\mathbb{R}^m` shifting 1-DoF joint coordinates (continuous
+joints: :math:`S^1`, prismatic and revolute joints: :math:`\mathbb{R}`, as
+pinocchio does not wrap a revolute coordinate). The
 two factors commute, so a Lie algebra element is a pair
 :math:`\xi = (\xi_b, \xi_j)` of a world twist :math:`\xi_b = [v; \omega]` at the
 world origin and joint rates, and a subgroup is given by a basis of its
@@ -54,7 +55,9 @@ def one_dof_joints(robot: Robot) -> dict[str, tuple[int, bool]]:
     """The 1-DoF joints of ``robot`` whose shift can be a symmetry.
 
     Returns:
-        name -> (velocity index, periodic), periodic True for revolute joints.
+        name -> (velocity index, periodic). Periodic is True for continuous joints,
+        whose coordinate is an angle on S^1; a revolute joint's coordinate is a
+        number in pinocchio (it does not wrap), so its shift is taken as R.
     """
     out: dict[str, tuple[int, bool]] = {}
     model = robot.model
@@ -64,7 +67,7 @@ def one_dof_joints(robot: Robot) -> dict[str, tuple[int, bool]]:
         joint = model.joints[jid]
         kind = joint.shortname().removeprefix("JointModel")
         if joint.nv == 1 and kind in _ONE_DOF_PERIODIC + _ONE_DOF_LINEAR:
-            out[model.names[jid]] = (joint.idx_v, kind in _ONE_DOF_PERIODIC)
+            out[model.names[jid]] = (joint.idx_v, joint.nq == 2)
     return out
 
 
@@ -202,7 +205,7 @@ class FreeFlyerGroup(SymmetryGroup):
 
 
 class JointGroup(SymmetryGroup):
-    """Shifts of 1-DoF joint coordinates: R for prismatic, S^1 for revolute joints.
+    """Shifts of 1-DoF joint coordinates: S^1 for continuous joints, R for revolute and prismatic ones.
 
     Args:
         robot: The robot.

@@ -165,7 +165,10 @@ class FrameGuard(Guard):
         p = np.asarray(point, dtype=float)
         if p.shape != (3,) or not np.isfinite(p).all() or not math.isfinite(offset):
             raise InvalidInputError("point must be a finite 3-vector and offset a finite number")
-        super().__init__(robot, f"{frame} . {np.round(n / np.linalg.norm(n), 3).tolist()} >= {offset:g}")
+        unit = n / np.linalg.norm(n)
+        axis = next((f"{'-' if unit[i] < 0 else ''}{'xyz'[i]}" for i in range(3) if abs(abs(unit[i]) - 1) < 1e-12), None)
+        where = f"{frame}.{axis}" if axis else f"{np.round(unit, 3).tolist()} . {frame}"
+        super().__init__(robot, f"{where} >= {offset:.4g}")
         self.frame, self.frame_index = frame, fid
         self.normal = n / np.linalg.norm(n)
         self.offset, self.point = float(offset), p
@@ -186,6 +189,37 @@ class FrameGuard(Guard):
         r = data.oMf[self.frame_index].rotation @ self.point
         # velocity of the point: v_origin + w x r  =>  n.(J_lin - [r]x J_ang) = n.J_lin + (r x n).J_ang
         return self.normal @ J[:3] + np.cross(r, self.normal) @ J[3:]
+
+
+class ComGuard(Guard):
+    r"""A plane reached by the centre of mass: :math:`h = n\cdot c(q) - c_0`.
+
+    For the translation group the connection is the CoM velocity
+    (:math:`\mathcal{A} = J_{com}`), so these surfaces are the horizontal ones:
+    :math:`M^{-1} dh^T = \Xi\,\mathbb{I}^{-1} n` is vertical.
+
+    Args:
+        robot: The robot.
+        normal: Plane normal (3,) in the world, normalised here.
+        offset: :math:`c_0` in [m].
+
+    Raises:
+        InvalidInputError: a zero or non-finite normal, or a non-finite offset.
+    """
+
+    def __init__(self, robot: Robot, normal: np.ndarray = (0.0, 0.0, 1.0), offset: float = 0.0) -> None:
+        n = np.asarray(normal, dtype=float)
+        if n.shape != (3,) or not np.isfinite(n).all() or np.linalg.norm(n) == 0 or not math.isfinite(offset):
+            raise InvalidInputError(f"normal must be a finite non-zero 3-vector and offset finite, got {normal}")
+        self.normal, self.offset = n / np.linalg.norm(n), float(offset)
+        super().__init__(robot, f"{np.round(self.normal, 3).tolist()} . com >= {offset:.4g}")
+        self._data = robot.model.createData()
+
+    def value(self, q: np.ndarray) -> float:
+        return float(self.normal @ pin.centerOfMass(self.robot.model, self._data, q)) - self.offset
+
+    def gradient(self, q: np.ndarray) -> np.ndarray:
+        return self.normal @ pin.jacobianCenterOfMass(self.robot.model, self._data, q)
 
 
 class FunctionGuard(Guard):
