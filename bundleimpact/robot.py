@@ -44,6 +44,13 @@ class Robot:
     ) -> None:
         if root not in catalog.ROOTS:
             raise InvalidInputError(f"root must be one of {catalog.ROOTS}, got {root!r}")
+        for j in range(1, model.njoints):
+            sub = list(model.subtrees[j])
+            if sub != list(range(j, j + len(sub))):
+                raise InvalidInputError(
+                    f"joint {model.names[j]!r} has a non-contiguous subtree {sub}: pinocchio's algorithms "
+                    "need joints added depth first"
+                )
         self.name = name
         self.model = model
         self.data = model.createData()
