@@ -1,0 +1,65 @@
+"""classify: report fields, impact maps other than the default, and bad input."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import bundleimpact as bi
+
+
+@pytest.fixture(scope="module")
+def cart_bundle():
+    robot = bi.load("pendulum_cart")
+    return bi.Bundle(robot, bi.JointGroup(robot, ["x"]))
+
+
+def test_report_is_json_ready(cart_bundle):
+    rep = bi.classify(cart_bundle, bi.JointGuard(cart_bundle.robot, "theta", 0.3))
+    data = json.loads(json.dumps(rep.as_dict()))
+    assert data["group"] == ["x"] and data["connection"] == "preserved" and data["samples"] == 8
+    assert "ElasticImpact" in data["impact"]
+
+
+def test_plastic_impact_on_a_vertical_guard_still_preserves_the_connection(cart_bundle):
+    """Noether needs only an impulse along dh with Xi^T dh = 0, whatever the restitution."""
+    guard = bi.JointGuard(cart_bundle.robot, "theta", -0.4)
+    rep = bi.classify(cart_bundle, guard, impact=bi.ElasticImpact(guard, restitution=0.0))
+    assert rep.vertical and rep.connection == "preserved"
+
+
+def test_foot_strike_on_talos_se2(talos):
+    """A foot height is SE(2)-invariant: a frictionless strike (impulse along dh) keeps A, while a
+    flat plastic contact also stops the foot sliding, a tangential impulse the theorem does not cover."""
+    bundle = bi.Bundle(talos, bi.FreeFlyerGroup(talos, "se2"))
+    guard = bi.FrameGuard(talos, "left_sole_link", [0, 0, 1], 0.0)
+    frictionless = bi.classify(bundle, guard, impact=bi.ElasticImpact(guard, restitution=0.0), samples=4,
+                               orbit_samples=4)
+    assert frictionless.vertical and frictionless.connection == "preserved" and not frictionless.exterior
+    sticking = bi.classify(bundle, guard, impact=bi.ContactImpact(talos, ["left_sole_link"], contact="6d"),
+                           samples=4, orbit_samples=4)
+    assert sticking.vertical and sticking.connection == "changed" and sticking.preserved_residual > 1e-3
+
+
+def test_foot_strike_changes_the_se3_connection_in_zero_gravity():
+    robot = bi.load("talos", gravity=0)
+    bundle = bi.Bundle(robot, bi.FreeFlyerGroup(robot, "se3"))
+    guard = bi.FrameGuard(robot, "left_sole_link", [0, 0, 1], 0.0)
+    rep = bi.classify(bundle, guard, samples=4, orbit_samples=4)
+    assert not rep.vertical and rep.exterior and rep.connection == "changed"
+    assert math.isnan(rep.connection_factor)
+
+
+def test_guard_on_another_robot_is_refused(cart_bundle):
+    other = bi.load("pendulum_cart")
+    with pytest.raises(bi.InvalidInputError, match="same robot"):
+        bi.classify(cart_bundle, bi.JointGuard(other, "theta", 0.1))
+
+
+def test_unreachable_surface_is_reported(cart_bundle):
+    guard = bi.FunctionGuard(cart_bundle.robot, lambda q: 1.0 + q[1] ** 2, lambda q: np.zeros(2), name="never")
+    with pytest.raises(bi.GuardError, match="never"):
+        bi.classify(cart_bundle, guard)
