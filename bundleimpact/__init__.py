@@ -1,5 +1,7 @@
 """The geometry of impacts on mechanical systems with symmetry, for real robots."""
 
+from bundleimpact.bundle import Bundle
+from bundleimpact.classify import Classification, classify
 from bundleimpact.errors import (
     BundleImpactError,
     GuardError,
@@ -9,8 +11,6 @@ from bundleimpact.errors import (
     SingularLockedInertiaError,
     UnknownNameError,
 )
-from bundleimpact.bundle import Bundle
-from bundleimpact.classify import Classification, classify
 from bundleimpact.groups import FreeFlyerGroup, JointGroup, SymmetryGroup
 from bundleimpact.guards import ComGuard, FrameGuard, FunctionGuard, Guard, JointGuard
 from bundleimpact.impacts import ContactImpact, ElasticImpact, ImpactMap, ImpactOutcome

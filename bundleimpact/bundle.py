@@ -116,12 +116,13 @@ class Bundle:
 
     # ---------------------------------------------------------------- inputs
     def _q(self, q: np.ndarray) -> np.ndarray:
-        if type(q) is np.ndarray and q.shape == (self._nq,) and q.dtype == np.float64:
+        # fast path: a float64 array of the right shape whose entries are finite (q @ q is NaN or inf otherwise)
+        if type(q) is np.ndarray and q.shape == (self._nq,) and q.dtype == np.float64 and math.isfinite(q @ q):
             return q
         return self.robot.check_q(q)
 
     def _v(self, v: np.ndarray) -> np.ndarray:
-        if type(v) is np.ndarray and v.shape == (self._nv,) and v.dtype == np.float64:
+        if type(v) is np.ndarray and v.shape == (self._nv,) and v.dtype == np.float64 and math.isfinite(v @ v):
             return v
         return self.robot.check_v(v)
 
@@ -257,7 +258,8 @@ class Bundle:
             return tuple(int(np.flatnonzero(V[:, i])[0]) for i in range(g.dim))
         if not V.any() and self.robot.root == "free-flyer" and self._full_se3:
             return (0, 1, 2, 3, 4, 5)
-        if not V.any() and self.robot.root == "planar" and B.shape[1] == 3 and np.array_equal(B, np.eye(6)[:, [0, 1, 5]]):
+        se2 = B.shape[1] == 3 and np.array_equal(B, np.eye(6)[:, [0, 1, 5]])
+        if not V.any() and self.robot.root == "planar" and se2:
             return (0, 1, 2)
         raise InvalidInputError(
             f"{g!r} has no body-frame fibre coordinates: the local form needs a joint group, SE(3) on a "
@@ -275,5 +277,6 @@ class Bundle:
         """
         f = list(self.fiber_indices())
         s = [i for i in range(self._nv) if i not in set(f)]
+        q = self._q(q)
         M = self.mass_matrix(q)
         return self._solve(np.ascontiguousarray(M[np.ix_(f, f)]), np.ascontiguousarray(M[np.ix_(f, s)]), q)

@@ -44,7 +44,8 @@ CATALOG: dict[str, CatalogEntry] = {
         # humanoids and bipeds
         _erd("talos", "talos_data/robots/talos_reduced.urdf", "talos_data/srdf/talos.srdf", _FF, "half_sitting"),
         _erd("talos_full", "talos_data/robots/talos_full_v2.urdf", "talos_data/srdf/talos.srdf", _FF, "half_sitting"),
-        _erd("icub", "icub_description/robots/icub_reduced.urdf", "icub_description/srdf/icub.srdf", _FF, "half_sitting"),
+        _erd("icub", "icub_description/robots/icub_reduced.urdf", "icub_description/srdf/icub.srdf", _FF,
+             "half_sitting"),
         _erd("romeo", "romeo_description/urdf/romeo.urdf", "romeo_description/srdf/romeo.srdf", _FF, "half_sitting"),
         _erd("simple_humanoid", "simple_humanoid_description/urdf/simple_humanoid.urdf",
              "simple_humanoid_description/srdf/simple_humanoid.srdf", _FF, "half_sitting"),

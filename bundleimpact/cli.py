@@ -71,7 +71,8 @@ def format_analysis(res: Analysis) -> str:
     if alg.massless:
         lines.append(f"massless joints (left out): {', '.join(alg.massless)}")
     if res.locked_inertia is not None:
-        lines.append(f"\nlocked inertia at {r.default_pose or 'neutral'} ([kg], [kg m], [kg m^2]; basis {', '.join(alg.names)}):")
+        pose = r.default_pose or "neutral"
+        lines.append(f"\nlocked inertia at {pose} ([kg], [kg m], [kg m^2]; basis {', '.join(alg.names)}):")
         with np.printoptions(precision=4, suppress=True, linewidth=120):
             lines += ["  " + row for row in str(res.locked_inertia).splitlines()]
     header = ("guard", "vertical", "horizontal", "interior", "exterior", "connection", "|ver n|", "|hor n|", "A+ vs A-")
@@ -86,7 +87,8 @@ def format_analysis(res: Analysis) -> str:
             rows.append((guard.name, rep, "", "", "", "", "", "", ""))
     if rows:
         widths = [max(len(str(x)) for x in col) for col in zip(header, *rows, strict=True)]
-        lines.append("\nguards (elastic impacts; residuals: metric normal n's vertical / horizontal part, connection jump):")
+        lines.append("\nguards (elastic impacts; residuals: the metric normal n's vertical and horizontal parts, "
+                     "and the jump of the connection):")
         for row in (header, *rows):
             lines.append("  " + "  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
     return "\n".join(lines)

@@ -166,7 +166,8 @@ class FrameGuard(Guard):
         if p.shape != (3,) or not np.isfinite(p).all() or not math.isfinite(offset):
             raise InvalidInputError("point must be a finite 3-vector and offset a finite number")
         unit = n / np.linalg.norm(n)
-        axis = next((f"{'-' if unit[i] < 0 else ''}{'xyz'[i]}" for i in range(3) if abs(abs(unit[i]) - 1) < 1e-12), None)
+        axes = [f"{'-' if unit[i] < 0 else ''}{'xyz'[i]}" for i in range(3) if abs(abs(unit[i]) - 1) < 1e-12]
+        axis = axes[0] if axes else None
         where = f"{frame}.{axis}" if axis else f"{np.round(unit, 3).tolist()} . {frame}"
         super().__init__(robot, f"{where} >= {offset:.4g}")
         self.frame, self.frame_index = frame, fid

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
-
-import pytest
+import sys
+from pathlib import Path
 
 from bundleimpact import catalog
 from bundleimpact.cli import main
@@ -57,8 +56,8 @@ def test_errors_are_one_line(capsys):
 
 
 def test_console_script_is_installed():
-    exe = shutil.which("bundleimpact")
-    if exe is None:
-        pytest.fail("the bundleimpact console script is not on PATH: install the package (pip install -e .)")
-    out = subprocess.run([exe, "--help"], capture_output=True, text=True, check=True).stdout
+    """The entry point installed beside this interpreter (the venv's bin/) runs."""
+    exe = Path(sys.executable).parent / "bundleimpact"
+    assert exe.is_file(), f"no console script at {exe}: install the package (pip install -e .)"
+    out = subprocess.run([str(exe), "--help"], capture_output=True, text=True, check=True).stdout
     assert "analyse" in out and "robots" in out

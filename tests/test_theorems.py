@@ -81,7 +81,7 @@ def reports():
 
 def test_vertical_iff_invariant_iff_connection_preserved(reports):
     seen = set()
-    for label, bundle, guard, rep in reports:
+    for label, _, guard, rep in reports:
         preserved = rep.connection == "preserved"
         assert rep.vertical == rep.invariant == preserved, (label, guard.name, rep)
         assert rep.interior == rep.vertical

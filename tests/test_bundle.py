@@ -1,0 +1,517 @@
+"""The bundle: locked inertia, momentum map and mechanical connection against pinocchio and closed forms."""
+
+from __future__ import annotations
+
+import math
+import warnings
+import zlib
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import assert_close
+
+import bundleimpact as bi
+from bundleimpact import catalog
+
+ROWS = {"se3": [0, 1, 2, 3, 4, 5], "se2": [0, 1, 5], "translations": [0, 1, 2], "xy": [0, 1], "yaw": [5],
+        "x": [0], "y": [1], "z": [2]}
+KINDS = tuple(ROWS)
+TOL = 1e-10
+
+
+def quiet_bundle(robot, group, **kw):
+    """A Bundle, ignoring the gravity warning (tested on its own below)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bi.NotASymmetryWarning)
+        return bi.Bundle(robot, group, **kw)
+
+
+def seed_of(*labels) -> int:
+    return zlib.crc32("/".join(map(str, labels)).encode())
+
+
+def random_state(robot: bi.Robot, rng: np.random.Generator):
+    model = robot.model
+    q = pin.integrate(model, np.array(robot.q0), 0.4 * rng.standard_normal(model.nv))
+    if robot.root == "free-flyer":
+        q[:3] = rng.uniform(-1.5, 1.5, 3)
+        q[3:7] = pin.SE3ToXYZQUAT(pin.SE3(pin.exp3(rng.standard_normal(3)), np.zeros(3)))[3:]
+    elif robot.root == "planar":
+        a = rng.uniform(-math.pi, math.pi)
+        q[:4] = [rng.uniform(-2, 2), rng.uniform(-2, 2), math.cos(a), math.sin(a)]
+    return q, rng.standard_normal(model.nv)
+
+
+def mass_matrix(robot, q):
+    M = pin.crba(robot.model, robot.model.createData(), q)
+    return np.triu(M) + np.triu(M, 1).T
+
+
+def close(actual, expected, what=""):
+    scale = max(1.0, float(np.abs(expected).max()))
+    assert_close(actual, expected, rtol=TOL, atol=TOL * scale, what=what)
+
+
+def xi_matrix(robot, q):
+    """STACK.md: generators of SE(3) on a free-flyer, [oMb.actionInverse; 0]."""
+    oMb = pin.XYZQUATToSE3(q[:7])
+    return np.vstack([oMb.actionInverse, np.zeros((robot.model.nv - 6, 6))])
+
+
+def centroidal(robot, q, v):
+    """(Ig at the origin 6x6, hg at the origin 6, average spatial velocity at the origin 6) from pinocchio."""
+    d = robot.model.createData()
+    pin.ccrba(robot.model, d, q, v)
+    oMc = pin.SE3(np.eye(3), d.com[0].copy())
+    Ig, hg = d.Ig.copy(), d.hg.copy()
+    average = np.linalg.solve(Ig.matrix(), hg.vector)  # at the CoM
+    return oMc.act(Ig).matrix(), oMc.act(hg).vector, oMc.act(pin.Motion(average)).vector
+
+
+@pytest.fixture(scope="module")
+def talos0():
+    return bi.load("talos", gravity=0)
+
+
+@pytest.fixture(scope="module")
+def robots(talos, anymal, cart):
+    planar = bi.load(catalog.robots_dir() / "pendulum_cart.urdf", root="planar")
+    # a planar root on the double pendulum: its links are off the yaw axis, so SE(2) acts freely
+    planar_dp = bi.load(catalog.erd_path("double_pendulum_description/urdf/double_pendulum.urdf"), root="planar")
+    return {"talos": talos, "anymal": anymal, "cart": cart, "planar_cart": planar, "planar_dp": planar_dp,
+            "panda": bi.load("panda")}
+
+
+@pytest.fixture(scope="module")
+def ff_bundles(talos, anymal):
+    out = {}
+    for name, robot in (("talos", talos), ("anymal", anymal)):
+        for kind in KINDS:
+            out[name, kind] = quiet_bundle(robot, bi.FreeFlyerGroup(robot, kind))
+    return out
+
+
+# ------------------------------------------------------- SE(3) identities
+@pytest.mark.parametrize("name", ["talos", "anymal"])
+def test_se3_identities(ff_bundles, robots, name):
+    robot, bundle = robots[name], ff_bundles[name, "se3"]
+    model = robot.model
+    rng = np.random.default_rng(seed_of("se3", name))
+    for _ in range(3):
+        q, v = random_state(robot, rng)
+        M = mass_matrix(robot, q)
+        Xi = xi_matrix(robot, q)
+        I_xi = Xi.T @ M @ Xi
+        d = model.createData()
+        pin.crba(model, d, q, pin.Convention.WORLD)
+        I_crba = d.oYcrb[0].matrix()
+        I_g, h_g, average = centroidal(robot, q, v)
+        close(I_xi, I_crba, "Xi^T M Xi vs oYcrb[0]")  # pinocchio against itself: the identities hold
+        Il = bundle.locked_inertia(q)
+        close(Il, I_xi, "locked inertia vs Xi^T M Xi")
+        close(Il, I_crba, "locked inertia vs oYcrb[0]")
+        close(Il, I_g, "locked inertia vs Ig at the origin")
+        assert_close(Il, Il.T, atol=1e-12)
+        assert Il[0, 0] == pytest.approx(pin.computeTotalMass(model), rel=1e-12)
+        J = bundle.momentum(q, v)
+        close(J, Xi.T @ M @ v, "momentum vs Xi^T M v")
+        close(J, h_g, "momentum vs hg at the origin")
+        A = bundle.connection(q, v)
+        close(A, average, "connection vs average spatial velocity")
+        close(A, np.linalg.solve(I_xi, Xi.T @ M @ v), "connection vs I^-1 J")
+        Aform = bundle.connection_form(q)
+        close(Aform, np.linalg.solve(I_xi, Xi.T @ M), "connection form")
+        close(Aform @ v, A, "connection form @ v")
+        close(bundle.generators(q), Xi, "generators")
+        close(bundle.mass_matrix(q), M, "mass matrix")
+
+
+@pytest.mark.parametrize("name", ["talos", "anymal"])
+def test_translation_identities(ff_bundles, robots, name):
+    robot, bundle = robots[name], ff_bundles[name, "translations"]
+    model = robot.model
+    mass = pin.computeTotalMass(model)
+    rng = np.random.default_rng(seed_of("translations", name))
+    for _ in range(3):
+        q, v = random_state(robot, rng)
+        close(bundle.locked_inertia(q), mass * np.eye(3), "locked inertia = m I3")
+        d = model.createData()
+        Jcom = pin.jacobianCenterOfMass(model, d, q)
+        close(bundle.connection_form(q), Jcom, "connection form = Jcom")
+        pin.centerOfMass(model, d, q, v)
+        close(bundle.connection(q, v), d.vcom[0], "connection = vcom")
+        close(bundle.momentum(q, v), mass * d.vcom[0], "momentum = m vcom")
+
+
+@pytest.mark.parametrize("name", ["talos", "anymal"])
+@pytest.mark.parametrize("kind", ["se2", "yaw", "xy", "x", "y", "z"])
+def test_subgroup_identities(ff_bundles, robots, name, kind):
+    robot, bundle = robots[name], ff_bundles[name, kind]
+    B = np.eye(6)[:, ROWS[kind]]
+    rng = np.random.default_rng(seed_of("sub", name, kind))
+    for _ in range(3):
+        q, v = random_state(robot, rng)
+        M = mass_matrix(robot, q)
+        Xi = xi_matrix(robot, q)
+        I_g, h_g, _ = centroidal(robot, q, v)
+        Il = bundle.locked_inertia(q)
+        close(Il, B.T @ I_g @ B, "B^T I B")
+        close(Il, (Xi @ B).T @ M @ (Xi @ B), "(Xi B)^T M (Xi B)")
+        close(bundle.momentum(q, v), B.T @ h_g, "B^T J")
+        close(bundle.connection(q, v), np.linalg.solve(B.T @ I_g @ B, B.T @ h_g), "connection")
+        close(bundle.connection_form(q), np.linalg.solve(B.T @ I_g @ B, (Xi @ B).T @ M), "connection form")
+        close(bundle.generators(q), Xi @ B, "generators")
+
+
+@pytest.mark.parametrize("name", ["talos", "anymal"])
+@pytest.mark.parametrize("kind", KINDS)
+def test_general_path_equals_fast_path(ff_bundles, robots, name, kind):
+    robot, fast = robots[name], ff_bundles[name, kind]
+    G = fast.group
+    general_group = bi.SymmetryGroup(robot, G.base_basis, G.joint_basis, G.names, G.periodic)
+    assert general_group.is_free_flyer  # the fast path would be taken
+    general_group.is_free_flyer = False
+    general = quiet_bundle(robot, general_group)
+    rng = np.random.default_rng(seed_of("general", name, kind))
+    for _ in range(2):
+        q, v = random_state(robot, rng)
+        close(general.locked_inertia(q), fast.locked_inertia(q), "locked inertia")
+        close(general.momentum(q, v), fast.momentum(q, v), "momentum")
+        close(general.connection(q, v), fast.connection(q, v), "connection")
+        close(general.connection_form(q), fast.connection_form(q), "connection form")
+        close(general.horizontal(q, v), fast.horizontal(q, v), "horizontal")
+
+
+# ------------------------------------------------ properties of every group
+def _group(robots, spec):
+    robot_name, kind, joints = spec
+    robot = robots[robot_name]
+    G = bi.FreeFlyerGroup(robot, kind) if kind else None
+    if joints:
+        J = bi.JointGroup(robot, joints)
+        G = J if G is None else G * J
+    return robot, G
+
+
+def _id(spec):
+    r, k, j = spec
+    return "-".join([r] + ([k] if k else []) + (j or []))
+
+
+SPECS = (
+    [(r, k, None) for r in ("talos", "anymal") for k in ("se3", "se2", "translations", "yaw", "z")]
+    + [
+        ("cart", None, ["x"]),
+        ("planar_dp", "se2", None),
+        ("planar_dp", "yaw", None),
+        ("planar_dp", "xy", None),
+        ("panda", None, ["panda_joint1"]),
+    ]
+)
+
+
+@pytest.fixture(scope="module")
+def bundles(robots):
+    return {_id(s): quiet_bundle(*_group(robots, s)) for s in SPECS}
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=_id)
+def test_connection_properties(bundles, spec):
+    bundle = bundles[_id(spec)]
+    robot = bundle.robot
+    rng = np.random.default_rng(seed_of("props", _id(spec)))
+    k = bundle.dim
+    for _ in range(3):
+        q, v = random_state(robot, rng)
+        X = bundle.generators(q)
+        xi = rng.standard_normal(k)
+        close(bundle.connection(q, X @ xi), xi, "A(xi_Q) = xi")
+        hor = bundle.horizontal(q, v)
+        ver = bundle.vertical(q, v)
+        J = bundle.momentum(q, v)
+        assert np.abs(J).max() > 1e-6, "the sample has momentum"
+        scale = max(1.0, float(np.abs(J).max()))
+        assert_close(bundle.momentum(q, hor), np.zeros(k), atol=TOL * scale, what="J(horizontal) = 0")
+        close(hor + ver, v, "vertical + horizontal = v")
+        close(ver, X @ bundle.connection(q, v), "vertical = Xi A v")
+        close(bundle.connection(q, ver), bundle.connection(q, v), "A(vertical) = A(v)")
+        A = bundle.connection_form(q)
+        assert A.shape == (k, robot.model.nv)
+        close(A @ v, bundle.connection(q, v), "connection form @ v")
+        # against the definition, with pinocchio's own mass matrix
+        M = mass_matrix(robot, q)
+        Il = X.T @ M @ X
+        close(bundle.locked_inertia(q), Il, "Xi^T M Xi")
+        close(bundle.momentum(q, v), X.T @ M @ v, "Xi^T M v")
+        close(bundle.connection(q, v), np.linalg.solve(Il, X.T @ M @ v), "I^-1 J")
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=_id)
+def test_connection_equivariance(bundles, spec):
+    """A(g.q) v = Ad_g A(q) v for the base factor (the tangent lift is the identity), A(g.q) = A(q) for joints."""
+    bundle = bundles[_id(spec)]
+    robot, G = bundle.robot, bundle.group
+    B, V = G.base_basis, G.joint_basis
+    rng = np.random.default_rng(seed_of("equi", _id(spec)))
+    for _ in range(3):
+        q, v = random_state(robot, rng)
+        g = rng.standard_normal(G.dim)
+        moved = G.act(g, q)
+        assert np.linalg.norm(pin.difference(robot.model, q, moved)) > 1e-3
+        A0, A1 = bundle.connection(q, v), bundle.connection(q=moved, v=v)
+        Ad = pin.exp6(pin.Motion(B @ g)).action
+        close(B @ A1, Ad @ (B @ A0), "base part: B A(gq) = Ad_g B A(q)")
+        close(V @ A1, V @ A0, "joint part invariant")
+        # the adjoint action on the algebra: [B; V] Ad_alg = [Ad_g B; V]
+        Ad_alg = np.linalg.lstsq(np.vstack([B, V]), np.vstack([Ad @ B, V]), rcond=None)[0]
+        close(np.vstack([B, V]) @ Ad_alg, np.vstack([Ad @ B, V]), "the algebra is Ad-invariant")
+        close(A1, Ad_alg @ A0, "A(gq) = Ad_g A(q)")
+        close(bundle.momentum(moved, v), np.linalg.solve(Ad_alg.T, bundle.momentum(q, v)), "J(gq) = Ad*_g^-1 J(q)")
+        Ad_inv = np.linalg.inv(Ad_alg)
+        close(bundle.locked_inertia(moved), Ad_inv.T @ bundle.locked_inertia(q) @ Ad_inv, "I(gq) = Ad^-T I(q) Ad^-1")
+        close(v @ mass_matrix(robot, moved) @ v, v @ mass_matrix(robot, q) @ v, "kinetic energy invariant")
+
+
+def test_equivariance_can_fail(bundles):
+    """The same v at a moved q with a non-trivial Ad: the connection does change (the test above is not void)."""
+    bundle = bundles["talos-se3"]
+    rng = np.random.default_rng(1)
+    q, v = random_state(bundle.robot, rng)
+    g = np.array([0.3, -0.2, 0.1, 0.4, 0.2, -0.5])
+    moved = bundle.group.act(g, q)
+    assert np.abs(bundle.connection(moved, v) - bundle.connection(q, v)).max() > 1e-2
+
+
+@pytest.mark.parametrize("name", ["talos", "anymal"])
+def test_local_connection_form_se3(bundles, robots, name):
+    bundle = bundles[f"{name}-se3"]
+    robot = robots[name]
+    assert bundle.fiber_indices() == (0, 1, 2, 3, 4, 5)
+    rng = np.random.default_rng(seed_of("local", name))
+    for _ in range(3):
+        q, v = random_state(robot, rng)
+        M = mass_matrix(robot, q)
+        A_loc = bundle.local_connection_form(q)
+        close(A_loc, np.linalg.solve(M[:6, :6], M[:6, 6:]), "A_loc = M_ff^-1 M_fs")
+        oMb = pin.XYZQUATToSE3(q[:7])
+        close(bundle.connection(q, v), oMb.action @ (v[:6] + A_loc @ v[6:]), "A v = Ad_oMb (v_f + A_loc v_s)")
+
+
+@pytest.mark.parametrize("spec", [("cart", None, ["x"]), ("panda", None, ["panda_joint1"])],
+                         ids=_id)
+def test_local_connection_form_joint_group(bundles, spec):
+    bundle = bundles[_id(spec)]
+    robot = bundle.robot
+    f = list(bundle.fiber_indices())
+    s = [i for i in range(robot.model.nv) if i not in f]
+    assert f == [int(np.flatnonzero(bundle.group.joint_basis[:, 0])[0])]
+    rng = np.random.default_rng(seed_of("local", _id(spec)))
+    for _ in range(3):
+        q, v = random_state(robot, rng)
+        M = mass_matrix(robot, q)
+        A_loc = bundle.local_connection_form(q)
+        close(A_loc, np.linalg.solve(M[np.ix_(f, f)], M[np.ix_(f, s)]), "A_loc")
+        close(bundle.connection(q, v), v[f] + A_loc @ v[s], "A v = v_f + A_loc v_s")
+
+
+def test_local_connection_form_planar_se2(bundles):
+    bundle = bundles["planar_dp-se2"]
+    robot = bundle.robot
+    assert bundle.fiber_indices() == (0, 1, 2)
+    B = np.eye(6)[:, [0, 1, 5]]
+    rng = np.random.default_rng(4)
+    for _ in range(3):
+        q, v = random_state(robot, rng)
+        A_loc = bundle.local_connection_form(q)
+        d = robot.model.createData()
+        pin.forwardKinematics(robot.model, d, q)
+        Ad = B.T @ d.oMi[1].action @ B
+        close(bundle.connection(q, v), Ad @ (v[:3] + A_loc @ v[3:]), "A v = Ad (v_f + A_loc v_s)")
+
+
+@pytest.mark.parametrize("kind", ["se2", "translations", "yaw"])
+def test_local_connection_form_refused_for_proper_subgroups(ff_bundles, kind):
+    with pytest.raises(bi.InvalidInputError):
+        ff_bundles["talos", kind].local_connection_form(np.array(ff_bundles["talos", kind].robot.q0))
+
+
+# ------------------------------------------------------------ pendulum cart
+def _cart_params():
+    rng = np.random.default_rng(2024)
+    return [tuple(float(p) for p in rng.uniform([0.2, 0.05, 0.1], [5.0, 3.0, 2.5])) for _ in range(4)]
+
+
+@pytest.mark.parametrize("M, m, l", _cart_params())
+def test_pendulum_cart_closed_forms(M, m, l):  # noqa: E741
+    robot = bi.load("pendulum_cart", M=M, m=m, l=l)
+    bundle = bi.Bundle(robot, bi.JointGroup(robot, ["x"]))
+    rng = np.random.default_rng(seed_of(M, m, l))
+    for _ in range(3):
+        x, th = rng.uniform(-2, 2), rng.uniform(-math.pi, math.pi)
+        xdot, thdot = rng.standard_normal(2)
+        q = np.array([x, math.cos(th), math.sin(th)])
+        v = np.array([xdot, thdot])
+        c = math.cos(th)
+        p_x = m * l * thdot * c + (M + m) * xdot
+        assert_close(bundle.locked_inertia(q), [[M + m]], rtol=1e-12, atol=1e-12)
+        assert_close(bundle.momentum(q, v), [p_x], rtol=1e-12, atol=1e-12)
+        assert_close(bundle.connection(q, v), [p_x / (M + m)], rtol=1e-12, atol=1e-12)
+        assert_close(bundle.connection_form(q), [[1.0, m * l * c / (M + m)]], rtol=1e-12, atol=1e-12)
+        assert_close(bundle.local_connection_form(q), [[m * l * c / (M + m)]], rtol=1e-12, atol=1e-12)
+        assert_close(bundle.horizontal(q, v), [-m * l * c / (M + m) * thdot, thdot], rtol=1e-12, atol=1e-12)
+
+
+# ------------------------------------------------------------------ errors
+def test_theta_shift_is_not_a_symmetry(cart):
+    with pytest.raises(bi.NotASymmetryError) as info:
+        bi.Bundle(cart, bi.JointGroup(cart, ["theta"]))
+    assert info.value.kinetic_residual > 1e-3
+    assert info.value.potential_residual > 1e-3  # gravity too
+    with pytest.warns(bi.NotASymmetryWarning):
+        broken = bi.Bundle(cart, bi.JointGroup(cart, ["theta"]), allow_broken=True)
+    assert broken.kinetic_residual > 1e-3
+
+
+def test_non_symmetric_joint_of_a_floating_robot(anymal):
+    with pytest.raises(bi.NotASymmetryError) as info:
+        bi.Bundle(anymal, bi.JointGroup(anymal, ["LF_KFE"]))
+    assert info.value.kinetic_residual > 1e-6
+
+
+def test_gravity_warns_for_se3(talos, talos0):
+    with pytest.warns(bi.NotASymmetryWarning, match="potential"):
+        bundle = bi.Bundle(talos, bi.FreeFlyerGroup(talos, "se3"))
+    assert bundle.potential_residual > 1e-3
+    assert bundle.kinetic_residual < 1e-10
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        quiet = bi.Bundle(talos0, bi.FreeFlyerGroup(talos0, "se3"))
+    assert quiet.potential_residual == 0.0
+    assert quiet.kinetic_residual < 1e-10
+
+
+@pytest.mark.parametrize("kind, warns", [("se2", False), ("xy", False), ("yaw", False), ("z", True),
+                                         ("translations", True)])
+def test_gravity_warns_only_for_groups_that_lift(anymal, kind, warns):
+    if warns:
+        with pytest.warns(bi.NotASymmetryWarning):
+            bi.Bundle(anymal, bi.FreeFlyerGroup(anymal, kind))
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            bi.Bundle(anymal, bi.FreeFlyerGroup(anymal, kind))
+
+
+def test_cart_rail_shift_does_not_warn(cart):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        bundle = bi.Bundle(cart, bi.JointGroup(cart, ["x"]))
+    assert bundle.kinetic_residual < 1e-12 and bundle.potential_residual < 1e-12
+
+
+MASSLESS_TIP = """<?xml version="1.0"?>
+<robot name="massless_tip">
+  <link name="world"/>
+  <link name="arm">
+    <inertial><origin xyz="0.5 0 0"/><mass value="2.0"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.2" iyz="0" izz="0.2"/></inertial>
+  </link>
+  <link name="tip"/>
+  <joint name="shoulder" type="revolute">
+    <parent link="world"/><child link="arm"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="10" velocity="10"/>
+  </joint>
+  <joint name="wrist" type="revolute">
+    <parent link="arm"/><child link="tip"/><origin xyz="1 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="10" velocity="10"/>
+  </joint>
+</robot>
+"""
+
+
+def test_singular_locked_inertia(tmp_path):
+    path = tmp_path / "massless_tip.urdf"
+    path.write_text(MASSLESS_TIP)
+    robot = bi.load(path)
+    assert robot.joint_names == ["shoulder", "wrist"]
+    assert robot.model.inertias[robot.joint_id("wrist")].mass == 0.0
+    M = mass_matrix(robot, np.array(robot.q0))
+    assert_close(M[:, 1], np.zeros(2), atol=0.0)  # the wrist moves no mass
+    with pytest.raises(bi.SingularLockedInertiaError):
+        bi.Bundle(robot, bi.JointGroup(robot, ["wrist"]))
+
+
+def test_bundle_refuses_a_group_of_another_robot(talos, anymal):
+    with pytest.raises(bi.InvalidInputError):
+        bi.Bundle(talos, bi.FreeFlyerGroup(anymal, "se3"))
+    with pytest.raises(bi.InvalidInputError):
+        bi.Bundle(talos, "se3")
+
+
+NAN_SPECS = ["talos-se3", "talos-se2", "anymal-translations", "cart-x", "planar_dp-se2", "panda-panda_joint1"]
+
+
+def _nan_indices(n):
+    return sorted({0, n // 2, n - 1})
+
+
+@pytest.mark.parametrize("spec", NAN_SPECS)
+def test_nan_velocity_raises(bundles, spec):
+    bundle = bundles[spec]
+    q, v = np.array(bundle.robot.q0), np.ones(bundle.robot.model.nv)
+    for i in _nan_indices(len(v)):
+        bad = v.copy()
+        bad[i] = np.nan
+        for method in ("momentum", "connection", "vertical", "horizontal"):
+            with pytest.raises(bi.InvalidInputError):
+                getattr(bundle, method)(q, bad)
+
+
+@pytest.mark.parametrize("spec", NAN_SPECS)
+def test_nan_configuration_raises(bundles, spec):
+    bundle = bundles[spec]
+    q, v = np.array(bundle.robot.q0), np.ones(bundle.robot.model.nv)
+    failures = []
+    for i in _nan_indices(len(q)):
+        bad = q.copy()
+        bad[i] = np.nan
+        for method in ("locked_inertia", "connection_form", "momentum", "connection", "vertical", "horizontal"):
+            args = (bad,) if method in ("locked_inertia", "connection_form") else (bad, v)
+            try:
+                getattr(bundle, method)(*args)
+            except bi.InvalidInputError:
+                continue
+            except Exception as exc:  # noqa: BLE001
+                failures.append(f"{method}(q[{i}]=nan) raised {type(exc).__name__}")
+            else:
+                failures.append(f"{method}(q[{i}]=nan) returned without raising")
+    assert not failures, f"NaN in q not refused with InvalidInputError on {spec}: {failures}"
+
+
+@pytest.mark.parametrize("spec", ["talos-se3", "cart-x"])
+def test_nan_configuration_raises_in_local_connection_form(bundles, spec):
+    bundle = bundles[spec]
+    q = np.array(bundle.robot.q0)
+    q[-1] = np.nan
+    try:
+        out = bundle.local_connection_form(q)
+    except bi.InvalidInputError:
+        return
+    shown = np.asarray(out).ravel()[:3]
+    pytest.fail(f"local_connection_form accepted NaN in q on {spec} and returned {shown}")
+
+
+@pytest.mark.parametrize("spec", ["talos-se3", "cart-x"])
+def test_wrong_shapes_raise(bundles, spec):
+    bundle = bundles[spec]
+    nq, nv = bundle.robot.model.nq, bundle.robot.model.nv
+    with pytest.raises(bi.InvalidInputError):
+        bundle.locked_inertia(np.zeros(nq + 1))
+    with pytest.raises(bi.InvalidInputError):
+        bundle.connection(np.array(bundle.robot.q0), np.zeros(nv - 1))
+    with pytest.raises(bi.InvalidInputError):
+        bundle.momentum(list(bundle.robot.q0)[:-1], np.zeros(nv))
+    # lists are accepted
+    out = bundle.connection(list(bundle.robot.q0), [0.0] * nv)
+    assert_close(out, np.zeros(bundle.dim), atol=0.0)

@@ -1,0 +1,316 @@
+"""Guards: values against pinocchio, gradients against central differences on the manifold, projection."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import assert_close
+
+import bundleimpact as bi
+
+EPS = 1e-6
+
+
+def fd_gradient(guard: bi.Guard, q: np.ndarray) -> np.ndarray:
+    """Central differences of guard.value on the manifold, (h(q + e_i) - h(q - e_i)) / 2 eps."""
+    model = guard.robot.model
+    g = np.empty(model.nv)
+    for i in range(model.nv):
+        e = np.zeros(model.nv)
+        e[i] = EPS
+        g[i] = (guard.value(pin.integrate(model, q, e)) - guard.value(pin.integrate(model, q, -e))) / (2 * EPS)
+    return g
+
+
+def random_q(robot: bi.Robot, rng: np.random.Generator, spread: float = 0.4) -> np.ndarray:
+    model = robot.model
+    q = pin.integrate(model, np.array(robot.q0), spread * rng.standard_normal(model.nv))
+    if robot.root == "free-flyer":
+        q[:3] = rng.uniform(-1.0, 1.0, 3)
+    return q
+
+
+def frame_point(robot: bi.Robot, q: np.ndarray, frame: str, point=(0.0, 0.0, 0.0)) -> np.ndarray:
+    d = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, d, q)
+    oMf = d.oMf[robot.model.getFrameId(frame)]
+    return oMf.rotation @ np.asarray(point, dtype=float) + oMf.translation
+
+
+def cart_q(x: float, th: float) -> np.ndarray:
+    return np.array([x, math.cos(th), math.sin(th)])
+
+
+# ------------------------------------------------------------- joint guards
+@pytest.mark.parametrize("limit", ["lower", "upper"])
+@pytest.mark.parametrize("joint", ["leg_left_4_joint", "arm_right_1_joint"])
+def test_revolute_joint_guard(talos, joint, limit, rng):
+    guard = bi.JointGuard(talos, joint, 0.35, limit=limit)
+    jmodel = talos.model.joints[talos.model.getJointId(joint)]
+    sign = 1.0 if limit == "lower" else -1.0
+    for _ in range(3):
+        q = random_q(talos, rng)
+        assert guard.value(q) == pytest.approx(sign * (q[jmodel.idx_q] - 0.35), abs=1e-15)
+        dh = guard.gradient(q)
+        assert_close(dh, fd_gradient(guard, q), atol=1e-7, what="revolute guard gradient")
+        expected = np.zeros(talos.model.nv)
+        expected[jmodel.idx_v] = sign
+        assert_close(dh, expected, atol=0.0)
+        v = rng.standard_normal(talos.model.nv)
+        assert guard.rate(q, v) == pytest.approx(sign * v[jmodel.idx_v], abs=1e-15)
+
+
+@pytest.mark.parametrize("limit", ["lower", "upper"])
+def test_prismatic_joint_guard(cart, limit, rng):
+    guard = bi.JointGuard(cart, "x", -0.4, limit=limit)
+    sign = 1.0 if limit == "lower" else -1.0
+    for _ in range(3):
+        q = cart_q(rng.uniform(-2, 2), rng.uniform(-3, 3))
+        assert guard.value(q) == pytest.approx(sign * (q[0] + 0.4), abs=1e-15)
+        assert_close(guard.gradient(q), fd_gradient(guard, q), atol=1e-7)
+        assert_close(guard.gradient(q), [sign, 0.0], atol=0.0)
+
+
+@pytest.mark.parametrize("limit", ["lower", "upper"])
+@pytest.mark.parametrize(
+    "value, angle",
+    [(0.3, 1.0), (math.pi - 0.1, -math.pi + 0.05), (-math.pi + 0.1, math.pi - 0.05), (2.0, -2.5), (0.0, math.pi)],
+    ids=["plain", "wrap+", "wrap-", "far", "opposite"],
+)
+def test_continuous_joint_guard_wraps(cart, value, angle, limit):
+    guard = bi.JointGuard(cart, "theta", value, limit=limit)
+    sign = 1.0 if limit == "lower" else -1.0
+    q = cart_q(0.2, angle)
+    # the angle difference taken in (-pi, pi]
+    d = (angle - value + math.pi) % (2 * math.pi) - math.pi
+    if abs(abs(d) - math.pi) > 1e-9:
+        assert guard.value(q) == pytest.approx(sign * d, abs=1e-12)
+        assert abs(guard.value(q)) <= math.pi
+        assert_close(guard.gradient(q), fd_gradient(guard, q), atol=1e-7, what="continuous guard gradient")
+    assert_close(guard.gradient(q), [0.0, sign], atol=0.0)
+    # on the surface exactly at the limit, also across the branch cut
+    assert guard.value(cart_q(0.2, value)) == pytest.approx(0.0, abs=1e-12)
+    assert guard.value(cart_q(0.2, value + 2 * math.pi)) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_continuous_joint_guard_near_the_branch_cut(cart):
+    guard = bi.JointGuard(cart, "theta", math.pi - 0.01)
+    # 0.02 rad past the limit, across +-pi: a small positive value, not ~2 pi
+    assert guard.value(cart_q(0.0, -math.pi + 0.01)) == pytest.approx(0.02, abs=1e-12)
+    assert guard.value(cart_q(0.0, math.pi - 0.03)) == pytest.approx(-0.02, abs=1e-12)
+
+
+def test_joint_guard_errors(talos, cart):
+    with pytest.raises(bi.UnknownNameError) as info:
+        bi.JointGuard(talos, "root_joint", 0.0)
+    assert "leg_left_4_joint" in str(info.value)
+    with pytest.raises(bi.UnknownNameError):
+        bi.JointGuard(talos, "no_such_joint", 0.0)
+    with pytest.raises(bi.InvalidInputError):
+        bi.JointGuard(cart, "x", 0.0, limit="both")
+    with pytest.raises(bi.InvalidInputError):
+        bi.JointGuard(cart, "x", math.nan)
+
+
+# ------------------------------------------------------------- frame guards
+@pytest.mark.parametrize(
+    "normal, offset, point",
+    [
+        ([0, 0, 1], 0.0, [0, 0, 0]),
+        ([0, 0, 1], 0.05, [0.1, -0.05, 0.02]),
+        ([1, 2, 0], -0.3, [0, 0, 0]),
+        ([0.3, -1.0, 0.5], 0.2, [0.12, 0.07, -0.03]),
+    ],
+    ids=["height", "height-point", "wall", "slope-point"],
+)
+def test_frame_guard_talos_sole(talos, normal, offset, point, rng):
+    guard = bi.FrameGuard(talos, "left_sole_link", normal, offset, point=point)
+    n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+    assert_close(guard.normal, n, atol=1e-15)
+    for _ in range(3):
+        q = random_q(talos, rng)
+        p = frame_point(talos, q, "left_sole_link", point)
+        assert_close(guard.position(q), p, atol=1e-12, what="guarded point")
+        assert guard.value(q) == pytest.approx(n @ p - offset, abs=1e-12)
+        assert_close(guard.gradient(q), fd_gradient(guard, q), atol=1e-7, what="frame guard gradient")
+
+
+@pytest.mark.parametrize("frame", ["LF_FOOT", "RH_FOOT"])
+def test_frame_guard_anymal_foot(anymal, frame, rng):
+    guard = bi.FrameGuard(anymal, frame, [0, 0, 1], point=[0.0, 0.0, -0.02])
+    for _ in range(3):
+        q = random_q(anymal, rng)
+        assert guard.value(q) == pytest.approx(frame_point(anymal, q, frame, [0, 0, -0.02])[2], abs=1e-12)
+        assert_close(guard.gradient(q), fd_gradient(guard, q), atol=1e-7)
+
+
+def test_frame_guard_on_the_cart(cart, rng):
+    guard = bi.FrameGuard(cart, "cart", [1, 0, 0], 0.5)
+    bob = bi.FrameGuard(cart, "bob", [0, 0, 1])
+    for _ in range(3):
+        x, th = rng.uniform(-2, 2), rng.uniform(-3, 3)
+        q = cart_q(x, th)
+        assert guard.value(q) == pytest.approx(x - 0.5, abs=1e-14)
+        assert_close(guard.gradient(q), [1.0, 0.0], atol=1e-14)
+        # bob height -l cos th, l = 0.7
+        assert bob.value(q) == pytest.approx(-0.7 * math.cos(th), abs=1e-14)
+        assert_close(bob.gradient(q), [0.0, 0.7 * math.sin(th)], atol=1e-14)
+
+
+def test_frame_guard_errors(talos):
+    with pytest.raises(bi.UnknownNameError) as info:
+        bi.FrameGuard(talos, "left_foot")
+    assert "left_sole_link" in str(info.value)
+    for normal in ([0, 0, 0], [0, 1], [np.nan, 0, 1]):
+        with pytest.raises(bi.InvalidInputError):
+            bi.FrameGuard(talos, "left_sole_link", normal)
+    with pytest.raises(bi.InvalidInputError):
+        bi.FrameGuard(talos, "left_sole_link", point=[0, 0])
+    with pytest.raises(bi.InvalidInputError):
+        bi.FrameGuard(talos, "left_sole_link", offset=math.inf)
+
+
+# ---------------------------------------------------------- function guards
+def _com_height(robot):
+    data = robot.model.createData()
+
+    def h(q):
+        return float(pin.centerOfMass(robot.model, data, q)[2]) - 0.8
+
+    def dh(q):
+        return pin.jacobianCenterOfMass(robot.model, data, q)[2].copy()
+
+    return h, dh
+
+
+def test_function_guard_default_gradient(talos, rng):
+    h, dh = _com_height(talos)
+    guard = bi.FunctionGuard(talos, h)
+    assert guard.name == "h"
+    for _ in range(3):
+        q = random_q(talos, rng)
+        assert guard.value(q) == h(q)
+        assert_close(guard.gradient(q), dh(q), atol=1e-7, what="default gradient vs jacobianCenterOfMass")
+
+
+def test_function_guard_user_gradient(talos, rng):
+    h, dh = _com_height(talos)
+    calls = []
+
+    def counted(q):
+        calls.append(1)
+        return dh(q)
+
+    guard = bi.FunctionGuard(talos, h, counted, name="com height")
+    assert guard.name == "com height"
+    q = random_q(talos, rng)
+    assert_close(guard.gradient(q), dh(q), atol=0.0)
+    assert calls, "the user gradient is used"
+    assert_close(guard.gradient(q), fd_gradient(guard, q), atol=1e-7)
+    v = rng.standard_normal(talos.model.nv)
+    assert guard.rate(q, v) == pytest.approx(float(dh(q) @ v), abs=1e-12)
+
+
+def test_function_guard_on_the_manifold(cart, rng):
+    """h in terms of the angle: the tangent gradient is d/dtheta, not d/dcos or d/dsin."""
+    guard = bi.FunctionGuard(cart, lambda q: q[0] + math.atan2(q[2], q[1]) ** 2)
+    for _ in range(3):
+        x, th = rng.uniform(-1, 1), rng.uniform(-3, 3)
+        assert_close(guard.gradient(cart_q(x, th)), [1.0, 2 * th], atol=1e-7)
+
+
+def test_function_guard_errors(cart):
+    q = cart_q(0.0, 0.3)
+    with pytest.raises(bi.InvalidInputError):
+        bi.FunctionGuard(cart, 3.0)
+    with pytest.raises(bi.InvalidInputError):
+        bi.FunctionGuard(cart, lambda q: q[0], gradient="no")
+    with pytest.raises(bi.InvalidInputError):
+        bi.FunctionGuard(cart, lambda q: q[:2]).value(q)
+    with pytest.raises(bi.InvalidInputError):
+        bi.FunctionGuard(cart, lambda q: math.nan).value(q)
+    with pytest.raises(bi.InvalidInputError):
+        bi.FunctionGuard(cart, lambda q: q[0], lambda q: np.ones(3)).gradient(q)
+
+
+def test_com_guard_gradient(anymal, rng):
+    guard = bi.ComGuard(anymal, [0.0, 1.0, 1.0], 0.1)
+    n = np.array([0.0, 1.0, 1.0]) / math.sqrt(2)
+    d = anymal.model.createData()
+    for _ in range(2):
+        q = random_q(anymal, rng)
+        assert guard.value(q) == pytest.approx(n @ pin.centerOfMass(anymal.model, d, q) - 0.1, abs=1e-12)
+        assert_close(guard.gradient(q), fd_gradient(guard, q), atol=1e-7)
+
+
+# --------------------------------------------------------------- projection
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda r: bi.FrameGuard(r["talos"], "left_sole_link", [0, 0, 1], 0.02),
+        lambda r: bi.FrameGuard(r["talos"], "right_sole_link", [1, 1, 0], 0.1, point=[0.05, 0, 0]),
+        lambda r: bi.FrameGuard(r["anymal"], "LF_FOOT", [0, 0, 1], 0.0),
+        lambda r: bi.JointGuard(r["talos"], "leg_left_4_joint", 0.5, limit="upper"),
+        lambda r: bi.JointGuard(r["cart"], "theta", math.pi - 0.05),
+        lambda r: bi.FunctionGuard(r["cart"], lambda q: q[0] - q[2]),
+    ],
+    ids=["sole-height", "sole-wall", "foot", "revolute", "continuous", "function"],
+)
+def test_project_lands_on_the_surface(talos, anymal, cart, make, rng):
+    guard = make({"talos": talos, "anymal": anymal, "cart": cart})
+    robot = guard.robot
+    for _ in range(3):
+        q = random_q(robot, rng, spread=0.2) if robot is not cart else cart_q(rng.uniform(-1, 1), rng.uniform(-3, 3))
+        out = guard.project(q)
+        assert out.shape == q.shape
+        assert pin.isNormalized(robot.model, out, 1e-12)
+        assert abs(guard.value(out)) < 1e-12
+        if isinstance(guard, bi.FrameGuard):
+            p = frame_point(robot, out, guard.frame, guard.point)
+            assert abs(guard.normal @ p - guard.offset) < 1e-12, "independent check of h on the projection"
+        # nearby: a few Newton steps, not a jump across the space
+        assert np.linalg.norm(pin.difference(robot.model, q, out)) < 2.0
+
+
+def test_project_keeps_a_point_already_on_the_surface(cart):
+    guard = bi.JointGuard(cart, "x", 0.3)
+    q = cart_q(0.3, 1.0)
+    assert_close(guard.project(q), q, atol=0.0)
+
+
+def test_vanishing_gradient_raises(cart):
+    flat = bi.FunctionGuard(cart, lambda q: 1.0)
+    q = cart_q(0.1, 0.2)
+    with pytest.raises(bi.GuardError, match="vanishing"):
+        flat.checked_gradient(q)
+    with pytest.raises(bi.GuardError):
+        flat.project(q)
+    # a double root: h = x^2, dh = 2x vanishes on S
+    square = bi.FunctionGuard(cart, lambda q: q[0] ** 2, lambda q: np.array([2 * q[0], 0.0]))
+    with pytest.raises(bi.GuardError):
+        square.checked_gradient(cart_q(0.0, 0.2))
+    with pytest.raises(bi.GuardError):
+        bi.ElasticImpact(square)(cart_q(0.0, 0.2), np.array([1.0, 0.0]))
+    nan = bi.FunctionGuard(cart, lambda q: q[0], lambda q: np.array([np.nan, 0.0]))
+    with pytest.raises(bi.GuardError):
+        nan.checked_gradient(q)
+
+
+def test_project_gives_up(cart):
+    # h = x^2 + 1 never vanishes: Newton runs into the minimum, where dh = 0, or out of steps
+    guard = bi.FunctionGuard(cart, lambda q: q[0] ** 2 + 1.0, lambda q: np.array([2 * q[0], 0.0]))
+    with pytest.raises(bi.GuardError):
+        guard.project(cart_q(0.7, 0.0))
+
+
+def test_check_on_surface(cart):
+    guard = bi.JointGuard(cart, "x", 0.3)
+    guard.check_on_surface(cart_q(0.3, 1.0))
+    guard.check_on_surface(cart_q(0.3 + 5e-9, 1.0))
+    with pytest.raises(bi.GuardError, match="not on guard"):
+        guard.check_on_surface(cart_q(0.31, 1.0))
+    with pytest.raises(bi.GuardError):
+        guard.check_on_surface(cart_q(0.3 + 1e-6, 1.0), tol=1e-7)
