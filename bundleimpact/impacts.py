@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import cho_factor, cho_solve
 
+from bundleimpact.contacts import Contact, stacked
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.guards import SURFACE_TOL, Guard
 from bundleimpact.robot import Robot
@@ -109,64 +110,50 @@ class ElasticImpact(ImpactMap):
 
 
 class ContactImpact(ImpactMap):
-    """Plastic (or partly elastic) impact of several frames on the ground, by ``pin.impulseDynamics``.
+    r"""Plastic (or partly elastic) impact of several frames on the world, by ``pin.impulseDynamics``.
 
-    Each frame is a point contact (``contact="3d"``, three impulse components
-    in the world frame) or a flat contact (``"6d"``, a wrench), and after the
-    impact its contact velocity is -e times the one before.
+    Each frame becomes a `Contact`: ``kind="point"`` (three impulse components
+    in the world frame), ``"planar"`` (x and z, for walkers in the x-z plane)
+    or ``"flat"`` (a wrench); after the impact the contact velocity is -e times
+    the one before. With J the stacked contact Jacobian,
+
+    .. math::
+        v^+ = v^- - M^{-1}J^T (J M^{-1} J^T)^{-1} (1 + e) J v^-, \qquad M(v^+ - v^-) = J^T \Lambda .
 
     Args:
         robot: The robot.
-        frames: Names of the contact frames.
+        frames: Frame names, or `Contact` objects.
         restitution: e in [0, 1]; 0 is plastic.
-        contact: "3d" (point) or "6d" (flat foot).
+        kind: Contact kind for frames given by name.
 
     Raises:
         UnknownNameError: a frame does not exist; lists the valid ones.
-        InvalidInputError: bad restitution or contact type, or no frames.
+        InvalidInputError: bad restitution or kind, or no frames.
     """
 
     def __init__(
-        self, robot: Robot, frames: Sequence[str], *, restitution: float = 0.0, contact: str = "3d"
+        self, robot: Robot, frames: Sequence[str | Contact], *, restitution: float = 0.0, kind: str = "point"
     ) -> None:
-        if isinstance(frames, str):
+        if isinstance(frames, str | Contact):
             frames = [frames]
         if not frames:
             raise InvalidInputError("ContactImpact needs at least one frame")
-        if contact not in ("3d", "6d"):
-            raise InvalidInputError(f"contact must be '3d' or '6d', got {contact!r}")
-        self.robot, self.frames, self.contact = robot, list(frames), contact
+        self.robot = robot
+        self.contacts = [f if isinstance(f, Contact) else Contact(robot, f, kind) for f in frames]
+        self.frames = [c.frame for c in self.contacts]
         self.restitution = _restitution(restitution)
-        kind = pin.ContactType.CONTACT_3D if contact == "3d" else pin.ContactType.CONTACT_6D
-        self._models = pin.StdVec_RigidConstraintModel()
-        for name in self.frames:
-            frame = robot.model.frames[robot.frame_id(name)]
-            self._models.append(
-                pin.RigidConstraintModel(kind, robot.model, frame.parentJoint, frame.placement, pin.LOCAL_WORLD_ALIGNED)
-            )
-        self._datas = pin.StdVec_RigidConstraintData()
-        for cm in self._models:
-            self._datas.append(cm.createData())
         self._data = robot.model.createData()
-        pin.initConstraintDynamics(robot.model, self._data, self._models, self._datas)
-        self._settings = pin.ProximalSettings(1e-12, 1e-12, 0.0, 1)
-        self._jdata = robot.model.createData()
 
     def __repr__(self) -> str:
-        return f"ContactImpact({self.frames}, restitution={self.restitution}, contact={self.contact!r})"
+        kinds = sorted({c.kind for c in self.contacts})
+        return f"ContactImpact({self.frames}, restitution={self.restitution}, kind={'/'.join(kinds)})"
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Stacked contact Jacobians (3 or 6 rows per frame, LOCAL_WORLD_ALIGNED) at q."""
-        model, data = self.robot.model, self._jdata
+        """Stacked contact Jacobian (rows per contact, LOCAL_WORLD_ALIGNED) at q."""
+        model, data = self.robot.model, self._data
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
-        rows = 3 if self.contact == "3d" else 6
-        return np.vstack(
-            [
-                pin.getFrameJacobian(model, data, self.robot.frame_id(f), pin.LOCAL_WORLD_ALIGNED)[:rows]
-                for f in self.frames
-            ]
-        )
+        return stacked(self.contacts, data)
 
     def apply(self, q: np.ndarray, v: np.ndarray) -> ImpactOutcome:
         """The impact at (q, v-).
@@ -175,10 +162,8 @@ class ContactImpact(ImpactMap):
             InvalidInputError: q or v of the wrong shape or non-finite, or a singular contact set.
         """
         q, v = self.robot.check_q(q), self.robot.check_v(v)
-        v_plus = pin.impulseDynamics(
-            self.robot.model, self._data, q, v, self._models, self._datas, self.restitution, self._settings
-        )
-        v_plus = np.array(v_plus)
+        J = self.jacobian(q)
+        v_plus = np.array(pin.impulseDynamics(self.robot.model, self._data, q, v, J, self.restitution, 0.0))
         if not math.isfinite(v_plus.sum()):
             raise InvalidInputError(f"impulse dynamics failed for contacts {self.frames} (singular contact set?)")
-        return ImpactOutcome(v_plus, np.array(self._data.impulse_c), self.jacobian(q))
+        return ImpactOutcome(v_plus, np.array(self._data.impulse_c), J)

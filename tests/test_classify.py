@@ -39,7 +39,7 @@ def test_foot_strike_on_talos_se2(talos):
     frictionless = bi.classify(bundle, guard, impact=bi.ElasticImpact(guard, restitution=0.0), samples=4,
                                orbit_samples=4)
     assert frictionless.vertical and frictionless.connection == "preserved" and not frictionless.exterior
-    sticking = bi.classify(bundle, guard, impact=bi.ContactImpact(talos, ["left_sole_link"], contact="6d"),
+    sticking = bi.classify(bundle, guard, impact=bi.ContactImpact(talos, ["left_sole_link"], kind="flat"),
                            samples=4, orbit_samples=4)
     assert sticking.vertical and sticking.connection == "changed" and sticking.preserved_residual > 1e-3
 

@@ -213,11 +213,11 @@ def _stacked_jacobian(robot, q, frames, rows):
 
 
 CONTACTS = [
-    ("talos", ["left_sole_link", "right_sole_link"], "6d"),
-    ("talos", ["left_sole_link", "right_sole_link"], "3d"),
-    ("talos", ["right_sole_link"], "6d"),
-    ("anymal", ["LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT"], "3d"),
-    ("anymal", ["LF_FOOT", "RH_FOOT"], "3d"),
+    ("talos", ["left_sole_link", "right_sole_link"], "flat"),
+    ("talos", ["left_sole_link", "right_sole_link"], "point"),
+    ("talos", ["right_sole_link"], "flat"),
+    ("anymal", ["LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT"], "point"),
+    ("anymal", ["LF_FOOT", "RH_FOOT"], "point"),
 ]
 
 
@@ -225,8 +225,8 @@ CONTACTS = [
 @pytest.mark.parametrize("name, frames, contact", CONTACTS, ids=[f"{n}-{len(f)}x{c}" for n, f, c in CONTACTS])
 def test_contact_impact(talos, anymal, name, frames, contact, restitution):
     robot = {"talos": talos, "anymal": anymal}[name]
-    rows = 3 if contact == "3d" else 6
-    impact = bi.ContactImpact(robot, frames, restitution=restitution, contact=contact)
+    rows = 3 if contact == "point" else 6
+    impact = bi.ContactImpact(robot, frames, restitution=restitution, kind=contact)
     rng = np.random.default_rng(len(frames) * 10 + rows + int(restitution * 100))
     for _ in range(3):
         q = random_q(robot, rng)
@@ -262,7 +262,7 @@ def test_contact_momenta_form(anymal):
 
 
 def test_contact_single_frame_name(talos):
-    impact = bi.ContactImpact(talos, "left_sole_link", contact="6d")
+    impact = bi.ContactImpact(talos, "left_sole_link", kind="flat")
     assert impact.frames == ["left_sole_link"]
 
 
@@ -273,7 +273,7 @@ def test_contact_errors(talos):
     with pytest.raises(bi.InvalidInputError):
         bi.ContactImpact(talos, [])
     with pytest.raises(bi.InvalidInputError):
-        bi.ContactImpact(talos, ["left_sole_link"], contact="2d")
+        bi.ContactImpact(talos, ["left_sole_link"], kind="2d")
     with pytest.raises(bi.InvalidInputError):
         bi.ContactImpact(talos, ["left_sole_link"], restitution=2.0)
     impact = bi.ContactImpact(talos, ["left_sole_link"])

@@ -1,0 +1,82 @@
+r"""Bilateral contacts of frames with the world, for the constrained flow and plastic impacts.
+
+A contact pins some coordinates of a frame at an anchor: ``"point"`` its
+origin's position (3 rows), ``"planar"`` its x and z (2 rows, for walkers in
+the x-z plane), ``"flat"`` its whole placement (6 rows). With the contact
+Jacobian J (rows of the LOCAL_WORLD_ALIGNED frame Jacobian) and the drift
+:math:`\gamma = \dot J v` (the frame's classical acceleration at zero joint
+acceleration) the constrained dynamics are pinocchio's
+``forwardDynamics(q, v, tau, J, gamma)``:
+
+.. math::
+    M a = \tau - b(q, v) + J^T \lambda, \qquad J a + \gamma = 0,
+
+where :math:`\lambda` is the force (and torque) the world exerts on the frame,
+world-aligned; its z component is the normal force of a horizontal ground.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from bundleimpact.errors import InvalidInputError
+from bundleimpact.robot import Robot
+
+KINDS: dict[str, tuple[int, ...]] = {"point": (0, 1, 2), "planar": (0, 2), "flat": (0, 1, 2, 3, 4, 5)}
+"""Rows of the 6D (linear, angular) frame motion each kind of contact pins."""
+
+
+class Contact:
+    """A frame pinned to the world at an anchor (set when the contact is made).
+
+    Args:
+        robot: The robot.
+        frame: Frame name.
+        kind: "point", "planar" (x and z only) or "flat".
+        normal_axis: Index (in the contact's rows) of the normal force used for
+            lift-off, or None for a contact that never releases. Default: the
+            world z row.
+
+    Raises:
+        UnknownNameError: no such frame; lists the valid ones.
+        InvalidInputError: an unknown kind.
+    """
+
+    def __init__(self, robot: Robot, frame: str, kind: str = "point", *, normal_axis: int | None = -1) -> None:
+        if kind not in KINDS:
+            raise InvalidInputError(f"contact kind must be one of {sorted(KINDS)}, got {kind!r}")
+        self.robot, self.frame, self.kind = robot, frame, kind
+        self.frame_id = robot.frame_id(frame)
+        self.rows = KINDS[kind]
+        z_row = self.rows.index(2)
+        self.normal_axis = z_row if normal_axis == -1 else normal_axis
+        self.dim = len(self.rows)
+
+    def __repr__(self) -> str:
+        return f"Contact({self.frame!r}, {self.kind!r})"
+
+    def jacobian(self, data: pin.Data) -> np.ndarray:
+        """Contact rows of the frame Jacobian (dim, nv); needs ``computeJointJacobians`` on ``data``."""
+        J = pin.getFrameJacobian(self.robot.model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        return J[list(self.rows)]
+
+    def drift(self, data: pin.Data) -> np.ndarray:
+        r""":math:`\dot J v` (dim,); needs ``forwardKinematics(q, v, 0)`` on ``data``."""
+        a = pin.getFrameClassicalAcceleration(self.robot.model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        return a.vector[list(self.rows)]
+
+    def placement(self, data: pin.Data) -> pin.SE3:
+        """World placement of the frame; needs kinematics and frame placements on ``data``."""
+        return data.oMf[self.frame_id]
+
+    def residual(self, data: pin.Data, anchor: pin.SE3) -> np.ndarray:
+        """How far the frame is from its anchor in the pinned rows (dim,): position [m], orientation [rad]."""
+        oMf = data.oMf[self.frame_id]
+        err = np.concatenate([oMf.translation - anchor.translation, pin.log3(oMf.rotation @ anchor.rotation.T)])
+        return err[list(self.rows)]
+
+
+def stacked(contacts: list[Contact], data: pin.Data) -> np.ndarray:
+    """The stacked Jacobian of several contacts (sum of dims, nv)."""
+    return np.vstack([c.jacobian(data) for c in contacts])

@@ -1,0 +1,172 @@
+r"""The continuous flow on TQ: pinocchio's forward dynamics, integrated on the configuration manifold.
+
+The state is (q, v), q on the manifold (quaternions and unit complex numbers
+stay unit) and v in pinocchio's tangent coordinates. Each step works in the
+chart :math:`q = q_0 \oplus \delta` at its start, where the flow reads
+
+.. math::
+    \dot\delta = \frac{\partial\, (q_0 \ominus q)}{\partial q}\, v, \qquad \dot v = a(t, q, v),
+
+(``pin.dDifference``; the identity on vector-space joints) and is integrated
+by the Dormand-Prince 5(4) pair with error control on (delta, v). The
+acceleration is ``pin.aba`` without contacts and ``pin.forwardDynamics`` with
+the active contacts' Jacobian and drift.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from bundleimpact.contacts import Contact
+from bundleimpact.robot import Robot
+
+Control = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+
+# Dormand-Prince 5(4): nodes, stage matrix, 5th-order weights, error weights (5th - 4th)
+_C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0)
+_A = (
+    (),
+    (1 / 5,),
+    (3 / 40, 9 / 40),
+    (44 / 45, -56 / 15, 32 / 9),
+    (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+    (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
+    (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84),
+)
+_E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
+
+
+@dataclass
+class Step:
+    """One accepted step from t0 to t1, with what dense output needs."""
+
+    t0: float
+    t1: float
+    q0: np.ndarray
+    v0: np.ndarray
+    a0: np.ndarray
+    q1: np.ndarray
+    v1: np.ndarray
+    a1: np.ndarray
+    delta1: np.ndarray
+    ddelta1: np.ndarray
+
+    def state(self, t: float, model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
+        """(q, v) at t in [t0, t1] by cubic Hermite interpolation in the step's chart."""
+        h = self.t1 - self.t0
+        if h <= 0:
+            return self.q1.copy(), self.v1.copy()
+        s = (t - self.t0) / h
+        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+        delta = h10 * h * self.v0 + h01 * self.delta1 + h11 * h * self.ddelta1
+        v = h00 * self.v0 + h10 * h * self.a0 + h01 * self.v1 + h11 * h * self.a1
+        return pin.integrate(model, self.q0, delta), v
+
+
+class Flow:
+    """The vector field (q, v) -> (v, a) of a robot with optional torques and contacts.
+
+    Args:
+        robot: The robot.
+        control: Torques tau(t, q, v) (nv,) in [N m] / [N], or None for none.
+
+    Attributes:
+        aba_calls: Number of dynamics evaluations so far (ABA or constrained).
+    """
+
+    def __init__(self, robot: Robot, control: Control | None = None) -> None:
+        self.robot, self.model = robot, robot.model
+        self.data = robot.model.createData()
+        self.control = control
+        self.contacts: list[Contact] = []
+        self.anchors: list[pin.SE3] = []
+        self.aba_calls = 0
+        self._zero = np.zeros(robot.model.nv)
+        self._flat = robot.model.nq == robot.model.nv
+
+    # ------------------------------------------------------------ contacts
+    def set_contacts(self, contacts: Sequence[Contact], q: np.ndarray) -> None:
+        """Make ``contacts`` the active set, anchored where their frames are at q."""
+        self.contacts = list(contacts)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        self.anchors = [self.data.oMf[c.frame_id].copy() for c in self.contacts]
+
+    def contact_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Stacked Jacobian of the active contacts at q."""
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        return np.vstack([c.jacobian(self.data) for c in self.contacts])
+
+    # ------------------------------------------------------------ dynamics
+    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """a(t, q, v) (nv,); with contacts the forces are left in ``contact_forces``."""
+        self.aba_calls += 1
+        tau = self._zero if self.control is None else np.asarray(self.control(t, q, v), dtype=float)
+        if not self.contacts:
+            return pin.aba(self.model, self.data, q, v, tau)
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q, v, self._zero)
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J = np.vstack([c.jacobian(data) for c in self.contacts])
+        gamma = np.concatenate([c.drift(data) for c in self.contacts])
+        a = pin.forwardDynamics(model, data, q, v, tau, J, gamma, 0.0)
+        self.contact_forces = np.array(data.lambda_c)
+        return np.array(a)
+
+    def normal_forces(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Normal force [N] of each active contact with a normal axis (nan for the others)."""
+        self.acceleration(t, q, v)
+        out, i = [], 0
+        for c in self.contacts:
+            out.append(self.contact_forces[i + c.normal_axis] if c.normal_axis is not None else math.nan)
+            i += c.dim
+        return np.array(out)
+
+    def project(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Put (q, v) back on the contact constraints: Newton on positions, then the
+        mass-orthogonal velocity projection (a plastic impulse, ``pin.impulseDynamics``)."""
+        if not self.contacts:
+            return q, v
+        model, data = self.model, self.data
+        for _ in range(3):
+            pin.framesForwardKinematics(model, data, q)
+            r = np.concatenate([c.residual(data, a) for c, a in zip(self.contacts, self.anchors, strict=True)])
+            if float(np.abs(r).max()) < 1e-13:
+                break
+            J = self.contact_jacobian(q)
+            q = pin.integrate(model, q, -np.linalg.lstsq(J, r, rcond=None)[0])
+        J = self.contact_jacobian(q)
+        return q, np.array(pin.impulseDynamics(model, data, q, v, J, 0.0, 0.0))
+
+    # ------------------------------------------------------------ stepping
+    def step(
+        self, t: float, q: np.ndarray, v: np.ndarray, a: np.ndarray, h: float, rtol: float, atol: float
+    ) -> tuple[Step, float]:
+        """One Dormand-Prince step of size h from (t, q, v) with a = a(t, q, v).
+
+        Returns:
+            The step and its error norm (accept when <= 1).
+        """
+        model = self.model
+        kd, kv = [v], [a]
+        for i in range(1, 7):
+            row = _A[i]
+            dd = h * sum(c * k for c, k in zip(row, kd, strict=False) if c)
+            vi = v + h * sum(c * k for c, k in zip(row, kv, strict=False) if c)
+            qi = q + dd if self._flat else pin.integrate(model, q, dd)
+            kv.append(self.acceleration(t + _C[i] * h, qi, vi))
+            kd.append(vi if self._flat else pin.dDifference(model, q, qi, pin.ARG1) @ vi)
+        delta1, q1, v1 = dd, qi, vi
+        err_d = h * sum(e * k for e, k in zip(_E, kd, strict=True) if e)
+        err_v = h * sum(e * k for e, k in zip(_E, kv, strict=True) if e)
+        scale_d = atol + rtol * np.abs(delta1)
+        scale_v = atol + rtol * np.maximum(np.abs(v), np.abs(v1))
+        err = math.sqrt((float(np.sum((err_d / scale_d) ** 2)) + float(np.sum((err_v / scale_v) ** 2)))
+                        / (2 * len(v)))
+        return Step(t, t + h, q, v, a, q1, v1, kv[6], delta1, kd[6]), err
