@@ -79,6 +79,9 @@ CATALOG: dict[str, CatalogEntry] = {
              "finger_edu_description/srdf/finger_edu.srdf", _FIX, None),
         # ours, in robots/
         CatalogEntry("pendulum_cart", "pendulum_cart", None, _FIX, None, shipped=True),
+        CatalogEntry("compass_gait", "compass_gait", None, _FIX, None, shipped=True),
+        CatalogEntry("rimless_wheel", "rimless_wheel", None, _FIX, None, shipped=True),
+        CatalogEntry("five_link_biped", "five_link_biped", None, _FIX, None, shipped=True),
     )
 }
 

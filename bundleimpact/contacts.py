@@ -17,6 +17,8 @@ world-aligned; its z component is the normal force of a horizontal ground.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pinocchio as pin
 
@@ -34,24 +36,42 @@ class Contact:
         robot: The robot.
         frame: Frame name.
         kind: "point", "planar" (x and z only) or "flat".
-        normal_axis: Index (in the contact's rows) of the normal force used for
-            lift-off, or None for a contact that never releases. Default: the
-            world z row.
+        normal: The ground's unit normal (3,) in the world: the contact is
+            unilateral and lifts off when the normal force n . f reaches zero.
+            None for a contact that never releases.
 
     Raises:
         UnknownNameError: no such frame; lists the valid ones.
-        InvalidInputError: an unknown kind.
+        InvalidInputError: an unknown kind, or a normal with no component in the pinned rows.
     """
 
-    def __init__(self, robot: Robot, frame: str, kind: str = "point", *, normal_axis: int | None = -1) -> None:
+    def __init__(
+        self, robot: Robot, frame: str, kind: str = "point", *, normal: np.ndarray | None = (0.0, 0.0, 1.0)
+    ) -> None:
         if kind not in KINDS:
             raise InvalidInputError(f"contact kind must be one of {sorted(KINDS)}, got {kind!r}")
         self.robot, self.frame, self.kind = robot, frame, kind
         self.frame_id = robot.frame_id(frame)
         self.rows = KINDS[kind]
-        z_row = self.rows.index(2)
-        self.normal_axis = z_row if normal_axis == -1 else normal_axis
         self.dim = len(self.rows)
+        self.normal = None
+        self.normal_row = None
+        if normal is not None:
+            n = np.asarray(normal, dtype=float)
+            if n.shape != (3,) or not np.isfinite(n).all() or np.linalg.norm(n) == 0:
+                raise InvalidInputError(f"normal must be a finite non-zero 3-vector, got {normal}")
+            self.normal = n / np.linalg.norm(n)
+            row = np.zeros(self.dim)
+            for i, r in enumerate(self.rows):
+                if r < 3:
+                    row[i] = self.normal[r]
+            if np.linalg.norm(row) < 0.99:
+                raise InvalidInputError(f"the normal {self.normal} does not lie in the rows a {kind} contact pins")
+            self.normal_row = row
+
+    def normal_force(self, force: np.ndarray) -> float:
+        """n . f [N] from this contact's force components (dim,), nan if it has no normal."""
+        return math.nan if self.normal_row is None else float(self.normal_row @ force)
 
     def __repr__(self) -> str:
         return f"Contact({self.frame!r}, {self.kind!r})"

@@ -124,7 +124,7 @@ class Flow:
         self.acceleration(t, q, v)
         out, i = [], 0
         for c in self.contacts:
-            out.append(self.contact_forces[i + c.normal_axis] if c.normal_axis is not None else math.nan)
+            out.append(c.normal_force(self.contact_forces[i : i + c.dim]))
             i += c.dim
         return np.array(out)
 

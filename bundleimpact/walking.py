@@ -1,0 +1,307 @@
+r"""Passive walking: one step as a hybrid run, the Poincare return map, limit cycles and their stability.
+
+A walker stands on a slope of angle :math:`\gamma` (the plane through the
+origin with normal :math:`n = (\sin\gamma, 0, \cos\gamma)`, descending towards
++x). A step starts just after a foot strike with that foot pinned (a planar
+contact) and ends at the next strike, a plastic impact that pins the new foot
+and releases the old one.
+
+Two symmetries of the hybrid system are quotiented out of the return map:
+
+- **slope translation**: moving the walker along the slope's tangent
+  :math:`t = (\cos\gamma, 0, -\sin\gamma)` maps solutions to solutions (gravity
+  changes the potential by a constant, the slope is invariant), so every step
+  is started with its stance foot at the origin;
+- **leg swap / spoke relabelling**: exchanging the legs of a biped (or turning
+  a rimless wheel by one spoke) maps solutions to solutions, so every step is
+  started with the same foot (spoke) in stance.
+
+The return map P acts on the shape (q_s, v_s): the joint coordinates and rates
+other than the sagittal base (x, z), which the stance contact determines.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from bundleimpact.contacts import Contact
+from bundleimpact.errors import BundleImpactError, InvalidInputError
+from bundleimpact.guards import FrameGuard
+from bundleimpact.impacts import ContactImpact
+from bundleimpact.robot import Robot
+from bundleimpact.simulate import Reset, SimulationResult, simulate
+
+
+def slope_frame(slope: float) -> tuple[np.ndarray, np.ndarray]:
+    """(normal, downhill tangent) of a slope of ``slope`` [rad] descending towards +x."""
+    return np.array([math.sin(slope), 0.0, math.cos(slope)]), np.array([math.cos(slope), 0.0, -math.sin(slope)])
+
+
+@dataclass(frozen=True)
+class WalkerSpec:
+    """How a sagittal walker's feet and symmetries are named.
+
+    Attributes:
+        feet: The contact frames; ``feet[0]`` is in stance at the section.
+        swap: For a biped, pairs of joints exchanged by the leg swap.
+        spoke_joint: For a rimless wheel, the joint turned by one spoke per step.
+        clearance: A foot strikes only once it is this far [m] ahead of the stance
+            foot along the slope (rigid legs scuff the ground at mid-stance).
+    """
+
+    feet: tuple[str, ...]
+    swap: tuple[tuple[str, str], ...] = ()
+    spoke_joint: str | None = None
+    clearance: float = 0.05
+
+
+WALKERS: dict[str, WalkerSpec] = {
+    "compass_gait": WalkerSpec(("left_foot", "right_foot"), swap=(("left_hip", "right_hip"),)),
+    "five_link_biped": WalkerSpec(("left_foot", "right_foot"),
+                                  swap=(("left_hip", "right_hip"), ("left_knee", "right_knee"))),
+}
+
+
+def walker_spec(robot: Robot) -> WalkerSpec:
+    """The `WalkerSpec` of a shipped walker (the rimless wheel's from its spoke frames).
+
+    Raises:
+        InvalidInputError: the robot is not a known sagittal walker.
+    """
+    if robot.name in WALKERS:
+        return WALKERS[robot.name]
+    spokes = tuple(f for f in robot.frame_names if f.startswith("spoke") and f[5:].isdigit())
+    if robot.name == "rimless_wheel" and spokes:
+        return WalkerSpec(spokes, spoke_joint="pitch", clearance=0.0)
+    raise InvalidInputError(f"{robot.name} is not a sagittal walker; walkers: {sorted(WALKERS) + ['rimless_wheel']}")
+
+
+class Walker:
+    """A sagittal walker on a slope: one-step simulation and the quotient return map.
+
+    Args:
+        robot: A walker with a sagittal base (joints ``x`` and ``z``).
+        slope: Slope angle in [rad].
+        spec: Its `WalkerSpec` (by default from the robot's name).
+        rtol: Integrator relative tolerance.
+        atol: Integrator absolute tolerance.
+    """
+
+    def __init__(self, robot: Robot, slope: float, spec: WalkerSpec | None = None, *,
+                 rtol: float = 1e-11, atol: float = 1e-11) -> None:
+        if not (isinstance(slope, int | float) and math.isfinite(slope) and abs(slope) < math.pi / 4):
+            raise InvalidInputError(f"slope must be an angle in [rad] below pi/4, got {slope!r}")
+        self.robot, self.slope, self.spec = robot, float(slope), spec or walker_spec(robot)
+        self.normal, self.tangent = slope_frame(self.slope)
+        model = robot.model
+        self.base_v = [model.joints[robot.joint_id(n)].idx_v for n in ("x", "z")]
+        self.base_q = [model.joints[robot.joint_id(n)].idx_q for n in ("x", "z")]
+        self.shape_v = [i for i in range(model.nv) if i not in self.base_v]
+        self.shape_q = [i for i in range(model.nq) if i not in self.base_q]
+        self.contacts = {f: Contact(robot, f, "planar", normal=self.normal) for f in self.spec.feet}
+        self.rtol, self.atol = rtol, atol
+        self._data = model.createData()
+        self.guard_feet: dict[str, str] = {}
+        self._spoke_turn = self._spoke_direction() if self.spec.spoke_joint else 0.0
+
+    # --------------------------------------------------------------- geometry
+    def foot(self, q: np.ndarray, frame: str) -> np.ndarray:
+        """World position of a foot (3,) [m]."""
+        pin.framesForwardKinematics(self.robot.model, self._data, q)
+        return self._data.oMf[self.robot.frame_id(frame)].translation.copy()
+
+    def lift(self, shape: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Full (q, v) from the shape (q_s, v_s) with ``feet[0]`` pinned at the origin."""
+        nqs = len(self.shape_q)
+        q = np.zeros(self.robot.model.nq)
+        q[self.shape_q] = shape[:nqs]
+        p = self.foot(q, self.spec.feet[0])
+        q[self.base_q] -= p[[0, 2]]
+        v = np.zeros(self.robot.model.nv)
+        v[self.shape_v] = shape[nqs:]
+        J = self._foot_jacobian(q, self.spec.feet[0])
+        v[self.base_v] = -np.linalg.solve(J[:, self.base_v], J[:, self.shape_v] @ v[self.shape_v])
+        return q, v
+
+    def reduce(self, q: np.ndarray, v: np.ndarray, stance: str) -> np.ndarray:
+        """The shape of (q, v) after the symmetries map ``stance`` to ``feet[0]`` (slope translation implied)."""
+        q, v = q.copy(), v.copy()
+        model = self.robot.model
+        if self.spec.swap and stance != self.spec.feet[0]:
+            for a, b in self.spec.swap:
+                ja, jb = model.joints[self.robot.joint_id(a)], model.joints[self.robot.joint_id(b)]
+                q[ja.idx_q], q[jb.idx_q] = q[jb.idx_q], q[ja.idx_q]
+                v[ja.idx_v], v[jb.idx_v] = v[jb.idx_v], v[ja.idx_v]
+        if self.spec.spoke_joint:
+            k = self.spec.feet.index(stance)
+            q[model.joints[self.robot.joint_id(self.spec.spoke_joint)].idx_q] += self._spoke_turn * k
+        return np.concatenate([q[self.shape_q], v[self.shape_v]])
+
+    def _foot_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray:
+        model, data = self.robot.model, self._data
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        return self.contacts[frame].jacobian(data)
+
+    def _spoke_direction(self) -> float:
+        """The turn of the spoke joint that brings spoke k to where spoke k+1 was (one spoke)."""
+        model, n = self.robot.model, len(self.spec.feet)
+        iq = model.joints[self.robot.joint_id(self.spec.spoke_joint)].idx_q
+        q = np.zeros(model.nq)
+        target = self.foot(q, self.spec.feet[1])
+        for turn in (2 * math.pi / n, -2 * math.pi / n):
+            q2 = q.copy()
+            q2[iq] += turn
+            if np.linalg.norm(self.foot(q2, self.spec.feet[0]) - target) < 1e-9:
+                return -turn
+        raise InvalidInputError("spoke frames are not evenly spaced about the spoke joint")
+
+    # --------------------------------------------------------------- one step
+    def resets(self, stance: str) -> list[Reset]:
+        """A plastic strike for every other foot, armed once it is ``clearance`` ahead of ``stance``."""
+        out = []
+        for f in self.spec.feet:
+            if f == stance:
+                continue
+            guard = FrameGuard(self.robot, f, self.normal, 0.0)
+            self.guard_feet[guard.name] = f
+
+            def when(q: np.ndarray, frames: tuple[str, ...], f: str = f) -> bool:
+                ahead = self.tangent @ (self.foot(q, f) - self.foot(q, frames[0] if frames else stance))
+                return f not in frames and ahead > self.spec.clearance
+
+            out.append(Reset(guard, ContactImpact(self.robot, [self.contacts[f]]), contacts=[self.contacts[f]],
+                             when=when, terminal=True))
+        return out
+
+    def step(self, q: np.ndarray, v: np.ndarray, stance: str, *, t_max: float = 10.0,
+             control: Callable | None = None) -> SimulationResult:
+        """Simulate from (q, v) with ``stance`` pinned until the next foot strike (or t_max)."""
+        return simulate(self.robot, q, v, t_final=t_max, contacts=[self.contacts[stance]],
+                        guards=self.resets(stance), control=control, rtol=self.rtol, atol=self.atol)
+
+    def return_map(self, shape: np.ndarray) -> tuple[np.ndarray, SimulationResult]:
+        """P(shape) and the step's run.
+
+        Raises:
+            BundleImpactError: the step did not end with a foot strike (fall, lift-off, timeout).
+        """
+        q, v = self.lift(shape)
+        run = self.step(q, v, self.spec.feet[0])
+        strikes = run.impacts
+        if run.status != "finished" or not strikes or any(e.kind == "lift-off" for e in run.events):
+            raise BundleImpactError(f"the step did not end in a foot strike: {run.status}: {run.message}")
+        return self.reduce(run.q[-1], run.v[-1], self.guard_feet[strikes[-1].name]), run
+
+
+@dataclass(frozen=True)
+class LimitCycle:
+    """A periodic gait (a fixed point of the quotient return map).
+
+    Attributes:
+        robot: The walker's name.
+        slope: Slope [rad].
+        fixed_point: Shape (q_s, v_s) just after a strike, stance foot ``feet[0]`` at the origin.
+        multipliers: Floquet multipliers (eigenvalues of DP at the fixed point), by decreasing modulus.
+        period: Step duration [s].
+        step_length: Distance between the feet at the strike, along the slope [m].
+        speed: step_length / period [m/s].
+        energy_loss: Kinetic energy lost in the strike [J] (equal to the potential energy
+            released by one step on the cycle).
+        residual: |P(x*) - x*| at the returned point.
+        iterations: Newton iterations used.
+        run: The simulation of one step of the cycle.
+    """
+
+    robot: str
+    slope: float
+    fixed_point: np.ndarray
+    multipliers: np.ndarray
+    period: float
+    step_length: float
+    speed: float
+    energy_loss: float
+    residual: float
+    iterations: int
+    run: SimulationResult
+
+    @property
+    def stable(self) -> bool:
+        """All multipliers strictly inside the unit circle."""
+        return bool(np.abs(self.multipliers).max() < 1.0)
+
+
+def find_limit_cycle(
+    robot: Robot,
+    *,
+    slope: float,
+    guess: np.ndarray | None = None,
+    tol: float = 1e-10,
+    max_iter: int = 25,
+    fd_step: float = 1e-6,
+    rtol: float = 1e-11,
+    atol: float = 1e-11,
+) -> LimitCycle:
+    """A passive gait on a slope: Newton's method on the quotient return map, with its Floquet multipliers.
+
+    Args:
+        robot: A sagittal walker (``compass_gait``, ``rimless_wheel``).
+        slope: Slope angle [rad].
+        guess: Initial shape (q_s, v_s) after a strike; by default from `default_guess`.
+        tol: Newton stops when |P(x) - x| < tol.
+        max_iter: Newton iteration cap.
+        fd_step: Central-difference step of the Jacobian DP.
+        rtol: Integrator relative tolerance.
+        atol: Integrator absolute tolerance.
+
+    Raises:
+        BundleImpactError: no gait found from the guess (the walker falls, or Newton does not converge).
+    """
+    walker = Walker(robot, slope, rtol=rtol, atol=atol)
+    x = np.array(default_guess(robot, slope) if guess is None else guess, dtype=float)
+    n = len(x)
+    for it in range(1, max_iter + 1):
+        px, _ = walker.return_map(x)
+        r = px - x
+        if np.linalg.norm(r) < tol:
+            break
+        D = _jacobian(walker, x, fd_step)
+        x = x - np.linalg.solve(D - np.eye(n), r)
+    else:
+        raise BundleImpactError(
+            f"Newton did not converge in {max_iter} iterations (|P(x) - x| = {np.linalg.norm(r):.2e})"
+        )
+    px, run = walker.return_map(x)
+    D = _jacobian(walker, x, fd_step)
+    mult = np.linalg.eigvals(D)
+    mult = mult[np.argsort(-np.abs(mult))]
+    strike = run.impacts[-1]
+    M = robot.mass_matrix(strike.q)
+    loss = 0.5 * strike.v_minus @ M @ strike.v_minus - 0.5 * strike.v_plus @ M @ strike.v_plus
+    new_foot = walker.guard_feet[strike.name]
+    length = float(walker.tangent @ (walker.foot(strike.q, new_foot) - walker.foot(strike.q, walker.spec.feet[0])))
+    period = run.t_final
+    return LimitCycle(robot.name, float(slope), x, mult, period, length, length / period, float(loss),
+                      float(np.linalg.norm(px - x)), it, run)
+
+
+def _jacobian(walker: Walker, x: np.ndarray, eps: float) -> np.ndarray:
+    n = len(x)
+    D = np.empty((n, n))
+    for i in range(n):
+        e = np.zeros(n)
+        e[i] = eps
+        D[:, i] = (walker.return_map(x + e)[0] - walker.return_map(x - e)[0]) / (2 * eps)
+    return D
+
+
+def default_guess(robot: Robot, slope: float) -> np.ndarray:
+    """A starting shape for Newton: closed forms for the rimless wheel, a tabulated gait for the compass gait."""
+    if robot.name == "compass_gait":
+        return np.array([0.2187 - (slope - math.radians(3.0)), -0.3234 - (slope - math.radians(3.0)), -1.09, -0.38])
+    raise InvalidInputError(f"no default guess for {robot.name}: pass guess=")
