@@ -2,6 +2,7 @@
 
 from bundleimpact.bundle import Bundle
 from bundleimpact.classify import Classification, classify
+from bundleimpact.contacts import Contact
 from bundleimpact.errors import (
     BundleImpactError,
     GuardError,
@@ -15,7 +16,17 @@ from bundleimpact.groups import FreeFlyerGroup, JointGroup, SymmetryGroup
 from bundleimpact.guards import ComGuard, FrameGuard, FunctionGuard, Guard, JointGuard
 from bundleimpact.impacts import ContactImpact, ElasticImpact, ImpactMap, ImpactOutcome
 from bundleimpact.robot import Robot, available_robots, load
+from bundleimpact.simulate import ImpactEvent, Reset, SimulationResult, simulate
 from bundleimpact.symmetries import SymmetryAlgebra, find_symmetries
+from bundleimpact.walking import (
+    GaitSweep,
+    LimitCycle,
+    RimlessWheelSteadyState,
+    Walker,
+    find_limit_cycle,
+    rimless_wheel_steady_state,
+    slope_sweep,
+)
 
 __version__ = "0.1.0"
 
@@ -24,28 +35,40 @@ __all__ = [
     "BundleImpactError",
     "Classification",
     "ComGuard",
+    "Contact",
     "ContactImpact",
     "ElasticImpact",
     "FrameGuard",
     "FreeFlyerGroup",
     "FunctionGuard",
+    "GaitSweep",
     "Guard",
     "GuardError",
+    "ImpactEvent",
     "ImpactMap",
     "ImpactOutcome",
     "InvalidInputError",
     "JointGroup",
     "JointGuard",
+    "LimitCycle",
     "NotASymmetryError",
     "NotASymmetryWarning",
+    "Reset",
+    "RimlessWheelSteadyState",
     "Robot",
+    "SimulationResult",
     "SingularLockedInertiaError",
     "SymmetryAlgebra",
     "SymmetryGroup",
     "UnknownNameError",
+    "Walker",
     "__version__",
     "available_robots",
     "classify",
+    "find_limit_cycle",
     "find_symmetries",
     "load",
+    "rimless_wheel_steady_state",
+    "simulate",
+    "slope_sweep",
 ]

@@ -24,6 +24,7 @@ import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
 from bundleimpact import invariance
+from bundleimpact.centroidal import CentroidalKernel
 from bundleimpact.errors import (
     InvalidInputError,
     NotASymmetryError,
@@ -82,8 +83,7 @@ class Bundle:
         B = group.base_basis
         self._ff = group.is_free_flyer
         self._full_se3 = self._ff and B.shape == (6, 6) and np.array_equal(B, np.eye(6))
-        self._B, self._BT = B, np.ascontiguousarray(B.T)
-        self._oMc = pin.SE3.Identity()
+        self._kernel = CentroidalKernel(robot.model, B) if self._ff else None
         rng = np.random.default_rng(seed)
         qs = [np.array(robot.q0)] + [robot.random_configuration(rng) for _ in range(samples)]
         self.kinetic_residual, self.potential_residual = invariance.residuals(robot, qs, group.generators)
@@ -143,11 +143,15 @@ class Bundle:
             )
         return x
 
-    def _centroidal(self, q: np.ndarray, v: np.ndarray) -> pin.Inertia:
-        """ccrba at (q, v); returns the composite inertia at the world origin."""
-        pin.ccrba(self.model, self.data, q, v)
-        self._oMc.translation = self.data.com[0]
-        return self._oMc.act(self.data.Ig)
+    def _fast(self, method: str, *args: np.ndarray) -> np.ndarray:
+        """Run a centroidal kernel; on a pinocchio argument error or a non-finite result, say which input is bad."""
+        try:
+            return getattr(self._kernel, method)(*args)
+        except (TypeError, ValueError) as exc:
+            checked = [self.robot.check_q(args[0])] + ([self.robot.check_v(args[1])] if len(args) > 1 else [])
+            if isinstance(exc, InvalidInputError):
+                raise
+            return getattr(self._kernel, method)(*checked)  # lists and other array-likes, now converted
 
     # ----------------------------------------------------------------- maths
     def generators(self, q: np.ndarray) -> np.ndarray:
@@ -167,8 +171,7 @@ class Bundle:
         """
         q = self._q(q)
         if self._ff:
-            I = self._centroidal(q, self._zero_v).matrix()
-            I = I if self._full_se3 else self._BT @ I @ self._B
+            I = self._fast("locked_inertia", q)
         else:
             X = self.group.generators(q)
             I = X.T @ self.mass_matrix(q) @ X
@@ -182,16 +185,11 @@ class Bundle:
 
     def momentum(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         r"""Momentum map :math:`J(q, v) = \Xi^T M v` (k,): for SE(3), [linear; angular] momentum at the origin."""
-        q, v = self._q(q), self._v(v)
         if self._ff:
-            pin.computeCentroidalMomentum(self.model, self.data, q, v)
-            self._oMc.translation = self.data.com[0]
-            J = self._oMc.act(self.data.hg).vector
-            J = J if self._full_se3 else self._BT @ J
-        else:
-            X = self.group.generators(q)
-            J = X.T @ (self.mass_matrix(q) @ v)
-        return self._finite(J, q, v)
+            return self._finite(self._fast("momentum", q, v), q, v)
+        q, v = self._q(q), self._v(v)
+        X = self.group.generators(q)
+        return self._finite(X.T @ (self.mass_matrix(q) @ v), q, v)
 
     def connection(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         r"""Mechanical connection :math:`\mathcal{A}(q)v = \mathbb{I}^{-1} J` (k,), an element of the Lie algebra.
@@ -201,20 +199,15 @@ class Bundle:
         Raises:
             SingularLockedInertiaError: the action is not free at q.
         """
-        q, v = self._q(q), self._v(v)
         if self._ff:
-            I = self._centroidal(q, v)
-            J = self._oMc.act(self.data.hg).vector
-            if self._full_se3:
-                out = I.inverse() @ J
-            else:
-                out = self._solve(self._BT @ I.matrix() @ self._B, self._BT @ J, q)
-        else:
-            X = self.group.generators(q)
-            M = self.mass_matrix(q)
-            MX = M @ X
-            out = self._solve(X.T @ MX, MX.T @ v, q)
-        return self._finite(out, q, v)
+            try:
+                return self._kernel.connection(q, v)
+            except (TypeError, ValueError):
+                return self._fast("connection", q, v)
+        q, v = self._q(q), self._v(v)
+        X = self.group.generators(q)
+        MX = self.mass_matrix(q) @ X
+        return self._finite(self._solve(X.T @ MX, MX.T @ v, q), q, v)
 
     def connection_form(self, q: np.ndarray) -> np.ndarray:
         r"""Matrix of the connection one-form :math:`\mathcal{A}(q) = \mathbb{I}^{-1}\Xi^T M` (k, nv).
@@ -222,19 +215,15 @@ class Bundle:
         Raises:
             SingularLockedInertiaError: the action is not free at q.
         """
-        q = self._q(q)
         if self._ff:
-            I = self._centroidal(q, self._zero_v)
-            Ag = self._oMc.dualAction @ self.data.Ag
-            if self._full_se3:
-                out = I.inverse() @ Ag
-            else:
-                out = self._solve(self._BT @ I.matrix() @ self._B, self._BT @ Ag, q)
-        else:
-            X = self.group.generators(q)
-            MX = self.mass_matrix(q) @ X
-            out = self._solve(X.T @ MX, np.ascontiguousarray(MX.T), q)
-        return self._finite(out, q)
+            try:
+                return self._kernel.connection_form(q)
+            except (TypeError, ValueError):
+                return self._fast("connection_form", q)
+        q = self._q(q)
+        X = self.group.generators(q)
+        MX = self.mass_matrix(q) @ X
+        return self._finite(self._solve(X.T @ MX, np.ascontiguousarray(MX.T), q), q)
 
     def vertical(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         r"""Vertical part :math:`\Xi\,\mathcal{A}v` of v (nv,): the locked motion."""

@@ -91,10 +91,12 @@ class Flow:
 
     # ------------------------------------------------------------ contacts
     def set_contacts(self, contacts: Sequence[Contact], q: np.ndarray) -> None:
-        """Make ``contacts`` the active set, anchored where their frames are at q."""
+        """Make ``contacts`` the active set: contacts already active keep their anchors, new ones are
+        anchored where their frames are at q."""
+        old = {c.frame: a for c, a in zip(self.contacts, self.anchors, strict=True)}
         self.contacts = list(contacts)
         pin.framesForwardKinematics(self.model, self.data, q)
-        self.anchors = [self.data.oMf[c.frame_id].copy() for c in self.contacts]
+        self.anchors = [old.get(c.frame, self.data.oMf[c.frame_id]).copy() for c in self.contacts]
 
     def contact_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Stacked Jacobian of the active contacts at q."""

@@ -28,7 +28,7 @@ from bundleimpact.contacts import Contact
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.flow import Control, Flow, Step
 from bundleimpact.guards import Guard
-from bundleimpact.impacts import ElasticImpact, ImpactMap
+from bundleimpact.impacts import ContactImpact, ElasticImpact, ImpactMap
 from bundleimpact.robot import Robot
 
 
@@ -38,8 +38,12 @@ class Reset:
 
     Attributes:
         guard: The surface h(q) = 0, reached from h > 0.
-        impact: The impact map; the elastic corner-condition map of ``guard`` if None.
-        contacts: The active contact set after the impact (None: unchanged).
+        impact: The impact map. By default: when contacts are added, a plastic
+            `ContactImpact` (restitution ``restitution``) over the contact set
+            after the reset; otherwise the elastic corner-condition map of ``guard``.
+        add: Contacts made at the impact (a foot strike), anchored where they are.
+        remove: Frames whose contacts are released at the impact (the old stance foot).
+        restitution: Restitution of the default contact impact.
         when: Optional predicate (q, active contact frames) -> bool: the guard only
             fires while it holds (a swing foot ahead of the stance foot, say).
         terminal: Stop the simulation after this reset.
@@ -47,15 +51,40 @@ class Reset:
 
     guard: Guard
     impact: ImpactMap | None = None
-    contacts: Sequence[Contact] | None = None
+    add: Sequence[Contact] = ()
+    remove: Sequence[str] = ()
+    restitution: float = 0.0
     when: Callable[[np.ndarray, tuple[str, ...]], bool] | None = None
     terminal: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.guard, Guard):
             raise InvalidInputError(f"Reset needs a Guard, got {type(self.guard).__name__}")
-        if self.impact is None:
+        if self.impact is None and not self.add:
             self.impact = ElasticImpact(self.guard)
+        self._impacts: dict[tuple[str, ...], ContactImpact] = {}
+
+    def enabled(self, q: np.ndarray, frames: tuple[str, ...]) -> bool:
+        """Whether the guard can fire: ``when`` holds, and the contacts it would make are not all made."""
+        if self.add and all(c.frame in frames for c in self.add):
+            return False
+        return self.when is None or bool(self.when(q, frames))
+
+    def contacts_after(self, active: Sequence[Contact]) -> list[Contact]:
+        """The contact set after this reset, given the active one."""
+        added = {c.frame for c in self.add}
+        kept = [c for c in active if c.frame not in set(self.remove) and c.frame not in added]
+        return kept + list(self.add)
+
+    def impact_map(self, active: Sequence[Contact]) -> ImpactMap:
+        """The impact map to apply with ``active`` contacts before the reset."""
+        if self.impact is not None:
+            return self.impact
+        after = self.contacts_after(active)
+        key = tuple(c.frame for c in after)
+        if key not in self._impacts:
+            self._impacts[key] = ContactImpact(self.guard.robot, after, restitution=self.restitution)
+        return self._impacts[key]
 
 
 @dataclass(frozen=True)
@@ -226,7 +255,7 @@ def simulate(
     for r in resets:
         if r.guard.robot is not robot:
             raise InvalidInputError(f"guard {r.guard.name!r} belongs to another robot")
-        if (r.when is None or r.when(q, frames)) and r.guard.value(q) < -1e-9:
+        if r.enabled(q, frames) and r.guard.value(q) < -1e-9:
             raise InvalidInputError(f"initial state is inside guard {r.guard.name!r}: h(q0) = {r.guard.value(q):.3e}")
     flow = Flow(robot, control)
     flow.set_contacts(contacts, q)
@@ -242,14 +271,9 @@ class _Run:
         self.robot, self.flow, self.resets, self.bundle = robot, flow, resets, bundle
         self.rtol, self.atol, self.event_tol, self.grazing_tol = rtol, atol, event_tol, grazing_tol
         self.armed = [True] * len(resets)
-        self.penetrated = -1
+        self.penetrated = self.last_fired = -1
         self.ts, self.qs, self.vs, self.steps, self.events = [], [], [], [], []
         self.fire_times: dict[int, list[float]] = {}
-
-    def _active(self, i: int, q: np.ndarray) -> bool:
-        r = self.resets[i]
-        frames = tuple(c.frame for c in self.flow.contacts)
-        return self.armed[i] and (r.when is None or bool(r.when(q, frames)))
 
     def _record(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         self.ts.append(t)
@@ -313,7 +337,8 @@ class _Run:
                 stop = self._impact(index, t, q, v)
                 if stop is not None:
                     return stop
-                v = self.vs[-1]
+                q, v = self.qs[-1], self.vs[-1]
+                index = self.last_fired
                 n_impacts += 1
                 zeno = self._zeno(index, zeno_window)
                 if zeno is not None:
@@ -339,14 +364,15 @@ class _Run:
         h = step.t1 - step.t0
         fractions = (0.0, 0.25, 0.5, 0.75, 1.0)
         states = [step.q0] + [step.state(step.t0 + f * h, flow.model)[0] for f in fractions[1:-1]] + [step.q1]
+        frames = tuple(c.frame for c in flow.contacts)
         for i, r in enumerate(self.resets):
-            if r.when is not None and not r.when(step.q0, tuple(c.frame for c in flow.contacts)):
+            if not r.enabled(step.q0, frames):
                 continue
             values = [r.guard.value(x) for x in states]
-            positive_seen = self.armed[i] and values[0] > 0.0
+            positive_seen = self.armed[i] and values[0] >= 0.0
             bracket = None
             for k in range(1, len(values)):
-                if positive_seen and values[k] <= 0.0:
+                if positive_seen and values[k] < 0.0:
                     bracket = (fractions[k - 1] * h, fractions[k] * h)
                     break
                 positive_seen = positive_seen or values[k] > 0.0
@@ -359,7 +385,7 @@ class _Run:
             def g(tau, r=r):  # noqa: ANN001, ANN202
                 return r.guard.value(flow.step(step.t0, step.q0, step.v0, step.a0, tau, self.rtol, self.atol)[0].q1)
 
-            tau = self._root(g, *bracket)
+            tau = self._root(g, *bracket, values[0])
             if tau is not None and (best is None or tau < best[0]):
                 best = (tau, "impact", i)
         if flow.contacts and len(forces1):
@@ -372,36 +398,52 @@ class _Run:
                     s = flow.step(step.t0, step.q0, step.v0, step.a0, tau, self.rtol, self.atol)[0]
                     return flow.normal_forces(s.t1, s.q1, s.v1)[j]
 
-                tau = self._root(g, 0.0, h)
+                tau = self._root(g, 0.0, h, f0)
                 if tau is not None and (best is None or tau < best[0]):
                     best = (tau, "lift-off", j)
         return best
 
-    def _root(self, g: Callable[[float], float], lo: float, hi: float) -> float | None:
-        """The first crossing of g from > 0 to <= 0 in (lo, hi], on re-integrated steps, or None."""
+    def _root(self, g: Callable[[float], float], lo: float, hi: float, g0: float) -> float | None:
+        """The first crossing of g from >= 0 to < 0 in [lo, hi], on re-integrated steps, or None.
+
+        ``g0`` is g at the step start (lo = 0), known without re-integrating.
+        """
         g_hi = g(hi)
-        if g_hi > 0.0:
+        if g_hi >= 0.0:
             return None
-        g_lo = g(lo) if lo > 0.0 else 1.0
+        g_lo = g(lo) if lo > 0.0 else g0
         if g_lo <= 0.0:
             return lo
         tau = brentq(g, lo, hi, xtol=self.event_tol, rtol=4 * np.finfo(float).eps, maxiter=200)
         return tau if g(tau) <= 0.0 else min(hi, tau + self.event_tol)
 
     def _impact(self, i: int, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult | None:
-        r = self.resets[i]
-        dh = r.guard.gradient(q)
-        rate = float(dh @ v)
-        if abs(rate) <= self.grazing_tol * (float(np.linalg.norm(dh)) * float(np.linalg.norm(v)) + 1e-300):
-            return self._result("grazing", f"grazing contact with {r.guard.name!r} at t = {t:.9g} s "
-                                f"(dh v = {rate:.2e}): not bounced")
-        out = r.impact.apply(q, v)
-        self.armed[i] = False
-        self.fire_times.setdefault(i, []).append(t)
-        self._log("impact", r.guard.name, t, q, v, out.v_plus, out.impulse)
-        if r.contacts is not None:
-            self.flow.set_contacts(r.contacts, q)
-        q2, v2 = self.flow.project(q, out.v_plus)
+        """Apply reset i at (t, q, v-), then every other armed guard struck at the same instant."""
+        pending, v_now = [i], v
+        while pending:
+            j = pending.pop(0)
+            r = self.resets[j]
+            dh = r.guard.gradient(q)
+            rate = float(dh @ v_now)
+            scale = float(np.linalg.norm(dh)) * float(np.linalg.norm(v_now)) + 1e-300
+            if abs(rate) <= self.grazing_tol * scale:
+                return self._result("grazing", f"grazing contact with {r.guard.name!r} at t = {t:.9g} s "
+                                    f"(dh v = {rate:.2e}): not bounced")
+            out = r.impact_map(self.flow.contacts).apply(q, v_now)
+            self.armed[j] = False
+            self.fire_times.setdefault(j, []).append(t)
+            self._log("impact", r.guard.name, t, q, v_now, out.v_plus, out.impulse)
+            if r.add or r.remove:
+                self.flow.set_contacts(r.contacts_after(self.flow.contacts), q)
+            v_now = out.v_plus
+            frames = tuple(c.frame for c in self.flow.contacts)
+            for k, other in enumerate(self.resets):  # simultaneous strikes: on S and still approaching
+                if k in pending or not self.armed[k] or not other.enabled(q, frames):
+                    continue
+                if abs(other.guard.value(q)) <= 1e-9 and float(other.guard.gradient(q) @ v_now) < 0.0:
+                    pending.append(k)
+            self.last_fired = j
+        q2, v2 = self.flow.project(q, v_now)
         self.qs[-1], self.vs[-1] = q2, v2
         self._record(t, q2, v2)
         return None

@@ -32,7 +32,6 @@ import pinocchio as pin
 from bundleimpact.contacts import Contact
 from bundleimpact.errors import BundleImpactError, InvalidInputError
 from bundleimpact.guards import FrameGuard
-from bundleimpact.impacts import ContactImpact
 from bundleimpact.robot import Robot
 from bundleimpact.simulate import Reset, SimulationResult, simulate
 
@@ -107,7 +106,6 @@ class Walker:
         self.rtol, self.atol = rtol, atol
         self._data = model.createData()
         self.guard_feet: dict[str, str] = {}
-        self._spoke_turn = self._spoke_direction() if self.spec.spoke_joint else 0.0
 
     # --------------------------------------------------------------- geometry
     def foot(self, q: np.ndarray, frame: str) -> np.ndarray:
@@ -137,9 +135,18 @@ class Walker:
                 ja, jb = model.joints[self.robot.joint_id(a)], model.joints[self.robot.joint_id(b)]
                 q[ja.idx_q], q[jb.idx_q] = q[jb.idx_q], q[ja.idx_q]
                 v[ja.idx_v], v[jb.idx_v] = v[jb.idx_v], v[ja.idx_v]
-        if self.spec.spoke_joint:
-            k = self.spec.feet.index(stance)
-            q[model.joints[self.robot.joint_id(self.spec.spoke_joint)].idx_q] += self._spoke_turn * k
+        if self.spec.spoke_joint and stance != self.spec.feet[0]:
+            # turn the wheel by whole spokes so that feet[0] lies where ``stance`` is (the least such turn)
+            iq = model.joints[self.robot.joint_id(self.spec.spoke_joint)].idx_q
+            n, target = len(self.spec.feet), self.foot(q, stance)
+            best = None
+            for m in range(-(n // 2), n - n // 2):
+                trial = q.copy()
+                trial[iq] += 2 * math.pi * m / n
+                miss = float(np.linalg.norm(self.foot(trial, self.spec.feet[0]) - target))
+                if best is None or miss < best[0]:
+                    best = (miss, trial)
+            q = best[1]
         return np.concatenate([q[self.shape_q], v[self.shape_v]])
 
     def _foot_jacobian(self, q: np.ndarray, frame: str) -> np.ndarray:
@@ -147,19 +154,6 @@ class Walker:
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
         return self.contacts[frame].jacobian(data)
-
-    def _spoke_direction(self) -> float:
-        """The turn of the spoke joint that brings spoke k to where spoke k+1 was (one spoke)."""
-        model, n = self.robot.model, len(self.spec.feet)
-        iq = model.joints[self.robot.joint_id(self.spec.spoke_joint)].idx_q
-        q = np.zeros(model.nq)
-        target = self.foot(q, self.spec.feet[1])
-        for turn in (2 * math.pi / n, -2 * math.pi / n):
-            q2 = q.copy()
-            q2[iq] += turn
-            if np.linalg.norm(self.foot(q2, self.spec.feet[0]) - target) < 1e-9:
-                return -turn
-        raise InvalidInputError("spoke frames are not evenly spaced about the spoke joint")
 
     # --------------------------------------------------------------- one step
     def resets(self, stance: str) -> list[Reset]:
@@ -175,8 +169,7 @@ class Walker:
                 ahead = self.tangent @ (self.foot(q, f) - self.foot(q, frames[0] if frames else stance))
                 return f not in frames and ahead > self.spec.clearance
 
-            out.append(Reset(guard, ContactImpact(self.robot, [self.contacts[f]]), contacts=[self.contacts[f]],
-                             when=when, terminal=True))
+            out.append(Reset(guard, add=[self.contacts[f]], remove=[stance], when=when, terminal=True))
         return out
 
     def step(self, q: np.ndarray, v: np.ndarray, stance: str, *, t_max: float = 10.0,
@@ -264,19 +257,7 @@ def find_limit_cycle(
     """
     walker = Walker(robot, slope, rtol=rtol, atol=atol)
     x = np.array(default_guess(robot, slope) if guess is None else guess, dtype=float)
-    n = len(x)
-    for it in range(1, max_iter + 1):
-        px, _ = walker.return_map(x)
-        r = px - x
-        if np.linalg.norm(r) < tol:
-            break
-        D = _jacobian(walker, x, fd_step)
-        x = x - np.linalg.solve(D - np.eye(n), r)
-    else:
-        raise BundleImpactError(
-            f"Newton did not converge in {max_iter} iterations (|P(x) - x| = {np.linalg.norm(r):.2e})"
-        )
-    px, run = walker.return_map(x)
+    x, px, run, it = _fixed_point(walker, x, tol, max_iter, fd_step)
     D = _jacobian(walker, x, fd_step)
     mult = np.linalg.eigvals(D)
     mult = mult[np.argsort(-np.abs(mult))]
@@ -290,6 +271,28 @@ def find_limit_cycle(
                       float(np.linalg.norm(px - x)), it, run)
 
 
+def _fixed_point(walker: Walker, x: np.ndarray, tol: float, max_iter: int, fd_step: float):  # noqa: ANN202
+    """Quasi-Newton on F(x) = P(x) - x: a central-difference Jacobian first, then Broyden's updates."""
+    n = len(x)
+    px, run = walker.return_map(x)
+    F = px - x
+    K = None
+    for it in range(1, max_iter + 1):
+        if np.linalg.norm(F) < tol:
+            return x, px, run, it
+        if K is None:
+            K = _jacobian(walker, x, fd_step) - np.eye(n)
+        dx = -np.linalg.solve(K, F)
+        x = x + dx
+        px, run = walker.return_map(x)
+        F_new = px - x
+        K = K + np.outer(F_new - F - K @ dx, dx) / float(dx @ dx)  # Broyden's good update
+        F = F_new
+    if np.linalg.norm(F) < tol:
+        return x, px, run, max_iter
+    raise BundleImpactError(f"no fixed point in {max_iter} iterations (|P(x) - x| = {np.linalg.norm(F):.2e})")
+
+
 def _jacobian(walker: Walker, x: np.ndarray, eps: float) -> np.ndarray:
     n = len(x)
     D = np.empty((n, n))
@@ -300,8 +303,181 @@ def _jacobian(walker: Walker, x: np.ndarray, eps: float) -> np.ndarray:
     return D
 
 
+@dataclass(frozen=True)
+class RimlessWheelSteadyState:
+    r"""The closed-form steady rolling of a rimless wheel (hub mass m, hub inertia I, N spokes of length l).
+
+    With :math:`lpha = \pi/N`, :math:`I_f = m l^2 + I` (inertia about the foot) and
+    the stance spoke at angle :math:`	heta` from the vertical, one step runs from
+    :math:`	heta = \gamma - lpha` to :math:`\gamma + lpha` with
+    :math:`	frac12 I_f\dot	heta^2 + m g l\cos	heta` constant, and the strike
+    keeps the angular momentum about the new foot:
+
+    .. math::
+        \omega_+ = c\,\omega_-,\quad c = rac{m l^2\cos 2lpha + I}{m l^2 + I},\qquad
+        \omega_-^2 = \omega_+^2 + rac{4 m g l \sin\gamma\sinlpha}{I_f}
+
+    so :math:`\omega_-^{*2} = K/(1 - c^2)` with K the last term; the return map of
+    :math:`\omega_+` has the multiplier :math:`c^2`, the energy lost per strike is
+    :math:`	frac12 I_f K = m g\,(2 l\sinlpha)\sin\gamma`, and the period is
+    :math:`\int_{\gamma-lpha}^{\gamma+lpha} d	heta/\dot	heta(	heta)` (quadrature).
+    The wheel rolls on only if :math:`\omega_+^{*2} > 2 m g l (1 - \cos(\gamma - lpha))/I_f`.
+
+    Attributes:
+        omega_minus: Angular rate just before a strike [rad/s].
+        omega_plus: Angular rate just after [rad/s].
+        multiplier: Nontrivial Floquet multiplier :math:`c^2`.
+        period: Step duration [s].
+        step_length: :math:`2 l \sinlpha` [m].
+        energy_loss: Kinetic energy lost per strike [J].
+        rolls: Whether the steady state passes over the top (exists).
+    """
+
+    omega_minus: float
+    omega_plus: float
+    multiplier: float
+    period: float
+    step_length: float
+    energy_loss: float
+    rolls: bool
+
+
+def rimless_wheel_steady_state(
+    mass: float, length: float, spokes: int, hub_inertia: float, slope: float, gravity: float = 9.81
+) -> RimlessWheelSteadyState:
+    """The closed form of `RimlessWheelSteadyState` for the given parameters (SI units, slope in [rad])."""
+    from scipy.integrate import quad
+
+    alpha = math.pi / spokes
+    inertia_foot = mass * length**2 + hub_inertia
+    c = (mass * length**2 * math.cos(2 * alpha) + hub_inertia) / inertia_foot
+    K = 4 * mass * gravity * length * math.sin(slope) * math.sin(alpha) / inertia_foot
+    w_minus = math.sqrt(K / (1 - c**2))
+    w_plus = c * w_minus
+    over = 2 * mass * gravity * length / inertia_foot
+
+    def rate(theta: float) -> float:
+        return math.sqrt(w_plus**2 + over * (math.cos(slope - alpha) - math.cos(theta)))
+
+    rolls = w_plus**2 > over * (1 - math.cos(slope - alpha))
+    period = quad(lambda th: 1.0 / rate(th), slope - alpha, slope + alpha, epsabs=1e-13, epsrel=1e-13)[0] if rolls \
+        else math.inf
+    return RimlessWheelSteadyState(w_minus, w_plus, c**2, period, 2 * length * math.sin(alpha),
+                                   0.5 * inertia_foot * K, rolls)
+
+
+def rimless_wheel_parameters(robot: Robot) -> dict[str, float]:
+    """mass, length, spokes, hub_inertia and gravity of a rimless wheel model (read from pinocchio's model)."""
+    model = robot.model
+    spec = walker_spec(robot)
+    jid = robot.joint_id(spec.spoke_joint)
+    tip = model.frames[robot.frame_id(spec.feet[0])].placement.translation
+    return {
+        "mass": float(sum(i.mass for i in model.inertias)),
+        "length": float(np.linalg.norm(tip)),
+        "spokes": len(spec.feet),
+        "hub_inertia": float(model.inertias[jid].inertia[1, 1]),
+        "gravity": float(-model.gravity.linear[2]),
+    }
+
+
 def default_guess(robot: Robot, slope: float) -> np.ndarray:
-    """A starting shape for Newton: closed forms for the rimless wheel, a tabulated gait for the compass gait."""
+    """A starting shape for Newton: the closed form for the rimless wheel, a tabulated gait for the compass gait."""
+    if robot.name == "rimless_wheel":
+        p = rimless_wheel_parameters(robot)
+        steady = rimless_wheel_steady_state(slope=slope, **p)
+        if not steady.rolls:
+            raise BundleImpactError(f"the rimless wheel has no rolling gait on a {math.degrees(slope):.3g} deg slope")
+        return _wheel_shape(robot, slope, steady.omega_plus)
     if robot.name == "compass_gait":
-        return np.array([0.2187 - (slope - math.radians(3.0)), -0.3234 - (slope - math.radians(3.0)), -1.09, -0.38])
+        # the gait at 3 degrees (Goswami's walker: m_hip = 10, m_leg = 5, a = b = 0.5), continued in 0.5 degree steps
+        known, x = math.radians(3.0), np.array([0.21867, -0.32339, -1.09238, -0.37737])
+        steps = int(math.ceil(abs(slope - known) / math.radians(0.5)))
+        for s in np.linspace(known, slope, steps + 1)[1:-1]:
+            x = find_limit_cycle(robot, slope=float(s), guess=x, tol=1e-8, rtol=1e-9, atol=1e-9).fixed_point
+        return x
     raise InvalidInputError(f"no default guess for {robot.name}: pass guess=")
+
+
+def _wheel_shape(robot: Robot, slope: float, omega: float) -> np.ndarray:
+    """(pitch, pitch rate) with spoke0 just landed: the hub behind it by alpha - slope, rolling at omega."""
+    walker = Walker(robot, slope)
+    alpha = math.pi / len(walker.spec.feet)
+    theta = slope - alpha
+    for sign in (1.0, -1.0):
+        q, _ = walker.lift(np.array([sign * theta, 0.0]))
+        hub_from_foot = walker.foot(q, "hub") - walker.foot(q, walker.spec.feet[0])
+        if abs(math.atan2(hub_from_foot[0], hub_from_foot[2]) - theta) < 1e-9:
+            return np.array([sign * theta, sign * omega])
+    raise BundleImpactError("could not place the rimless wheel's stance spoke")
+
+
+@dataclass(frozen=True)
+class GaitSweep:
+    """Step periods of the attracting gait against slope (the period-doubling route to chaos).
+
+    Attributes:
+        robot: The walker's name.
+        slopes: Slopes [rad], in the order swept.
+        periods: For each slope, the durations [s] of the ``steps`` steps recorded after
+            the transient (a period-n gait shows n distinct values); empty where it fell.
+        falls: Slopes at which the walker fell (no foot strike within a step).
+    """
+
+    robot: str
+    slopes: np.ndarray
+    periods: list[np.ndarray]
+    falls: tuple[float, ...]
+
+    def distinct_periods(self, slope_index: int, tol: float = 1e-6) -> int:
+        """Number of distinct step periods at one slope (1: period-one gait, 2: period two, ...)."""
+        values = np.sort(self.periods[slope_index])
+        return int(len(values) and 1 + np.count_nonzero(np.diff(values) > tol))
+
+
+def slope_sweep(
+    robot: Robot,
+    slopes: np.ndarray,
+    *,
+    steps: int = 16,
+    transient: int = 40,
+    guess: np.ndarray | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+    progress: Callable[[int, int], None] | None = None,
+) -> GaitSweep:
+    """Follow the attracting gait as the slope changes, recording its step periods.
+
+    At the first slope it starts from the limit cycle (``guess`` or `find_limit_cycle`);
+    at every next slope it starts from where the previous one ended, walks ``transient``
+    steps, then records ``steps`` step durations.
+
+    Args:
+        robot: A sagittal walker.
+        slopes: Slopes [rad].
+        steps: Steps recorded per slope.
+        transient: Steps walked first at each slope.
+        guess: Starting shape at the first slope.
+        rtol: Integrator relative tolerance.
+        atol: Integrator absolute tolerance.
+        progress: Called with (slopes done, slopes in all) after each slope.
+    """
+    slopes = np.asarray(slopes, dtype=float)
+    x = guess if guess is not None else find_limit_cycle(robot, slope=float(slopes[0])).fixed_point
+    periods, falls = [], []
+    for k, slope in enumerate(slopes):
+        walker = Walker(robot, float(slope), rtol=rtol, atol=atol)
+        record = []
+        try:
+            for i in range(transient + steps):
+                x, run = walker.return_map(x)
+                if i >= transient:
+                    record.append(run.t_final)
+        except BundleImpactError:
+            falls.append(float(slope))
+            periods.append(np.array(record))
+            break
+        periods.append(np.array(record))
+        if progress is not None:
+            progress(k + 1, len(slopes))
+    return GaitSweep(robot.name, slopes[: len(periods)], periods, tuple(falls))

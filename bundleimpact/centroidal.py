@@ -1,0 +1,119 @@
+r"""Fast kernels for subgroups of SE(3) acting on a free-flyer, on one ``pin.ccrba`` pass.
+
+After ``ccrba`` pinocchio holds the centroidal map :math:`A_g` and momentum
+:math:`h_g` at the CoM c (world-aligned), the composite inertia :math:`I_g`
+there, and the composite inertia at the world origin (``oYcrb[0]``). With
+:math:`{}^oX_c^*` the force transform from the CoM to the origin, the locked
+inertia of a subgroup with twist basis B is :math:`B^T\,{}^oY\,B`, its
+momentum map :math:`B^T\,{}^oX_c^* h_g` and its connection the solve of the two.
+Three subgroups have closed forms that avoid the solve (m the mass,
+:math:`I_{zz}` the vertical inertia at the CoM):
+
+- SE(3): :math:`\mathcal{A}v = {}^oY^{-1}\,{}^oX_c^* h_g`, the average spatial velocity;
+- translations: :math:`\mathcal{A}v = h_{g,lin}/m = \dot c`, :math:`\mathcal{A} = A_{g,lin}/m = J_{com}`;
+- SE(2) (x, y, yaw): :math:`\omega = h_{g,z}^{ang}/I_{zz}` and
+  :math:`(v_x, v_y) = h_{g,xy}^{lin}/m + \omega\,(c_y, -c_x)`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+from scipy.linalg.lapack import dposv
+
+from bundleimpact.errors import InvalidInputError, SingularLockedInertiaError
+
+
+class CentroidalKernel:
+    """The bundle quantities of a free-flyer subgroup with twist basis B (6, k).
+
+    Not thread-safe: it owns one pinocchio Data.
+    """
+
+    def __init__(self, model: pin.Model, B: np.ndarray) -> None:
+        self.model, self.data = model, model.createData()
+        self.B, self.BT = B, np.ascontiguousarray(B.T)
+        rows = [int(np.flatnonzero(B[:, i])[0]) for i in range(B.shape[1])] if _is_selection(B) else None
+        self.kind = {
+            (0, 1, 2, 3, 4, 5): "se3", (0, 1, 5): "se2", (0, 1, 2): "translations", (0, 1): "translations",
+            (0,): "translations", (1,): "translations", (2,): "translations",
+        }.get(tuple(rows) if rows else (), "general")
+        self.rows = rows
+        self.mass = float(sum(i.mass for i in model.inertias))
+        self._zero = np.zeros(model.nv)
+        self._X = pin.SE3.Identity()
+        self._com, self._oY = self.data.com, self.data.oYcrb  # proxies stay valid: fetch them once
+        self._T = np.zeros((3, 6))  # the SE(2) map from the centroidal momentum rows to the connection
+        self._T[0, 0] = self._T[1, 1] = 1.0 / self.mass
+
+    def _check(self, x: float) -> None:
+        if not math.isfinite(x):
+            raise InvalidInputError("q or v has non-finite entries")
+
+    def locked_inertia(self, q: np.ndarray) -> np.ndarray:
+        """B^T oY B (k, k)."""
+        pin.ccrba(self.model, self.data, q, self._zero)
+        Y = self._oY[0].matrix()
+        return Y if self.kind == "se3" else self.BT @ Y @ self.B
+
+    def momentum(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """B^T oX_c^* h_g (k,)."""
+        pin.computeCentroidalMomentum(self.model, self.data, q, v)
+        self._X.translation = self._com[0]
+        J = self.data.hg.se3Action(self._X).vector
+        return J if self.kind == "se3" else self.BT @ J
+
+    def connection(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The connection A(q) v (k,)."""
+        d = self.data
+        pin.ccrba(self.model, d, q, v)
+        if self.kind == "se2":
+            h = d.hg.vector
+            c = self._com[0]
+            w = h[5] / d.Ig.inertia[2, 2]
+            out = np.array([h[0] / self.mass + w * c[1], h[1] / self.mass - w * c[0], w])
+        elif self.kind == "translations":
+            out = d.hg.vector[self.rows] / self.mass
+        else:
+            Y = self._oY[0]
+            self._X.translation = Y.lever
+            J = d.hg.se3Action(self._X).vector
+            out = Y.inverse() @ J if self.kind == "se3" else self._solve(self.BT @ Y.matrix() @ self.B, self.BT @ J)
+        self._check(out @ out)
+        return out
+
+    def connection_form(self, q: np.ndarray) -> np.ndarray:
+        """The connection's matrix A(q) (k, nv)."""
+        d = self.data
+        pin.ccrba(self.model, d, q, self._zero)
+        if self.kind == "se2":
+            c, inv_izz = self._com[0], 1.0 / d.Ig.inertia[2, 2]
+            T = self._T
+            T[0, 5], T[1, 5], T[2, 5] = c[1] * inv_izz, -c[0] * inv_izz, inv_izz
+            out = T @ d.Ag
+            self._check(c @ c + inv_izz)
+        elif self.kind == "translations":
+            out = d.Ag[self.rows] / self.mass
+            self._check(out.sum())
+        else:
+            Y = self._oY[0]
+            self._X.translation = Y.lever
+            Ag = self._X.dualAction @ d.Ag
+            out = Y.inverse() @ Ag if self.kind == "se3" else self._solve(self.BT @ Y.matrix() @ self.B, self.BT @ Ag)
+            self._check(out.sum())
+        return out
+
+    def _solve(self, I: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+        _, x, info = dposv(I, rhs)
+        if info != 0:
+            raise SingularLockedInertiaError(
+                f"the locked inertia is singular at this q (the action is not free): eigenvalues {np.linalg.eigvalsh(I)}"
+            )
+        return x
+
+
+def _is_selection(B: np.ndarray) -> bool:
+    return bool(np.all((B == 0) | (B == 1)) and np.all(B.sum(axis=0) == 1) and np.all(B.sum(axis=1) <= 1)
+                and all(np.flatnonzero(B[:, i])[0] < np.flatnonzero(B[:, i + 1])[0] for i in range(B.shape[1] - 1)))
