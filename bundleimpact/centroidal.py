@@ -109,7 +109,8 @@ class CentroidalKernel:
         _, x, info = dposv(I, rhs)
         if info != 0:
             raise SingularLockedInertiaError(
-                f"the locked inertia is singular at this q (the action is not free): eigenvalues {np.linalg.eigvalsh(I)}"
+                f"the locked inertia is singular at this q (the action is not free): "
+                f"eigenvalues {np.linalg.eigvalsh(I)}"
             )
         return x
 

@@ -1,0 +1,182 @@
+"""Hybrid simulation: accuracy of the flow, event location, resets, Zeno, grazing, contacts and lift-off."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import assert_close
+from trees import random_tree
+
+import bundleimpact as bi
+
+G = 9.81
+BALL = """<robot name="ball"><link name="world"/><link name="slide"/>
+<link name="ball"><inertial><mass value="2"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/>
+</inertial></link>
+<joint name="x" type="prismatic"><parent link="world"/><child link="slide"/><axis xyz="1 0 0"/>
+<limit lower="-100" upper="100" effort="1" velocity="1"/></joint>
+<joint name="z" type="prismatic"><parent link="slide"/><child link="ball"/><axis xyz="0 0 1"/>
+<limit lower="-100" upper="100" effort="1" velocity="1"/></joint></robot>"""
+
+
+@pytest.fixture(scope="module")
+def ball():
+    return bi.Robot("ball", pin.buildModelFromXML(BALL), "fixed")
+
+
+def test_free_flight_is_exact_on_a_parabola(ball):
+    res = bi.simulate(ball, [0.0, 1.0], [1.0, 2.0], t_final=0.7)
+    assert res.status == "finished" and res.t_final == pytest.approx(0.7, abs=1e-15)
+    times = np.linspace(0, 0.7, 15)
+    q, v = res.sample(times)
+    assert_close(q[:, 1], 1.0 + 2.0 * times - 0.5 * G * times**2, atol=1e-11, what="dense output z")
+    assert_close(v[:, 1], 2.0 - G * times, atol=1e-11, what="dense output vz")
+
+
+def test_bouncing_ball_event_times_and_zeno(ball):
+    """Restitution 0.5 from 1 m: impacts at t1 (1 + 2e + 2e^2 + ...), accumulating at t1 (1 + e)/(1 - e)."""
+    e, H = 0.5, 1.0
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, H], [0.0, 0.0], t_final=5.0,
+                      guards=[bi.Reset(floor, bi.ElasticImpact(floor, restitution=e))])
+    t1 = math.sqrt(2 * H / G)
+    expected = t1 + np.cumsum([0.0] + [2 * t1 * e**k for k in range(1, len(res.impacts))])
+    times = [ev.time for ev in res.impacts]
+    assert abs(times[0] - t1) < 1e-12  # located to ~1e-12 s; later bounces carry the earlier errors
+    assert_close(times, expected, atol=1e-10, what="impact times")
+    assert res.status == "zeno"
+    assert abs(res.zeno_time - t1 * (1 + e) / (1 - e)) < 1e-6
+    assert "Zeno" in res.message
+    for ev in res.impacts:  # dh v+ = -e dh v-
+        assert ev.v_plus[1] == pytest.approx(-e * ev.v_minus[1], rel=1e-12)
+
+
+def test_elastic_ball_never_fires_twice_at_one_instant(ball):
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 0.5], [0.0, 0.0], t_final=3.0, guards=[floor])
+    gaps = np.diff([ev.time for ev in res.impacts])
+    assert len(res.impacts) == 5 and res.status == "finished"  # at t1 (1, 3, 5, 7, 9), t1 = 0.319 s
+    assert_close(gaps, np.full(len(gaps), 2 * math.sqrt(2 * 0.5 / G)), atol=1e-11)
+
+
+def test_grazing_is_reported_not_bounced(ball):
+    """On the floor at rest, gravity pulls in: dh v = 0 at the impact."""
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 0.0], [1.0, 0.0], t_final=1.0, guards=[floor])
+    assert res.status == "grazing" and not res.impacts
+    assert res.t_final == pytest.approx(0.0, abs=1e-12)
+
+
+def test_plastic_impact_on_a_guard_becomes_a_resting_contact(ball):
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 0.2], [0.0, 0.0], t_final=1.0,
+                      guards=[bi.Reset(floor, bi.ElasticImpact(floor, restitution=0.0))])
+    assert len(res.impacts) == 1 and res.status == "grazing" and "resting contact" in res.message
+    assert res.impacts[0].time == pytest.approx(math.sqrt(0.4 / G), abs=1e-12)
+    assert res.t_final - res.impacts[0].time < 1e-4  # stopped once it sinks 1e-9 m below the floor
+
+
+def test_leaving_a_guard_does_not_fire(ball):
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 0.0], [0.0, 1.0], t_final=0.15, guards=[floor])
+    assert res.status == "finished" and not res.impacts
+
+
+def test_initial_state_inside_a_guard_is_refused(ball):
+    with pytest.raises(bi.InvalidInputError, match="inside guard"):
+        bi.simulate(ball, [0.0, -0.1], [0.0, 0.0], t_final=1.0, guards=[bi.JointGuard(ball, "z", 0.0)])
+    with pytest.raises(bi.InvalidInputError):
+        bi.simulate(ball, [0.0, 1.0], [0.0, math.nan], t_final=1.0)
+    with pytest.raises(bi.InvalidInputError):
+        bi.simulate(ball, [0.0, 1.0], [0.0, 0.0], t_final=-1.0)
+
+
+def test_caps_stop_the_run(ball):
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 0.5], [0.0, 0.0], t_final=100.0, guards=[floor], max_impacts=3)
+    assert res.status == "impact_cap" and len(res.impacts) == 3
+    res = bi.simulate(ball, [0.0, 0.5], [0.0, 0.0], t_final=100.0, guards=[floor], max_steps=5)
+    assert res.status == "step_cap"
+
+
+def test_pendulum_cart_between_two_stops_keeps_energy_and_cart_momentum():
+    """100 elastic impacts on the pole stops: energy to 1e-9 relative, p_x across each impact to 1e-10."""
+    robot = bi.load("pendulum_cart")
+    bundle = bi.Bundle(robot, bi.JointGroup(robot, ["x"]))
+    stops = [bi.JointGuard(robot, "theta", -0.5), bi.JointGuard(robot, "theta", 0.5, limit="upper")]
+    res = bi.simulate(robot, [0.0, 1.0, 0.0], [0.3, 3.0], t_final=1000.0, guards=stops, bundle=bundle,
+                      max_impacts=100, rtol=1e-12, atol=1e-12)
+    assert res.status == "impact_cap" and len(res.impacts) == 100
+    data = robot.model.createData()
+    energy = np.array([pin.computeMechanicalEnergy(robot.model, data, q, v) for q, v in zip(res.q, res.v)])
+    assert np.ptp(energy) / abs(energy[0]) < 1e-9
+    p_x = bundle.momentum(res.q[0], res.v[0])[0]
+    for ev in res.impacts:
+        assert abs(ev.momentum_jump[0]) < 1e-10 * abs(p_x)
+        assert abs(stops[0].value(ev.q) * stops[1].value(ev.q)) < 1e-11  # on one of the stops
+    # the rail shift is a symmetry of L, so the flow keeps p_x too (Noether), to the integrator's tolerance
+    traj = np.array([bundle.momentum(q, v)[0] for q, v in zip(res.q, res.v)])
+    assert np.ptp(traj) < 1e-9 * abs(p_x)
+
+
+def test_free_floating_tree_keeps_se3_momentum_across_joint_limit_impacts():
+    """Zero gravity, a random free-floating tree hitting its own joint limits: hybrid Noether for SE(3)."""
+    rng = np.random.default_rng(4)
+    robot = random_tree(rng, n_links=5)
+    robot.model.gravity.linear = np.zeros(3)
+    bundle = bi.Bundle(robot, bi.FreeFlyerGroup(robot, "se3"))
+    joints = [n for n, j in zip(robot.model.names[2:], robot.model.joints[2:]) if j.nq == 1][:3]
+    guards = [bi.JointGuard(robot, n, -0.3) for n in joints] + [bi.JointGuard(robot, n, 0.3, limit="upper")
+                                                                for n in joints]
+    q0 = pin.neutral(robot.model)
+    v0 = rng.normal(size=robot.model.nv) * 2.0
+    res = bi.simulate(robot, q0, v0, t_final=5.0, guards=guards, bundle=bundle, max_impacts=40, rtol=1e-11,
+                      atol=1e-11)
+    assert len(res.impacts) >= 10
+    J0 = bundle.momentum(q0, v0)
+    for ev in res.impacts:
+        assert np.linalg.norm(ev.momentum_jump) < 1e-10 * np.linalg.norm(J0)
+    # the quaternion stays unit, and J is kept by the flow too
+    assert_close(np.linalg.norm(res.q[:, 3:7], axis=1), np.ones(len(res.q)), atol=1e-12)
+    J = np.array([bundle.momentum(q, v) for q, v in zip(res.q, res.v)])
+    assert np.abs(J - J0).max() < 1e-8 * np.linalg.norm(J0)
+
+
+def test_lift_off_when_the_normal_force_vanishes(ball):
+    """A ball pinned to the floor, pulled up by F = k t: it lifts off at t = m g / k."""
+    k = 50.0
+    contact = bi.Contact(ball, "ball", "planar")
+    res = bi.simulate(ball, [0.0, 0.0], [0.0, 0.0], t_final=1.0, contacts=[contact],
+                      control=lambda t, q, v: np.array([0.0, k * t]))
+    lift = [e for e in res.events if e.kind == "lift-off"]
+    assert len(lift) == 1 and lift[0].name == "ball"
+    assert lift[0].time == pytest.approx(2.0 * G / k, abs=1e-9)
+    # after lift-off it flies: z(t) = k (t^3 - t*^3) / (6 m) - g (t - t*)^2 / 2 - g t* (t - t*) + ...
+    q, _ = res.sample([0.3])
+    assert q[0, 1] > 0.0
+
+
+def test_contact_drop_of_bolt_logs_momentum_jumps_equal_to_impulses():
+    """Plastic point-foot strikes: the jump of the linear momentum equals the summed contact impulses."""
+    robot = bi.load("bolt")
+    feet = ["FL_FOOT", "FR_FOOT"]
+    q = np.array(robot.q0)
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    q[2] += 0.05 - min(data.oMf[robot.frame_id(f)].translation[2] for f in feet)
+    v = np.zeros(robot.model.nv)
+    v[0] = 0.3  # sliding forward: the plastic strikes also stop the feet sliding
+    with pytest.warns(bi.NotASymmetryWarning):  # gravity breaks the vertical translation
+        bundle = bi.Bundle(robot, bi.FreeFlyerGroup(robot, "translations"))
+    resets = [bi.Reset(bi.FrameGuard(robot, f, [0, 0, 1], 0.0), add=[bi.Contact(robot, f, "point")]) for f in feet]
+    res = bi.simulate(robot, q, v, t_final=0.15, guards=resets, bundle=bundle, max_step=0.01)
+    assert res.status == "finished" and len(res.impacts) == 2
+    assert res.impacts[0].time == pytest.approx(math.sqrt(2 * 0.05 / G), abs=1e-9)  # free fall first
+    for ev in res.impacts:
+        linear = ev.impulse.reshape(-1, 3).sum(axis=0)
+        assert_close(ev.momentum_jump, linear, atol=1e-10, what="momentum jump vs impulse")
+        mass = bundle.locked_inertia(ev.q)[0, 0]
+        assert_close(ev.connection_jump, linear / mass, atol=1e-10, what="CoM velocity jump")
