@@ -54,6 +54,7 @@ class Contact:
         self.frame_id = robot.frame_id(frame)
         self.rows = KINDS[kind]
         self.dim = len(self.rows)
+        self._take = {"point": slice(0, 3), "planar": slice(0, 3, 2), "flat": slice(0, 6)}[kind]  # views, no copies
         self.normal = None
         self.normal_row = None
         if normal is not None:
@@ -78,13 +79,12 @@ class Contact:
 
     def jacobian(self, data: pin.Data) -> np.ndarray:
         """Contact rows of the frame Jacobian (dim, nv); needs ``computeJointJacobians`` on ``data``."""
-        J = pin.getFrameJacobian(self.robot.model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
-        return J[list(self.rows)]
+        return pin.getFrameJacobian(self.robot.model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)[self._take]
 
     def drift(self, data: pin.Data) -> np.ndarray:
         r""":math:`\dot J v` (dim,); needs ``forwardKinematics(q, v, 0)`` on ``data``."""
         a = pin.getFrameClassicalAcceleration(self.robot.model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
-        return a.vector[list(self.rows)]
+        return a.vector[self._take]
 
     def placement(self, data: pin.Data) -> pin.SE3:
         """World placement of the frame; needs kinematics and frame placements on ``data``."""

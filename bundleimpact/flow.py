@@ -39,6 +39,8 @@ _A = (
     (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84),
 )
 _E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
+_A_ROWS = [np.array(row) for row in _A]
+_E_ARR = np.array(_E)
 
 
 @dataclass
@@ -106,24 +108,36 @@ class Flow:
 
     # ------------------------------------------------------------ dynamics
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """a(t, q, v) (nv,); with contacts the forces are left in ``contact_forces``."""
+        """a(t, q, v) (nv,); with contacts the forces are left in ``contact_forces``.
+
+        With contacts: ``forwardKinematics(q, v, 0)`` gives the drift, ``computeAllTerms``
+        the rest, and ``forwardDynamics(tau, J, gamma)`` solves the KKT system.
+        """
         self.aba_calls += 1
         tau = self._zero if self.control is None else np.asarray(self.control(t, q, v), dtype=float)
         if not self.contacts:
             return pin.aba(self.model, self.data, q, v, tau)
         model, data = self.model, self.data
         pin.forwardKinematics(model, data, q, v, self._zero)
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        J = np.vstack([c.jacobian(data) for c in self.contacts])
-        gamma = np.concatenate([c.drift(data) for c in self.contacts])
-        a = pin.forwardDynamics(model, data, q, v, tau, J, gamma, 0.0)
-        self.contact_forces = np.array(data.lambda_c)
-        return np.array(a)
+        if len(self.contacts) == 1:
+            gamma = self.contacts[0].drift(data)
+            pin.computeAllTerms(model, data, q, v)
+            J = self.contacts[0].jacobian(data)
+        else:
+            gamma = np.concatenate([c.drift(data) for c in self.contacts])
+            pin.computeAllTerms(model, data, q, v)
+            J = np.vstack([c.jacobian(data) for c in self.contacts])
+        a = pin.forwardDynamics(model, data, tau, J, gamma, 0.0)
+        self.contact_forces = data.lambda_c.copy()
+        return a.copy()
 
     def normal_forces(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Normal force [N] of each active contact with a normal axis (nan for the others)."""
         self.acceleration(t, q, v)
+        return self.last_normal_forces()
+
+    def last_normal_forces(self) -> np.ndarray:
+        """The normal forces of the last `acceleration` evaluation (no new dynamics call)."""
         out, i = [], 0
         for c in self.contacts:
             out.append(c.normal_force(self.contact_forces[i : i + c.dim]))
@@ -155,20 +169,19 @@ class Flow:
         Returns:
             The step and its error norm (accept when <= 1).
         """
-        model = self.model
-        kd, kv = [v], [a]
+        model, nv = self.model, len(v)
+        Kd, Kv = np.empty((7, nv)), np.empty((7, nv))
+        Kd[0], Kv[0] = v, a
         for i in range(1, 7):
-            row = _A[i]
-            dd = h * sum(c * k for c, k in zip(row, kd, strict=False) if c)
-            vi = v + h * sum(c * k for c, k in zip(row, kv, strict=False) if c)
+            row = _A_ROWS[i]
+            dd = (h * row) @ Kd[:i]
+            vi = v + (h * row) @ Kv[:i]
             qi = q + dd if self._flat else pin.integrate(model, q, dd)
-            kv.append(self.acceleration(t + _C[i] * h, qi, vi))
-            kd.append(vi if self._flat else pin.dDifference(model, q, qi, pin.ARG1) @ vi)
+            Kv[i] = self.acceleration(t + _C[i] * h, qi, vi)
+            Kd[i] = vi if self._flat else pin.dDifference(model, q, qi, pin.ARG1) @ vi
         delta1, q1, v1 = dd, qi, vi
-        err_d = h * sum(e * k for e, k in zip(_E, kd, strict=True) if e)
-        err_v = h * sum(e * k for e, k in zip(_E, kv, strict=True) if e)
-        scale_d = atol + rtol * np.abs(delta1)
-        scale_v = atol + rtol * np.maximum(np.abs(v), np.abs(v1))
-        err = math.sqrt((float(np.sum((err_d / scale_d) ** 2)) + float(np.sum((err_v / scale_v) ** 2)))
-                        / (2 * len(v)))
-        return Step(t, t + h, q, v, a, q1, v1, kv[6], delta1, kd[6]), err
+        he = h * _E_ARR
+        err_d = (he @ Kd) / (atol + rtol * np.abs(delta1))
+        err_v = (he @ Kv) / (atol + rtol * np.maximum(np.abs(v), np.abs(v1)))
+        err = math.sqrt((err_d @ err_d + err_v @ err_v) / (2 * nv))
+        return Step(t, t + h, q, v, a, q1, v1, Kv[6].copy(), delta1, Kd[6].copy()), err

@@ -287,6 +287,7 @@ class _Run:
     def run(self, t, q, v, t_final, max_step, max_steps, max_impacts, zeno_window):  # noqa: ANN001, C901
         flow = self.flow
         a = flow.acceleration(t, q, v)
+        forces0 = flow.last_normal_forces() if flow.contacts else np.zeros(0)
         self._record(t, q, v)
         h = min(max_step, 1e-3, t_final - t)
         n_impacts = 0
@@ -303,8 +304,9 @@ class _Run:
                 if h < 1e-14 * max(1.0, abs(t)):
                     return self._result("failure", f"step size underflow at t = {t:.6g} s")
                 continue
-            forces1 = flow.normal_forces(step.t1, step.q1, step.v1) if flow.contacts else np.zeros(0)
-            event = self._first_event(step, forces1)
+            # the step's last stage was evaluated at its end point: its contact forces are the end's
+            forces1 = flow.last_normal_forces() if flow.contacts else np.zeros(0)
+            event = self._first_event(step, forces0, forces1)
             if event == "penetration":
                 if h > 1e-9:
                     h *= 0.25
@@ -320,6 +322,7 @@ class _Run:
             if event is None:
                 q, v = flow.project(q, v)
                 a = step.a1 if not flow.contacts else flow.acceleration(t, q, v)
+                forces0 = flow.last_normal_forces() if flow.contacts else np.zeros(0)
                 self._record(t, q, v)
                 for i, r in enumerate(self.resets):  # re-arm guards that are positive again
                     if not self.armed[i] and r.guard.value(q) > 0.0:
@@ -349,11 +352,14 @@ class _Run:
                 if n_impacts >= max_impacts:
                     return self._result("impact_cap", f"impact cap of {max_impacts} reached at t = {t:.6g} s")
             a = flow.acceleration(t, q, v)
+            forces0 = flow.last_normal_forces() if flow.contacts else np.zeros(0)
             if t >= t_final - 1e-15:
                 return self._result("finished", f"reached t_final = {t_final:g} s")
         return self._result("step_cap", f"step cap of {max_steps} reached at t = {t:.6g} s")
 
-    def _first_event(self, step: Step, forces1: np.ndarray) -> tuple[float, str, int] | None | str:
+    def _first_event(
+        self, step: Step, forces0: np.ndarray, forces1: np.ndarray
+    ) -> tuple[float, str, int] | None | str:
         """(step size to the earliest event, kind, index) within the step, None, or "penetration".
 
         Each guard is sampled at the step's ends and on its dense output at
@@ -389,7 +395,6 @@ class _Run:
             if tau is not None and (best is None or tau < best[0]):
                 best = (tau, "impact", i)
         if flow.contacts and len(forces1):
-            forces0 = flow.normal_forces(step.t0, step.q0, step.v0)
             for j, (f0, f1) in enumerate(zip(forces0, forces1, strict=True)):
                 if math.isnan(f0) or not (f0 > 0.0 >= f1):
                     continue
