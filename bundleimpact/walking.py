@@ -23,14 +23,17 @@ other than the sagittal base (x, z), which the stance contact determines.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 
+from bundleimpact.bundle import Bundle
 from bundleimpact.contacts import Contact
-from bundleimpact.errors import BundleImpactError, InvalidInputError
+from bundleimpact.errors import BundleImpactError, InvalidInputError, NotASymmetryWarning
+from bundleimpact.groups import SymmetryGroup
 from bundleimpact.guards import FrameGuard
 from bundleimpact.robot import Robot
 from bundleimpact.simulate import Reset, SimulationResult, simulate
@@ -173,10 +176,27 @@ class Walker:
         return out
 
     def step(self, q: np.ndarray, v: np.ndarray, stance: str, *, t_max: float = 10.0,
-             control: Callable | None = None) -> SimulationResult:
+             control: Callable | None = None, bundle: Bundle | None = None) -> SimulationResult:
         """Simulate from (q, v) with ``stance`` pinned until the next foot strike (or t_max)."""
         return simulate(self.robot, q, v, t_final=t_max, contacts=[self.contacts[stance]],
-                        guards=self.resets(stance), control=control, rtol=self.rtol, atol=self.atol)
+                        guards=self.resets(stance), control=control, bundle=bundle, rtol=self.rtol, atol=self.atol)
+
+    def slope_group(self) -> SymmetryGroup:
+        r"""The slope translation :math:`s \mapsto (x, z) + s\,(\cos\gamma, -\sin\gamma)` as a joint group.
+
+        It leaves the kinetic energy and the slope invariant; gravity changes the
+        potential by :math:`-M g s \sin\gamma`, so its momentum (along the slope) is
+        not conserved by the flow, yet the hybrid system is equivariant under it.
+        """
+        V = np.zeros((self.robot.model.nv, 1))
+        V[self.base_v, 0] = (self.tangent[0], self.tangent[2])
+        return SymmetryGroup(self.robot, np.zeros((6, 1)), V, ["slope"], [False])
+
+    def slope_bundle(self) -> Bundle:
+        """The bundle of `slope_group` (its gravity warning silenced: the break is the slope's, by design)."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotASymmetryWarning)
+            return Bundle(self.robot, self.slope_group())
 
     def return_map(self, shape: np.ndarray) -> tuple[np.ndarray, SimulationResult]:
         """P(shape) and the step's run.

@@ -101,3 +101,52 @@ def test_walker_errors(compass):
         Walker(bi.load("pendulum_cart"), 0.05)
     with pytest.raises(bi.InvalidInputError):
         Walker(compass, math.nan)
+
+
+def test_slope_momentum_jump_at_a_strike_matches_classify(compass):
+    """The slope translation's momentum jumps by the tangential impulse of the strike; classify agrees:
+    the foot-height guard is vertical (slope-invariant), so a frictionless strike keeps the connection
+    while the sticking (planar plastic) strike changes it."""
+    slope = math.radians(3.0)
+    walker = Walker(compass, slope)
+    bundle = walker.slope_bundle()
+    cycle = bi.find_limit_cycle(compass, slope=slope)
+    q, v = walker.lift(cycle.fixed_point)
+    strike = walker.step(q, v, "left_foot", bundle=bundle).impacts[-1]
+    tangential = walker.tangent[[0, 2]] @ strike.impulse
+    assert strike.momentum_jump[0] == pytest.approx(tangential, abs=1e-10)
+    assert strike.connection_jump[0] == pytest.approx(tangential / 20.0, abs=1e-10)  # total mass 20 kg
+    guard = bi.FrameGuard(compass, "right_foot", walker.normal, 0.0)
+    sticking = bi.classify(bundle, guard, impact=bi.ContactImpact(compass, [walker.contacts["right_foot"]]))
+    frictionless = bi.classify(bundle, guard, impact=bi.ElasticImpact(guard, restitution=0.0))
+    assert sticking.vertical and frictionless.vertical
+    assert sticking.connection == "changed" and frictionless.connection == "preserved"
+    assert abs(strike.momentum_jump[0]) > 1e-3  # the gait's strikes do change it
+
+
+def test_five_link_biped_takes_a_controlled_step():
+    """The same machinery on a torque-controlled five-link biped: stance pinned, a plastic strike ahead."""
+    robot = bi.load("five_link_biped")
+    walker = Walker(robot, 0.0)
+    q, v = walker.lift(np.array([0.0, -0.25, 0.0, 0.35, -0.9] + [0.0] * 5))
+    target = q.copy()
+    target[6] = -0.2  # extend the swing knee
+
+    def pd(t, q, v):
+        tau = np.zeros(robot.model.nv)
+        tau[3:] = 200.0 * (target[3:] - q[3:]) - 20.0 * v[3:]  # hips and knees; torso and base are passive
+        return tau
+
+    run = walker.step(q, v, "left_foot", control=pd, t_max=2.0)
+    assert run.status == "finished" and len(run.impacts) == 1
+    strike = run.impacts[0]
+    assert strike.time > 0.05 and "right_foot" in strike.name
+    assert strike.impulse[1] > 0.0  # the ground pushes up
+    for qq in run.q:  # the stance foot stays pinned at the origin
+        assert np.linalg.norm(walker.foot(qq, "left_foot")) < 1e-9
+    J = walker.contacts["right_foot"].jacobian
+    import pinocchio as pin
+
+    data = robot.model.createData()
+    pin.computeJointJacobians(robot.model, data, strike.q)
+    assert_close(J(data) @ strike.v_plus, np.zeros(2), atol=1e-12, what="struck foot at rest")
