@@ -7,13 +7,14 @@ import json
 import sys
 import traceback
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
 from bundleimpact import __version__
 from bundleimpact.analysis import Analysis, analyse
 from bundleimpact.classify import Classification
-from bundleimpact.errors import BundleImpactError
+from bundleimpact.errors import BundleImpactError, InvalidInputError
 from bundleimpact.robot import available_robots, load
 
 
@@ -46,6 +47,54 @@ def _parser() -> argparse.ArgumentParser:
     a.add_argument("--samples", type=int, default=6, metavar="N", help="points sampled on each guard (6)")
     a.add_argument("--seed", type=int, default=0, help="random seed (0)")
     a.add_argument("--json", action="store_true", help="print JSON instead of tables")
+
+    sm = sub.add_parser(
+        "simulate",
+        help="a hybrid run with guards from the command line, saved as .npz (and --html)",
+        description="Simulate ROBOT from its reference pose (or --pose neutral, --set, --vel, --drop) with "
+        "impacts on the guards given by --guard, log the momentum map and connection jumps of --group at each "
+        "impact, and save the result (a .npz that bundleimpact.io.load_result reads back exactly).",
+        epilog="guards: JOINT>=VALUE, JOINT<=VALUE (joint limits), FRAME.z>=VALUE (a frame's point above a plane; "
+        "x, y, z, -x, ... name the normal), com.x<=VALUE (the centre of mass). Example: bundleimpact simulate "
+        "pendulum_cart --guard 'theta>=-0.5' --guard 'theta<=0.5' --vel theta=3 --t-final 5 --html cart.html",
+    )
+    sm.add_argument("robot", metavar="ROBOT", help="a name from 'bundleimpact robots' or a URDF path")
+    sm.add_argument("--root", choices=("fixed", "free-flyer", "planar"), help="root joint (default: the catalog's)")
+    sm.add_argument("--zero-gravity", action="store_true", help="simulate without gravity")
+    sm.add_argument("--guard", action="append", default=[], metavar="SPEC", help="an impact surface (repeatable)")
+    sm.add_argument("--restitution", type=float, metavar="E", help="restitution in [0, 1] (1; strikes: 0)")
+    sm.add_argument("--strike", choices=("none", "point", "planar", "flat"), default="none",
+                    help="frame guards become plastic strikes that pin the frame (a foot): this contact kind")
+    sm.add_argument("--pose", choices=("reference", "neutral"), default="reference", help="initial configuration")
+    sm.add_argument("--set", action="append", default=[], metavar="JOINT=VALUE", help="initial joint position")
+    sm.add_argument("--vel", action="append", default=[], metavar="NAME=VALUE",
+                    help="initial joint rate, or base rate vx, vy, vz, wx, wy, wz (local frame)")
+    sm.add_argument("--drop", type=float, metavar="H", help="lift a free-flyer so its lowest guarded frame is H m up")
+    sm.add_argument("--group", default="auto", help="bundle logged at impacts: auto, none, se2, se3, translations, "
+                    "... or joints:NAME,NAME (auto)")
+    sm.add_argument("--t-final", type=float, default=2.0, metavar="T", help="end time [s] (2)")
+    sm.add_argument("--rtol", type=float, default=1e-10, help="integrator tolerance (1e-10)")
+    sm.add_argument("--max-impacts", type=int, default=1000, help="impact cap (1000)")
+    sm.add_argument("-o", "--output", type=Path, metavar="PATH", help="result file (.npz; default out/ROBOT.npz)")
+    sm.add_argument("--html", type=Path, metavar="PATH", help="also write the meshcat playback as one HTML file")
+    sm.add_argument("--fps", type=float, default=30.0, help="playback frames per second (30)")
+    sm.add_argument("--json", action="store_true", help="print the run summary as JSON")
+
+    w = sub.add_parser(
+        "walk",
+        help="the passive gait of a walker on a slope: limit cycle, stability, --html, --plot",
+        description="Find the limit cycle of a sagittal walker (compass_gait, rimless_wheel) on a slope by "
+        "Newton's method on the Poincare return map (slope translation and leg swap quotiented out), and print "
+        "its period, step length, speed, Floquet multipliers and the energy lost per strike.",
+    )
+    w.add_argument("robot", metavar="ROBOT", help="compass_gait or rimless_wheel")
+    w.add_argument("--slope", default="3deg", help="slope: 3deg or 0.05 (radians) (3deg)")
+    w.add_argument("--steps", type=int, default=6, help="steps walked for --html (6)")
+    w.add_argument("--html", type=Path, metavar="PATH", help="write the playback of --steps steps as one HTML file")
+    w.add_argument("--plot", type=Path, metavar="PATH", help="write the limit cycle in phase space (PNG)")
+    w.add_argument("--sweep", metavar="FROM:TO:STEP", help="also sweep the slope [deg], e.g. 4:5.2:0.1")
+    w.add_argument("--plot-sweep", type=Path, metavar="PATH", help="write the sweep's period diagram (PNG)")
+    w.add_argument("--json", action="store_true", help="print JSON")
     return p
 
 
@@ -116,11 +165,109 @@ def _analyse(args: argparse.Namespace) -> int:
     return 0
 
 
+def _simulate(args: argparse.Namespace) -> int:
+    from bundleimpact import cli_run
+    from bundleimpact.io import save_result
+    from bundleimpact.simulate import simulate
+
+    robot = load(args.robot, root=args.root, gravity=0 if args.zero_gravity else None)
+    guards = [cli_run.parse_guard(robot, g) for g in args.guard]
+    q0, v0 = cli_run.initial_state(robot, args, guards)
+    result = simulate(robot, q0, v0, t_final=args.t_final, guards=cli_run.resets_for(robot, guards, args),
+                      bundle=cli_run.bundle_for(robot, args.group), rtol=args.rtol, atol=args.rtol,
+                      max_impacts=args.max_impacts, progress=cli_run.progress_bar("simulating"))
+    output = args.output or Path("out") / f"{robot.name}.npz"
+    output.parent.mkdir(parents=True, exist_ok=True)
+    saved = save_result(result, output)
+    html = None
+    if args.html:
+        from bundleimpact.playback import save_html
+
+        args.html.parent.mkdir(parents=True, exist_ok=True)
+        html = save_html(result, args.html, fps=args.fps, guards=guards)
+    if args.json:
+        print(json.dumps(dict(cli_run.summary(result), output=str(saved), html=str(html) if html else None), indent=2))
+    else:
+        print(cli_run.format_run(result, saved, html))
+    return 0 if result.status not in ("failure",) else 1
+
+
+def _walk(args: argparse.Namespace) -> int:
+    import math
+
+    from bundleimpact import cli_run
+    from bundleimpact.walking import Walker, find_limit_cycle, slope_sweep
+
+    robot = load(args.robot)
+    slope = cli_run.parse_slope(args.slope)
+    cycle = find_limit_cycle(robot, slope=slope)
+    out = {
+        "robot": robot.name, "slope_deg": math.degrees(slope), "period": cycle.period,
+        "step_length": cycle.step_length, "speed": cycle.speed, "energy_loss": cycle.energy_loss,
+        "stable": cycle.stable, "multipliers": [[float(m.real), float(m.imag)] for m in cycle.multipliers],
+        "fixed_point": cycle.fixed_point.tolist(), "residual": cycle.residual,
+    }
+    if args.html:
+        from bundleimpact.playback import save_html
+        from bundleimpact.walking import slope_frame
+
+        walker = Walker(robot, slope)
+        run = walker.walk(cycle.fixed_point, steps=args.steps)
+        n, _ = slope_frame(slope)
+        args.html.parent.mkdir(parents=True, exist_ok=True)
+        out["html"] = str(save_html(run, args.html, planes=[(n, 0.0)], title=f"{robot.name} on a "
+                                    f"{math.degrees(slope):g} deg slope"))
+    if args.plot:
+        from bundleimpact.plots import plot_limit_cycle
+
+        args.plot.parent.mkdir(parents=True, exist_ok=True)
+        out["plot"] = str(plot_limit_cycle(cycle, args.plot))
+    if args.sweep:
+        try:
+            lo, hi, step = (float(x) for x in args.sweep.split(":"))
+        except ValueError as exc:
+            raise InvalidInputError(f"cannot read --sweep {args.sweep!r}: write FROM:TO:STEP in degrees") from exc
+        slopes = np.radians(np.arange(lo, hi + 0.5 * step, step))
+        bar = cli_run.progress_bar("sweeping")
+        sweep = slope_sweep(robot, slopes, progress=None if bar is None else (lambda k, n: bar(k / n)))
+        out["sweep"] = {"slopes_deg": np.degrees(sweep.slopes).tolist(), "periods": [p.tolist() for p in sweep.periods],
+                        "falls_deg": np.degrees(sweep.falls).tolist()}
+        if args.plot_sweep:
+            from bundleimpact.plots import plot_bifurcation
+
+            args.plot_sweep.parent.mkdir(parents=True, exist_ok=True)
+            out["plot_sweep"] = str(plot_bifurcation(sweep, args.plot_sweep))
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        mult = ", ".join(f"{abs(m):.4f}" for m in cycle.multipliers)
+        lines = [
+            f"{robot.name} on a {out['slope_deg']:g} deg slope: {'stable' if cycle.stable else 'UNSTABLE'} "
+            f"period-one gait",
+            f"  period       {cycle.period:.6f} s",
+            f"  step length  {cycle.step_length:.6f} m",
+            f"  speed        {cycle.speed:.6f} m/s",
+            f"  energy lost  {cycle.energy_loss:.6f} J per strike",
+            f"  |multipliers| {mult}",
+        ]
+        for key in ("html", "plot", "plot_sweep"):
+            if key in out:
+                lines.append(f"wrote {out[key]}")
+        if "sweep" in out:
+            for s_deg, periods in zip(out["sweep"]["slopes_deg"], out["sweep"]["periods"], strict=True):
+                distinct = sorted({round(p, 4) for p in periods})
+                lines.append(f"  sweep {s_deg:5.2f} deg: {len(distinct)} distinct step periods "
+                             f"{', '.join(f'{p:.4f}' for p in distinct[:6])}{' ...' if len(distinct) > 6 else ''}")
+        print("\n".join(lines))
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code (errors: one line on stderr, code 1)."""
     args = _parser().parse_args(argv)
     try:
-        return {"robots": _robots, "analyse": _analyse, "analyze": _analyse}[args.command](args)
+        commands = {"robots": _robots, "analyse": _analyse, "analyze": _analyse, "simulate": _simulate, "walk": _walk}
+        return commands[args.command](args)
     except (BundleImpactError, FileNotFoundError, OSError, ValueError) as exc:
         if args.debug:
             traceback.print_exc()

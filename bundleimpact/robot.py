@@ -64,6 +64,7 @@ class Robot:
         self.q0 = np.array(base, dtype=float)
         self.q0.setflags(write=False)
         self._visual_model: pin.GeometryModel | None = None
+        self.source: dict | None = None  # how `load` built it (robot, root, gravity, params), for saved results
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, root={self.root!r}, nq={self.model.nq}, nv={self.model.nv})"
@@ -226,6 +227,12 @@ def load(
         g = np.zeros(3) if np.isscalar(gravity) and gravity == 0 else _vector(gravity, 3, "gravity")
         robot.model.gravity.linear = g
         robot.data = robot.model.createData()
+    robot.source = {
+        "robot": key if entry is not None else str(Path(key).expanduser().resolve()),
+        "root": robot.root,
+        "gravity": robot.model.gravity.linear.tolist(),
+        "params": {k: float(v) for k, v in params.items()},
+    }
     return robot
 
 

@@ -218,6 +218,7 @@ def simulate(
     event_tol: float = 1e-12,
     grazing_tol: float = 1e-9,
     zeno_window: int = 6,
+    progress: Callable[[float], None] | None = None,
 ) -> SimulationResult:
     """Simulate the hybrid system from (q0, v0) at t0 to t_final.
 
@@ -240,6 +241,7 @@ def simulate(
         grazing_tol: |dh v| / (|dh| |v|) below which an impact is grazing (not bounced).
         zeno_window: Impacts on one guard whose intervals shrink geometrically
             before the run is declared Zeno.
+        progress: Called with the fraction of [t0, t_final] done after each step.
 
     Returns:
         The `SimulationResult`.
@@ -261,6 +263,7 @@ def simulate(
     flow.set_contacts(contacts, q)
     q, v = flow.project(q, v)
     sim = _Run(robot, flow, resets, bundle, rtol, atol, event_tol, grazing_tol)
+    sim.progress = None if progress is None else (lambda t: progress((t - t0) / (t_final - t0)))
     return sim.run(t0, q, v, t_final, max_step, max_steps, max_impacts, zeno_window)
 
 
@@ -272,6 +275,7 @@ class _Run:
         self.rtol, self.atol, self.event_tol, self.grazing_tol = rtol, atol, event_tol, grazing_tol
         self.armed = [True] * len(resets)
         self.penetrated = self.last_fired = -1
+        self.progress: Callable[[float], None] | None = None
         self.ts, self.qs, self.vs, self.steps, self.events = [], [], [], [], []
         self.fire_times: dict[int, list[float]] = {}
 
@@ -319,6 +323,8 @@ class _Run:
                 step, _ = flow.step(t, q, v, a, tau, self.rtol, self.atol)
             self.steps.append(step)
             t, q, v = step.t1, step.q1, step.v1
+            if self.progress is not None:
+                self.progress(t)
             if event is None:
                 q, v = flow.project(q, v)
                 a = step.a1 if not flow.contacts else flow.acceleration(t, q, v)

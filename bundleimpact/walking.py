@@ -181,6 +181,28 @@ class Walker:
         return simulate(self.robot, q, v, t_final=t_max, contacts=[self.contacts[stance]],
                         guards=self.resets(stance), control=control, bundle=bundle, rtol=self.rtol, atol=self.atol)
 
+    def walk(self, shape: np.ndarray, *, steps: int, control: Callable | None = None,
+             bundle: Bundle | None = None, t_max: float | None = None) -> SimulationResult:
+        """Walk ``steps`` steps in world coordinates (no quotient) from the shape, ``feet[0]`` in stance.
+
+        Every foot has a strike reset that pins it and releases the stance foot, so
+        the run is one hybrid trajectory (for playback and plots).
+        """
+        q, v = self.lift(shape)
+        resets = []
+        for f in self.spec.feet:
+            guard = FrameGuard(self.robot, f, self.normal, 0.0)
+            self.guard_feet[guard.name] = f
+
+            def when(q: np.ndarray, frames: tuple[str, ...], f: str = f) -> bool:
+                return bool(frames) and f not in frames and \
+                    self.tangent @ (self.foot(q, f) - self.foot(q, frames[0])) > self.spec.clearance
+
+            resets.append(Reset(guard, add=[self.contacts[f]], remove=list(self.spec.feet), when=when))
+        return simulate(self.robot, q, v, t_final=t_max or 10.0 * steps, contacts=[self.contacts[self.spec.feet[0]]],
+                        guards=resets, control=control, bundle=bundle, rtol=self.rtol, atol=self.atol,
+                        max_impacts=steps)
+
     def slope_group(self) -> SymmetryGroup:
         r"""The slope translation :math:`s \mapsto (x, z) + s\,(\cos\gamma, -\sin\gamma)` as a joint group.
 
