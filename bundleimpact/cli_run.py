@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import re
 import sys
@@ -26,7 +25,7 @@ _AXES = {"x": 0, "y": 1, "z": 2}
 
 
 def parse_guard(robot: Robot, spec: str) -> Guard:
-    """A guard from ``JOINT>=VALUE``, ``JOINT<=VALUE``, ``FRAME.z>=VALUE`` (any of x, y, z, -x, ...) or ``com.x<=VALUE``.
+    """A guard from ``JOINT>=VALUE``, ``JOINT<=VALUE``, ``FRAME.z>=VALUE`` (x, y, z, -x, ...) or ``com.x<=VALUE``.
 
     Raises:
         InvalidInputError: the text is not of one of those forms.

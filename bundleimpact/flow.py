@@ -101,9 +101,11 @@ class Flow:
         self.anchors = [old.get(c.frame, self.data.oMf[c.frame_id]).copy() for c in self.contacts]
 
     def contact_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Stacked Jacobian of the active contacts at q."""
+        """Stacked Jacobian of the active contacts at q (frame placements updated on the way)."""
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
+        if len(self.contacts) == 1:
+            return self.contacts[0].jacobian(self.data)
         return np.vstack([c.jacobian(self.data) for c in self.contacts])
 
     # ------------------------------------------------------------ dynamics
@@ -144,20 +146,20 @@ class Flow:
             i += c.dim
         return np.array(out)
 
-    def project(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Put (q, v) back on the contact constraints: Newton on positions, then the
-        mass-orthogonal velocity projection (a plastic impulse, ``pin.impulseDynamics``)."""
+    def project(self, q: np.ndarray, v: np.ndarray, tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
+        """Put (q, v) back on the contact constraints where they drifted by more than ``tol``: Newton on
+        positions, then the mass-orthogonal velocity projection (a plastic impulse, ``pin.impulseDynamics``)."""
         if not self.contacts:
             return q, v
         model, data = self.model, self.data
-        for _ in range(3):
-            pin.framesForwardKinematics(model, data, q)
+        for _ in range(4):
+            J = self.contact_jacobian(q)  # its kinematics also place the frames for the residual
             r = np.concatenate([c.residual(data, a) for c, a in zip(self.contacts, self.anchors, strict=True)])
-            if float(np.abs(r).max()) < 1e-13:
+            if float(np.abs(r).max()) <= tol:
                 break
-            J = self.contact_jacobian(q)
             q = pin.integrate(model, q, -np.linalg.lstsq(J, r, rcond=None)[0])
-        J = self.contact_jacobian(q)
+        if float(np.abs(J @ v).max()) <= tol * max(1.0, float(np.abs(v).max())):
+            return q, v
         return q, np.array(pin.impulseDynamics(model, data, q, v, J, 0.0, 0.0))
 
     # ------------------------------------------------------------ stepping
@@ -170,18 +172,18 @@ class Flow:
             The step and its error norm (accept when <= 1).
         """
         model, nv = self.model, len(v)
-        Kd, Kv = np.empty((7, nv)), np.empty((7, nv))
-        Kd[0], Kv[0] = v, a
+        K = np.empty((7, 2 * nv))  # rows: stage derivatives [d delta/dt, dv/dt]
+        K[0, :nv], K[0, nv:] = v, a
         for i in range(1, 7):
-            row = _A_ROWS[i]
-            dd = (h * row) @ Kd[:i]
-            vi = v + (h * row) @ Kv[:i]
+            incr = (h * _A_ROWS[i]) @ K[:i]
+            dd, vi = incr[:nv], v + incr[nv:]
             qi = q + dd if self._flat else pin.integrate(model, q, dd)
-            Kv[i] = self.acceleration(t + _C[i] * h, qi, vi)
-            Kd[i] = vi if self._flat else pin.dDifference(model, q, qi, pin.ARG1) @ vi
+            K[i, nv:] = self.acceleration(t + _C[i] * h, qi, vi)
+            K[i, :nv] = vi if self._flat else pin.dDifference(model, q, qi, pin.ARG1) @ vi
         delta1, q1, v1 = dd, qi, vi
-        he = h * _E_ARR
-        err_d = (he @ Kd) / (atol + rtol * np.abs(delta1))
-        err_v = (he @ Kv) / (atol + rtol * np.maximum(np.abs(v), np.abs(v1)))
-        err = math.sqrt((err_d @ err_d + err_v @ err_v) / (2 * nv))
-        return Step(t, t + h, q, v, a, q1, v1, Kv[6].copy(), delta1, Kd[6].copy()), err
+        scale = np.empty(2 * nv)
+        scale[:nv] = atol + rtol * np.abs(delta1)
+        scale[nv:] = atol + rtol * np.maximum(np.abs(v), np.abs(v1))
+        e = ((h * _E_ARR) @ K) / scale
+        err = math.sqrt((e @ e) / (2 * nv))
+        return Step(t, t + h, q, v, a, q1, v1, K[6, nv:].copy(), delta1, K[6, :nv].copy()), err

@@ -1,9 +1,8 @@
-r"""Pictures of runs, gaits and connections, saved as PNG files (needs the ``plot`` extra: matplotlib).
+r"""Pictures of runs, gaits and connections, saved as PNG (needs the ``plot`` extra: matplotlib).
 
-matplotlib is imported only when a function here is called, and only its Agg
-canvas is used (no pyplot, no windows, the caller's backend left alone). Every
-function writes its PNG atomically (a temporary file in the same folder, then
-``os.replace``) and returns the path.
+matplotlib is imported only inside these functions and only its Agg canvas is used: no pyplot, no
+windows, the caller's backend untouched. Each PNG is written atomically (a temporary file in the same
+folder, then ``os.replace``) and its path returned.
 """
 
 from __future__ import annotations
@@ -25,11 +24,12 @@ from bundleimpact.simulate import SimulationResult
 from bundleimpact.walking import GaitSweep, LimitCycle
 
 FD_STEP = 1e-5
-"""Central-difference step [rad or m] of `connection_curvature`."""
+"""Central-difference step [rad, or m for prismatic joints] of `connection_curvature`."""
+
+PathLike = str | os.PathLike
 
 
-# ---------------------------------------------------------------- plumbing
-def _figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (8.0, 5.0)) -> tuple[Any, np.ndarray]:
+def _figure(rows: int, cols: int, size: tuple[float, float]) -> tuple[Any, list[Any]]:
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
@@ -37,10 +37,10 @@ def _figure(rows: int = 1, cols: int = 1, size: tuple[float, float] = (8.0, 5.0)
         raise InvalidInputError("plotting needs matplotlib: pip install bundleimpact[plot]") from exc
     fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
-    return fig, np.atleast_1d(fig.subplots(rows, cols, squeeze=False).ravel())
+    return fig, list(fig.subplots(rows, cols, squeeze=False).ravel())
 
 
-def _target(path: str | os.PathLike) -> Path:
+def _target(path: PathLike) -> Path:
     path = Path(path)
     if not path.parent.is_dir():
         raise InvalidInputError(f"folder {str(path.parent)!r} does not exist: cannot write {path.name!r}")
@@ -59,29 +59,30 @@ def _save(fig: Any, path: Path) -> Path:
     return path
 
 
+def _unit(model: pin.Model, jid: int) -> str:
+    return "m" if model.joints[jid].shortname().removeprefix("JointModel").startswith("P") else "rad"
+
+
 def _coordinates(robot: Robot, Q: np.ndarray) -> tuple[list[str], np.ndarray, list[str]]:
-    """(position labels, positions (N, n), velocity labels): angles unwrapped, root orientation as roll-pitch-yaw."""
+    """(position labels, positions (N, n), velocity labels): unwrapped angles, a root's orientation as rpy."""
     model, labels, cols, vlabels = robot.model, [], [], []
     for jid in range(1, model.njoints):
         j, name = model.joints[jid], model.names[jid]
         iq, nq, nv = j.idx_q, j.nq, j.nv
         pre = "base " if jid == 1 and robot.root != "fixed" else f"{name} "
-        if nq == nv == 1:
-            labels.append(name), cols.append(Q[:, iq]), vlabels.append(name)
-        elif nq == 2 and nv == 1:  # continuous joint: (cos, sin)
-            labels.append(name), cols.append(np.unwrap(np.arctan2(Q[:, iq + 1], Q[:, iq]))), vlabels.append(name)
-        elif nq == 4 and nv == 3 and robot.root == "planar" and jid == 1:  # (x, y, cos, sin)
+        if nv == 1 and nq <= 2:  # 1-DoF; a continuous joint is (cos, sin)
+            labels.append(name), vlabels.append(name)
+            cols.append(Q[:, iq] if nq == 1 else np.unwrap(np.arctan2(Q[:, iq + 1], Q[:, iq])))
+        elif (nq, nv) == (4, 3) and jid == 1 and robot.root == "planar":  # (x, y, cos, sin)
             labels += [pre + "x", pre + "y", pre + "yaw"]
             cols += [Q[:, iq], Q[:, iq + 1], np.unwrap(np.arctan2(Q[:, iq + 3], Q[:, iq + 2]))]
             vlabels += [pre + c for c in ("vx", "vy", "wz")]
-        elif nq in (4, 7) and nv == nq - 1:  # spherical or free-flyer: (position,) quaternion xyzw
-            if nq == 7:
-                labels += [pre + c for c in "xyz"]
-                cols += [Q[:, iq + i] for i in range(3)]
-            rpy = np.array([pin.rpy.matrixToRpy(pin.Quaternion(x[iq + nq - 4:iq + nq]).toRotationMatrix()) for x in Q])
-            labels += [pre + c for c in ("roll", "pitch", "yaw")]
-            cols += list(np.unwrap(rpy, axis=0).T)
-            vlabels += [pre + c for c in (("vx", "vy", "vz") if nq == 7 else ()) + ("wx", "wy", "wz")]
+        elif (nq, nv) in ((7, 6), (4, 3)):  # free-flyer or spherical: (position,) quaternion xyzw
+            quat = Q[:, iq + nq - 4:iq + nq]
+            rpy = np.array([pin.rpy.matrixToRpy(pin.Quaternion(x).toRotationMatrix()) for x in quat])
+            labels += [pre + c for c in ("x", "y", "z")[: nq - 4] + ("roll", "pitch", "yaw")]
+            cols += [Q[:, iq + i] for i in range(nq - 4)] + list(np.unwrap(rpy, axis=0).T)
+            vlabels += [pre + c for c in ("vx", "vy", "vz")[: nv - 3] + ("wx", "wy", "wz")]
         else:
             labels += [f"{name}[{i}]" for i in range(nq)]
             cols += [Q[:, iq + i] for i in range(nq)]
@@ -89,86 +90,85 @@ def _coordinates(robot: Robot, Q: np.ndarray) -> tuple[list[str], np.ndarray, li
     return labels, np.array(cols).T, vlabels
 
 
-def _lines(ax: Any, t: np.ndarray, Y: np.ndarray, labels: Sequence[str], ylabel: str) -> None:
+def _lines(ax: Any, t: np.ndarray, Y: np.ndarray, labels: Sequence[str], ylabel: str, spread: bool = False) -> None:
+    """Plot the columns of Y; with ``spread``, label each with its peak-to-peak and keep flat ones flat."""
     for i in range(Y.shape[1]):
-        ax.plot(t, Y[:, i], lw=1.2, label=labels[i] if i < len(labels) else None)
+        label = labels[i] + (f" (spread {np.ptp(Y[:, i]):.1e})" if spread else "")
+        ax.plot(t, Y[:, i], lw=1.2, label=label)
+    lo, hi = float(Y.min()), float(Y.max())
+    if hi - lo < 1e-6 * max(abs(lo), abs(hi), 1e-12):  # conserved: show it flat, not its rounding noise
+        pad = 1e-3 * max(abs(lo), abs(hi), 1e-9)
+        ax.set_ylim(lo - pad, hi + pad)
+    ax.ticklabel_format(axis="y", useOffset=False)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
     if 0 < Y.shape[1] <= 12:
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
 
 
-# ------------------------------------------------------------------ public
-def plot_run(result: SimulationResult, path: str | os.PathLike, *, bundle: Bundle | None = None,
-             rate: float = 200.0) -> Path:
-    """Plot a hybrid run: state, mechanical energy and (with a bundle) its momentum map and connection.
+def plot_run(result: SimulationResult, path: PathLike, *, bundle: Bundle | None = None, rate: float = 200.0) -> Path:
+    """Plot a hybrid run: q, v, mechanical energy and, with a bundle, its momentum map and connection.
 
-    Samples the dense output ``result.resample(rate)``, with each impact's state just
-    before (v-) and after (v+) inserted so that jumps are drawn vertical. Continuous
-    joints are shown as unwrapped angles, a free-flyer root as base x, y, z [m] and
-    roll, pitch, yaw [rad], its velocity in the base frame. Impacts are marked by
-    solid vertical lines, lift-offs by dashed ones.
+    The dense output ``result.resample(rate)`` is sampled, with each event's state just before (v-)
+    and after (v+) inserted so jumps are drawn vertical. Continuous joints show as unwrapped angles,
+    a free-flyer root as base x, y, z [m] and roll, pitch, yaw [rad] (velocity in the base frame).
+    Impacts are solid vertical lines, lift-offs dashed; flat panels quote their spread.
 
     Args:
-        result: The run (`bundleimpact.simulate`).
+        result: The run from `bundleimpact.simulate`.
         path: The PNG to write; its folder must exist.
         bundle: A `Bundle` of the same robot: adds J(q, v) and A(q)v against time.
-        rate: Samples per second [1/s] of the dense output.
+        rate: Samples per second [1/s].
 
     Returns:
         ``path`` as a `Path`.
 
     Raises:
-        InvalidInputError: a missing folder, a bundle of another robot, or no matplotlib.
+        InvalidInputError: missing folder, a bundle of another robot, or no matplotlib.
     """
     path, robot = _target(path), result.robot
     if bundle is not None and bundle.robot is not robot:
         raise InvalidInputError("the bundle belongs to another robot than the run")
     times, Q, V = result.resample(rate)
-    keep = np.ones(len(times), dtype=bool)
+    ev_t = np.array([ev.time for ev in result.events])
+    keep = np.abs(times[:, None] - ev_t[None, :]).min(axis=1, initial=np.inf) > 1e-12
+    t, qs, vs, rank = list(times[keep]), list(Q[keep]), list(V[keep]), [1] * int(keep.sum())
     for ev in result.events:
-        keep &= np.abs(times - ev.time) > 1e-12
-    t = list(times[keep])
-    qs, vs, rank = list(Q[keep]), list(V[keep]), [1] * len(t)
-    for ev in result.events:
-        t += [ev.time, ev.time]
-        qs += [ev.q, ev.q]
-        vs += [ev.v_minus, ev.v_plus]
-        rank += [0, 2]
+        t, qs, vs, rank = t + [ev.time] * 2, qs + [ev.q] * 2, vs + [ev.v_minus, ev.v_plus], rank + [0, 2]
     order = np.lexsort((rank, t))
     t, Q, V = np.asarray(t)[order], np.asarray(qs)[order], np.asarray(vs)[order]
     data = robot.model.createData()
-    energy = np.array([pin.computeMechanicalEnergy(robot.model, data, q, v) for q, v in zip(Q, V, strict=True)])
+    energy = [[pin.computeMechanicalEnergy(robot.model, data, q, v)] for q, v in zip(Q, V, strict=True)]
     qlabels, qvals, vlabels = _coordinates(robot, Q)
-    fig, axes = _figure(5 if bundle is not None else 3, 1, size=(9.0, 10.0 if bundle is not None else 7.0))
+    n = 3 if bundle is None else 5
+    fig, axes = _figure(n, 1, (9.5, 2.1 * n + 0.6))
     _lines(axes[0], t, qvals, qlabels, "q [m, rad]")
     _lines(axes[1], t, V, vlabels, "v [m/s, rad/s]")
-    _lines(axes[2], t, energy[:, None], ["T + V"], "energy [J]")
+    _lines(axes[2], t, np.array(energy), ["T + V"], "mechanical energy [J]", spread=True)
     if bundle is not None:
         names = bundle.group.names
         J = np.array([bundle.momentum(q, v) for q, v in zip(Q, V, strict=True)])
         A = np.array([bundle.connection(q, v) for q, v in zip(Q, V, strict=True)])
-        _lines(axes[3], t, J, [f"J_{n}" for n in names], "momentum map J")
-        _lines(axes[4], t, A, [f"(Av)_{n}" for n in names], "connection A(q)v")
+        _lines(axes[3], t, J, [f"J_{c}" for c in names], "momentum map J", spread=True)
+        _lines(axes[4], t, A, [f"(Av)_{c}" for c in names], "connection A(q)v", spread=True)
+    pad = 0.01 * (t[-1] - t[0])
     for ax in axes:
         for ev in result.events:
-            ax.axvline(ev.time, color="0.4", lw=0.8, ls="-" if ev.kind == "impact" else "--", zorder=0)
-        ax.set_xlim(t[0], t[-1])
-    for ax in axes[:-1]:
-        ax.tick_params(labelbottom=False)
+            ax.axvline(ev.time, color="0.35", lw=0.8, ls="-" if ev.kind == "impact" else "--", zorder=0)
+        ax.set_xlim(t[0] - pad, t[-1] + pad)
+        ax.tick_params(labelbottom=ax is axes[-1])
     axes[-1].set_xlabel("time [s]")
-    n_imp = sum(e.kind == "impact" for e in result.events)
-    axes[0].set_title(f"{robot.name}: {n_imp} impacts (solid), {len(result.events) - n_imp} lift-offs (dashed); "
-                      f"{result.status}")
+    n_imp = len(result.impacts)
+    axes[0].set_title(f"{robot.name}: {n_imp} impacts (solid lines), {len(result.events) - n_imp} lift-offs "
+                      f"(dashed); status {result.status}")
     return _save(fig, path)
 
 
-def plot_limit_cycle(cycle: LimitCycle, path: str | os.PathLike) -> Path:
-    """Plot a limit cycle in phase space: each shape angle [rad] against its rate [rad/s] over one step.
+def plot_limit_cycle(cycle: LimitCycle, path: PathLike) -> Path:
+    """Plot a gait in phase space: each shape angle [rad] against its rate [rad/s] over one step.
 
-    The flow runs from the fixed point x* (post-strike, relabelled) to the pre-strike
-    state; the strike with the relabelling (leg swap, spoke turn) is drawn as a
-    straight dashed segment from the pre-impact point back to x*.
+    The flow runs from the fixed point x* (just after a strike, relabelled) to the pre-impact
+    state; the strike with its relabelling (leg swap, spoke turn) is the dashed segment back to x*.
 
     Args:
         cycle: From `bundleimpact.find_limit_cycle`.
@@ -178,58 +178,56 @@ def plot_limit_cycle(cycle: LimitCycle, path: str | os.PathLike) -> Path:
         ``path`` as a `Path`.
     """
     path, run = _target(path), cycle.run
-    robot, model = run.robot, run.robot.model
+    model = run.robot.model
     joints = [j for j in range(1, model.njoints) if model.names[j] not in ("x", "z") and model.joints[j].nv == 1]
     strike = run.impacts[-1]
     times, Q, V = run.resample(400.0)
     keep = times < strike.time - 1e-12
     Q, V = np.vstack([Q[keep], strike.q]), np.vstack([V[keep], strike.v_minus])
-    labels, qvals, _ = _coordinates(robot, Q)
-    fig, axes = _figure(1, len(joints), size=(5.0 * len(joints), 4.6))
-    nqs = len(cycle.fixed_point) // 2
+    labels, qvals, _ = _coordinates(run.robot, Q)
+    fig, axes = _figure(1, len(joints), (4.8 * len(joints), 4.8))
+    half = len(cycle.fixed_point) // 2
     for k, (ax, jid) in enumerate(zip(axes, joints, strict=True)):
-        col = labels.index(model.names[jid])
-        th, w = qvals[:, col], V[:, model.joints[jid].idx_v]
-        x_th, x_w = cycle.fixed_point[k], cycle.fixed_point[nqs + k]
+        name = model.names[jid]
+        th, w = qvals[:, labels.index(name)], V[:, model.joints[jid].idx_v]
+        x_th, x_w = cycle.fixed_point[k], cycle.fixed_point[half + k]
         ax.plot(th, w, lw=1.5, label="flow (one step)")
         ax.plot([th[-1], x_th], [w[-1], x_w], "--", color="C3", lw=1.2, label="strike + relabelling")
         ax.plot(th[-1], w[-1], "o", color="C3", label="pre-impact")
         ax.plot(x_th, x_w, "s", color="k", label="fixed point x* (post-impact)")
-        ax.set_xlabel(f"{model.names[jid]} [rad]")
-        ax.set_ylabel(f"d{model.names[jid]}/dt [rad/s]")
+        ax.set(xlabel=f"{name} [rad]", ylabel=f"d{name}/dt [rad/s]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle(f"{cycle.robot} limit cycle on a {math.degrees(cycle.slope):.3g} deg slope: period "
-                 f"{cycle.period:.4f} s, max |multiplier| {np.abs(cycle.multipliers).max():.3f}")
+    fig.suptitle(f"{cycle.robot} on a {math.degrees(cycle.slope):.3g} deg slope\nperiod {cycle.period:.4f} s, "
+                 f"max |Floquet multiplier| {np.abs(cycle.multipliers).max():.3f}", fontsize=11)
     return _save(fig, path)
 
 
-def plot_bifurcation(sweep: GaitSweep, path: str | os.PathLike) -> Path:
+def plot_bifurcation(sweep: GaitSweep, path: PathLike) -> Path:
     """Plot step period [s] against slope [deg], a dot per recorded step (the period-doubling diagram).
 
     Args:
-        sweep: From `bundleimpact.slope_sweep`; falls are marked by crosses on the slope axis.
+        sweep: From `bundleimpact.slope_sweep`; its falls are crosses on the bottom axis.
         path: The PNG to write; its folder must exist.
 
     Returns:
         ``path`` as a `Path`.
     """
     path = _target(path)
-    fig, (ax,) = _figure(1, 1, size=(7.0, 4.5))
-    xs = np.concatenate([np.full(len(p), math.degrees(s)) for s, p in zip(sweep.slopes, sweep.periods, strict=True)])
-    ys = np.concatenate([np.asarray(p, dtype=float) for p in sweep.periods]) if sweep.periods else np.zeros(0)
-    ax.plot(xs, ys, ".", color="k", ms=4, label="recorded steps")
+    fig, (ax,) = _figure(1, 1, (7.0, 4.5))
+    xs = np.concatenate([np.full(len(p), math.degrees(s)) for s, p in zip(sweep.slopes, sweep.periods, strict=True)]
+                        + [np.zeros(0)])
+    ys = np.concatenate([np.asarray(p, dtype=float) for p in sweep.periods] + [np.zeros(0)])
+    ax.plot(xs, ys, ".", color="k", ms=5, label="recorded steps")
     if sweep.falls:
-        ax.plot(np.degrees(sweep.falls), np.full(len(sweep.falls), ys.min() if len(ys) else 0.0), "x", color="C3",
-                ms=8, label="fell")
-        ax.legend(fontsize=8)
+        ax.plot(np.degrees(sweep.falls), np.full(len(sweep.falls), ys.min() if len(ys) else 0.0), "x",
+                color="C3", ms=9, label="fell")
     if len(xs):
         pad = max(0.05 * np.ptp(xs), 0.1)
         ax.set_xlim(xs.min() - pad, xs.max() + pad)
-    ax.set_xlabel("slope [deg]")
-    ax.set_ylabel("step period [s]")
-    ax.set_title(f"{sweep.robot}: step periods against slope")
+    ax.set(xlabel="slope [deg]", ylabel="step period [s]", title=f"{sweep.robot}: step periods against slope")
     ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
     return _save(fig, path)
 
 
@@ -249,17 +247,13 @@ def _shape(bundle: Bundle, shape_joints: Sequence[str]) -> tuple[list[int], list
 
 def _field(bundle: Bundle, q: np.ndarray, vidx: list[int], cols: list[int], h: float) -> tuple[np.ndarray, ...]:
     """(A_1, A_2, F_12), each (k,): the two shape columns of A_loc at q and the curvature there."""
-    model, nv = bundle.robot.model, bundle.robot.model.nv
-
-    def A(i: int, sign: float) -> np.ndarray:
-        return bundle.local_connection_form(pin.integrate(model, q, sign * h * np.eye(nv)[vidx[i]]))
-
+    model, E = bundle.robot.model, h * np.eye(bundle.robot.model.nv)
     A0 = bundle.local_connection_form(q)
+    Ap, Am = ([bundle.local_connection_form(pin.integrate(model, q, s * E[i])) for i in vidx] for s in (1, -1))
     a1, a2 = A0[:, cols[0]], A0[:, cols[1]]
-    F = (A(0, 1.0)[:, cols[1]] - A(0, -1.0)[:, cols[1]] - A(1, 1.0)[:, cols[0]] + A(1, -1.0)[:, cols[0]]) / (2 * h)
-    if bundle.group.base_basis.any():  # SE(3) on a free-flyer or SE(2) on a planar root: non-abelian
-        rows = list(range(6)) if bundle.dim == 6 else [0, 1, 5]
-        e1, e2 = np.zeros(6), np.zeros(6)
+    F = (Ap[0][:, cols[1]] - Am[0][:, cols[1]] - Ap[1][:, cols[0]] + Am[1][:, cols[0]]) / (2 * h)
+    if bundle.group.base_basis.any():  # SE(3) on a free-flyer, SE(2) on a planar root: non-abelian
+        rows, e1, e2 = (list(range(6)) if bundle.dim == 6 else [0, 1, 5]), np.zeros(6), np.zeros(6)
         e1[rows], e2[rows] = a1, a2
         F = F - pin.Motion(e1).cross(pin.Motion(e2)).vector[rows]
     return a1, a2, F
@@ -267,30 +261,28 @@ def _field(bundle: Bundle, q: np.ndarray, vidx: list[int], cols: list[int], h: f
 
 def connection_curvature(bundle: Bundle, q: np.ndarray, shape_joints: Sequence[str], row: int = 0,
                          h: float = FD_STEP) -> float:
-    r"""One component of the curvature of the local connection over a 2-D shape space.
+    r"""One component of the curvature of the local connection over a 2-D shape space (r_1, r_2).
 
-    With the sign convention of `Bundle.local_connection_form` (horizontal motions
-    have fibre velocity :math:`\xi = -A_{loc}\,\dot r`, a body twist for SE(2)/SE(3))
-    and :math:`A_i` the column of :math:`A_{loc}` of shape joint i (k,),
+    With `Bundle.local_connection_form`'s convention (horizontal motions have fibre velocity
+    :math:`\xi = -A_{loc}\dot r`, a body twist for SE(2)/SE(3)) and :math:`A_i` (k,) the column of
+    :math:`A_{loc}` of shape joint i:
 
-    .. math::
-        F_{12} = \frac{\partial A_2}{\partial r_1} - \frac{\partial A_1}{\partial r_2} - [A_1, A_2],
+    .. math:: F_{12} = \partial A_2/\partial r_1 - \partial A_1/\partial r_2 - [A_1, A_2],
 
-    the bracket being zero for a joint group (abelian fibre) and the se(2)/se(3)
-    bracket (pinocchio's motion cross product) otherwise. A small counter-clockwise
-    loop of area a in (r_1, r_2) moves the fibre by :math:`\exp(-a F_{12})` to second order.
-    The derivatives are central differences of step h along the joints' tangent
-    directions (``pin.integrate``), error O(h^2) + O(eps / h).
+    the bracket zero for a joint group (abelian) and the se(2)/se(3) bracket (pinocchio's motion
+    cross product) otherwise. A small counter-clockwise loop of area a in (r_1, r_2) moves the fibre
+    by :math:`\exp(-a F_{12})` to second order. Derivatives: central differences of step h along
+    the joints' tangents (``pin.integrate``), error O(h^2) + O(eps/h).
 
     Args:
         bundle: A bundle with `Bundle.fiber_indices` (joint group, SE(3) / SE(2) on its root).
         q: Configuration (nq,).
-        shape_joints: Names of two 1-DoF joints outside the fibre (r_1, r_2).
-        row: Which component of the Lie algebra (0 <= row < k, as in ``bundle.group.names``).
+        shape_joints: Two 1-DoF joints outside the fibre (r_1, r_2).
+        row: Lie algebra component, as in ``bundle.group.names``.
         h: Finite-difference step [rad, or m for prismatic joints].
 
     Returns:
-        :math:`F_{12}` at row ``row``, in fibre units per shape unit squared.
+        F_12 at ``row`` [fibre unit / (r_1 unit r_2 unit)].
 
     Raises:
         InvalidInputError: bad joints, row or h, or a bundle without fibre coordinates.
@@ -302,35 +294,22 @@ def connection_curvature(bundle: Bundle, q: np.ndarray, shape_joints: Sequence[s
     return float(_field(bundle, q, vidx, cols, h)[2][row])
 
 
-def _joint_value(model: pin.Model, q: np.ndarray, jid: int) -> float:
-    j = model.joints[jid]
-    return float(q[j.idx_q]) if j.nq == 1 else math.atan2(q[j.idx_q + 1], q[j.idx_q])
-
-
-def _set_joint(model: pin.Model, q: np.ndarray, jid: int, r: float) -> None:
-    j = model.joints[jid]
-    q[j.idx_q:j.idx_q + j.nq] = [r] if j.nq == 1 else [math.cos(r), math.sin(r)]
-
-
-def plot_connection_field(bundle: Bundle, path: str | os.PathLike, *, shape_joints: Sequence[str],
+def plot_connection_field(bundle: Bundle, path: PathLike, *, shape_joints: Sequence[str],
                           base_q: np.ndarray | None = None, row: int = 0, grid: int = 21,
                           span: float | Sequence[Sequence[float]] | None = None) -> Path:
-    r"""Plot one row of the local connection as a vector field over a 2-D shape space, its curvature underneath.
+    r"""Plot row ``row`` of the local connection over a 2-D shape space (arrows), its curvature underneath.
 
-    The arrows are :math:`(A_1, A_2)` at row ``row`` of `Bundle.local_connection_form`
-    restricted to the two shape joints (so :math:`\xi_{row} = -(A_1\dot r_1 + A_2\dot r_2)`
-    on horizontal motions); the colour map is :math:`F_{12}` of `connection_curvature`
-    (step `FD_STEP`). Other joints stay at ``base_q``.
+    Arrows: :math:`(A_1, A_2)` of `Bundle.local_connection_form` at ``row`` (horizontal motions have
+    :math:`\xi_{row} = -A_1\dot r_1 - A_2\dot r_2`); colours: `connection_curvature` (step `FD_STEP`).
 
     Args:
         bundle: A bundle with `Bundle.fiber_indices` (joint group, SE(3) / SE(2) on its root).
         path: The PNG to write; its folder must exist.
-        shape_joints: Names of two 1-DoF joints outside the fibre (r_1 on x, r_2 on y).
-        base_q: Configuration (nq,) the other coordinates are taken from; default ``robot.q0``.
-        row: Component of the Lie algebra drawn (as in ``bundle.group.names``).
-        grid: Points per shape axis (>= 3).
-        span: Half-width [rad or m] of the square around the base values, or two
-            (low, high) ranges; default pi/2.
+        shape_joints: Two 1-DoF joints outside the fibre (r_1 across, r_2 up).
+        base_q: Configuration (nq,) holding the other joints; default ``robot.q0``.
+        row: Lie algebra component, as in ``bundle.group.names``.
+        grid: Points per axis (>= 3).
+        span: Half-width [rad or m] around base_q's values, or two (low, high) ranges; default pi/2.
 
     Returns:
         ``path`` as a `Path`.
@@ -341,36 +320,33 @@ def plot_connection_field(bundle: Bundle, path: str | os.PathLike, *, shape_join
     if not (isinstance(row, int | np.integer) and 0 <= row < bundle.dim) or not (isinstance(grid, int) and grid >= 3):
         raise InvalidInputError(f"row must be in [0, {bundle.dim}) and grid an int >= 3, got {row!r}, {grid!r}")
     jids, vidx, cols = _shape(bundle, shape_joints)
-    centre = [_joint_value(model, q0, j) for j in jids]
-    if span is None or np.isscalar(span):
-        w = math.pi / 2 if span is None else float(span)
-        ranges = [(c - w, c + w) for c in centre]
-    else:
-        ranges = [tuple(map(float, s)) for s in span]
+    idx = [model.joints[j].idx_q for j in jids]
+    centre = [q0[i] if model.joints[j].nq == 1 else math.atan2(q0[i + 1], q0[i]) for i, j in zip(idx, jids)]
+    w = math.pi / 2 if span is None else span
+    ranges = [(c - w, c + w) for c in centre] if np.isscalar(w) else [tuple(map(float, s)) for s in w]
     if len(ranges) != 2 or not all(math.isfinite(a) and math.isfinite(b) and a < b for a, b in ranges):
         raise InvalidInputError(f"span must be a positive half-width or two (low, high) ranges, got {span!r}")
     r1, r2 = (np.linspace(a, b, grid) for a, b in ranges)
-    A1, A2, F = (np.empty((grid, grid)) for _ in range(3))
-    for i, y in enumerate(r2):
+    out = np.empty((3, grid, grid))
+    for m, y in enumerate(r2):
         for k, x in enumerate(r1):
             q = q0.copy()
-            _set_joint(model, q, jids[0], x)
-            _set_joint(model, q, jids[1], y)
-            a1, a2, f = _field(bundle, q, vidx, cols, FD_STEP)
-            A1[i, k], A2[i, k], F[i, k] = a1[row], a2[row], f[row]
-    fig, (ax,) = _figure(1, 1, size=(7.0, 6.0))
-    top = max(float(np.abs(F).max()), 1e-12)
+            for i, j, r in zip(idx, jids, (x, y)):
+                q[i:i + model.joints[j].nq] = [r] if model.joints[j].nq == 1 else [math.cos(r), math.sin(r)]
+            out[:, m, k] = [f[row] for f in _field(bundle, q, vidx, cols, FD_STEP)]
+    A1, A2, F = out
+    name, units = bundle.group.names[row], [_unit(model, j) for j in jids]
+    lin = name in ("x", "y", "z") if bundle.group.base_basis.any() else _unit(model, robot.joint_id(name)) == "m"
+    fig, (ax,) = _figure(1, 1, (7.0, 6.2))
+    top = max(float(np.abs(F).max()), 1e-8 * max(1.0, float(np.abs(out[:2]).max())))  # not FD noise
     mesh = ax.pcolormesh(r1, r2, F, shading="gouraud", cmap="RdBu_r", vmin=-top, vmax=top)
-    name = bundle.group.names[row]
-    fig.colorbar(mesh, ax=ax, label=f"curvature F_12 (row {name!r}) = dA - [A1, A2]")
+    fig.colorbar(mesh, ax=ax, label=rf"curvature $F_{{12}} = dA - [A_1, A_2]$ "
+                 rf"[{'m' if lin else 'rad'}/({units[0]} {units[1]})]")
     ax.quiver(r1, r2, A1, A2, color="k", pivot="mid", width=0.003)
-    ax.plot(*centre, "o", color="C2", ms=6, label="base_q")
-    units = ["m" if model.joints[j].shortname().startswith("JointModelP") else "rad" for j in jids]
-    ax.set_xlabel(f"r1 = {shape_joints[0]} [{units[0]}]")
-    ax.set_ylabel(f"r2 = {shape_joints[1]} [{units[1]}]")
-    ax.set_xlim(*ranges[0])
-    ax.set_ylim(*ranges[1])
-    ax.set_aspect("equal" if units[0] == units[1] else "auto")
+    ax.plot(*centre, "o", color="C2", ms=7, label="base_q")
+    ax.set(xlabel=f"$r_1$ = {shape_joints[0]} [{units[0]}]", ylabel=f"$r_2$ = {shape_joints[1]} [{units[1]}]",
+           xlim=ranges[0], ylim=ranges[1], aspect="equal" if units[0] == units[1] else "auto")
     ax.legend(fontsize=8, loc="upper right")
-    ax.set_title(f"{robot.name}, {bundle.group!r}\nrow {name!r} of A_loc (arrows), xi = -A_loc dr/dt")
+    ax.set_title(f"{robot.name}, {bundle.group!r}\nrow {name!r} of $A_{{loc}}$ (arrows, "
+                 r"$\xi = -A_{loc}\,\dot r$), curvature (colour)", fontsize=10)
     return _save(fig, path)

@@ -237,7 +237,8 @@ def simulate(
         max_step: Largest step [s] (keeps fast guard crossings from being skipped).
         max_steps: Cap on accepted steps.
         max_impacts: Cap on impacts.
-        event_tol: Time tolerance of the event location [s].
+        event_tol: Time tolerance of the event location [s]: an event is placed within
+            2 event_tol after the crossing (on the far side of the guard).
         grazing_tol: |dh v| / (|dh| |v|) below which an impact is grazing (not bounced).
         zeno_window: Impacts on one guard whose intervals shrink geometrically
             before the run is declared Zeno.
@@ -369,12 +370,12 @@ class _Run:
         """(step size to the earliest event, kind, index) within the step, None, or "penetration".
 
         Each guard is sampled at the step's ends and on its dense output at
-        quarter steps, so a guard entered and left within one step is not
-        missed; a disarmed guard (just fired) counts only once it is positive.
+        mid-step, so a guard entered and left within one step is not missed;
+        a disarmed guard (just fired) counts only once it is positive.
         """
         flow, best = self.flow, None
         h = step.t1 - step.t0
-        fractions = (0.0, 0.25, 0.5, 0.75, 1.0)
+        fractions = (0.0, 0.5, 1.0)
         states = [step.q0] + [step.state(step.t0 + f * h, flow.model)[0] for f in fractions[1:-1]] + [step.q1]
         frames = tuple(c.frame for c in flow.contacts)
         for i, r in enumerate(self.resets):

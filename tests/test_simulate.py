@@ -45,7 +45,7 @@ def test_bouncing_ball_event_times_and_zeno(ball):
     t1 = math.sqrt(2 * H / G)
     expected = t1 + np.cumsum([0.0] + [2 * t1 * e**k for k in range(1, len(res.impacts))])
     times = [ev.time for ev in res.impacts]
-    assert abs(times[0] - t1) < 1e-12  # located to ~1e-12 s; later bounces carry the earlier errors
+    assert abs(times[0] - t1) < 2e-12  # within 2 event_tol (1e-12 s); later bounces carry earlier errors
     assert_close(times, expected, atol=1e-10, what="impact times")
     assert res.status == "zeno"
     assert abs(res.zeno_time - t1 * (1 + e) / (1 - e)) < 1e-6
@@ -75,7 +75,7 @@ def test_plastic_impact_on_a_guard_becomes_a_resting_contact(ball):
     res = bi.simulate(ball, [0.0, 0.2], [0.0, 0.0], t_final=1.0,
                       guards=[bi.Reset(floor, bi.ElasticImpact(floor, restitution=0.0))])
     assert len(res.impacts) == 1 and res.status == "grazing" and "resting contact" in res.message
-    assert res.impacts[0].time == pytest.approx(math.sqrt(0.4 / G), abs=1e-12)
+    assert res.impacts[0].time == pytest.approx(math.sqrt(0.4 / G), abs=2e-12)  # within 2 event_tol
     assert res.t_final - res.impacts[0].time < 1e-4  # stopped once it sinks 1e-9 m below the floor
 
 

@@ -1,0 +1,80 @@
+"""Speed of the hybrid layer: compass gait strides per second against the pinocchio calls it makes.
+
+Prints, in one run: strides per second at the stated tolerance, dynamics calls per
+stride, the cost per call inside the stride, and the cost of the same pinocchio
+calls in a bare loop (the constrained dynamics of a pinned foot: forwardKinematics,
+computeAllTerms, frame Jacobian and drift, forwardDynamics), and of a bare
+``pin.aba`` loop, so the overhead of the integrator layer is visible.
+
+    python benchmarks/bench_walking.py --strides 20
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import platform
+import statistics
+import time
+import timeit
+
+import numpy as np
+import pinocchio as pin
+
+import bundleimpact as bi
+from bundleimpact.walking import Walker
+
+
+def bare_constrained(robot: bi.Robot, q: np.ndarray, v: np.ndarray, frame: str) -> float:
+    """Median time [us] of the pinocchio calls of one constrained dynamics evaluation, in a bare loop."""
+    model, data = robot.model, robot.model.createData()
+    fid, zero = robot.frame_id(frame), np.zeros(model.nv)
+
+    def call() -> None:
+        pin.forwardKinematics(model, data, q, v, zero)
+        gamma = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector[0:3:2]
+        pin.computeAllTerms(model, data, q, v)
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[0:3:2]
+        pin.forwardDynamics(model, data, zero, J, gamma, 0.0)
+
+    return statistics.median(timeit.repeat(call, number=2000, repeat=7)) / 2000 * 1e6
+
+
+def main(strides: int, tol: float) -> None:
+    robot = bi.load("compass_gait")
+    slope = math.radians(3.0)
+    walker = Walker(robot, slope, rtol=tol, atol=tol)
+    cycle = bi.find_limit_cycle(robot, slope=slope)
+    x = cycle.fixed_point
+    walker.return_map(x)  # warm up
+    times, calls = [], []
+    for _ in range(strides):
+        t0 = time.perf_counter()
+        _, run = walker.return_map(x)
+        times.append(time.perf_counter() - t0)
+        calls.append(run.aba_calls)
+    stride = statistics.median(times)
+    per_call = stride / statistics.median(calls) * 1e6
+    q, v = walker.lift(x)
+    bare = bare_constrained(robot, q, v, "left_foot")
+    data = robot.model.createData()
+    aba = statistics.median(timeit.repeat(lambda: pin.aba(robot.model, data, q, v, np.zeros(robot.model.nv)),
+                                          number=2000, repeat=7)) / 2000 * 1e6
+    print(f"machine : {platform.platform()} | {platform.machine()} | Python {platform.python_version()}")
+    print(f"versions: numpy {np.__version__} | pinocchio {pin.__version__} | bundleimpact {bi.__version__}")
+    print(f"model   : compass_gait on a 3 deg slope, tolerance rtol = atol = {tol:g}, median of {strides} strides")
+    print(f"strides per second             {1.0 / stride:10.1f}   ({stride * 1e3:.2f} ms per stride)")
+    print(f"dynamics calls per stride      {statistics.median(calls):10.0f}")
+    print(f"cost per call inside a stride  {per_call:10.2f} us")
+    print(f"bare pinocchio calls per eval  {bare:10.2f} us   (constrained dynamics, pinned foot)")
+    print(f"bare pin.aba loop              {aba:10.2f} us")
+    ratio = per_call / bare
+    print(f"hybrid layer / pinocchio calls {ratio:10.2f} x   {'PASS' if ratio <= 2.0 else 'MISS'} (aim <= 2)")
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--strides", type=int, default=20)
+    parser.add_argument("--tol", type=float, default=1e-10)
+    args = parser.parse_args()
+    main(args.strides, args.tol)
