@@ -61,3 +61,38 @@ def test_console_script_is_installed():
     assert exe.is_file(), f"no console script at {exe}: install the package (pip install -e .)"
     out = subprocess.run([str(exe), "--help"], capture_output=True, text=True, check=True).stdout
     assert "analyse" in out and "robots" in out
+
+
+def test_simulate_cart_between_stops(capsys, tmp_path):
+    out = tmp_path / "cart.npz"
+    code = main(["simulate", "pendulum_cart", "--guard", "theta>=-0.5", "--guard", "theta<=0.5", "--vel", "theta=3",
+                 "--t-final", "2", "-o", str(out), "--json"])
+    assert code == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["status"] == "finished" and data["impacts"] == 5 and data["output"] == str(out)
+    assert all(abs(e["momentum_jump"][0]) < 1e-12 for e in data["events"])  # the rail momentum is kept
+    from bundleimpact.io import load_result
+
+    assert len(load_result(out).impacts) == 5
+
+
+def test_simulate_drop_with_strikes(capsys, tmp_path):
+    code = main(["simulate", "bolt", "--guard", "FL_FOOT.z>=0", "--guard", "FR_FOOT.z>=0", "--strike", "point",
+                 "--drop", "0.05", "--group", "translations", "--t-final", "0.15", "-o", str(tmp_path / "b.npz")])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "FL_FOOT.z >= 0" in out and "FR_FOOT.z >= 0" in out and "2 impacts" in out
+
+
+def test_simulate_bad_guard_is_one_line(capsys):
+    assert main(["simulate", "pendulum_cart", "--guard", "theta=>1"]) == 1
+    err = capsys.readouterr().err
+    assert "cannot read guard 'theta=>1'" in err and err.count("\n") == 1
+    assert main(["simulate", "pendulum_cart", "--guard", "thta>=0"]) == 1
+    assert "valid 1-DoF joint names: x, theta" in capsys.readouterr().err
+
+
+def test_walk_compass_gait(capsys):
+    assert main(["walk", "compass_gait", "--slope", "3deg", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["stable"] and abs(data["period"] - 0.7343) < 1e-3 and data["residual"] < 1e-10
