@@ -38,3 +38,11 @@ def test_public_api_names_resolve_and_are_sorted():
 def test_version_matches_metadata():
     pyproject = (ROOT / "pyproject.toml").read_text()
     assert re.search(r'^version = "([^"]+)"', pyproject, re.M).group(1) == bi.__version__
+
+
+def test_hybrid_example_runs():
+    code = README.split("## Hybrid simulation and walking", 1)[1].split("```python", 1)[1].split("```", 1)[0]
+    scope: dict = {}
+    exec(compile("import numpy as np\nimport bundleimpact as bi\n" + code, "README", "exec"), scope)
+    assert scope["run"].status == "finished" and scope["cycle"].stable
+    assert all(abs(e.momentum_jump[0]) < 1e-12 for e in scope["run"].impacts)
