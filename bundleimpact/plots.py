@@ -2,14 +2,14 @@ r"""Pictures of runs, gaits and connections, saved as PNG (needs the ``plot`` ex
 
 matplotlib is imported only inside these functions and only its Agg canvas is used: no pyplot, no
 windows, the caller's backend untouched. Each PNG is written atomically (a temporary file in the same
-folder, then ``os.replace``) and its path returned.
+folder, then ``os.replace``) and its path returned; a missing folder is an `InvalidInputError`.
 """
 
 from __future__ import annotations
 
 import math
 import os
-import tempfile
+import secrets
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -48,13 +48,13 @@ def _target(path: PathLike) -> Path:
 
 
 def _save(fig: Any, path: Path) -> Path:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".png")
-    os.close(fd)
+    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")  # mode from the umask, as for open()
     try:
-        fig.savefig(tmp, format="png", dpi=110)
+        with open(tmp, "xb") as fh:
+            fig.savefig(fh, format="png", dpi=110, bbox_inches="tight")
         os.replace(tmp, path)
     except BaseException:
-        os.unlink(tmp)
+        tmp.unlink(missing_ok=True)
         raise
     return path
 
@@ -79,22 +79,21 @@ def _coordinates(robot: Robot, Q: np.ndarray) -> tuple[list[str], np.ndarray, li
             vlabels += [pre + c for c in ("vx", "vy", "wz")]
         elif (nq, nv) in ((7, 6), (4, 3)):  # free-flyer or spherical: (position,) quaternion xyzw
             quat = Q[:, iq + nq - 4:iq + nq]
-            rpy = np.array([pin.rpy.matrixToRpy(pin.Quaternion(x).toRotationMatrix()) for x in quat])
+            rpy = np.array([pin.rpy.matrixToRpy(pin.Quaternion(x).normalized().toRotationMatrix()) for x in quat])
             labels += [pre + c for c in ("x", "y", "z")[: nq - 4] + ("roll", "pitch", "yaw")]
             cols += [Q[:, iq + i] for i in range(nq - 4)] + list(np.unwrap(rpy, axis=0).T)
             vlabels += [pre + c for c in ("vx", "vy", "vz")[: nv - 3] + ("wx", "wy", "wz")]
         else:
-            labels += [f"{name}[{i}]" for i in range(nq)]
-            cols += [Q[:, iq + i] for i in range(nq)]
-            vlabels += [f"{name}.v[{i}]" for i in range(nv)]
+            labels, cols = labels + [f"{name}[{i}]" for i in range(nq)], cols + [Q[:, iq + i] for i in range(nq)]
+            vlabels += [f"{name}.v{i}" for i in range(nv)]
     return labels, np.array(cols).T, vlabels
 
 
 def _lines(ax: Any, t: np.ndarray, Y: np.ndarray, labels: Sequence[str], ylabel: str, spread: bool = False) -> None:
-    """Plot the columns of Y; with ``spread``, label each with its peak-to-peak and keep flat ones flat."""
+    """Plot the columns of Y; with ``spread``, label each with its peak-to-peak and keep a flat panel flat."""
     for i in range(Y.shape[1]):
         label = labels[i] + (f" (spread {np.ptp(Y[:, i]):.1e})" if spread else "")
-        ax.plot(t, Y[:, i], lw=1.2, label=label)
+        ax.plot(t, Y[:, i], lw=1.2, ls=("-", "--", ":")[i // 10 % 3], label=label)
     lo, hi = float(Y.min()), float(Y.max())
     if hi - lo < 1e-6 * max(abs(lo), abs(hi), 1e-12):  # conserved: show it flat, not its rounding noise
         pad = 1e-3 * max(abs(lo), abs(hi), 1e-9)
@@ -107,21 +106,17 @@ def _lines(ax: Any, t: np.ndarray, Y: np.ndarray, labels: Sequence[str], ylabel:
 
 
 def plot_run(result: SimulationResult, path: PathLike, *, bundle: Bundle | None = None, rate: float = 200.0) -> Path:
-    """Plot a hybrid run: q, v, mechanical energy and, with a bundle, its momentum map and connection.
+    """Plot a hybrid run against time [s]: q, v, mechanical energy [J], and a bundle's J(q, v) and A(q)v.
 
-    The dense output ``result.resample(rate)`` is sampled, with each event's state just before (v-)
-    and after (v+) inserted so jumps are drawn vertical. Continuous joints show as unwrapped angles,
-    a free-flyer root as base x, y, z [m] and roll, pitch, yaw [rad] (velocity in the base frame).
-    Impacts are solid vertical lines, lift-offs dashed; flat panels quote their spread.
+    Samples ``result.resample(rate)`` plus each event's state before (v-) and after (v+), so jumps are
+    vertical. Continuous joints are unwrapped angles, a free-flyer root base x, y, z [m] and roll, pitch,
+    yaw [rad] (velocity in the base frame). Impacts are solid vertical lines, lift-offs dashed.
 
     Args:
         result: The run from `bundleimpact.simulate`.
-        path: The PNG to write; its folder must exist.
-        bundle: A `Bundle` of the same robot: adds J(q, v) and A(q)v against time.
-        rate: Samples per second [1/s].
-
-    Returns:
-        ``path`` as a `Path`.
+        path: The PNG to write.
+        bundle: A `Bundle` of the same robot, for its momentum map and connection.
+        rate: Samples per second [1/s] (raised to give at least 400 samples).
 
     Raises:
         InvalidInputError: missing folder, a bundle of another robot, or no matplotlib.
@@ -129,7 +124,7 @@ def plot_run(result: SimulationResult, path: PathLike, *, bundle: Bundle | None 
     path, robot = _target(path), result.robot
     if bundle is not None and bundle.robot is not robot:
         raise InvalidInputError("the bundle belongs to another robot than the run")
-    times, Q, V = result.resample(rate)
+    times, Q, V = result.resample(max(rate, 400.0 / max(result.t_final - result.t[0], 1e-300)))
     ev_t = np.array([ev.time for ev in result.events])
     keep = np.abs(times[:, None] - ev_t[None, :]).min(axis=1, initial=np.inf) > 1e-12
     t, qs, vs, rank = list(times[keep]), list(Q[keep]), list(V[keep]), [1] * int(keep.sum())
@@ -140,42 +135,38 @@ def plot_run(result: SimulationResult, path: PathLike, *, bundle: Bundle | None 
     data = robot.model.createData()
     energy = [[pin.computeMechanicalEnergy(robot.model, data, q, v)] for q, v in zip(Q, V, strict=True)]
     qlabels, qvals, vlabels = _coordinates(robot, Q)
-    n = 3 if bundle is None else 5
-    fig, axes = _figure(n, 1, (9.5, 2.1 * n + 0.6))
+    fig, axes = _figure(3 if bundle is None else 5, 1, (9.5, 6.9 if bundle is None else 11.1))
     _lines(axes[0], t, qvals, qlabels, "q [m, rad]")
     _lines(axes[1], t, V, vlabels, "v [m/s, rad/s]")
-    _lines(axes[2], t, np.array(energy), ["T + V"], "mechanical energy [J]", spread=True)
+    _lines(axes[2], t, np.array(energy), ["T + V"], "energy [J]", spread=True)
     if bundle is not None:
         names = bundle.group.names
         J = np.array([bundle.momentum(q, v) for q, v in zip(Q, V, strict=True)])
         A = np.array([bundle.connection(q, v) for q, v in zip(Q, V, strict=True)])
         _lines(axes[3], t, J, [f"J_{c}" for c in names], "momentum map J", spread=True)
         _lines(axes[4], t, A, [f"(Av)_{c}" for c in names], "connection A(q)v", spread=True)
-    pad = 0.01 * (t[-1] - t[0])
+    pad = 0.01 * (t[-1] - t[0]) or 1e-3
     for ax in axes:
         for ev in result.events:
             ax.axvline(ev.time, color="0.35", lw=0.8, ls="-" if ev.kind == "impact" else "--", zorder=0)
         ax.set_xlim(t[0] - pad, t[-1] + pad)
         ax.tick_params(labelbottom=ax is axes[-1])
     axes[-1].set_xlabel("time [s]")
-    n_imp = len(result.impacts)
-    axes[0].set_title(f"{robot.name}: {n_imp} impacts (solid lines), {len(result.events) - n_imp} lift-offs "
-                      f"(dashed); status {result.status}")
+    n = len(result.impacts)
+    axes[0].set_title(f"{robot.name}: impacts {n} (solid lines), lift-offs {len(result.events) - n} (dashed), "
+                      f"status {result.status}")
     return _save(fig, path)
 
 
 def plot_limit_cycle(cycle: LimitCycle, path: PathLike) -> Path:
     """Plot a gait in phase space: each shape angle [rad] against its rate [rad/s] over one step.
 
-    The flow runs from the fixed point x* (just after a strike, relabelled) to the pre-impact
-    state; the strike with its relabelling (leg swap, spoke turn) is the dashed segment back to x*.
+    The flow runs from the fixed point x* (the run's start, the lift of ``cycle.fixed_point``) to the
+    pre-impact state; the strike with its relabelling (leg swap, spoke turn) is the dashed segment back.
 
     Args:
         cycle: From `bundleimpact.find_limit_cycle`.
-        path: The PNG to write; its folder must exist.
-
-    Returns:
-        ``path`` as a `Path`.
+        path: The PNG to write.
     """
     path, run = _target(path), cycle.run
     model = run.robot.model
@@ -186,15 +177,13 @@ def plot_limit_cycle(cycle: LimitCycle, path: PathLike) -> Path:
     Q, V = np.vstack([Q[keep], strike.q]), np.vstack([V[keep], strike.v_minus])
     labels, qvals, _ = _coordinates(run.robot, Q)
     fig, axes = _figure(1, len(joints), (4.8 * len(joints), 4.8))
-    half = len(cycle.fixed_point) // 2
-    for k, (ax, jid) in enumerate(zip(axes, joints, strict=True)):
+    for ax, jid in zip(axes, joints, strict=True):
         name = model.names[jid]
         th, w = qvals[:, labels.index(name)], V[:, model.joints[jid].idx_v]
-        x_th, x_w = cycle.fixed_point[k], cycle.fixed_point[half + k]
         ax.plot(th, w, lw=1.5, label="flow (one step)")
-        ax.plot([th[-1], x_th], [w[-1], x_w], "--", color="C3", lw=1.2, label="strike + relabelling")
+        ax.plot([th[-1], th[0]], [w[-1], w[0]], "--", color="C3", lw=1.2, label="strike + relabelling")
         ax.plot(th[-1], w[-1], "o", color="C3", label="pre-impact")
-        ax.plot(x_th, x_w, "s", color="k", label="fixed point x* (post-impact)")
+        ax.plot(th[0], w[0], "s", color="k", label="fixed point x* (post-impact)")
         ax.set(xlabel=f"{name} [rad]", ylabel=f"d{name}/dt [rad/s]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
@@ -207,11 +196,8 @@ def plot_bifurcation(sweep: GaitSweep, path: PathLike) -> Path:
     """Plot step period [s] against slope [deg], a dot per recorded step (the period-doubling diagram).
 
     Args:
-        sweep: From `bundleimpact.slope_sweep`; its falls are crosses on the bottom axis.
-        path: The PNG to write; its folder must exist.
-
-    Returns:
-        ``path`` as a `Path`.
+        sweep: From `bundleimpact.slope_sweep`; its falls are red crosses on the lowest period.
+        path: The PNG to write.
     """
     path = _target(path)
     fig, (ax,) = _figure(1, 1, (7.0, 4.5))
@@ -220,28 +206,29 @@ def plot_bifurcation(sweep: GaitSweep, path: PathLike) -> Path:
     ys = np.concatenate([np.asarray(p, dtype=float) for p in sweep.periods] + [np.zeros(0)])
     ax.plot(xs, ys, ".", color="k", ms=5, label="recorded steps")
     if sweep.falls:
-        ax.plot(np.degrees(sweep.falls), np.full(len(sweep.falls), ys.min() if len(ys) else 0.0), "x",
-                color="C3", ms=9, label="fell")
+        ax.plot(np.degrees(sweep.falls), np.full(len(sweep.falls), ys.min(initial=1.0)), "x", color="C3", ms=9,
+                label="fell")
     if len(xs):
-        pad = max(0.05 * np.ptp(xs), 0.1)
-        ax.set_xlim(xs.min() - pad, xs.max() + pad)
+        ax.set_xlim(xs.min() - max(0.05 * np.ptp(xs), 0.1), xs.max() + max(0.05 * np.ptp(xs), 0.1))
     ax.set(xlabel="slope [deg]", ylabel="step period [s]", title=f"{sweep.robot}: step periods against slope")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     return _save(fig, path)
 
 
-def _shape(bundle: Bundle, shape_joints: Sequence[str]) -> tuple[list[int], list[int], list[int]]:
-    """(joint ids, velocity indices, columns of A_loc) of two distinct 1-DoF shape joints."""
+def _shape(bundle: Bundle, shape_joints: Sequence[str], row: int) -> tuple[list[int], list[int], list[int]]:
+    """(joint ids, velocity indices, columns of A_loc) of two distinct 1-DoF shape joints; checks ``row``."""
+    if not (isinstance(row, int | np.integer) and 0 <= row < bundle.dim):
+        raise InvalidInputError(f"row must be an int in [0, {bundle.dim}), got {row!r}")
     if isinstance(shape_joints, str) or len(shape_joints) != 2 or shape_joints[0] == shape_joints[1]:
         raise InvalidInputError(f"shape_joints must name two distinct joints, got {shape_joints!r}")
     fiber, model = bundle.fiber_indices(), bundle.robot.model
-    shape = [i for i in range(model.nv) if i not in fiber]
     jids = [bundle.robot.joint_id(n) for n in shape_joints]
     vidx = [model.joints[j].idx_v for j in jids]
     for n, j, i in zip(shape_joints, jids, vidx, strict=True):
         if model.joints[j].nv != 1 or i in fiber:
             raise InvalidInputError(f"{n!r} is not a 1-DoF shape joint of {bundle!r}")
+    shape = [i for i in range(model.nv) if i not in fiber]
     return jids, vidx, [shape.index(i) for i in vidx]
 
 
@@ -261,18 +248,15 @@ def _field(bundle: Bundle, q: np.ndarray, vidx: list[int], cols: list[int], h: f
 
 def connection_curvature(bundle: Bundle, q: np.ndarray, shape_joints: Sequence[str], row: int = 0,
                          h: float = FD_STEP) -> float:
-    r"""One component of the curvature of the local connection over a 2-D shape space (r_1, r_2).
+    r"""Component ``row`` of the curvature of the local connection over a 2-D shape space (r_1, r_2).
 
-    With `Bundle.local_connection_form`'s convention (horizontal motions have fibre velocity
-    :math:`\xi = -A_{loc}\dot r`, a body twist for SE(2)/SE(3)) and :math:`A_i` (k,) the column of
-    :math:`A_{loc}` of shape joint i:
-
-    .. math:: F_{12} = \partial A_2/\partial r_1 - \partial A_1/\partial r_2 - [A_1, A_2],
-
-    the bracket zero for a joint group (abelian) and the se(2)/se(3) bracket (pinocchio's motion
-    cross product) otherwise. A small counter-clockwise loop of area a in (r_1, r_2) moves the fibre
-    by :math:`\exp(-a F_{12})` to second order. Derivatives: central differences of step h along
-    the joints' tangents (``pin.integrate``), error O(h^2) + O(eps/h).
+    With `Bundle.local_connection_form`'s sign (horizontal motions have fibre velocity
+    :math:`\xi = -A_{loc}\dot r`, a body twist for SE(2)/SE(3)) and :math:`A_i` (k,) its column for joint i,
+    :math:`F_{12} = \partial A_2/\partial r_1 - \partial A_1/\partial r_2 - [A_1, A_2]`, the bracket zero
+    for a joint group (abelian) and the se(2)/se(3) one (pinocchio's motion cross product) otherwise. A
+    small counter-clockwise loop of area a in (r_1, r_2) moves the fibre by :math:`\exp(-a F_{12})` to
+    second order. Derivatives are central differences of step h along the joints (``pin.integrate``),
+    error O(h^2) + O(eps/h).
 
     Args:
         bundle: A bundle with `Bundle.fiber_indices` (joint group, SE(3) / SE(2) on its root).
@@ -282,15 +266,15 @@ def connection_curvature(bundle: Bundle, q: np.ndarray, shape_joints: Sequence[s
         h: Finite-difference step [rad, or m for prismatic joints].
 
     Returns:
-        F_12 at ``row`` [fibre unit / (r_1 unit r_2 unit)].
+        F_12 at ``row`` [fibre unit / (r_1 unit * r_2 unit)].
 
     Raises:
         InvalidInputError: bad joints, row or h, or a bundle without fibre coordinates.
     """
     q = bundle.robot.check_q(q)
-    if not (isinstance(row, int | np.integer) and 0 <= row < bundle.dim) or not (math.isfinite(h) and h > 0):
-        raise InvalidInputError(f"row must be in [0, {bundle.dim}) and h > 0, got row={row!r}, h={h!r}")
-    _, vidx, cols = _shape(bundle, shape_joints)
+    if not (math.isfinite(h) and h > 0):
+        raise InvalidInputError(f"h must be positive, got {h!r}")
+    _, vidx, cols = _shape(bundle, shape_joints, row)
     return float(_field(bundle, q, vidx, cols, h)[2][row])
 
 
@@ -299,29 +283,27 @@ def plot_connection_field(bundle: Bundle, path: PathLike, *, shape_joints: Seque
                           span: float | Sequence[Sequence[float]] | None = None) -> Path:
     r"""Plot row ``row`` of the local connection over a 2-D shape space (arrows), its curvature underneath.
 
-    Arrows: :math:`(A_1, A_2)` of `Bundle.local_connection_form` at ``row`` (horizontal motions have
+    Arrows: :math:`(A_1, A_2)` of `Bundle.local_connection_form` (horizontal motions have
     :math:`\xi_{row} = -A_1\dot r_1 - A_2\dot r_2`); colours: `connection_curvature` (step `FD_STEP`).
 
     Args:
         bundle: A bundle with `Bundle.fiber_indices` (joint group, SE(3) / SE(2) on its root).
-        path: The PNG to write; its folder must exist.
+        path: The PNG to write.
         shape_joints: Two 1-DoF joints outside the fibre (r_1 across, r_2 up).
         base_q: Configuration (nq,) holding the other joints; default ``robot.q0``.
         row: Lie algebra component, as in ``bundle.group.names``.
         grid: Points per axis (>= 3).
         span: Half-width [rad or m] around base_q's values, or two (low, high) ranges; default pi/2.
-
-    Returns:
-        ``path`` as a `Path`.
     """
     path, robot = _target(path), bundle.robot
     model = robot.model
     q0 = robot.check_q(robot.q0 if base_q is None else base_q).copy()
-    if not (isinstance(row, int | np.integer) and 0 <= row < bundle.dim) or not (isinstance(grid, int) and grid >= 3):
-        raise InvalidInputError(f"row must be in [0, {bundle.dim}) and grid an int >= 3, got {row!r}, {grid!r}")
-    jids, vidx, cols = _shape(bundle, shape_joints)
-    idx = [model.joints[j].idx_q for j in jids]
-    centre = [q0[i] if model.joints[j].nq == 1 else math.atan2(q0[i + 1], q0[i]) for i, j in zip(idx, jids)]
+    jids, vidx, cols = _shape(bundle, shape_joints, row)
+    if not (isinstance(grid, int) and grid >= 3):
+        raise InvalidInputError(f"grid must be an int >= 3, got {grid!r}")
+    nq = [model.joints[j].nq for j in jids]
+    iq = [model.joints[j].idx_q for j in jids]
+    centre = [q0[i] if n == 1 else math.atan2(q0[i + 1], q0[i]) for i, n in zip(iq, nq, strict=True)]
     w = math.pi / 2 if span is None else span
     ranges = [(c - w, c + w) for c in centre] if np.isscalar(w) else [tuple(map(float, s)) for s in w]
     if len(ranges) != 2 or not all(math.isfinite(a) and math.isfinite(b) and a < b for a, b in ranges):
@@ -331,18 +313,17 @@ def plot_connection_field(bundle: Bundle, path: PathLike, *, shape_joints: Seque
     for m, y in enumerate(r2):
         for k, x in enumerate(r1):
             q = q0.copy()
-            for i, j, r in zip(idx, jids, (x, y)):
-                q[i:i + model.joints[j].nq] = [r] if model.joints[j].nq == 1 else [math.cos(r), math.sin(r)]
+            for i, n, r in zip(iq, nq, (x, y), strict=True):
+                q[i:i + n] = [r] if n == 1 else [math.cos(r), math.sin(r)]
             out[:, m, k] = [f[row] for f in _field(bundle, q, vidx, cols, FD_STEP)]
-    A1, A2, F = out
     name, units = bundle.group.names[row], [_unit(model, j) for j in jids]
     lin = name in ("x", "y", "z") if bundle.group.base_basis.any() else _unit(model, robot.joint_id(name)) == "m"
+    per = f"{units[0]}²" if units[0] == units[1] else f"{units[0]} {units[1]}"
     fig, (ax,) = _figure(1, 1, (7.0, 6.2))
-    top = max(float(np.abs(F).max()), 1e-8 * max(1.0, float(np.abs(out[:2]).max())))  # not FD noise
-    mesh = ax.pcolormesh(r1, r2, F, shading="gouraud", cmap="RdBu_r", vmin=-top, vmax=top)
-    fig.colorbar(mesh, ax=ax, label=rf"curvature $F_{{12}} = dA - [A_1, A_2]$ "
-                 rf"[{'m' if lin else 'rad'}/({units[0]} {units[1]})]")
-    ax.quiver(r1, r2, A1, A2, color="k", pivot="mid", width=0.003)
+    top = max(float(np.abs(out[2]).max()), 1e-8 * max(1.0, float(np.abs(out[:2]).max())))  # never FD noise
+    mesh = ax.pcolormesh(r1, r2, out[2], shading="gouraud", cmap="RdBu_r", vmin=-top, vmax=top)
+    fig.colorbar(mesh, ax=ax, label=rf"curvature $F_{{12}} = dA - [A_1, A_2]$ [{'m' if lin else 'rad'}/{per}]")
+    ax.quiver(r1, r2, out[0], out[1], color="k", pivot="mid", width=0.003)
     ax.plot(*centre, "o", color="C2", ms=7, label="base_q")
     ax.set(xlabel=f"$r_1$ = {shape_joints[0]} [{units[0]}]", ylabel=f"$r_2$ = {shape_joints[1]} [{units[1]}]",
            xlim=ranges[0], ylim=ranges[1], aspect="equal" if units[0] == units[1] else "auto")

@@ -80,6 +80,8 @@ def test_plot_run_of_the_pendulum_cart_between_stops(tmp_path):
 
 def test_plot_limit_cycle_of_the_rimless_wheel(tmp_path):
     cycle = bi.find_limit_cycle(bi.load("rimless_wheel"), slope=math.radians(5))
+    # the picture closes the orbit at the run's first state: the fixed point (pitch, pitch rate)
+    assert [cycle.run.q[0][2], cycle.run.v[0][2]] == pytest.approx(cycle.fixed_point, abs=1e-12)
     _not_blank(plots.plot_limit_cycle(cycle, tmp_path / "cycle.png"))
 
 
@@ -141,10 +143,51 @@ def _holonomy(bundle, q, eps, n=200):
 
 
 def test_curvature_matches_the_holonomy_of_a_small_loop(chain):
-    """An independent check of F, bracket sign included: a loop of area eps^2 moves the fibre by -eps^2 F."""
+    """Independent of the formula, bracket sign included: a loop of area eps^2 moves the fibre by -eps^2 F + O(eps^3).
+
+    Richardson's extrapolation over eps and eps/2 removes the O(eps^3) term. Here [A_1, A_2] is 0.026 in row y
+    (dA 0.032): a bracket of the other sign, or none, misses by > 0.02.
+    """
     q = _chain_q(chain)
     F = np.array([plots.connection_curvature(chain, q, ("j1", "j2"), row=r) for r in range(3)])
-    eps = 1e-2
-    centre = pin.integrate(chain.robot.model, q, np.r_[0, 0, 0, -eps / 2, -eps / 2])
-    hol = _holonomy(chain, centre, eps)
-    assert np.allclose(hol / eps**2, -F, atol=1e-3 * np.abs(F).max() + 1e-6)
+    model = chain.robot.model
+
+    def loop(eps):
+        return _holonomy(chain, pin.integrate(model, q, np.r_[0, 0, 0, -eps / 2, -eps / 2]), eps) / eps**2
+
+    assert np.allclose(2 * loop(5e-3) - loop(1e-2), -F, atol=1e-6, rtol=0)
+
+
+# the chain on a fixed base turning about z (joint j0): the abelian S^1 fibre of a "falling cat"
+ROTOR = ('<robot name="rotor"><link name="world"/>' + CHAIN.split(">", 1)[1].replace("</robot>", "")
+         + _revolute("j0", "world", "base", 0.0) + "</robot>")
+
+
+def test_curvature_of_a_rotation_is_not_exact_and_matches_stokes():
+    """Abelian fibre, no bracket: F_12 = dA, so Stokes gives (loop integral of A) / eps^2 = F_12 + O(eps^2)."""
+    robot = bi.Robot("rotor", pin.buildModelFromXML(ROTOR), "fixed")
+    bundle = bi.Bundle(robot, bi.JointGroup(robot, ["j0"]))
+    q = np.array([1.0, 0.0, math.cos(0.7), math.sin(0.7), math.cos(-1.1), math.sin(-1.1)])
+    F = plots.connection_curvature(bundle, q, ("j1", "j2"))
+    assert abs(F) > 1e-2
+    assert F == pytest.approx(plots.connection_curvature(bundle, q, ("j1", "j2"), h=2e-5), abs=1e-6)
+    eps, n, model, loop = 1e-2, 100, robot.model, 0.0
+    corners = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1], [-1, -1]]) * eps / 2
+    for a, b in zip(corners[:-1], corners[1:], strict=True):
+        for s in (np.arange(n) + 0.5) / n:
+            A = bundle.local_connection_form(pin.integrate(model, q, np.r_[0.0, a + s * (b - a)]))
+            loop += float(A[0] @ ((b - a) / n))
+    assert loop / eps**2 == pytest.approx(F, abs=1e-5 * abs(F) + 1e-8)
+
+
+def test_importing_the_module_does_not_import_matplotlib_and_missing_matplotlib_is_explained(monkeypatch, tmp_path):
+    import subprocess
+    import sys
+
+    code = "import sys, bundleimpact.plots; assert 'matplotlib' not in sys.modules"
+    subprocess.run([sys.executable, "-c", code], check=True)
+    monkeypatch.setitem(sys.modules, "matplotlib.figure", None)  # import fails
+    sweep = bi.GaitSweep("compass_gait", np.radians([4.0]), [np.array([0.75])], ())
+    with pytest.raises(bi.InvalidInputError, match=r"pip install bundleimpact\[plot\]"):
+        plots.plot_bifurcation(sweep, tmp_path / "bif.png")
+    assert not list(tmp_path.iterdir())
