@@ -15,6 +15,14 @@ from bundleimpact.errors import (
 from bundleimpact.groups import FreeFlyerGroup, JointGroup, SymmetryGroup
 from bundleimpact.guards import ComGuard, FrameGuard, FunctionGuard, Guard, JointGuard
 from bundleimpact.impacts import ContactImpact, ElasticImpact, ImpactMap, ImpactOutcome
+from bundleimpact.io import load_result, save_result
+from bundleimpact.plots import (
+    connection_curvature,
+    plot_bifurcation,
+    plot_connection_field,
+    plot_limit_cycle,
+    plot_run,
+)
 from bundleimpact.robot import Robot, available_robots, load
 from bundleimpact.simulate import ImpactEvent, Reset, SimulationResult, simulate
 from bundleimpact.symmetries import SymmetryAlgebra, find_symmetries
@@ -65,10 +73,17 @@ __all__ = [
     "__version__",
     "available_robots",
     "classify",
+    "connection_curvature",
     "find_limit_cycle",
     "find_symmetries",
     "load",
+    "load_result",
+    "plot_bifurcation",
+    "plot_connection_field",
+    "plot_limit_cycle",
+    "plot_run",
     "rimless_wheel_steady_state",
+    "save_result",
     "simulate",
     "slope_sweep",
 ]

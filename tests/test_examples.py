@@ -42,3 +42,19 @@ def test_examples_are_short_scripts_with_a_main_guard():
         assert text.startswith('"""'), path
         assert 'if __name__ == "__main__":' in text, path
         assert 30 <= len(text.splitlines()) <= 120, (path, len(text.splitlines()))
+
+
+def test_rimless_wheel(tmp_path):
+    out = tmp_path / "wheel.json"
+    run("rimless_wheel.py", str(out), "--slope", "5")
+    data = json.loads(out.read_text())
+    for row in data.values():
+        assert abs(row["simulated"] - row["closed_form"]) < 1e-6
+
+
+def test_compass_gait_bifurcation(tmp_path):
+    out = tmp_path / "bif.png"
+    stdout = run("compass_gait_bifurcation.py", str(out), "--from", "4.0", "--to", "4.8", "--step", "0.8",
+                 "--transient", "30", "--steps", "4")
+    assert out.stat().st_size > 10_000
+    assert " 4.00 deg:  1 distinct" in stdout and " 4.80 deg:  2 distinct" in stdout
