@@ -12,7 +12,7 @@ the MEDIAN over repeats; the ratio divides it by the same statistic of crba.
 
 Targets: se3 ``connection(q, v)`` and se2 ``connection_form(q)`` <= 1.5 x crba.
 
-    /work/venv/bin/python benchmarks/bench_connection.py [--repeat 100] [--robot talos]
+    /work/venv/bin/python benchmarks/bench_connection.py [--repeat 40] [--rounds 15] [--robot talos]
 """
 
 from __future__ import annotations
@@ -89,12 +89,12 @@ def run(robot_name: str, repeat: int, rounds: int, target_ms: float) -> None:
         for i, (_, fn, _, _) in enumerate(cases):
             ts = timeit.Timer(fn).repeat(repeat=repeat, number=numbers[i])
             medians[i].append(statistics.median(ts) / numbers[i] * 1e6)
-    best = {label: min(meds) for (label, *_), meds in zip(cases, medians)}
+    best = {label: min(meds) for (label, *_), meds in zip(cases, medians, strict=False)}
     print(f"stat    : per call = MIN over {rounds} rounds of the MEDIAN of {repeat} timeit repeats "
           f"(~{target_ms:g} ms each); ratio = that / same stat of pin.crba on the same robot")
     print()
     print(f"{'case':<40} {'us/call':>9} {'spread':>8} {'x crba':>7}  target")
-    for (label, _, baseline, is_target), meds in zip(cases, medians):
+    for (label, _, baseline, is_target), meds in zip(cases, medians, strict=False):
         ratio = best[label] / best[baseline]
         mark = (f"{'PASS' if ratio <= TARGET else 'MISS'} (<= {TARGET:g})") if is_target else ""
         spread = f"{(max(meds) / min(meds) - 1) * 100:.0f}%"  # how far the rounds disagree
@@ -104,8 +104,8 @@ def run(robot_name: str, repeat: int, rounds: int, target_ms: float) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--robot", default="talos", help="free-flyer robot name for bundleimpact.load (default talos)")
-    p.add_argument("--repeat", type=int, default=100, help="timeit repeats per case per round (default 100)")
-    p.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default 5)")
+    p.add_argument("--repeat", type=int, default=40, help="timeit repeats per case per round (default 40)")
+    p.add_argument("--rounds", type=int, default=15, help="interleaved rounds; more rounds ride out load bursts (default 15)")
     p.add_argument("--target-ms", type=float, default=1.0, help="duration of one repeat in ms (default 1)")
     a = p.parse_args()
     run(a.robot, a.repeat, a.rounds, a.target_ms)

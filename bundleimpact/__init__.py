@@ -12,6 +12,14 @@ from bundleimpact.errors import (
     SingularLockedInertiaError,
     UnknownNameError,
 )
+from bundleimpact.gait import (
+    GaitSweep,
+    LimitCycle,
+    RimlessWheelSteadyState,
+    find_limit_cycle,
+    rimless_wheel_steady_state,
+    slope_sweep,
+)
 from bundleimpact.groups import FreeFlyerGroup, JointGroup, SymmetryGroup
 from bundleimpact.guards import ComGuard, FrameGuard, FunctionGuard, Guard, JointGuard
 from bundleimpact.impacts import ContactImpact, ElasticImpact, ImpactMap, ImpactOutcome
@@ -26,15 +34,7 @@ from bundleimpact.plots import (
 from bundleimpact.robot import Robot, available_robots, load
 from bundleimpact.simulate import ImpactEvent, Reset, SimulationResult, simulate
 from bundleimpact.symmetries import SymmetryAlgebra, find_symmetries
-from bundleimpact.walking import (
-    GaitSweep,
-    LimitCycle,
-    RimlessWheelSteadyState,
-    Walker,
-    find_limit_cycle,
-    rimless_wheel_steady_state,
-    slope_sweep,
-)
+from bundleimpact.walking import Walker
 
 __version__ = "0.1.0"
 

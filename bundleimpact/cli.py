@@ -196,7 +196,8 @@ def _walk(args: argparse.Namespace) -> int:
     import math
 
     from bundleimpact import cli_run
-    from bundleimpact.walking import Walker, find_limit_cycle, slope_sweep
+    from bundleimpact.gait import find_limit_cycle, slope_sweep
+    from bundleimpact.walking import Walker
 
     robot = load(args.robot)
     slope = cli_run.parse_slope(args.slope)

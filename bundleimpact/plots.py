@@ -21,7 +21,7 @@ from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.robot import Robot
 from bundleimpact.simulate import SimulationResult
-from bundleimpact.walking import GaitSweep, LimitCycle
+from bundleimpact.gait import GaitSweep, LimitCycle
 
 FD_STEP = 1e-5
 """Central-difference step [rad, or m for prismatic joints] of `connection_curvature`."""

@@ -111,14 +111,14 @@ def test_pendulum_cart_between_two_stops_keeps_energy_and_cart_momentum():
                       max_impacts=100, rtol=1e-12, atol=1e-12)
     assert res.status == "impact_cap" and len(res.impacts) == 100
     data = robot.model.createData()
-    energy = np.array([pin.computeMechanicalEnergy(robot.model, data, q, v) for q, v in zip(res.q, res.v)])
+    energy = np.array([pin.computeMechanicalEnergy(robot.model, data, q, v) for q, v in zip(res.q, res.v, strict=False)])
     assert np.ptp(energy) / abs(energy[0]) < 1e-9
     p_x = bundle.momentum(res.q[0], res.v[0])[0]
     for ev in res.impacts:
         assert abs(ev.momentum_jump[0]) < 1e-10 * abs(p_x)
         assert abs(stops[0].value(ev.q) * stops[1].value(ev.q)) < 1e-11  # on one of the stops
     # the rail shift is a symmetry of L, so the flow keeps p_x too (Noether), to the integrator's tolerance
-    traj = np.array([bundle.momentum(q, v)[0] for q, v in zip(res.q, res.v)])
+    traj = np.array([bundle.momentum(q, v)[0] for q, v in zip(res.q, res.v, strict=False)])
     assert np.ptp(traj) < 1e-9 * abs(p_x)
 
 
@@ -128,7 +128,7 @@ def test_free_floating_tree_keeps_se3_momentum_across_joint_limit_impacts():
     robot = random_tree(rng, n_links=5)
     robot.model.gravity.linear = np.zeros(3)
     bundle = bi.Bundle(robot, bi.FreeFlyerGroup(robot, "se3"))
-    joints = [n for n, j in zip(robot.model.names[2:], robot.model.joints[2:]) if j.nq == 1][:3]
+    joints = [n for n, j in zip(robot.model.names[2:], robot.model.joints[2:], strict=False) if j.nq == 1][:3]
     guards = [bi.JointGuard(robot, n, -0.3) for n in joints] + [bi.JointGuard(robot, n, 0.3, limit="upper")
                                                                 for n in joints]
     q0 = pin.neutral(robot.model)
@@ -141,7 +141,7 @@ def test_free_floating_tree_keeps_se3_momentum_across_joint_limit_impacts():
         assert np.linalg.norm(ev.momentum_jump) < 1e-10 * np.linalg.norm(J0)
     # the quaternion stays unit, and J is kept by the flow too
     assert_close(np.linalg.norm(res.q[:, 3:7], axis=1), np.ones(len(res.q)), atol=1e-12)
-    J = np.array([bundle.momentum(q, v) for q, v in zip(res.q, res.v)])
+    J = np.array([bundle.momentum(q, v) for q, v in zip(res.q, res.v, strict=False)])
     assert np.abs(J - J0).max() < 1e-8 * np.linalg.norm(J0)
 
 

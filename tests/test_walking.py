@@ -9,7 +9,8 @@ import pytest
 from conftest import assert_close
 
 import bundleimpact as bi
-from bundleimpact.walking import Walker, rimless_wheel_parameters
+from bundleimpact.gait import default_guess, rimless_wheel_parameters
+from bundleimpact.walking import Walker
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +27,7 @@ def compass():
 def test_rimless_wheel_matches_its_closed_form(wheel, degrees):
     slope = math.radians(degrees)
     closed = bi.rimless_wheel_steady_state(slope=slope, **rimless_wheel_parameters(wheel))
-    guess = bi.walking.default_guess(wheel, slope) * np.array([1.0, 1.2])  # start 20 % too fast
+    guess = default_guess(wheel, slope) * np.array([1.0, 1.2])  # start 20 % too fast
     cycle = bi.find_limit_cycle(wheel, slope=slope, guess=guess)
     assert cycle.iterations > 1 and cycle.residual < 1e-10
     assert abs(cycle.fixed_point[1]) == pytest.approx(closed.omega_plus, abs=1e-9)

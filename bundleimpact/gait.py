@@ -1,0 +1,311 @@
+r"""Passive gaits: limit cycles of the quotient return map, their stability, and slope sweeps.
+
+A gait is a fixed point :math:`x^* = P(x^*)` of the return map of `Walker`
+(slope translation and leg swap quotiented out), found by a quasi-Newton
+method; its Floquet multipliers are the eigenvalues of the central-difference
+Jacobian :math:`DP(x^*)`. The rimless wheel's gait also has a closed form.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from bundleimpact.errors import BundleImpactError, InvalidInputError
+from bundleimpact.robot import Robot
+from bundleimpact.simulate import SimulationResult
+from bundleimpact.walking import Walker, walker_spec
+
+
+@dataclass(frozen=True)
+class LimitCycle:
+    """A periodic gait (a fixed point of the quotient return map).
+
+    Attributes:
+        robot: The walker's name.
+        slope: Slope [rad].
+        fixed_point: Shape (q_s, v_s) just after a strike, stance foot ``feet[0]`` at the origin.
+        multipliers: Floquet multipliers (eigenvalues of DP at the fixed point), by decreasing modulus.
+        period: Step duration [s].
+        step_length: Distance between the feet at the strike, along the slope [m].
+        speed: step_length / period [m/s].
+        energy_loss: Kinetic energy lost in the strike [J] (equal to the potential energy
+            released by one step on the cycle).
+        residual: |P(x*) - x*| at the returned point.
+        iterations: Newton iterations used.
+        run: The simulation of one step of the cycle.
+    """
+
+    robot: str
+    slope: float
+    fixed_point: np.ndarray
+    multipliers: np.ndarray
+    period: float
+    step_length: float
+    speed: float
+    energy_loss: float
+    residual: float
+    iterations: int
+    run: SimulationResult
+
+    @property
+    def stable(self) -> bool:
+        """All multipliers strictly inside the unit circle."""
+        return bool(np.abs(self.multipliers).max() < 1.0)
+
+
+def find_limit_cycle(
+    robot: Robot,
+    *,
+    slope: float,
+    guess: np.ndarray | None = None,
+    tol: float = 1e-10,
+    max_iter: int = 25,
+    fd_step: float = 1e-6,
+    rtol: float = 1e-11,
+    atol: float = 1e-11,
+) -> LimitCycle:
+    """A passive gait on a slope: Newton's method on the quotient return map, with its Floquet multipliers.
+
+    Args:
+        robot: A sagittal walker (``compass_gait``, ``rimless_wheel``).
+        slope: Slope angle [rad].
+        guess: Initial shape (q_s, v_s) after a strike; by default from `default_guess`.
+        tol: Newton stops when |P(x) - x| < tol.
+        max_iter: Newton iteration cap.
+        fd_step: Central-difference step of the Jacobian DP.
+        rtol: Integrator relative tolerance.
+        atol: Integrator absolute tolerance.
+
+    Raises:
+        BundleImpactError: no gait found from the guess (the walker falls, or Newton does not converge).
+    """
+    walker = Walker(robot, slope, rtol=rtol, atol=atol)
+    x = np.array(default_guess(robot, slope) if guess is None else guess, dtype=float)
+    x, px, run, it = _fixed_point(walker, x, tol, max_iter, fd_step)
+    D = _jacobian(walker, x, fd_step)
+    mult = np.linalg.eigvals(D)
+    mult = mult[np.argsort(-np.abs(mult))]
+    strike = run.impacts[-1]
+    M = robot.mass_matrix(strike.q)
+    loss = 0.5 * strike.v_minus @ M @ strike.v_minus - 0.5 * strike.v_plus @ M @ strike.v_plus
+    new_foot = walker.guard_feet[strike.name]
+    length = float(walker.tangent @ (walker.foot(strike.q, new_foot) - walker.foot(strike.q, walker.spec.feet[0])))
+    period = run.t_final
+    return LimitCycle(robot.name, float(slope), x, mult, period, length, length / period, float(loss),
+                      float(np.linalg.norm(px - x)), it, run)
+
+
+def _fixed_point(walker: Walker, x: np.ndarray, tol: float, max_iter: int, fd_step: float):  # noqa: ANN202
+    """Quasi-Newton on F(x) = P(x) - x: a central-difference Jacobian first, then Broyden's updates."""
+    n = len(x)
+    px, run = walker.return_map(x)
+    F = px - x
+    K = None
+    for it in range(1, max_iter + 1):
+        if np.linalg.norm(F) < tol:
+            return x, px, run, it
+        if K is None:
+            K = _jacobian(walker, x, fd_step) - np.eye(n)
+        dx = -np.linalg.solve(K, F)
+        x = x + dx
+        px, run = walker.return_map(x)
+        F_new = px - x
+        K = K + np.outer(F_new - F - K @ dx, dx) / float(dx @ dx)  # Broyden's good update
+        F = F_new
+    if np.linalg.norm(F) < tol:
+        return x, px, run, max_iter
+    raise BundleImpactError(f"no fixed point in {max_iter} iterations (|P(x) - x| = {np.linalg.norm(F):.2e})")
+
+
+def _jacobian(walker: Walker, x: np.ndarray, eps: float) -> np.ndarray:
+    n = len(x)
+    D = np.empty((n, n))
+    for i in range(n):
+        e = np.zeros(n)
+        e[i] = eps
+        D[:, i] = (walker.return_map(x + e)[0] - walker.return_map(x - e)[0]) / (2 * eps)
+    return D
+
+
+@dataclass(frozen=True)
+class RimlessWheelSteadyState:
+    r"""The closed-form steady rolling of a rimless wheel (hub mass m, hub inertia I, N spokes of length l).
+
+    With :math:`lpha = \pi/N`, :math:`I_f = m l^2 + I` (inertia about the foot) and
+    the stance spoke at angle :math:`	heta` from the vertical, one step runs from
+    :math:`	heta = \gamma - lpha` to :math:`\gamma + lpha` with
+    :math:`	frac12 I_f\dot	heta^2 + m g l\cos	heta` constant, and the strike
+    keeps the angular momentum about the new foot:
+
+    .. math::
+        \omega_+ = c\,\omega_-,\quad c = rac{m l^2\cos 2lpha + I}{m l^2 + I},\qquad
+        \omega_-^2 = \omega_+^2 + rac{4 m g l \sin\gamma\sinlpha}{I_f}
+
+    so :math:`\omega_-^{*2} = K/(1 - c^2)` with K the last term; the return map of
+    :math:`\omega_+` has the multiplier :math:`c^2`, the energy lost per strike is
+    :math:`	frac12 I_f K = m g\,(2 l\sinlpha)\sin\gamma`, and the period is
+    :math:`\int_{\gamma-lpha}^{\gamma+lpha} d	heta/\dot	heta(	heta)` (quadrature).
+    The wheel rolls on only if :math:`\omega_+^{*2} > 2 m g l (1 - \cos(\gamma - lpha))/I_f`.
+
+    Attributes:
+        omega_minus: Angular rate just before a strike [rad/s].
+        omega_plus: Angular rate just after [rad/s].
+        multiplier: Nontrivial Floquet multiplier :math:`c^2`.
+        period: Step duration [s].
+        step_length: :math:`2 l \sinlpha` [m].
+        energy_loss: Kinetic energy lost per strike [J].
+        rolls: Whether the steady state passes over the top (exists).
+    """
+
+    omega_minus: float
+    omega_plus: float
+    multiplier: float
+    period: float
+    step_length: float
+    energy_loss: float
+    rolls: bool
+
+
+def rimless_wheel_steady_state(
+    mass: float, length: float, spokes: int, hub_inertia: float, slope: float, gravity: float = 9.81
+) -> RimlessWheelSteadyState:
+    """The closed form of `RimlessWheelSteadyState` for the given parameters (SI units, slope in [rad])."""
+    from scipy.integrate import quad
+
+    alpha = math.pi / spokes
+    inertia_foot = mass * length**2 + hub_inertia
+    c = (mass * length**2 * math.cos(2 * alpha) + hub_inertia) / inertia_foot
+    K = 4 * mass * gravity * length * math.sin(slope) * math.sin(alpha) / inertia_foot
+    w_minus = math.sqrt(K / (1 - c**2))
+    w_plus = c * w_minus
+    over = 2 * mass * gravity * length / inertia_foot
+
+    def rate(theta: float) -> float:
+        return math.sqrt(w_plus**2 + over * (math.cos(slope - alpha) - math.cos(theta)))
+
+    rolls = w_plus**2 > over * (1 - math.cos(slope - alpha))
+    period = quad(lambda th: 1.0 / rate(th), slope - alpha, slope + alpha, epsabs=1e-13, epsrel=1e-13)[0] if rolls \
+        else math.inf
+    return RimlessWheelSteadyState(w_minus, w_plus, c**2, period, 2 * length * math.sin(alpha),
+                                   0.5 * inertia_foot * K, rolls)
+
+
+def rimless_wheel_parameters(robot: Robot) -> dict[str, float]:
+    """mass, length, spokes, hub_inertia and gravity of a rimless wheel model (read from pinocchio's model)."""
+    model = robot.model
+    spec = walker_spec(robot)
+    jid = robot.joint_id(spec.spoke_joint)
+    tip = model.frames[robot.frame_id(spec.feet[0])].placement.translation
+    return {
+        "mass": float(sum(i.mass for i in model.inertias)),
+        "length": float(np.linalg.norm(tip)),
+        "spokes": len(spec.feet),
+        "hub_inertia": float(model.inertias[jid].inertia[1, 1]),
+        "gravity": float(-model.gravity.linear[2]),
+    }
+
+
+def default_guess(robot: Robot, slope: float) -> np.ndarray:
+    """A starting shape for Newton: the closed form for the rimless wheel, a tabulated gait for the compass gait."""
+    if robot.name == "rimless_wheel":
+        p = rimless_wheel_parameters(robot)
+        steady = rimless_wheel_steady_state(slope=slope, **p)
+        if not steady.rolls:
+            raise BundleImpactError(f"the rimless wheel has no rolling gait on a {math.degrees(slope):.3g} deg slope")
+        return _wheel_shape(robot, slope, steady.omega_plus)
+    if robot.name == "compass_gait":
+        # the gait at 3 degrees (Goswami's walker: m_hip = 10, m_leg = 5, a = b = 0.5), continued in 0.5 degree steps
+        known, x = math.radians(3.0), np.array([0.21867, -0.32339, -1.09238, -0.37737])
+        steps = int(math.ceil(abs(slope - known) / math.radians(0.5)))
+        for s in np.linspace(known, slope, steps + 1)[1:-1]:
+            x = find_limit_cycle(robot, slope=float(s), guess=x, tol=1e-8, rtol=1e-9, atol=1e-9).fixed_point
+        return x
+    raise InvalidInputError(f"no default guess for {robot.name}: pass guess=")
+
+
+def _wheel_shape(robot: Robot, slope: float, omega: float) -> np.ndarray:
+    """(pitch, pitch rate) with spoke0 just landed: the hub behind it by alpha - slope, rolling at omega."""
+    walker = Walker(robot, slope)
+    alpha = math.pi / len(walker.spec.feet)
+    theta = slope - alpha
+    for sign in (1.0, -1.0):
+        q, _ = walker.lift(np.array([sign * theta, 0.0]))
+        hub_from_foot = walker.foot(q, "hub") - walker.foot(q, walker.spec.feet[0])
+        if abs(math.atan2(hub_from_foot[0], hub_from_foot[2]) - theta) < 1e-9:
+            return np.array([sign * theta, sign * omega])
+    raise BundleImpactError("could not place the rimless wheel's stance spoke")
+
+
+@dataclass(frozen=True)
+class GaitSweep:
+    """Step periods of the attracting gait against slope (the period-doubling route to chaos).
+
+    Attributes:
+        robot: The walker's name.
+        slopes: Slopes [rad], in the order swept.
+        periods: For each slope, the durations [s] of the ``steps`` steps recorded after
+            the transient (a period-n gait shows n distinct values); empty where it fell.
+        falls: Slopes at which the walker fell (no foot strike within a step).
+    """
+
+    robot: str
+    slopes: np.ndarray
+    periods: list[np.ndarray]
+    falls: tuple[float, ...]
+
+    def distinct_periods(self, slope_index: int, tol: float = 1e-6) -> int:
+        """Number of distinct step periods at one slope (1: period-one gait, 2: period two, ...)."""
+        values = np.sort(self.periods[slope_index])
+        return int(len(values) and 1 + np.count_nonzero(np.diff(values) > tol))
+
+
+def slope_sweep(
+    robot: Robot,
+    slopes: np.ndarray,
+    *,
+    steps: int = 16,
+    transient: int = 40,
+    guess: np.ndarray | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+    progress: Callable[[int, int], None] | None = None,
+) -> GaitSweep:
+    """Follow the attracting gait as the slope changes, recording its step periods.
+
+    At the first slope it starts from the limit cycle (``guess`` or `find_limit_cycle`);
+    at every next slope it starts from where the previous one ended, walks ``transient``
+    steps, then records ``steps`` step durations.
+
+    Args:
+        robot: A sagittal walker.
+        slopes: Slopes [rad].
+        steps: Steps recorded per slope.
+        transient: Steps walked first at each slope.
+        guess: Starting shape at the first slope.
+        rtol: Integrator relative tolerance.
+        atol: Integrator absolute tolerance.
+        progress: Called with (slopes done, slopes in all) after each slope.
+    """
+    slopes = np.asarray(slopes, dtype=float)
+    x = guess if guess is not None else find_limit_cycle(robot, slope=float(slopes[0])).fixed_point
+    periods, falls = [], []
+    for k, slope in enumerate(slopes):
+        walker = Walker(robot, float(slope), rtol=rtol, atol=atol)
+        record = []
+        try:
+            for i in range(transient + steps):
+                x, run = walker.return_map(x)
+                if i >= transient:
+                    record.append(run.t_final)
+        except BundleImpactError:
+            falls.append(float(slope))
+            periods.append(np.array(record))
+            break
+        periods.append(np.array(record))
+        if progress is not None:
+            progress(k + 1, len(slopes))
+    return GaitSweep(robot.name, slopes[: len(periods)], periods, tuple(falls))
