@@ -24,6 +24,7 @@ from bundleimpact.groups import FreeFlyerGroup, JointGroup, SymmetryGroup
 from bundleimpact.guards import ComGuard, FrameGuard, FunctionGuard, Guard, JointGuard
 from bundleimpact.impacts import ContactImpact, ElasticImpact, ImpactMap, ImpactOutcome
 from bundleimpact.io import load_result, save_result
+from bundleimpact.playback import save_html
 from bundleimpact.plots import (
     connection_curvature,
     plot_bifurcation,
@@ -83,6 +84,7 @@ __all__ = [
     "plot_limit_cycle",
     "plot_run",
     "rimless_wheel_steady_state",
+    "save_html",
     "save_result",
     "simulate",
     "slope_sweep",

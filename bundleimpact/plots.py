@@ -19,9 +19,9 @@ import pinocchio as pin
 
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
+from bundleimpact.gait import GaitSweep, LimitCycle
 from bundleimpact.robot import Robot
 from bundleimpact.simulate import SimulationResult
-from bundleimpact.gait import GaitSweep, LimitCycle
 
 FD_STEP = 1e-5
 """Central-difference step [rad, or m for prismatic joints] of `connection_curvature`."""

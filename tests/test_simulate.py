@@ -40,8 +40,9 @@ def test_bouncing_ball_event_times_and_zeno(ball):
     """Restitution 0.5 from 1 m: impacts at t1 (1 + 2e + 2e^2 + ...), accumulating at t1 (1 + e)/(1 - e)."""
     e, H = 0.5, 1.0
     floor = bi.JointGuard(ball, "z", 0.0)
-    res = bi.simulate(ball, [0.0, H], [0.0, 0.0], t_final=5.0,
-                      guards=[bi.Reset(floor, bi.ElasticImpact(floor, restitution=e))])
+    res = bi.simulate(
+        ball, [0.0, H], [0.0, 0.0], t_final=5.0, guards=[bi.Reset(floor, bi.ElasticImpact(floor, restitution=e))]
+    )
     t1 = math.sqrt(2 * H / G)
     expected = t1 + np.cumsum([0.0] + [2 * t1 * e**k for k in range(1, len(res.impacts))])
     times = [ev.time for ev in res.impacts]
@@ -72,8 +73,9 @@ def test_grazing_is_reported_not_bounced(ball):
 
 def test_plastic_impact_on_a_guard_becomes_a_resting_contact(ball):
     floor = bi.JointGuard(ball, "z", 0.0)
-    res = bi.simulate(ball, [0.0, 0.2], [0.0, 0.0], t_final=1.0,
-                      guards=[bi.Reset(floor, bi.ElasticImpact(floor, restitution=0.0))])
+    res = bi.simulate(
+        ball, [0.0, 0.2], [0.0, 0.0], t_final=1.0, guards=[bi.Reset(floor, bi.ElasticImpact(floor, restitution=0.0))]
+    )
     assert len(res.impacts) == 1 and res.status == "grazing" and "resting contact" in res.message
     assert res.impacts[0].time == pytest.approx(math.sqrt(0.4 / G), abs=2e-12)  # within 2 event_tol
     assert res.t_final - res.impacts[0].time < 1e-4  # stopped once it sinks 1e-9 m below the floor
@@ -107,18 +109,27 @@ def test_pendulum_cart_between_two_stops_keeps_energy_and_cart_momentum():
     robot = bi.load("pendulum_cart")
     bundle = bi.Bundle(robot, bi.JointGroup(robot, ["x"]))
     stops = [bi.JointGuard(robot, "theta", -0.5), bi.JointGuard(robot, "theta", 0.5, limit="upper")]
-    res = bi.simulate(robot, [0.0, 1.0, 0.0], [0.3, 3.0], t_final=1000.0, guards=stops, bundle=bundle,
-                      max_impacts=100, rtol=1e-12, atol=1e-12)
+    res = bi.simulate(
+        robot,
+        [0.0, 1.0, 0.0],
+        [0.3, 3.0],
+        t_final=1000.0,
+        guards=stops,
+        bundle=bundle,
+        max_impacts=100,
+        rtol=1e-12,
+        atol=1e-12,
+    )
     assert res.status == "impact_cap" and len(res.impacts) == 100
     data = robot.model.createData()
-    energy = np.array([pin.computeMechanicalEnergy(robot.model, data, q, v) for q, v in zip(res.q, res.v, strict=False)])
+    energy = np.array([pin.computeMechanicalEnergy(robot.model, data, q, v) for q, v in zip(res.q, res.v, strict=True)])
     assert np.ptp(energy) / abs(energy[0]) < 1e-9
     p_x = bundle.momentum(res.q[0], res.v[0])[0]
     for ev in res.impacts:
         assert abs(ev.momentum_jump[0]) < 1e-10 * abs(p_x)
         assert abs(stops[0].value(ev.q) * stops[1].value(ev.q)) < 1e-11  # on one of the stops
     # the rail shift is a symmetry of L, so the flow keeps p_x too (Noether), to the integrator's tolerance
-    traj = np.array([bundle.momentum(q, v)[0] for q, v in zip(res.q, res.v, strict=False)])
+    traj = np.array([bundle.momentum(q, v)[0] for q, v in zip(res.q, res.v, strict=True)])
     assert np.ptp(traj) < 1e-9 * abs(p_x)
 
 
@@ -128,20 +139,20 @@ def test_free_floating_tree_keeps_se3_momentum_across_joint_limit_impacts():
     robot = random_tree(rng, n_links=5)
     robot.model.gravity.linear = np.zeros(3)
     bundle = bi.Bundle(robot, bi.FreeFlyerGroup(robot, "se3"))
-    joints = [n for n, j in zip(robot.model.names[2:], robot.model.joints[2:], strict=False) if j.nq == 1][:3]
-    guards = [bi.JointGuard(robot, n, -0.3) for n in joints] + [bi.JointGuard(robot, n, 0.3, limit="upper")
-                                                                for n in joints]
+    joints = [n for n, j in zip(robot.model.names[2:], robot.model.joints[2:], strict=True) if j.nq == 1][:3]
+    guards = [bi.JointGuard(robot, n, -0.3) for n in joints] + [
+        bi.JointGuard(robot, n, 0.3, limit="upper") for n in joints
+    ]
     q0 = pin.neutral(robot.model)
     v0 = rng.normal(size=robot.model.nv) * 2.0
-    res = bi.simulate(robot, q0, v0, t_final=5.0, guards=guards, bundle=bundle, max_impacts=40, rtol=1e-11,
-                      atol=1e-11)
+    res = bi.simulate(robot, q0, v0, t_final=5.0, guards=guards, bundle=bundle, max_impacts=40, rtol=1e-11, atol=1e-11)
     assert len(res.impacts) >= 10
     J0 = bundle.momentum(q0, v0)
     for ev in res.impacts:
         assert np.linalg.norm(ev.momentum_jump) < 1e-10 * np.linalg.norm(J0)
     # the quaternion stays unit, and J is kept by the flow too
     assert_close(np.linalg.norm(res.q[:, 3:7], axis=1), np.ones(len(res.q)), atol=1e-12)
-    J = np.array([bundle.momentum(q, v) for q, v in zip(res.q, res.v, strict=False)])
+    J = np.array([bundle.momentum(q, v) for q, v in zip(res.q, res.v, strict=True)])
     assert np.abs(J - J0).max() < 1e-8 * np.linalg.norm(J0)
 
 
@@ -149,8 +160,9 @@ def test_lift_off_when_the_normal_force_vanishes(ball):
     """A ball pinned to the floor, pulled up by F = k t: it lifts off at t = m g / k."""
     k = 50.0
     contact = bi.Contact(ball, "ball", "planar")
-    res = bi.simulate(ball, [0.0, 0.0], [0.0, 0.0], t_final=1.0, contacts=[contact],
-                      control=lambda t, q, v: np.array([0.0, k * t]))
+    res = bi.simulate(
+        ball, [0.0, 0.0], [0.0, 0.0], t_final=1.0, contacts=[contact], control=lambda t, q, v: np.array([0.0, k * t])
+    )
     lift = [e for e in res.events if e.kind == "lift-off"]
     assert len(lift) == 1 and lift[0].name == "ball"
     assert lift[0].time == pytest.approx(2.0 * G / k, abs=1e-9)

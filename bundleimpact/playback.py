@@ -1,0 +1,332 @@
+"""Playback of a hybrid trajectory as one self-contained, offline HTML file (meshcat's viewer).
+
+The page embeds meshcat's viewer script and every mesh: it opens in any browser
+with no server and no network. No meshcat server process is started either:
+commands go to an in-process window that keeps meshcat's own scene tree.
+
+The page reads its URL fragment: ``t=1.2`` pauses at simulated time 1.2 s,
+``hide=robot,planes,impacts`` hides those groups, ``controls=0`` hides meshcat's
+control panel, e.g. ``file:///tmp/run.html#t=0.5&controls=0``.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import math
+import numbers
+import os
+import re
+import tempfile
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from bundleimpact.errors import InvalidInputError
+from bundleimpact.guards import ComGuard, FrameGuard, Guard, JointGuard
+from bundleimpact.simulate import Reset, SimulationResult
+
+MAX_FRAMES = 100_000
+"""Most animation frames (fps times duration) a page may hold."""
+
+_VIEW = np.array([0.55, -1.0, 0.45]) / np.linalg.norm([0.55, -1.0, 0.45])  # camera direction from the target
+_FOV = math.radians(75.0)  # vertical field of view of meshcat's default camera
+
+
+class _Window:
+    """meshcat's window protocol, in process: each command packed into meshcat's ``SceneTree``."""
+
+    def __init__(self) -> None:
+        from meshcat.servers.tree import SceneTree
+
+        self.tree, self.animation = SceneTree(), b""
+
+    def send(self, command: object) -> None:
+        import umsgpack
+        from meshcat.servers.tree import find_node
+
+        data = command.lower()  # type: ignore[attr-defined]
+        packed, kind = umsgpack.packb(data), data["type"]
+        if kind == "set_animation":
+            self.animation = packed
+            return
+        node = find_node(self.tree, [p for p in data["path"].split("/") if p])
+        if kind == "set_transform":
+            node.transform = packed
+        elif kind == "set_object":
+            node.object, node.properties = packed, []
+        elif kind == "set_property":
+            node.properties.append(packed)
+        else:
+            raise NotImplementedError(f"the playback window does not record {kind!r}")
+
+    def commands(self) -> list[bytes]:
+        """The scene as meshcat's server sends it (objects, properties, transforms), then the animation."""
+        from meshcat.servers.tree import walk
+
+        out = []
+        for node in walk(self.tree):
+            out += [c for c in (node.object, *node.properties, node.transform) if c is not None]
+        return out + [self.animation] if self.animation else out
+
+
+class _Rigid:
+    """An animation frame recording rotations as three.js decomposes the matrix, scale aside.
+
+    meshcat's recorder reads the rotation of a scaled matrix as is: wrong for mirrored
+    meshes (scale -1, talos). three.js keeps the static scale (|c0| negated when det < 0,
+    |c1|, |c2|), so the rotation to animate is the matrix divided by it.
+    """
+
+    def __init__(self, frame: object) -> None:
+        self.frame = frame
+
+    def __getitem__(self, path: str) -> _Rigid:
+        return _Rigid(self.frame[path])  # type: ignore[index]
+
+    def set_transform(self, matrix: np.ndarray) -> None:
+        scale = np.linalg.norm(matrix[:3, :3], axis=0) * [np.sign(np.linalg.det(matrix[:3, :3])) or 1.0, 1.0, 1.0]
+        T = np.array(matrix, dtype=float)
+        T[:3, :3] /= np.where(scale == 0, 1.0, scale)
+        self.frame.set_transform(T)  # type: ignore[attr-defined]
+
+
+def save_html(
+    result: SimulationResult,
+    path: str | Path,
+    *,
+    fps: float = 30.0,
+    guards: Sequence[Guard | Reset] = (),
+    loop: bool = True,
+    title: str | None = None,
+    planes: Sequence[tuple[Sequence[float], float]] = (),
+) -> Path:
+    """Write the motion of ``result`` as one HTML page that plays it in any browser, offline.
+
+    The page shows the robot's visual geometry (no collision geometry), the
+    guard planes, a red sphere at each impact's contact point, and meshcat's
+    play / pause / scrub controls. Planes are large thin translucent boxes just
+    below the plane: one per `FrameGuard` (n . p = offset), one per entry of
+    ``planes``, and the ground z = 0 whenever a FrameGuard's normal is vertical;
+    each drawn once. A marker appears at the first frame at or after its impact
+    and stays visible to the end (until the animation restarts). Markers need
+    the impact's guard in ``guards``: they sit at the guarded point of a
+    FrameGuard, the centre of mass for a ComGuard, the joint's origin for a
+    JointGuard. The camera looks at the trajectory's bounding box.
+
+    Args:
+        result: The simulation to play; its robot's meshes are loaded here.
+        path: The page to write (its folder must exist), written atomically.
+        fps: Frames per second [1/s] of the animation, which plays in real time.
+        guards: The guards (or resets) of the simulation, for planes and markers.
+        loop: Play the animation over and over, else once (holding the last frame).
+        title: Page title; defaults to "<robot name>: bundleimpact playback".
+        planes: More planes to draw, each (normal (3,), offset [m]) for n . p = offset.
+
+    Returns:
+        The path written.
+
+    Raises:
+        InvalidInputError: fps not a positive finite number (or too many frames),
+            an empty result, a bad guard or plane, or a path whose folder does not exist.
+    """
+    if not isinstance(result, SimulationResult) or len(result.t) == 0 or len(result.q) == 0:
+        raise InvalidInputError("save_html needs a SimulationResult with at least one sample")
+    if isinstance(fps, bool) or not isinstance(fps, numbers.Real) or not (math.isfinite(fps) and fps > 0):
+        raise InvalidInputError(f"fps must be a positive finite number of frames per second, got {fps!r}")
+    fps = float(fps)  # numpy scalars do not pack into meshcat's messages
+    out = Path(path).expanduser()
+    if not out.parent.is_dir() or out.is_dir():
+        raise InvalidInputError(f"cannot write {out}: its folder does not exist, or it is a folder")
+    if not all(isinstance(g, (Guard, Reset)) for g in guards):
+        raise InvalidInputError("guards must be Guard or Reset objects")
+    t0, duration = float(result.t[0]), float(result.t_final - result.t[0])
+    n = int(math.ceil(duration * fps - 1e-9)) + 1
+    if n > MAX_FRAMES:
+        raise InvalidInputError(f"{n} frames ({duration:.3g} s at {fps:g} fps) exceed {MAX_FRAMES}: lower fps")
+    qs = result.sample(np.minimum(t0 + np.arange(n) / fps, result.t_final))[0]
+    plain = [g.guard if isinstance(g, Reset) else g for g in guards]
+    drawn = _planes(plain, planes)
+    robot, model = result.robot, result.robot.model
+    lo, hi = _bounding_box(model, qs)
+    center, radius = (lo + hi) / 2, max(float(np.linalg.norm(hi - lo)) / 2, 0.3)
+    with warnings.catch_warnings():  # meshcat imports zmq.eventloop.ioloop, deprecated by pyzmq 17
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import meshcat
+        from meshcat import geometry as mg
+        from meshcat.animation import Animation
+        from meshcat.servers.zmqserver import VIEWER_ROOT
+        from pinocchio.visualize import MeshcatVisualizer
+
+    window = _Window()
+    vis = meshcat.Visualizer(window=window)
+    viz = MeshcatVisualizer(model, None, robot.visual_model)
+    viz.loadMeshFromFile = lambda g, load=viz.loadMeshFromFile: _fallback_mesh(g) or load(g)
+    viz.initViewer(viewer=vis)
+    viz.loadViewerModel(rootNodeName="robot")
+    viz.display(qs[0])
+    side = 6.0 * radius + 4.0
+    for i, (normal, offset) in enumerate(drawn):
+        node = vis["planes"][f"plane_{i}"]
+        node.set_object(mg.Box([side, side, side / 500]), mg.MeshLambertMaterial(color=0x8899AA, opacity=0.35))
+        node.set_transform(_plane_pose(normal, offset, center, side / 500))
+    anim = Animation(default_framerate=fps)
+    for i, q in enumerate(qs):
+        viz.viewer = _Rigid(anim.at_frame(vis, i))
+        viz.display(q)
+    viz.viewer = vis
+    by_name = {g.name: g for g in plain}
+    marks = [(e.time, _contact_point(by_name.get(e.name), model, e.q)) for e in result.impacts]
+    for k, (time, point) in enumerate((t, p) for t, p in marks if p is not None):
+        node = vis["impacts"][f"impact_{k}"]
+        node.set_object(mg.Sphere(max(0.015 * radius, 0.01)), mg.MeshLambertMaterial(color=0xDD2222))
+        node.set_transform(pin.SE3(np.eye(3), point).homogeneous)
+        first = min(n - 1, max(0, math.ceil((time - t0) * fps - 1e-6)))
+        for i, shown in sorted({0: first == 0, first: True, n - 1: True}.items()):
+            anim.at_frame(node, i).set_property("visible", "boolean", shown)
+    vis.set_animation(anim, play=True, repetitions=math.inf if loop else 1)
+    camera = vis["/Cameras/default/rotated/<object>"]
+    camera.set_property("position", _y_up(center + radius / math.sin(_FOV / 2) * _VIEW))
+    camera.set_property("far", max(100.0, 20.0 * radius))
+
+    script = (Path(VIEWER_ROOT) / "main.min.js").read_text(encoding="utf-8")
+    page = _PAGE.format(
+        title=html.escape(title if title is not None else f"{robot.name}: bundleimpact playback"),
+        script=script.replace("</script", "<\\/script"),
+        scene=json.dumps([base64.b64encode(c).decode("ascii") for c in window.commands()]),
+        target=json.dumps(_y_up(center)),
+        t0=json.dumps(t0),
+    )
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(page)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return out
+
+
+def _fallback_mesh(geometry: pin.GeometryObject) -> object | None:
+    """The triangles of a Collada mesh meshcat's viewer cannot show, else None.
+
+    The viewer merges a .dae file's parts into one geometry and drops the mesh when
+    they differ in vertex attributes (some with texture coordinates: anymal's base).
+    Such a mesh is drawn from the triangles pinocchio loaded, in its URDF colour,
+    unscaled (the transform carries the scale).
+    """
+    from pinocchio.visualize.meshcat_visualizer import loadMesh
+
+    if not geometry.meshPath.lower().endswith(".dae"):
+        return None
+    parts = re.findall(r"<geometry\b.*?</geometry>", Path(geometry.meshPath).read_text(errors="replace"), re.S)
+    if len({frozenset(re.findall(r'semantic="(NORMAL|TEXCOORD|COLOR)"', p)) for p in parts}) <= 1:
+        return None
+    mesh = loadMesh(geometry.geometry)
+    mesh.vertices = (mesh.vertices / np.where(geometry.meshScale == 0, 1.0, geometry.meshScale)).astype(np.float32)
+    return mesh
+
+
+def _bounding_box(model: pin.Model, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Corners (3,), (3,) [m] of the box of every frame origin along the trajectory (200 samples at most)."""
+    data, points = model.createData(), []
+    for q in qs[np.unique(np.linspace(0, len(qs) - 1, min(len(qs), 200)).astype(int))]:
+        pin.framesForwardKinematics(model, data, q)
+        points.append(np.array([f.translation for f in data.oMf]))  # a copy: oMf changes with the next q
+    p = np.concatenate(points)
+    return p.min(axis=0), p.max(axis=0)
+
+
+def _planes(guards: Sequence[Guard], extra: Sequence[tuple[Sequence[float], float]]) -> list[tuple[np.ndarray, float]]:
+    """The distinct planes (unit normal (3,), offset [m]) to draw."""
+    found = [(g.normal, g.offset) for g in guards if isinstance(g, FrameGuard)]
+    found += [(np.array([0.0, 0.0, 1.0]), 0.0)] if any(abs(abs(n[2]) - 1) < 1e-12 for n, _ in found) else []
+    for item in extra:
+        try:
+            normal, offset = np.asarray(item[0], dtype=float).reshape(3), float(item[1])
+        except (TypeError, ValueError, IndexError) as exc:
+            raise InvalidInputError(f"a plane is (normal (3,), offset [m]), got {item!r}") from exc
+        if not (np.isfinite(normal).all() and math.isfinite(offset) and np.linalg.norm(normal) > 0):
+            raise InvalidInputError(f"a plane needs a finite non-zero normal and a finite offset, got {item!r}")
+        found.append((normal / np.linalg.norm(normal), offset))
+    distinct: list[tuple[np.ndarray, float]] = []
+    for normal, offset in found:
+        if not any(np.allclose(normal, m, atol=1e-9) and abs(offset - c) < 1e-9 for m, c in distinct):
+            distinct.append((np.array(normal, dtype=float), float(offset)))
+    return distinct
+
+
+def _plane_pose(normal: np.ndarray, offset: float, center: np.ndarray, thick: float) -> np.ndarray:
+    """Pose (4, 4) of a box ``thick`` [m] thick, its top face thick / 2 under the plane n . p = offset.
+
+    (On the plane, the box would hide meshcat's grid: same depth.) It is centred below ``center``.
+    """
+    u = np.cross(normal, np.eye(3)[int(np.argmin(np.abs(normal)))])
+    u /= np.linalg.norm(u)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([u, np.cross(normal, u), normal])
+    T[:3, 3] = center - (normal @ center - offset + thick) * normal
+    return T
+
+
+def _contact_point(guard: Guard | None, model: pin.Model, q: np.ndarray) -> np.ndarray | None:
+    """The world point (3,) [m] to mark for an impact on ``guard`` at q, or None."""
+    if isinstance(guard, FrameGuard):
+        return guard.position(q)
+    data = model.createData()
+    if isinstance(guard, ComGuard):
+        return pin.centerOfMass(model, data, q)
+    if isinstance(guard, JointGuard):
+        pin.forwardKinematics(model, data, q)
+        return data.oMi[model.getJointId(guard.joint)].translation.copy()
+    return None
+
+
+def _y_up(p: np.ndarray) -> list[float]:
+    """A world (z up) point in the coordinates of meshcat's camera (three.js's, y up)."""
+    return [float(p[0]), float(p[2]), float(-p[1])]
+
+
+_PAGE = """<!DOCTYPE html>
+<html><head><meta charset="utf-8"><title>{title}</title>
+<style>body {{margin: 0;}} #meshcat-pane {{width: 100vw; height: 100vh; overflow: hidden;}}</style></head>
+<body><div id="meshcat-pane"></div>
+<script>{script}</script>
+<script>
+var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane")), failed = [];
+for (const b64 of {scene}) {{  // in order, synchronously: the camera and the seek below need the whole scene
+  const s = atob(b64), bytes = new Uint8Array(s.length);
+  for (let i = 0; i < s.length; i++) bytes[i] = s.charCodeAt(i);
+  try {{ viewer.handle_command_bytearray(bytes); }}
+  catch (err) {{ failed.push(err); console.error("bundleimpact playback: a command failed:", err); }}
+}}
+if (failed.length) document.body.insertAdjacentHTML("beforeend", '<div style="position:absolute;left:8px;' +
+  'bottom:8px;color:#fff;background:#a00;padding:4px;font:13px sans-serif">' + failed.length +
+  ' object(s) failed to load (see the console)</div>');
+document.body.dataset.failed = failed.length;
+viewer.controls.target.set(...{target});
+viewer.gui.open();
+viewer.gui.__folders["Scene"].close();
+function applyHash() {{
+  const args = new URLSearchParams(location.hash.slice(1)), hidden = (args.get("hide") || "").split(",");
+  for (const name of ["robot", "planes", "impacts"])
+    viewer.scene_tree.find(["meshcat", name]).object.visible = !hidden.includes(name);
+  viewer.gui.domElement.style.display = args.get("controls") === "0" ? "none" : "";
+  const t = parseFloat(args.get("t")) - {t0};
+  if (isFinite(t)) {{
+    viewer.animator.pause();
+    viewer.animator.seek(t);
+    viewer.animator.display_progress(t);
+  }}
+  viewer.set_dirty();
+}}
+applyHash();
+window.addEventListener("hashchange", applyHash);
+</script></body></html>
+"""
