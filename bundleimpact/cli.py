@@ -212,11 +212,14 @@ def _walk(args: argparse.Namespace) -> int:
         from bundleimpact.playback import save_html
         from bundleimpact.walking import slope_frame
 
+        from bundleimpact.guards import FrameGuard
+
         walker = Walker(robot, slope)
         run = walker.walk(cycle.fixed_point, steps=args.steps)
         n, _ = slope_frame(slope)
+        feet = [FrameGuard(robot, f, n, 0.0) for f in walker.spec.feet]  # the slope, and markers at footfalls
         args.html.parent.mkdir(parents=True, exist_ok=True)
-        out["html"] = str(save_html(run, args.html, planes=[(n, 0.0)], title=f"{robot.name} on a "
+        out["html"] = str(save_html(run, args.html, guards=feet, title=f"{robot.name} on a "
                                     f"{math.degrees(slope):g} deg slope"))
     if args.plot:
         from bundleimpact.plots import plot_limit_cycle

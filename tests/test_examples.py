@@ -58,3 +58,16 @@ def test_compass_gait_bifurcation(tmp_path):
                  "--transient", "30", "--steps", "4")
     assert out.stat().st_size > 10_000
     assert " 4.00 deg:  1 distinct" in stdout and " 4.80 deg:  2 distinct" in stdout
+
+
+def test_compass_gait_walk(tmp_path):
+    out = tmp_path / "walk.html"
+    stdout = run("compass_gait_walk.py", str(out), "--steps", "2", "--fps", "10")
+    assert out.stat().st_size > 100_000 and "stable period-one gait" in stdout and "walked 2 steps" in stdout
+
+
+def test_robot_drop(tmp_path):
+    out = tmp_path / "drop.html"
+    stdout = run("robot_drop.py", str(out), "--robot", "bolt", "--t-final", "0.15", "--fps", "10")
+    assert out.stat().st_size > 100_000
+    assert stdout.count("frictionless: preserved, sticking: changed") == 2  # two feet, each a strike
