@@ -69,19 +69,21 @@ class CentroidalKernel:
         """The connection A(q) v (k,)."""
         d = self.data
         pin.ccrba(self.model, d, q, v)
+        # small products with .dot, checks on Python floats: numpy's @ and sum cost ~0.5 us more here
         if self.kind == "se2":
-            h = d.hg.vector
-            c = self._com[0]
-            w = h[5] / d.Ig.inertia[2, 2]
-            out = np.array([h[0] / self.mass + w * c[1], h[1] / self.mass - w * c[0], w])
+            h0, h1, _, _, _, h5 = d.hg.vector.tolist()
+            cx, cy, _ = self._com[0].tolist()
+            w = h5 / d.Ig.inertia[2, 2]
+            out = np.array([h0 / self.mass + w * cy, h1 / self.mass - w * cx, w])
         elif self.kind == "translations":
             out = d.hg.vector[self.rows] / self.mass
         else:
             Y = self._oY[0]
             self._X.translation = Y.lever
             J = d.hg.se3Action(self._X).vector
-            out = Y.inverse() @ J if self.kind == "se3" else self._solve(self.BT @ Y.matrix() @ self.B, self.BT @ J)
-        self._check(out @ out)
+            out = Y.inverse().dot(J) if self.kind == "se3" else self._solve(self.BT.dot(Y.matrix()).dot(self.B),
+                                                                            self.BT.dot(J))
+        self._check(sum(out.tolist()))
         return out
 
     def connection_form(self, q: np.ndarray) -> np.ndarray:
@@ -89,19 +91,21 @@ class CentroidalKernel:
         d = self.data
         pin.ccrba(self.model, d, q, self._zero)
         if self.kind == "se2":
-            c, inv_izz = self._com[0], 1.0 / d.Ig.inertia[2, 2]
+            cx, cy, _ = self._com[0].tolist()
+            inv_izz = 1.0 / d.Ig.inertia[2, 2]
             T = self._T
-            T[0, 5], T[1, 5], T[2, 5] = c[1] * inv_izz, -c[0] * inv_izz, inv_izz
-            out = T @ d.Ag
-            self._check(c @ c + inv_izz)
+            T[0, 5], T[1, 5], T[2, 5] = cy * inv_izz, -cx * inv_izz, inv_izz
+            out = T.dot(d.Ag)
+            self._check(cx + cy + inv_izz)
         elif self.kind == "translations":
             out = d.Ag[self.rows] / self.mass
             self._check(out.sum())
         else:
             Y = self._oY[0]
             self._X.translation = Y.lever
-            Ag = self._X.dualAction @ d.Ag
-            out = Y.inverse() @ Ag if self.kind == "se3" else self._solve(self.BT @ Y.matrix() @ self.B, self.BT @ Ag)
+            Ag = self._X.dualAction.dot(d.Ag)
+            out = Y.inverse().dot(Ag) if self.kind == "se3" else self._solve(self.BT.dot(Y.matrix()).dot(self.B),
+                                                                             self.BT.dot(Ag))
             self._check(out.sum())
         return out
 

@@ -175,7 +175,7 @@ class Flow:
         K = np.empty((7, 2 * nv))  # rows: stage derivatives [d delta/dt, dv/dt]
         K[0, :nv], K[0, nv:] = v, a
         for i in range(1, 7):
-            incr = (h * _A_ROWS[i]) @ K[:i]
+            incr = (h * _A_ROWS[i]).dot(K[:i])  # .dot: numpy's @ costs ~0.5 us more on small arrays
             dd, vi = incr[:nv], v + incr[nv:]
             qi = q + dd if self._flat else pin.integrate(model, q, dd)
             K[i, nv:] = self.acceleration(t + _C[i] * h, qi, vi)
@@ -184,6 +184,6 @@ class Flow:
         scale = np.empty(2 * nv)
         scale[:nv] = atol + rtol * np.abs(delta1)
         scale[nv:] = atol + rtol * np.maximum(np.abs(v), np.abs(v1))
-        e = ((h * _E_ARR) @ K) / scale
-        err = math.sqrt((e @ e) / (2 * nv))
+        e = (h * _E_ARR).dot(K) / scale
+        err = math.sqrt(e.dot(e) / (2 * nv))
         return Step(t, t + h, q, v, a, q1, v1, K[6, nv:].copy(), delta1, K[6, :nv].copy()), err
