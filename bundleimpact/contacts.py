@@ -93,8 +93,9 @@ class Contact:
     def residual(self, data: pin.Data, anchor: pin.SE3) -> np.ndarray:
         """How far the frame is from its anchor in the pinned rows (dim,): position [m], orientation [rad]."""
         oMf = data.oMf[self.frame_id]
-        err = np.concatenate([oMf.translation - anchor.translation, pin.log3(oMf.rotation @ anchor.rotation.T)])
-        return err[list(self.rows)]
+        if self.kind != "flat":
+            return (oMf.translation - anchor.translation)[self._take]
+        return np.concatenate([oMf.translation - anchor.translation, pin.log3(oMf.rotation @ anchor.rotation.T)])
 
 
 def stacked(contacts: list[Contact], data: pin.Data) -> np.ndarray:

@@ -109,12 +109,16 @@ class Walker:
         self.rtol, self.atol = rtol, atol
         self._data = model.createData()
         self.guard_feet: dict[str, str] = {}
+        self._frame_ids: dict[str, int] = {}
 
     # --------------------------------------------------------------- geometry
     def foot(self, q: np.ndarray, frame: str) -> np.ndarray:
         """World position of a foot (3,) [m]."""
-        pin.framesForwardKinematics(self.robot.model, self._data, q)
-        return self._data.oMf[self.robot.frame_id(frame)].translation.copy()
+        fid = self._frame_ids.get(frame)
+        if fid is None:
+            fid = self._frame_ids[frame] = self.robot.frame_id(frame)
+        pin.forwardKinematics(self.robot.model, self._data, q)
+        return pin.updateFramePlacement(self.robot.model, self._data, fid).translation.copy()
 
     def lift(self, shape: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Full (q, v) from the shape (q_s, v_s) with ``feet[0]`` pinned at the origin."""
