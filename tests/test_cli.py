@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from bundleimpact import catalog
 from bundleimpact.cli import main
 
@@ -96,3 +98,28 @@ def test_walk_compass_gait(capsys):
     assert main(["walk", "compass_gait", "--slope", "3deg", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["stable"] and abs(data["period"] - 0.7343) < 1e-3 and data["residual"] < 1e-10
+
+
+def test_walk_writes_playback_and_plot(capsys, tmp_path):
+    html, png = tmp_path / "walk.html", tmp_path / "cycle.png"
+    assert main(["walk", "rimless_wheel", "--slope", "5deg", "--steps", "2", "--html", str(html),
+                 "--plot", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "stable period-one gait" in out and f"wrote {html}" in out and f"wrote {png}" in out
+    assert html.stat().st_size > 100_000 and png.stat().st_size > 10_000
+
+
+def test_simulate_writes_playback(capsys, tmp_path):
+    html = tmp_path / "cart.html"
+    assert main(["simulate", "pendulum_cart", "--guard", "theta>=-0.5", "--guard", "theta<=0.5", "--vel", "theta=3",
+                 "--t-final", "1", "-o", str(tmp_path / "cart.npz"), "--html", str(html), "--fps", "10"]) == 0
+    assert html.stat().st_size > 100_000 and f"wrote {html}" in capsys.readouterr().out
+
+
+def test_help_reads_well(capsys):
+    for command in ("simulate", "walk", "analyse", "robots"):
+        with pytest.raises(SystemExit) as info:
+            main([command, "--help"])
+        assert info.value.code == 0
+    text = capsys.readouterr().out
+    assert "JOINT>=VALUE" in text and "--slope" in text and "--zero-gravity" in text
