@@ -209,10 +209,9 @@ def _walk(args: argparse.Namespace) -> int:
         "fixed_point": cycle.fixed_point.tolist(), "residual": cycle.residual,
     }
     if args.html:
+        from bundleimpact.guards import FrameGuard
         from bundleimpact.playback import save_html
         from bundleimpact.walking import slope_frame
-
-        from bundleimpact.guards import FrameGuard
 
         walker = Walker(robot, slope)
         run = walker.walk(cycle.fixed_point, steps=args.steps)
