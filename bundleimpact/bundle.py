@@ -21,10 +21,9 @@ import warnings
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dposv
 
 from bundleimpact import invariance
-from bundleimpact.centroidal import CentroidalKernel
+from bundleimpact.centroidal import CentroidalKernel, solve_locked
 from bundleimpact.errors import (
     InvalidInputError,
     NotASymmetryError,
@@ -135,13 +134,7 @@ class Bundle:
         raise InvalidInputError("non-finite result from finite inputs")
 
     def _solve(self, I: np.ndarray, rhs: np.ndarray, q: np.ndarray) -> np.ndarray:
-        _, x, info = dposv(I, rhs)
-        if info != 0:
-            raise SingularLockedInertiaError(
-                f"the locked inertia of {self.group!r} is singular at this q (the action is not free): "
-                f"eigenvalues {np.linalg.eigvalsh(I)}"
-            )
-        return x
+        return solve_locked(I, rhs, f"the locked inertia of {self.group!r}")
 
     def _fast(self, method: str, *args: np.ndarray) -> np.ndarray:
         """Run a centroidal kernel; on a pinocchio argument error or a non-finite result, say which input is bad."""

@@ -110,13 +110,21 @@ class CentroidalKernel:
         return out
 
     def _solve(self, I: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-        _, x, info = dposv(I, rhs)
-        if info != 0:
-            raise SingularLockedInertiaError(
-                f"the locked inertia is singular at this q (the action is not free): "
-                f"eigenvalues {np.linalg.eigvalsh(I)}"
-            )
-        return x
+        return solve_locked(I, rhs)
+
+
+def solve_locked(I: np.ndarray, rhs: np.ndarray, what: str = "the locked inertia") -> np.ndarray:
+    """I^-1 rhs by Cholesky (LAPACK dposv) for a locked inertia I.
+
+    Raises:
+        SingularLockedInertiaError: I is not positive definite (the action is not free at q).
+    """
+    _, x, info = dposv(I, rhs)
+    if info != 0:
+        raise SingularLockedInertiaError(
+            f"{what} is singular at this q (the action is not free): eigenvalues {np.linalg.eigvalsh(I)}"
+        )
+    return x
 
 
 def _is_selection(B: np.ndarray) -> bool:
