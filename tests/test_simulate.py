@@ -192,3 +192,20 @@ def test_contact_drop_of_bolt_logs_momentum_jumps_equal_to_impulses():
         assert_close(ev.momentum_jump, linear, atol=1e-10, what="momentum jump vs impulse")
         mass = bundle.locked_inertia(ev.q)[0, 0]
         assert_close(ev.connection_jump, linear / mass, atol=1e-10, what="CoM velocity jump")
+
+
+def test_solo12_in_zero_gravity_keeps_se3_momentum_across_its_joint_limits():
+    """A real robot (example-robot-data's solo12), floating, its knees hitting their limits."""
+    robot = bi.load("solo12", gravity=0)
+    bundle = bi.Bundle(robot, bi.FreeFlyerGroup(robot, "se3"))
+    q0 = np.array(robot.q0)
+    knees = [n for n in robot.joint_names if n.endswith("KFE")]
+    guards = []
+    for name in knees:
+        angle = q0[robot.model.joints[robot.joint_id(name)].idx_q]
+        guards += [bi.JointGuard(robot, name, angle - 0.3), bi.JointGuard(robot, name, angle + 0.3, limit="upper")]
+    v0 = np.random.default_rng(12).normal(size=robot.model.nv) * 3.0
+    res = bi.simulate(robot, q0, v0, t_final=1.0, guards=guards, bundle=bundle, max_impacts=30)
+    assert len(res.impacts) >= 5
+    J0 = np.linalg.norm(bundle.momentum(q0, v0))
+    assert max(np.linalg.norm(ev.momentum_jump) for ev in res.impacts) < 1e-10 * J0
