@@ -401,16 +401,20 @@ class _Run:
             tau = self._root(g, *bracket, values[0])
             if tau is not None and (best is None or tau < best[0]):
                 best = (tau, "impact", i)
-        if flow.contacts and len(forces1):
-            for j, (f0, f1) in enumerate(zip(forces0, forces1, strict=True)):
-                if math.isnan(f0) or not (f0 > 0.0 >= f1):
+        if flow.contacts and len(forces1) and not np.isnan(forces1).all():
+            # normal forces at the ends and mid-step (one dynamics call on the dense output), so that a
+            # force dipping below zero and back within one step still releases its contact
+            q_mid, v_mid = step.state(step.t0 + 0.5 * h, flow.model)
+            forces_mid = flow.normal_forces(step.t0 + 0.5 * h, q_mid, v_mid)
+            for j, (f0, fm, f1) in enumerate(zip(forces0, forces_mid, forces1, strict=True)):
+                if math.isnan(f0) or f0 <= 0.0 or min(fm, f1) > 0.0:
                     continue
 
                 def g(tau, j=j):  # noqa: ANN001, ANN202
                     s = flow.step(step.t0, step.q0, step.v0, step.a0, tau, self.rtol, self.atol)[0]
                     return flow.normal_forces(s.t1, s.q1, s.v1)[j]
 
-                tau = self._root(g, 0.0, h, f0)
+                tau = self._root(g, 0.0, 0.5 * h if fm <= 0.0 else h, f0)
                 if tau is not None and (best is None or tau < best[0]):
                     best = (tau, "lift-off", j)
         return best

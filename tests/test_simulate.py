@@ -209,3 +209,15 @@ def test_solo12_in_zero_gravity_keeps_se3_momentum_across_its_joint_limits():
     assert len(res.impacts) >= 5
     J0 = np.linalg.norm(bundle.momentum(q0, v0))
     assert max(np.linalg.norm(ev.momentum_jump) for ev in res.impacts) < 1e-10 * J0
+
+
+def test_lift_off_inside_a_long_step_is_found(ball):
+    """F = 22 sin^8(pi t) exceeds m g = 19.62 N only near t = 0.5 s, inside what would be one long step."""
+    contact = bi.Contact(ball, "ball", "planar")
+    res = bi.simulate(ball, [0.0, 0.0], [0.0, 0.0], t_final=1.0, contacts=[contact],
+                      control=lambda t, q, v: np.array([0.0, 22.0 * math.sin(math.pi * t) ** 8]),
+                      guards=[bi.JointGuard(ball, "z", 0.0)])
+    lift = [e for e in res.events if e.kind == "lift-off"]
+    # 22 sin^8(pi t) = 2 g  at  t* = asin((2 g / 22)^(1/8)) / pi
+    assert len(lift) == 1 and lift[0].time == pytest.approx(math.asin((2 * G / 22.0) ** 0.125) / math.pi, abs=1e-9)
+    assert res.impacts and res.impacts[0].time > lift[0].time  # it comes down and bounces on the floor guard
