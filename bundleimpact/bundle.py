@@ -21,6 +21,7 @@ import warnings
 
 import numpy as np
 import pinocchio as pin
+from scipy.linalg.lapack import dpotrf
 
 from bundleimpact import invariance
 from bundleimpact.centroidal import CentroidalKernel, solve_locked
@@ -169,7 +170,9 @@ class Bundle:
             X = self.group.generators(q)
             I = X.T @ self.mass_matrix(q) @ X
         I = self._finite(I, q)
-        if np.linalg.eigvalsh(I)[0] <= 1e-12 * max(1.0, float(np.abs(I).max())):
+        factor, info = dpotrf(I, lower=1)  # Cholesky: the action is free iff I is positive definite
+        # for a positive semi-definite I the largest entry is on the diagonal
+        if info != 0 or min(factor.diagonal().tolist()) ** 2 <= 1e-12 * max(1.0, *I.diagonal().tolist()):
             raise SingularLockedInertiaError(
                 f"the locked inertia of {self.group!r} is singular at this q (the action is not free): "
                 f"eigenvalues {np.linalg.eigvalsh(I)}"
