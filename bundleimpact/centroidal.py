@@ -24,6 +24,7 @@ import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
 from bundleimpact.errors import InvalidInputError, SingularLockedInertiaError
+from bundleimpact.robot import NORM_TOL
 
 
 class CentroidalKernel:
@@ -48,14 +49,17 @@ class CentroidalKernel:
         self._T = np.zeros((3, 6))  # the SE(2) map from the centroidal momentum rows to the connection
         self._T[0, 0] = self._T[1, 1] = 1.0 / self.mass
 
-    def _check(self, x: float) -> None:
+    def _check(self, x: float, q: np.ndarray) -> None:
         if not math.isfinite(x):
             raise InvalidInputError("q or v has non-finite entries")
+        if not pin.isNormalized(self.model, q, NORM_TOL):
+            raise InvalidInputError("q is off the configuration manifold (a quaternion not of unit norm)")
 
     def locked_inertia(self, q: np.ndarray) -> np.ndarray:
         """B^T oY B (k, k)."""
         pin.ccrba(self.model, self.data, q, self._zero)
         Y = self._oY[0].matrix()
+        self._check(0.0, q)
         return Y if self.kind == "se3" else self.BT @ Y @ self.B
 
     def momentum(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -63,6 +67,7 @@ class CentroidalKernel:
         pin.computeCentroidalMomentum(self.model, self.data, q, v)
         self._X.translation = self._com[0]
         J = self.data.hg.se3Action(self._X).vector
+        self._check(0.0, q)
         return J if self.kind == "se3" else self.BT @ J
 
     def connection(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -83,7 +88,7 @@ class CentroidalKernel:
             J = d.hg.se3Action(self._X).vector
             out = Y.inverse().dot(J) if self.kind == "se3" else self._solve(self.BT.dot(Y.matrix()).dot(self.B),
                                                                             self.BT.dot(J))
-        self._check(sum(out.tolist()))
+        self._check(sum(out.tolist()), q)
         return out
 
     def connection_form(self, q: np.ndarray) -> np.ndarray:
@@ -96,17 +101,17 @@ class CentroidalKernel:
             T = self._T
             T[0, 5], T[1, 5], T[2, 5] = cy * inv_izz, -cx * inv_izz, inv_izz
             out = T.dot(d.Ag)
-            self._check(cx + cy + inv_izz)
+            self._check(cx + cy + inv_izz, q)
         elif self.kind == "translations":
             out = d.Ag[self.rows] / self.mass
-            self._check(out.sum())
+            self._check(out.sum(), q)
         else:
             Y = self._oY[0]
             self._X.translation = Y.lever
             Ag = self._X.dualAction.dot(d.Ag)
             out = Y.inverse().dot(Ag) if self.kind == "se3" else self._solve(self.BT.dot(Y.matrix()).dot(self.B),
                                                                              self.BT.dot(Ag))
-            self._check(out.sum())
+            self._check(out.sum(), q)
         return out
 
     def _solve(self, I: np.ndarray, rhs: np.ndarray) -> np.ndarray:

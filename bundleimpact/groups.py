@@ -114,7 +114,11 @@ class SymmetryGroup:
         full = np.vstack([B, V])
         if np.linalg.matrix_rank(full, tol=1e-10 * max(1.0, np.abs(full).max())) < k:
             raise InvalidInputError(f"group basis {self.names} is not linearly independent")
-        self.closure_residual = _closure_residual(B)
+        if robot.root != "fixed" and V[: robot.model.joints[1].nv].any():
+            raise InvalidInputError(
+                "joint_basis must be zero on the root joint's rows: the root moves by base_basis (left action)"
+            )
+        self.closure_residual = _closure_residual(B, V)
         if self.closure_residual > 1e-9:
             raise InvalidInputError(
                 f"span of {self.names} is not a Lie subalgebra of se(3): the bracket leaves it "
@@ -261,15 +265,23 @@ def _set_root_placement(robot: Robot, q: np.ndarray, oMb: pin.SE3) -> None:
         q[2], q[3] = oMb.rotation[0, 0], oMb.rotation[1, 0]
 
 
-def _closure_residual(B: np.ndarray) -> float:
-    """How far the brackets of the basis twists leave their span (0 for a subalgebra)."""
+def _closure_residual(B: np.ndarray, V: np.ndarray) -> float:
+    """How far the brackets of the basis elements leave their span, relative (0 for a subalgebra).
+
+    An element is a pair (twist b, joint rates j); the joint shifts commute with
+    everything, so [(b1, j1), (b2, j2)] = ([b1, b2], 0). The basis is orthonormalised
+    first, so the residual does not depend on its scale.
+    """
     k = B.shape[1]
     if k < 2 or not B.any():
         return 0.0
-    Qb, _ = np.linalg.qr(B)
+    full = np.vstack([B, V])
+    Q, _ = np.linalg.qr(full)
+    coeffs = np.linalg.lstsq(full, Q, rcond=None)[0]  # the orthonormal basis in terms of the given one
+    Bo = B @ coeffs
     worst = 0.0
-    for i in range(k):
-        for j in range(i + 1, k):
-            br = pin.Motion(B[:, i]).cross(pin.Motion(B[:, j])).vector
-            worst = max(worst, float(np.linalg.norm(br - Qb @ (Qb.T @ br))))
+    for i in range(Bo.shape[1]):
+        for j in range(i + 1, Bo.shape[1]):
+            br = np.concatenate([pin.Motion(Bo[:, i]).cross(pin.Motion(Bo[:, j])).vector, np.zeros(V.shape[0])])
+            worst = max(worst, float(np.linalg.norm(br - Q @ (Q.T @ br))))
     return worst

@@ -43,6 +43,14 @@ class ImpactOutcome:
     directions: np.ndarray
 
 
+def _finite_or_singular(v_plus: np.ndarray, robot: Robot, why: str = "") -> None:
+    if not math.isfinite(v_plus.sum()):
+        raise InvalidInputError(
+            f"impulse dynamics gave non-finite velocities: {why or 'the mass matrix is singular'}"
+            " (massless joints make M singular; lock them or give their links inertia)"
+        )
+
+
 class ImpactMap:
     """Base class: a map v- -> v+ at a configuration q of the impact surface."""
 
@@ -73,6 +81,10 @@ def _restitution(e: float) -> float:
 
 class ElasticImpact(ImpactMap):
     """The corner-condition impact on a guard, with restitution e (1: elastic).
+
+    Like the paper's :math:`\\Delta: TQ|_S \to TQ`, the map is defined for every
+    velocity on S; only approaching states (dh v < 0) are impacts, and
+    `bundleimpact.simulate` applies it to those alone (``rate`` tells which).
 
     Args:
         guard: The impact surface.
@@ -105,8 +117,9 @@ class ElasticImpact(ImpactMap):
         q, v = self.robot.check_q(q), self.robot.check_v(v)
         self.guard.check_on_surface(q, self.surface_tol)
         dh = self.guard.checked_gradient(q)[None, :]
-        v_plus = pin.impulseDynamics(self.robot.model, self._data, q, v, dh, self.restitution, 0.0)
-        return ImpactOutcome(np.array(v_plus), np.array(self._data.impulse_c), dh)
+        v_plus = np.array(pin.impulseDynamics(self.robot.model, self._data, q, v, dh, self.restitution, 0.0))
+        _finite_or_singular(v_plus, self.robot)
+        return ImpactOutcome(v_plus, np.array(self._data.impulse_c), dh)
 
 
 class ContactImpact(ImpactMap):
@@ -114,11 +127,15 @@ class ContactImpact(ImpactMap):
 
     Each frame becomes a `Contact`: ``kind="point"`` (three impulse components
     in the world frame), ``"planar"`` (x and z, for walkers in the x-z plane)
-    or ``"flat"`` (a wrench); after the impact the contact velocity is -e times
-    the one before. With J the stacked contact Jacobian,
+    or ``"flat"`` (a wrench). With J the stacked contact Jacobian, the plastic
+    impact (``pin.impulseDynamics``) stops every pinned row,
 
     .. math::
-        v^+ = v^- - M^{-1}J^T (J M^{-1} J^T)^{-1} (1 + e) J v^-, \qquad M(v^+ - v^-) = J^T \Lambda .
+        v^+ = v^- - M^{-1}J^T (J M^{-1} J^T)^{-1} J v^-, \qquad M(v^+ - v^-) = J^T \Lambda ,
+
+    and a restitution e > 0 is Newton's, on the normal row only: the normal
+    velocity rebounds to :math:`-e\,n\cdot J v^-`, the tangential rows stay stopped
+    (contacts without a normal rebound on every row).
 
     Args:
         robot: The robot.
@@ -163,7 +180,30 @@ class ContactImpact(ImpactMap):
         """
         q, v = self.robot.check_q(q), self.robot.check_v(v)
         J = self.jacobian(q)
-        v_plus = np.array(pin.impulseDynamics(self.robot.model, self._data, q, v, J, self.restitution, 0.0))
-        if not math.isfinite(v_plus.sum()):
-            raise InvalidInputError(f"impulse dynamics failed for contacts {self.frames} (singular contact set?)")
-        return ImpactOutcome(v_plus, np.array(self._data.impulse_c), J)
+        v_plus = np.array(pin.impulseDynamics(self.robot.model, self._data, q, v, J, 0.0, 0.0))
+        _finite_or_singular(v_plus, self.robot, f"the contact set {self.frames} is redundant or singular")
+        impulse = np.array(self._data.impulse_c)
+        if self.restitution > 0.0:
+            v_plus, rebound = self._rebound(q, v, J, v_plus)
+            impulse = impulse + rebound
+        return ImpactOutcome(v_plus, impulse, J)
+
+    def _rebound(self, q: np.ndarray, v: np.ndarray, J: np.ndarray, v_plastic: np.ndarray):  # noqa: ANN202
+        """Newton's restitution on the normal rows only: J_n v+ = -e J_n v-, the tangential rows stopped.
+
+        On top of the plastic impact, the impulse dL with (J M^-1 J^T) dL = b, b = -e (J_n v-) on the
+        normal rows and 0 elsewhere; M^-1 from ``pin.computeMinverse``.
+        """
+        target = np.zeros(J.shape[0])
+        row = 0
+        for c in self.contacts:
+            rows = J[row : row + c.dim] @ v
+            if c.normal_row is not None:  # only an approaching contact rebounds
+                target[row : row + c.dim] = -self.restitution * c.normal_row * min(float(c.normal_row @ rows), 0.0)
+            else:  # no normal: every pinned row rebounds
+                target[row : row + c.dim] = -self.restitution * rows
+            row += c.dim
+        Minv = pin.computeMinverse(self.robot.model, self._data, q)
+        Minv = np.triu(Minv) + np.triu(Minv, 1).T
+        dL = np.linalg.solve(J @ Minv @ J.T, target)
+        return v_plastic + Minv @ (J.T @ dL), dL

@@ -13,6 +13,8 @@ from bundleimpact import catalog, models
 from bundleimpact.errors import InvalidInputError, UnknownNameError
 
 _ROOT_JOINTS = {"free-flyer": pin.JointModelFreeFlyer, "planar": pin.JointModelPlanar}
+NORM_TOL = 1e-9
+"""Largest deviation from 1 of a quaternion's or a unit complex number's norm accepted in q."""
 
 
 class Robot:
@@ -44,6 +46,12 @@ class Robot:
     ) -> None:
         if root not in catalog.ROOTS:
             raise InvalidInputError(f"root must be one of {catalog.ROOTS}, got {root!r}")
+        expected = {"free-flyer": "JointModelFreeFlyer", "planar": "JointModelPlanar"}.get(root)
+        if expected is not None:
+            if model.njoints < 2 or model.joints[1].shortname() != expected:
+                raise InvalidInputError(f"root {root!r} needs joint 1 to be a {expected}")
+            if not model.jointPlacements[1].isIdentity():
+                raise InvalidInputError(f"the {root} root joint must sit at the world origin (identity placement)")
         for j in range(1, model.njoints):
             sub = list(model.subtrees[j])
             if sub != list(range(j, j + len(sub))):
@@ -102,12 +110,18 @@ class Robot:
 
     # ---------------------------------------------------------- configurations
     def check_q(self, q: Any) -> np.ndarray:
-        """``q`` as a float array of shape (nq,), finite.
+        """``q`` as a float array of shape (nq,), finite, with unit quaternions and unit complex numbers.
 
         Raises:
-            InvalidInputError: wrong shape or a non-finite entry.
+            InvalidInputError: wrong shape, a non-finite entry, or a joint off its manifold.
         """
-        return _vector(q, self.model.nq, "q")
+        q = _vector(q, self.model.nq, "q")
+        if not pin.isNormalized(self.model, q, NORM_TOL):
+            raise InvalidInputError(
+                "q is off the configuration manifold: a quaternion or a continuous joint's (cos, sin) is not of "
+                f"unit norm (tolerance {NORM_TOL:g}); use pinocchio.normalize(model, q)"
+            )
+        return q
 
     def check_v(self, v: Any) -> np.ndarray:
         """``v`` as a float array of shape (nv,), finite.
@@ -254,7 +268,7 @@ def _from_urdf(
     reference: dict[str, np.ndarray] = {}
     if srdf_path is not None:
         pin.loadReferenceConfigurations(model, str(srdf_path), False)
-        reference = {e.key(): np.array(e.data()) for e in model.referenceConfigurations}
+        reference = {e.key(): pin.normalize(model, np.array(e.data())) for e in model.referenceConfigurations}
         if "rotor_params" in srdf_path.read_text():
             pin.loadRotorParameters(model, str(srdf_path), False)
     return Robot(

@@ -121,7 +121,7 @@ def find_symmetries(robot: Robot, *, samples: int = 4, seed: int = 0, tol: float
             not B[:3, i].any() and all(joints[n][1] for n, x in zip(joint_names, V_i, strict=True) if x)
             for i, V_i in enumerate(basis[len(twist_rows) :].T)
         ]
-        if _closure_residual(B) <= 1e-7:
+        if _closure_residual(B, V) <= 1e-7:
             group = SymmetryGroup(robot, B, V, labels, periodic)
     return SymmetryAlgebra(robot.name, tuple(names), basis, labels, kinetic_basis, broken, massless, group)
 

@@ -515,3 +515,45 @@ def test_wrong_shapes_raise(bundles, spec):
     # lists are accepted
     out = bundle.connection(list(bundle.robot.q0), [0.0] * nv)
     assert_close(out, np.zeros(bundle.dim), atol=0.0)
+
+
+def test_off_manifold_configurations_are_refused():
+    """An unnormalised quaternion (or continuous joint) is refused, on the fast centroidal path too."""
+    anymal = bi.load("anymal")
+    q = np.array(anymal.q0)
+    q[3:7] *= 2.0
+    v = np.zeros(anymal.model.nv)
+    for kind in ("se3", "se2", "translations", "yaw"):
+        bundle = bi.Bundle(anymal, bi.FreeFlyerGroup(anymal, kind))
+        for call in (lambda: bundle.connection(q, v), lambda: bundle.connection_form(q),
+                     lambda: bundle.momentum(q, v), lambda: bundle.locked_inertia(q)):
+            with pytest.raises(bi.InvalidInputError, match="manifold"):
+                call()
+    cart = bi.load("pendulum_cart")
+    with pytest.raises(bi.InvalidInputError, match="manifold"):
+        bi.Bundle(cart, bi.JointGroup(cart, ["x"])).connection(np.array([0.0, 2.0, 0.0]), np.zeros(2))
+
+
+def test_root_models_must_match_their_root():
+    cart = bi.load("pendulum_cart")
+    with pytest.raises(bi.InvalidInputError, match="JointModelPlanar"):
+        bi.Robot("cart", cart.model, "planar")
+    model = pin.Model()
+    model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3(np.eye(3), np.array([0.1, 0.0, 0.0])), "root")
+    with pytest.raises(bi.InvalidInputError, match="identity placement"):
+        bi.Robot("shifted", model, "free-flyer")
+
+
+def test_mixed_bases_must_close_under_the_bracket(talos):
+    """{x + joint shift, y, yaw}: [yaw, y] = -x lies outside the span once the joint part is counted."""
+    B = np.eye(6)[:, [0, 1, 5]]
+    V = np.zeros((talos.model.nv, 3))
+    V[10, 0] = 1.0
+    with pytest.raises(bi.InvalidInputError, match="not a Lie subalgebra"):
+        bi.SymmetryGroup(talos, B, V, ["x+j", "y", "yaw"], [False] * 3)
+    with pytest.raises(bi.InvalidInputError, match="not a Lie subalgebra"):  # the check is scale-free
+        bi.FreeFlyerGroup(talos, 1e-5 * np.eye(6)[:, [0, 5]])
+    V = np.zeros((talos.model.nv, 1))
+    V[0, 0] = 1.0  # a body-frame (right) translation of the root is not one of these actions
+    with pytest.raises(bi.InvalidInputError, match="root"):
+        bi.SymmetryGroup(talos, np.zeros((6, 1)), V, ["right x"], [False])

@@ -237,18 +237,19 @@ def test_contact_impact(talos, anymal, name, frames, contact, restitution):
         assert J.shape == (rows * len(frames), robot.model.nv)
         assert_close(out.directions, J, atol=1e-12, what="reported contact Jacobian")
         assert_close(impact.jacobian(q), J, atol=1e-12)
-        scaled(J @ vp, -restitution * (J @ v), 1e-12, "J v+ = -e J v-")
+        # Newton's restitution on the normal (world z) rows only; tangential rows and torques stop
+        normal = np.zeros(J.shape[0])
+        normal[2::rows] = 1.0
+        target = -restitution * normal * np.minimum(J @ v, 0.0)  # approaching contacts rebound
+        scaled(J @ vp, target, 1e-12, "J v+ = -e (n . J v-) n")
         M = mass_matrix(robot, q)
         assert out.impulse.shape == (rows * len(frames),)
         scaled(M @ (vp - v), J.T @ out.impulse, 1e-10, "M (v+ - v-) = J^T impulse")
         Minv_JT = np.linalg.solve(M, J.T)
-        closed = v - Minv_JT @ np.linalg.solve(J @ Minv_JT, (1 + restitution) * (J @ v))
+        closed = v + Minv_JT @ np.linalg.solve(J @ Minv_JT, target - J @ v)
         scaled(vp, closed, 1e-10, "closed form")
-        # the plastic impact dissipates, e = 1 keeps the energy
-        T0, T1 = 0.5 * v @ M @ v, 0.5 * vp @ M @ vp
-        assert T1 <= T0 * (1 + 1e-12)
-        if restitution == 1.0:
-            assert T1 == pytest.approx(T0, rel=1e-10)
+        if restitution == 0.0:  # the plastic impact is a mass-orthogonal projection: it never gains energy
+            assert 0.5 * vp @ M @ vp <= 0.5 * v @ M @ v * (1 + 1e-12)
         assert_close(impact(q, v), vp, atol=0.0)
 
 

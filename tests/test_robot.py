@@ -74,10 +74,12 @@ def test_q0_is_the_srdf_reference_pose(name):
     else:
         assert entry.reference in reference, f"{name}: SRDF has no pose {entry.reference!r}"
         assert robot.default_pose == entry.reference
-        assert_close(robot.q0, reference[entry.reference], atol=0.0, what=f"{name} q0")
+        # the SRDF's poses, put on the manifold (some store unit complex numbers to a few digits)
+        assert_close(robot.q0, pin.normalize(own, reference[entry.reference]), atol=0.0, what=f"{name} q0")
+        assert_close(robot.q0, reference[entry.reference], atol=1e-5, what=f"{name} q0 vs the raw SRDF")
     assert set(robot.reference) == set(reference)
     for key, value in reference.items():
-        assert_close(robot.reference[key], value, atol=0.0, what=f"{name} reference {key}")
+        assert_close(robot.reference[key], pin.normalize(own, value), atol=0.0, what=f"{name} reference {key}")
 
 
 def test_named_reference_poses():
