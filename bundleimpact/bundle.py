@@ -32,7 +32,7 @@ from bundleimpact.errors import (
     SingularLockedInertiaError,
 )
 from bundleimpact.groups import SymmetryGroup
-from bundleimpact.robot import Robot
+from bundleimpact.robot import NORM_TOL, Robot
 
 SYMMETRY_TOL = 1e-8
 """Normalised residual above which a group is not taken as a symmetry (see `invariance`)."""
@@ -117,7 +117,8 @@ class Bundle:
     # ---------------------------------------------------------------- inputs
     def _q(self, q: np.ndarray) -> np.ndarray:
         # fast path: a float64 array of the right shape whose entries are finite (q @ q is NaN or inf otherwise)
-        if type(q) is np.ndarray and q.shape == (self._nq,) and q.dtype == np.float64 and math.isfinite(q @ q):
+        if (type(q) is np.ndarray and q.shape == (self._nq,) and q.dtype == np.float64 and math.isfinite(q.dot(q))
+                and pin.isNormalized(self.model, q, NORM_TOL)):
             return q
         return self.robot.check_q(q)
 
