@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from scipy.integrate import RK45
 
 from bundleimpact.contacts import Contact
 from bundleimpact.robot import Robot
@@ -40,12 +41,17 @@ _A = (
 )
 _E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
 _A_ROWS = [np.array(row) for row in _A]
+_DENSE = np.asarray(RK45.P)  # Dormand-Prince dense-output coefficients (7, 4), as scipy publishes them
 _E_ARR = np.array(_E)
 
 
 @dataclass
 class Step:
-    """One accepted step from t0 to t1, with what dense output needs."""
+    """One accepted step from t0 to t1, with its stages for the dense output.
+
+    Attributes:
+        K: The 7 stage derivatives [d delta/dt, dv/dt] (7, 2 nv) in the chart at q0.
+    """
 
     t0: float
     t1: float
@@ -55,19 +61,21 @@ class Step:
     q1: np.ndarray
     v1: np.ndarray
     a1: np.ndarray
-    delta1: np.ndarray
-    ddelta1: np.ndarray
+    K: np.ndarray
 
     def state(self, t: float, model: pin.Model) -> tuple[np.ndarray, np.ndarray]:
-        """(q, v) at t in [t0, t1] by cubic Hermite interpolation in the step's chart."""
+        r"""(q, v) at t in [t0, t1]: Dormand-Prince's 4th-order continuous extension in the step's chart,
+
+        :math:`(\delta, v - v_0)(\theta) = h\,K^T P\,[\theta, \theta^2, \theta^3, \theta^4]`
+        with scipy's ``RK45.P`` coefficients; at :math:`\theta = 1` it is the step's end exactly.
+        """
         h = self.t1 - self.t0
-        if h <= 0:
+        if h <= 0 or t >= self.t1:
             return self.q1.copy(), self.v1.copy()
-        s = (t - self.t0) / h
-        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
-        delta = h10 * h * self.v0 + h01 * self.delta1 + h11 * h * self.ddelta1
-        v = h00 * self.v0 + h10 * h * self.a0 + h01 * self.v1 + h11 * h * self.a1
-        return pin.integrate(model, self.q0, delta), v
+        theta = (t - self.t0) / h
+        incr = (h * _DENSE.dot(np.array([theta, theta**2, theta**3, theta**4]))).dot(self.K)
+        nv = len(self.v0)
+        return pin.integrate(model, self.q0, incr[:nv]), self.v0 + incr[nv:]
 
 
 class Flow:
@@ -186,4 +194,4 @@ class Flow:
         scale[nv:] = atol + rtol * np.maximum(np.abs(v), np.abs(v1))
         e = (h * _E_ARR).dot(K) / scale
         err = math.sqrt(e.dot(e) / (2 * nv))
-        return Step(t, t + h, q, v, a, q1, v1, K[6, nv:].copy(), delta1, K[6, :nv].copy()), err
+        return Step(t, t + h, q, v, a, q1, v1, K[6, nv:].copy(), K), err

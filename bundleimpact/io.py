@@ -6,7 +6,7 @@ The file is a NumPy archive (``numpy.load`` reads it without bundleimpact) holdi
   root, gravity, template parameters), status, message, zeno_time, aba_calls;
 - ``t``, ``q``, ``v``: the recorded states (N,), (N, nq), (N, nv);
 - ``step_t`` (S, 2) and ``step_q0``, ``step_v0``, ``step_a0``, ``step_q1``, ``step_v1``,
-  ``step_a1``, ``step_delta1``, ``step_ddelta1``: the integrator steps, so the dense
+  ``step_a1`` and ``step_K`` (S, 7, 2 nv): the integrator steps and stages, so the dense
   output (`SimulationResult.sample`) is the same after loading;
 - ``event_time``, ``event_kind``, ``event_name``, ``event_q``, ``event_v_minus``,
   ``event_v_plus``, and the ragged ``event_impulse``, ``event_momentum_minus``, ...
@@ -18,6 +18,7 @@ Every float is stored as float64, so a save and load round trip is exact.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
@@ -31,7 +32,7 @@ from bundleimpact.simulate import ImpactEvent, SimulationResult
 
 FORMAT = "bundleimpact.result/1"
 _RAGGED = ("impulse", "momentum_minus", "momentum_plus", "connection_minus", "connection_plus")
-_STEP = ("q0", "v0", "a0", "q1", "v1", "a1", "delta1", "ddelta1")
+_STEP = ("q0", "v0", "a0", "q1", "v1", "a1", "K")
 
 
 def save_result(result: SimulationResult, path: str | Path) -> Path:
@@ -48,20 +49,23 @@ def save_result(result: SimulationResult, path: str | Path) -> Path:
         raise InvalidInputError(f"folder {path.parent} does not exist")
     meta = {
         "format": FORMAT, "source": result.robot.source, "status": result.status, "message": result.message,
-        "zeno_time": result.zeno_time, "aba_calls": result.aba_calls,
+        "zeno_time": None if math.isnan(result.zeno_time) else result.zeno_time, "aba_calls": result.aba_calls,
     }
     ev = result.events
+    nq, nv = result.robot.model.nq, result.robot.model.nv
     arrays: dict[str, np.ndarray] = {
         "meta": np.array(json.dumps(meta)), "t": result.t, "q": result.q, "v": result.v,
         "step_t": np.array([[s.t0, s.t1] for s in result.steps]).reshape(-1, 2),
         "event_time": np.array([e.time for e in ev]), "event_kind": np.array([e.kind for e in ev], dtype=str),
         "event_name": np.array([e.name for e in ev], dtype=str),
-        "event_q": np.array([e.q for e in ev]).reshape(len(ev), -1),
-        "event_v_minus": np.array([e.v_minus for e in ev]).reshape(len(ev), -1),
-        "event_v_plus": np.array([e.v_plus for e in ev]).reshape(len(ev), -1),
+        "event_q": np.array([e.q for e in ev]).reshape(len(ev), nq),
+        "event_v_minus": np.array([e.v_minus for e in ev]).reshape(len(ev), nv),
+        "event_v_plus": np.array([e.v_plus for e in ev]).reshape(len(ev), nv),
     }
+    widths = {"q0": (nq,), "q1": (nq,), "K": (7, 2 * nv)}
     for name in _STEP:
-        arrays[f"step_{name}"] = np.array([getattr(s, name) for s in result.steps]).reshape(len(result.steps), -1)
+        shape = (len(result.steps), *widths.get(name, (nv,)))
+        arrays[f"step_{name}"] = np.array([getattr(s, name) for s in result.steps]).reshape(shape)
     for name in _RAGGED:
         parts = [np.asarray(getattr(e, name), dtype=float).ravel() for e in ev]
         arrays[f"event_{name}_data"] = np.concatenate(parts) if parts else np.zeros(0)
@@ -107,5 +111,6 @@ def load_result(path: str | Path, robot: Robot | None = None) -> SimulationResul
                     *(ragged[n][i] for n in _RAGGED))
         for i in range(len(data["event_time"]))
     ]
+    zeno = math.nan if meta["zeno_time"] is None else float(meta["zeno_time"])
     return SimulationResult(robot, data["t"], data["q"], data["v"], events, meta["status"], meta["message"],
-                            float(meta["zeno_time"]), int(meta["aba_calls"]), steps)
+                            zeno, int(meta["aba_calls"]), steps)
