@@ -24,6 +24,7 @@ import pinocchio as pin
 from scipy.integrate import RK45
 
 from bundleimpact.contacts import Contact
+from bundleimpact.errors import InvalidInputError
 from bundleimpact.robot import Robot
 
 Control = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
@@ -78,6 +79,25 @@ class Step:
         return pin.integrate(model, self.q0, incr[:nv]), self.v0 + incr[nv:]
 
 
+def _check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray) -> None:
+    """Refuse a redundant contact set (its stacked Jacobian not of full row rank) with a clear error.
+
+    Raises:
+        InvalidInputError: rank below the number of pinned rows (e.g. a "point" contact on a robot that
+            only moves in a plane: use "planar"; or several points of one rigid foot).
+    """
+    data = robot.model.createData()
+    pin.computeJointJacobians(robot.model, data, q)
+    pin.updateFramePlacements(robot.model, data)
+    J = np.vstack([c.jacobian(data) for c in contacts])
+    rank = int(np.linalg.matrix_rank(J, tol=1e-9 * max(1.0, float(np.abs(J).max()))))
+    if rank < J.shape[0]:
+        raise InvalidInputError(
+            f"the contacts {[c.frame for c in contacts]} pin {J.shape[0]} rows of rank {rank}: redundant "
+            "(a 'point' contact on a planar robot needs kind='planar'; several points of one foot need 'flat')"
+        )
+
+
 class Flow:
     """The vector field (q, v) -> (v, a) of a robot with optional torques and contacts.
 
@@ -104,6 +124,8 @@ class Flow:
         """Make ``contacts`` the active set: contacts already active keep their anchors, new ones are
         anchored where their frames are at q."""
         old = {c.frame: a for c, a in zip(self.contacts, self.anchors, strict=True)}
+        if contacts:
+            _check_rank(self.robot, list(contacts), q)
         self.contacts = list(contacts)
         pin.framesForwardKinematics(self.model, self.data, q)
         self.anchors = [old.get(c.frame, self.data.oMf[c.frame_id]).copy() for c in self.contacts]

@@ -32,6 +32,10 @@ class Guard(ABC):
         name: A label for reports.
     """
 
+    max_jump: float = math.inf
+    """Largest change of h between two nearby samples that is a crossing (a continuous joint's
+    wrapped angle jumps by 2 pi at its antipode, which is not one)."""
+
     def __init__(self, robot: Robot, name: str) -> None:
         self.robot = robot
         self.name = name
@@ -114,6 +118,8 @@ class JointGuard(Guard):
         self.joint, self.limit_value, self.limit = joint, float(value), limit
         self._iq, self._iv = jmodel.idx_q, jmodel.idx_v
         self._continuous = jmodel.nq == 2
+        if self._continuous:
+            self.max_jump = math.pi
         self._sign = 1.0 if limit == "lower" else -1.0
         self._grad = np.zeros(robot.model.nv)
         self._grad[self._iv] = self._sign

@@ -180,6 +180,11 @@ class ContactImpact(ImpactMap):
         """
         q, v = self.robot.check_q(q), self.robot.check_v(v)
         J = self.jacobian(q)
+        if np.linalg.matrix_rank(J, tol=1e-9 * max(1.0, float(np.abs(J).max()))) < J.shape[0]:
+            raise InvalidInputError(
+                f"the contacts {self.frames} are redundant at this q (Jacobian not of full row rank): a 'point' "
+                "contact on a planar robot needs kind='planar'"
+            )
         v_plus = np.array(pin.impulseDynamics(self.robot.model, self._data, q, v, J, 0.0, 0.0))
         _finite_or_singular(v_plus, self.robot, f"the contact set {self.frames} is redundant or singular")
         impulse = np.array(self._data.impulse_c)

@@ -31,6 +31,9 @@ from bundleimpact.guards import Guard
 from bundleimpact.impacts import ContactImpact, ElasticImpact, ImpactMap
 from bundleimpact.robot import Robot
 
+ARM_TOL = 1e-9
+"""An armed guard counts a start up to this far inside (h >= -ARM_TOL), as the initial-state check does."""
+
 
 @dataclass
 class Reset:
@@ -41,7 +44,8 @@ class Reset:
         impact: The impact map. By default: when contacts are added, a plastic
             `ContactImpact` (restitution ``restitution``) over the contact set
             after the reset; otherwise the elastic corner-condition map of ``guard``.
-        add: Contacts made at the impact (a foot strike), anchored where they are.
+        add: Contacts made at the impact (a foot strike), anchored where they are; with a
+            restitution above 0 the frame rebounds and no contact is made.
         remove: Frames whose contacts are released at the impact (the old stance foot).
         restitution: Restitution of the default contact impact.
         when: Optional predicate (q, active contact frames) -> bool: the guard only
@@ -177,6 +181,10 @@ class SimulationResult:
         for t in times:
             if not (self.t[0] - 1e-12 <= t <= self.t_final + 1e-12):
                 raise InvalidInputError(f"time {t} is outside the simulated interval [{self.t[0]}, {self.t_final}]")
+            if t >= self.t_final:  # the end, after its last reset
+                qs.append(self.q[-1])
+                vs.append(self.v[-1])
+                continue
             if not self.steps:
                 qs.append(self.q[0])
                 vs.append(self.v[0])
@@ -235,7 +243,7 @@ def simulate(
         rtol: Relative tolerance of the integrator.
         atol: Absolute tolerance of the integrator.
         max_step: Largest step [s] (keeps fast guard crossings from being skipped).
-        max_steps: Cap on accepted steps.
+        max_steps: Cap on integrator steps (accepted or rejected).
         max_impacts: Cap on impacts.
         event_tol: Time tolerance of the event location [s]: an event is placed within
             2 event_tol after the crossing (on the far side of the guard).
@@ -251,6 +259,9 @@ def simulate(
         InvalidInputError: bad arguments, or an initial state on the wrong side of a guard.
     """
     q, v = robot.check_q(q0), robot.check_v(v0)
+    for name, value in (("rtol", rtol), ("atol", atol), ("event_tol", event_tol), ("max_step", max_step)):
+        if not value > 0.0:
+            raise InvalidInputError(f"{name} must be positive, got {value}")
     if not (math.isfinite(t_final) and t_final > t0):
         raise InvalidInputError(f"t_final must be finite and after t0 = {t0}, got {t_final}")
     resets = [g if isinstance(g, Reset) else Reset(g) for g in guards]
@@ -369,24 +380,38 @@ class _Run:
     ) -> tuple[float, str, int] | None | str:
         """(step size to the earliest event, kind, index) within the step, None, or "penetration".
 
-        Each guard is sampled at the step's ends and on its dense output at
-        mid-step, so a guard entered and left within one step is not missed;
-        a disarmed guard (just fired) counts only once it is positive.
+        Each guard is sampled at the step's ends and mid-step on the dense output;
+        where all samples are positive but h turns from falling to rising within
+        the step (dh v < 0 at the start, > 0 at the end), the dense output is
+        searched for a dip below zero, so a guard entered and left within one step
+        is found. A disarmed guard (just fired) counts only once it is positive;
+        a jump of h larger than the guard's ``max_jump`` (a continuous joint's
+        angle wrapping at the antipode) is not a crossing.
         """
         flow, best = self.flow, None
         h = step.t1 - step.t0
-        fractions = (0.0, 0.5, 1.0)
-        states = [step.q0] + [step.state(step.t0 + f * h, flow.model)[0] for f in fractions[1:-1]] + [step.q1]
+        fractions = [0.0, 0.5, 1.0]
+        states = [step.q0, step.state(step.t0 + 0.5 * h, flow.model)[0], step.q1]
         frames = tuple(c.frame for c in flow.contacts)
         for i, r in enumerate(self.resets):
             if not r.enabled(step.q0, frames):
                 continue
-            values = [r.guard.value(x) for x in states]
-            positive_seen = self.armed[i] and values[0] >= 0.0
+            guard = r.guard
+            values = [guard.value(x) for x in states]
+            fr = fractions
+            if self.armed[i] and min(values) > 0.0 and guard.rate(step.q0, step.v0) < 0.0 < guard.rate(step.q1,
+                                                                                                       step.v1):
+                fr = list(np.linspace(0.0, 1.0, 17))
+                values = [values[0]] + [guard.value(step.state(step.t0 + f * h, flow.model)[0]) for f in fr[1:-1]] \
+                    + [values[-1]]
+            positive_seen = self.armed[i] and values[0] >= -ARM_TOL
             bracket = None
             for k in range(1, len(values)):
+                if abs(values[k - 1] - values[k]) > guard.max_jump:  # a wrap, not a crossing: start afresh
+                    positive_seen = values[k] > 0.0 and (self.armed[i] or positive_seen)
+                    continue
                 if positive_seen and values[k] < 0.0:
-                    bracket = (fractions[k - 1] * h, fractions[k] * h)
+                    bracket = (fr[k - 1] * h, fr[k] * h)
                     break
                 positive_seen = positive_seen or values[k] > 0.0
             if bracket is None:
@@ -395,10 +420,10 @@ class _Run:
                     return "penetration"
                 continue
 
-            def g(tau, r=r):  # noqa: ANN001, ANN202
-                return r.guard.value(flow.step(step.t0, step.q0, step.v0, step.a0, tau, self.rtol, self.atol)[0].q1)
+            def g(tau, guard=guard):  # noqa: ANN001, ANN202
+                return guard.value(flow.step(step.t0, step.q0, step.v0, step.a0, tau, self.rtol, self.atol)[0].q1)
 
-            tau = self._root(g, *bracket, values[0])
+            tau = self._root(g, *bracket, values[0], h)
             if tau is not None and (best is None or tau < best[0]):
                 best = (tau, "impact", i)
         if flow.contacts and len(forces1) and not np.isnan(forces1).all():
@@ -407,31 +432,44 @@ class _Run:
             q_mid, v_mid = step.state(step.t0 + 0.5 * h, flow.model)
             forces_mid = flow.normal_forces(step.t0 + 0.5 * h, q_mid, v_mid)
             for j, (f0, fm, f1) in enumerate(zip(forces0, forces_mid, forces1, strict=True)):
-                if math.isnan(f0) or f0 <= 0.0 or min(fm, f1) > 0.0:
+                if math.isnan(f0) or min(f0, fm, f1) > 0.0:
+                    continue
+                if f0 <= 0.0:  # pulling already where the step starts: release at once
+                    best = (0.0, "lift-off", j) if best is None or best[0] > 0.0 else best
                     continue
 
                 def g(tau, j=j):  # noqa: ANN001, ANN202
                     s = flow.step(step.t0, step.q0, step.v0, step.a0, tau, self.rtol, self.atol)[0]
                     return flow.normal_forces(s.t1, s.q1, s.v1)[j]
 
-                tau = self._root(g, 0.0, 0.5 * h if fm <= 0.0 else h, f0)
+                tau = self._root(g, 0.0, 0.5 * h if fm <= 0.0 else h, f0, h)
                 if tau is not None and (best is None or tau < best[0]):
                     best = (tau, "lift-off", j)
         return best
 
-    def _root(self, g: Callable[[float], float], lo: float, hi: float, g0: float) -> float | None:
-        """The first crossing of g from >= 0 to < 0 in [lo, hi], on re-integrated steps, or None.
+    def _root(self, g: Callable[[float], float], lo: float, hi: float, g0: float, h: float) -> float | None:
+        """The first crossing of g from >= 0 to < 0 in [0, h] near [lo, hi], on re-integrated steps, or None.
 
-        ``g0`` is g at the step start (lo = 0), known without re-integrating.
+        The bracket comes from the dense output; the re-integrated g decides. Where the
+        two disagree the bracket moves to [0, lo] or [hi, h]. ``g0`` is g at the step start.
         """
-        g_hi = g(hi)
-        if g_hi >= 0.0:
-            return None
         g_lo = g(lo) if lo > 0.0 else g0
+        if g_lo < 0.0:  # already crossed before lo
+            if g0 < 0.0:
+                return 0.0
+            lo, hi, g_lo = 0.0, lo, g0
+        elif g(hi) >= 0.0:
+            if hi >= h or g(h) >= 0.0:
+                return None
+            lo, hi = hi, h
+            g_lo = g(lo)
         if g_lo <= 0.0:
             return lo
         tau = brentq(g, lo, hi, xtol=self.event_tol, rtol=4 * np.finfo(float).eps, maxiter=200)
-        return tau if g(tau) <= 0.0 else min(hi, tau + self.event_tol)
+        g_tau = g(tau)
+        if abs(g_tau) > 1e-6 * (1.0 + abs(g0)):  # converged onto a jump of g (a wrapped angle), not a zero
+            return None
+        return tau if g_tau < 0.0 else min(hi, tau + self.event_tol)
 
     def _impact(self, i: int, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult | None:
         """Apply reset i at (t, q, v-), then every other armed guard struck at the same instant."""
@@ -449,8 +487,9 @@ class _Run:
             self.armed[j] = False
             self.fire_times.setdefault(j, []).append(t)
             self._log("impact", r.guard.name, t, q, v_now, out.v_plus, out.impulse)
-            if r.add or r.remove:
-                self.flow.set_contacts(r.contacts_after(self.flow.contacts), q)
+            if (r.add and r.restitution == 0.0) or r.remove:  # a rebounding strike does not pin the frame
+                self.flow.set_contacts(r.contacts_after(self.flow.contacts) if r.restitution == 0.0
+                                       else [c for c in self.flow.contacts if c.frame not in set(r.remove)], q)
             v_now = out.v_plus
             frames = tuple(c.frame for c in self.flow.contacts)
             for k, other in enumerate(self.resets):  # simultaneous strikes: on S and still approaching
@@ -460,8 +499,7 @@ class _Run:
                     pending.append(k)
             self.last_fired = j
         q2, v2 = self.flow.project(q, v_now)
-        self.qs[-1], self.vs[-1] = q2, v2
-        self._record(t, q2, v2)
+        self._record(t, q2, v2)  # the row before holds the state just before the impact
         return None
 
     def _log(self, kind, name, t, q, v_minus, v_plus, impulse) -> None:  # noqa: ANN001

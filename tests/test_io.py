@@ -60,3 +60,10 @@ def test_refusals(run, tmp_path):
     with pytest.raises(bi.InvalidInputError, match="unknown source"):
         save_result(res, tmp_path / "bare.npz")
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_a_run_without_events_saves(tmp_path):
+    robot = bi.load("pendulum_cart")
+    run = bi.simulate(robot, [0.0, 1.0, 0.0], [0.1, 0.2], t_final=0.2)
+    back = load_result(save_result(run, tmp_path / "quiet.npz"))
+    assert back.events == [] and np.array_equal(back.q, run.q) and np.isnan(back.zeno_time)

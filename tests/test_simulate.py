@@ -221,3 +221,67 @@ def test_lift_off_inside_a_long_step_is_found(ball):
     # 22 sin^8(pi t) = 2 g  at  t* = asin((2 g / 22)^(1/8)) / pi
     assert len(lift) == 1 and lift[0].time == pytest.approx(math.asin((2 * G / 22.0) ** 0.125) / math.pi, abs=1e-9)
     assert res.impacts and res.impacts[0].time > lift[0].time  # it comes down and bounces on the floor guard
+
+
+def test_a_contact_pulled_from_the_start_lifts_off_at_once(ball):
+    contact = bi.Contact(ball, "ball", "planar")
+    res = bi.simulate(ball, [0.0, 0.0], [0.0, 0.0], t_final=0.3, contacts=[contact],
+                      control=lambda t, q, v: np.array([0.0, 30.0]))  # 30 N up > m g = 19.6 N
+    lift = [e for e in res.events if e.kind == "lift-off"]
+    assert len(lift) == 1 and lift[0].time == 0.0
+    assert res.q[-1, 1] == pytest.approx(0.5 * (30.0 / 2.0 - G) * 0.3**2, abs=1e-9)
+
+
+@pytest.mark.parametrize("v0", [3.5, 4.0, 6.0])
+def test_a_guard_entered_and_left_within_one_step_still_fires(ball, v0):
+    """A ceiling 1 cm below the apex of a parabola the integrator crosses in very few steps."""
+    apex = v0**2 / (2 * G)
+    ceiling = bi.JointGuard(ball, "z", apex - 0.01, limit="upper")
+    res = bi.simulate(ball, [0.0, 0.0], [0.0, v0], t_final=2 * v0 / G, guards=[ceiling])
+    assert len(res.impacts) == 1
+    t_hit = (v0 - math.sqrt(v0**2 - 2 * G * (apex - 0.01))) / G
+    assert res.impacts[0].time == pytest.approx(t_hit, abs=1e-9)
+
+
+def test_a_start_just_inside_an_approached_guard_fires_at_once(ball):
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, -1e-16], [0.0, -1.0], t_final=0.5, guards=[floor])
+    assert res.impacts and res.impacts[0].time == 0.0 and res.impacts[0].v_plus[1] == pytest.approx(1.0)
+
+
+def test_a_continuous_joint_guard_ignores_the_antipode():
+    """h = wrap(theta + 0.5) jumps from +pi to -pi at theta = pi - 0.5: spinning forward past it is no
+    impact (the stop is then met from its inadmissible side, h rising through 0, which is not one either);
+    spinning backward, the stop is hit."""
+    robot = bi.load("pendulum_cart", gravity=0)
+    stop = bi.JointGuard(robot, "theta", -0.5)
+    forward = bi.simulate(robot, [0.0, 1.0, 0.0], [0.0, 12.0], t_final=1.0, guards=[stop])
+    assert forward.status == "finished" and not forward.impacts
+    backward = bi.simulate(robot, [0.0, 1.0, 0.0], [0.0, -12.0], t_final=1.0, guards=[stop])
+    assert backward.status == "finished" and backward.impacts
+    for ev in backward.impacts:
+        assert abs(stop.value(ev.q)) < 1e-9
+
+
+def test_both_sides_of_an_impact_are_recorded(ball):
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 0.5], [0.0, 0.0], t_final=0.4, guards=[floor])
+    ev = res.impacts[0]
+    rows = np.flatnonzero(res.t == ev.time)
+    assert len(rows) == 2
+    assert_close(res.v[rows[0]], ev.v_minus, atol=0.0) and assert_close(res.v[rows[1]], ev.v_plus, atol=0.0)
+
+
+def test_bad_options_are_refused(ball):
+    for option in ({"rtol": 0.0}, {"atol": -1.0}, {"event_tol": 0.0}, {"max_step": 0.0}):
+        with pytest.raises(bi.InvalidInputError):
+            bi.simulate(ball, [0.0, 1.0], [0.0, 0.0], t_final=1.0, **option)
+    with pytest.raises(bi.InvalidInputError, match="redundant"):  # a 3-D point contact on an x-z robot
+        bi.simulate(ball, [0.0, 0.0], [0.0, 0.0], t_final=1.0, contacts=[bi.Contact(ball, "ball", "point")])
+
+
+def test_the_end_of_a_run_samples_after_its_last_reset(ball):
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 0.5], [0.0, 0.0], t_final=5.0, guards=[bi.Reset(floor, terminal=True)])
+    _, v = res.sample([res.t_final])
+    assert_close(v[0], res.impacts[-1].v_plus, atol=0.0)

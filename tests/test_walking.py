@@ -65,7 +65,7 @@ def test_compass_gait_limit_cycles(compass, degrees):
     # post-impact section: both feet on the slope, th_sw = -th_st - 2 slope
     assert cycle.fixed_point[1] == pytest.approx(-cycle.fixed_point[0] - 2 * slope, abs=1e-9)
     assert abs(cycle.multipliers[-1]) < 1e-4  # central differences, step 1e-6, of a map integrated to 1e-11
-    # stable up to about 4.3 degrees, then the period-one gait loses stability by period doubling
+    # stable up to about 4.39 degrees, then the period-one gait loses stability by period doubling
     assert cycle.stable == (degrees < 4.3)
     if degrees == 5.0:
         assert cycle.multipliers[0].real < -1.0 and abs(cycle.multipliers[0].imag) < 1e-9
@@ -131,15 +131,16 @@ def test_five_link_biped_takes_a_controlled_step():
     walker = Walker(robot, 0.0)
     q, v = walker.lift(np.array([0.0, -0.25, 0.0, 0.35, -0.9] + [0.0] * 5))
     target = q.copy()
-    target[6] = -0.2  # extend the swing knee
+    target[6] = -0.6  # extend the swing knee (gently: stiffer gains pull the stance foot off the ground)
 
     def pd(t, q, v):
         tau = np.zeros(robot.model.nv)
-        tau[3:] = 200.0 * (target[3:] - q[3:]) - 20.0 * v[3:]  # hips and knees; torso and base are passive
+        tau[3:] = 60.0 * (target[3:] - q[3:]) - 6.0 * v[3:]  # hips and knees; torso and base are passive
         return tau
 
     run = walker.step(q, v, "left_foot", control=pd, t_max=2.0)
     assert run.status == "finished" and len(run.impacts) == 1
+    assert not [e for e in run.events if e.kind == "lift-off"]  # the stance foot pushes throughout
     strike = run.impacts[0]
     assert strike.time > 0.05 and "right_foot" in strike.name
     assert strike.impulse[1] > 0.0  # the ground pushes up
