@@ -525,10 +525,10 @@ def test_off_manifold_configurations_are_refused():
     v = np.zeros(anymal.model.nv)
     for kind in ("se3", "se2", "translations", "yaw"):
         bundle = bi.Bundle(anymal, bi.FreeFlyerGroup(anymal, kind))
-        for call in (lambda: bundle.connection(q, v), lambda: bundle.connection_form(q),
-                     lambda: bundle.momentum(q, v), lambda: bundle.locked_inertia(q)):
+        for method, args in (("connection", (q, v)), ("connection_form", (q,)), ("momentum", (q, v)),
+                             ("locked_inertia", (q,))):
             with pytest.raises(bi.InvalidInputError, match="manifold"):
-                call()
+                getattr(bundle, method)(*args)
     cart = bi.load("pendulum_cart")
     with pytest.raises(bi.InvalidInputError, match="manifold"):
         bi.Bundle(cart, bi.JointGroup(cart, ["x"])).connection(np.array([0.0, 2.0, 0.0]), np.zeros(2))
