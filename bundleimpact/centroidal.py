@@ -42,7 +42,8 @@ class CentroidalKernel:
             (0,): "translations", (1,): "translations", (2,): "translations",
         }.get(tuple(rows) if rows else (), "general")
         self.rows = rows
-        self.mass = float(sum(i.mass for i in model.inertias))
+        self.mass = float(sum(i.mass for i in model.inertias))  # the model is not to change after this
+        self._scale = max(1.0, self.mass)
         self._zero = np.zeros(model.nv)
         self._X = pin.SE3.Identity()
         self._com, self._oY = self.data.com, self.data.oYcrb  # proxies stay valid: fetch them once
@@ -54,6 +55,29 @@ class CentroidalKernel:
             raise InvalidInputError("q or v has non-finite entries")
         if not pin.isNormalized(self.model, q, NORM_TOL):
             raise InvalidInputError("q is off the configuration manifold (a quaternion not of unit norm)")
+
+    def _izz(self, d: pin.Data) -> float:
+        """The vertical inertia at the CoM, refused when it vanishes (yaw then moves no mass)."""
+        izz = float(d.Ig.inertia[2, 2])
+        if not math.isfinite(izz):
+            raise InvalidInputError("q or v has non-finite entries")
+        if not izz > 1e-12 * self._scale:
+            raise SingularLockedInertiaError(f"the locked inertia is singular at this q: I_zz at the CoM = {izz:g}")
+        return izz
+
+    def _free_rotations(self, Y: pin.Inertia) -> None:
+        """Refuse a rotational inertia at the CoM that is singular (all the mass on a line through it).
+
+        ``Y.inertia`` is the rotational inertia about the CoM whichever point Y is expressed at.
+        """
+        (a, b, c), (_, e, f), (_, _, i) = Y.inertia.tolist()
+        det = a * (e * i - f * f) - b * (b * i - f * c) + c * (b * f - e * c)
+        if not math.isfinite(det):
+            raise InvalidInputError("q or v has non-finite entries")
+        if not det > 1e-12 * ((a + e + i) / 3.0) ** 3:
+            raise SingularLockedInertiaError(
+                f"the locked inertia is singular at this q: the rotational inertia at the CoM has determinant {det:g}"
+            )
 
     def locked_inertia(self, q: np.ndarray) -> np.ndarray:
         """B^T oY B (k, k)."""
@@ -78,7 +102,7 @@ class CentroidalKernel:
         if self.kind == "se2":
             h0, h1, _, _, _, h5 = d.hg.vector.tolist()
             cx, cy, _ = self._com[0].tolist()
-            w = h5 / d.Ig.inertia[2, 2]
+            w = h5 / self._izz(d)
             out = np.array([h0 / self.mass + w * cy, h1 / self.mass - w * cx, w])
         elif self.kind == "translations":
             out = d.hg.vector[self.rows] / self.mass
@@ -86,6 +110,8 @@ class CentroidalKernel:
             Y = self._oY[0]
             self._X.translation = Y.lever
             J = d.hg.se3Action(self._X).vector
+            if self.kind == "se3":
+                self._free_rotations(Y)
             out = Y.inverse().dot(J) if self.kind == "se3" else self._solve(self.BT.dot(Y.matrix()).dot(self.B),
                                                                             self.BT.dot(J))
         self._check(sum(out.tolist()), q)
@@ -97,7 +123,7 @@ class CentroidalKernel:
         pin.ccrba(self.model, d, q, self._zero)
         if self.kind == "se2":
             cx, cy, _ = self._com[0].tolist()
-            inv_izz = 1.0 / d.Ig.inertia[2, 2]
+            inv_izz = 1.0 / self._izz(d)
             T = self._T
             T[0, 5], T[1, 5], T[2, 5] = cy * inv_izz, -cx * inv_izz, inv_izz
             out = T.dot(d.Ag)
@@ -109,6 +135,8 @@ class CentroidalKernel:
             Y = self._oY[0]
             self._X.translation = Y.lever
             Ag = self._X.dualAction.dot(d.Ag)
+            if self.kind == "se3":
+                self._free_rotations(Y)
             out = Y.inverse().dot(Ag) if self.kind == "se3" else self._solve(self.BT.dot(Y.matrix()).dot(self.B),
                                                                              self.BT.dot(Ag))
             self._check(out.sum(), q)
@@ -124,8 +152,8 @@ def solve_locked(I: np.ndarray, rhs: np.ndarray, what: str = "the locked inertia
     Raises:
         SingularLockedInertiaError: I is not positive definite (the action is not free at q).
     """
-    _, x, info = dposv(I, rhs)
-    if info != 0:
+    c, x, info = dposv(I, rhs)
+    if info != 0 or min(np.diagonal(c).tolist()) ** 2 <= 1e-12 * max(1.0, *np.diagonal(I).tolist()):
         raise SingularLockedInertiaError(
             f"{what} is singular at this q (the action is not free): eigenvalues {np.linalg.eigvalsh(I)}"
         )

@@ -46,7 +46,8 @@ class Classification:
         vertical: S is vertical (dh(xi_Q) = 0): an interior impact surface.
         vertical_residual: max over samples of |ver n|_M / |n|_M.
         invariant: h(g.q) = 0 for sampled q on S and g in G.
-        invariance_residual: max |h(g.q)| over those samples, in the guard's units.
+        invariance_residual: max |h(exp(xi).q)| / (|n|_M |xi_Q|_M) for sampled q on S and random xi,
+            normalised as ``vertical_residual`` is (the first-order term of one is the other).
         horizontal: (TS)^perp lies in the vertical space.
         horizontal_residual: max over samples of |hor n|_M / |n|_M.
         interior: Same as ``vertical`` (the paper's definition).
@@ -131,14 +132,22 @@ def classify(
     for q in points:
         dh = guard.checked_gradient(q)
         M = bundle.mass_matrix(q)
-        n = np.linalg.solve(M, dh)
+        try:
+            n = np.linalg.solve(M, dh)
+        except np.linalg.LinAlgError as exc:
+            raise InvalidInputError(
+                f"{robot.name}'s mass matrix is singular (massless joints?): the metric normal M^-1 dh is undefined"
+            ) from exc
         n_norm = math.sqrt(float(dh @ n))
         ver_n = bundle.vertical(q, n)
         ver_res = max(ver_res, _mnorm(M, ver_n) / n_norm)
         hor_res = max(hor_res, _mnorm(M, n - ver_n) / n_norm)
-        for _ in range(3):
+        X = bundle.generators(q)
+        for _ in range(3):  # |h(exp(xi) q)| / (|n|_M |xi_Q|_M): the finite form of the vertical residual
             xi = rng.normal(size=bundle.dim)
-            inv_res = max(inv_res, abs(guard.value(bundle.group.act(xi, q))))
+            xi_norm = _mnorm(M, X @ xi)
+            if xi_norm > 0.0:
+                inv_res = max(inv_res, abs(guard.value(bundle.group.act(xi, q))) / (n_norm * xi_norm))
         v = rng.normal(size=robot.model.nv)
         if dh @ v > 0:
             v = -v
@@ -165,7 +174,7 @@ def classify(
         group=bundle.group.names,
         vertical=vertical,
         vertical_residual=ver_res,
-        invariant=inv_res <= max(tol, 1e2 * tol * _guard_scale(guard, points)),
+        invariant=inv_res <= tol,
         invariance_residual=inv_res,
         horizontal=hor_res <= tol,
         horizontal_residual=hor_res,
@@ -186,10 +195,6 @@ def classify(
 
 def _mnorm(M: np.ndarray, w: np.ndarray) -> float:
     return math.sqrt(max(float(w @ M @ w), 0.0))
-
-
-def _guard_scale(guard: Guard, points: list[np.ndarray]) -> float:
-    return max(float(np.linalg.norm(guard.gradient(q))) for q in points)
 
 
 def _points_on(guard: Guard, rng: np.random.Generator, samples: int) -> list[np.ndarray]:
@@ -231,7 +236,11 @@ def _exterior_fraction(bundle: Bundle, guard: Guard, rng: np.random.Generator, s
             if found:
                 break
             xi = xi / np.linalg.norm(xi)
-            ts = near if periodic[xi != 0].all() else np.concatenate([-far[::-1], far])
+            if periodic[xi != 0].all():  # exp(t xi) has period 2 pi / |rate|: search one period
+                rate = float(np.abs(np.concatenate([group.base_basis[3:] @ xi, group.joint_basis @ xi])).max())
+                ts = near / rate
+            else:
+                ts = np.concatenate([-far[::-1], far])
             for t in ts:
                 if h0 * guard.value(group.act(t * xi, q)) <= 0.0:
                     found = True

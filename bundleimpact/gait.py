@@ -135,28 +135,29 @@ def _jacobian(walker: Walker, x: np.ndarray, eps: float) -> np.ndarray:
 class RimlessWheelSteadyState:
     r"""The closed-form steady rolling of a rimless wheel (hub mass m, hub inertia I, N spokes of length l).
 
-    With :math:`lpha = \pi/N`, :math:`I_f = m l^2 + I` (inertia about the foot) and
-    the stance spoke at angle :math:`	heta` from the vertical, one step runs from
-    :math:`	heta = \gamma - lpha` to :math:`\gamma + lpha` with
-    :math:`	frac12 I_f\dot	heta^2 + m g l\cos	heta` constant, and the strike
+    With :math:`\alpha = \pi/N`, :math:`I_f = m l^2 + I` (inertia about the foot) and
+    the stance spoke at angle :math:`\theta` from the vertical, one step runs from
+    :math:`\theta = \gamma - \alpha` to :math:`\gamma + \alpha` with
+    :math:`\tfrac12 I_f\dot\theta^2 + m g l\cos\theta` constant, and the strike
     keeps the angular momentum about the new foot:
 
     .. math::
-        \omega_+ = c\,\omega_-,\quad c = rac{m l^2\cos 2lpha + I}{m l^2 + I},\qquad
-        \omega_-^2 = \omega_+^2 + rac{4 m g l \sin\gamma\sinlpha}{I_f}
+        \omega_+ = c\,\omega_-,\quad c = \frac{m l^2\cos 2\alpha + I}{m l^2 + I},\qquad
+        \omega_-^2 = \omega_+^2 + \frac{4 m g l \sin\gamma\sin\alpha}{I_f}
 
     so :math:`\omega_-^{*2} = K/(1 - c^2)` with K the last term; the return map of
     :math:`\omega_+` has the multiplier :math:`c^2`, the energy lost per strike is
-    :math:`	frac12 I_f K = m g\,(2 l\sinlpha)\sin\gamma`, and the period is
-    :math:`\int_{\gamma-lpha}^{\gamma+lpha} d	heta/\dot	heta(	heta)` (quadrature).
-    The wheel rolls on only if :math:`\omega_+^{*2} > 2 m g l (1 - \cos(\gamma - lpha))/I_f`.
+    :math:`\tfrac12 I_f K = m g\,(2 l\sin\alpha)\sin\gamma`, and the period is
+    :math:`\int_{\gamma-\alpha}^{\gamma+\alpha} d\theta/\dot\theta(\theta)` (quadrature).
+    The wheel rolls on only if :math:`\omega_+^{*2} > 2 m g l (1 - \cos(\gamma - \alpha))/I_f` (it passes
+    over the top) and the stance spoke pushes, :math:`g\cos\theta \ge l\dot\theta^2`, at both ends.
 
     Attributes:
         omega_minus: Angular rate just before a strike [rad/s].
         omega_plus: Angular rate just after [rad/s].
         multiplier: Nontrivial Floquet multiplier :math:`c^2`.
         period: Step duration [s].
-        step_length: :math:`2 l \sinlpha` [m].
+        step_length: :math:`2 l \sin\alpha` [m].
         energy_loss: Kinetic energy lost per strike [J].
         rolls: Whether the steady state passes over the top (exists).
     """
@@ -187,7 +188,10 @@ def rimless_wheel_steady_state(
     def rate(theta: float) -> float:
         return math.sqrt(w_plus**2 + over * (math.cos(slope - alpha) - math.cos(theta)))
 
-    rolls = w_plus**2 > over * (1 - math.cos(slope - alpha))
+    # it passes over the top, and the spoke pushes (N = m (g cos(theta) - l w^2) >= 0) at both ends of the step
+    rolls = (w_plus**2 > over * (1 - math.cos(slope - alpha))
+             and gravity * math.cos(slope + alpha) >= length * w_minus**2
+             and gravity * math.cos(slope - alpha) >= length * w_plus**2)
     period = quad(lambda th: 1.0 / rate(th), slope - alpha, slope + alpha, epsabs=1e-13, epsrel=1e-13)[0] if rolls \
         else math.inf
     return RimlessWheelSteadyState(w_minus, w_plus, c**2, period, 2 * length * math.sin(alpha),

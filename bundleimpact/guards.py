@@ -131,6 +131,8 @@ class JointGuard(Guard):
             d = math.remainder(angle - self.limit_value, 2 * math.pi)
         else:
             d = q[self._iq] - self.limit_value
+        if not math.isfinite(d):
+            raise InvalidInputError(f"guard {self.name!r}: h(q) is not finite (q has non-finite entries)")
         return self._sign * float(d)
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
@@ -188,7 +190,10 @@ class FrameGuard(Guard):
         return oMf.act(self.point)
 
     def value(self, q: np.ndarray) -> float:
-        return float(self.normal @ self.position(q)) - self.offset
+        h = float(self.normal @ self.position(q)) - self.offset
+        if not math.isfinite(h):
+            raise InvalidInputError(f"guard {self.name!r}: h(q) is not finite (q has non-finite entries)")
+        return h
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
         model, data = self.robot.model, self._data
@@ -223,7 +228,10 @@ class ComGuard(Guard):
         self._data = robot.model.createData()
 
     def value(self, q: np.ndarray) -> float:
-        return float(self.normal @ pin.centerOfMass(self.robot.model, self._data, q)) - self.offset
+        h = float(self.normal @ pin.centerOfMass(self.robot.model, self._data, q)) - self.offset
+        if not math.isfinite(h):
+            raise InvalidInputError(f"guard {self.name!r}: h(q) is not finite (q has non-finite entries)")
+        return h
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
         return self.normal @ pin.jacobianCenterOfMass(self.robot.model, self._data, q)

@@ -203,7 +203,7 @@ def five_link_biped(
     Args:
         m_torso: Torso mass [kg]; CoM 0.24/0.625 of its length above the hip.
         m_thigh: Thigh mass [kg]; CoM 0.11/0.4 of its length below the hip.
-        m_shin: Shin mass [kg]; CoM 0.24/0.4 of its length below the knee.
+        m_shin: Shin mass [kg]; CoM 0.4 of its length below the knee (0.24 m above the foot at 0.4 m).
         l_torso: Torso length [m].
         l_thigh: Thigh length [m].
         l_shin: Shin length [m].

@@ -519,7 +519,7 @@ def test_wrong_shapes_raise(bundles, spec):
 
 def test_off_manifold_configurations_are_refused():
     """An unnormalised quaternion (or continuous joint) is refused, on the fast centroidal path too."""
-    anymal = bi.load("anymal")
+    anymal = bi.load("anymal", gravity=0)
     q = np.array(anymal.q0)
     q[3:7] *= 2.0
     v = np.zeros(anymal.model.nv)

@@ -130,7 +130,7 @@ def test_restitution_scales_the_reversal():
     """With restitution e the horizontal impact maps A to -e A (the paper's proof with 2 -> 1 + e)."""
     rng, (M, m, l), robot, bundle = cart_case(7)
     guard = bi.ComGuard(robot, [1.0, 0.0, 0.0], 0.1)
-    for e in (0.0, 0.3, 0.8):
+    for e in (0.0, 0.3, 0.8, 1.0):
         report = bi.classify(bundle, guard, impact=bi.ElasticImpact(guard, restitution=e))
         assert report.connection_factor == pytest.approx(-e, abs=1e-12)
         assert report.shape_kept

@@ -147,3 +147,12 @@ def test_horizontal_guard_jump_is_vertical_on_talos(talos):
     v_plus = bi.ElasticImpact(guard)(q, v)
     assert_close(bundle.horizontal(q, v_plus), bundle.horizontal(q, v), atol=1e-12)
     assert np.linalg.norm(v_plus - v) > 1e-3
+
+
+def test_vertical_surfaces_are_not_exterior_and_horizontal_ones_are(reports):
+    """The paper: interior (vertical) and exterior impacts are distinct kinds; horizontal implies exterior."""
+    for label, _, guard, rep in reports:
+        if rep.vertical:
+            assert not rep.exterior and rep.exterior_fraction == 0.0, (label, guard.name)
+        if rep.horizontal:
+            assert rep.exterior, (label, guard.name)

@@ -152,3 +152,11 @@ def test_five_link_biped_takes_a_controlled_step():
     data = robot.model.createData()
     pin.computeJointJacobians(robot.model, data, strike.q)
     assert_close(J(data) @ strike.v_plus, np.zeros(2), atol=1e-12, what="struck foot at rest")
+
+
+def test_rimless_wheel_needs_the_spoke_to_push():
+    """A heavy-hub six-spoke wheel on a steep slope passes over the top but would need the ground to pull."""
+    s = bi.rimless_wheel_steady_state(1.0, 1.0, 6, 0.05, math.radians(25.0))
+    assert s.omega_plus**2 > 2 * 9.81 / 1.05 * (1 - math.cos(math.radians(25.0) - math.pi / 6))  # over the top
+    assert 9.81 * math.cos(math.radians(25.0) + math.pi / 6) < s.omega_minus**2  # N < 0 at the strike
+    assert not s.rolls
