@@ -42,6 +42,7 @@ _A = (
 )
 _E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
 _A_ROWS = [np.array(row) for row in _A]
+_A_MAT = np.array([list(row) + [0.0] * (7 - len(row)) for row in _A])  # (7, 7), row i uses columns < i
 _DENSE = np.asarray(RK45.P)  # Dormand-Prince dense-output coefficients (7, 4), as scipy publishes them
 _E_ARR = np.array(_E)
 
@@ -139,7 +140,7 @@ class Flow:
         return np.vstack([c.jacobian(self.data) for c in self.contacts])
 
     # ------------------------------------------------------------ dynamics
-    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, copy: bool = True) -> np.ndarray:
         """a(t, q, v) (nv,); with contacts the forces are left in ``contact_forces``.
 
         With contacts: ``forwardKinematics(q, v, 0)`` gives the drift, ``computeAllTerms``
@@ -148,7 +149,8 @@ class Flow:
         self.aba_calls += 1
         tau = self._zero if self.control is None else np.asarray(self.control(t, q, v), dtype=float)
         if not self.contacts:
-            return pin.aba(self.model, self.data, q, v, tau)
+            a = pin.aba(self.model, self.data, q, v, tau)
+            return a.copy() if copy else a
         model, data = self.model, self.data
         pin.forwardKinematics(model, data, q, v, self._zero)
         if len(self.contacts) == 1:
@@ -160,8 +162,8 @@ class Flow:
             pin.computeAllTerms(model, data, q, v)
             J = np.vstack([c.jacobian(data) for c in self.contacts])
         a = pin.forwardDynamics(model, data, tau, J, gamma, 0.0)
-        self.contact_forces = data.lambda_c.copy()
-        return a.copy()
+        self.contact_forces = data.lambda_c  # the last evaluation's: read before the next one
+        return a.copy() if copy else a
 
     def normal_forces(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Normal force [N] of each active contact with a normal axis (nan for the others)."""
@@ -204,11 +206,12 @@ class Flow:
         model, nv = self.model, len(v)
         K = np.empty((7, 2 * nv))  # rows: stage derivatives [d delta/dt, dv/dt]
         K[0, :nv], K[0, nv:] = v, a
+        hA = h * _A_MAT
         for i in range(1, 7):
-            incr = (h * _A_ROWS[i]).dot(K[:i])  # .dot: numpy's @ costs ~0.5 us more on small arrays
+            incr = hA[i, :i].dot(K[:i])  # .dot: numpy's @ costs ~0.5 us more on small arrays
             dd, vi = incr[:nv], v + incr[nv:]
             qi = q + dd if self._flat else pin.integrate(model, q, dd)
-            K[i, nv:] = self.acceleration(t + _C[i] * h, qi, vi)
+            K[i, nv:] = self.acceleration(t + _C[i] * h, qi, vi, copy=False)
             K[i, :nv] = vi if self._flat else pin.dDifference(model, q, qi, pin.ARG1) @ vi
         delta1, q1, v1 = dd, qi, vi
         scale = np.empty(2 * nv)
