@@ -105,7 +105,8 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--robot", default="talos", help="free-flyer robot name for bundleimpact.load (default talos)")
     p.add_argument("--repeat", type=int, default=40, help="timeit repeats per case per round (default 40)")
-    p.add_argument("--rounds", type=int, default=15, help="interleaved rounds; more rounds ride out load bursts (default 15)")
+    p.add_argument("--rounds", type=int, default=15,
+                   help="interleaved rounds; more rounds ride out load bursts (default 15)")
     p.add_argument("--target-ms", type=float, default=1.0, help="duration of one repeat in ms (default 1)")
     a = p.parse_args()
     run(a.robot, a.repeat, a.rounds, a.target_ms)
