@@ -273,6 +273,8 @@ def slope_sweep(
     *,
     steps: int = 16,
     transient: int = 40,
+    max_transient: int = 400,
+    settle_tol: float = 1e-7,
     guess: np.ndarray | None = None,
     rtol: float = 1e-10,
     atol: float = 1e-10,
@@ -281,14 +283,18 @@ def slope_sweep(
     """Follow the attracting gait as the slope changes, recording its step periods.
 
     At the first slope it starts from the limit cycle (``guess`` or `find_limit_cycle`);
-    at every next slope it starts from where the previous one ended, walks ``transient``
-    steps, then records ``steps`` step durations.
+    at every next slope it starts from where the previous one ended and walks at least
+    ``transient`` steps, then on until the gait repeats itself with some period p <= 8
+    (|x_{k+p} - x_k| < ``settle_tol``) or ``max_transient`` steps have passed (chaos, or
+    slow convergence next to a bifurcation), then records ``steps`` step durations.
 
     Args:
         robot: A sagittal walker.
         slopes: Slopes [rad].
         steps: Steps recorded per slope.
-        transient: Steps walked first at each slope.
+        transient: Least number of steps walked first at each slope.
+        max_transient: Most steps walked before recording.
+        settle_tol: Distance on the section under which the gait counts as periodic.
         guess: Starting shape at the first slope.
         rtol: Integrator relative tolerance.
         atol: Integrator absolute tolerance.
@@ -299,12 +305,18 @@ def slope_sweep(
     periods, falls = [], []
     for k, slope in enumerate(slopes):
         walker = Walker(robot, float(slope), rtol=rtol, atol=atol)
-        record = []
+        record: list[float] = []
         try:
-            for i in range(transient + steps):
+            history = [x]
+            for i in range(max_transient):
+                x, _ = walker.return_map(x)
+                history.append(x)
+                if i + 1 >= transient and any(np.linalg.norm(history[-1] - history[-1 - p]) < settle_tol
+                                              for p in range(1, min(8, len(history) - 1) + 1)):
+                    break
+            for _ in range(steps):
                 x, run = walker.return_map(x)
-                if i >= transient:
-                    record.append(run.t_final)
+                record.append(run.t_final)
         except BundleImpactError:
             falls.append(float(slope))
             periods.append(np.array(record))

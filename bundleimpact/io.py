@@ -47,8 +47,9 @@ def save_result(result: SimulationResult, path: str | Path) -> Path:
         raise InvalidInputError("only results of robots made by bundleimpact.load can be saved (unknown source)")
     if not path.parent.is_dir():
         raise InvalidInputError(f"folder {path.parent} does not exist")
+    source = dict(result.robot.source, gravity=result.robot.model.gravity.linear.tolist())  # as it is now
     meta = {
-        "format": FORMAT, "source": result.robot.source, "status": result.status, "message": result.message,
+        "format": FORMAT, "source": source, "status": result.status, "message": result.message,
         "zeno_time": None if math.isnan(result.zeno_time) else result.zeno_time, "aba_calls": result.aba_calls,
     }
     ev = result.events

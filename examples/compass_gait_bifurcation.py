@@ -1,8 +1,9 @@
 """The compass gait's period-doubling route to chaos (Goswami, Thuilot, Espiau 1998), as a picture.
 
 Follows the attracting gait of the compass gait walker as the slope grows, walking
-a transient at each slope and recording the step periods after it: one period
-below about 4.3 deg, two, four, then a chaotic band. Saves the diagram as PNG
+at each slope until the gait repeats itself (or a cap) and recording the step
+periods after that: one period up to about 4.39 deg, two, four from about 4.95 deg,
+then a chaotic band, and a fall near 5.25 deg. Saves the diagram as PNG
 (needs matplotlib: pip install bundleimpact[plot]).
 
     python examples/compass_gait_bifurcation.py out/bifurcation.png --from 4.0 --to 5.3 --step 0.05
