@@ -31,6 +31,9 @@ from bundleimpact.guards import Guard
 from bundleimpact.impacts import ContactImpact, ElasticImpact, ImpactMap
 from bundleimpact.robot import Robot
 
+_MAX_PER_INSTANT = 50
+"""Sequential resets allowed at one instant before the run stops."""
+
 ARM_TOL = 1e-9
 """An armed guard counts a start up to this far inside (h >= -ARM_TOL), as the initial-state check does."""
 
@@ -472,9 +475,18 @@ class _Run:
         return tau if g_tau < 0.0 else min(hi, tau + self.event_tol)
 
     def _impact(self, i: int, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult | None:
-        """Apply reset i at (t, q, v-), then every other armed guard struck at the same instant."""
-        pending, v_now = [i], v
+        """Apply reset i at (t, q, v-), then every guard struck at the same instant, in turn.
+
+        A guard on S (|h| <= 1e-9) that the new velocity approaches fires next, even one that
+        already fired at this instant (sequential impacts in a corner); a velocity that leaves
+        it does not, so a reset never re-fires its own guard. At most ``_MAX_PER_INSTANT`` impacts.
+        """
+        pending, v_now, count = [i], v, 0
         while pending:
+            count += 1
+            if count > _MAX_PER_INSTANT:
+                return self._result("failure", f"impacts at t = {t:.9g} s do not settle after {_MAX_PER_INSTANT} "
+                                    "sequential resets")
             j = pending.pop(0)
             r = self.resets[j]
             dh = r.guard.gradient(q)
@@ -492,10 +504,12 @@ class _Run:
                                        else [c for c in self.flow.contacts if c.frame not in set(r.remove)], q)
             v_now = out.v_plus
             frames = tuple(c.frame for c in self.flow.contacts)
-            for k, other in enumerate(self.resets):  # simultaneous strikes: on S and still approaching
-                if k in pending or not self.armed[k] or not other.enabled(q, frames):
+            for k, other in enumerate(self.resets):  # simultaneous strikes: on S and approaching
+                if k in pending or not other.enabled(q, frames) or abs(other.guard.value(q)) > 1e-9:
                     continue
-                if abs(other.guard.value(q)) <= 1e-9 and float(other.guard.gradient(q) @ v_now) < 0.0:
+                dh_k = other.guard.gradient(q)
+                scale_k = float(np.linalg.norm(dh_k)) * float(np.linalg.norm(v_now))
+                if float(dh_k @ v_now) < -self.grazing_tol * scale_k:
                     pending.append(k)
             self.last_fired = j
         q2, v2 = self.flow.project(q, v_now)

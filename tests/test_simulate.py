@@ -285,3 +285,21 @@ def test_the_end_of_a_run_samples_after_its_last_reset(ball):
     res = bi.simulate(ball, [0.0, 0.5], [0.0, 0.0], t_final=5.0, guards=[bi.Reset(floor, terminal=True)])
     _, v = res.sample([res.t_final])
     assert_close(v[0], res.impacts[-1].v_plus, atol=0.0)
+
+
+def test_a_ball_in_a_wedge_settles_its_sequential_impacts():
+    """Zero gravity, a point mass in the x-z plane thrown into the corner of two walls at right angles:
+    one reflection per wall at that instant, and it comes back the way it came (a corner reflector)."""
+    robot = bi.Robot("ball", pin.buildModelFromXML(BALL), "fixed")
+    robot.model.gravity.linear = np.zeros(3)
+    a = math.radians(45.0)
+    n1, n2 = np.array([math.sin(a), 0.0, math.cos(a)]), np.array([-math.sin(a), 0.0, math.cos(a)])
+    walls = [bi.FunctionGuard(robot, lambda q, n=n: n[0] * q[0] + n[2] * q[1], lambda q, n=n: n[[0, 2]], name=f"w{i}")
+             for i, n in enumerate((n1, n2))]
+    res = bi.simulate(robot, [0.0, 0.5], [0.0, -1.0], t_final=1.0, guards=walls)
+    hits = [e for e in res.impacts if abs(e.time - 0.5) < 1e-9]
+    assert res.status == "finished" and len(hits) == 2 and hits[0].name != hits[1].name
+    v_out = hits[-1].v_plus
+    assert_close(v_out, [0.0, 1.0], atol=1e-12)
+    assert n1[[0, 2]] @ v_out >= -1e-12 and n2[[0, 2]] @ v_out >= -1e-12  # leaves both walls
+    assert np.linalg.norm(v_out) == pytest.approx(1.0, abs=1e-12)  # elastic: speed kept
