@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import bundleimpact as bi
@@ -19,6 +22,19 @@ def assert_close(actual, expected, rtol: float = 0.0, atol: float = 1e-10, what:
     bound = atol + rtol * np.abs(b)
     worst = float((err - bound).max()) if err.size else 0.0
     assert worst <= 0.0, f"{what}: max error {err.max():.3e} exceeds atol={atol:.0e}, rtol={rtol:.0e}"
+
+
+def random_q(robot: bi.Robot, rng: np.random.Generator) -> np.ndarray:
+    """A configuration near q0 with a random root placement (independent of the library's sampler)."""
+    model = robot.model
+    q = pin.integrate(model, np.array(robot.q0), 0.4 * rng.standard_normal(model.nv))
+    if robot.root == "free-flyer":
+        q[:3] = rng.uniform(-1.5, 1.5, 3)
+        q[3:7] = pin.SE3ToXYZQUAT(pin.SE3(pin.exp3(rng.standard_normal(3)), np.zeros(3)))[3:]
+    elif robot.root == "planar":
+        a = rng.uniform(-math.pi, math.pi)
+        q[:4] = [rng.uniform(-2, 2), rng.uniform(-2, 2), math.cos(a), math.sin(a)]
+    return q
 
 
 @pytest.fixture(scope="session")

@@ -9,7 +9,7 @@ import zlib
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import assert_close
+from conftest import assert_close, random_q
 
 import bundleimpact as bi
 from bundleimpact import catalog
@@ -32,15 +32,7 @@ def seed_of(*labels) -> int:
 
 
 def random_state(robot: bi.Robot, rng: np.random.Generator):
-    model = robot.model
-    q = pin.integrate(model, np.array(robot.q0), 0.4 * rng.standard_normal(model.nv))
-    if robot.root == "free-flyer":
-        q[:3] = rng.uniform(-1.5, 1.5, 3)
-        q[3:7] = pin.SE3ToXYZQUAT(pin.SE3(pin.exp3(rng.standard_normal(3)), np.zeros(3)))[3:]
-    elif robot.root == "planar":
-        a = rng.uniform(-math.pi, math.pi)
-        q[:4] = [rng.uniform(-2, 2), rng.uniform(-2, 2), math.cos(a), math.sin(a)]
-    return q, rng.standard_normal(model.nv)
+    return random_q(robot, rng), rng.standard_normal(robot.model.nv)
 
 
 def mass_matrix(robot, q):

@@ -8,7 +8,7 @@ import zlib
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import assert_close
+from conftest import assert_close, random_q
 
 import bundleimpact as bi
 from bundleimpact import catalog
@@ -28,19 +28,6 @@ def planar_cart() -> bi.Robot:
 @pytest.fixture(scope="module")
 def robots(talos, anymal, cart, planar_cart):
     return {"talos": talos, "anymal": anymal, "cart": cart, "planar_cart": planar_cart}
-
-
-def random_q(robot: bi.Robot, rng: np.random.Generator) -> np.ndarray:
-    """A configuration near q0 with a random root placement (independent of the library)."""
-    model = robot.model
-    q = pin.integrate(model, np.array(robot.q0), 0.4 * rng.standard_normal(model.nv))
-    if robot.root == "free-flyer":
-        q[:3] = rng.uniform(-1.5, 1.5, 3)
-        q[3:7] = pin.SE3ToXYZQUAT(pin.SE3(pin.exp3(rng.standard_normal(3)), np.zeros(3)))[3:]
-    elif robot.root == "planar":
-        a = rng.uniform(-math.pi, math.pi)
-        q[:4] = [rng.uniform(-2, 2), rng.uniform(-2, 2), math.cos(a), math.sin(a)]
-    return q
 
 
 def base_placement(robot: bi.Robot, q: np.ndarray) -> pin.SE3:
