@@ -1,5 +1,6 @@
 """The geometry of impacts on mechanical systems with symmetry, for real robots."""
 
+from bundleimpact.analysis import Analysis, analyse
 from bundleimpact.bundle import Bundle
 from bundleimpact.classify import Classification, classify
 from bundleimpact.contacts import Contact
@@ -40,6 +41,7 @@ from bundleimpact.walking import Walker
 __version__ = "0.1.0"
 
 __all__ = [
+    "Analysis",
     "Bundle",
     "BundleImpactError",
     "Classification",
@@ -72,6 +74,7 @@ __all__ = [
     "UnknownNameError",
     "Walker",
     "__version__",
+    "analyse",
     "available_robots",
     "classify",
     "connection_curvature",

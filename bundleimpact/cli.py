@@ -133,12 +133,17 @@ def format_analysis(res: Analysis) -> str:
                          f"{_yes(rep.exterior)} ({rep.exterior_fraction:.0%})", rep.connection,
                          f"{rep.vertical_residual:.1e}", f"{rep.horizontal_residual:.1e}", f"{jump:.1e}"))
         else:
-            rows.append((guard.name, rep, "", "", "", "", "", "", ""))
+            rows.append((guard.name, f"not classified: {rep}"))
     if rows:
-        widths = [max(len(str(x)) for x in col) for col in zip(header, *rows, strict=True)]
+        table = [header] + [r for r in rows if len(r) == len(header)]
+        widths = [max(len(str(x)) for x in col) for col in zip(*table, strict=True)]
+        widths[0] = max(widths[0], *(len(r[0]) for r in rows))
         lines.append("\nguards (elastic impacts; residuals: the metric normal n's vertical and horizontal parts, "
                      "and the jump of the connection):")
         for row in (header, *rows):
+            if len(row) != len(header):  # an error: the guard, then its one-line reason
+                lines.append(f"  {row[0].ljust(widths[0])}  {row[1]}")
+                continue
             lines.append("  " + "  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
     return "\n".join(lines)
 
