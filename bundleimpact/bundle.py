@@ -60,7 +60,7 @@ class Bundle:
 
     Raises:
         NotASymmetryError: the kinetic energy is not G-invariant.
-        SingularLockedInertiaError: the action is not free at ``robot.q0``.
+        SingularLockedInertiaError: the locked inertia is singular at ``robot.q0``.
     """
 
     def __init__(
@@ -79,7 +79,6 @@ class Bundle:
         self.model = robot.model
         self.data = robot.model.createData()
         self._nq, self._nv = robot.model.nq, robot.model.nv
-        self._zero_v = np.zeros(self._nv)
         B = group.base_basis
         self._ff = group.is_free_flyer
         self._full_se3 = self._ff and B.shape == (6, 6) and np.array_equal(B, np.eye(6))
@@ -104,7 +103,7 @@ class Bundle:
                 NotASymmetryWarning,
                 stacklevel=2,
             )
-        self.locked_inertia(np.array(robot.q0))  # raises if the action is not free there
+        self.locked_inertia(np.array(robot.q0))  # raises if the locked inertia is singular there
 
     def __repr__(self) -> str:
         return f"Bundle({self.robot.name!r}, {self.group!r})"
@@ -162,7 +161,7 @@ class Bundle:
         r"""Locked inertia tensor :math:`\mathbb{I}(q) = \Xi^T M \Xi` (k, k), in [kg], [kg m], [kg m^2].
 
         Raises:
-            SingularLockedInertiaError: the action is not free at q.
+            SingularLockedInertiaError: the locked inertia is singular at q.
         """
         q = self._q(q)
         if self._ff:
@@ -175,7 +174,7 @@ class Bundle:
         # for a positive semi-definite I the largest entry is on the diagonal
         if info != 0 or min(factor.diagonal().tolist()) ** 2 <= 1e-12 * max(1.0, *I.diagonal().tolist()):
             raise SingularLockedInertiaError(
-                f"the locked inertia of {self.group!r} is singular at this q (the action is not free): "
+                f"the locked inertia of {self.group!r} is singular at this q (some group direction moves no mass): "
                 f"eigenvalues {np.linalg.eigvalsh(I)}"
             )
         return I
@@ -194,7 +193,7 @@ class Bundle:
         For SE(3) it is the average spatial velocity [lin; ang] as a world twist at the origin.
 
         Raises:
-            SingularLockedInertiaError: the action is not free at q.
+            SingularLockedInertiaError: the locked inertia is singular at q.
         """
         if self._ff:
             try:
@@ -210,7 +209,7 @@ class Bundle:
         r"""Matrix of the connection one-form :math:`\mathcal{A}(q) = \mathbb{I}^{-1}\Xi^T M` (k, nv).
 
         Raises:
-            SingularLockedInertiaError: the action is not free at q.
+            SingularLockedInertiaError: the locked inertia is singular at q.
         """
         if self._ff:
             try:

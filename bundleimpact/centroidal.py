@@ -150,12 +150,12 @@ def solve_locked(I: np.ndarray, rhs: np.ndarray, what: str = "the locked inertia
     """I^-1 rhs by Cholesky (LAPACK dposv) for a locked inertia I.
 
     Raises:
-        SingularLockedInertiaError: I is not positive definite (the action is not free at q).
+        SingularLockedInertiaError: I is not positive definite (some group direction moves no mass).
     """
     c, x, info = dposv(I, rhs)
     if info != 0 or min(np.diagonal(c).tolist()) ** 2 <= 1e-12 * max(1.0, *np.diagonal(I).tolist()):
         raise SingularLockedInertiaError(
-            f"{what} is singular at this q (the action is not free): eigenvalues {np.linalg.eigvalsh(I)}"
+            f"{what} is singular at this q (some group direction moves no mass): eigenvalues {np.linalg.eigvalsh(I)}"
         )
     return x
 

@@ -48,7 +48,7 @@ class NotASymmetryError(BundleImpactError):
 
 
 class SingularLockedInertiaError(BundleImpactError):
-    """The locked inertia tensor is singular: the action is not free at q."""
+    """The locked inertia tensor is singular at q: some direction of the group moves no mass there."""
 
 
 class GuardError(BundleImpactError):
