@@ -181,6 +181,8 @@ class FrameGuard(Guard):
         self.frame, self.frame_index = frame, fid
         self.normal = n / np.linalg.norm(n)
         self.offset, self.point = float(offset), p
+        self._has_point = bool(p.any())
+        self._normal_list = self.normal.tolist()
         self._data = robot.model.createData()
 
     def position(self, q: np.ndarray) -> np.ndarray:
@@ -198,9 +200,13 @@ class FrameGuard(Guard):
     def gradient(self, q: np.ndarray) -> np.ndarray:
         model, data = self.robot.model, self._data
         J = pin.computeFrameJacobian(model, data, q, self.frame_index, pin.LOCAL_WORLD_ALIGNED)
-        r = data.oMf[self.frame_index].rotation @ self.point
         # velocity of the point: v_origin + w x r  =>  n.(J_lin - [r]x J_ang) = n.J_lin + (r x n).J_ang
-        return self.normal @ J[:3] + np.cross(r, self.normal) @ J[3:]
+        grad = self.normal.dot(J[:3])
+        if self._has_point:
+            rx, ry, rz = (data.oMf[self.frame_index].rotation @ self.point).tolist()
+            nx, ny, nz = self._normal_list  # np.cross costs ~40 us on 3-vectors: plain floats instead
+            grad = grad + np.array([ry * nz - rz * ny, rz * nx - rx * nz, rx * ny - ry * nx]).dot(J[3:])
+        return grad
 
 
 class ComGuard(Guard):

@@ -394,7 +394,8 @@ class _Run:
         flow, best = self.flow, None
         h = step.t1 - step.t0
         fractions = [0.0, 0.5, 1.0]
-        states = [step.q0, step.state(step.t0 + 0.5 * h, flow.model)[0], step.q1]
+        q_mid, v_mid = step.state(step.t0 + 0.5 * h, flow.model)
+        states = [step.q0, q_mid, step.q1]
         frames = tuple(c.frame for c in flow.contacts)
         for i, r in enumerate(self.resets):
             if not r.enabled(step.q0, frames):
@@ -432,7 +433,6 @@ class _Run:
         if flow.contacts and len(forces1) and not np.isnan(forces1).all():
             # normal forces at the ends and mid-step (one dynamics call on the dense output), so that a
             # force dipping below zero and back within one step still releases its contact
-            q_mid, v_mid = step.state(step.t0 + 0.5 * h, flow.model)
             forces_mid = flow.normal_forces(step.t0 + 0.5 * h, q_mid, v_mid)
             for j, (f0, fm, f1) in enumerate(zip(forces0, forces_mid, forces1, strict=True)):
                 if math.isnan(f0) or min(f0, fm, f1) > 0.0:
