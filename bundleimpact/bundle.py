@@ -134,7 +134,7 @@ class Bundle:
             self.robot.check_v(v)
         raise InvalidInputError("non-finite result from finite inputs")
 
-    def _solve(self, I: np.ndarray, rhs: np.ndarray, q: np.ndarray) -> np.ndarray:
+    def _solve(self, I: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         return solve_locked(I, rhs, f"the locked inertia of {self.group!r}")
 
     def _fast(self, method: str, *args: np.ndarray) -> np.ndarray:
@@ -203,7 +203,7 @@ class Bundle:
         q, v = self._q(q), self._v(v)
         X = self.group.generators(q)
         MX = self.mass_matrix(q) @ X
-        return self._finite(self._solve(X.T @ MX, MX.T @ v, q), q, v)
+        return self._finite(self._solve(X.T @ MX, MX.T @ v), q, v)
 
     def connection_form(self, q: np.ndarray) -> np.ndarray:
         r"""Matrix of the connection one-form :math:`\mathcal{A}(q) = \mathbb{I}^{-1}\Xi^T M` (k, nv).
@@ -219,7 +219,7 @@ class Bundle:
         q = self._q(q)
         X = self.group.generators(q)
         MX = self.mass_matrix(q) @ X
-        return self._finite(self._solve(X.T @ MX, np.ascontiguousarray(MX.T), q), q)
+        return self._finite(self._solve(X.T @ MX, np.ascontiguousarray(MX.T)), q)
 
     def vertical(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         r"""Vertical part :math:`\Xi\,\mathcal{A}v` of v (nv,): the locked motion."""
@@ -264,4 +264,4 @@ class Bundle:
         s = [i for i in range(self._nv) if i not in set(f)]
         q = self._q(q)
         M = self.mass_matrix(q)
-        return self._solve(np.ascontiguousarray(M[np.ix_(f, f)]), np.ascontiguousarray(M[np.ix_(f, s)]), q)
+        return self._solve(np.ascontiguousarray(M[np.ix_(f, f)]), np.ascontiguousarray(M[np.ix_(f, s)]))

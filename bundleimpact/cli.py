@@ -18,6 +18,13 @@ from bundleimpact.errors import BundleImpactError, InvalidInputError
 from bundleimpact.robot import available_robots, load
 
 
+def _robot_arguments(p: argparse.ArgumentParser) -> None:
+    """ROBOT, --root and --zero-gravity, shared by the subcommands that load any robot."""
+    p.add_argument("robot", metavar="ROBOT", help="a name from 'bundleimpact robots' or a URDF path")
+    p.add_argument("--root", choices=("fixed", "free-flyer", "planar"), help="root joint (default: the catalog's)")
+    p.add_argument("--zero-gravity", action="store_true", help="without gravity")
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="bundleimpact",
@@ -39,9 +46,7 @@ def _parser() -> argparse.ArgumentParser:
         "reference pose, and classify joint-limit and end-frame-height guards (vertical, horizontal, "
         "interior, exterior, connection preserved / reversed / changed).",
     )
-    a.add_argument("robot", metavar="ROBOT", help="a name from 'bundleimpact robots' or a URDF path")
-    a.add_argument("--root", choices=("fixed", "free-flyer", "planar"), help="root joint (default: the catalog's)")
-    a.add_argument("--zero-gravity", action="store_true", help="analyse without gravity")
+    _robot_arguments(a)
     a.add_argument("--joints", type=int, default=3, metavar="N", help="joint-limit guards to classify (3)")
     a.add_argument("--frames", type=int, default=4, metavar="N", help="end-frame height guards (4)")
     a.add_argument("--samples", type=int, default=6, metavar="N", help="points sampled on each guard (6)")
@@ -58,9 +63,7 @@ def _parser() -> argparse.ArgumentParser:
         "x, y, z, -x, ... name the normal), com.x<=VALUE (the centre of mass). Example: bundleimpact simulate "
         "pendulum_cart --guard 'theta>=-0.5' --guard 'theta<=0.5' --vel theta=3 --t-final 5 --html cart.html",
     )
-    sm.add_argument("robot", metavar="ROBOT", help="a name from 'bundleimpact robots' or a URDF path")
-    sm.add_argument("--root", choices=("fixed", "free-flyer", "planar"), help="root joint (default: the catalog's)")
-    sm.add_argument("--zero-gravity", action="store_true", help="simulate without gravity")
+    _robot_arguments(sm)
     sm.add_argument("--guard", action="append", default=[], metavar="SPEC", help="an impact surface (repeatable)")
     sm.add_argument("--restitution", type=float, metavar="E", help="restitution in [0, 1] (1; strikes: 0)")
     sm.add_argument("--strike", choices=("none", "point", "planar", "flat"), default="none",

@@ -41,7 +41,6 @@ _A = (
     (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84),
 )
 _E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40)
-_A_ROWS = [np.array(row) for row in _A]
 _A_MAT = np.array([list(row) + [0.0] * (7 - len(row)) for row in _A])  # (7, 7), row i uses columns < i
 _DENSE = np.asarray(RK45.P)  # Dormand-Prince dense-output coefficients (7, 4), as scipy publishes them
 _E_ARR = np.array(_E)
