@@ -32,10 +32,8 @@ from bundleimpact.errors import (
     SingularLockedInertiaError,
 )
 from bundleimpact.groups import SymmetryGroup
-from bundleimpact.robot import NORM_TOL, Robot
-
-SYMMETRY_TOL = 1e-8
-"""Normalised residual above which a group is not taken as a symmetry (see `invariance`)."""
+from bundleimpact.robot import Robot
+from bundleimpact.tolerances import DEFINITE_TOL, NORM_TOL, SYMMETRY_TOL
 
 
 class Bundle:
@@ -172,7 +170,7 @@ class Bundle:
         I = self._finite(I, q)
         factor, info = dpotrf(I, lower=1)  # Cholesky: the action is free iff I is positive definite
         # for a positive semi-definite I the largest entry is on the diagonal
-        if info != 0 or min(factor.diagonal().tolist()) ** 2 <= 1e-12 * max(1.0, *I.diagonal().tolist()):
+        if info != 0 or min(factor.diagonal().tolist()) ** 2 <= DEFINITE_TOL * max(1.0, *I.diagonal().tolist()):
             raise SingularLockedInertiaError(
                 f"the locked inertia of {self.group!r} is singular at this q (some group direction moves no mass): "
                 f"eigenvalues {np.linalg.eigvalsh(I)}"

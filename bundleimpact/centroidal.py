@@ -24,7 +24,7 @@ import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
 from bundleimpact.errors import InvalidInputError, SingularLockedInertiaError
-from bundleimpact.robot import NORM_TOL
+from bundleimpact.tolerances import DEFINITE_TOL, NORM_TOL
 
 
 class CentroidalKernel:
@@ -153,7 +153,7 @@ def solve_locked(I: np.ndarray, rhs: np.ndarray, what: str = "the locked inertia
         SingularLockedInertiaError: I is not positive definite (some group direction moves no mass).
     """
     c, x, info = dposv(I, rhs)
-    if info != 0 or min(np.diagonal(c).tolist()) ** 2 <= 1e-12 * max(1.0, *np.diagonal(I).tolist()):
+    if info != 0 or min(np.diagonal(c).tolist()) ** 2 <= DEFINITE_TOL * max(1.0, *np.diagonal(I).tolist()):
         raise SingularLockedInertiaError(
             f"{what} is singular at this q (some group direction moves no mass): eigenvalues {np.linalg.eigvalsh(I)}"
         )

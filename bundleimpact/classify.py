@@ -31,9 +31,7 @@ from bundleimpact.bundle import Bundle
 from bundleimpact.errors import GuardError, InvalidInputError
 from bundleimpact.guards import Guard
 from bundleimpact.impacts import ElasticImpact, ImpactMap
-
-VERDICT_TOL = 1e-8
-"""Residual below which a property is taken to hold (all residuals are relative)."""
+from bundleimpact.tolerances import VERDICT_TOL
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ import pinocchio as pin
 
 from bundleimpact.errors import InvalidInputError, UnknownNameError
 from bundleimpact.robot import Robot
+from bundleimpact.tolerances import CLOSURE_TOL
 
 TWIST_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
 """Names of the world-twist coordinates [lin; ang] at the world origin."""
@@ -119,7 +120,7 @@ class SymmetryGroup:
                 "joint_basis must be zero on the root joint's rows: the root moves by base_basis (left action)"
             )
         self.closure_residual = _closure_residual(B, V)
-        if self.closure_residual > 1e-9:
+        if self.closure_residual > CLOSURE_TOL:
             raise InvalidInputError(
                 f"span of {self.names} is not a Lie subalgebra of se(3): the bracket leaves it "
                 f"(residual {self.closure_residual:.2e}); add the missing directions"

@@ -17,9 +17,7 @@ import pinocchio as pin
 from bundleimpact.errors import GuardError, InvalidInputError, UnknownNameError
 from bundleimpact.groups import one_dof_joints
 from bundleimpact.robot import Robot
-
-SURFACE_TOL = 1e-8
-"""Largest |h(q)| (in the guard's units, [m] or [rad]) at which q counts as on S."""
+from bundleimpact.tolerances import GRADIENT_TOL, SURFACE_TOL
 
 
 class Guard(ABC):
@@ -62,7 +60,7 @@ class Guard(ABC):
             GuardError: |dh(q)| is below 1e-12.
         """
         dh = self.gradient(q)
-        if not np.isfinite(dh).all() or float(np.linalg.norm(dh)) < 1e-12:
+        if not np.isfinite(dh).all() or float(np.linalg.norm(dh)) < GRADIENT_TOL:
             raise GuardError(f"guard {self.name!r} has a vanishing or non-finite gradient at this q: {dh}")
         return dh
 

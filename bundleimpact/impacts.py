@@ -24,8 +24,9 @@ from scipy.linalg import cho_factor, cho_solve
 
 from bundleimpact.contacts import Contact, stacked
 from bundleimpact.errors import InvalidInputError
-from bundleimpact.guards import SURFACE_TOL, Guard
+from bundleimpact.guards import Guard
 from bundleimpact.robot import Robot
+from bundleimpact.tolerances import SURFACE_TOL
 
 
 @dataclass(frozen=True)

@@ -9,12 +9,11 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from bundleimpact import catalog, models
+from bundleimpact import catalog, inputs, models
 from bundleimpact.errors import InvalidInputError, UnknownNameError
+from bundleimpact.tolerances import NORM_TOL
 
 _ROOT_JOINTS = {"free-flyer": pin.JointModelFreeFlyer, "planar": pin.JointModelPlanar}
-NORM_TOL = 1e-9
-"""Largest deviation from 1 of a quaternion's or a unit complex number's norm accepted in q."""
 
 
 class Robot:
@@ -168,15 +167,7 @@ class Robot:
 
 
 def _vector(x: Any, n: int, what: str) -> np.ndarray:
-    try:
-        a = np.asarray(x, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{what} must be an array of {n} numbers") from exc
-    if a.shape != (n,):
-        raise InvalidInputError(f"{what} must have shape ({n},), got {a.shape}")
-    if not np.isfinite(a).all():
-        raise InvalidInputError(f"{what} has non-finite entries at {np.flatnonzero(~np.isfinite(a)).tolist()}")
-    return a
+    return inputs.vector(x, n, what)
 
 
 def available_robots() -> list[str]:

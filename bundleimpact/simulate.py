@@ -30,12 +30,11 @@ from bundleimpact.flow import Control, Flow, Step
 from bundleimpact.guards import Guard
 from bundleimpact.impacts import ContactImpact, ElasticImpact, ImpactMap
 from bundleimpact.robot import Robot
+from bundleimpact.tolerances import ARM_TOL
 
 _MAX_PER_INSTANT = 50
 """Sequential resets allowed at one instant before the run stops."""
 
-ARM_TOL = 1e-9
-"""An armed guard counts a start up to this far inside (h >= -ARM_TOL), as the initial-state check does."""
 
 
 @dataclass

@@ -18,9 +18,7 @@ import numpy as np
 from bundleimpact import invariance
 from bundleimpact.groups import TWIST_NAMES, SymmetryGroup, _closure_residual, one_dof_joints
 from bundleimpact.robot import Robot
-
-NULL_TOL = 1e-9
-"""Relative singular value below which a direction is in the null space."""
+from bundleimpact.tolerances import NULL_TOL
 
 
 @dataclass(frozen=True)
