@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import importlib.metadata
+import os
+import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -118,3 +121,50 @@ def robots_dir() -> Path:
     import bundleimpact.robots
 
     return Path(next(iter(bundleimpact.robots.__path__)))
+
+
+_PACKAGE = re.compile(r"package://([^/\"'\s]+)/")
+
+
+def package_dirs(urdf_path: Path | None, text: str, given: Iterable[str] = ()) -> tuple[str, ...]:
+    """The folders where pinocchio looks for ``package://NAME/...`` meshes, in search order.
+
+    The folders ``given``, then those of ``ROS_PACKAGE_PATH``, then, for every
+    package NAME the URDF names, the nearest ancestor of the URDF's folder that is
+    called NAME (its parent is returned) or holds a folder NAME. So a file of
+    example-robot-data, or of a ROS package laid out as ``NAME/urdf/robot.urdf``,
+    finds its meshes without help.
+    """
+    dirs = [str(d) for d in given]
+    dirs += [d for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+    if urdf_path is not None:
+        for name in dict.fromkeys(_PACKAGE.findall(text)):
+            for folder in urdf_path.resolve().parents:
+                if folder.name == name:
+                    dirs.append(str(folder.parent))
+                    break
+                if (folder / name).is_dir():
+                    dirs.append(str(folder))
+                    break
+    return tuple(dict.fromkeys(dirs))
+
+
+def missing_mesh(urdf_path: Path | None, text: str, dirs: Iterable[str]) -> str | None:
+    """Why the first visual mesh of the URDF cannot be found in ``dirs``, or None when all can."""
+    folders = [Path(d) for d in dirs]
+    for uri in dict.fromkeys(re.findall(r"<mesh[^>]*filename\s*=\s*[\"']([^\"']+)[\"']", text)):
+        if uri.startswith("package://"):
+            package, _, rest = uri[len("package://"):].partition("/")
+            if not any((d / package / rest).is_file() for d in folders):
+                return (
+                    f"mesh {uri!r} not found: no package directory holds {package}/ (searched: "
+                    f"{', '.join(map(str, folders)) or 'none'}); pass load(..., package_dirs=[<the folder that "
+                    f"contains {package}/>]) or add that folder to ROS_PACKAGE_PATH"
+                )
+        else:
+            path = Path(uri[len("file://"):] if uri.startswith("file://") else uri)
+            if not path.is_absolute() and urdf_path is not None:
+                path = urdf_path.parent / path
+            if not path.is_file():
+                return f"mesh file {uri!r} not found (looked for {path})"
+    return None

@@ -57,3 +57,7 @@ class GuardError(BundleImpactError):
 
 class NotASymmetryWarning(UserWarning):
     """A group that breaks the potential energy (usually gravity) was accepted."""
+
+
+class ModelWarning(UserWarning):
+    """A robot model loaded with a quirk: an inertia no rigid body has, locked massless joints, a missing SRDF pose."""

@@ -9,9 +9,9 @@ without editing XML by hand.
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Callable
 
+from bundleimpact import inputs
 from bundleimpact.errors import InvalidInputError, UnknownNameError
 
 
@@ -153,9 +153,7 @@ def rimless_wheel(mass: float = 1.0, length: float = 1.0, spokes: int = 8, hub_i
         hub_inertia: Rotational inertia of the hub about its axle in [kg m^2].
     """
     mass, length, hub_inertia = _positive(mass=mass, length=length, hub_inertia=hub_inertia)
-    if not (isinstance(spokes, numbers.Integral) and not isinstance(spokes, bool) and spokes >= 3):
-        raise InvalidInputError(f"spokes must be an integer >= 3, got {spokes!r}")
-    spokes = int(spokes)
+    spokes = inputs.count(spokes, "parameter spokes", minimum=3)
     frames = ""
     for k in range(spokes):
         angle = 2 * math.pi * k / spokes
@@ -251,15 +249,12 @@ def five_link_biped(
 
 
 def _positive(**params: float) -> tuple[float, ...]:
-    """The parameters as Python floats (numpy scalars would print as ``np.float64(...)`` in XML)."""
-    out = []
-    for key, value in params.items():
-        x = float(value) if isinstance(value, numbers.Real) and not isinstance(value, bool) else math.nan
-        if not (math.isfinite(x) and x > 0):
-            raise InvalidInputError(f"parameter {key} must be a finite positive number, got {value!r}")
-        out.append(x)
-    return tuple(out)
+    """The parameters as Python floats, each finite and > 0 (numpy scalars would print as ``np.float64(...)``).
 
+    Raises:
+        InvalidInputError: a parameter that is not a finite positive number.
+    """
+    return tuple(inputs.positive(value, f"parameter {key}") for key, value in params.items())
 
 
 TEMPLATES: dict[str, Callable[..., str]] = {

@@ -3,14 +3,18 @@
 from __future__ import annotations
 
 import math
+import numbers
+import os
+import warnings
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from bundleimpact import catalog, inputs, models
-from bundleimpact.errors import InvalidInputError, UnknownNameError
+from bundleimpact import catalog, inputs, models, validation
+from bundleimpact.errors import InvalidInputError, ModelWarning, UnknownNameError
 from bundleimpact.tolerances import NORM_TOL
 
 _ROOT_JOINTS = {"free-flyer": pin.JointModelFreeFlyer, "planar": pin.JointModelPlanar}
@@ -42,9 +46,10 @@ class Robot:
         package_dirs: tuple[str, ...] = (),
         reference: dict[str, np.ndarray] | None = None,
         default_pose: str | None = None,
+        validate: bool = True,
     ) -> None:
-        if root not in catalog.ROOTS:
-            raise InvalidInputError(f"root must be one of {catalog.ROOTS}, got {root!r}")
+        root = inputs.choice(root, catalog.ROOTS, "root")
+        validate = inputs.flag(validate, "validate")
         expected = {"free-flyer": "JointModelFreeFlyer", "planar": "JointModelPlanar"}.get(root)
         if expected is not None:
             if model.njoints < 2 or model.joints[1].shortname() != expected:
@@ -52,12 +57,18 @@ class Robot:
             if not model.jointPlacements[1].isIdentity():
                 raise InvalidInputError(f"the {root} root joint must sit at the world origin (identity placement)")
         for j in range(1, model.njoints):
-            sub = list(model.subtrees[j])
-            if sub != list(range(j, j + len(sub))):
+            sub = model.subtrees[j]
+            if len(sub) and (sub[0] != j or sub[len(sub) - 1] != j + len(sub) - 1):
                 raise InvalidInputError(
-                    f"joint {model.names[j]!r} has a non-contiguous subtree {sub}: pinocchio's algorithms "
+                    f"joint {model.names[j]!r} has a non-contiguous subtree {list(sub)}: pinocchio's algorithms "
                     "need joints added depth first"
                 )
+        if validate:
+            validation.check_model(model, name)
+        self.reference = dict(reference or {})
+        if default_pose is not None and default_pose not in self.reference:
+            raise UnknownNameError("reference pose", default_pose, sorted(self.reference))
+        validation.check_memory(model, name)
         self.name = name
         self.model = model
         self.data = model.createData()
@@ -65,11 +76,13 @@ class Robot:
         self.urdf_path = urdf_path
         self._urdf_text = urdf_text
         self._package_dirs = package_dirs
-        self.reference = dict(reference or {})
-        self.default_pose = default_pose if default_pose in self.reference else None
+        self.default_pose = default_pose
         base = self.reference[self.default_pose] if self.default_pose else pin.neutral(model)
         self.q0 = np.array(base, dtype=float)
         self.q0.setflags(write=False)
+        if validate:
+            validation.check_mass_matrix(model, self.data, self.q0, name)
+        self.validated = validate
         self._visual_model: pin.GeometryModel | None = None
         self.source: dict | None = None  # how `load` built it (robot, root, gravity, params), for saved results
 
@@ -151,18 +164,36 @@ class Robot:
     # ------------------------------------------------------------- geometry
     @property
     def visual_model(self) -> pin.GeometryModel:
-        """The visual geometry, loaded (meshes included) on first access."""
+        """The visual geometry, loaded (meshes included) on first access.
+
+        Raises:
+            InvalidInputError: a mesh cannot be found (the message names the package and the fix) or read.
+        """
         if self._visual_model is None:
-            if self._urdf_text is not None:
-                self._visual_model = pin.buildGeomFromUrdfString(
-                    self.model, self._urdf_text, pin.GeometryType.VISUAL, package_dirs=list(self._package_dirs)
-                )
-            elif self.urdf_path is not None:
-                self._visual_model = pin.buildGeomFromUrdf(
-                    self.model, str(self.urdf_path), pin.GeometryType.VISUAL, package_dirs=list(self._package_dirs)
-                )
-            else:
+            if self._urdf_text is None and self.urdf_path is None:
                 self._visual_model = pin.GeometryModel()
+                return self._visual_model
+            source = str(self.urdf_path or self.name)
+            text = self._urdf_text if self._urdf_text is not None else _read(self.urdf_path, source)
+            problem = catalog.missing_mesh(self.urdf_path, text, self._package_dirs)
+            if problem is not None:
+                raise InvalidInputError(f"{source}: {problem}")
+            dirs = list(self._package_dirs)
+            with validation.captured_stderr() as err:
+                try:
+                    if self.urdf_path is not None:
+                        geom = pin.buildGeomFromUrdf(self.model, str(self.urdf_path), pin.GeometryType.VISUAL,
+                                                     package_dirs=dirs)
+                    else:
+                        geom = pin.buildGeomFromUrdfString(self.model, text, pin.GeometryType.VISUAL, package_dirs=dirs)
+                except (ValueError, RuntimeError) as exc:
+                    failure: Exception | None = exc
+                else:
+                    failure = None
+            if failure is not None:
+                reason = validation.urdfdom_reason(err[0]) if err and err[0].strip() else str(failure)
+                raise InvalidInputError(f"{source}: its visual geometry cannot be loaded: {reason}") from None
+            self._visual_model = geom
         return self._visual_model
 
 
@@ -176,13 +207,17 @@ def available_robots() -> list[str]:
 
 
 def load(
-    name_or_path: str | Path,
+    name_or_path: str | os.PathLike,
     *,
     root: str | None = None,
     gravity: Any = None,
+    package_dirs: str | os.PathLike | Iterable[str | os.PathLike] | None = None,
+    srdf: str | os.PathLike | None = None,
+    pose: str | None = None,
+    validate: bool = True,
     **params: float,
 ) -> Robot:
-    """Load a robot by catalog name or URDF path.
+    """Load a robot by catalog name or URDF path, checked as `bundleimpact.validation` describes.
 
     Args:
         name_or_path: A name from `available_robots` (example-robot-data's, or
@@ -191,6 +226,15 @@ def load(
             joint. Defaults to the catalog's root for names and "fixed" for paths.
         gravity: Gravity vector in [m/s^2] (3,), or 0 for none. Defaults to
             pinocchio's (0, 0, -9.81).
+        package_dirs: Folders that hold the packages of ``package://`` mesh URIs
+            (searched first; then ``ROS_PACKAGE_PATH``, then the URDF's ancestors,
+            which finds example-robot-data's files by path).
+        srdf: An SRDF file with reference poses (catalog robots have theirs).
+        pose: The SRDF reference pose used as ``q0``; defaults to the catalog's
+            (a warning if its SRDF lacks it), else the neutral configuration.
+        validate: Check the physics (masses, inertias, axes, tree, a regular mass
+            matrix) and lock joints that move only massless links. False uses the
+            model exactly as pinocchio reads it. File and memory checks always apply.
         **params: Parameters of a shipped robot's template (see
             `bundleimpact.models`), e.g. ``load("pendulum_cart", M=2.0)``.
 
@@ -198,77 +242,183 @@ def load(
         The loaded `Robot` (geometry not yet loaded).
 
     Raises:
-        UnknownNameError: neither a known name nor an existing file; lists the names.
-        InvalidInputError: a bad root or gravity, or parameters for a robot without a template.
+        UnknownNameError: an unknown robot name (the names are listed), root, or
+            reference pose.
+        InvalidInputError: a missing or bad file (urdfdom's reason included), a
+            model that breaks a rule of `bundleimpact.validation`, or too large for
+            the memory; a bad gravity, package directory or template parameter.
+
+    Warns:
+        ModelWarning: a quirk loaded as written or repaired (see `bundleimpact.validation`).
     """
-    if root is not None and root not in catalog.ROOTS:
-        raise InvalidInputError(f"root must be one of {catalog.ROOTS}, got {root!r}")
-    key = str(name_or_path)
-    entry = catalog.CATALOG.get(key)
+    root = None if root is None else inputs.choice(root, catalog.ROOTS, "root")
+    validate = inputs.flag(validate, "validate")
+    g = _gravity(gravity)
+    if pose is not None and not isinstance(pose, str):
+        raise InvalidInputError(f"pose must be the name of an SRDF reference pose, got {pose!r}")
+    if not isinstance(name_or_path, str | os.PathLike):
+        raise InvalidInputError(f"name_or_path must be a robot name or a URDF path, got {name_or_path!r}")
+    key = os.fspath(name_or_path)
+    entry = catalog.CATALOG.get(key) if isinstance(name_or_path, str) else None
+    srdf_path = _file(srdf, "srdf") if srdf is not None else None
+    dirs = _package_dirs(package_dirs)
+    options = dict(pose=pose, explicit_pose=pose is not None, gravity=g, validate=validate)
     if entry is None:
-        path = Path(key).expanduser()
-        if not path.is_file():
-            raise UnknownNameError("robot", key, available_robots() + ["<path to a .urdf file>"])
+        path = _file(key, "robot")
         if params:
             raise InvalidInputError(f"parameters {sorted(params)} apply to shipped robots only")
-        robot = _from_urdf(path.stem, root or "fixed", urdf_path=path.resolve(), package_dirs=(str(path.parent),))
+        urdf_path = path.resolve()
+        text = _read(urdf_path, key)
+        robot = _from_urdf(path.stem, root or "fixed", text, source=key, urdf_path=urdf_path, srdf_path=srdf_path,
+                           package_dirs=catalog.package_dirs(urdf_path, text, dirs), **options)
     elif entry.shipped:
         shipped = catalog.robots_dir() / f"{entry.urdf}.urdf"
         text = models.urdf_text(entry.urdf, **params) if params else shipped.read_text()
-        robot = _from_urdf(entry.name, root or entry.root, urdf_text=text)
+        robot = _from_urdf(entry.name, root or entry.root, text, source=entry.name, srdf_path=srdf_path,
+                           package_dirs=dirs, **options)
     else:
         if params:
             raise InvalidInputError(f"parameters {sorted(params)} apply to shipped robots only")
-        share = str(catalog.erd_share())
-        robot = _from_urdf(
-            entry.name,
-            root or entry.root,
-            urdf_path=catalog.erd_path(entry.urdf),
-            srdf_path=catalog.erd_path(entry.srdf) if entry.srdf else None,
-            package_dirs=(share,),
-            default_pose=entry.reference,
-        )
-    if gravity is not None:
-        g = np.zeros(3) if np.isscalar(gravity) and gravity == 0 else _vector(gravity, 3, "gravity")
-        robot.model.gravity.linear = g
-        robot.data = robot.model.createData()
+        urdf_path = catalog.erd_path(entry.urdf)
+        if srdf_path is None and entry.srdf:
+            srdf_path = catalog.erd_path(entry.srdf)
+        if pose is None:
+            options["pose"] = entry.reference
+        robot = _from_urdf(entry.name, root or entry.root, _read(urdf_path, entry.name), source=entry.name,
+                           urdf_path=urdf_path, srdf_path=srdf_path, package_dirs=dirs + (str(catalog.erd_share()),),
+                           **options)
     robot.source = {
         "robot": key if entry is not None else str(Path(key).expanduser().resolve()),
         "root": robot.root,
         "gravity": robot.model.gravity.linear.tolist(),
-        "params": {k: float(v) for k, v in params.items()},
+        "params": {k: int(v) if isinstance(v, numbers.Integral) else float(v) for k, v in params.items()},
     }
     return robot
+
+
+def _gravity(gravity: Any) -> np.ndarray | None:
+    if gravity is None:
+        return None
+    if np.ndim(gravity) == 0 and not isinstance(gravity, str):
+        if inputs.real(gravity, "gravity") != 0:
+            raise InvalidInputError(f"gravity must be a (3,) vector in m/s^2 or 0, got {gravity!r}")
+        return np.zeros(3)
+    return _vector(gravity, 3, "gravity")
+
+
+def _file(name: Any, what: str) -> Path:
+    """An existing file; a missing one is named as such, a plain name lists the catalog."""
+    if not isinstance(name, str | os.PathLike):
+        raise InvalidInputError(f"{what} must be a file path, got {name!r}")
+    text = os.fspath(name)
+    path = Path(text).expanduser()
+    if path.is_file():
+        return path
+    if path.exists():
+        raise InvalidInputError(f"{what} {text!r} is not a file (a directory?)")
+    looks_like_path = what != "robot" or os.sep in text or "/" in text or path.suffix != "" or text.startswith("~")
+    if not looks_like_path:
+        raise UnknownNameError("robot", text, available_robots() + ["<path to a .urdf file>"])
+    raise InvalidInputError(f"{what} file {text!r} does not exist")
+
+
+def _read(path: Path | None, source: str) -> str:
+    try:
+        return Path(str(path)).read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InvalidInputError(f"{source}: not a text file (not UTF-8): a URDF is XML text") from None
+    except OSError as exc:
+        raise InvalidInputError(f"{source}: cannot be read ({exc.strerror or exc})") from None
+
+
+def _package_dirs(dirs: Any) -> tuple[str, ...]:
+    if dirs is None:
+        return ()
+    if isinstance(dirs, str | os.PathLike):
+        dirs = [dirs]
+    try:
+        items = list(dirs)
+    except TypeError:
+        raise InvalidInputError(f"package_dirs must be a folder or a list of folders, got {dirs!r}") from None
+    out = []
+    for d in items:
+        if not isinstance(d, str | os.PathLike) or not Path(d).expanduser().is_dir():
+            raise InvalidInputError(f"package_dirs: {d!r} is not an existing folder")
+        out.append(str(Path(d).expanduser().resolve()))
+    return tuple(out)
 
 
 def _from_urdf(
     name: str,
     root: str,
+    text: str,
     *,
+    source: str,
+    gravity: np.ndarray | None,
+    validate: bool,
     urdf_path: Path | None = None,
-    urdf_text: str | None = None,
     srdf_path: Path | None = None,
     package_dirs: tuple[str, ...] = (),
-    default_pose: str | None = None,
+    pose: str | None = None,
+    explicit_pose: bool = False,
 ) -> Robot:
+    tree = validation.parse_urdf(text, source)
+    if validate:
+        validation.check_urdf(tree, source)
     joint = _ROOT_JOINTS[root]() if root in _ROOT_JOINTS else None
-    if urdf_text is not None:
-        model = pin.buildModelFromXML(urdf_text, joint) if joint else pin.buildModelFromXML(urdf_text)
-    else:
-        model = pin.buildModelFromUrdf(str(urdf_path), joint) if joint else pin.buildModelFromUrdf(str(urdf_path))
+    with validation.captured_stderr() as err:
+        try:
+            model = pin.buildModelFromXML(text, joint) if joint else pin.buildModelFromXML(text)
+        except (ValueError, RuntimeError) as exc:
+            model, failure = None, exc
+    if model is None:
+        reason = validation.urdfdom_reason(err[0]) if err and err[0].strip() else str(failure)
+        raise InvalidInputError(f"{source}: not a valid URDF: {reason}")
+    if err and err[0].strip():
+        warnings.warn(f"{source}: urdfdom: {validation.urdfdom_reason(err[0])}", ModelWarning, stacklevel=3)
+    if gravity is not None:
+        model.gravity.linear = gravity
     reference: dict[str, np.ndarray] = {}
     if srdf_path is not None:
-        pin.loadReferenceConfigurations(model, str(srdf_path), False)
+        with validation.captured_stderr() as err:
+            try:
+                pin.loadReferenceConfigurations(model, str(srdf_path), False)
+                if "rotor_params" in srdf_path.read_text():
+                    pin.loadRotorParameters(model, str(srdf_path), False)
+            except (ValueError, RuntimeError, OSError) as exc:
+                raise InvalidInputError(f"SRDF {str(srdf_path)!r} cannot be read: {exc}") from None
         reference = {e.key(): pin.normalize(model, np.array(e.data())) for e in model.referenceConfigurations}
-        if "rotor_params" in srdf_path.read_text():
-            pin.loadRotorParameters(model, str(srdf_path), False)
+    elif explicit_pose:
+        raise InvalidInputError(f"pose={pose!r} needs an SRDF with reference poses: load(..., srdf=<file>)")
+    if pose is not None and pose not in reference:
+        if explicit_pose:
+            where = srdf_path.name if srdf_path else source
+            raise UnknownNameError(f"reference pose of {where}", pose, sorted(reference))
+        warnings.warn(f"SRDF {str(srdf_path)!r} has no reference pose {pose!r} (it has {sorted(reference)}): "
+                      "q0 is the neutral configuration", ModelWarning, stacklevel=3)
+        pose = None
+    locked = validation.massless_joints(model) if validate else []
+    if locked:
+        full = model
+        model = validation.lock_massless(full, locked, reference[pose] if pose else pin.neutral(full), source)
+        reference = {k: _restrict(full, model, q) for k, q in reference.items()}
     return Robot(
         name,
         model,
         root,
         urdf_path=urdf_path,
-        urdf_text=urdf_text,
+        urdf_text=text if urdf_path is None else None,
         package_dirs=package_dirs,
         reference=reference,
-        default_pose=default_pose,
+        default_pose=pose,
+        validate=validate,
     )
+
+
+def _restrict(full: pin.Model, reduced: pin.Model, q: np.ndarray) -> np.ndarray:
+    """The coordinates of ``q`` (of ``full``) that belong to the joints kept in ``reduced``."""
+    out = pin.neutral(reduced)
+    for j in range(1, reduced.njoints):
+        a, b = reduced.joints[j], full.joints[full.getJointId(reduced.names[j])]
+        out[a.idx_q : a.idx_q + a.nq] = q[b.idx_q : b.idx_q + b.nq]
+    return out

@@ -37,3 +37,12 @@ VERDICT_TOL = 1e-8
 
 ARM_TOL = 1e-9
 """An armed guard counts a state this far inside (h >= -ARM_TOL, the guard's unit) as on its admissible side."""
+
+INERTIA_TOL = 1e-4
+"""Size, relative to the robot's largest principal moment of inertia, below which a link's inertia defect (a negative
+principal moment, a triangle-inequality excess, the inertia of a massless link) is negligible (CAD rounding, 1 mg
+dummy links)."""
+
+MEMORY_SAFETY = 1.5
+"""Factor on the estimated memory of pinocchio's Data before it is compared with the available memory (other Data
+objects, allocator overhead)."""

@@ -68,7 +68,7 @@ def talos0():
 
 @pytest.fixture(scope="module")
 def robots(talos, anymal, cart):
-    planar = bi.load(catalog.robots_dir() / "pendulum_cart.urdf", root="planar")
+    planar = bi.load(catalog.robots_dir() / "pendulum_cart.urdf", root="planar", validate=False)  # M singular
     # a planar root on the double pendulum: its links are off the yaw axis, so SE(2) acts freely
     planar_dp = bi.load(catalog.erd_path("double_pendulum_description/urdf/double_pendulum.urdf"), root="planar")
     return {"talos": talos, "anymal": anymal, "cart": cart, "planar_cart": planar, "planar_dp": planar_dp,
@@ -425,7 +425,7 @@ MASSLESS_TIP = """<?xml version="1.0"?>
 def test_singular_locked_inertia(tmp_path):
     path = tmp_path / "massless_tip.urdf"
     path.write_text(MASSLESS_TIP)
-    robot = bi.load(path)
+    robot = bi.load(path, validate=False)  # validation would lock the massless wrist
     assert robot.joint_names == ["shoulder", "wrist"]
     assert robot.model.inertias[robot.joint_id("wrist")].mass == 0.0
     M = mass_matrix(robot, np.array(robot.q0))

@@ -22,7 +22,7 @@ ABELIAN = ("translations", "yaw", "xy", "x", "z")
 
 @pytest.fixture(scope="module")
 def planar_cart() -> bi.Robot:
-    return bi.load(catalog.robots_dir() / "pendulum_cart.urdf", root="planar")
+    return bi.load(catalog.robots_dir() / "pendulum_cart.urdf", root="planar", validate=False)  # M singular
 
 
 @pytest.fixture(scope="module")

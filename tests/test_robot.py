@@ -60,6 +60,12 @@ def test_every_catalog_robot_loads(name):
     assert len(robot.data.oMi) == model.njoints
 
 
+def _by_joint(model: pin.Model, q: np.ndarray) -> dict[str, list[float]]:
+    """The coordinates of ``q`` per joint name (the universe and the root excluded)."""
+    return {model.names[j]: list(q[model.joints[j].idx_q : model.joints[j].idx_q + model.joints[j].nq])
+            for j in range(1, model.njoints)}
+
+
 @pytest.mark.parametrize(
     "name", [n for n in bi.available_robots() if not catalog.CATALOG[n].shipped and catalog.CATALOG[n].srdf]
 )
@@ -68,18 +74,28 @@ def test_q0_is_the_srdf_reference_pose(name):
     robot = bi.load(name)
     own = _own_model(entry, entry.root)
     reference = _own_reference(own, entry)
-    assert own.nq == robot.model.nq
+    # joints whose whole subtree is massless are locked (bundleimpact.validation); every other joint is kept
+    massless = {own.names[j] for j in range(1, own.njoints)
+                if all(own.inertias[k].mass == 0 and not own.inertias[k].inertia.any() for k in own.subtrees[j])}
+    assert set(robot.joint_names) == set(own.names[1:]) - massless
+    assert own.nv - robot.model.nv == sum(own.joints[own.getJointId(n)].nv for n in massless)
     if entry.reference is None:
-        assert_close(robot.q0, pin.neutral(own), atol=0.0, what=f"{name} q0 (neutral)")
+        assert_close(robot.q0, pin.neutral(robot.model), atol=0.0, what=f"{name} q0 (neutral)")
     else:
         assert entry.reference in reference, f"{name}: SRDF has no pose {entry.reference!r}"
         assert robot.default_pose == entry.reference
-        # the SRDF's poses, put on the manifold (some store unit complex numbers to a few digits)
-        assert_close(robot.q0, pin.normalize(own, reference[entry.reference]), atol=0.0, what=f"{name} q0")
-        assert_close(robot.q0, reference[entry.reference], atol=1e-5, what=f"{name} q0 vs the raw SRDF")
+        # the SRDF's poses, put on the manifold (some store unit complex numbers to a few digits), joint by joint
+        expected = _by_joint(own, pin.normalize(own, reference[entry.reference]))
+        for joint, value in _by_joint(robot.model, robot.q0).items():
+            assert_close(value, expected[joint], atol=0.0, what=f"{name} q0 at {joint}")
+        raw = _by_joint(own, reference[entry.reference])
+        for joint, value in _by_joint(robot.model, robot.q0).items():
+            assert_close(value, raw[joint], atol=1e-5, what=f"{name} q0 vs the raw SRDF at {joint}")
     assert set(robot.reference) == set(reference)
     for key, value in reference.items():
-        assert_close(robot.reference[key], pin.normalize(own, value), atol=0.0, what=f"{name} reference {key}")
+        expected = _by_joint(own, pin.normalize(own, value))
+        for joint, got in _by_joint(robot.model, robot.reference[key]).items():
+            assert_close(got, expected[joint], atol=0.0, what=f"{name} reference {key} at {joint}")
 
 
 def test_named_reference_poses():
@@ -113,7 +129,8 @@ def test_q0_is_read_only(talos):
     ],
 )
 def test_root_options_on_a_path(root, nq, nv, first):
-    robot = bi.load(CART_URDF, root=root)
+    # a planar or free-flyer root repeats the cart's x: M is singular, so only validate=False loads it
+    robot = bi.load(CART_URDF, root=root, validate=root in (None, "fixed"))
     assert robot.root == (root or "fixed")
     assert (robot.model.nq, robot.model.nv) == (nq, nv)
     assert robot.model.joints[1].shortname() == first
@@ -147,12 +164,19 @@ def test_root_override_of_a_named_robot_keeps_its_reference_pose(root):
     assert_close(robot.q0, reference["standing"], atol=0.0)
 
 
-@pytest.mark.parametrize("root", ["floating", "Fixed", "", "freeflyer"])
-def test_bad_root_raises(root):
-    with pytest.raises(bi.InvalidInputError, match="root"):
-        bi.load("pendulum_cart", root=root)
-    with pytest.raises(bi.InvalidInputError):
+@pytest.mark.parametrize("root", ["planar", "free-flyer"])
+def test_redundant_root_is_refused_as_a_singular_mass_matrix(root):
+    """The cart's prismatic x repeats the root's x translation: moving both oppositely moves no mass."""
+    with pytest.raises(bi.InvalidInputError, match=r"mass matrix is singular.* along joint\(s\) .*x"):
         bi.load(CART_URDF, root=root)
+
+
+@pytest.mark.parametrize("root", ["floating", "Fixed", "", "freeflyer", 3, ["fixed"]])
+def test_bad_root_raises(root):
+    for target in ("pendulum_cart", CART_URDF):
+        with pytest.raises(bi.UnknownNameError, match="root") as info:
+            bi.load(target, root=root)
+        assert set(info.value.valid) == {"fixed", "free-flyer", "planar"}
 
 
 # ----------------------------------------------------------------- gravity
@@ -178,7 +202,8 @@ def test_gravity_default_zero_and_vector():
 
 
 @pytest.mark.parametrize(
-    "gravity", [[0.0, -9.81], [0.0, 0.0, np.nan], [0.0, np.inf, 0.0], 9.81, "down", [[0, 0, -9.81]]]
+    "gravity",
+    [[0.0, -9.81], [0.0, 0.0, np.nan], [0.0, np.inf, 0.0], 9.81, "down", [[0, 0, -9.81]], False, math.nan, "0"],
 )
 def test_bad_gravity_raises(gravity):
     with pytest.raises(bi.InvalidInputError):
@@ -406,3 +431,12 @@ def test_numpy_scalar_parameters(param):
     )
     q = _cart_q(0.1, 0.6)
     assert_close(robot.mass_matrix(q), expected.mass_matrix(q), atol=1e-14)
+
+
+def test_source_reloads_the_same_template():
+    """``Robot.source`` holds what `load` needs to rebuild it (integer parameters stay integers)."""
+    robot = bi.load("rimless_wheel", spokes=5, length=0.8)
+    src = robot.source
+    again = bi.load(src["robot"], root=src["root"], gravity=src["gravity"], **src["params"])
+    assert again.frame_names == robot.frame_names and "spoke4" in again.frame_names
+    assert_close(again.mass_matrix(np.array(again.q0)), robot.mass_matrix(np.array(robot.q0)), atol=0.0)

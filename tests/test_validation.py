@@ -1,0 +1,364 @@
+"""The validation layer of `bundleimpact.load`: hostile URDFs, file errors, memory, meshes, SRDF poses, real robots."""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import subprocess
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import bundleimpact as bi
+from bundleimpact import catalog, validation
+
+ROD = 'ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"'
+LIMIT = '<limit lower="-1" upper="1" effort="1" velocity="1"/>'
+
+
+def one_link(mass="1", inertia=ROD, axis="0 1 0", xyz="0 0 -0.5", kind="revolute", extra="", joint_extra=LIMIT):
+    """A pendulum: a world link and one link ``arm`` on joint ``j``, every number replaceable by a hostile one."""
+    return f"""<?xml version="1.0"?>
+<robot name="hostile">
+  <link name="world"/>
+  <link name="arm"><inertial><origin xyz="{xyz}"/><mass value="{mass}"/><inertia {inertia}/></inertial></link>
+  <joint name="j" type="{kind}"><parent link="world"/><child link="arm"/><axis xyz="{axis}"/>{joint_extra}</joint>
+  {extra}
+</robot>
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "robot.urdf") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def refused(path: Path, match: str, **kwargs) -> str:
+    """Load ``path``, expect one InvalidInputError line matching ``match``; return the message."""
+    with pytest.raises(bi.InvalidInputError, match=match) as info:
+        bi.load(path, **kwargs)
+    message = str(info.value)
+    assert "\n" not in message, message
+    return message
+
+
+# ------------------------------------------------------------ hostile physics
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"mass": "-1"}, r"link 'arm': mass must be >= 0"),
+        ({"mass": "nan"}, r"link 'arm': <mass value='nan'> must hold finite numbers"),
+        ({"mass": "inf"}, r"link 'arm': <mass value='inf'> must hold finite"),
+        ({"mass": "abc"}, r"link 'arm': <mass value='abc'> must hold finite"),
+        ({"inertia": ROD.replace('ixx="0.1"', 'ixx="nan"')}, r"link 'arm': <inertia ixx='nan'>"),
+        ({"xyz": "nan 0 0"}, r"link 'arm': <origin xyz='nan 0 0'>"),
+        ({"axis": "nan 0 1"}, r"joint 'j': <axis xyz='nan 0 1'>"),
+        ({"inertia": ROD.replace('ixx="0.1"', 'ixx="-0.1"')}, r"link 'arm': rotational inertia must be positive semi"),
+        ({"inertia": ROD.replace('ixy="0"', 'ixy="0.2"')}, r"link 'arm': rotational inertia must be positive semi"),
+        ({"axis": "0 0 0"}, r"joint 'j': its axis must be a non-zero 3-vector"),
+        ({"kind": "hinge"}, r"joint 'j': unknown joint type 'hinge'"),
+    ],
+    ids=["negative-mass", "nan-mass", "inf-mass", "text-mass", "nan-inertia", "nan-origin", "nan-axis",
+         "negative-moment", "indefinite", "zero-axis", "bad-type"],
+)
+def test_non_physical_links_are_refused(tmp_path, kwargs, match):
+    path = write(tmp_path, one_link(**kwargs))
+    message = refused(path, match)
+    assert message.startswith(f"{path}: ")
+    assert "validate=False" in message or "joint type" in message  # urdfdom refuses unknown types anyway
+
+
+def test_opt_out_loads_the_model_as_pinocchio_reads_it(tmp_path):
+    model = bi.load(write(tmp_path, one_link(mass="-1")), validate=False).model
+    assert model.inertias[1].mass == -1.0
+    with pytest.warns(bi.ModelWarning, match="urdfdom: Inertial: mass \\[nan\\] is not a float"):
+        robot = bi.load(write(tmp_path, one_link(mass="nan")), validate=False)
+    assert robot.model.inertias[1].mass == 0.0  # what urdfdom makes of it
+    assert not robot.validated
+
+
+def test_triangle_inequality_is_reported_and_loaded_as_written(tmp_path):
+    bad = 'ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.5"'
+    with pytest.warns(bi.ModelWarning, match=r"link 'arm'.*violate the triangle inequality"):
+        robot = bi.load(write(tmp_path, one_link(inertia=bad)))
+    assert np.allclose(np.diag(robot.model.inertias[1].inertia), [0.1, 0.1, 0.5], rtol=1e-15, atol=0)
+
+
+@pytest.mark.parametrize(
+    "inertia",
+    [
+        'ixx="0.0833333" ixy="0" ixz="0" iyy="0.0833334" iyz="0" izz="0"',  # a thin rod, printed to 6 digits
+        'ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.2"',  # a thin disc: the equality case
+        'ixx="0.1" ixy="1e-19" ixz="0" iyy="0.1" iyz="0" izz="-1e-12"',  # CAD rounding below zero
+        'ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"',  # a point mass, off the joint axis
+    ],
+    ids=["thin-rod", "thin-disc", "rounding", "point-mass"],
+)
+def test_edge_cases_of_real_bodies_pass_silently(tmp_path, inertia):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        robot = bi.load(write(tmp_path, one_link(inertia=inertia)))
+    assert robot.model.nv == 1
+
+
+def test_massless_leaf_on_a_moving_joint_is_locked(tmp_path):
+    tip = ('<link name="tip"/><joint name="wrist" type="revolute"><parent link="arm"/><child link="tip"/>'
+           f'<origin xyz="0 0 -1"/><axis xyz="0 1 0"/>{LIMIT}</joint>')
+    path = write(tmp_path, one_link(extra=tip))
+    assert pin.buildModelFromUrdf(str(path)).nv == 2  # pinocchio keeps it: M has a zero column
+    with pytest.warns(bi.ModelWarning, match=r"joints wrist move only massless links.*locked"):
+        robot = bi.load(path)
+    assert robot.joint_names == ["j"]
+    assert "tip" in robot.frame_names  # its frame is kept, at the locked configuration
+    M = robot.mass_matrix(np.array(robot.q0))
+    assert M[0, 0] == pytest.approx(0.1 + 1.0 * 0.5**2, rel=1e-14)  # I_yy + m l^2
+
+
+def test_massless_links_on_fixed_joints_need_nothing(tmp_path):
+    sensor = '<link name="imu"/><joint name="mount" type="fixed"><parent link="arm"/><child link="imu"/></joint>'
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        robot = bi.load(write(tmp_path, one_link(extra=sensor)))
+    assert robot.joint_names == ["j"]
+
+
+def test_a_robot_without_mass_or_motion_is_refused(tmp_path):
+    refused(write(tmp_path, one_link(mass="0", inertia=ROD.replace("0.1", "0"))), r"no body has mass")
+    refused(write(tmp_path, one_link(kind="fixed", joint_extra="")), r"nothing can move \(nv = 0.*root='free-flyer'")
+
+
+def test_point_mass_on_its_own_axis_is_a_singular_mass_matrix(tmp_path):
+    path = write(tmp_path, one_link(inertia=ROD.replace("0.1", "0"), xyz="0 0 0"))
+    message = refused(path, r"mass matrix is singular at q0 .* along joint\(s\) j: moving them moves no mass")
+    assert "validate=False" in message
+
+
+def test_robot_from_a_pinocchio_model_is_validated():
+    model = pin.buildModelFromXML(one_link())
+    body = pin.Inertia(2.0, np.zeros(3), np.eye(3))
+    body.mass = -2.0
+    model.inertias[1] = body
+    with pytest.raises(bi.InvalidInputError, match=r"joint 'j': its body mass must be >= 0"):
+        bi.Robot("coded", model, "fixed")
+    body = pin.Inertia(2.0, np.zeros(3), np.eye(3))
+    body.inertia = np.diag([1.0, 1.0, -1.0])  # pinocchio's constructor refuses this, the attribute does not
+    model.inertias[1] = body
+    with pytest.raises(bi.InvalidInputError, match=r"joint 'j'.*positive semi-definite"):
+        bi.Robot("coded", model, "fixed")
+    assert bi.Robot("coded", model, "fixed", validate=False).model.nv == 1
+
+
+# ------------------------------------------------------------------- trees
+def test_loops_and_forests_are_refused_with_the_links_named(tmp_path):
+    back = '<joint name="k" type="fixed"><parent link="arm"/><child link="world"/></joint>'
+    refused(write(tmp_path, one_link(extra=back)), r"joints form a loop through links (world -> arm -> world|arm -> w)")
+    two = ('<link name="arm2"/><joint name="k" type="fixed"><parent link="world"/><child link="arm2"/></joint>'
+           '<joint name="k2" type="fixed"><parent link="arm2"/><child link="arm"/></joint>')
+    refused(write(tmp_path, one_link(extra=two)), r"link 'arm' has two parent joints, 'j' and 'k2'")
+    refused(write(tmp_path, one_link(extra='<link name="lost"/>')), r"2 root links \['world', 'lost'\]")
+    dangling = '<joint name="k" type="fixed"><parent link="arm"/><child link="ghost"/></joint>'
+    refused(write(tmp_path, one_link(extra=dangling)), r"joint 'k': its child link 'ghost' is not a <link>")
+    refused(write(tmp_path, one_link(extra='<link name="arm"/>')), r"link names must be unique.*\['arm'\]")
+
+
+# ------------------------------------------------------------------- files
+def test_missing_file_says_so_and_a_name_lists_the_robots(tmp_path):
+    message = refused(tmp_path / "x.urdf", r"robot file .*x.urdf' does not exist")
+    assert "talos" not in message
+    with pytest.raises(bi.UnknownNameError, match="valid robot names: .*talos"):
+        bi.load("talo")
+    refused(tmp_path, r"is not a file")
+
+
+@pytest.mark.parametrize(
+    "text, match",
+    [
+        ("", r"the file is empty"),
+        ("   \n", r"the file is empty"),
+        ("solid cube\nendsolid cube\n", r"not an XML file"),
+        ('<sdf version="1.6"><model name="m"/></sdf>', r"root element is <sdf>.*SDFormat"),
+        ('<robot name="r"><xacro:macro name="m"/></robot>', r"a xacro file, not URDF: expand it first"),
+        ('<robot name="r" xmlns:xacro="http://www.ros.org/wiki/xacro"><link name="${prefix}base"/></robot>',
+         r"a xacro file"),
+        ('<robot xmlns:xacro="http://wiki.ros.org/xacro"></robot>', r"has no <link>: not a robot description"),
+        ('<robot><link name="a"/></robot>', r"has no name attribute"),
+    ],
+    ids=["empty", "blank", "stl", "sdf", "xacro", "xacro-expr", "macro-file", "no-name"],
+)
+def test_bad_files_get_one_line(tmp_path, text, match):
+    refused(write(tmp_path, text), match)
+
+
+def test_binary_file(tmp_path):
+    path = tmp_path / "mesh.urdf"
+    path.write_bytes(bytes(range(256)))
+    refused(path, r"not a text file")
+
+
+def test_urdfdom_reason_is_folded_into_the_line_and_stderr_stays_clean(tmp_path, capfd):
+    path = write(tmp_path, one_link(joint_extra=""))  # a revolute joint without <limit>: urdfdom refuses it
+    refused(path, r"not a valid URDF: .*does not specify limits")
+    assert "Error" not in capfd.readouterr().err
+    os.write(2, b"fd 2 restored\n")
+    assert "fd 2 restored" in capfd.readouterr().err
+
+
+def test_real_xacro_macro_file_of_example_robot_data():
+    refused(catalog.erd_path("ur_description/urdf/ur3.urdf"), r"ur3.urdf: the <robot> has no <link>")
+
+
+# ------------------------------------------------------------------ memory
+def chain(n: int) -> str:
+    body = ['<robot name="chain"><link name="l0"/>']
+    for i in range(1, n + 1):
+        body.append(f'<link name="l{i}"><inertial><origin xyz="0 0 0.05"/><mass value="1"/>'
+                    f'<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>'
+                    f'<joint name="j{i}" type="revolute"><parent link="l{i - 1}"/><child link="l{i}"/>'
+                    f'<origin xyz="0 0 0.1"/><axis xyz="0 1 0"/>{LIMIT}</joint>')
+    return "".join(body) + "</robot>"
+
+
+def test_a_1500_link_chain_is_refused_before_its_data_is_built(tmp_path):
+    need = validation.MEMORY_SAFETY * validation.data_bytes(1500)
+    free = validation.available_memory()
+    if free is None or free >= need:
+        pytest.skip(f"this machine could hold {need / 1e9:.0f} GB")
+    message = refused(write(tmp_path, chain(1500)), r"too large for this machine: nv = 1500, .* GB .* available")
+    assert f"{validation.data_bytes(1500) / 1e9:.3g} GB" in message
+    model = pin.buildModelFromXML(chain(1500))
+    with pytest.raises(bi.InvalidInputError, match="too large"):
+        validation.check_memory(model, "chain", available=10**9)
+    validation.check_memory(model, "chain", available=10**12)  # the same estimate fits a 1 TB machine
+
+
+_MEASURE = """
+import json, os, sys, pinocchio as pin
+def rss():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+model = pin.buildModelFromXML(sys.stdin.read())
+before = rss()
+data = model.createData()
+print(json.dumps({"nv": model.nv, "bytes": rss() - before}))
+"""
+
+
+@pytest.mark.skipif(not Path("/proc/self/statm").exists(), reason="needs /proc to measure memory")
+def test_memory_estimate_bounds_the_measured_growth():
+    """The estimate is an upper bound of what createData really takes, and not a loose one (fresh process)."""
+    out = subprocess.run([sys.executable, "-c", _MEASURE], input=chain(150), capture_output=True, text=True,
+                         check=True, timeout=120)
+    measured = json.loads(out.stdout)
+    assert measured["nv"] == 150
+    estimate = validation.data_bytes(150)
+    assert measured["bytes"] <= estimate <= 1.5 * measured["bytes"], (measured, estimate)
+
+
+# ------------------------------------------------------------------ meshes
+STL = "solid s\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid\n"
+
+
+def with_mesh(uri: str) -> str:
+    visual = f'<visual><geometry><mesh filename="{uri}"/></geometry></visual>'
+    return one_link().replace("</inertial></link>", f"</inertial>{visual}</link>")
+
+
+def test_example_robot_data_file_by_path_finds_its_meshes():
+    path = catalog.erd_path("solo_description/robots/solo12.urdf")
+    robot = bi.load(path)
+    meshes = [g.meshPath for g in robot.visual_model.geometryObjects]
+    assert meshes and all(os.path.isfile(m) for m in meshes)
+
+
+def test_missing_package_names_the_package_and_the_fix(tmp_path, monkeypatch):
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    path = write(tmp_path, with_mesh("package://my_meshes/arm.stl"))
+    robot = bi.load(path)
+    with pytest.raises(bi.InvalidInputError, match=r"no package directory holds my_meshes/.*package_dirs=") as info:
+        _ = robot.visual_model
+    assert "\n" not in str(info.value)
+    share = tmp_path / "share"
+    (share / "my_meshes").mkdir(parents=True)
+    (share / "my_meshes" / "arm.stl").write_text(STL)
+    assert bi.load(path, package_dirs=[share]).visual_model.ngeoms == 1
+    assert bi.load(path, package_dirs=str(share)).visual_model.ngeoms == 1
+    monkeypatch.setenv("ROS_PACKAGE_PATH", str(share))
+    assert bi.load(path).visual_model.ngeoms == 1
+    with pytest.raises(bi.InvalidInputError, match="package_dirs: .* is not an existing folder"):
+        bi.load(path, package_dirs=[tmp_path / "nowhere"])
+
+
+def test_missing_absolute_mesh_file(tmp_path):
+    robot = bi.load(write(tmp_path, with_mesh(f"file://{tmp_path}/gone.stl")))
+    with pytest.raises(bi.InvalidInputError, match=r"mesh file .*gone.stl' not found"):
+        _ = robot.visual_model
+
+
+# --------------------------------------------------------------- SRDF poses
+SRDF = """<?xml version="1.0"?>
+<robot name="{name}"><group_state name="{pose}" group="all">{joints}</group_state></robot>
+"""
+
+
+def test_missing_reference_pose_is_reported(tmp_path):
+    anymal = bi.load("anymal", root="fixed")
+    joints = "".join(f'<joint name="{n}" value="0.3"/>' for n in anymal.joint_names)
+    srdf = write(tmp_path, SRDF.format(name="anymal", pose="crouch", joints=joints), "anymal.srdf")
+    with pytest.warns(bi.ModelWarning, match=r"anymal.srdf' has no reference pose 'standing'.*neutral"):
+        robot = bi.load("anymal", root="fixed", srdf=srdf)
+    assert robot.default_pose is None
+    assert np.array_equal(robot.q0, pin.neutral(robot.model))
+    crouch = bi.load("anymal", root="fixed", srdf=srdf, pose="crouch")
+    assert np.allclose(crouch.q0, 0.3, rtol=0, atol=1e-15)
+    with pytest.raises(bi.UnknownNameError, match=r"reference pose of anymal.srdf 'standing'.*crouch"):
+        bi.load("anymal", root="fixed", srdf=srdf, pose="standing")
+    with pytest.raises(bi.UnknownNameError, match=r"'kneel'.*half_sitting"):
+        bi.load("talos", pose="kneel")
+    with pytest.raises(bi.InvalidInputError, match="needs an SRDF"):
+        bi.load(catalog.robots_dir() / "pendulum_cart.urdf", pose="up")
+
+
+# ------------------------------------------------------------- real robots
+ERD = catalog.erd_share() / "example-robot-data" / "robots"
+REFUSED = {  # example-robot-data files that break a rule (fixed root), with the reason
+    "ur_description/urdf/ur3.urdf": r"has no <link>",  # a xacro macro file
+    "hector_description/robots/quadrotor_base.urdf": r"nothing can move",  # floating robots: root="free-flyer"
+    "iris_description/robots/iris_simple.urdf": r"nothing can move",
+    "icub_description/robots/icub.urdf": r"mass matrix is singular .* neck_yaw",  # the head: a point mass on its axis
+    "romeo_description/urdf/romeo_laas_small.urdf": r"link 'body': rotational inertia must be positive semi",
+}
+FILES = sorted(os.path.relpath(f, ERD) for f in glob.glob(str(ERD / "**" / "*.urdf"), recursive=True))
+
+
+def test_the_corpus_is_example_robot_datas():
+    assert len(FILES) >= 60 and set(REFUSED) <= set(FILES)
+
+
+@pytest.mark.parametrize("relative", FILES)
+def test_every_example_robot_data_file_loads_or_is_refused_for_its_reason(relative):
+    path = ERD / relative
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bi.ModelWarning)  # quirks loaded as written are fine here
+        if relative in REFUSED:
+            refused(path, REFUSED[relative])
+            return
+        robot = bi.load(path)
+    assert robot.model.nv >= 1
+    assert np.isfinite(robot.mass_matrix(np.array(robot.q0))).all()
+
+
+@pytest.mark.parametrize("name", bi.available_robots())
+def test_catalog_robots_load_validated(name):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        robot = bi.load(name)
+    assert robot.validated
+    quirks = [str(w.message) for w in caught if issubclass(w.category, bi.ModelWarning)]
+    # only these catalog robots ship quirks: anymal_c's cameras and hatch (triangle inequality), romeo's fingers
+    assert bool(quirks) == (name in ("anymal_c", "romeo")), quirks
