@@ -33,6 +33,15 @@ class Robot:
         root: "fixed", "free-flyer" or "planar".
         reference: Named reference configurations (from the SRDF), each (nq,).
         q0: The default configuration: the catalog's reference pose, else neutral.
+        validated: Whether the model passed `bundleimpact.validation` (False with ``validate=False``).
+        locked_joints: Joints of the URDF that `load` locked at q0 because they move only massless links.
+
+    Args (constructor, beyond the attributes):
+        validate: Check the model (`bundleimpact.validation.check_model`) and that M(q0) is positive definite.
+
+    Raises (constructor):
+        InvalidInputError: a bad root joint, joints not depth first, a model that breaks a rule, too large.
+        UnknownNameError: ``default_pose`` is not in ``reference``.
     """
 
     def __init__(
@@ -83,6 +92,7 @@ class Robot:
         if validate:
             validation.check_mass_matrix(model, self.data, self.q0, name)
         self.validated = validate
+        self.locked_joints: tuple[str, ...] = ()  # set by `load` (massless subtrees)
         self._visual_model: pin.GeometryModel | None = None
         self.source: dict | None = None  # how `load` built it (robot, root, gravity, params), for saved results
 
@@ -402,7 +412,7 @@ def _from_urdf(
         full = model
         model = validation.lock_massless(full, locked, reference[pose] if pose else pin.neutral(full), source)
         reference = {k: _restrict(full, model, q) for k, q in reference.items()}
-    return Robot(
+    robot = Robot(
         name,
         model,
         root,
@@ -413,6 +423,8 @@ def _from_urdf(
         default_pose=pose,
         validate=validate,
     )
+    robot.locked_joints = tuple(full.names[j] for j in locked) if locked else ()
+    return robot
 
 
 def _restrict(full: pin.Model, reduced: pin.Model, q: np.ndarray) -> np.ndarray:

@@ -288,21 +288,22 @@ def check_model(model: pin.Model, source: str) -> None:
         raise InvalidInputError(
             f"{source}: nothing can move (nv = 0: every joint is fixed); a floating robot needs root='free-flyer'"
         )
-    scale = max((float(np.linalg.eigvalsh(I.inertia)[-1]) for I in model.inertias if np.isfinite(I.inertia).all()),
-                default=0.0)
-    for j in range(1, model.njoints):
-        I, where = model.inertias[j], f"{source}: joint {model.names[j]!r}"
-        values = np.r_[I.mass, I.lever, I.inertia.ravel(), model.jointPlacements[j].homogeneous.ravel()]
-        if not np.isfinite(values).all():
+    bodies = np.array([[I.mass, *I.lever, *I.inertia.ravel()] for I in model.inertias[1:]])
+    places = np.array([M.homogeneous.ravel() for M in model.jointPlacements[1:]])
+    bad = ~(np.isfinite(bodies).all(axis=1) & np.isfinite(places).all(axis=1))
+    moments = np.linalg.eigvalsh(np.where(bad[:, None], 0.0, bodies[:, 4:]).reshape(-1, 3, 3))
+    tol = INERTIA_TOL * max(float(moments[:, 2].max()), 0.0)
+    broken = bad | (bodies[:, 0] < 0) | (moments[:, 0] < -tol)
+    for k in np.flatnonzero(broken)[:1].tolist():
+        where = f"{source}: joint {model.names[k + 1]!r}"
+        if bad[k]:
             raise InvalidInputError(f"{where}: its body inertia or placement has non-finite entries; {_OPT_OUT}")
-        if I.mass < 0:
-            raise InvalidInputError(f"{where}: its body mass must be >= 0 [kg], got {I.mass:g}; {_OPT_OUT}")
-        low = float(np.linalg.eigvalsh(I.inertia)[0])
-        if low < -INERTIA_TOL * scale:
-            raise InvalidInputError(
-                f"{where}: its body's rotational inertia must be positive semi-definite (smallest principal moment "
-                f"{low:.4g} kg m^2); {_OPT_OUT}"
-            )
+        if bodies[k, 0] < 0:
+            raise InvalidInputError(f"{where}: its body mass must be >= 0 [kg], got {bodies[k, 0]:g}; {_OPT_OUT}")
+        raise InvalidInputError(
+            f"{where}: its body's rotational inertia must be positive semi-definite (smallest principal moment "
+            f"{moments[k, 0]:.4g} kg m^2); {_OPT_OUT}"
+        )
 
 
 def massless_joints(model: pin.Model) -> list[int]:
@@ -343,8 +344,10 @@ def lock_massless(model: pin.Model, locked: list[int], q: np.ndarray, source: st
     names = [model.names[j] for j in locked]
     if sum(model.joints[j].nv for j in locked) == model.nv:
         raise InvalidInputError(f"{source}: no body has mass: nothing to simulate; {_OPT_OUT}")
+    shown = ", ".join(names) if len(names) <= 6 else f"{', '.join(names[:4])}, ... {names[-1]} ({len(names)} joints)"
     warnings.warn(
-        f"{source}: joints {', '.join(names)} move only massless links (M would be singular): locked at q0",
+        f"{source}: joints {shown} move only massless links (M would be singular): locked at q0 "
+        "(Robot.locked_joints lists them)",
         ModelWarning,
         stacklevel=4,
     )

@@ -125,9 +125,8 @@ def test_help_reads_well(capsys):
     assert "JOINT>=VALUE" in text and "--slope" in text and "--zero-gravity" in text
 
 
-def test_analyse_reports_guards_it_cannot_classify(capsys):
-    """romeo's massless finger links make M singular: the guards say so, the run still succeeds."""
+def test_analyse_romeo_whose_massless_fingers_load_locked(capsys):
+    """romeo's massless finger joints made M singular; load now locks them (bundleimpact.validation)."""
     assert main(["analyse", "romeo", "--joints", "1", "--frames", "1", "--samples", "2"]) == 0
     out = capsys.readouterr().out
-    assert "symmetries dim 3: x, y, yaw" in out and "massless joints (left out)" in out
-    assert "not classified: romeo's mass matrix is singular" in out
+    assert "symmetries dim 3: x, y, yaw" in out and "not classified" not in out

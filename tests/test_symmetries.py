@@ -49,7 +49,7 @@ def test_legged_robots_are_se2(name):
 
 
 def test_massless_joints_are_left_out():
-    romeo = bi.load("romeo")
+    romeo = bi.load("romeo", validate=False)  # validation would lock the massless fingers
     alg = bi.find_symmetries(romeo)
     assert alg.names == ("x", "y", "yaw")
     assert "LHand" in alg.massless

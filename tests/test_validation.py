@@ -114,7 +114,7 @@ def test_massless_leaf_on_a_moving_joint_is_locked(tmp_path):
     assert pin.buildModelFromUrdf(str(path)).nv == 2  # pinocchio keeps it: M has a zero column
     with pytest.warns(bi.ModelWarning, match=r"joints wrist move only massless links.*locked"):
         robot = bi.load(path)
-    assert robot.joint_names == ["j"]
+    assert robot.joint_names == ["j"] and robot.locked_joints == ("wrist",)
     assert "tip" in robot.frame_names  # its frame is kept, at the locked configuration
     M = robot.mass_matrix(np.array(robot.q0))
     assert M[0, 0] == pytest.approx(0.1 + 1.0 * 0.5**2, rel=1e-14)  # I_yy + m l^2
