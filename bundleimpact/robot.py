@@ -272,31 +272,43 @@ def load(
     entry = catalog.CATALOG.get(key) if isinstance(name_or_path, str) else None
     srdf_path = _file(srdf, "srdf") if srdf is not None else None
     dirs = _package_dirs(package_dirs)
-    options = dict(pose=pose, explicit_pose=pose is not None, gravity=g, validate=validate)
+    urdf_path: Path | None = None
+    default_pose = pose
     if entry is None:
         path = _file(key, "robot")
         if params:
             raise InvalidInputError(f"parameters {sorted(params)} apply to shipped robots only")
-        urdf_path = path.resolve()
+        name, source, urdf_path = path.stem, key, path.resolve()
         text = _read(urdf_path, key)
-        robot = _from_urdf(path.stem, root or "fixed", text, source=key, urdf_path=urdf_path, srdf_path=srdf_path,
-                           package_dirs=catalog.package_dirs(urdf_path, text, dirs), **options)
+        dirs = catalog.package_dirs(urdf_path, text, dirs)
     elif entry.shipped:
+        name = source = entry.name
         shipped = catalog.robots_dir() / f"{entry.urdf}.urdf"
         text = models.urdf_text(entry.urdf, **params) if params else shipped.read_text()
-        robot = _from_urdf(entry.name, root or entry.root, text, source=entry.name, srdf_path=srdf_path,
-                           package_dirs=dirs, **options)
     else:
         if params:
             raise InvalidInputError(f"parameters {sorted(params)} apply to shipped robots only")
+        name = source = entry.name
         urdf_path = catalog.erd_path(entry.urdf)
+        text = _read(urdf_path, entry.name)
+        dirs = dirs + (str(catalog.erd_share()),)
         if srdf_path is None and entry.srdf:
             srdf_path = catalog.erd_path(entry.srdf)
         if pose is None:
-            options["pose"] = entry.reference
-        robot = _from_urdf(entry.name, root or entry.root, _read(urdf_path, entry.name), source=entry.name,
-                           urdf_path=urdf_path, srdf_path=srdf_path, package_dirs=dirs + (str(catalog.erd_share()),),
-                           **options)
+            default_pose = entry.reference
+    robot = _from_urdf(
+        name,
+        root or (entry.root if entry is not None else "fixed"),
+        text,
+        source=source,
+        gravity=g,
+        validate=validate,
+        urdf_path=urdf_path,
+        srdf_path=srdf_path,
+        package_dirs=dirs,
+        pose=default_pose,
+        explicit_pose=pose is not None,
+    )
     robot.source = {
         "robot": key if entry is not None else str(Path(key).expanduser().resolve()),
         "root": robot.root,

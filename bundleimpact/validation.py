@@ -175,11 +175,11 @@ def check_urdf(root: ET.Element, source: str) -> None:
             _check_numbers(el, f"{source}: {kind} {el.get('name')!r}")
     for joint in joints:
         where = f"{source}: joint {joint.get('name')!r}"
-        kind = joint.get("type")
-        if kind not in _JOINT_TYPES:
-            raise InvalidInputError(f"{where}: unknown joint type {kind!r}; URDF types: {', '.join(_JOINT_TYPES)}")
+        jtype = joint.get("type")
+        if jtype not in _JOINT_TYPES:
+            raise InvalidInputError(f"{where}: unknown joint type {jtype!r}; URDF types: {', '.join(_JOINT_TYPES)}")
         axis = joint.find("axis")
-        if kind not in ("fixed", "floating") and axis is not None:
+        if jtype not in ("fixed", "floating") and axis is not None:
             xyz = [float(x) for x in axis.get("xyz", "1 0 0").split()]
             if len(xyz) != 3 or not any(xyz):
                 got = axis.get("xyz")
@@ -188,16 +188,16 @@ def check_urdf(root: ET.Element, source: str) -> None:
 
 
 def _check_tree(links: list[ET.Element], joints: list[ET.Element], source: str) -> None:
-    names = [link.get("name") for link in links]
-    for kind, seen in (("link", names), ("joint", [j.get("name") for j in joints])):
-        dup = sorted({n for n in seen if seen.count(n) > 1} | ({None} & set(seen)), key=str)
+    names = [link.get("name", "") for link in links]
+    for kind, seen in (("link", names), ("joint", [j.get("name", "") for j in joints])):
+        dup = sorted({n for n in seen if seen.count(n) > 1 or not n})
         if dup:
             raise InvalidInputError(f"{source}: {kind} names must be unique and present, repeated or missing: {dup}")
     parent_of: dict[str, tuple[str, str]] = {}
     known = set(names)
     for joint in joints:
         name = joint.get("name")
-        ends = [(e.get("link") if e is not None else None) for e in (joint.find("parent"), joint.find("child"))]
+        ends = [e.get("link", "") if e is not None else "" for e in (joint.find("parent"), joint.find("child"))]
         for end, link in zip(("parent", "child"), ends, strict=True):
             if link not in known:
                 raise InvalidInputError(f"{source}: joint {name!r}: its {end} link {link!r} is not a <link> here")
@@ -207,7 +207,7 @@ def _check_tree(links: list[ET.Element], joints: list[ET.Element], source: str) 
                 f"{source}: link {child!r} has two parent joints, {parent_of[child][1]!r} and {name!r}: "
                 "a URDF is a tree (closed chains are not supported)"
             )
-        parent_of[child] = (parent, name)
+        parent_of[child] = (parent, str(name))
     roots = [n for n in names if n not in parent_of]
     if len(roots) > 1:
         raise InvalidInputError(f"{source}: {len(roots)} root links {roots[:5]}: a URDF is one tree with one root link")
