@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib.metadata
 import os
 import re
+import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import lru_cache
@@ -133,7 +134,8 @@ def package_dirs(urdf_path: Path | None, text: str, given: Iterable[str] = ()) -
     package NAME the URDF names, the nearest ancestor of the URDF's folder that is
     called NAME (its parent is returned) or holds a folder NAME. So a file of
     example-robot-data, or of a ROS package laid out as ``NAME/urdf/robot.urdf``,
-    finds its meshes without help.
+    finds its meshes without help. The URDF's own folder comes last (pinocchio
+    resolves relative mesh paths in the package directories).
     """
     dirs = [str(d) for d in given]
     dirs += [d for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
@@ -146,13 +148,18 @@ def package_dirs(urdf_path: Path | None, text: str, given: Iterable[str] = ()) -
                 if (folder / name).is_dir():
                     dirs.append(str(folder))
                     break
+        dirs.append(str(urdf_path.resolve().parent))  # pinocchio resolves relative mesh paths in package dirs
     return tuple(dict.fromkeys(dirs))
 
 
 def missing_mesh(urdf_path: Path | None, text: str, dirs: Iterable[str]) -> str | None:
     """Why the first visual mesh of the URDF cannot be found in ``dirs``, or None when all can."""
     folders = [Path(d) for d in dirs]
-    for uri in dict.fromkeys(re.findall(r"<mesh[^>]*filename\s*=\s*[\"']([^\"']+)[\"']", text)):
+    try:
+        meshes = ET.fromstring(text).findall("link/visual/geometry/mesh")
+    except ET.ParseError:
+        return None  # `load` parsed it already; pinocchio will say what is wrong
+    for uri in dict.fromkeys(m.get("filename", "") for m in meshes):
         if uri.startswith("package://"):
             package, _, rest = uri[len("package://"):].partition("/")
             if not any((d / package / rest).is_file() for d in folders):
@@ -161,10 +168,10 @@ def missing_mesh(urdf_path: Path | None, text: str, dirs: Iterable[str]) -> str 
                     f"{', '.join(map(str, folders)) or 'none'}); pass load(..., package_dirs=[<the folder that "
                     f"contains {package}/>]) or add that folder to ROS_PACKAGE_PATH"
                 )
-        else:
+        elif uri.startswith("file://") or Path(uri).is_absolute():
             path = Path(uri[len("file://"):] if uri.startswith("file://") else uri)
-            if not path.is_absolute() and urdf_path is not None:
-                path = urdf_path.parent / path
             if not path.is_file():
-                return f"mesh file {uri!r} not found (looked for {path})"
+                return f"mesh file {uri!r} not found"
+        elif not any((d / uri).is_file() for d in folders):
+            return f"mesh {uri!r} not found in the package directories ({', '.join(map(str, folders)) or 'none'})"
     return None

@@ -39,7 +39,17 @@ the body is not realisable; real CAD exports do this):
 - principal moments a <= b <= c violating the triangle inequality a + b >= c by more
   than ``INERTIA_TOL`` times the robot's largest principal moment (so thin rods, the
   equality case, and rounding pass);
-- a massless link with a rotational inertia above that size.
+- a massless link with a rotational inertia above that size;
+- a catalog robot whose SRDF lacks its reference pose (q0 is then the neutral
+  configuration; a pose asked for with ``load(..., pose=...)`` must exist);
+- what urdfdom printed while still building a model (with ``validate=False``).
+
+Of example-robot-data's 69 URDF files (fixed root), 64 load, 7 of them with a
+warning (triangle inequality: alex, allegro, anymal_c, pr2, romeo_small; romeo's 24
+finger joints locked); 5 are refused: ``ur3.urdf`` (a xacro macro file),
+``quadrotor_base`` and ``iris_simple`` (nothing moves without ``root="free-flyer"``),
+``icub.urdf`` (its head is a point mass on the neck_yaw axis) and
+``romeo_laas_small`` (a negative principal moment of -0.021 kg m^2).
 
 **Repaired** with a `ModelWarning`: a moving joint whose whole subtree is massless
 (no mass, no rotational inertia: e.g. the unmodelled fingers of romeo) makes M
@@ -55,6 +65,7 @@ import os
 import re
 import sys
 import tempfile
+import threading
 import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
@@ -83,6 +94,7 @@ _NUMBERS = {  # element tag: its attributes that hold numbers (vectors are white
     "mesh": ("scale",),
 }
 _XACRO = re.compile(r"\$\{|\$\(")
+_FD2 = threading.RLock()
 
 
 # ------------------------------------------------------------------ files
@@ -130,21 +142,22 @@ def captured_stderr() -> Iterator[list[str]]:
     Yields a list that holds the captured text (one string) once the block ends.
     """
     out: list[str] = []
-    try:
-        sys.stderr.flush()
-        saved = os.dup(2)
-    except (OSError, ValueError, AttributeError):  # no fd 2 (a daemon): nothing to capture
-        yield out
-        return
-    with tempfile.TemporaryFile() as tmp:
-        os.dup2(tmp.fileno(), 2)
+    with _FD2:  # fd 2 belongs to the process: one capture at a time (nested ones in a thread are fine)
         try:
+            sys.stderr.flush()
+            saved = os.dup(2)
+        except (OSError, ValueError, AttributeError):  # no fd 2 (a daemon): nothing to capture
             yield out
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            tmp.seek(0)
-            out.append(tmp.read().decode(errors="replace"))
+            return
+        with tempfile.TemporaryFile() as tmp:
+            os.dup2(tmp.fileno(), 2)
+            try:
+                yield out
+            finally:
+                os.dup2(saved, 2)
+                os.close(saved)
+                tmp.seek(0)
+                out.append(tmp.read().decode(errors="replace"))
 
 
 def urdfdom_reason(captured: str) -> str:

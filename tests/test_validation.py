@@ -294,6 +294,14 @@ def test_missing_package_names_the_package_and_the_fix(tmp_path, monkeypatch):
         bi.load(path, package_dirs=[tmp_path / "nowhere"])
 
 
+def test_missing_collision_meshes_do_not_stop_the_visual_model(tmp_path):
+    (tmp_path / "arm.stl").write_text(STL)
+    text = with_mesh("arm.stl").replace(
+        "</link>", '<collision><geometry><mesh filename="package://gone/arm.stl"/></geometry></collision></link>', 1
+    )
+    assert bi.load(write(tmp_path, text)).visual_model.ngeoms == 1
+
+
 def test_missing_absolute_mesh_file(tmp_path):
     robot = bi.load(write(tmp_path, with_mesh(f"file://{tmp_path}/gone.stl")))
     with pytest.raises(bi.InvalidInputError, match=r"mesh file .*gone.stl' not found"):
