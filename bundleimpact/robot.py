@@ -94,7 +94,7 @@ class Robot:
         self.validated = validate
         self.locked_joints: tuple[str, ...] = ()  # set by `load` (massless subtrees)
         self._visual_model: pin.GeometryModel | None = None
-        self.source: dict | None = None  # how `load` built it (robot, root, gravity, params), for saved results
+        self.source: dict | None = None  # how `load` built it (its arguments), for saved results
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, root={self.root!r}, nq={self.model.nq}, nv={self.model.nv})"
@@ -314,6 +314,9 @@ def load(
         "root": robot.root,
         "gravity": robot.model.gravity.linear.tolist(),
         "params": {k: int(v) if isinstance(v, numbers.Integral) else float(v) for k, v in params.items()},
+        "validate": validate,
+        "pose": pose,
+        "srdf": None if srdf is None else str(Path(os.fspath(srdf)).expanduser().resolve()),
     }
     return robot
 
@@ -321,7 +324,7 @@ def load(
 def _gravity(gravity: Any) -> np.ndarray | None:
     if gravity is None:
         return None
-    if np.ndim(gravity) == 0 and not isinstance(gravity, str):
+    if isinstance(gravity, numbers.Number | np.generic) or (isinstance(gravity, np.ndarray) and gravity.ndim == 0):
         if inputs.real(gravity, "gravity") != 0:
             raise InvalidInputError(f"gravity must be a (3,) vector in m/s^2 or 0, got {gravity!r}")
         return np.zeros(3)

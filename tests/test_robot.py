@@ -203,7 +203,8 @@ def test_gravity_default_zero_and_vector():
 
 @pytest.mark.parametrize(
     "gravity",
-    [[0.0, -9.81], [0.0, 0.0, np.nan], [0.0, np.inf, 0.0], 9.81, "down", [[0, 0, -9.81]], False, math.nan, "0"],
+    [[0.0, -9.81], [0.0, 0.0, np.nan], [0.0, np.inf, 0.0], 9.81, "down", [[0, 0, -9.81]], False, math.nan, "0",
+     [[0.0], [0.0, 1.0]], {"z": -9.81}],
 )
 def test_bad_gravity_raises(gravity):
     with pytest.raises(bi.InvalidInputError):
@@ -437,6 +438,7 @@ def test_source_reloads_the_same_template():
     """``Robot.source`` holds what `load` needs to rebuild it (integer parameters stay integers)."""
     robot = bi.load("rimless_wheel", spokes=5, length=0.8)
     src = robot.source
-    again = bi.load(src["robot"], root=src["root"], gravity=src["gravity"], **src["params"])
+    again = bi.load(src["robot"], root=src["root"], gravity=src["gravity"], validate=src["validate"],
+                    pose=src["pose"], srdf=src["srdf"], **src["params"])
     assert again.frame_names == robot.frame_names and "spoke4" in again.frame_names
     assert_close(again.mass_matrix(np.array(again.q0)), robot.mass_matrix(np.array(robot.q0)), atol=0.0)
