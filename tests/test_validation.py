@@ -370,3 +370,35 @@ def test_catalog_robots_load_validated(name):
     quirks = [str(w.message) for w in caught if issubclass(w.category, bi.ModelWarning)]
     # only these catalog robots ship quirks: anymal_c's cameras and hatch (triangle inequality), romeo's fingers
     assert bool(quirks) == (name in ("anymal_c", "romeo")), quirks
+
+
+def _rotated(moments, rng) -> str:
+    """URDF inertia attributes of principal ``moments`` turned by a random rotation (R diag(m) R^T)."""
+    R = pin.exp3(rng.standard_normal(3))
+    I = R @ np.diag(moments) @ R.T
+    keys = {"ixx": (0, 0), "ixy": (0, 1), "ixz": (0, 2), "iyy": (1, 1), "iyz": (1, 2), "izz": (2, 2)}
+    return " ".join(f'{k}="{float(I[i, j])!r}"' for k, (i, j) in keys.items())
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_verdicts_follow_the_principal_moments_of_rotated_tensors(tmp_path, seed):
+    """Whatever the orientation, the verdict is that of the principal moments the tensor was built from."""
+    rng = np.random.default_rng(seed)
+    a, b = rng.uniform(0.1, 1.0, 2)
+    cases = {
+        "physical": sorted([a, b, rng.uniform(abs(a - b), a + b)]),  # a triangle: loads silently
+        "impossible": [a, b, (a + b) * rng.uniform(1.2, 2.0)],  # no rigid body: a warning
+        "negative": [-rng.uniform(0.05, 0.5) * a, a, b],  # indefinite: refused
+    }
+    for kind, moments in cases.items():
+        path = write(tmp_path, one_link(inertia=_rotated(moments, rng)), f"{kind}.urdf")
+        if kind == "negative":
+            refused(path, r"link 'arm': rotational inertia must be positive semi-definite")
+            continue
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            robot = bi.load(path)
+        found = [str(w.message) for w in caught if issubclass(w.category, bi.ModelWarning)]
+        assert bool(found) == (kind == "impossible"), (kind, moments, found)
+        got = np.linalg.eigvalsh(robot.model.inertias[1].inertia)
+        assert np.allclose(got, sorted(moments), rtol=0, atol=1e-14)
