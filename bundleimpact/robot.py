@@ -6,6 +6,7 @@ import math
 import numbers
 import os
 import warnings
+import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -411,7 +412,14 @@ def _from_urdf(
                 if "rotor_params" in srdf_path.read_text():
                     pin.loadRotorParameters(model, str(srdf_path), False)
             except (ValueError, RuntimeError, OSError) as exc:
-                raise InvalidInputError(f"SRDF {str(srdf_path)!r} cannot be read: {exc}") from None
+                problem: Exception | None = exc
+            else:
+                problem = None
+        if problem is not None:
+            raise InvalidInputError(f"SRDF {str(srdf_path)!r} cannot be read: {problem}")
+        if err and err[0].strip():
+            warnings.warn(f"SRDF {str(srdf_path)!r}: {' '.join(err[0].split())}", ModelWarning, stacklevel=3)
+        _check_srdf_joints(srdf_path, model)
         reference = {e.key(): pin.normalize(model, np.array(e.data())) for e in model.referenceConfigurations}
     elif explicit_pose:
         raise InvalidInputError(f"pose={pose!r} needs an SRDF with reference poses: load(..., srdf=<file>)")
@@ -440,6 +448,26 @@ def _from_urdf(
     )
     robot.locked_joints = tuple(full.names[j] for j in locked) if locked else ()
     return robot
+
+
+def _check_srdf_joints(srdf_path: Path, model: pin.Model) -> None:
+    """Warn about reference poses that set none of the model's joints (an SRDF of another robot: pinocchio
+    silently makes them the neutral configuration). Poses that skip some joints (grippers) or name extra
+    ones (SRDFs shared by robot variants) are common and fine."""
+    try:
+        states = ET.parse(srdf_path).getroot().findall("group_state")
+    except (ET.ParseError, OSError):
+        return
+    known = set(model.names)
+    for state in states:
+        named = [j.get("name", "") for j in state.findall("joint")]
+        if named and not known.intersection(named):
+            warnings.warn(
+                f"SRDF {str(srdf_path)!r}: reference pose {state.get('name')!r} sets none of the model's joints "
+                f"(it names {', '.join(named[:3])}{', ...' if len(named) > 3 else ''}): it is neutral",
+                ModelWarning,
+                stacklevel=4,
+            )
 
 
 def _restrict(full: pin.Model, reduced: pin.Model, q: np.ndarray) -> np.ndarray:

@@ -328,6 +328,10 @@ def test_missing_reference_pose_is_reported(tmp_path):
         bi.load("anymal", root="fixed", srdf=srdf, pose="standing")
     with pytest.raises(bi.UnknownNameError, match=r"'kneel'.*half_sitting"):
         bi.load("talos", pose="kneel")
+    other = write(tmp_path, SRDF.format(name="talos", pose="up", joints='<joint name="torso_1_joint" value="1"/>'),
+                  "other.srdf")
+    with pytest.warns(bi.ModelWarning, match=r"reference pose 'up' sets none of the model's joints"):
+        bi.load("anymal", root="fixed", srdf=other, pose="up")
     with pytest.raises(bi.InvalidInputError, match="needs an SRDF"):
         bi.load(catalog.robots_dir() / "pendulum_cart.urdf", pose="up")
 
