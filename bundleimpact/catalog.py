@@ -1,4 +1,4 @@
-"""The robots bundleimpact loads by name: example-robot-data's and the ones in robots/."""
+"""The robots bundleimpact loads by name (example-robot-data's and robots/), and finding robot files and meshes."""
 
 from __future__ import annotations
 
@@ -10,6 +10,9 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
+
+from bundleimpact.errors import InvalidInputError, UnknownNameError
 
 ROOTS = ("fixed", "free-flyer", "planar")
 
@@ -175,3 +178,60 @@ def missing_mesh(urdf_path: Path | None, text: str, dirs: Iterable[str]) -> str 
         elif not any((d / uri).is_file() for d in folders):
             return f"mesh {uri!r} not found in the package directories ({', '.join(map(str, folders)) or 'none'})"
     return None
+
+
+def find_file(name: Any, what: str) -> Path:
+    """``name`` as an existing file (``what``: "robot", "srdf").
+
+    Raises:
+        InvalidInputError: not a path, a directory, or a file that does not exist.
+        UnknownNameError: for ``what="robot"``, a plain name that is no catalog name (the names are listed).
+    """
+    if not isinstance(name, str | os.PathLike):
+        raise InvalidInputError(f"{what} must be a file path, got {name!r}")
+    text = os.fspath(name)
+    path = Path(text).expanduser()
+    if path.is_file():
+        return path
+    if path.exists():
+        raise InvalidInputError(f"{what} {text!r} is not a file (a directory?)")
+    looks_like_path = what != "robot" or os.sep in text or "/" in text or path.suffix != "" or text.startswith("~")
+    if not looks_like_path:
+        raise UnknownNameError("robot", text, sorted(CATALOG) + ["<path to a .urdf file>"])
+    raise InvalidInputError(f"{what} file {text!r} does not exist")
+
+
+def read_text(path: Path | None, source: str) -> str:
+    """The UTF-8 text of ``path``.
+
+    Raises:
+        InvalidInputError: not text, or unreadable (``source`` names it).
+    """
+    try:
+        return Path(str(path)).read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InvalidInputError(f"{source}: not a text file (not UTF-8): a URDF is XML text") from None
+    except OSError as exc:
+        raise InvalidInputError(f"{source}: cannot be read ({exc.strerror or exc})") from None
+
+
+def check_package_dirs(dirs: Any) -> tuple[str, ...]:
+    """``dirs`` (one folder or several) as absolute folder names.
+
+    Raises:
+        InvalidInputError: not folders, or a folder that does not exist.
+    """
+    if dirs is None:
+        return ()
+    if isinstance(dirs, str | os.PathLike):
+        dirs = [dirs]
+    try:
+        items = list(dirs)
+    except TypeError:
+        raise InvalidInputError(f"package_dirs must be a folder or a list of folders, got {dirs!r}") from None
+    out = []
+    for d in items:
+        if not isinstance(d, str | os.PathLike) or not Path(d).expanduser().is_dir():
+            raise InvalidInputError(f"package_dirs: {d!r} is not an existing folder")
+        out.append(str(Path(d).expanduser().resolve()))
+    return tuple(out)

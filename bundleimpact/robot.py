@@ -6,7 +6,6 @@ import math
 import numbers
 import os
 import warnings
-import xml.etree.ElementTree as ET
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
@@ -185,7 +184,7 @@ class Robot:
                 self._visual_model = pin.GeometryModel()
                 return self._visual_model
             source = str(self.urdf_path or self.name)
-            text = self._urdf_text if self._urdf_text is not None else _read(self.urdf_path, source)
+            text = self._urdf_text if self._urdf_text is not None else catalog.read_text(self.urdf_path, source)
             problem = catalog.missing_mesh(self.urdf_path, text, self._package_dirs)
             if problem is not None:
                 raise InvalidInputError(f"{source}: {problem}")
@@ -271,16 +270,16 @@ def load(
         raise InvalidInputError(f"name_or_path must be a robot name or a URDF path, got {name_or_path!r}")
     key = os.fspath(name_or_path)
     entry = catalog.CATALOG.get(key) if isinstance(name_or_path, str) else None
-    srdf_path = _file(srdf, "srdf") if srdf is not None else None
-    dirs = _package_dirs(package_dirs)
+    srdf_path = catalog.find_file(srdf, "srdf") if srdf is not None else None
+    dirs = catalog.check_package_dirs(package_dirs)
     urdf_path: Path | None = None
     default_pose = pose
     if entry is None:
-        path = _file(key, "robot")
+        path = catalog.find_file(key, "robot")
         if params:
             raise InvalidInputError(f"parameters {sorted(params)} apply to shipped robots only")
         name, source, urdf_path = path.stem, key, path.resolve()
-        text = _read(urdf_path, key)
+        text = catalog.read_text(urdf_path, key)
         dirs = catalog.package_dirs(urdf_path, text, dirs)
     elif entry.shipped:
         name = source = entry.name
@@ -291,7 +290,7 @@ def load(
             raise InvalidInputError(f"parameters {sorted(params)} apply to shipped robots only")
         name = source = entry.name
         urdf_path = catalog.erd_path(entry.urdf)
-        text = _read(urdf_path, entry.name)
+        text = catalog.read_text(urdf_path, entry.name)
         dirs = dirs + (str(catalog.erd_share()),)
         if srdf_path is None and entry.srdf:
             srdf_path = catalog.erd_path(entry.srdf)
@@ -330,48 +329,6 @@ def _gravity(gravity: Any) -> np.ndarray | None:
             raise InvalidInputError(f"gravity must be a (3,) vector in m/s^2 or 0, got {gravity!r}")
         return np.zeros(3)
     return _vector(gravity, 3, "gravity")
-
-
-def _file(name: Any, what: str) -> Path:
-    """An existing file; a missing one is named as such, a plain name lists the catalog."""
-    if not isinstance(name, str | os.PathLike):
-        raise InvalidInputError(f"{what} must be a file path, got {name!r}")
-    text = os.fspath(name)
-    path = Path(text).expanduser()
-    if path.is_file():
-        return path
-    if path.exists():
-        raise InvalidInputError(f"{what} {text!r} is not a file (a directory?)")
-    looks_like_path = what != "robot" or os.sep in text or "/" in text or path.suffix != "" or text.startswith("~")
-    if not looks_like_path:
-        raise UnknownNameError("robot", text, available_robots() + ["<path to a .urdf file>"])
-    raise InvalidInputError(f"{what} file {text!r} does not exist")
-
-
-def _read(path: Path | None, source: str) -> str:
-    try:
-        return Path(str(path)).read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise InvalidInputError(f"{source}: not a text file (not UTF-8): a URDF is XML text") from None
-    except OSError as exc:
-        raise InvalidInputError(f"{source}: cannot be read ({exc.strerror or exc})") from None
-
-
-def _package_dirs(dirs: Any) -> tuple[str, ...]:
-    if dirs is None:
-        return ()
-    if isinstance(dirs, str | os.PathLike):
-        dirs = [dirs]
-    try:
-        items = list(dirs)
-    except TypeError:
-        raise InvalidInputError(f"package_dirs must be a folder or a list of folders, got {dirs!r}") from None
-    out = []
-    for d in items:
-        if not isinstance(d, str | os.PathLike) or not Path(d).expanduser().is_dir():
-            raise InvalidInputError(f"package_dirs: {d!r} is not an existing folder")
-        out.append(str(Path(d).expanduser().resolve()))
-    return tuple(out)
 
 
 def _from_urdf(
@@ -419,7 +376,7 @@ def _from_urdf(
             raise InvalidInputError(f"SRDF {str(srdf_path)!r} cannot be read: {problem}")
         if err and err[0].strip():
             warnings.warn(f"SRDF {str(srdf_path)!r}: {' '.join(err[0].split())}", ModelWarning, stacklevel=3)
-        _check_srdf_joints(srdf_path, model)
+        validation.check_srdf_poses(srdf_path, model)
         reference = {e.key(): pin.normalize(model, np.array(e.data())) for e in model.referenceConfigurations}
     elif explicit_pose:
         raise InvalidInputError(f"pose={pose!r} needs an SRDF with reference poses: load(..., srdf=<file>)")
@@ -448,26 +405,6 @@ def _from_urdf(
     )
     robot.locked_joints = tuple(full.names[j] for j in locked) if locked else ()
     return robot
-
-
-def _check_srdf_joints(srdf_path: Path, model: pin.Model) -> None:
-    """Warn about reference poses that set none of the model's joints (an SRDF of another robot: pinocchio
-    silently makes them the neutral configuration). Poses that skip some joints (grippers) or name extra
-    ones (SRDFs shared by robot variants) are common and fine."""
-    try:
-        states = ET.parse(srdf_path).getroot().findall("group_state")
-    except (ET.ParseError, OSError):
-        return
-    known = set(model.names)
-    for state in states:
-        named = [j.get("name", "") for j in state.findall("joint")]
-        if named and not known.intersection(named):
-            warnings.warn(
-                f"SRDF {str(srdf_path)!r}: reference pose {state.get('name')!r} sets none of the model's joints "
-                f"(it names {', '.join(named[:3])}{', ...' if len(named) > 3 else ''}): it is neutral",
-                ModelWarning,
-                stacklevel=4,
-            )
 
 
 def _restrict(full: pin.Model, reduced: pin.Model, q: np.ndarray) -> np.ndarray:

@@ -40,9 +40,17 @@ the body is not realisable; real CAD exports do this):
   than ``INERTIA_TOL`` times the robot's largest principal moment (so thin rods, the
   equality case, and rounding pass);
 - a massless link with a rotational inertia above that size;
-- a catalog robot whose SRDF lacks its reference pose (q0 is then the neutral
-  configuration; a pose asked for with ``load(..., pose=...)`` must exist);
 - what urdfdom printed while still building a model (with ``validate=False``).
+
+**Repaired** with a `ModelWarning`: a moving joint whose whole subtree is massless
+(no mass, no rotational inertia: e.g. the unmodelled fingers of romeo) makes M
+singular; it carries no dynamics, so `bundleimpact.load` locks it (``pin.buildReducedModel``)
+at q0 and lists it in ``Robot.locked_joints``. Massless links rigidly attached to a
+massive one need nothing: pinocchio merges fixed joints.
+
+**SRDF poses** (always): a pose asked for with ``load(..., pose=...)`` must exist
+(`UnknownNameError`); a catalog robot whose SRDF lacks its default pose, or a pose
+that sets none of the model's joints, gets a `ModelWarning` (q0 is then neutral).
 
 Of example-robot-data's 69 URDF files (fixed root), 64 load, 7 of them with a
 warning (triangle inequality: alex, allegro, anymal_c, pr2, romeo_small; romeo's 24
@@ -50,12 +58,6 @@ finger joints locked); 5 are refused: ``ur3.urdf`` (a xacro macro file),
 ``quadrotor_base`` and ``iris_simple`` (nothing moves without ``root="free-flyer"``),
 ``icub.urdf`` (its head is a point mass on the neck_yaw axis) and
 ``romeo_laas_small`` (a negative principal moment of -0.021 kg m^2).
-
-**Repaired** with a `ModelWarning`: a moving joint whose whole subtree is massless
-(no mass, no rotational inertia: e.g. the unmodelled fingers of romeo) makes M
-singular; it carries no dynamics, so `bundleimpact.load` locks it (``pin.buildReducedModel``)
-at q0. Massless links rigidly attached to a massive one need nothing: pinocchio merges
-fixed joints.
 """
 
 from __future__ import annotations
@@ -70,6 +72,7 @@ import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -365,6 +368,26 @@ def lock_massless(model: pin.Model, locked: list[int], q: np.ndarray, source: st
         stacklevel=4,
     )
     return pin.buildReducedModel(model, locked, q)
+
+
+def check_srdf_poses(srdf_path: Path, model: pin.Model) -> None:
+    """Warn about reference poses that set none of the model's joints (an SRDF of another robot: pinocchio
+    silently makes them the neutral configuration). Poses that skip some joints (grippers) or name extra
+    ones (SRDFs shared by robot variants) are common and fine."""
+    try:
+        states = ET.parse(srdf_path).getroot().findall("group_state")
+    except (ET.ParseError, OSError):
+        return
+    known = set(model.names)
+    for state in states:
+        named = [j.get("name", "") for j in state.findall("joint")]
+        if named and not known.intersection(named):
+            warnings.warn(
+                f"SRDF {str(srdf_path)!r}: reference pose {state.get('name')!r} sets none of the model's joints "
+                f"(it names {', '.join(named[:3])}{', ...' if len(named) > 3 else ''}): it is neutral",
+                ModelWarning,
+                stacklevel=4,
+            )
 
 
 # ------------------------------------------------------------------- size
