@@ -22,7 +22,8 @@ Each refusal is one `InvalidInputError` line naming the file, the link or joint 
 - *Rotational inertia*: positive semi-definite: its smallest principal moment is
   >= -``INERTIA_TOL`` times the robot's largest principal moment (the six URDF numbers
   are symmetric by construction; rounding of CAD exports passes).
-- *Axes*: the ``<axis>`` of every moving joint is non-zero; joint types are URDF's.
+- *Joints*: the ``<axis>`` of every moving joint is non-zero, limits have lower <= upper,
+  joint types are URDF's.
 - *A tree*: unique link and joint names, joints between existing links, one parent
   per link, one root link, no loop.
 - *A robot that can move*: nv > 0 (a fixed-root model of a floating robot needs
@@ -200,6 +201,12 @@ def check_urdf(root: ET.Element, source: str) -> None:
             if len(xyz) != 3 or not any(xyz):
                 got = axis.get("xyz")
                 raise InvalidInputError(f"{where}: its axis must be a non-zero 3-vector, got {got!r}; {_OPT_OUT}")
+        limit = joint.find("limit")
+        if jtype in ("revolute", "prismatic") and limit is not None:
+            low, high = float(limit.get("lower", "0")), float(limit.get("upper", "0"))
+            if low > high:
+                raise InvalidInputError(f"{where}: its limits must have lower <= upper, got [{low:g}, {high:g}]; "
+                                        f"{_OPT_OUT}")
     _check_inertias(links, source)
 
 

@@ -63,9 +63,10 @@ def refused(path: Path, match: str, **kwargs) -> str:
         ({"inertia": ROD.replace('ixy="0"', 'ixy="0.2"')}, r"link 'arm': rotational inertia must be positive semi"),
         ({"axis": "0 0 0"}, r"joint 'j': its axis must be a non-zero 3-vector"),
         ({"kind": "hinge"}, r"joint 'j': unknown joint type 'hinge'"),
+        ({"joint_extra": LIMIT.replace('lower="-1" upper="1"', 'lower="1" upper="-1"')}, r"lower <= upper, got \["),
     ],
     ids=["negative-mass", "nan-mass", "inf-mass", "text-mass", "nan-inertia", "nan-origin", "nan-axis",
-         "negative-moment", "indefinite", "zero-axis", "bad-type"],
+         "negative-moment", "indefinite", "zero-axis", "bad-type", "inverted-limits"],
 )
 def test_non_physical_links_are_refused(tmp_path, kwargs, match):
     path = write(tmp_path, one_link(**kwargs))
