@@ -72,12 +72,13 @@ class Robot:
                     f"joint {model.names[j]!r} has a non-contiguous subtree {list(sub)}: pinocchio's algorithms "
                     "need joints added depth first"
                 )
+        source = name if name in catalog.CATALOG or urdf_path is None else str(urdf_path)  # for messages
         if validate:
-            validation.check_model(model, name)
+            validation.check_model(model, source)
         self.reference = dict(reference or {})
         if default_pose is not None and default_pose not in self.reference:
             raise UnknownNameError("reference pose", default_pose, sorted(self.reference))
-        validation.check_memory(model, name)
+        validation.check_memory(model, source)
         self.name = name
         self.model = model
         self.data = model.createData()
@@ -90,7 +91,7 @@ class Robot:
         self.q0 = np.array(base, dtype=float)
         self.q0.setflags(write=False)
         if validate:
-            validation.check_mass_matrix(model, self.data, self.q0, name)
+            validation.check_mass_matrix(model, self.data, self.q0, source)
         self.validated = validate
         self.locked_joints: tuple[str, ...] = ()  # set by `load` (massless subtrees)
         self._visual_model: pin.GeometryModel | None = None

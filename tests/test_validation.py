@@ -137,7 +137,7 @@ def test_a_robot_without_mass_or_motion_is_refused(tmp_path):
 def test_point_mass_on_its_own_axis_is_a_singular_mass_matrix(tmp_path):
     path = write(tmp_path, one_link(inertia=ROD.replace("0.1", "0"), xyz="0 0 0"))
     message = refused(path, r"mass matrix is singular at q0 .* along joint\(s\) j: moving them moves no mass")
-    assert "validate=False" in message
+    assert message.startswith(f"{path}: ") and "validate=False" in message
 
 
 def test_robot_from_a_pinocchio_model_is_validated():
