@@ -279,26 +279,35 @@ def _check_inertias(links: list[ET.Element], source: str) -> None:
         return
     moments = np.linalg.eigvalsh(np.array(tensors))  # (n, 3), ascending
     tol = INERTIA_TOL * max(float(moments[:, 2].max()), 0.0)
+    triangle: list[tuple[float, str, list[float]]] = []
+    massless: list[str] = []
     for name, m, (a, b, c) in zip(named, masses, moments.tolist(), strict=True):
-        where = f"{source}: link {name!r}"
         if a < -tol:
             raise InvalidInputError(
-                f"{where}: rotational inertia must be positive semi-definite, principal moments "
+                f"{source}: link {name!r}: rotational inertia must be positive semi-definite, principal moments "
                 f"[{a:.4g}, {b:.4g}, {c:.4g}] kg m^2; {_OPT_OUT}"
             )
         if c - a - b > tol:
-            warnings.warn(
-                f"{where}: principal moments [{a:.4g}, {b:.4g}, {c:.4g}] kg m^2 violate the triangle inequality "
-                f"(a + b >= c): no rigid body has this inertia; loaded as written",
-                ModelWarning,
-                stacklevel=5,
-            )
+            triangle.append((c - a - b, name, [a, b, c]))
         elif m == 0 and c > tol:
-            warnings.warn(
-                f"{where}: massless but with rotational inertia (largest moment {c:.4g} kg m^2); loaded as written",
-                ModelWarning,
-                stacklevel=5,
-            )
+            massless.append(name)
+    if triangle:  # one warning per file: CAD exports repeat the same quirk on many links
+        _, name, (a, b, c) = max(triangle)
+        warnings.warn(
+            f"{source}: {_links([t[1] for t in triangle])}: principal moments violate the triangle inequality "
+            f"a + b >= c (worst {name!r}: [{a:.4g}, {b:.4g}, {c:.4g}] kg m^2): no rigid body has this inertia; "
+            "loaded as written",
+            ModelWarning,
+            stacklevel=5,
+        )
+    if massless:
+        warnings.warn(f"{source}: {_links(massless)}: massless but with a rotational inertia; loaded as written",
+                      ModelWarning, stacklevel=5)
+
+
+def _links(names: list[str]) -> str:
+    shown = ", ".join(repr(n) for n in names[:4]) + (f", ... ({len(names)} links)" if len(names) > 4 else "")
+    return f"link{'s' if len(names) > 1 else ''} {shown}"
 
 
 def check_model(model: pin.Model, source: str) -> None:

@@ -121,6 +121,14 @@ def test_massless_leaf_on_a_moving_joint_is_locked(tmp_path):
     assert M[0, 0] == pytest.approx(0.1 + 1.0 * 0.5**2, rel=1e-14)  # I_yy + m l^2
 
 
+def test_massless_link_with_inertia_is_reported(tmp_path):
+    ghost = (f'<link name="ghost"><inertial><mass value="0"/><inertia {ROD}/></inertial></link>'
+             '<joint name="mount" type="fixed"><parent link="arm"/><child link="ghost"/></joint>')
+    with pytest.warns(bi.ModelWarning, match=r"link 'ghost': massless but with a rotational inertia"):
+        robot = bi.load(write(tmp_path, one_link(extra=ghost)))
+    assert np.allclose(np.diag(robot.model.inertias[1].inertia), 0.2, rtol=1e-15, atol=0)  # merged as written
+
+
 def test_massless_links_on_fixed_joints_need_nothing(tmp_path):
     sensor = '<link name="imu"/><joint name="mount" type="fixed"><parent link="arm"/><child link="imu"/></joint>'
     with warnings.catch_warnings():
