@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import bundleimpact as bi
 from bundleimpact import catalog, validation
@@ -415,3 +417,30 @@ def test_verdicts_follow_the_principal_moments_of_rotated_tensors(tmp_path, seed
         assert bool(found) == (kind == "impossible"), (kind, moments, found)
         got = np.linalg.eigvalsh(robot.model.inertias[1].inertia)
         assert np.allclose(got, sorted(moments), rtol=0, atol=1e-14)
+
+
+# ------------------------------------------------------------------ garbage
+TOKENS = st.sampled_from(["1", "0", "-1", "0.5", "nan", "inf", "-inf", "1e400", "", "abc", "1 2", "0 0 0", "1,0,0",
+                          "0x10", "1e-300", "+2", " 3 "])
+SLOTS = st.fixed_dictionaries({"mass": TOKENS, "axis": TOKENS, "xyz": TOKENS,
+                               "kind": st.sampled_from(["revolute", "continuous", "prismatic", "fixed", "floating",
+                                                        "planar", "ball", ""]),
+                               "ixx": TOKENS, "ixy": TOKENS})
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(slots=SLOTS, validate=st.booleans())
+def test_garbage_numbers_give_a_robot_or_one_line(tmp_path, capfd, slots, validate):
+    inertia = ROD.replace('ixx="0.1"', f'ixx="{slots["ixx"]}"').replace('ixy="0"', f'ixy="{slots["ixy"]}"')
+    text = one_link(mass=slots["mass"], inertia=inertia, axis=slots["axis"], xyz=slots["xyz"], kind=slots["kind"])
+    path = write(tmp_path, text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bi.ModelWarning)
+        try:
+            robot = bi.load(path, validate=validate)
+        except bi.BundleImpactError as exc:
+            assert "\n" not in str(exc) and str(exc)
+        else:
+            if validate:
+                assert np.isfinite(robot.mass_matrix(np.array(robot.q0))).all()
+    assert "Error" not in capfd.readouterr().err  # urdfdom's lines never reach the terminal
