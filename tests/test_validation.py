@@ -444,3 +444,28 @@ def test_garbage_numbers_give_a_robot_or_one_line(tmp_path, capfd, slots, valida
             if validate:
                 assert np.isfinite(robot.mass_matrix(np.array(robot.q0))).all()
     assert "Error" not in capfd.readouterr().err  # urdfdom's lines never reach the terminal
+
+
+MUTATIONS = [
+    ('<parent link="world"/>', ""), ('<child link="arm"/>', ""), ('name="arm"', ""), ('name="j"', ""),
+    ('<robot name="hostile">', "<robot>"), ("</robot>", ""), ('link="world"', 'link="arm"'), ("<inertial>", ""),
+    ('<mass value="1"/>', ""), ("<inertia ", "<inertia ixx='1' "), ('type="revolute"', ""),
+    ("<axis", "<axis xyz='1 0 0'"),
+    ('<link name="world"/>', '<link name="world"/><link name="world"/>'), ("<?xml", "<?xml?"), ("<", "&lt;"),
+]
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(picks=st.lists(st.sampled_from(range(len(MUTATIONS))), min_size=1, max_size=3, unique=True))
+def test_broken_structure_gives_a_robot_or_one_line(tmp_path, capfd, picks):
+    text = one_link()
+    for k in picks:
+        old, new = MUTATIONS[k]
+        text = text.replace(old, new, 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bi.ModelWarning)
+        try:
+            bi.load(write(tmp_path, text))
+        except bi.BundleImpactError as exc:
+            assert "\n" not in str(exc) and str(exc)
+    assert "Error" not in capfd.readouterr().err
