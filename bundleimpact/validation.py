@@ -84,18 +84,18 @@ from bundleimpact.tolerances import DEFINITE_TOL, INERTIA_TOL, MEMORY_SAFETY
 
 _OPT_OUT = "load(..., validate=False) skips this check"
 _JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
-_NUMBERS = {  # element tag: its attributes that hold numbers (vectors are whitespace-separated)
-    "origin": ("xyz", "rpy"),
-    "mass": ("value",),
-    "inertia": ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"),
-    "axis": ("xyz",),
-    "limit": ("lower", "upper", "effort", "velocity"),
-    "dynamics": ("damping", "friction"),
-    "mimic": ("multiplier", "offset"),
-    "box": ("size",),
-    "cylinder": ("radius", "length"),
-    "sphere": ("radius",),
-    "mesh": ("scale",),
+_NUMBERS = {  # element tag: {attribute: how many numbers it holds (whitespace-separated)}
+    "origin": {"xyz": 3, "rpy": 3},
+    "mass": {"value": 1},
+    "inertia": {"ixx": 1, "ixy": 1, "ixz": 1, "iyy": 1, "iyz": 1, "izz": 1},
+    "axis": {"xyz": 3},
+    "limit": {"lower": 1, "upper": 1, "effort": 1, "velocity": 1},
+    "dynamics": {"damping": 1, "friction": 1},
+    "mimic": {"multiplier": 1, "offset": 1},
+    "box": {"size": 3},
+    "cylinder": {"radius": 1, "length": 1},
+    "sphere": {"radius": 1},
+    "mesh": {"scale": 3},
 }
 _XACRO = re.compile(r"\$\{|\$\(")
 _FD2 = threading.RLock()
@@ -247,16 +247,18 @@ def _check_tree(links: list[ET.Element], joints: list[ET.Element], source: str) 
 
 def _check_numbers(element: ET.Element, where: str) -> None:
     for el in element.iter():
-        for attr in _NUMBERS.get(el.tag, ()):
+        for attr, count in _NUMBERS.get(el.tag, {}).items():
             raw = el.get(attr)
             if raw is None:
                 continue
+            words = raw.split()
             try:
-                ok = all(math.isfinite(float(x)) for x in raw.split())
+                ok = len(words) == count and all(math.isfinite(float(x)) for x in words)
             except ValueError:
                 ok = False
             if not ok:
-                raise InvalidInputError(f"{where}: <{el.tag} {attr}={raw!r}> must hold finite numbers; {_OPT_OUT}")
+                what = "a finite number" if count == 1 else f"{count} finite numbers"
+                raise InvalidInputError(f"{where}: <{el.tag} {attr}={raw!r}> must hold {what}; {_OPT_OUT}")
 
 
 def _check_inertias(links: list[ET.Element], source: str) -> None:

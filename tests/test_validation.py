@@ -55,9 +55,11 @@ def refused(path: Path, match: str, **kwargs) -> str:
     "kwargs, match",
     [
         ({"mass": "-1"}, r"link 'arm': mass must be >= 0"),
-        ({"mass": "nan"}, r"link 'arm': <mass value='nan'> must hold finite numbers"),
-        ({"mass": "inf"}, r"link 'arm': <mass value='inf'> must hold finite"),
-        ({"mass": "abc"}, r"link 'arm': <mass value='abc'> must hold finite"),
+        ({"mass": "nan"}, r"link 'arm': <mass value='nan'> must hold a finite number"),
+        ({"mass": ""}, r"link 'arm': <mass value=''> must hold a finite number"),
+        ({"xyz": "0 0"}, r"link 'arm': <origin xyz='0 0'> must hold 3 finite numbers"),
+        ({"mass": "inf"}, r"link 'arm': <mass value='inf'> must hold a finite"),
+        ({"mass": "abc"}, r"link 'arm': <mass value='abc'> must hold a finite"),
         ({"inertia": ROD.replace('ixx="0.1"', 'ixx="nan"')}, r"link 'arm': <inertia ixx='nan'>"),
         ({"xyz": "nan 0 0"}, r"link 'arm': <origin xyz='nan 0 0'>"),
         ({"axis": "nan 0 1"}, r"joint 'j': <axis xyz='nan 0 1'>"),
@@ -67,8 +69,8 @@ def refused(path: Path, match: str, **kwargs) -> str:
         ({"kind": "hinge"}, r"joint 'j': unknown joint type 'hinge'"),
         ({"joint_extra": LIMIT.replace('lower="-1" upper="1"', 'lower="1" upper="-1"')}, r"lower <= upper, got \["),
     ],
-    ids=["negative-mass", "nan-mass", "inf-mass", "text-mass", "nan-inertia", "nan-origin", "nan-axis",
-         "negative-moment", "indefinite", "zero-axis", "bad-type", "inverted-limits"],
+    ids=["negative-mass", "nan-mass", "empty-mass", "short-origin", "inf-mass", "text-mass", "nan-inertia",
+         "nan-origin", "nan-axis", "negative-moment", "indefinite", "zero-axis", "bad-type", "inverted-limits"],
 )
 def test_non_physical_links_are_refused(tmp_path, kwargs, match):
     path = write(tmp_path, one_link(**kwargs))
@@ -428,7 +430,7 @@ SLOTS = st.fixed_dictionaries({"mass": TOKENS, "axis": TOKENS, "xyz": TOKENS,
                                "ixx": TOKENS, "ixy": TOKENS})
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(slots=SLOTS, validate=st.booleans())
 def test_garbage_numbers_give_a_robot_or_one_line(tmp_path, capfd, slots, validate):
     inertia = ROD.replace('ixx="0.1"', f'ixx="{slots["ixx"]}"').replace('ixy="0"', f'ixy="{slots["ixy"]}"')
@@ -455,7 +457,7 @@ MUTATIONS = [
 ]
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(picks=st.lists(st.sampled_from(range(len(MUTATIONS))), min_size=1, max_size=3, unique=True))
 def test_broken_structure_gives_a_robot_or_one_line(tmp_path, capfd, picks):
     text = one_link()
