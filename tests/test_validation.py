@@ -471,3 +471,19 @@ def test_broken_structure_gives_a_robot_or_one_line(tmp_path, capfd, picks):
         except bi.BundleImpactError as exc:
             assert "\n" not in str(exc) and str(exc)
     assert "Error" not in capfd.readouterr().err
+
+
+ANYTHING = st.one_of(st.none(), st.booleans(), st.integers(-3, 3), st.floats(allow_nan=True, allow_infinity=True),
+                     st.text(max_size=8), st.lists(st.floats(-20, 20), max_size=4), st.just(["/nonexistent"]))
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(root=ANYTHING, gravity=ANYTHING, package_dirs=ANYTHING, pose=ANYTHING, validate=ANYTHING)
+def test_load_arguments_give_a_robot_or_one_line(root, gravity, package_dirs, pose, validate):
+    try:
+        robot = bi.load("pendulum_cart", root=root, gravity=gravity, package_dirs=package_dirs, pose=pose,
+                        validate=validate)
+    except bi.BundleImpactError as exc:
+        assert "\n" not in str(exc) and str(exc)
+    else:
+        assert robot.model.nv >= 2 and np.isfinite(robot.model.gravity.linear).all()
