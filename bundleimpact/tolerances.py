@@ -37,3 +37,7 @@ VERDICT_TOL = 1e-8
 
 ARM_TOL = 1e-9
 """An armed guard counts a state this far inside (h >= -ARM_TOL, the guard's unit) as on its admissible side."""
+
+FINGERPRINT_TOL = 1e-12
+"""Relative difference (to max(1, |a|, |b|)) below which a stored model quantity (mass, inertia, placement) is
+unchanged: a rebuild of the same URDF that rounds differently is not a changed robot."""
