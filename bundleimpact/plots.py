@@ -8,8 +8,8 @@ folder, then ``os.replace``) and its path returned; a missing folder is an `Inva
 from __future__ import annotations
 
 import math
+import numbers
 import os
-import secrets
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -19,7 +19,9 @@ import pinocchio as pin
 
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
+from bundleimpact.files import output_path, write_atomically
 from bundleimpact.gait import GaitSweep, LimitCycle
+from bundleimpact.inputs import count, positive, vector
 from bundleimpact.robot import Robot
 from bundleimpact.simulate import SimulationResult
 
@@ -41,22 +43,16 @@ def _figure(rows: int, cols: int, size: tuple[float, float]) -> tuple[Any, list[
 
 
 def _target(path: PathLike) -> Path:
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise InvalidInputError(f"folder {str(path.parent)!r} does not exist: cannot write {path.name!r}")
-    return path
+    return output_path(path)
 
 
 def _save(fig: Any, path: Path) -> Path:
-    tmp = path.with_name(f".{path.name}.{secrets.token_hex(4)}.tmp")  # mode from the umask, as for open()
-    try:
-        with open(tmp, "xb") as fh:
-            fig.savefig(fh, format="png", dpi=110, bbox_inches="tight")
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
-    return path
+    return write_atomically(path, lambda fh: fig.savefig(fh, format="png", dpi=110, bbox_inches="tight"))
+
+
+def _check(value: Any, kind: type, what: str) -> None:
+    if not isinstance(value, kind):
+        raise InvalidInputError(f"{what} must be a {kind.__name__}, got {type(value).__name__}")
 
 
 def _unit(model: pin.Model, jid: int) -> str:
@@ -119,9 +115,16 @@ def plot_run(result: SimulationResult, path: PathLike, *, bundle: Bundle | None 
         rate: Samples per second [1/s] (raised to give at least 400 samples).
 
     Raises:
-        InvalidInputError: missing folder, a bundle of another robot, or no matplotlib.
+        InvalidInputError: a path that cannot be written (missing or unwritable folder, a folder), a rate
+            that is not a positive number, a bundle of another robot, or no matplotlib.
     """
+    _check(result, SimulationResult, "result")
+    rate = positive(rate, "rate (samples per second)")
+    if bundle is not None:
+        _check(bundle, Bundle, "bundle")
     path, robot = _target(path), result.robot
+    if len(result.t) == 0:
+        raise InvalidInputError("plot_run needs a result with at least one sample")
     if bundle is not None and bundle.robot is not robot:
         raise InvalidInputError("the bundle belongs to another robot than the run")
     times, Q, V = result.resample(max(rate, 400.0 / max(result.t_final - result.t[0], 1e-300)))
@@ -167,7 +170,11 @@ def plot_limit_cycle(cycle: LimitCycle, path: PathLike) -> Path:
     Args:
         cycle: From `bundleimpact.find_limit_cycle`.
         path: The PNG to write.
+
+    Raises:
+        InvalidInputError: not a LimitCycle, a path that cannot be written, or no matplotlib.
     """
+    _check(cycle, LimitCycle, "cycle")
     path, run = _target(path), cycle.run
     model = run.robot.model
     joints = [j for j in range(1, model.njoints) if model.names[j] not in ("x", "z") and model.joints[j].nv == 1]
@@ -198,7 +205,11 @@ def plot_bifurcation(sweep: GaitSweep, path: PathLike) -> Path:
     Args:
         sweep: From `bundleimpact.slope_sweep`; its falls are red crosses on the lowest period.
         path: The PNG to write.
+
+    Raises:
+        InvalidInputError: not a GaitSweep, a path that cannot be written, or no matplotlib.
     """
+    _check(sweep, GaitSweep, "sweep")
     path = _target(path)
     fig, (ax,) = _figure(1, 1, (7.0, 4.5))
     xs = np.concatenate([np.full(len(p), math.degrees(s)) for s, p in zip(sweep.slopes, sweep.periods, strict=True)]
@@ -218,8 +229,9 @@ def plot_bifurcation(sweep: GaitSweep, path: PathLike) -> Path:
 
 def _shape(bundle: Bundle, shape_joints: Sequence[str], row: int) -> tuple[list[int], list[int], list[int]]:
     """(joint ids, velocity indices, columns of A_loc) of two distinct 1-DoF shape joints; checks ``row``."""
-    if not (isinstance(row, int | np.integer) and 0 <= row < bundle.dim):
-        raise InvalidInputError(f"row must be an int in [0, {bundle.dim}), got {row!r}")
+    _check(bundle, Bundle, "bundle")
+    if count(row, "row", minimum=0) >= bundle.dim:
+        raise InvalidInputError(f"row must be an integer in [0, {bundle.dim}), got {row!r}")
     if isinstance(shape_joints, str) or len(shape_joints) != 2 or shape_joints[0] == shape_joints[1]:
         raise InvalidInputError(f"shape_joints must name two distinct joints, got {shape_joints!r}")
     fiber, model = bundle.fiber_indices(), bundle.robot.model
@@ -271,10 +283,9 @@ def connection_curvature(bundle: Bundle, q: np.ndarray, shape_joints: Sequence[s
     Raises:
         InvalidInputError: bad joints, row or h, or a bundle without fibre coordinates.
     """
-    q = bundle.robot.check_q(q)
-    if not (math.isfinite(h) and h > 0):
-        raise InvalidInputError(f"h must be positive, got {h!r}")
     _, vidx, cols = _shape(bundle, shape_joints, row)
+    q = bundle.robot.check_q(q)
+    h = positive(h, "h (finite-difference step)")
     return float(_field(bundle, q, vidx, cols, h)[2][row])
 
 
@@ -294,20 +305,20 @@ def plot_connection_field(bundle: Bundle, path: PathLike, *, shape_joints: Seque
         row: Lie algebra component, as in ``bundle.group.names``.
         grid: Points per axis (>= 3).
         span: Half-width [rad or m] around base_q's values, or two (low, high) ranges; default pi/2.
+
+    Raises:
+        InvalidInputError: bad joints, row, grid, span or base_q, a path that cannot be written, or no
+            matplotlib.
     """
+    jids, vidx, cols = _shape(bundle, shape_joints, row)
+    grid = count(grid, "grid (points per axis)", minimum=3)
     path, robot = _target(path), bundle.robot
     model = robot.model
     q0 = robot.check_q(robot.q0 if base_q is None else base_q).copy()
-    jids, vidx, cols = _shape(bundle, shape_joints, row)
-    if not (isinstance(grid, int) and grid >= 3):
-        raise InvalidInputError(f"grid must be an int >= 3, got {grid!r}")
     nq = [model.joints[j].nq for j in jids]
     iq = [model.joints[j].idx_q for j in jids]
     centre = [q0[i] if n == 1 else math.atan2(q0[i + 1], q0[i]) for i, n in zip(iq, nq, strict=True)]
-    w = math.pi / 2 if span is None else span
-    ranges = [(c - w, c + w) for c in centre] if np.isscalar(w) else [tuple(map(float, s)) for s in w]
-    if len(ranges) != 2 or not all(math.isfinite(a) and math.isfinite(b) and a < b for a, b in ranges):
-        raise InvalidInputError(f"span must be a positive half-width or two (low, high) ranges, got {span!r}")
+    ranges = _ranges(span, centre)
     r1, r2 = (np.linspace(a, b, grid) for a, b in ranges)
     out = np.empty((3, grid, grid))
     for m, y in enumerate(r2):
@@ -331,3 +342,17 @@ def plot_connection_field(bundle: Bundle, path: PathLike, *, shape_joints: Seque
     ax.set_title(f"{robot.name}, {bundle.group!r}\nrow {name!r} of $A_{{loc}}$ (arrows, "
                  r"$\xi = -A_{loc}\,\dot r$), curvature (colour)", fontsize=10)
     return _save(fig, path)
+
+
+def _ranges(span: Any, centre: Sequence[float]) -> list[tuple[float, float]]:
+    """The two (low, high) ranges of `plot_connection_field`'s ``span``, checked."""
+    if span is None or isinstance(span, numbers.Real):
+        w = math.pi / 2 if span is None else positive(span, "span (half-width)")
+        return [(c - w, c + w) for c in centre]
+    bad = f"span must be a positive half-width or two (low, high) ranges, got {span!r}"
+    if isinstance(span, str) or not isinstance(span, Sequence | np.ndarray) or len(span) != 2:
+        raise InvalidInputError(bad)
+    ranges = [tuple(vector(s, 2, "a span range")) for s in span]
+    if not all(a < b for a, b in ranges):
+        raise InvalidInputError(bad)
+    return [(float(a), float(b)) for a, b in ranges]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pinocchio as pin
@@ -107,6 +108,50 @@ def test_missing_folder_and_bad_arguments_are_refused(tmp_path, chain):
         plots.connection_curvature(chain, q, ("j1", "j2"), row=3)
     with pytest.raises(bi.UnknownNameError):
         plots.connection_curvature(chain, q, ("j1", "nope"))
+
+
+@pytest.mark.parametrize(("call", "message"), [
+    (lambda p, run, c, q: plots.plot_run(run, p, rate=0.0), "rate .* must be > 0"),
+    (lambda p, run, c, q: plots.plot_run(run, p, rate="fast"), "rate .* must be a real number"),
+    (lambda p, run, c, q: plots.plot_run(run, p, bundle="x"), "bundle must be a Bundle"),
+    (lambda p, run, c, q: plots.plot_run("run", p), "result must be a SimulationResult"),
+    (lambda p, run, c, q: plots.plot_run(run, p.parent), "is a folder"),
+    (lambda p, run, c, q: plots.plot_run(run, "/proc/run.png"), "cannot write /proc/run.png"),
+    (lambda p, run, c, q: plots.plot_run(run, 3), "path must be a file path"),
+    (lambda p, run, c, q: plots.plot_limit_cycle(run, p), "cycle must be a LimitCycle"),
+    (lambda p, run, c, q: plots.plot_bifurcation([0.7], p), "sweep must be a GaitSweep"),
+    (lambda p, run, c, q: plots.connection_curvature(c, q, ("j1", "j2"), h=0.0), r"h .* must be > 0"),
+    (lambda p, run, c, q: plots.connection_curvature(c, q, ("j1", "j2"), h=math.nan), "h .* finite"),
+    (lambda p, run, c, q: plots.connection_curvature(c, q, ("j1", "j2"), row=-1), "row must be an integer >= 0"),
+    (lambda p, run, c, q: plots.connection_curvature(c, q, ("j1", "j2"), row=True), "row must be an integer"),
+    (lambda p, run, c, q: plots.connection_curvature("c", q, ("j1", "j2")), "bundle must be a Bundle"),
+    (lambda p, run, c, q: plots.plot_connection_field(c, p, shape_joints=("j1", "j2"), grid=2), "grid .* >= 3"),
+    (lambda p, run, c, q: plots.plot_connection_field(c, p, shape_joints=("j1", "j2"), grid=5.0), "grid"),
+    (lambda p, run, c, q: plots.plot_connection_field(c, p, shape_joints=("j1", "j2"), span=-1.0),
+     r"span \(half-width\) must be > 0"),
+    (lambda p, run, c, q: plots.plot_connection_field(c, p, shape_joints=("j1", "j2"), span="wide"), "span must"),
+    (lambda p, run, c, q: plots.plot_connection_field(c, p, shape_joints=("j1", "j2"), span=[(1, 0), (0, 1)]),
+     "span must"),
+    (lambda p, run, c, q: plots.plot_connection_field(c, p, shape_joints=("j1", "j2"), span=[(0, math.inf), (0, 1)]),
+     "a span range has non-finite"),
+])
+def test_bad_arguments_get_one_line_and_write_nothing(tmp_path, chain, call, message):
+    robot = bi.load("pendulum_cart")
+    run = bi.simulate(robot, [0.0, 1.0, 0.0], [0.1, 0.2], t_final=0.05)
+    with pytest.raises(bi.InvalidInputError, match=message) as err:
+        call(tmp_path / "out.png", run, chain, _chain_q(chain))
+    assert "\n" not in str(err.value)
+    assert not list(tmp_path.iterdir())
+
+
+def test_pngs_follow_the_umask(tmp_path):
+    sweep = bi.GaitSweep("compass_gait", np.radians([4.0]), [np.array([0.75])], ())
+    old = os.umask(0o077)
+    try:
+        path = plots.plot_bifurcation(sweep, tmp_path / "bif.png")
+    finally:
+        os.umask(old)
+    assert path.stat().st_mode & 0o777 == 0o600
 
 
 def test_curvature_of_a_translation_is_zero(two_pendula):
