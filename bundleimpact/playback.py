@@ -15,10 +15,7 @@ import base64
 import html
 import json
 import math
-import numbers
-import os
 import re
-import tempfile
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -27,7 +24,9 @@ import numpy as np
 import pinocchio as pin
 
 from bundleimpact.errors import InvalidInputError
+from bundleimpact.files import output_path, write_atomically
 from bundleimpact.guards import ComGuard, FrameGuard, Guard, JointGuard
+from bundleimpact.inputs import flag, positive
 from bundleimpact.simulate import Reset, SimulationResult
 
 MAX_FRAMES = 100_000
@@ -114,13 +113,16 @@ def save_html(
     ``planes``, and the ground z = 0 whenever a FrameGuard's normal is vertical;
     each drawn once. A marker appears at the first frame at or after its impact
     and stays visible to the end (until the animation restarts). Markers need
-    the impact's guard in ``guards``: they sit at the guarded point of a
+    the impact's guard in ``guards``, found by the event's ``guard_index`` when it
+    has one (so ``guards`` must be the simulation's, in its order), else by its
+    name when exactly one guard has it. They sit at the guarded point of a
     FrameGuard, the centre of mass for a ComGuard, the joint's origin for a
     JointGuard. The camera looks at the trajectory's bounding box.
 
     Args:
         result: The simulation to play; its robot's meshes are loaded here.
-        path: The page to write (its folder must exist), written atomically.
+        path: The page to write (its folder must exist), written atomically; its mode
+            follows the umask.
         fps: Frames per second [1/s] of the animation, which plays in real time.
         guards: The guards (or resets) of the simulation, for planes and markers.
         loop: Play the animation over and over, else once (holding the last frame).
@@ -131,19 +133,24 @@ def save_html(
         The path written.
 
     Raises:
-        InvalidInputError: fps not a positive finite number (or too many frames),
-            an empty result, a bad guard or plane, or a path whose folder does not exist.
+        InvalidInputError: fps not a positive finite number (or too many frames), loop
+            not a bool, title not a string, an empty result, a bad guard or plane, guards
+            that are not the simulation's, or a path that cannot be written (a missing or
+            unwritable folder, a folder).
     """
     if not isinstance(result, SimulationResult) or len(result.t) == 0 or len(result.q) == 0:
         raise InvalidInputError("save_html needs a SimulationResult with at least one sample")
-    if isinstance(fps, bool) or not isinstance(fps, numbers.Real) or not (math.isfinite(fps) and fps > 0):
-        raise InvalidInputError(f"fps must be a positive finite number of frames per second, got {fps!r}")
-    fps = float(fps)  # numpy scalars do not pack into meshcat's messages
-    out = Path(path).expanduser()
-    if not out.parent.is_dir() or out.is_dir():
-        raise InvalidInputError(f"cannot write {out}: its folder does not exist, or it is a folder")
-    if not all(isinstance(g, (Guard, Reset)) for g in guards):
+    fps = positive(fps, "fps (frames per second)")  # a Python float: numpy scalars do not pack into meshcat's messages
+    loop = flag(loop, "loop")
+    if title is not None and not isinstance(title, str):
+        raise InvalidInputError(f"title must be a string or None, got {type(title).__name__}")
+    out = output_path(path)
+    if isinstance(guards, Guard | Reset | str) or not isinstance(guards, Sequence):
+        raise InvalidInputError(f"guards must be a list of the simulation's Guard or Reset objects, got {guards!r}")
+    if not all(isinstance(g, Guard | Reset) for g in guards):
         raise InvalidInputError("guards must be Guard or Reset objects")
+    if not isinstance(planes, Sequence) or isinstance(planes, str):
+        raise InvalidInputError(f"planes must be a list of (normal (3,), offset) pairs, got {planes!r}")
     t0, duration = float(result.t[0]), float(result.t_final - result.t[0])
     n = int(math.ceil(duration * fps - 1e-9)) + 1
     if n > MAX_FRAMES:
@@ -179,8 +186,7 @@ def save_html(
         viz.viewer = _Rigid(anim.at_frame(vis, i))
         viz.display(q)
     viz.viewer = vis
-    by_name = {g.name: g for g in plain}
-    marks = [(e.time, _contact_point(by_name.get(e.name), model, e.q)) for e in result.impacts]
+    marks = [(e.time, _contact_point(_guard_of(e, plain), model, e.q)) for e in result.impacts]
     for k, (time, point) in enumerate((t, p) for t, p in marks if p is not None):
         node = vis["impacts"][f"impact_{k}"]
         node.set_object(mg.Sphere(max(0.015 * radius, 0.01)), mg.MeshLambertMaterial(color=0xDD2222))
@@ -201,16 +207,25 @@ def save_html(
         target=json.dumps(_y_up(center)),
         t0=json.dumps(t0),
     )
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(page)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, out)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return out
+    return write_atomically(out, lambda f: f.write(page.encode("utf-8")))
+
+
+def _guard_of(event: object, guards: Sequence[Guard]) -> Guard | None:
+    """The guard of an impact: ``guards[event.guard_index]`` when the event has an index, else the one
+    guard of the event's name (None when no guard or several guards have it: names round numbers).
+
+    Raises:
+        InvalidInputError: an index outside ``guards`` or at a guard of another name (not the
+            simulation's guards, or not in its order).
+    """
+    index, name = getattr(event, "guard_index", None), getattr(event, "name", None)
+    if index is not None and guards:
+        if not (isinstance(index, int | np.integer) and 0 <= index < len(guards)) or guards[index].name != name:
+            raise InvalidInputError(f"guards must be the simulation's, in its order: the impact at "
+                                    f"t = {getattr(event, 'time', math.nan):.6g} s is on guard {index} ({name!r})")
+        return guards[int(index)]
+    named = [g for g in guards if g.name == name]
+    return named[0] if len(named) == 1 else None
 
 
 def _fallback_mesh(geometry: pin.GeometryObject) -> object | None:

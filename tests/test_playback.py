@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import dataclasses
 import json
 import math
 import os
@@ -191,6 +192,20 @@ def test_bad_inputs_are_refused_and_leave_no_file(tmp_path, monkeypatch):
         save_html(empty, tmp_path / "a.html")
     with pytest.raises(bi.InvalidInputError, match="folder does not exist"):
         save_html(res, tmp_path / "missing" / "a.html")
+    with pytest.raises(bi.InvalidInputError, match="is a folder"):
+        save_html(res, tmp_path)
+    with pytest.raises(bi.InvalidInputError, match="cannot write /proc/a.html"):
+        save_html(res, "/proc/a.html")
+    with pytest.raises(bi.InvalidInputError, match="path must be a file path"):
+        save_html(res, None)
+    with pytest.raises(bi.InvalidInputError, match="loop must be True or False"):
+        save_html(res, tmp_path / "a.html", loop="yes")
+    with pytest.raises(bi.InvalidInputError, match="title must be a string"):
+        save_html(res, tmp_path / "a.html", title=3)
+    with pytest.raises(bi.InvalidInputError, match="guards must be a list"):
+        save_html(res, tmp_path / "a.html", guards=bi.JointGuard(robot, "theta", -0.5))
+    with pytest.raises(bi.InvalidInputError, match="planes must be a list"):
+        save_html(res, tmp_path / "a.html", planes=5)
     with pytest.raises(bi.InvalidInputError, match="plane"):
         save_html(res, tmp_path / "a.html", planes=[((0, 0, 0), 1.0)])
     with pytest.raises(bi.InvalidInputError, match="guards"):
@@ -236,3 +251,55 @@ def test_png_decoder_reads_every_row_filter(channels, tmp_path):
     np.testing.assert_array_equal(decode_png(data), pixels[:, :, :3])
     (tmp_path / "p.png").write_bytes(data)
     np.testing.assert_array_equal(read_png(tmp_path / "p.png"), pixels[:, :, :3])  # Pillow agrees, if installed
+
+
+@dataclasses.dataclass(frozen=True)
+class IndexedEvent(bi.ImpactEvent):
+    """An impact that names its guard by index, as simulate's events are to."""
+
+    guard_index: int | None = None
+
+
+def _marker_points(page: Path) -> list[np.ndarray]:
+    """World positions (3,) of the impact markers in a page's scene."""
+    return [np.array(c["matrix"][12:15]) for c in scene(page)
+            if c["type"] == "set_transform" and "/impacts/impact_" in c["path"]]
+
+
+def test_markers_find_their_guard_by_index_not_by_name(tmp_path):
+    """A foot's toe and heel guards share one display name; the marker sits on the guard the event names."""
+    robot = bi.load("pendulum_cart")
+    toe, heel = (bi.FrameGuard(robot, "bob", [0, 0, 1], -2.0, point=[x, 0.0, 0.0]) for x in (0.1, -0.1))
+    assert toe.name == heel.name
+    q = np.array([0.0, math.cos(0.3), math.sin(0.3)])
+    nv, empty = robot.model.nv, np.zeros(0)
+
+    def result(**extra):
+        event = IndexedEvent(0.5, "impact", toe.name, q, np.zeros(nv), np.zeros(nv), empty, empty, empty, empty,
+                             empty, **extra)
+        return bi.SimulationResult(robot, np.array([0.0, 1.0]), np.array([q, q]), np.zeros((2, nv)), [event],
+                                   "finished", "")
+
+    for index, guard in ((0, toe), (1, heel)):
+        (point,) = _marker_points(save_html(result(guard_index=index), tmp_path / "a.html", guards=[toe, heel]))
+        assert np.allclose(point, guard.position(q), atol=1e-12)
+    assert not np.allclose(toe.position(q), heel.position(q))
+    # no index and two guards of that name: no marker rather than a wrong one
+    assert _marker_points(save_html(result(), tmp_path / "a.html", guards=[toe, heel])) == []
+    assert len(_marker_points(save_html(result(), tmp_path / "a.html", guards=[heel]))) == 1
+    for index in (2, -1):
+        with pytest.raises(bi.InvalidInputError, match="guards must be the simulation's, in its order"):
+            save_html(result(guard_index=index), tmp_path / "b.html", guards=[toe, heel])
+    with pytest.raises(bi.InvalidInputError, match="guards must be the simulation's"):
+        save_html(result(guard_index=0), tmp_path / "b.html", guards=[bi.JointGuard(robot, "theta", -0.5)])
+
+
+def test_pages_follow_the_umask(tmp_path):
+    robot = bi.load("pendulum_cart")
+    res = bi.simulate(robot, [0.0, 1.0, 0.0], [0.3, 3.0], t_final=0.1)
+    old = os.umask(0o077)
+    try:
+        page = save_html(res, tmp_path / "private.html")
+    finally:
+        os.umask(old)
+    assert page.stat().st_mode & 0o777 == 0o600
