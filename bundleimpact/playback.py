@@ -107,11 +107,13 @@ def save_html(
     """Write the motion of ``result`` as one HTML page that plays it in any browser, offline.
 
     The page shows the robot's visual geometry (no collision geometry), the
-    guard planes, a red sphere at each impact's contact point, and meshcat's
-    play / pause / scrub controls. Planes are large thin translucent boxes just
-    below the plane: one per `FrameGuard` (n . p = offset), one per entry of
-    ``planes``, and the ground z = 0 whenever a FrameGuard's normal is vertical;
-    each drawn once. A marker appears at the first frame at or after its impact
+    guard planes, a red sphere at each impact's contact point (drawn over the
+    robot, which would hide it in a foot), and meshcat's play / pause / scrub
+    controls. Planes are large thin translucent boxes just below the plane: one
+    per `FrameGuard` (n . p = offset), one per entry of ``planes``, and the
+    ground z = 0 whenever a FrameGuard's normal is vertical; meshcat's grid is
+    hidden when planes are drawn (they are the ground), and each plane is
+    drawn once. A marker appears at the first frame at or after its impact
     and stays visible to the end (until the animation restarts). Markers need
     the impact's guard in ``guards``, found by the event's ``guard_index`` when it
     has one (so ``guards`` must be the simulation's, in its order), else by its
@@ -177,6 +179,8 @@ def save_html(
     viz.loadViewerModel(rootNodeName="robot")
     viz.display(qs[0])
     side = 6.0 * radius + 4.0
+    if drawn:  # the planes are the ground: meshcat's grid (z = 0, 20 m) would cross a slope, or float past their edge
+        vis["/Grid"].set_property("visible", False)
     for i, (normal, offset) in enumerate(drawn):
         node = vis["planes"][f"plane_{i}"]
         node.set_object(mg.Box([side, side, side / 500]), mg.MeshLambertMaterial(color=0x8899AA, opacity=0.35))
@@ -189,7 +193,10 @@ def save_html(
     marks = [(e.time, _contact_point(_guard_of(e, plain), model, e.q)) for e in result.impacts]
     for k, (time, point) in enumerate((t, p) for t, p in marks if p is not None):
         node = vis["impacts"][f"impact_{k}"]
-        node.set_object(mg.Sphere(max(0.015 * radius, 0.01)), mg.MeshLambertMaterial(color=0xDD2222))
+        marker = mg.Mesh(mg.Sphere(max(0.015 * radius, 0.01)),
+                         mg.MeshLambertMaterial(color=0xDD2222, transparent=True, opacity=0.95, depthTest=False))
+        marker.lower = lambda lower=marker.lower: _drawn_last(lower())
+        node.set_object(marker)
         node.set_transform(pin.SE3(np.eye(3), point).homogeneous)
         first = min(n - 1, max(0, math.ceil((time - t0) * fps - 1e-6)))
         for i, shown in sorted({0: first == 0, first: True, n - 1: True}.items()):
@@ -226,6 +233,13 @@ def _guard_of(event: object, guards: Sequence[Guard]) -> Guard | None:
         return guards[int(index)]
     named = [g for g in guards if g.name == name]
     return named[0] if len(named) == 1 else None
+
+
+def _drawn_last(data: dict) -> dict:
+    """A lowered meshcat object drawn after the others (three.js ``renderOrder``): with ``depthTest`` off, an
+    impact marker shows through the foot that hides it and through the translucent planes."""
+    data["object"]["renderOrder"] = 1
+    return data
 
 
 def _fallback_mesh(geometry: pin.GeometryObject) -> object | None:

@@ -178,6 +178,23 @@ def test_primitive_robot_page_draws_robot_planes_and_impact_markers(browser, tmp
     before, _ = render(page, "t=0&controls=0&hide=robot")
     after, _ = render(page, "t=1.5&controls=0&hide=robot")
     assert changed(before, after) > 2e-4, "no impact marker appeared"
+    grid = [c for c in scene(page) if c["path"] == "/Grid" and c.get("property") == "visible"]
+    assert [c["value"] for c in grid] == [False]  # the drawn plane is the ground; meshcat's grid would cross it
+    assert not any(c["path"] == "/Grid" for c in scene(save_html(res, tmp_path / "bare.html")))  # no plane: kept
+
+
+def test_a_marker_inside_the_robot_is_drawn_over_it(browser, tmp_path):
+    """The bob strikes a plane under it: its marker sits at the bob's centre, inside the bob's sphere."""
+    robot = bi.load("pendulum_cart")
+    floor = bi.FrameGuard(robot, "bob", [0, 0, 1], -0.65)
+    res = bi.simulate(robot, [0.0, math.cos(1.0), math.sin(1.0)], [0.0, 0.0], t_final=0.6, guards=[floor])
+    (strike,) = res.impacts
+    fps = 10 / strike.time  # frame 10 is the strike: the marker is at the bob's centre then
+    page = save_html(res, tmp_path / "bob.html", guards=[floor], fps=fps)
+    t = strike.time + 0.2 / fps  # the bob rebounds 1.4 cm of its 7 cm radius by then
+    shown, _ = render(page, f"t={t!r}&controls=0")
+    hidden, _ = render(page, f"t={t!r}&controls=0&hide=impacts")
+    assert changed(shown, hidden) > 1e-4, "the impact marker is hidden inside the bob"
 
 
 def test_bad_inputs_are_refused_and_leave_no_file(tmp_path, monkeypatch):
