@@ -15,7 +15,8 @@ The file is a NumPy archive (``numpy.load`` reads it without bundleimpact), form
   with ``event_<field>_len`` (n,).
 
 Fields are written and read by name (``dataclasses.fields``): a field added with a default loads from
-older files as its default, an enum is stored as its value and rebuilt from the field's type. A load
+older files as its default, an enum is stored as its value and rebuilt from the field's type, and a
+field with a default holding other objects (a guard, say) is not stored: it loads as its default. A load
 checks everything (zip integrity, keys, dtypes, shapes against the robot's nq and nv and each other,
 ragged lengths, finite numbers, the arrays' digests, the model's fingerprint) and refuses a bad file with one
 `InvalidInputError` naming it. Files of format ``bundleimpact.result/1`` (no fingerprint) still load.
@@ -87,7 +88,7 @@ def save_result(result: SimulationResult, path: str | os.PathLike) -> Path:
             continue
         if isinstance(value, np.ndarray):
             arrays[f.name] = value
-        else:
+        elif _storable(value) or not _has_default(f):
             meta["result"][f.name] = _plain(value, f.name)
     _encode("step", result.steps, arrays, meta["columns"])
     _encode("event", result.events, arrays, meta["columns"])
@@ -132,14 +133,14 @@ def load_result(path: str | os.PathLike, robot: Robot | None = None, *, check_mo
             edited = sorted(k for k in set(stored) | set(now) if stored.get(k) != now.get(k))
             raise InvalidInputError(f"{where}: it was changed since it was saved ({', '.join(edited[:6])}"
                                     f"{', ...' if len(edited) > 6 else ''}); check_arrays=False reads it anyway")
-    if robot is None:
-        robot = _reload(meta["source"], where)
+    given = robot is not None
+    robot = robot if robot is not None else _reload(meta["source"], where)
     if check_model and meta.get("model") is not None:
         diffs = changes(meta["model"], fingerprint(robot.model))
         if diffs:
             more = f" (and {len(diffs) - 3} more)" if len(diffs) > 3 else ""
-            raise InvalidInputError(f"{where}: the robot's URDF changed since the file was saved: "
-                                    f"{'; '.join(diffs[:3])}{more}; check_model=False reads it anyway")
+            what = "the robot given is not the file's" if given else "the robot's URDF changed since the file was saved"
+            raise InvalidInputError(f"{where}: {what}: {'; '.join(diffs[:3])}{more}; check_model=False reads it anyway")
     return _decode(arrays, meta, robot, where)
 
 
@@ -152,6 +153,13 @@ def _digests(arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> dict[str, s
         h.update(np.ascontiguousarray(a).tobytes() if a.dtype.kind != "O" else b"object")
         out[key] = h.hexdigest()
     return out
+
+
+def _storable(value: Any) -> bool:
+    """Whether `_plain` stores ``value``: None, a number, a string, an enum of them, or a list of these."""
+    if isinstance(value, list | tuple):
+        return all(_storable(x) for x in value)
+    return value is None or isinstance(value, bool | int | float | str | enum.Enum | np.generic)
 
 
 def _plain(value: Any, name: str) -> Any:
@@ -189,6 +197,8 @@ def _encode(prefix: str, records: list[Any], arrays: dict[str, np.ndarray], colu
         if all(isinstance(x, float | np.floating) for x in values):
             arrays[key] = np.array(values, dtype=np.float64)  # NaN kept: decoding says which must be finite
             continue
+        if not all(_storable(x) for x in values) and _has_default(f):
+            continue  # objects (a guard, say): not stored, they load as the field's default
         plain = [_plain(x, f.name) for x in values]
         kinds = {type(x) for x in plain}
         if len(kinds) == 1 and kinds <= {int, str, bool}:

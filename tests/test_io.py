@@ -308,6 +308,7 @@ class IndexedEvent(bi.ImpactEvent):
     """An event with one more field (with a default), as another module may add."""
 
     guard_index: int | None = None
+    guard: object = None  # an object no file can hold: not stored, loaded as the default
 
 
 @dataclasses.dataclass
@@ -327,9 +328,10 @@ def test_fields_round_trip_by_name_and_added_fields_default(run, tmp_path, monke
     for indices in ([0, 1, 0, 1, 0], [0, None, 1, None, 0]):  # an int column, then a column with None
         events = [IndexedEvent(**{f.name: getattr(e, f.name) for f in dataclasses.fields(e)}, guard_index=i)
                   for e, i in zip(run.events, indices, strict=True)]
+        with_guards = [dataclasses.replace(e, guard=run.robot) for e in events]
         typed = TypedResult(**{f.name: getattr(run, f.name) for f in dataclasses.fields(run)} | {
             "events": events, "status": Status(run.status)})
-        back = load_result(save_result(typed, tmp_path / "typed.npz"))
+        back = load_result(save_result(dataclasses.replace(typed, events=with_guards), tmp_path / "typed.npz"))
         assert same(typed, back) and back.status is Status.FINISHED
         assert [e.guard_index for e in back.events] == indices
     old = load_result(tmp_path / "before.npz")
@@ -352,7 +354,8 @@ def test_a_changed_urdf_is_named_and_can_be_read_anyway(tmp_path):
         load_result(path)
     assert same(run, load_result(path, check_model=False))
     # a robot passed explicitly is checked too
-    with pytest.raises(bi.InvalidInputError, match="mass of link 'cart' 1.0 -> 2.0; mass of link 'pendulum'"):
+    with pytest.raises(bi.InvalidInputError, match="robot given is not the file's: mass of link 'cart' 1.0 -> 2.0; "
+                                                   "mass of link 'pendulum' 0.5 -> 0.3"):
         load_result(path, bi.load("pendulum_cart", M=2.0, m=0.3))
     urdf.write_text(text.replace('<origin xyz="0 0 -0.7"/>', '<origin xyz="0 0 -0.8"/>', 1))
     with pytest.raises(bi.InvalidInputError, match="centre of mass of link 'pendulum'"):
