@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from bundleimpact.errors import BundleImpactError, InvalidInputError
 from bundleimpact.files import one_line, output_path, read_archive, write_atomically
@@ -45,6 +46,7 @@ from bundleimpact.flow import Step
 from bundleimpact.inputs import flag
 from bundleimpact.robot import Robot, load
 from bundleimpact.simulate import ImpactEvent, SimulationResult
+from bundleimpact.tolerances import NORM_TOL
 
 FORMAT = "bundleimpact.result/2"
 """The format written; ``bundleimpact.result/1`` is read too."""
@@ -274,10 +276,38 @@ def _decode(arrays: dict[str, np.ndarray], meta: dict[str, Any], robot: Robot, w
     kw["events"] = _records("event", ImpactEvent, meta, arrays, dims, where)
     if any(s.t1 < s.t0 for s in kw["steps"]):
         raise InvalidInputError(f"{where}: a step ends before it starts")
+    for key, rows in (("q", kw["q"]), ("step_q0", [s.q0 for s in kw["steps"]]),
+                      ("step_q1", [s.q1 for s in kw["steps"]]), ("event_q", [e.q for e in kw["events"]])):
+        bad = _off_manifold(model, np.asarray(rows).reshape(-1, model.nq))
+        if bad is not None:
+            raise InvalidInputError(f"{where}: {key}[{bad}] is off the configuration manifold (a quaternion or a "
+                                    f"continuous joint's (cos, sin) not of unit norm)")
     try:
         return SimulationResult(robot, **kw)
     except (TypeError, ValueError) as exc:  # a check of SimulationResult's own
         raise InvalidInputError(f"{where}: {one_line(exc)}") from None
+
+
+_UNIT = {"FreeFlyer": (3, 7), "Spherical": (0, 4), "Planar": (2, 4), "RUBX": (0, 2), "RUBY": (0, 2), "RUBZ": (0, 2),
+         "RX": None, "RY": None, "RZ": None, "PX": None, "PY": None, "PZ": None, "RevoluteUnaligned": None,
+         "PrismaticUnaligned": None, "Translation": None}  # joint: slots of q (from idx_q) of unit norm
+
+
+def _off_manifold(model: pin.Model, Q: np.ndarray) -> int | None:
+    """The first row of Q (n, nq) off the configuration manifold (`NORM_TOL`), else None; vectorised."""
+    blocks = []
+    for j in range(1, model.njoints):
+        kind = model.joints[j].shortname().removeprefix("JointModel")
+        if kind not in _UNIT:  # a joint this table does not know: pinocchio's own check, row by row
+            return next((i for i, q in enumerate(Q) if not pin.isNormalized(model, q, NORM_TOL)), None)
+        if _UNIT[kind] is not None:
+            a, b = _UNIT[kind]
+            blocks.append(np.abs(np.linalg.norm(Q[:, model.joints[j].idx_q + a:model.joints[j].idx_q + b], axis=1)
+                                 - 1.0))
+    if not blocks or not len(Q):
+        return None
+    bad = np.flatnonzero(np.max(blocks, axis=0) > NORM_TOL)
+    return int(bad[0]) if len(bad) else None
 
 
 def _records(prefix: str, cls: type, meta: dict[str, Any], arrays: dict[str, np.ndarray], dims: dict[str, int],

@@ -151,6 +151,8 @@ def _meta(raw: bytes, path: Path, **fields) -> np.ndarray:
     (lambda a, m: {"q": a["q"][:-1]}, r"q has shape \(39, 3\), the robot needs \(40, 3\)"),
     (lambda a, m: {"v": a["v"].astype(np.float32)}, "v must hold float64 numbers, not float32"),
     (lambda a, m: {"t": a["t"][::-1].copy()}, "t must be a non-empty, non-decreasing"),
+    (lambda a, m: {"q": a["q"] * [1.0, 1.0, 1.1]}, r"q\[1\] is off the configuration manifold"),
+    (lambda a, m: {"step_q1": a["step_q1"] * [1.0, 0.5, 1.0]}, r"step_q1\[0\] is off the configuration"),
     (lambda a, m: {"step_K": np.full_like(a["step_K"], np.inf)}, "step_K holds non-finite"),
     (lambda a, m: {"step_q0": a["step_q0"][:-1]}, r"step_q0 has shape \(29, 3\), expected 30 entries"),
     (lambda a, m: {"event_q": a["event_q"][:, :2]}, r"event_q has shape \(2, 2\), the robot needs \(2, 3\)"),
