@@ -394,29 +394,34 @@ save_result(bi.simulate(robot, [0.0, 1.0, 0.0], [0.0, 0.0], t_final=0.01), sys.a
 n = int(sys.argv[2])
 big = bi.SimulationResult(robot, np.linspace(0.0, 1.0, n), np.tile([0.0, 1.0, 0.0], (n, 1)), np.ones((n, 2)), [],
                           "finished", "large")
-save_result(big, sys.argv[1])
+while True:  # until the signal: however late it comes, it finds a write under way or between two
+    save_result(big, sys.argv[1])
 """
 
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_a_signal_during_a_write_leaves_the_old_file_and_no_temporary(tmp_path, sig):
     path = tmp_path / "run.npz"
-    child = subprocess.Popen([sys.executable, "-c", WRITER, str(path), str(4_000_000)], stderr=subprocess.PIPE)
-    deadline, seen = time.monotonic() + 120, False
-    while time.monotonic() < deadline and child.poll() is None and not path.exists():  # the old file first
-        time.sleep(0.001)
-    while time.monotonic() < deadline and child.poll() is None:
-        if any(p.name.endswith(".tmp") for p in tmp_path.iterdir()):
-            child.send_signal(sig)
-            seen = True
-            break
-        time.sleep(0.0005)
-    child.wait(60)
+    child = subprocess.Popen([sys.executable, "-c", WRITER, str(path), str(2_000_000)], stderr=subprocess.PIPE)
+    try:
+        deadline, seen = time.monotonic() + 120, False
+        while time.monotonic() < deadline and child.poll() is None and not path.exists():  # the old file first
+            time.sleep(0.001)
+        while time.monotonic() < deadline and child.poll() is None:
+            if any(p.name.endswith(".tmp") for p in tmp_path.iterdir()):
+                child.send_signal(sig)
+                seen = True
+                break
+            time.sleep(0.0005)
+        child.wait(60)
+    finally:
+        if child.poll() is None:
+            child.kill()
     err = child.stderr.read().decode()
-    assert seen, f"the large write was not seen (exit {child.returncode}): {err[-500:]}"
+    assert seen, f"no write was seen under way (exit {child.returncode}): {err[-500:]}"
     assert child.returncode == -sig, err[-500:]
-    assert [p.name for p in tmp_path.iterdir()] == ["run.npz"]
-    old = load_result(path)
-    assert old.t_final == 0.01 and old.message != "large"
+    assert [p.name for p in tmp_path.iterdir()] == ["run.npz"]  # the temporary file is gone
     with zipfile.ZipFile(path) as zf:
         assert zf.testzip() is None
+    kept = load_result(path)  # the old file, or a large one written whole before the signal
+    assert kept.message == "large" and len(kept.t) == 2_000_000 or kept.t_final == 0.01
