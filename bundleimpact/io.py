@@ -288,9 +288,12 @@ def _decode(arrays: dict[str, np.ndarray], meta: dict[str, Any], robot: Robot, w
         raise InvalidInputError(f"{where}: {one_line(exc)}") from None
 
 
-_UNIT = {"FreeFlyer": (3, 7), "Spherical": (0, 4), "Planar": (2, 4), "RUBX": (0, 2), "RUBY": (0, 2), "RUBZ": (0, 2),
-         "RX": None, "RY": None, "RZ": None, "PX": None, "PY": None, "PZ": None, "RevoluteUnaligned": None,
-         "PrismaticUnaligned": None, "Translation": None}  # joint: slots of q (from idx_q) of unit norm
+# the slots of q (from the joint's idx_q) of unit norm, per joint type; None: no unit slots
+_UNIT: dict[str, tuple[int, int] | None] = {
+    "FreeFlyer": (3, 7), "Spherical": (0, 4), "Planar": (2, 4), "RUBX": (0, 2), "RUBY": (0, 2), "RUBZ": (0, 2),
+    "RX": None, "RY": None, "RZ": None, "PX": None, "PY": None, "PZ": None, "RevoluteUnaligned": None,
+    "PrismaticUnaligned": None, "Translation": None,
+}
 
 
 def _off_manifold(model: pin.Model, Q: np.ndarray) -> int | None:
@@ -300,8 +303,9 @@ def _off_manifold(model: pin.Model, Q: np.ndarray) -> int | None:
         kind = model.joints[j].shortname().removeprefix("JointModel")
         if kind not in _UNIT:  # a joint this table does not know: pinocchio's own check, row by row
             return next((i for i, q in enumerate(Q) if not pin.isNormalized(model, q, NORM_TOL)), None)
-        if _UNIT[kind] is not None:
-            a, b = _UNIT[kind]
+        slots = _UNIT[kind]
+        if slots is not None:
+            a, b = slots
             blocks.append(np.abs(np.linalg.norm(Q[:, model.joints[j].idx_q + a:model.joints[j].idx_q + b], axis=1)
                                  - 1.0))
     if not blocks or not len(Q):

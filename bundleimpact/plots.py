@@ -67,7 +67,8 @@ def _coordinates(robot: Robot, Q: np.ndarray) -> tuple[list[str], np.ndarray, li
         iq, nq, nv = j.idx_q, j.nq, j.nv
         pre = "base " if jid == 1 and robot.root != "fixed" else f"{name} "
         if nv == 1 and nq <= 2:  # 1-DoF; a continuous joint is (cos, sin)
-            labels.append(name), vlabels.append(name)
+            labels.append(name)
+            vlabels.append(name)
             cols.append(Q[:, iq] if nq == 1 else np.unwrap(np.arctan2(Q[:, iq + 1], Q[:, iq])))
         elif (nq, nv) == (4, 3) and jid == 1 and robot.root == "planar":  # (x, y, cos, sin)
             labels += [pre + "x", pre + "y", pre + "yaw"]
@@ -134,25 +135,25 @@ def plot_run(result: SimulationResult, path: PathLike, *, bundle: Bundle | None 
     for ev in result.events:
         t, qs, vs, rank = t + [ev.time] * 2, qs + [ev.q] * 2, vs + [ev.v_minus, ev.v_plus], rank + [0, 2]
     order = np.lexsort((rank, t))
-    t, Q, V = np.asarray(t)[order], np.asarray(qs)[order], np.asarray(vs)[order]
+    T, Q, V = np.asarray(t)[order], np.asarray(qs)[order], np.asarray(vs)[order]
     data = robot.model.createData()
     energy = [[pin.computeMechanicalEnergy(robot.model, data, q, v)] for q, v in zip(Q, V, strict=True)]
     qlabels, qvals, vlabels = _coordinates(robot, Q)
     fig, axes = _figure(3 if bundle is None else 5, 1, (9.5, 6.9 if bundle is None else 11.1))
-    _lines(axes[0], t, qvals, qlabels, "q [m, rad]")
-    _lines(axes[1], t, V, vlabels, "v [m/s, rad/s]")
-    _lines(axes[2], t, np.array(energy), ["T + V"], "energy [J]", spread=True)
+    _lines(axes[0], T, qvals, qlabels, "q [m, rad]")
+    _lines(axes[1], T, V, vlabels, "v [m/s, rad/s]")
+    _lines(axes[2], T, np.array(energy), ["T + V"], "energy [J]", spread=True)
     if bundle is not None:
         names = bundle.group.names
         J = np.array([bundle.momentum(q, v) for q, v in zip(Q, V, strict=True)])
         A = np.array([bundle.connection(q, v) for q, v in zip(Q, V, strict=True)])
-        _lines(axes[3], t, J, [f"J_{c}" for c in names], "momentum map J", spread=True)
-        _lines(axes[4], t, A, [f"(Av)_{c}" for c in names], "connection A(q)v", spread=True)
-    pad = 0.01 * (t[-1] - t[0]) or 1e-3
+        _lines(axes[3], T, J, [f"J_{c}" for c in names], "momentum map J", spread=True)
+        _lines(axes[4], T, A, [f"(Av)_{c}" for c in names], "connection A(q)v", spread=True)
+    pad = 0.01 * (T[-1] - T[0]) or 1e-3
     for ax in axes:
         for ev in result.events:
             ax.axvline(ev.time, color="0.35", lw=0.8, ls="-" if ev.kind == "impact" else "--", zorder=0)
-        ax.set_xlim(t[0] - pad, t[-1] + pad)
+        ax.set_xlim(T[0] - pad, T[-1] + pad)
         ax.tick_params(labelbottom=ax is axes[-1])
     axes[-1].set_xlabel("time [s]")
     n = len(result.impacts)
