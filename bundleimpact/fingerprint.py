@@ -63,7 +63,8 @@ def changes(saved: dict[str, Any], now: dict[str, Any]) -> list[str]:
     out = [f"{key} {saved.get(key)!r} -> {now[key]!r}" for key in ("nq", "nv") if saved.get(key) != now[key]]
     if not _close(saved.get("gravity"), now["gravity"]):
         out.append(f"gravity {saved.get('gravity')!r} -> {now['gravity']!r}")
-    old = {j.get("name"): j for j in saved.get("joints", []) if isinstance(j, dict)}
+    joints = saved.get("joints")
+    old = {j.get("name"): j for j in (joints if isinstance(joints, list) else []) if isinstance(j, dict)}
     new = {j["name"]: j for j in now["joints"]}
     if list(old) != list(new):
         gone, added = [n for n in old if n not in new], [n for n in new if n not in old]

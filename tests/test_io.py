@@ -425,3 +425,16 @@ def test_a_signal_during_a_write_leaves_the_old_file_and_no_temporary(tmp_path, 
         assert zf.testzip() is None
     kept = load_result(path)  # the old file, or a large one written whole before the signal
     assert kept.message == "large" and len(kept.t) == 2_000_000 or kept.t_final == 0.01
+
+
+def test_fingerprint_ignores_rounding_names_changes_and_survives_malformed_summaries():
+    from bundleimpact.fingerprint import changes, fingerprint
+
+    model = bi.load("pendulum_cart").model
+    saved = fingerprint(model)
+    model.inertias[2].mass = np.nextafter(0.5, 1.0)  # a rebuild rounding differently: no change
+    assert fingerprint(model)["sha256"] != saved["sha256"] and changes(saved, fingerprint(model)) == []
+    model.inertias[2].mass = 0.5 + 1e-6
+    assert changes(saved, fingerprint(model)) == ["mass of link 'pendulum' 0.5 -> 0.500001"]
+    for bad in ({}, {"joints": 5}, {"joints": [1, {"name": 3}]}, {"nq": "x", "gravity": "g"}, dict(saved, sha256="0")):
+        assert changes(bad, saved)  # reported as changes, never raised
