@@ -103,6 +103,8 @@ def test_refusals(run, tmp_path):
         save_result("run", tmp_path / "a.npz")
     with pytest.raises(bi.InvalidInputError, match="the file does not exist"):
         load_result(tmp_path / "nothing.npz")
+    with pytest.raises(bi.InvalidInputError, match="is a folder, not a result file"):
+        load_result(tmp_path)
     with pytest.raises(bi.InvalidInputError, match="check_model must be True or False"):
         load_result(tmp_path / "nothing.npz", check_model="no")
     np.savez(tmp_path / "other.npz", a=np.zeros(3))
