@@ -223,7 +223,8 @@ def _meta(arrays: dict[str, np.ndarray], where: str) -> dict[str, Any]:
         raise InvalidInputError(f"{where}: not a {FORMAT} file (format {version!r})")
     if version == _V1:
         step_t = arrays.pop("step_t", None)
-        if step_t is None or step_t.ndim != 2 or step_t.shape[1] != 2 or "event_time" not in arrays:
+        if (step_t is None or step_t.ndim != 2 or step_t.shape[1] != 2 or "event_time" not in arrays
+                or arrays["event_time"].ndim != 1):
             raise InvalidInputError(f"{where}: a {_V1} file needs step_t (S, 2) and event_time")
         arrays["step_t0"], arrays["step_t1"] = step_t[:, 0], step_t[:, 1]
         result = {k: meta[k] for k in ("status", "message", "zeno_time", "aba_calls") if k in meta}

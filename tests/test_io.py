@@ -298,6 +298,11 @@ def test_files_of_format_1_still_load(run, tmp_path):
     _save_format_1(dataclasses.replace(run, q=run.q[:, :2]), tmp_path / "bad.npz")
     with pytest.raises(bi.InvalidInputError, match="q has shape"):
         load_result(tmp_path / "bad.npz")
+    v1 = (tmp_path / "v1.npz").read_bytes()
+    for change, message in (({"event_time": np.array(1.0)}, "needs step_t .* and event_time"),
+                            ({"step_t": None}, "needs step_t"), ({"event_kind": None}, "lacks event_kind")):
+        with pytest.raises(bi.InvalidInputError, match=message):
+            load_result(_edit(v1, tmp_path / "v1_edited.npz", **change))
 
 
 class Status(str, enum.Enum):
