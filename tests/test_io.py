@@ -445,3 +445,30 @@ def test_fingerprint_ignores_rounding_names_changes_and_survives_malformed_summa
     assert changes(saved, fingerprint(model)) == ["mass of link 'pendulum' 0.5 -> 0.500001"]
     for bad in ({}, {"joints": 5}, {"joints": [1, {"name": 3}]}, {"nq": "x", "gravity": "g"}, dict(saved, sha256="0")):
         assert changes(bad, saved)  # reported as changes, never raised
+
+
+def test_a_signal_for_a_handler_of_the_callers_is_delivered_to_it_after_the_cleanup(tmp_path):
+    """A SIGTERM handler that returns (a server logging it): the write is undone, the handler runs once, and
+    write_atomically says the write was interrupted."""
+    from bundleimpact.files import write_atomically
+
+    path, seen = tmp_path / "kept.bin", []
+    path.write_bytes(b"old")
+
+    def write(f):
+        f.write(b"new, partly")
+        os.kill(os.getpid(), signal.SIGTERM)
+        f.write(b" written")
+
+    def handler(signum, frame):
+        seen.append(signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        with pytest.raises(InterruptedError, match="interrupted by signal 15"):
+            write_atomically(path, write)
+        assert signal.getsignal(signal.SIGTERM) is handler
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert seen == [signal.SIGTERM] and path.read_bytes() == b"old" and [p.name for p in tmp_path.iterdir()] == [
+        "kept.bin"]
