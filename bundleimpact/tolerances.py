@@ -46,3 +46,7 @@ dummy links)."""
 MEMORY_SAFETY = 1.5
 """Factor on the estimated memory of pinocchio's Data before it is compared with the available memory (other Data
 objects, allocator overhead)."""
+
+FINGERPRINT_TOL = 1e-12
+"""Relative difference (to max(1, |a|, |b|)) below which a stored model quantity (mass, inertia, placement) is
+unchanged: a rebuild of the same URDF that rounds differently is not a changed robot."""
