@@ -1,18 +1,32 @@
-r"""Fast kernels for subgroups of SE(3) acting on a free-flyer, on one ``pin.ccrba`` pass.
+r"""Fast kernels for subgroups of SE(3) acting on a free-flyer, on one ``pin.ccrba`` pass; the one singularity test.
 
-After ``ccrba`` pinocchio holds the centroidal map :math:`A_g` and momentum
-:math:`h_g` at the CoM c (world-aligned), the composite inertia :math:`I_g`
-there, and the composite inertia at the world origin (``oYcrb[0]``). With
-:math:`{}^oX_c^*` the force transform from the CoM to the origin, the locked
-inertia of a subgroup with twist basis B is :math:`B^T\,{}^oY\,B`, its
-momentum map :math:`B^T\,{}^oX_c^* h_g` and its connection the solve of the two.
-Three subgroups have closed forms that avoid the solve (m the mass,
-:math:`I_{zz}` the vertical inertia at the CoM):
+After ``ccrba`` pinocchio holds, at the CoM c (world-aligned), the centroidal
+map :math:`A_g`, the momentum :math:`h_g` and the composite inertia
+:math:`Y_c = \mathrm{diag}(m I_3, I_c)`, none of which depends on where the
+robot is. Every quantity is computed there and moved to the world origin last.
 
-- SE(3): :math:`\mathcal{A}v = {}^oY^{-1}\,{}^oX_c^* h_g`, the average spatial velocity;
-- translations: :math:`\mathcal{A}v = h_{g,lin}/m = \dot c`, :math:`\mathcal{A} = A_{g,lin}/m = J_{com}`;
-- SE(2) (x, y, yaw): :math:`\omega = h_{g,z}^{ang}/I_{zz}` and
+**Frame at the CoM.** If the group's algebra is invariant under the translations
+(SE(3), SE(2), translations, mixed groups containing them), the adjoint of the
+translation by c acts on it by a k x k matrix :math:`T(c) = 1 + \sum_i c_i T_i`
+(`translation_action`), and
+
+.. math::
+    \mathbb{I}_o = T^{-T}\,\mathbb{I}_c\,T^{-1},\quad J_o = T^{-T} J_c,\quad
+    \mathcal{A}_o = T\,\mathcal{A}_c,\qquad \mathbb{I}_c = B^T Y_c B,\ J_c = B^T h_g .
+
+:math:`\mathbb{I}_c` is the locked inertia in the frame at the CoM: the same
+matrix wherever the robot stands, so the singularity test on it
+(`is_definite`) and the solve with it do not depend on the distance to the origin
+(at the origin the SE(3) locked inertia has a condition number ~ m |c|^2 / I_c).
+Closed forms (m the mass):
+
+- SE(3): :math:`\omega = I_c^{-1} h_{ang}`, :math:`v_o = h_{lin}/m + c \times \omega`, the average spatial velocity;
+- translations: :math:`\mathcal{A}v = h_{lin}/m = \dot c`, :math:`\mathcal{A} = A_{g,lin}/m = J_{com}`;
+- SE(2) (x, y, yaw): :math:`\omega = h_{g,z}^{ang}/I_{c,zz}`,
   :math:`(v_x, v_y) = h_{g,xy}^{lin}/m + \omega\,(c_y, -c_x)`.
+
+Algebras that are not translation invariant (yaw alone, a screw) are tested and
+solved at the origin, where their locked inertia is what it physically is.
 """
 
 from __future__ import annotations
@@ -21,16 +35,70 @@ import math
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg.lapack import dposv
+from scipy.linalg.lapack import dposv, dpotrf
 
 from bundleimpact.errors import InvalidInputError, SingularLockedInertiaError
-from bundleimpact.tolerances import DEFINITE_TOL, NORM_TOL
+from bundleimpact.tolerances import CLOSURE_TOL, DEFINITE_TOL, NORM_TOL
+
+_SINGULAR = "is singular at this q (some group direction moves no mass)"
+
+
+def is_definite(I: np.ndarray) -> bool:
+    """The one singularity test: Cholesky of I succeeds and every pivot^2 > DEFINITE_TOL * max diag(I)."""
+    factor, info = dpotrf(I, lower=1)
+    return info == 0 and min(factor.diagonal().tolist()) ** 2 > DEFINITE_TOL * max(I.diagonal().tolist())
+
+
+def singular_error(what: str, I: np.ndarray, *, at_com: bool = True) -> SingularLockedInertiaError:
+    """The error for a locked inertia I that fails `is_definite` (tested in the frame at the CoM or at the origin)."""
+    where = "the CoM" if at_com else "the origin"
+    return SingularLockedInertiaError(f"{what} {_SINGULAR}: its eigenvalues at {where} are {np.linalg.eigvalsh(I)}")
+
+
+def solve_locked(I: np.ndarray, rhs: np.ndarray, what: str = "the locked inertia", *, at_com: bool = True,
+                 ) -> np.ndarray:
+    """I^-1 rhs by Cholesky (LAPACK dposv), with the test of `is_definite`.
+
+    Raises:
+        SingularLockedInertiaError: I fails `is_definite`.
+    """
+    c, x, info = dposv(I, rhs)
+    if info != 0 or min(np.diagonal(c).tolist()) ** 2 <= DEFINITE_TOL * max(np.diagonal(I).tolist()):
+        raise singular_error(what, I, at_com=at_com)
+    return x
+
+
+def translation_action(B: np.ndarray, V: np.ndarray) -> np.ndarray | None:
+    r"""The matrices :math:`T_i` (3, k, k) of the translations' adjoint action on the algebra spanned by [B; V].
+
+    The adjoint of the translation by c maps a twist (v, w) at the origin to
+    (v + c x w, w); on the basis, :math:`[B; V]\,T(c) = [\mathrm{Ad}_c B; V]` with
+    :math:`T(c) = 1 + \sum_i c_i T_i` and :math:`T(c)^{-1} = T(-c)` (the T_i multiply to 0).
+
+    Returns:
+        The stack of T_i, or None when the span is not invariant (the residual,
+        relative to the basis, exceeds CLOSURE_TOL) or there is no base part.
+    """
+    if not B.any():
+        return None
+    full = np.vstack([B, V])
+    scale = float(np.abs(full).max())
+    out = []
+    for i in range(3):
+        image = np.zeros_like(full)
+        image[:3] = np.cross(np.eye(3)[i], B[3:].T).T  # e_i x w for every column
+        Ti = np.linalg.lstsq(full, image, rcond=None)[0]
+        if np.abs(full @ Ti - image).max() > CLOSURE_TOL * scale:
+            return None
+        out.append(Ti)
+    return np.array(out)
 
 
 class CentroidalKernel:
     """The bundle quantities of a free-flyer subgroup with twist basis B (6, k).
 
-    Not thread-safe: it owns one pinocchio Data.
+    Not thread-safe: it owns one pinocchio Data. Nothing about the model is
+    cached but its sizes: the mass and inertias are read from each ``ccrba`` pass.
     """
 
     def __init__(self, model: pin.Model, B: np.ndarray) -> None:
@@ -42,13 +110,53 @@ class CentroidalKernel:
             (0,): "translations", (1,): "translations", (2,): "translations",
         }.get(tuple(rows) if rows else (), "general")
         self.rows = rows
-        self.mass = float(sum(i.mass for i in model.inertias))  # the model is not to change after this
-        self._scale = max(1.0, self.mass)
+        self.T = translation_action(B, np.zeros((0, B.shape[1])))
         self._zero = np.zeros(model.nv)
-        self._X = pin.SE3.Identity()
-        self._com, self._oY = self.data.com, self.data.oYcrb  # proxies stay valid: fetch them once
-        self._T = np.zeros((3, 6))  # the SE(2) map from the centroidal momentum rows to the connection
-        self._T[0, 0] = self._T[1, 1] = 1.0 / self.mass
+        d = self.data  # pinocchio proxies stay valid across calls: fetch them once
+        self._Ig, self._oY = d.Ig, d.oYcrb
+        self._h, self._cv, self._Ag = d.hg.vector, d.com[0], d.Ag  # numpy views into d, updated by every pass
+        self._F = np.zeros((3, 6))  # the SE(2) map from the centroidal momentum rows to the connection
+
+    # ------------------------------------------------------------- helpers
+    def _T(self, c: np.ndarray) -> np.ndarray:
+        return np.eye(self.B.shape[1]) + np.tensordot(c, self.T, axes=1)
+
+    def _Yc(self) -> np.ndarray:
+        """Y_c = diag(m I3, I_c) (6, 6), the composite inertia at the CoM, world-aligned."""
+        Y = np.zeros((6, 6))
+        Y[:3, :3] = self._Ig.mass * np.eye(3)
+        Y[3:, 3:] = self._Ig.inertia
+        return Y
+
+    def _general_inertia(self) -> tuple[np.ndarray, bool]:
+        """(B^T Y_c B, True) for a translation-invariant algebra, else (B^T Y_o B, False) at the origin."""
+        if self.T is not None:
+            return self.BT.dot(self._Yc()).dot(self.B), True
+        return self.BT.dot(self._oY[0].matrix()).dot(self.B), False
+
+    def _test(self) -> None:
+        """The singularity test of the locked inertia in the frame at the CoM (`is_definite`) after a ccrba pass."""
+        m = self._Ig.mass
+        if self.kind == "translations":
+            ok = m > 0.0
+        elif self.kind == "se2":
+            izz = float(self._Ig.inertia[2, 2])
+            ok = izz > DEFINITE_TOL * max(m, izz) and m > 0.0
+        elif self.kind == "se3":
+            ok = _ldl3(m, self._Ig.inertia.tolist()) is not None
+        else:
+            ok = is_definite(self._general_inertia()[0])
+        if not ok:
+            I, at_com = self._general_inertia()
+            if not np.isfinite(I).all():
+                raise InvalidInputError("q or v has non-finite entries")
+            raise singular_error("the locked inertia", I, at_com=at_com)
+
+    def _J6(self) -> np.ndarray:
+        """The momentum [h_lin; h_ang + c x h_lin] (6,) at the origin, from the last centroidal pass."""
+        h0, h1, h2, h3, h4, h5 = self._h.tolist()
+        cx, cy, cz = self._cv.tolist()
+        return np.array([h0, h1, h2, h3 + cy * h2 - cz * h1, h4 + cz * h0 - cx * h2, h5 + cx * h1 - cy * h0])
 
     def _check(self, x: float, q: np.ndarray) -> None:
         if not math.isfinite(x):
@@ -56,108 +164,118 @@ class CentroidalKernel:
         if not pin.isNormalized(self.model, q, NORM_TOL):
             raise InvalidInputError("q is off the configuration manifold (a quaternion not of unit norm)")
 
-    def _izz(self, d: pin.Data) -> float:
-        """The vertical inertia at the CoM, refused when it vanishes (yaw then moves no mass)."""
-        izz = float(d.Ig.inertia[2, 2])
-        if not math.isfinite(izz):
-            raise InvalidInputError("q or v has non-finite entries")
-        if not izz > 1e-12 * self._scale:
-            raise SingularLockedInertiaError(f"the locked inertia is singular at this q: I_zz at the CoM = {izz:g}")
-        return izz
-
-    def _free_rotations(self, Y: pin.Inertia) -> None:
-        """Refuse a rotational inertia at the CoM that is singular (all the mass on a line through it).
-
-        ``Y.inertia`` is the rotational inertia about the CoM whichever point Y is expressed at.
-        """
-        (a, b, c), (_, e, f), (_, _, i) = Y.inertia.tolist()
-        det = a * (e * i - f * f) - b * (b * i - f * c) + c * (b * f - e * c)
-        if not math.isfinite(det):
-            raise InvalidInputError("q or v has non-finite entries")
-        if not det > 1e-12 * ((a + e + i) / 3.0) ** 3:
-            raise SingularLockedInertiaError(
-                f"the locked inertia is singular at this q: the rotational inertia at the CoM has determinant {det:g}"
-            )
-
+    # --------------------------------------------------------------- maths
     def locked_inertia(self, q: np.ndarray) -> np.ndarray:
-        """B^T oY B (k, k)."""
+        """B^T oY B (k, k), tested for singularity in the frame at the CoM."""
         pin.ccrba(self.model, self.data, q, self._zero)
         Y = self._oY[0].matrix()
-        self._check(0.0, q)
-        return Y if self.kind == "se3" else self.BT @ Y @ self.B
+        self._check(float(Y.sum()), q)
+        self._test()
+        return Y if self.kind == "se3" else self.BT.dot(Y).dot(self.B)
 
     def momentum(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """B^T oX_c^* h_g (k,)."""
+        """B^T oX_c^* h_g (k,): [h_lin; h_ang + c x h_lin] at the origin."""
         pin.computeCentroidalMomentum(self.model, self.data, q, v)
-        self._X.translation = self._com[0]
-        J = self.data.hg.se3Action(self._X).vector
-        self._check(0.0, q)
-        return J if self.kind == "se3" else self.BT @ J
+        J = self._J6()
+        self._check(float(J.sum()), q)
+        return J if self.kind == "se3" else self.BT.dot(J)
 
     def connection(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The connection A(q) v (k,)."""
-        d = self.data
-        pin.ccrba(self.model, d, q, v)
-        # small products with .dot, checks on Python floats: numpy's @ and sum cost ~0.5 us more here
-        if self.kind == "se2":
-            h0, h1, _, _, _, h5 = d.hg.vector.tolist()
-            cx, cy, _ = self._com[0].tolist()
-            w = h5 / self._izz(d)
-            out = np.array([h0 / self.mass + w * cy, h1 / self.mass - w * cx, w])
-        elif self.kind == "translations":
-            out = d.hg.vector[self.rows] / self.mass
+        """The connection A(q) v (k,), solved in the frame at the CoM.
+
+        The hot path: Python floats and held views instead of small numpy calls (each costs ~0.5 us here).
+        """
+        pin.ccrba(self.model, self.data, q, v)
+        kind, m = self.kind, self._Ig.mass
+        h0, h1, h2, h3, h4, h5 = self._h.tolist()
+        if kind == "se3":
+            ldl = _ldl3(m, self._Ig.inertia.tolist())
+            if ldl is None:
+                self._check(h0 + h1 + h2 + h3 + h4 + h5, q)
+                self._test()
+            l21, l31, l32, d1, d2, d3 = ldl  # type: ignore[misc]
+            y2 = h4 - l21 * h3
+            w3 = (h5 - l31 * h3 - l32 * y2) / d3
+            w2 = y2 / d2 - l32 * w3
+            w1 = h3 / d1 - l21 * w2 - l31 * w3
+            cx, cy, cz = self._cv.tolist()
+            v1, v2, v3 = h0 / m + cy * w3 - cz * w2, h1 / m + cz * w1 - cx * w3, h2 / m + cx * w2 - cy * w1
+            self._check(v1 + v2 + v3 + w1 + w2 + w3, q)
+            return np.array((v1, v2, v3, w1, w2, w3))
+        if kind == "se2":
+            izz = float(self._Ig.inertia[2, 2])
+            if not (izz > DEFINITE_TOL * max(m, izz) and m > 0.0):
+                self._check(h0 + h1 + h5 + izz, q)
+                self._test()
+            cx, cy, _ = self._cv.tolist()
+            w = h5 / izz
+            v1, v2 = h0 / m + w * cy, h1 / m - w * cx
+            self._check(v1 + v2 + w, q)
+            return np.array((v1, v2, w))
+        if kind == "translations":
+            if not m > 0.0:
+                self._test()
+            out = self._h[self.rows] / m
         else:
-            Y = self._oY[0]
-            self._X.translation = Y.lever
-            J = d.hg.se3Action(self._X).vector
-            if self.kind == "se3":
-                self._free_rotations(Y)
-            out = Y.inverse().dot(J) if self.kind == "se3" else self._solve(self.BT.dot(Y.matrix()).dot(self.B),
-                                                                            self.BT.dot(J))
-        self._check(sum(out.tolist()), q)
+            I, at_com = self._general_inertia()
+            J = self.BT.dot(self._h if at_com else self._J6())
+            self._check(float(I.sum() + J.sum()), q)
+            out = solve_locked(I, J, at_com=at_com)
+            if at_com:
+                out = self._T(self._cv).dot(out)
+        self._check(float(out.sum()), q)
         return out
 
     def connection_form(self, q: np.ndarray) -> np.ndarray:
-        """The connection's matrix A(q) (k, nv)."""
-        d = self.data
-        pin.ccrba(self.model, d, q, self._zero)
-        if self.kind == "se2":
-            cx, cy, _ = self._com[0].tolist()
-            inv_izz = 1.0 / self._izz(d)
-            T = self._T
-            T[0, 5], T[1, 5], T[2, 5] = cy * inv_izz, -cx * inv_izz, inv_izz
-            out = T.dot(d.Ag)
-            self._check(cx + cy + inv_izz, q)
-        elif self.kind == "translations":
-            out = d.Ag[self.rows] / self.mass
-            self._check(out.sum(), q)
-        else:
-            Y = self._oY[0]
-            self._X.translation = Y.lever
-            Ag = self._X.dualAction.dot(d.Ag)
-            if self.kind == "se3":
-                self._free_rotations(Y)
-            out = Y.inverse().dot(Ag) if self.kind == "se3" else self._solve(self.BT.dot(Y.matrix()).dot(self.B),
-                                                                             self.BT.dot(Ag))
-            self._check(out.sum(), q)
-        return out
+        """The connection's matrix A(q) (k, nv), solved in the frame at the CoM.
 
-    def _solve(self, I: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-        return solve_locked(I, rhs)
+        A non-finite q shows in the CoM (every body's placement enters it, massless ones as 0 * nan).
+        """
+        pin.ccrba(self.model, self.data, q, self._zero)
+        kind, m, Ag = self.kind, self._Ig.mass, self._Ag
+        cx, cy, cz = self._cv.tolist()
+        if kind == "se2":
+            izz = float(self._Ig.inertia[2, 2])
+            self._check(cx + cy + cz + izz, q)
+            if not (izz > DEFINITE_TOL * max(m, izz) and m > 0.0):
+                self._test()
+            F, inv_izz = self._F, 1.0 / izz
+            F[0, 0] = F[1, 1] = 1.0 / m
+            F[0, 5], F[1, 5], F[2, 5] = cy * inv_izz, -cx * inv_izz, inv_izz
+            return F.dot(Ag)
+        self._check(cx + cy + cz + m, q)
+        self._test()
+        if kind == "se3":
+            ang = np.linalg.solve(self._Ig.inertia, Ag[3:])
+            lin = Ag[:3] / m + np.array([[0.0, -cz, cy], [cz, 0.0, -cx], [-cy, cx, 0.0]]).dot(ang)
+            return np.vstack([lin, ang])
+        if kind == "translations":
+            return Ag[self.rows] / m
+        I, at_com = self._general_inertia()
+        if at_com:
+            return self._T(np.array([cx, cy, cz])).dot(solve_locked(I, self.BT.dot(Ag)))
+        X = pin.SE3(np.eye(3), np.array([cx, cy, cz]))
+        return solve_locked(I, self.BT.dot(X.dualAction.dot(Ag)), at_com=False)
 
 
-def solve_locked(I: np.ndarray, rhs: np.ndarray, what: str = "the locked inertia") -> np.ndarray:
-    """I^-1 rhs by Cholesky (LAPACK dposv) for a locked inertia I.
+def _ldl3(m: float, Ic: list[list[float]]) -> tuple[float, float, float, float, float, float] | None:
+    """LDL^T of I_c, (l21, l31, l32, d1, d2, d3), if diag(m I3, I_c) passes `is_definite`'s test, else None.
 
-    Raises:
-        SingularLockedInertiaError: I is not positive definite (some group direction moves no mass).
+    The pivots^2 of a Cholesky factorisation are the d's of LDL^T; the test is on Python floats (cheap).
     """
-    c, x, info = dposv(I, rhs)
-    if info != 0 or min(np.diagonal(c).tolist()) ** 2 <= DEFINITE_TOL * max(1.0, *np.diagonal(I).tolist()):
-        raise SingularLockedInertiaError(
-            f"{what} is singular at this q (some group direction moves no mass): eigenvalues {np.linalg.eigvalsh(I)}"
-        )
-    return x
+    (a, b, c), (_, e, f), (_, _, i) = Ic
+    threshold = DEFINITE_TOL * max(m, a, e, i)
+    if not (m > threshold and a > threshold):
+        return None
+    l21, l31 = b / a, c / a
+    d2 = e - b * l21
+    if not d2 > threshold:
+        return None
+    l32 = (f - c * l21) / d2
+    d3 = i - c * l31 - l32 * l32 * d2
+    if not d3 > threshold:
+        return None
+    return l21, l31, l32, a, d2, d3
 
 
 def _is_selection(B: np.ndarray) -> bool:

@@ -19,6 +19,10 @@ import numpy as np
 from bundleimpact.errors import InvalidInputError, UnknownNameError
 
 
+def _is_real(x: Any) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool | np.bool_)
+
+
 def _describe(x: Any) -> str:
     text = repr(x)
     return text if len(text) <= 60 else text[:57] + "..."
@@ -119,7 +123,10 @@ def array(x: Any, shape: tuple[int | None, ...], what: str) -> np.ndarray:
     if isinstance(x, str | bytes):
         raise InvalidInputError(f"{what} must be an array of shape {expected} of numbers, got a string")
     try:
-        a = np.asarray(x, dtype=float)
+        raw = np.asarray(x)  # real numbers only: no bools, complex, strings or objects that float() would convert
+        if raw.dtype.kind not in "iuf" and not (raw.dtype == object and all(_is_real(e) for e in raw.flat)):
+            raise TypeError
+        a = np.asarray(raw, dtype=float)
     except (TypeError, ValueError, OverflowError):
         raise InvalidInputError(f"{what} must be an array of shape {expected} of numbers, got {_describe(x)}") from None
     if a.ndim != len(shape) or any(s is not None and n != s for n, s in zip(a.shape, shape, strict=True)):
