@@ -549,3 +549,139 @@ def test_mixed_bases_must_close_under_the_bracket(talos):
     V[0, 0] = 1.0  # a body-frame (right) translation of the root is not one of these actions
     with pytest.raises(bi.InvalidInputError, match="root"):
         bi.SymmetryGroup(talos, np.zeros((6, 1)), V, ["right x"], [False])
+
+
+# ------------------------------------------------- far from the world origin
+def _general_twin(robot, group):
+    """The same group forced onto the general (generators x crba) path."""
+    twin = bi.SymmetryGroup(robot, group.base_basis, group.joint_basis, group.names, group.periodic)
+    twin.is_free_flyer = False
+    return quiet_bundle(robot, twin)
+
+
+def _moved(q, t):
+    out = q.copy()
+    out[:3] += t
+    return out
+
+
+def _rel(actual, expected):
+    return float(np.abs(actual - expected).max() / max(np.abs(expected).max(), 1e-300))
+
+
+def _far_tol(d):
+    """Positions at a distance d [m] are rounded to eps d; pinocchio's world-frame passes (and the CoM shift of
+    the general path) turn that into relative errors ~ eps d / L, L ~ 0.2 m the robot's size: 1e-15 d bounds it."""
+    return TOL + 1e-15 * d
+
+
+@pytest.mark.parametrize("kind", ["se3", "se2", "translations"])
+def test_same_verdict_and_numbers_far_from_the_origin(talos0, kind):
+    """Issue 13: at 1e3 and 1e6 m every method answers on both paths, with the numbers of the robot at the origin.
+
+    Before, the locked inertia was tested (Cholesky pivots) at the world origin, where its condition number grows
+    like m |c|^2 / I_c: at 1e6 m `locked_inertia` and the general path raised where the fast `connection` answered.
+    """
+    robot = talos0
+    fast = quiet_bundle(robot, bi.FreeFlyerGroup(robot, kind))
+    general = _general_twin(robot, fast.group)
+    B = fast.group.base_basis
+    rng = np.random.default_rng(seed_of("far", kind))
+    q, v = random_state(robot, rng)
+    q[:3] = 0.0
+    ref = {"I": fast.locked_inertia(q), "J": fast.momentum(q, v), "A": fast.connection(q, v),
+           "F": fast.connection_form(q)}
+    for d in (1e3, 1e6):
+        t = d * np.array([1.0, -0.7, 0.3])
+        Ad = np.linalg.lstsq(B, pin.SE3(np.eye(3), t).action @ B, rcond=None)[0]  # Ad_g on the algebra
+        Ad_inv = np.linalg.inv(Ad)
+        qd = _moved(q, t)
+        for bundle in (fast, general):
+            I, J = bundle.locked_inertia(qd), bundle.momentum(qd, v)
+            A, F = bundle.connection(qd, v), bundle.connection_form(qd)
+            assert _rel(I, Ad_inv.T @ ref["I"] @ Ad_inv) < _far_tol(d), ("I(gq) = Ad^-T I Ad^-1", d)
+            assert _rel(J, Ad_inv.T @ ref["J"]) < _far_tol(d), ("J(gq) = Ad^-T J", d)
+            # back at the CoM, where nothing depends on d: componentwise, not swamped by the c x w terms
+            assert _rel(Ad_inv @ A, ref["A"]) < _far_tol(d), ("A(gq) = Ad A", d)
+            assert _rel(Ad_inv @ F, ref["F"]) < _far_tol(d), ("A(gq) = Ad A (form)", d)
+            assert _rel(F @ v, A) < _far_tol(d)
+        if kind == "se3":
+            assert_close(fast.local_connection_form(qd), fast.local_connection_form(q), rtol=TOL, atol=TOL)
+
+
+def test_mixed_group_far_from_the_origin(talos0):
+    """SE(3) x a joint shift goes the general path: the same numbers at 1e6 m (the kinetic check is not the point)."""
+    robot = talos0
+    group = bi.FreeFlyerGroup(robot, "se3") * bi.JointGroup(robot, ["arm_left_1_joint"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", bi.NotASymmetryWarning)
+        bundle = bi.Bundle(robot, group, allow_broken=True)
+    assert bundle._kernel is None
+    rng = np.random.default_rng(seed_of("far-mixed"))
+    q, v = random_state(robot, rng)
+    q[:3] = 0.0
+    full = np.vstack([group.base_basis, group.joint_basis])
+    for d in (1e3, 1e6):
+        t = d * np.array([-0.3, 0.9, 0.2])
+        target = np.vstack([pin.SE3(np.eye(3), t).action @ group.base_basis, group.joint_basis])
+        Ad = np.linalg.lstsq(full, target, rcond=None)[0]
+        Ad_inv = np.linalg.inv(Ad)
+        qd = _moved(q, t)
+        assert _rel(bundle.locked_inertia(qd), Ad_inv.T @ bundle.locked_inertia(q) @ Ad_inv) < _far_tol(d)
+        assert _rel(Ad_inv @ bundle.connection(qd, v), bundle.connection(q, v)) < _far_tol(d)
+        assert _rel(Ad_inv @ bundle.connection_form(qd), bundle.connection_form(q)) < _far_tol(d)
+        assert _rel(bundle.momentum(qd, v), Ad_inv.T @ bundle.momentum(q, v)) < _far_tol(d)
+
+
+def _three_points():
+    """Three point masses: on the base at 0 and (0, 0, 1), and at the end of an arm on an x hinge at (0, 0, 1).
+
+    With the hinge at 0 they lie on the z axis: rotations about it move no mass (SE(3) and SE(2) are singular);
+    the default pose bends the hinge by pi/2.
+    """
+    model = pin.Model()
+    point = pin.Inertia(1.0, np.zeros(3), np.zeros((3, 3)))
+    root = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root")
+    model.appendBodyToJoint(root, point, pin.SE3.Identity())
+    model.appendBodyToJoint(root, point, pin.SE3(np.eye(3), np.array([0.0, 0.0, 1.0])))
+    hinge = model.addJoint(root, pin.JointModelRX(), pin.SE3(np.eye(3), np.array([0.0, 0.0, 1.0])), "hinge")
+    model.appendBodyToJoint(hinge, pin.Inertia(1.0, np.array([0.0, 0.0, 1.0]), np.zeros((3, 3))), pin.SE3.Identity())
+    model.gravity.linear = np.zeros(3)
+    bent = pin.neutral(model)
+    bent[7] = math.pi / 2
+    return bi.Robot("three_points", model, "free-flyer", reference={"bent": bent}, default_pose="bent")
+
+
+@pytest.mark.parametrize("kind", ["se3", "se2"])
+def test_singular_everywhere_for_every_method(kind):
+    """Mass on a line: every method on both paths refuses at 0, 1e3 and 1e6 m; bent, every method answers."""
+    robot = _three_points()
+    fast = bi.Bundle(robot, bi.FreeFlyerGroup(robot, kind))
+    general = _general_twin(robot, fast.group)
+    straight = pin.neutral(robot.model)
+    v = np.ones(robot.model.nv)
+    methods = [("locked_inertia", 1), ("connection", 2), ("connection_form", 1)]
+    if kind == "se3":
+        methods.append(("local_connection_form", 1))
+    for d in (0.0, 1e3, 1e6):
+        t = d * np.array([0.6, 0.8, 0.0])
+        for bundle in (fast, general):
+            for method, n in methods:
+                if method == "local_connection_form" and bundle is general:
+                    continue  # no fibre coordinates for a group off the fast path
+                with pytest.raises(bi.SingularLockedInertiaError):
+                    getattr(bundle, method)(*(_moved(straight, t), v)[:n])
+                getattr(bundle, method)(*(_moved(np.array(robot.q0), t), v)[:n])
+
+
+def test_massless_free_body_is_refused_in_one_line():
+    """Issue 7: a massless free body without gravity raised ZeroDivisionError from centroidal.py."""
+    model = pin.Model()
+    jid = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root")
+    model.appendBodyToJoint(jid, pin.Inertia.Zero(), pin.SE3.Identity())
+    model.gravity.linear = np.zeros(3)
+    robot = bi.Robot("massless", model, "free-flyer")
+    for kind in ("se3", "se2", "translations", "z"):
+        with pytest.raises(bi.SingularLockedInertiaError) as info:
+            bi.Bundle(robot, bi.FreeFlyerGroup(robot, kind))
+        assert "\n" not in str(info.value) and "moves no mass" in str(info.value)
