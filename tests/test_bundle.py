@@ -685,3 +685,31 @@ def test_massless_free_body_is_refused_in_one_line():
         with pytest.raises(bi.SingularLockedInertiaError) as info:
             bi.Bundle(robot, bi.FreeFlyerGroup(robot, kind))
         assert "\n" not in str(info.value) and "moves no mass" in str(info.value)
+
+
+def test_symmetry_check_draws_its_own_samples():
+    """Issue 7: the check reused discovery's seed and scheme (default_rng(seed), 3 of its 4 samples), so it could
+    not catch what discovery got wrong. Its configurations now come from a stream of their own, 8 by default."""
+    robot = bi.load("anymal")
+    sampler = robot.random_configuration
+    drawn = []
+
+    def recording(rng):  # the real sampler, recorded
+        q = sampler(rng)
+        drawn.append(q)
+        return q
+
+    robot.random_configuration = recording
+    bi.Bundle(robot, bi.FreeFlyerGroup(robot, "se2"), seed=0)
+    assert len(drawn) >= 8
+    rng = np.random.default_rng(0)  # bundleimpact.find_symmetries(robot, seed=0) draws from this stream
+    discovery = [sampler(rng) for _ in range(len(drawn))]
+    gaps = [np.abs(a - b).max() for a in drawn for b in discovery]
+    assert min(gaps) > 1e-3
+
+
+@pytest.mark.parametrize("option, value", [("samples", -1), ("samples", 2.5), ("seed", -1), ("seed", "0"),
+                                           ("allow_broken", 1)])
+def test_bundle_options_are_checked(cart, option, value):
+    with pytest.raises(bi.InvalidInputError, match=option):
+        bi.Bundle(cart, bi.JointGroup(cart, ["x"]), **{option: value})
