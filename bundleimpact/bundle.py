@@ -155,14 +155,14 @@ class Bundle:
         return self.robot.check_v(v)
 
     def _finite(self, out: np.ndarray, q: np.ndarray, v: np.ndarray | None = None) -> np.ndarray:
-        if math.isfinite(out.sum()):
+        if np.isfinite(out).all():
             return out
         self.robot.check_q(q)
         if v is not None:
             self.robot.check_v(v)
         raise InvalidInputError("non-finite result from finite inputs")
 
-    def _fast(self, method: str, q: Any, v: Any = None) -> np.ndarray:
+    def _fast(self, method: str, q: Any, *v: Any) -> np.ndarray:
         """Run a centroidal kernel on float64 arrays of the right shapes (the rest validated first).
 
         The kernel checks that its result is finite and q on the manifold; when not, the full checks say
@@ -170,23 +170,20 @@ class Bundle:
         """
         if not (type(q) is np.ndarray and q.shape == self._qshape and q.dtype == _F64):
             q = self._q(q)
-        args = (q,)
-        if v is not None:
-            if not (type(v) is np.ndarray and v.shape == self._vshape and v.dtype == _F64):
-                v = self._v(v)
-            args = (q, v)
+        if v and not (type(v[0]) is np.ndarray and v[0].shape == self._vshape and v[0].dtype == _F64):
+            v = (self._v(v[0]),)
         try:
-            return getattr(self._kernel, method)(*args)
+            return getattr(self._kernel, method)(q, *v)
         except InvalidInputError:
-            self._diagnose(q, v)
+            self._diagnose(q, *v)
             raise
 
-    def _diagnose(self, q: Any, v: Any = None) -> None:
+    def _diagnose(self, q: Any, *v: Any) -> None:
         """Raise the full checks' one-line error for a bad q or v (a kernel only knows that its result is bad)."""
         self._same_model()
         self.robot.check_q(q)
-        if v is not None:
-            self.robot.check_v(v)
+        if v:
+            self.robot.check_v(v[0])
 
     def _at_com(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """The generators of the algebra moved to the frame at the CoM, and T(c) (`centroidal.translation_action`).

@@ -169,7 +169,7 @@ class CentroidalKernel:
         """B^T oY B (k, k), tested for singularity in the frame at the CoM."""
         pin.ccrba(self.model, self.data, q, self._zero)
         Y = self._oY[0].matrix()
-        self._check(float(Y.sum()), q)
+        self._check(_finite(Y), q)
         self._test()
         return Y if self.kind == "se3" else self.BT.dot(Y).dot(self.B)
 
@@ -177,7 +177,7 @@ class CentroidalKernel:
         """B^T oX_c^* h_g (k,): [h_lin; h_ang + c x h_lin] at the origin."""
         pin.computeCentroidalMomentum(self.model, self.data, q, v)
         J = self._J6()
-        self._check(float(J.sum()), q)
+        self._check(_finite(J), q)
         return J if self.kind == "se3" else self.BT.dot(J)
 
     def connection(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -213,17 +213,18 @@ class CentroidalKernel:
             self._check(v1 + v2 + w, q)
             return np.array((v1, v2, w))
         if kind == "translations":
+            self._check(h0 + h1 + h2, q)
             if not m > 0.0:
                 self._test()
-            out = self._h[self.rows] / m
+            return self._h[self.rows] / m
         else:
             I, at_com = self._general_inertia()
             J = self.BT.dot(self._h if at_com else self._J6())
-            self._check(float(I.sum() + J.sum()), q)
+            self._check(_finite(I) + _finite(J), q)
             out = solve_locked(I, J, at_com=at_com)
             if at_com:
                 out = self._T(self._cv).dot(out)
-        self._check(float(out.sum()), q)
+        self._check(_finite(out), q)
         return out
 
     def connection_form(self, q: np.ndarray) -> np.ndarray:
@@ -276,6 +277,11 @@ def _ldl3(m: float, Ic: list[list[float]]) -> tuple[float, float, float, float, 
     if not d3 > threshold:
         return None
     return l21, l31, l32, a, d2, d3
+
+
+def _finite(a: np.ndarray) -> float:
+    """0.0 if every entry of a is finite, else NaN (np.isfinite does not warn where a sum of infinities does)."""
+    return 0.0 if np.isfinite(a).all() else math.nan
 
 
 def _is_selection(B: np.ndarray) -> bool:

@@ -713,3 +713,93 @@ def test_symmetry_check_draws_its_own_samples():
 def test_bundle_options_are_checked(cart, option, value):
     with pytest.raises(bi.InvalidInputError, match=option):
         bi.Bundle(cart, bi.JointGroup(cart, ["x"]), **{option: value})
+
+
+# ------------------------------------------------------------- bad inputs
+def _garbage(good: np.ndarray) -> dict[str, object]:
+    """Bad stand-ins for a good (n,) float array: each must be refused in one line."""
+    n = len(good)
+    nan, inf = good.copy(), good.copy()
+    nan[n // 2], inf[-1] = np.nan, np.inf
+    return {
+        "column": good[:, None], "row": good[None, :], "matrix": np.stack([good, good], axis=1),
+        "longer": np.append(good, 0.0), "shorter": good[:-1], "scalar": 1.0, "int": 3, "none": None,
+        "string": "0 " * n, "bytes": b"\x00" * 8 * n, "dict": {}, "strings": [str(x) for x in good],
+        "string array": good.astype(str), "complex": good.astype(complex), "complex imag": good + 1j,
+        "objects": np.array(list(good[:-1]) + [None], dtype=object), "bools": np.ones(n, dtype=bool),
+        "ragged": [list(good[:2]), list(good[2:])], "nan": nan, "inf": inf, "-inf": -inf,
+    }
+
+
+BAD_SPECS = ["talos-se3", "talos-se2", "anymal-translations", "cart-x", "planar_dp-se2", "panda-panda_joint1"]
+_PINOCCHIO_WORDS = ("C++", "argument", "signature", "could not convert", "Traceback")
+
+
+def _refused(method, *args) -> str | None:
+    """None when method(*args) raises a one-line InvalidInputError in bundleimpact's words; else what happened."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # a ComplexWarning is a silent truncation: not allowed either
+            out = method(*args)
+    except bi.InvalidInputError as exc:
+        text = str(exc)
+        if "\n" in text or any(w in text for w in _PINOCCHIO_WORDS):
+            return f"unclear message {text!r}"
+        return None
+    except Exception as exc:  # noqa: BLE001
+        return f"{type(exc).__name__}: {str(exc)[:80]}"
+    return f"accepted, returned shape {np.shape(out)}"
+
+
+@pytest.mark.parametrize("spec", BAD_SPECS)
+def test_every_method_refuses_garbage_in_one_line(bundles, spec):
+    """Issue 7: (n, 1) columns, complex, strings, objects reached pinocchio or were silently converted."""
+    bundle = bundles[spec]
+    q, v = np.array(bundle.robot.q0), np.ones(bundle.robot.model.nv)
+    off = q.copy()
+    unit = {"free-flyer": slice(3, 7), "planar": slice(2, 4)}.get(bundle.robot.root, slice(1, 3))  # cart: theta
+    off[unit] *= 2.0
+    q_only = ["generators", "mass_matrix", "locked_inertia", "connection_form"]
+    qv = ["momentum", "connection", "vertical", "horizontal"]
+    if spec in ("talos-se3", "cart-x", "panda-panda_joint1"):
+        q_only.append("local_connection_form")
+    failures = []
+    bad_q = _garbage(q)
+    if bundle.robot.root != "fixed" or spec == "cart-x":
+        bad_q["off manifold"] = off
+    for label, bad in bad_q.items():
+        failures += [f"{m}(q={label}): {r}" for m in q_only if (r := _refused(getattr(bundle, m), bad))]
+        failures += [f"{m}(q={label}): {r}" for m in qv if (r := _refused(getattr(bundle, m), bad, v))]
+    for label, bad in _garbage(v).items():
+        failures += [f"{m}(v={label}): {r}" for m in qv if (r := _refused(getattr(bundle, m), q, bad))]
+    assert not failures, failures
+
+
+def test_lists_and_integer_velocities_are_numbers(bundles):
+    bundle = bundles["talos-se3"]
+    q = np.array(bundle.robot.q0)
+    v = np.arange(bundle.robot.model.nv) % 3 - 1
+    expected = bundle.connection(q, v.astype(float))
+    for qq, vv in ((list(q), v), (q, v.tolist()), (tuple(q), v.astype(np.int32)), (q[::-1][::-1], v)):
+        assert_close(bundle.connection(qq, vv), expected, atol=0.0)
+        assert_close(bundle.horizontal(qq, vv), bundle.horizontal(q, v.astype(float)), atol=0.0)
+    strided = np.repeat(q, 2)[::2]  # a non-contiguous view reaches pinocchio as it is
+    assert_close(bundle.connection(strided, v.astype(float)), expected, atol=0.0)
+
+
+@pytest.mark.parametrize("kind", ["translations", "se3"])
+def test_edited_models_give_no_stale_numbers(kind):
+    """The kernel cached the total mass: after an edit the fast connection divided by the old one. Nothing is
+    cached now (the numbers are the edited model's), and the validating path refuses the edited model."""
+    robot = bi.load("anymal", gravity=0)
+    bundle = bi.Bundle(robot, bi.FreeFlyerGroup(robot, kind))
+    q, v = np.array(robot.q0), np.ones(robot.model.nv)
+    robot.model.inertias[2].mass *= 3.0  # the model is edited after the bundle was built
+    general = _general_twin(robot, bundle.group)
+    assert_close(bundle.connection(q, v), general.connection(q, v), rtol=TOL, atol=TOL)
+    if kind == "translations":
+        d = robot.model.createData()
+        pin.centerOfMass(robot.model, d, q, v)
+        assert_close(bundle.connection(q, v), d.vcom[0], rtol=TOL, atol=TOL)
+    with pytest.raises(bi.InvalidInputError, match="edited after this Bundle was built"):
+        bundle.connection(list(q), v)
