@@ -251,7 +251,7 @@ class Bundle:
             if (type(q) is np.ndarray and type(v) is np.ndarray and q.dtype is _F64 and v.dtype is _F64
                     and q.shape == self._qshape and v.shape == self._vshape):
                 try:
-                    return kernel.connection(q, v)
+                    return kernel._connection(q, v)
                 except InvalidInputError:
                     self._diagnose(q, v)
                     raise

@@ -116,6 +116,7 @@ class CentroidalKernel:
         self._Ig, self._oY = d.Ig, d.oYcrb
         self._h, self._cv, self._Ag = d.hg.vector, d.com[0], d.Ag  # numpy views into d, updated by every pass
         self._F = np.zeros((3, 6))  # the SE(2) map from the centroidal momentum rows to the connection
+        self._connection = getattr(self, f"_connection_{self.kind}")
 
     # ------------------------------------------------------------- helpers
     def _T(self, c: np.ndarray) -> np.ndarray:
@@ -177,53 +178,73 @@ class CentroidalKernel:
         """B^T oX_c^* h_g (k,): [h_lin; h_ang + c x h_lin] at the origin."""
         pin.computeCentroidalMomentum(self.model, self.data, q, v)
         J = self._J6()
-        self._check(_finite(J), q)
+        self._check(sum(J.tolist()), q)  # floats: a sum of infinities does not warn
         return J if self.kind == "se3" else self.BT.dot(J)
 
     def connection(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """The connection A(q) v (k,), solved in the frame at the CoM.
+        """The connection A(q) v (k,), solved in the frame at the CoM."""
+        return self._connection(q, v)
 
-        The hot path: Python floats and held views instead of small numpy calls (each costs ~0.5 us here).
-        """
+    # The hot paths, one per kind (picked once in __init__): Python floats and held views instead of small numpy
+    # calls, which cost ~0.3-0.5 us each here; a result that is not finite, or q off the manifold, goes to _check.
+    def _connection_se3(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         pin.ccrba(self.model, self.data, q, v)
-        kind, m = self.kind, self._Ig.mass
         h0, h1, h2, h3, h4, h5 = self._h.tolist()
-        if kind == "se3":
-            ldl = _ldl3(m, self._Ig.inertia.tolist())
-            if ldl is None:
-                self._check(h0 + h1 + h2 + h3 + h4 + h5, q)
-                self._test()
-            l21, l31, l32, d1, d2, d3 = ldl  # type: ignore[misc]
-            y2 = h4 - l21 * h3
-            w3 = (h5 - l31 * h3 - l32 * y2) / d3
-            w2 = y2 / d2 - l32 * w3
-            w1 = h3 / d1 - l21 * w2 - l31 * w3
-            cx, cy, cz = self._cv.tolist()
-            v1, v2, v3 = h0 / m + cy * w3 - cz * w2, h1 / m + cz * w1 - cx * w3, h2 / m + cx * w2 - cy * w1
-            self._check(v1 + v2 + v3 + w1 + w2 + w3, q)
-            return np.array((v1, v2, v3, w1, w2, w3))
-        if kind == "se2":
-            izz = float(self._Ig.inertia[2, 2])
-            if not (izz > DEFINITE_TOL * max(m, izz) and m > 0.0):
-                self._check(h0 + h1 + h5 + izz, q)
-                self._test()
-            cx, cy, _ = self._cv.tolist()
-            w = h5 / izz
-            v1, v2 = h0 / m + w * cy, h1 / m - w * cx
-            self._check(v1 + v2 + w, q)
-            return np.array((v1, v2, w))
-        if kind == "translations":
-            self._check(h0 + h1 + h2, q)
-            if not m > 0.0:
-                self._test()
-            return self._h[self.rows] / m
-        else:
-            I, at_com = self._general_inertia()
-            J = self.BT.dot(self._h if at_com else self._J6())
-            self._check(_finite(I) + _finite(J), q)
-            out = solve_locked(I, J, at_com=at_com)
-            if at_com:
-                out = self._T(self._cv).dot(out)
+        # Ig sits at the CoM (zero lever): its dynamic parameters are m, 0, 0, 0 and I_c's xx, xy, yy, xz, yz, zz
+        m, _, _, _, a, b, e, c, f, i = self._Ig.toDynamicParameters().tolist()
+        # LDL^T of I_c, the pivots tested as in `is_definite` on diag(m I3, I_c) (see _ldl3)
+        threshold = DEFINITE_TOL * max(m, a, e, i)
+        if m > threshold and a > threshold:
+            l21, l31 = b / a, c / a
+            d2 = e - b * l21
+            if d2 > threshold:
+                l32 = (f - c * l21) / d2
+                d3 = i - c * l31 - l32 * l32 * d2
+                if d3 > threshold:
+                    y2 = h4 - l21 * h3
+                    w3 = (h5 - l31 * h3 - l32 * y2) / d3
+                    w2 = y2 / d2 - l32 * w3
+                    w1 = h3 / a - l21 * w2 - l31 * w3
+                    cx, cy, cz = self._cv.tolist()
+                    v1, v2, v3 = h0 / m + cy * w3 - cz * w2, h1 / m + cz * w1 - cx * w3, h2 / m + cx * w2 - cy * w1
+                    if math.isfinite(v1 + v2 + v3 + w1 + w2 + w3) and pin.isNormalized(self.model, q, NORM_TOL):
+                        return np.array((v1, v2, v3, w1, w2, w3))
+                    self._check(v1 + v2 + v3 + w1 + w2 + w3, q)
+        self._check(h0 + h1 + h2 + h3 + h4 + h5 + m + a + b + c + e + f + i, q)
+        self._test()
+        raise AssertionError("unreachable: _test refuses what failed the pivots")
+
+    def _connection_se2(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        pin.ccrba(self.model, self.data, q, v)
+        m = self._Ig.mass
+        h0, h1, _, _, _, h5 = self._h.tolist()
+        izz = float(self._Ig.inertia[2, 2])
+        if not (izz > DEFINITE_TOL * max(m, izz) and m > 0.0):
+            self._check(h0 + h1 + h5 + izz, q)
+            self._test()
+        cx, cy, _ = self._cv.tolist()
+        w = h5 / izz
+        v1, v2 = h0 / m + w * cy, h1 / m - w * cx
+        self._check(v1 + v2 + w, q)
+        return np.array((v1, v2, w))
+
+    def _connection_translations(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        pin.ccrba(self.model, self.data, q, v)
+        m = self._Ig.mass
+        h0, h1, h2, _, _, _ = self._h.tolist()
+        self._check(h0 + h1 + h2, q)
+        if not m > 0.0:
+            self._test()
+        return self._h[self.rows] / m
+
+    def _connection_general(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        pin.ccrba(self.model, self.data, q, v)
+        I, at_com = self._general_inertia()
+        J = self.BT.dot(self._h if at_com else self._J6())
+        self._check(_finite(I) + _finite(J), q)
+        out = solve_locked(I, J, at_com=at_com)
+        if at_com:
+            out = self._T(self._cv).dot(out)
         self._check(_finite(out), q)
         return out
 
