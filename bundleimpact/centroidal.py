@@ -120,7 +120,9 @@ class CentroidalKernel:
 
     # ------------------------------------------------------------- helpers
     def _T(self, c: np.ndarray) -> np.ndarray:
-        return np.eye(self.B.shape[1]) + np.tensordot(c, self.T, axes=1)
+        """T(c) (k, k); only called for a translation-invariant algebra (self.T set)."""
+        T = self.T if self.T is not None else np.zeros((3,) + (self.B.shape[1],) * 2)
+        return np.eye(self.B.shape[1]) + np.tensordot(c, T, axes=1)
 
     def _Yc(self) -> np.ndarray:
         """Y_c = diag(m I3, I_c) (6, 6), the composite inertia at the CoM, world-aligned."""

@@ -24,7 +24,7 @@ def _is_real(x: Any) -> bool:
 
 
 def _describe(x: Any) -> str:
-    text = repr(x)
+    text = " ".join(repr(x).split())  # one line, whatever numpy's repr wraps
     return text if len(text) <= 60 else text[:57] + "..."
 
 

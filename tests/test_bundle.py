@@ -10,6 +10,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import assert_close, random_q
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 import bundleimpact as bi
 from bundleimpact import catalog
@@ -803,3 +806,86 @@ def test_edited_models_give_no_stale_numbers(kind):
         assert_close(bundle.connection(q, v), d.vcom[0], rtol=TOL, atol=TOL)
     with pytest.raises(bi.InvalidInputError, match="edited after this Bundle was built"):
         bundle.connection(list(q), v)
+
+
+
+# ------------------------------------------------- property tests (hypothesis)
+# Strategies live here, not in tests/strategies.py (another suite's): states on the manifold from a tangent draw,
+# and garbage that must be refused.
+PROPERTY_SPECS = ["talos-se3", "anymal-se2", "anymal-translations", "cart-x", "planar_dp-se2", "panda-panda_joint1"]
+PROPERTIES = settings(max_examples=25, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+_finite_floats = st.floats(-3.0, 3.0, allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def states(draw, robot: bi.Robot):
+    """(q, v): q = q0 moved along a drawn tangent vector (so on the manifold), the root anywhere within 5 m."""
+    nv = robot.model.nv
+    dq = draw(hnp.arrays(np.float64, nv, elements=_finite_floats))
+    q = pin.integrate(robot.model, np.array(robot.q0), dq)
+    if robot.root != "fixed":
+        q[:2] = draw(hnp.arrays(np.float64, 2, elements=st.floats(-5.0, 5.0)))
+    v = draw(hnp.arrays(np.float64, nv, elements=st.floats(-10.0, 10.0)))
+    return q, v
+
+
+def garbage(n: int):
+    """Anything but a finite float array of shape (n,)."""
+    wrong_shape = st.integers(0, n + 3).filter(lambda m: m != n).flatmap(
+        lambda m: hnp.arrays(np.float64, m, elements=_finite_floats))
+    two_d = hnp.arrays(np.float64, st.sampled_from([(n, 1), (1, n), (n, 2), (2, n)]), elements=_finite_floats)
+    non_finite = st.tuples(hnp.arrays(np.float64, n, elements=_finite_floats), st.integers(0, n - 1),
+                           st.sampled_from([np.nan, np.inf, -np.inf])).map(lambda t: _poke(*t))
+    wrong_kind = hnp.arrays(st.sampled_from([np.complex128, np.bool_, np.dtype("U4"), np.dtype("S4")]), n)
+    objects = st.lists(st.one_of(st.none(), st.text(max_size=3), _finite_floats), min_size=n, max_size=n).filter(
+        lambda xs: any(not isinstance(x, float) for x in xs))
+    scalars = st.one_of(st.none(), st.integers(), st.floats(), st.text(), st.booleans())
+    return st.one_of(wrong_shape, two_d, non_finite, wrong_kind, objects, scalars)
+
+
+def _poke(a, i, x):
+    a = a.copy()
+    a[i] = x
+    return a
+
+
+@pytest.mark.parametrize("spec", PROPERTY_SPECS)
+def test_property_identities_on_random_states(bundles, spec):
+    """I = Xi^T M Xi, J = Xi^T M v = I A v, J(horizontal) = 0, vertical + horizontal = v, A(Xi xi) = xi."""
+    bundle = bundles[spec]
+
+    @PROPERTIES
+    @given(states(bundle.robot))
+    def check(state):
+        q, v = state
+        X, M = bundle.generators(q), mass_matrix(bundle.robot, q)
+        I = bundle.locked_inertia(q)
+        close(I, X.T @ M @ X, "I = Xi^T M Xi")
+        J, A = bundle.momentum(q, v), bundle.connection(q, v)
+        close(J, X.T @ M @ v, "J = Xi^T M v")
+        close(I @ A, J, "J = I A v")
+        hor, ver = bundle.horizontal(q, v), bundle.vertical(q, v)
+        assert_close(bundle.momentum(q, hor), np.zeros(bundle.dim), atol=TOL * max(1.0, float(np.abs(J).max())),
+                     what="J(horizontal) = 0")
+        close(ver + hor, v, "vertical + horizontal = v")
+        close(bundle.connection_form(q) @ v, A, "A(q) v")
+        xi = v[: bundle.dim]
+        close(bundle.connection(q, X @ xi), xi, "A(xi_Q) = xi")
+
+    check()
+
+
+@pytest.mark.parametrize("spec", ["talos-se3", "anymal-translations", "cart-x", "planar_dp-se2"])
+def test_property_garbage_is_refused(bundles, spec):
+    bundle = bundles[spec]
+    q, v = np.array(bundle.robot.q0), np.ones(bundle.robot.model.nv)
+
+    @PROPERTIES
+    @given(garbage(len(q)), garbage(len(v)))
+    def check(bad_q, bad_v):
+        for method, args in (("locked_inertia", (bad_q,)), ("connection_form", (bad_q,)), ("connection", (bad_q, v)),
+                             ("momentum", (bad_q, v)), ("connection", (q, bad_v)), ("horizontal", (q, bad_v))):
+            problem = _refused(getattr(bundle, method), *args)
+            assert problem is None, f"{method}: {problem}"
+
+    check()
