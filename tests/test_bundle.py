@@ -889,3 +889,29 @@ def test_property_garbage_is_refused(bundles, spec):
             assert problem is None, f"{method}: {problem}"
 
     check()
+
+
+@pytest.mark.parametrize("d", [0.0, 1e6])
+def test_general_kernel_kinds(talos0, d):
+    """Twist bases that are no row selection take the kernel's general branch: at the CoM when the span is
+    translation invariant (a scaled and mixed se(3) basis), at the origin when not (yaw about an off-centre axis)."""
+    robot = talos0
+    se3 = quiet_bundle(robot, bi.FreeFlyerGroup(robot, "se3"))
+    P = np.random.default_rng(7).standard_normal((6, 6)) + 3.0 * np.eye(6)  # a well-conditioned change of basis
+    mixed = quiet_bundle(robot, bi.FreeFlyerGroup(robot, P))
+    assert mixed._kernel.kind == "general" and mixed._kernel.T is not None
+    rng = np.random.default_rng(seed_of("general-kinds", d))
+    q, v = random_state(robot, rng)
+    q = _moved(q, d * np.array([0.8, 0.0, -0.6]))
+    tol = _far_tol(d)
+    assert _rel(mixed.connection(q, v), np.linalg.solve(P, se3.connection(q, v))) < tol
+    assert _rel(mixed.connection_form(q), np.linalg.solve(P, se3.connection_form(q))) < tol
+    assert _rel(mixed.locked_inertia(q), P.T @ se3.locked_inertia(q) @ P) < tol
+    assert _rel(mixed.momentum(q, v), P.T @ se3.momentum(q, v)) < tol
+    axis = np.array([[0.0], [-1.0], [0.0], [0.0], [0.0], [1.0]])  # rotation about the vertical line x = 1
+    off = quiet_bundle(robot, bi.FreeFlyerGroup(robot, axis))
+    assert off._kernel.kind == "general" and off._kernel.T is None
+    general = _general_twin(robot, off.group)
+    for method, args in (("locked_inertia", (q,)), ("connection", (q, v)), ("connection_form", (q,)),
+                         ("momentum", (q, v))):
+        assert _rel(getattr(off, method)(*args), getattr(general, method)(*args)) < tol, method
