@@ -218,9 +218,9 @@ class CentroidalKernel:
 
     def _connection_se2(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         pin.ccrba(self.model, self.data, q, v)
-        m = self._Ig.mass
         h0, h1, _, _, _, h5 = self._h.tolist()
-        izz = float(self._Ig.inertia[2, 2])
+        p = self._Ig.toDynamicParameters().tolist()  # at the CoM: m, 0, 0, 0, then I_c's entries (zz last)
+        m, izz = p[0], p[9]
         if not (izz > DEFINITE_TOL * max(m, izz) and m > 0.0):
             self._check(h0 + h1 + h5 + izz, q)
             self._test()
@@ -256,10 +256,11 @@ class CentroidalKernel:
         A non-finite q shows in the CoM (every body's placement enters it, massless ones as 0 * nan).
         """
         pin.ccrba(self.model, self.data, q, self._zero)
-        kind, m, Ag = self.kind, self._Ig.mass, self._Ag
+        kind, Ag = self.kind, self._Ag
         cx, cy, cz = self._cv.tolist()
         if kind == "se2":
-            izz = float(self._Ig.inertia[2, 2])
+            p = self._Ig.toDynamicParameters().tolist()  # at the CoM: m, 0, 0, 0, then I_c's entries (zz last)
+            m, izz = p[0], p[9]
             self._check(cx + cy + cz + izz, q)
             if not (izz > DEFINITE_TOL * max(m, izz) and m > 0.0):
                 self._test()
@@ -267,6 +268,7 @@ class CentroidalKernel:
             F[0, 0] = F[1, 1] = 1.0 / m
             F[0, 5], F[1, 5], F[2, 5] = cy * inv_izz, -cx * inv_izz, inv_izz
             return F.dot(Ag)
+        m = self._Ig.mass
         self._check(cx + cy + cz + m, q)
         self._test()
         if kind == "se3":
