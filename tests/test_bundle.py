@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 import warnings
 import zlib
@@ -636,6 +637,14 @@ def test_mixed_group_far_from_the_origin(talos0):
         assert _rel(bundle.momentum(qd, v), Ad_inv.T @ bundle.momentum(q, v)) < _far_tol(d)
 
 
+def _unvalidated(name, model, root, **kw):
+    """A Robot straight from a model, past the load-time model validation where it exists (validate=False):
+    these robots are singular on purpose, and the Bundle must refuse them itself."""
+    if "validate" in inspect.signature(bi.Robot).parameters:
+        kw["validate"] = False
+    return bi.Robot(name, model, root, **kw)
+
+
 def _three_points():
     """Three point masses: on the base at 0 and (0, 0, 1), and at the end of an arm on an x hinge at (0, 0, 1).
 
@@ -652,7 +661,7 @@ def _three_points():
     model.gravity.linear = np.zeros(3)
     bent = pin.neutral(model)
     bent[7] = math.pi / 2
-    return bi.Robot("three_points", model, "free-flyer", reference={"bent": bent}, default_pose="bent")
+    return _unvalidated("three_points", model, "free-flyer", reference={"bent": bent}, default_pose="bent")
 
 
 @pytest.mark.parametrize("kind", ["se3", "se2"])
@@ -683,7 +692,7 @@ def test_massless_free_body_is_refused_in_one_line():
     jid = model.addJoint(0, pin.JointModelFreeFlyer(), pin.SE3.Identity(), "root")
     model.appendBodyToJoint(jid, pin.Inertia.Zero(), pin.SE3.Identity())
     model.gravity.linear = np.zeros(3)
-    robot = bi.Robot("massless", model, "free-flyer")
+    robot = _unvalidated("massless", model, "free-flyer")
     for kind in ("se3", "se2", "translations", "z"):
         with pytest.raises(bi.SingularLockedInertiaError) as info:
             bi.Bundle(robot, bi.FreeFlyerGroup(robot, kind))
