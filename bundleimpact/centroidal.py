@@ -82,16 +82,15 @@ def translation_action(B: np.ndarray, V: np.ndarray) -> np.ndarray | None:
     if not B.any():
         return None
     full = np.vstack([B, V])
-    scale = float(np.abs(full).max())
-    out = []
-    for i in range(3):
-        image = np.zeros_like(full)
-        image[:3] = np.cross(np.eye(3)[i], B[3:].T).T  # e_i x w for every column
-        Ti = np.linalg.lstsq(full, image, rcond=None)[0]
-        if np.abs(full @ Ti - image).max() > CLOSURE_TOL * scale:
-            return None
-        out.append(Ti)
-    return np.array(out)
+    k = full.shape[1]
+    wx, wy, wz = B[3], B[4], B[5]
+    zero = np.zeros(k)
+    images = np.zeros((full.shape[0], 3 * k))  # [e_x x w | e_y x w | e_z x w] in the linear rows
+    images[:3] = np.block([[zero, wz, -wy], [-wz, zero, wx], [wy, -wx, zero]])
+    T = np.linalg.lstsq(full, images, rcond=None)[0]
+    if np.abs(full @ T - images).max() > CLOSURE_TOL * float(np.abs(full).max()):
+        return None
+    return np.stack([T[:, i * k:(i + 1) * k] for i in range(3)])
 
 
 class CentroidalKernel:
