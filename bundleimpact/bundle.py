@@ -192,10 +192,12 @@ class Bundle:
         """
         if self._T is None:
             return self.group.generators(q), None
-        c = pin.centerOfMass(self.model, self.data, q)
-        qc = q.copy()
         n = 3 if self.robot.root == "free-flyer" else 2
-        qc[:n] -= c[:n]  # the same robot with its CoM at the origin (a planar root's algebra ignores c_z)
+        qc = q.copy()
+        qc[:n] = 0.0  # the root at the origin first: the CoM offset is then computed without rounding off ~eps |q|
+        c = pin.centerOfMass(self.model, self.data, qc).copy()
+        qc[:n] = -c[:n]  # the same robot with its CoM at the origin (a planar root's algebra ignores c_z)
+        c[:n] += q[:n]
         return self.group.generators(qc), np.eye(self.dim) + np.tensordot(c, self._T, axes=1)
 
     def _solve(self, I: np.ndarray, rhs: np.ndarray, at_com: bool) -> np.ndarray:

@@ -42,6 +42,12 @@ from bundleimpact.tolerances import CLOSURE_TOL, DEFINITE_TOL, NORM_TOL
 
 _SINGULAR = "is singular at this q (some group direction moves no mass)"
 
+FAR = 10.0
+"""Distance [m] of the CoM from the world origin beyond which a kernel redoes its pass with the root at the origin
+and moves the result there by T(p), p the root position: pinocchio's passes work in world coordinates and lose
+~eps |c| / L relatively (5e-10 at 1e6 m on talos), the moved result keeps machine precision."""
+_FAR2 = FAR * FAR
+
 
 def is_definite(I: np.ndarray) -> bool:
     """The one singularity test: Cholesky of I succeeds and every pivot^2 > DEFINITE_TOL * max diag(I)."""
@@ -170,6 +176,11 @@ class CentroidalKernel:
     def locked_inertia(self, q: np.ndarray) -> np.ndarray:
         """B^T oY B (k, k), tested for singularity in the frame at the CoM."""
         pin.ccrba(self.model, self.data, q, self._zero)
+        if self._is_far(q):
+            Tinv = 2.0 * np.eye(self.B.shape[1]) - self._T(q[:3])  # T(-p) = T(p)^-1
+            I = Tinv.T.dot(self.locked_inertia(self._at_origin(q))).dot(Tinv)
+            self._check(_finite(I), q)
+            return 0.5 * (I + I.T)
         Y = self._oY[0].matrix()
         self._check(_finite(Y), q)
         self._test()
@@ -178,6 +189,11 @@ class CentroidalKernel:
     def momentum(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """B^T oX_c^* h_g (k,): [h_lin; h_ang + c x h_lin] at the origin."""
         pin.computeCentroidalMomentum(self.model, self.data, q, v)
+        if self._is_far(q):
+            Tinv = 2.0 * np.eye(self.B.shape[1]) - self._T(q[:3])
+            J = Tinv.T.dot(self.momentum(self._at_origin(q), v))
+            self._check(_finite(J), q)
+            return J
         J = self._J6()
         self._check(sum(J.tolist()), q)  # floats: a sum of infinities does not warn
         return J if self.kind == "se3" else self.BT.dot(J)
@@ -186,10 +202,29 @@ class CentroidalKernel:
         """The connection A(q) v (k,), solved in the frame at the CoM."""
         return self._connection(q, v)
 
+    def _is_far(self, q: np.ndarray) -> bool:
+        """After a pass: the CoM is beyond FAR, the root is not at the origin, and translations act (see FAR)."""
+        cx, cy, cz = self._cv.tolist()
+        return cx * cx + cy * cy + cz * cz > _FAR2 and self.T is not None and bool(q[0] or q[1] or q[2])
+
+    @staticmethod
+    def _at_origin(q: np.ndarray) -> np.ndarray:
+        out = q.copy()
+        out[:3] = 0.0
+        return out
+
+    def _far_connection(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        out = self._T(q[:3]).dot(self._connection(self._at_origin(q), v))
+        self._check(_finite(out), q)
+        return out
+
     # The hot paths, one per kind (picked once in __init__): Python floats and held views instead of small numpy
     # calls, which cost ~0.3-0.5 us each here; a result that is not finite, or q off the manifold, goes to _check.
     def _connection_se3(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         pin.ccrba(self.model, self.data, q, v)
+        cx, cy, cz = self._cv.tolist()
+        if cx * cx + cy * cy + cz * cz > _FAR2 and (q[0] or q[1] or q[2]):
+            return self._far_connection(q, v)
         h0, h1, h2, h3, h4, h5 = self._h.tolist()
         # Ig sits at the CoM (zero lever): its dynamic parameters are m, 0, 0, 0 and I_c's xx, xy, yy, xz, yz, zz
         m, _, _, _, a, b, e, c, f, i = self._Ig.toDynamicParameters().tolist()
@@ -206,7 +241,6 @@ class CentroidalKernel:
                     w3 = (h5 - l31 * h3 - l32 * y2) / d3
                     w2 = y2 / d2 - l32 * w3
                     w1 = h3 / a - l21 * w2 - l31 * w3
-                    cx, cy, cz = self._cv.tolist()
                     v1, v2, v3 = h0 / m + cy * w3 - cz * w2, h1 / m + cz * w1 - cx * w3, h2 / m + cx * w2 - cy * w1
                     if math.isfinite(v1 + v2 + v3 + w1 + w2 + w3) and pin.isNormalized(self.model, q, NORM_TOL):
                         return np.array((v1, v2, v3, w1, w2, w3))
@@ -217,13 +251,15 @@ class CentroidalKernel:
 
     def _connection_se2(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         pin.ccrba(self.model, self.data, q, v)
+        cx, cy, cz = self._cv.tolist()
+        if cx * cx + cy * cy + cz * cz > _FAR2 and (q[0] or q[1] or q[2]):
+            return self._far_connection(q, v)
         h0, h1, _, _, _, h5 = self._h.tolist()
         p = self._Ig.toDynamicParameters().tolist()  # at the CoM: m, 0, 0, 0, then I_c's entries (zz last)
         m, izz = p[0], p[9]
         if not (izz > DEFINITE_TOL * max(m, izz) and m > 0.0):
             self._check(h0 + h1 + h5 + izz, q)
             self._test()
-        cx, cy, _ = self._cv.tolist()
         w = h5 / izz
         v1, v2 = h0 / m + w * cy, h1 / m - w * cx
         self._check(v1 + v2 + w, q)
@@ -231,6 +267,8 @@ class CentroidalKernel:
 
     def _connection_translations(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         pin.ccrba(self.model, self.data, q, v)
+        if self._is_far(q):
+            return self._far_connection(q, v)
         m = self._Ig.mass
         h0, h1, h2, _, _, _ = self._h.tolist()
         self._check(h0 + h1 + h2, q)
@@ -240,6 +278,8 @@ class CentroidalKernel:
 
     def _connection_general(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         pin.ccrba(self.model, self.data, q, v)
+        if self._is_far(q):
+            return self._far_connection(q, v)
         I, at_com = self._general_inertia()
         J = self.BT.dot(self._h if at_com else self._J6())
         self._check(_finite(I) + _finite(J), q)
@@ -255,8 +295,12 @@ class CentroidalKernel:
         A non-finite q shows in the CoM (every body's placement enters it, massless ones as 0 * nan).
         """
         pin.ccrba(self.model, self.data, q, self._zero)
-        kind, Ag = self.kind, self._Ag
         cx, cy, cz = self._cv.tolist()
+        if cx * cx + cy * cy + cz * cz > _FAR2 and self.T is not None and (q[0] or q[1] or q[2]):  # see FAR
+            out = self._T(q[:3]).dot(self.connection_form(self._at_origin(q)))
+            self._check(_finite(out), q)
+            return out
+        kind, Ag = self.kind, self._Ag
         if kind == "se2":
             p = self._Ig.toDynamicParameters().tolist()  # at the CoM: m, 0, 0, 0, then I_c's entries (zz last)
             m, izz = p[0], p[9]

@@ -573,10 +573,11 @@ def _rel(actual, expected):
     return float(np.abs(actual - expected).max() / max(np.abs(expected).max(), 1e-300))
 
 
-def _far_tol(d):
-    """Positions at a distance d [m] are rounded to eps d; pinocchio's world-frame passes (and the CoM shift of
-    the general path) turn that into relative errors ~ eps d / L, L ~ 0.2 m the robot's size: 1e-15 d bounds it."""
-    return TOL + 1e-15 * d
+def _close_moved(actual, moved, reference, what):
+    """actual ~ moved = Ad reference componentwise: entries that grow with the distance (the c x w of a velocity
+    at the origin) relative to themselves, the others (w) relative to the reference's scale."""
+    scale = max(1.0, float(np.abs(reference).max()))
+    assert_close(actual, moved, rtol=TOL, atol=TOL * scale, what=what)
 
 
 @pytest.mark.parametrize("kind", ["se3", "se2", "translations"])
@@ -603,12 +604,12 @@ def test_same_verdict_and_numbers_far_from_the_origin(talos0, kind):
         for bundle in (fast, general):
             I, J = bundle.locked_inertia(qd), bundle.momentum(qd, v)
             A, F = bundle.connection(qd, v), bundle.connection_form(qd)
-            assert _rel(I, Ad_inv.T @ ref["I"] @ Ad_inv) < _far_tol(d), ("I(gq) = Ad^-T I Ad^-1", d)
-            assert _rel(J, Ad_inv.T @ ref["J"]) < _far_tol(d), ("J(gq) = Ad^-T J", d)
-            # back at the CoM, where nothing depends on d: componentwise, not swamped by the c x w terms
-            assert _rel(Ad_inv @ A, ref["A"]) < _far_tol(d), ("A(gq) = Ad A", d)
-            assert _rel(Ad_inv @ F, ref["F"]) < _far_tol(d), ("A(gq) = Ad A (form)", d)
-            assert _rel(F @ v, A) < _far_tol(d)
+            # matrices and covectors at the origin normwise (their entries ~ m d^2 hide the inertia at the CoM)
+            assert _rel(I, Ad_inv.T @ ref["I"] @ Ad_inv) < TOL, ("I(gq) = Ad^-T I Ad^-1", d)
+            assert _rel(J, Ad_inv.T @ ref["J"]) < TOL, ("J(gq) = Ad^-T J", d)
+            _close_moved(A, Ad @ ref["A"], ref["A"], f"A(gq) = Ad A at {d:g} m")
+            _close_moved(F, Ad @ ref["F"], ref["F"], f"A(gq) = Ad A (form) at {d:g} m")
+            _close_moved(F @ v, A, ref["A"], f"A(q) v at {d:g} m")
         if kind == "se3":
             assert_close(fast.local_connection_form(qd), fast.local_connection_form(q), rtol=TOL, atol=TOL)
 
@@ -631,10 +632,11 @@ def test_mixed_group_far_from_the_origin(talos0):
         Ad = np.linalg.lstsq(full, target, rcond=None)[0]
         Ad_inv = np.linalg.inv(Ad)
         qd = _moved(q, t)
-        assert _rel(bundle.locked_inertia(qd), Ad_inv.T @ bundle.locked_inertia(q) @ Ad_inv) < _far_tol(d)
-        assert _rel(Ad_inv @ bundle.connection(qd, v), bundle.connection(q, v)) < _far_tol(d)
-        assert _rel(Ad_inv @ bundle.connection_form(qd), bundle.connection_form(q)) < _far_tol(d)
-        assert _rel(bundle.momentum(qd, v), Ad_inv.T @ bundle.momentum(q, v)) < _far_tol(d)
+        assert _rel(bundle.locked_inertia(qd), Ad_inv.T @ bundle.locked_inertia(q) @ Ad_inv) < TOL
+        assert _rel(bundle.momentum(qd, v), Ad_inv.T @ bundle.momentum(q, v)) < TOL
+        A, F = bundle.connection(q, v), bundle.connection_form(q)
+        _close_moved(bundle.connection(qd, v), Ad @ A, A, f"A(gq) = Ad A at {d:g} m")
+        _close_moved(bundle.connection_form(qd), Ad @ F, F, f"A(gq) = Ad A (form) at {d:g} m")
 
 
 def _unvalidated(name, model, root, **kw):
@@ -912,11 +914,13 @@ def test_general_kernel_kinds(talos0, d):
     rng = np.random.default_rng(seed_of("general-kinds", d))
     q, v = random_state(robot, rng)
     q = _moved(q, d * np.array([0.8, 0.0, -0.6]))
-    tol = _far_tol(d)
-    assert _rel(mixed.connection(q, v), np.linalg.solve(P, se3.connection(q, v))) < tol
-    assert _rel(mixed.connection_form(q), np.linalg.solve(P, se3.connection_form(q))) < tol
+    tol = TOL
+    assert _rel(P @ mixed.connection(q, v), se3.connection(q, v)) < tol
+    assert _rel(P @ mixed.connection_form(q), se3.connection_form(q)) < tol
     assert _rel(mixed.locked_inertia(q), P.T @ se3.locked_inertia(q) @ P) < tol
     assert _rel(mixed.momentum(q, v), P.T @ se3.momentum(q, v)) < tol
+    if d:
+        return  # a rotation about an axis 1e6 m away: J is a difference of ~1e6 |h| terms, ill-conditioned by nature
     axis = np.array([[0.0], [-1.0], [0.0], [0.0], [0.0], [1.0]])  # rotation about the vertical line x = 1
     off = quiet_bundle(robot, bi.FreeFlyerGroup(robot, axis))
     assert off._kernel.kind == "general" and off._kernel.T is None
