@@ -90,15 +90,19 @@ def run(robot_name: str, repeat: int, rounds: int, target_ms: float) -> None:
             ts = timeit.Timer(fn).repeat(repeat=repeat, number=numbers[i])
             medians[i].append(statistics.median(ts) / numbers[i] * 1e6)
     best = {label: min(meds) for (label, *_), meds in zip(cases, medians, strict=False)}
+    by_label = {label: meds for (label, *_), meds in zip(cases, medians, strict=False)}
     print(f"stat    : per call = MIN over {rounds} rounds of the MEDIAN of {repeat} timeit repeats "
           f"(~{target_ms:g} ms each); ratio = that / same stat of pin.crba on the same robot")
+    print("          per round = the ratio within each round: its median and [min, max] over the rounds show the noise")
     print()
-    print(f"{'case':<40} {'us/call':>9} {'spread':>8} {'x crba':>7}  target")
+    print(f"{'case':<40} {'us/call':>9} {'spread':>8} {'x crba':>7} {'per round':>20}  target")
     for (label, _, baseline, is_target), meds in zip(cases, medians, strict=False):
         ratio = best[label] / best[baseline]
         mark = (f"{'PASS' if ratio <= TARGET else 'MISS'} (<= {TARGET:g})") if is_target else ""
         spread = f"{(max(meds) / min(meds) - 1) * 100:.0f}%"  # how far the rounds disagree
-        print(f"{label:<40} {best[label]:9.2f} {spread:>8} {ratio:7.2f}  {mark}")
+        per_round = [m / b for m, b in zip(meds, by_label[baseline], strict=True)]
+        rounds_text = f"{statistics.median(per_round):.2f} [{min(per_round):.2f}, {max(per_round):.2f}]"
+        print(f"{label:<40} {best[label]:9.2f} {spread:>8} {ratio:7.2f} {rounds_text:>20}  {mark}")
 
 
 def main() -> None:

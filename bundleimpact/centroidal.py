@@ -246,8 +246,8 @@ class CentroidalKernel:
                         return np.array((v1, v2, v3, w1, w2, w3))
                     self._check(v1 + v2 + v3 + w1 + w2 + w3, q)
         self._check(h0 + h1 + h2 + h3 + h4 + h5 + m + a + b + c + e + f + i, q)
-        self._test()
-        raise AssertionError("unreachable: _test refuses what failed the pivots")
+        self._test()  # raises: the same pivots, on I_c's entries read the other way
+        return self._connection_general(q, v)
 
     def _connection_se2(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         pin.ccrba(self.model, self.data, q, v)
