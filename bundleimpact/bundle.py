@@ -270,7 +270,14 @@ class Bundle:
         Raises:
             SingularLockedInertiaError: the locked inertia is singular at q.
         """
-        if self._ff:
+        kernel = self._kernel
+        if kernel is not None:
+            if type(q) is np.ndarray and q.dtype is _F64 and q.shape == self._qshape:
+                try:
+                    return kernel.connection_form(q)
+                except InvalidInputError:
+                    self._diagnose(q)
+                    raise
             return self._fast("connection_form", q)
         q = self._q(q)
         X, T = self._at_com(q)
