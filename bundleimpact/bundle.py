@@ -217,7 +217,9 @@ class Bundle:
         r"""Locked inertia tensor :math:`\mathbb{I}(q) = \Xi^T M \Xi` (k, k), in [kg], [kg m], [kg m^2].
 
         Raises:
-            SingularLockedInertiaError: the locked inertia is singular at q.
+            SingularLockedInertiaError: the locked inertia is singular at q: `centroidal.is_definite` fails on it
+                in the frame at the CoM (at the origin for algebras translations do not act on), the one test
+                of every method.
         """
         if self._ff:
             return self._fast("locked_inertia", q)

@@ -157,7 +157,7 @@ class CentroidalKernel:
         if not ok:
             I, at_com = self._general_inertia()
             if not np.isfinite(I).all():
-                raise InvalidInputError("q or v has non-finite entries")
+                raise InvalidInputError("the result is not finite: q or v has non-finite (or overflowing) entries")
             raise singular_error("the locked inertia", I, at_com=at_com)
 
     def _J6(self) -> np.ndarray:
@@ -168,7 +168,7 @@ class CentroidalKernel:
 
     def _check(self, x: float, q: np.ndarray) -> None:
         if not math.isfinite(x):
-            raise InvalidInputError("q or v has non-finite entries")
+            raise InvalidInputError("the result is not finite: q or v has non-finite (or overflowing) entries")
         if not pin.isNormalized(self.model, q, NORM_TOL):
             raise InvalidInputError("q is off the configuration manifold (a quaternion not of unit norm)")
 
