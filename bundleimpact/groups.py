@@ -267,22 +267,22 @@ def _set_root_placement(robot: Robot, q: np.ndarray, oMb: pin.SE3) -> None:
 
 
 def _closure_residual(B: np.ndarray, V: np.ndarray) -> float:
-    """How far the brackets of the basis elements leave their span, relative (0 for a subalgebra).
+    r"""How far the brackets of the basis elements leave their span (0 for a subalgebra), basis-independent.
 
     An element is a pair (twist b, joint rates j); the joint shifts commute with
-    everything, so [(b1, j1), (b2, j2)] = ([b1, b2], 0). The basis is orthonormalised
-    first, so the residual does not depend on its scale.
+    everything, so [(b1, j1), (b2, j2)] = ([b1, b2], 0). With an orthonormal basis
+    :math:`z_i` of the span and P its projector, the residual is
+    :math:`(\sum_{i<j} |(I - P)[z_i, z_j]|^2)^{1/2}`, the norm of the bracket's part
+    outside the span: the same for every basis of the same span.
     """
     k = B.shape[1]
     if k < 2 or not B.any():
         return 0.0
-    full = np.vstack([B, V])
-    Q, _ = np.linalg.qr(full)
-    coeffs = np.linalg.lstsq(full, Q, rcond=None)[0]  # the orthonormal basis in terms of the given one
-    Bo = B @ coeffs
-    worst = 0.0
-    for i in range(Bo.shape[1]):
-        for j in range(i + 1, Bo.shape[1]):
-            br = np.concatenate([pin.Motion(Bo[:, i]).cross(pin.Motion(Bo[:, j])).vector, np.zeros(V.shape[0])])
-            worst = max(worst, float(np.linalg.norm(br - Q @ (Q.T @ br))))
-    return worst
+    Q, _ = np.linalg.qr(np.vstack([B, V]))
+    v, w = Q[:3].T, Q[3:6].T  # (k, 3) twist parts of the orthonormal basis
+    i, j = np.triu_indices(k, 1)
+    lin = np.cross(w[i], v[j]) - np.cross(w[j], v[i])
+    ang = np.cross(w[i], w[j])
+    br = np.hstack([lin, ang, np.zeros((i.size, V.shape[0]))])  # (pairs, 6 + nv)
+    out = br - (br[:, :6] @ Q[:6]) @ Q.T
+    return float(np.linalg.norm(out))

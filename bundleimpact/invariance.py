@@ -42,14 +42,14 @@ def candidate_rows(robot: Robot, q: np.ndarray, fields: np.ndarray) -> tuple[np.
         (zeros without gravity).
     """
     M = robot.mass_matrix(q)
-    scale_k = np.linalg.norm(M)
+    scale_k = float(np.linalg.norm(M)) or 1.0  # M = 0 is a minimum of the PSD M(q): dM = 0 there too
     K = np.column_stack([metric_derivative(robot, q, fields[:, i]).ravel() for i in range(fields.shape[1])])
     g = pin.computeGeneralizedGravity(robot.model, robot.data, q)
     gnorm = float(np.linalg.norm(robot.model.gravity.linear))
-    if gnorm == 0.0:
+    mass = sum(inertia.mass for inertia in robot.model.inertias)
+    if gnorm == 0.0 or not mass > 0.0:
         P = np.zeros((1, fields.shape[1]))
     else:
-        mass = sum(inertia.mass for inertia in robot.model.inertias)
         P = (g @ fields)[None, :] / (mass * gnorm * LENGTH_SCALE)
     return K / scale_k, P
 
@@ -63,15 +63,33 @@ def residuals(robot: Robot, qs: list[np.ndarray], generators) -> tuple[float, fl
         generators: Callable q -> (nv, k) generators.
 
     Returns:
-        (kinetic, potential): the largest column norm of K and of P over the samples,
-        each column first divided by the generator's norm.
+        (kinetic, potential): the largest of `element_residuals` over the elements.
     """
-    worst_k = worst_p = 0.0
+    rk, rp = element_residuals(robot, qs, generators)
+    return float(rk.max(initial=0.0)), float(rp.max(initial=0.0))
+
+
+def element_residuals(robot: Robot, qs: list[np.ndarray], generators) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+    """Worst normalised kinetic and potential residual of each generator over the samples.
+
+    Args:
+        robot: The robot.
+        qs: Sample configurations.
+        generators: Callable q -> (nv, k) generators.
+
+    Returns:
+        (kinetic, potential), each (k,): the largest column norm of K and of P over
+        the samples, each column first divided by its generator's norm at that q.
+    """
+    worst_k = worst_p = None
     for q in qs:
         X = generators(q)
         norms = np.linalg.norm(X, axis=0)
         norms[norms == 0] = 1.0
         K, P = candidate_rows(robot, q, X / norms)
-        worst_k = max(worst_k, float(np.linalg.norm(K, axis=0).max()))
-        worst_p = max(worst_p, float(np.abs(P).max()))
+        rk, rp = np.linalg.norm(K, axis=0), np.abs(P[0])
+        worst_k = rk if worst_k is None else np.maximum(worst_k, rk)
+        worst_p = rp if worst_p is None else np.maximum(worst_p, rp)
+    if worst_k is None or worst_p is None:
+        return np.zeros(0), np.zeros(0)
     return worst_k, worst_p

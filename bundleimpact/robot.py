@@ -130,18 +130,71 @@ class Robot:
         """
         return _vector(v, self.model.nv, "v")
 
-    def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
-        """A random configuration inside the joint limits (clipped to [-pi, pi]).
+    def random_configuration(self, rng: np.random.Generator, *, length: float = 1.0) -> np.ndarray:
+        """A random configuration that moves every joint over a meaningful range.
 
-        Quaternions and unit complex numbers are normalised by ``pin.normalize``.
+        Each coordinate is uniform over its URDF limits, narrowed to one full turn
+        (2 pi) for an angle and to ``2 length`` for a length when they are wider. An
+        empty, inverted or non-finite range (``lower = upper = 0`` is a common way to
+        write "no limits") means unlimited: [-pi, pi] for an angle, [-length, length]
+        for a length, the root's translation included. Continuous joints and the
+        planar root draw a uniform angle, quaternions (free-flyer, spherical) a
+        uniform rotation.
 
         Args:
             rng: The random generator (seeded by the caller for reproducibility).
+            length: Half-width in [m] of the range of an unlimited length.
+
+        Returns:
+            q (nq,) on the configuration manifold.
+
+        Raises:
+            InvalidInputError: ``rng`` is not a ``numpy.random.Generator``, or ``length`` is not positive.
         """
-        lo = np.clip(self.model.lowerPositionLimit, -math.pi, math.pi)
-        hi = np.clip(self.model.upperPositionLimit, -math.pi, math.pi)
-        q = lo + rng.uniform(size=self.model.nq) * (hi - lo)
-        return pin.normalize(self.model, q)
+        if not isinstance(rng, np.random.Generator):
+            raise InvalidInputError(f"rng must be a numpy.random.Generator (numpy.random.default_rng), got {rng!r}")
+        length = inputs.positive(length, "length")
+        model = self.model
+        half = np.zeros(model.nq)  # half-width of each coordinate drawn from its range (0: drawn otherwise)
+        angles: list[int] = []  # first slot of a (cos, sin) pair
+        quaternions: list[int] = []  # first slot of an (x, y, z, w) quaternion
+        tangent = np.zeros(model.nv)  # joints of other kinds move along a random tangent
+        for joint in model.joints[1:]:
+            kind, i = joint.shortname().removeprefix("JointModel"), joint.idx_q
+            if kind in ("FreeFlyer", "Spherical"):
+                t = 3 if kind == "FreeFlyer" else 0
+                half[i : i + t] = length
+                quaternions.append(i + t)
+            elif kind == "Planar":
+                half[i : i + 2] = length
+                angles.append(i + 2)
+            elif joint.nq == 2 and joint.nv == 1:  # continuous: (cos, sin)
+                angles.append(i)
+            elif joint.nq == joint.nv:
+                linear = kind in ("PX", "PY", "PZ", "PrismaticUnaligned", "Translation")
+                half[i : i + joint.nq] = length if linear else math.pi
+            else:
+                tangent[joint.idx_v : joint.idx_v + joint.nv] = rng.uniform(-math.pi, math.pi, joint.nv)
+        lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+        with np.errstate(over="ignore", invalid="ignore"):
+            width = hi - lo
+            limited = np.isfinite(width) & (width > 0)
+            centre = np.where(limited & (width > 2 * half), np.clip(0.0, lo + half, hi - half), 0.0)
+            inside = limited & (width <= 2 * half)
+            a = np.where(inside, lo, centre - half)
+            b = np.where(inside, hi, centre + half)
+        drawn = half > 0
+        q = pin.neutral(model)
+        q[drawn] = a[drawn] + rng.uniform(size=int(drawn.sum())) * (b[drawn] - a[drawn])
+        for i in angles:
+            theta = rng.uniform(-math.pi, math.pi)
+            q[i], q[i + 1] = math.cos(theta), math.sin(theta)
+        for i in quaternions:
+            x = rng.standard_normal(4)
+            q[i : i + 4] = x / np.linalg.norm(x)
+        if tangent.any():
+            q = pin.integrate(model, q, tangent)
+        return q
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """The joint-space mass matrix M(q) (nv, nv), symmetric, from ``pin.crba``."""

@@ -1,12 +1,29 @@
 r"""Discovery of the symmetry algebra of a robot's Lagrangian.
 
-Candidates are the six world twists of the root (free-flyer or planar) and the
-shift of every 1-DoF joint, in any linear combination :math:`c`. A combination
-is a symmetry iff its vector field :math:`\xi_Q = \Xi_{cand}(q)\,c` satisfies
+Candidates are the world twists of the root (six for a free-flyer, x, y, yaw for
+a planar root) and the shift of every 1-DoF joint that moves mass, in any linear
+combination :math:`c`: the algebra of the candidate group
+:math:`SE(3) \times \mathbb{R}^m` (`bundleimpact.groups`). A combination is a
+symmetry iff its vector field :math:`\xi_Q = \Xi(q)\,c` satisfies
 :math:`dM[\xi_Q] = 0` and :math:`dV\,\xi_Q = 0` (`bundleimpact.invariance`) at
-every q; both are linear in c, so the symmetry algebra is the common null
-space of these maps stacked over sampled configurations. Brackets of
-symmetries are symmetries, so the null space is a subalgebra (checked).
+every q. Both are linear in c, so the algebra is found in four steps:
+
+1. Each candidate alone is a symmetry iff its own residual (normalised as
+   `bundleimpact.bundle.Bundle` measures it) stays below ``tol`` at sampled
+   configurations that move every joint (`Robot.random_configuration`): these
+   named directions (``x``, ``yaw``, ``joint3``) are the sparse part of the basis.
+2. Combinations of the other candidates: the null space of their residual maps
+   stacked over the samples, by SVD with a threshold relative to the normalised
+   rows (at least as many samples as kinetic-energy symmetries, so gravity's one
+   row per sample cannot leave a false null space), in reduced echelon form with
+   threshold pivoting (bounded coefficients), small entries dropped only when
+   the element still passes.
+3. Every element is verified on fresh configurations of an independent seed;
+   any failure adds those samples and repeats, and an element that still fails
+   is left out: no reported element fails its own residual.
+4. Brackets of symmetries are symmetries; the span is checked closed to
+   `CLOSURE_TOL` (the test of `SymmetryGroup`) and shrunk if numerics say
+   otherwise, so a found algebra always comes with its group.
 """
 
 from __future__ import annotations
@@ -14,11 +31,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+import pinocchio as pin
 
-from bundleimpact import invariance
-from bundleimpact.groups import TWIST_NAMES, SymmetryGroup, _closure_residual, one_dof_joints
+from bundleimpact import inputs, invariance
+from bundleimpact.errors import InvalidInputError
+from bundleimpact.groups import FreeFlyerGroup, JointGroup, SymmetryGroup, _closure_residual, one_dof_joints
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import NULL_TOL
+from bundleimpact.tolerances import CLOSURE_TOL, DEFINITE_TOL, PIVOT_RATIO, SPARSE_TOL, SYMMETRY_TOL
+
+_ROUNDS = 3
+"""Verification rounds that may add samples before a failing element is left out."""
 
 
 @dataclass(frozen=True)
@@ -29,15 +51,19 @@ class SymmetryAlgebra:
         robot: The robot's name.
         candidates: Names of the candidate directions (twists, then joints).
         basis: (len(candidates), k) basis of the algebra in candidate coordinates,
-            in reduced echelon form (so named directions show as unit columns).
+            in reduced echelon form (named directions show as unit columns).
         names: k readable names of the basis elements ("x", "yaw", "0.5 yaw + theta").
         kinetic_basis: Basis of the algebra of the kinetic energy alone.
-        broken: Candidate name -> (cause, residual) for each candidate direction
-            outside the algebra; cause is "gravity" when only the potential
-            energy breaks it, "mass distribution" when the kinetic energy does.
+        broken: Candidate name -> (cause, residual) for every candidate direction
+            outside the algebra: "mass distribution" when the kinetic energy breaks
+            it, "gravity" when only the potential energy does, "bracket" when it
+            passes alone but its brackets with the others leave the symmetries.
         massless: 1-DoF joints that move no mass (M_jj = 0): their shifts leave L
             invariant but act with zero locked inertia, so they are left out.
         group: The `SymmetryGroup` of the algebra (None when k = 0).
+        residuals: k pairs (kinetic, potential): each element's worst normalised
+            residual over every configuration it was tested at, each <= ``tol``.
+        samples: How many configurations were tested in all (``q0`` included).
     """
 
     robot: str
@@ -48,6 +74,8 @@ class SymmetryAlgebra:
     broken: dict[str, tuple[str, float]] = field(default_factory=dict)
     massless: tuple[str, ...] = ()
     group: SymmetryGroup | None = None
+    residuals: tuple[tuple[float, float], ...] = ()
+    samples: int = 0
 
     @property
     def dim(self) -> int:
@@ -59,116 +87,295 @@ class SymmetryAlgebra:
         return f"symmetry algebra of {self.robot} (dim {self.dim}): {found}"
 
 
-def find_symmetries(robot: Robot, *, samples: int = 4, seed: int = 0, tol: float = NULL_TOL) -> SymmetryAlgebra:
+def find_symmetries(robot: Robot, *, samples: int = 4, seed: int = 0, tol: float = SYMMETRY_TOL) -> SymmetryAlgebra:
     """The largest symmetry subalgebra of L among root twists and 1-DoF joint shifts.
 
     Args:
         robot: The robot (its gravity decides which twists survive).
-        samples: Random configurations the invariance is tested at (plus ``q0``).
-        seed: Seed of the samples.
-        tol: Relative singular value below which a direction is a symmetry.
+        samples: Random configurations the invariance is tested at (plus ``q0``);
+            more are drawn when the candidates need them, and as many again, from
+            an independent seed, verify the result.
+        seed: Seed of the samples (the verification draws from a seed derived from it).
+        tol: Largest normalised residual (|dM[xi_Q]| / |M|, |dV xi_Q| / (m g L),
+            per unit |xi_Q|) of a symmetry; the test `Bundle` applies.
 
     Returns:
-        The `SymmetryAlgebra`, with a `SymmetryGroup` ready for `Bundle`.
-    """
-    nv = robot.model.nv
-    joints = one_dof_joints(robot)
-    M0 = robot.mass_matrix(np.array(robot.q0))
-    massless = tuple(n for n, (iv, _) in joints.items() if M0[iv, iv] <= 1e-12 * np.abs(M0).max())
-    joints = {n: j for n, j in joints.items() if n not in massless}
-    twist_rows = {"free-flyer": range(6), "planar": (0, 1, 5)}.get(robot.root, ())
-    names = [TWIST_NAMES[i] for i in twist_rows] + list(joints)
-    N = len(names)
-    base_cols = np.zeros((6, N))
-    for c, row in enumerate(twist_rows):
-        base_cols[row, c] = 1.0
-    joint_cols = np.zeros((nv, N))
-    for c, (iv, _) in enumerate(joints.values(), start=len(twist_rows)):
-        joint_cols[iv, c] = 1.0
-    candidates = SymmetryGroup.__new__(SymmetryGroup)  # the candidate space itself, not a subalgebra
-    _init_unchecked(candidates, robot, base_cols, joint_cols, names)
+        The `SymmetryAlgebra`, with a `SymmetryGroup` ready for `Bundle` when k > 0.
 
-    rng = np.random.default_rng(seed)
-    qs = [np.array(robot.q0)] + [robot.random_configuration(rng) for _ in range(samples)]
-    K_rows, P_rows = [], []
-    for q in qs:
-        K, P = invariance.candidate_rows(robot, q, candidates.generators(q))
-        K_rows.append(K)
-        P_rows.append(P)
-    K_all, P_all = np.vstack(K_rows), np.vstack(P_rows)
-    kinetic = _null_space(K_all, tol)
-    full = _null_space(np.vstack([K_all, P_all]), tol)
-    broken = {}
-    for c, name in enumerate(names):
-        e = np.zeros(N)
-        e[c] = 1.0
-        if np.linalg.norm(e - full @ (full.T @ e)) < 1e-6:
-            continue
-        rk = float(np.linalg.norm(K_all[:, c]))
-        rp = float(np.linalg.norm(P_all[:, c]))
-        in_kinetic = np.linalg.norm(e - kinetic @ (kinetic.T @ e)) < 1e-6
-        broken[name] = ("gravity", rp) if in_kinetic else ("mass distribution", rk)
-    basis = _echelon(full)
-    kinetic_basis = _echelon(kinetic)
+    Raises:
+        InvalidInputError: not a `Robot`, a bad ``samples``, ``seed`` or ``tol``, or
+            a robot that moves no mass (M(q0) = 0).
+    """
+    if not isinstance(robot, Robot):
+        raise InvalidInputError(f"robot must be a bundleimpact Robot (bundleimpact.load(...)), got {robot!r}")
+    samples = inputs.count(samples, "samples")
+    seed = inputs.count(seed, "seed", minimum=0)
+    tol = inputs.real(tol, "tol", low=0.0, high=1.0, low_open=True, high_open=True)
+    joints = one_dof_joints(robot)
+    twists = robot.root != "fixed"
+    if not joints and not twists:
+        return SymmetryAlgebra(robot.name, (), np.zeros((0, 0)), (), np.zeros((0, 0)))
+    M0 = robot.mass_matrix(np.array(robot.q0))
+    scale = float(np.abs(M0.diagonal()).max()) if M0.size else 0.0
+    if not scale > 0.0:
+        raise InvalidInputError(
+            f"{robot.name} moves no mass: M(q0) = 0 (every moving link has zero mass and inertia), so its "
+            "Lagrangian has no kinetic energy to find symmetries of"
+        )
+    massless = tuple(n for n, (iv, _) in joints.items() if M0[iv, iv] <= DEFINITE_TOL * scale)
+    moving = [n for n in joints if n not in massless]
+    if not moving and not twists:
+        return SymmetryAlgebra(robot.name, (), np.zeros((0, 0)), (), np.zeros((0, 0)), massless=massless)
+    candidates = _candidate_group(robot, moving)
+    names = candidates.names
+
+    find_rng, check_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
+    rows = _Rows(robot, candidates)
+    rows.add([np.array(robot.q0)] + [robot.random_configuration(find_rng) for _ in range(samples)])
+    bases = {False: _algebra(rows, tol, potential=False)}  # potential -> basis
+    if np.any(robot.model.gravity.linear):  # one potential row per sample: more samples than kinetic symmetries
+        extra = bases[False].shape[1] + 3 - rows.count
+        rows.add([robot.random_configuration(find_rng) for _ in range(max(extra, 0))])
+    bases[True] = _algebra(rows, tol, potential=True)
+    fresh_count = rows.count
+    for attempt in range(_ROUNDS + 1):  # verify on fresh samples; on a failure learn from them and retry
+        rows.add([robot.random_configuration(check_rng) for _ in range(fresh_count)])
+        failing = [p for p, C in bases.items() if not _passes(rows, C, tol, p).all()]
+        if not failing:
+            break
+        for p in failing:
+            if attempt < _ROUNDS:
+                bases[p] = _algebra(rows, tol, potential=p)
+            else:  # still failing: leave the failures out, keep what passes
+                bases[p] = _surviving(rows, bases[p], tol, p)
+    kinetic_basis, basis = bases[False], bases[True]
+    rk, rp = rows.worst(basis)
     labels = tuple(_label(basis[:, i], names) for i in range(basis.shape[1]))
+    broken = _broken(rows, basis, names, tol)
     group = None
     if basis.shape[1]:
-        B, V = base_cols @ basis, joint_cols @ basis
-        joint_names = names[len(twist_rows) :]
-        periodic = [
-            not B[:3, i].any() and all(joints[n][1] for n, x in zip(joint_names, V_i, strict=True) if x)
-            for i, V_i in enumerate(basis[len(twist_rows) :].T)
-        ]
-        if _closure_residual(B, V) <= 1e-7:
-            group = SymmetryGroup(robot, B, V, labels, periodic)
-    return SymmetryAlgebra(robot.name, tuple(names), basis, labels, kinetic_basis, broken, massless, group)
+        B, V = candidates.base_basis @ basis, candidates.joint_basis @ basis
+        group = SymmetryGroup(robot, B, V, labels, [_periodic(candidates, c) for c in basis.T])
+    return SymmetryAlgebra(
+        robot.name,
+        names,
+        basis,
+        labels,
+        kinetic_basis,
+        broken,
+        massless,
+        group,
+        tuple(zip(rk.tolist(), rp.tolist(), strict=True)),
+        rows.count,
+    )
 
 
-def _init_unchecked(g: SymmetryGroup, robot: Robot, B: np.ndarray, V: np.ndarray, names: list[str]) -> None:
-    from bundleimpact.groups import _root_rows
+def _candidate_group(robot: Robot, joints: list[str]) -> SymmetryGroup:
+    """The group of every candidate direction: root twists times the shifts of ``joints``."""
+    root = {"free-flyer": "se3", "planar": "se2"}.get(robot.root)
+    if root is None:
+        return JointGroup(robot, joints)
+    base = FreeFlyerGroup(robot, root)
+    return base * JointGroup(robot, joints) if joints else base
 
-    g.robot, g.base_basis, g.joint_basis = robot, B, V
-    g.names, g.periodic = tuple(names), tuple(False for _ in names)
-    g._root_rows = _root_rows(robot, B) if B.any() else None
-    g.is_free_flyer = False
+
+class _Rows:
+    r"""The residual maps of the candidate directions at sampled configurations.
+
+    At each q it keeps R (N, N) with :math:`|R c| = |dM[\Xi c]| / |M|` (the triangular
+    factor of the (nv^2, N) map, so memory does not grow with nv^2), the potential
+    row p (N,) and the generators :math:`\Xi(q)` (nv, N).
+    """
+
+    def __init__(self, robot: Robot, candidates: SymmetryGroup) -> None:
+        self.robot, self.candidates = robot, candidates
+        self.R: list[np.ndarray] = []
+        self.P: list[np.ndarray] = []
+        self.X: list[np.ndarray] = []
+
+    @property
+    def count(self) -> int:
+        return len(self.R)
+
+    def add(self, qs: list[np.ndarray]) -> None:
+        nv = self.robot.model.nv
+        upper = np.triu_indices(nv)
+        weight = np.where(upper[0] == upper[1], 1.0, np.sqrt(2.0))[:, None]  # dM is symmetric: half its entries
+        for q in qs:
+            X = self.candidates.generators(q)
+            K, P = invariance.candidate_rows(self.robot, q, X)
+            self.R.append(_triangular(K.reshape(nv, nv, -1)[upper] * weight))
+            self.P.append(P[0])
+            self.X.append(X)
+
+    def stacked(self, cols: np.ndarray, potential: bool) -> np.ndarray:
+        """A triangular factor T of the maps of the candidates ``cols`` stacked over the samples: |T c| = |A c|."""
+        blocks = [R[:, cols] for R in self.R] + ([np.vstack(self.P)[:, cols]] if potential else [])
+        return _triangular(np.vstack(blocks))
+
+    def worst(self, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Worst kinetic and potential residual of each column of C (N, k), per unit generator norm."""
+        k = C.shape[1]
+        rk, rp = np.zeros(k), np.zeros(k)
+        for R, P, X in zip(self.R, self.P, self.X, strict=True):
+            norm = np.linalg.norm(X @ C, axis=0)
+            norm[norm == 0.0] = 1.0
+            rk = np.maximum(rk, np.linalg.norm(R @ C, axis=0) / norm)
+            rp = np.maximum(rp, np.abs(P @ C) / norm)
+        return rk, rp
 
 
-def _null_space(A: np.ndarray, tol: float) -> np.ndarray:
-    """Orthonormal basis (N, k) of the null space of A, relative tolerance."""
-    N = A.shape[1]
-    if N == 0:
-        return np.zeros((0, 0))
-    _, s, Vt = np.linalg.svd(A, full_matrices=A.shape[0] < N)
-    scale = max(float(s[0]) if s.size else 0.0, 1.0)
-    rank = int((s > tol * scale).sum())
-    return Vt[rank:].T.copy()
+def _triangular(A: np.ndarray) -> np.ndarray:
+    """R (min(m, n), n) of A = QR by a tree of QRs of short blocks (TSQR: stable, and cheap for tall A)."""
+    n = A.shape[1]
+    block = max(2 * n, 16)
+    while A.shape[0] > block:
+        A = np.vstack([np.linalg.qr(A[i : i + block], mode="r") for i in range(0, A.shape[0], block)])
+    return np.linalg.qr(A, mode="r")
+
+
+def _surviving(rows: _Rows, C: np.ndarray, tol: float, potential: bool) -> np.ndarray:
+    """The closed span of the columns of C that pass, repeated until every element passes."""
+    ok = _passes(rows, C, tol, potential)
+    while C.shape[1] and not ok.all():
+        C = _closed(rows.candidates, _echelon(_orthonormal(C[:, ok])))
+        ok = _passes(rows, C, tol, potential)
+    return C
+
+
+def _passes(rows: _Rows, C: np.ndarray, tol: float, potential: bool) -> np.ndarray:
+    """Which columns of C pass (k,) bool: kinetic (and potential) residual <= tol."""
+    rk, rp = rows.worst(C)
+    return (rk <= tol) & ((rp <= tol) | (not potential))
+
+
+def _algebra(rows: _Rows, tol: float, *, potential: bool) -> np.ndarray:
+    """Basis (N, k) of the symmetries the samples in ``rows`` allow, named directions first, closed."""
+    N = len(rows.candidates.names)
+    pure = np.flatnonzero(_passes(rows, np.eye(N), tol, potential))
+    rest = np.setdiff1d(np.arange(N), pure)
+    cols = [np.eye(N)[:, pure]]
+    if rest.size:
+        A = rows.stacked(rest, potential)
+        _, s, Vt = np.linalg.svd(A, full_matrices=False)
+        null = Vt[s <= tol * np.sqrt(rows.count)].T  # the rows' RMS residual, per sample, below tol
+        if null.shape[1]:
+            Z = np.zeros((N, null.shape[1]))
+            Z[rest] = null
+            cols.append(_sparse(rows, _echelon(Z), tol, potential))
+    return _closed(rows.candidates, _echelon(_orthonormal(np.hstack(cols))))
+
+
+def _orthonormal(C: np.ndarray) -> np.ndarray:
+    """An orthonormal basis (N, k) of span(C) (C has independent columns)."""
+    if C.shape[1] == 0:
+        return C
+    Q, _ = np.linalg.qr(C)
+    return Q
 
 
 def _echelon(Z: np.ndarray) -> np.ndarray:
-    """A basis of span(Z) in reduced column echelon form, entries below 1e-9 cleared."""
-    if Z.shape[1] == 0:
+    """A basis of span(Z) in reduced column echelon form (pivots in candidate order, unit at each pivot).
+
+    Threshold pivoting: a candidate becomes a pivot only if its largest remaining entry
+    is at least `PIVOT_RATIO` times the largest entry left, so coefficients stay bounded
+    (a direction in the span shows as a unit column whatever the rounding).
+    """
+    k = Z.shape[1]
+    if k == 0:
         return Z
     R = Z.T.copy()
-    rows, cols = R.shape
     r = 0
-    for c in range(cols):
-        if r == rows:
+    pivots = []
+    for c in range(R.shape[1]):
+        if r == k:
             break
         p = r + int(np.argmax(np.abs(R[r:, c])))
-        if abs(R[p, c]) < 1e-9:
+        if abs(R[p, c]) < PIVOT_RATIO * np.abs(R[r:, c:]).max():
             continue
         R[[r, p]] = R[[p, r]]
         R[r] /= R[r, c]
-        for i in range(rows):
+        for i in range(k):
             if i != r:
                 R[i] -= R[i, c] * R[r]
+        pivots.append(c)
         r += 1
-    R[np.abs(R) < 1e-9] = 0.0
+    R = R[:r]
+    R[np.abs(R) <= np.finfo(float).eps * k] = 0.0
+    R[:, pivots] = np.eye(r)
     return R.T
 
 
-def _label(col: np.ndarray, names: list[str]) -> str:
-    terms = [(x, n) for x, n in zip(col, names, strict=True) if x != 0]
+def _sparse(rows: _Rows, C: np.ndarray, tol: float, potential: bool) -> np.ndarray:
+    """C with entries below `SPARSE_TOL` cleared in each column that still passes without them."""
+    out = C.copy()
+    for i in range(C.shape[1]):
+        c = np.where(np.abs(C[:, i]) < SPARSE_TOL, 0.0, C[:, i])
+        if not np.array_equal(c, C[:, i]) and _passes(rows, c[:, None], tol, potential)[0]:
+            out[:, i] = c
+    return out
+
+
+def _closed(candidates: SymmetryGroup, C: np.ndarray) -> np.ndarray:
+    """The largest span {c in span(C): [c, span(C)] in span(C)}, repeated until it is a Lie subalgebra.
+
+    Exact symmetries are closed under the bracket; this only trims what rounding left
+    in, with the residual and tolerance `SymmetryGroup` applies (`CLOSURE_TOL`).
+    """
+    B0 = candidates.base_basis
+    while C.shape[1] > 1 and _closure_residual(B0 @ C, candidates.joint_basis @ C) > CLOSURE_TOL:
+        Z = _orthonormal(C)
+        leave = np.eye(Z.shape[0]) - Z @ Z.T
+        # c -> (I - Z Z^T) [c, z_l] for every basis element z_l, stacked; its null space closes
+        maps = [leave @ B0.T @ (-_ad(B0 @ z)) @ B0 @ Z for z in Z.T]
+        _, s, Vt = np.linalg.svd(np.vstack(maps))
+        keep = s <= CLOSURE_TOL
+        keep[int(np.argmax(s))] = False
+        C = _echelon(Z @ Vt[keep].T) if keep.any() else C[:, :0]
+    return C
+
+
+def _ad(b: np.ndarray) -> np.ndarray:
+    """ad_b (6, 6) of a twist b = [v; w]: ad_b x = [b, x], pinocchio's ``Motion.cross``."""
+    v, w = pin.skew(b[:3]), pin.skew(b[3:])
+    return np.block([[w, v], [np.zeros((3, 3)), w]])
+
+
+def _broken(rows: _Rows, basis: np.ndarray, names: tuple[str, ...], tol: float) -> dict[str, tuple[str, float]]:
+    """Every candidate outside the algebra, with the cause and the residual that rules it out."""
+    inside = {int(np.flatnonzero(c)[0]) for c in basis.T if np.count_nonzero(c) == 1}
+    rk, rp = rows.worst(np.eye(len(names)))
+    out = {}
+    for j, name in enumerate(names):
+        if j in inside:
+            continue
+        if rk[j] > tol:
+            out[name] = ("mass distribution", float(rk[j]))
+        elif rp[j] > tol:
+            out[name] = ("gravity", float(rp[j]))
+        else:
+            out[name] = ("bracket", 0.0)
+    return out
+
+
+def _periodic(candidates: SymmetryGroup, c: np.ndarray) -> bool:
+    """True iff exp(2 pi c) is the identity: no translation, whole turns of the root and of continuous joints."""
+    b = candidates.base_basis @ c
+    if b[:3].any() or not float(np.linalg.norm(b[3:])).is_integer():
+        return False
+    twist = candidates.base_basis.any(axis=0)
+    shifts = [(x, p) for x, p, t in zip(c, candidates.periodic, twist, strict=True) if x and not t]
+    return all(p and float(x).is_integer() for x, p in shifts)
+
+
+def _label(col: np.ndarray, names: tuple[str, ...]) -> str:
+    terms = [(float(x), n) for x, n in zip(col, names, strict=True) if x != 0]
     if len(terms) == 1 and terms[0][0] == 1.0:
         return terms[0][1]
-    return " + ".join(f"{x:.6g} {n}" if x != 1.0 else n for x, n in terms)
+    text = ""
+    for i, (x, n) in enumerate(terms):
+        sign = "-" if x < 0 else "+"
+        mag = abs(x)
+        term = n if mag == 1.0 else f"{mag:.6g} {n}"
+        text += (("-" if sign == "-" else "") + term) if i == 0 else f" {sign} {term}"
+    return text

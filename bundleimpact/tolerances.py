@@ -37,3 +37,10 @@ VERDICT_TOL = 1e-8
 
 ARM_TOL = 1e-9
 """An armed guard counts a state this far inside (h >= -ARM_TOL, the guard's unit) as on its admissible side."""
+
+
+PIVOT_RATIO = 0.1
+"""Smallest ratio of a pivot to the largest entry left in a reduced echelon basis: bounds its coefficients."""
+
+SPARSE_TOL = 1e-6
+"""Coefficient (against a basis element's unit pivot) below which an entry is dropped if the element still passes."""
