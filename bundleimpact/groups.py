@@ -28,9 +28,10 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from bundleimpact.errors import InvalidInputError, UnknownNameError
+from bundleimpact import inputs
+from bundleimpact.errors import InvalidInputError
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import CLOSURE_TOL
+from bundleimpact.tolerances import CLOSURE_TOL, RANK_TOL
 
 TWIST_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
 """Names of the world-twist coordinates [lin; ang] at the world origin."""
@@ -95,17 +96,22 @@ class SymmetryGroup:
         names: Sequence[str],
         periodic: Sequence[bool],
     ) -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidInputError(f"robot must be a bundleimpact Robot (bundleimpact.load(...)), got {robot!r}")
         nv = robot.model.nv
-        B = np.array(base_basis, dtype=float, ndmin=2)
-        V = np.array(joint_basis, dtype=float, ndmin=2)
+        B = inputs.array(base_basis, (6, None), "base_basis")
+        V = inputs.array(joint_basis, (nv, None), "joint_basis")
+        if isinstance(names, str) or not isinstance(names, Sequence) or not all(isinstance(n, str) for n in names):
+            raise InvalidInputError(f"names must be a sequence of strings, one per basis element, got {names!r}")
+        if isinstance(periodic, str) or not isinstance(periodic, Sequence | np.ndarray):
+            raise InvalidInputError(f"periodic must be a sequence of True/False, one per element, got {periodic!r}")
+        periodic = [inputs.flag(p, "periodic") for p in periodic]
         k = len(names)
-        if B.shape != (6, k) or V.shape != (nv, k) or len(periodic) != k or k == 0:
+        if B.shape[1] != k or V.shape[1] != k or len(periodic) != k or k == 0:
             raise InvalidInputError(
-                f"a group needs base_basis (6, k), joint_basis ({nv}, k) and k names, k >= 1; "
-                f"got {B.shape}, {V.shape}, {k} names"
+                f"a group needs base_basis (6, k), joint_basis ({nv}, k), k names and k periodic flags, k >= 1; "
+                f"got {B.shape}, {V.shape}, {k} names, {len(periodic)} flags"
             )
-        if not (np.isfinite(B).all() and np.isfinite(V).all()):
-            raise InvalidInputError("group basis has non-finite entries")
         self.robot = robot
         self.base_basis = B
         self.joint_basis = V
@@ -113,7 +119,7 @@ class SymmetryGroup:
         self.periodic = tuple(bool(p) for p in periodic)
         self._root_rows = _root_rows(robot, B)
         full = np.vstack([B, V])
-        if np.linalg.matrix_rank(full, tol=1e-10 * max(1.0, np.abs(full).max())) < k:
+        if np.linalg.matrix_rank(full, tol=RANK_TOL * np.abs(full).max()) < k:
             raise InvalidInputError(f"group basis {self.names} is not linearly independent")
         if robot.root != "fixed" and V[: robot.model.joints[1].nv].any():
             raise InvalidInputError(
@@ -188,24 +194,23 @@ class FreeFlyerGroup(SymmetryGroup):
     """
 
     def __init__(self, robot: Robot, kind: str | np.ndarray = "se3") -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidInputError(f"robot must be a bundleimpact Robot (bundleimpact.load(...)), got {robot!r}")
         if robot.root == "fixed":
             raise InvalidInputError(
                 f"{robot.name} has a fixed root: a free-flyer group needs load(..., root='free-flyer' or 'planar')"
             )
         if isinstance(kind, str):
-            if kind not in FREE_FLYER_KINDS:
-                raise UnknownNameError("free-flyer subgroup", kind, FREE_FLYER_KINDS)
-            rows = FREE_FLYER_KINDS[kind]
+            rows = FREE_FLYER_KINDS[inputs.choice(kind, FREE_FLYER_KINDS, "free-flyer subgroup")]
             B = np.eye(6)[:, rows]
             names = [TWIST_NAMES[r] for r in rows]
             self.kind = kind
         else:
-            B = np.array(kind, dtype=float, ndmin=2)
-            if B.shape[0] != 6:
-                raise InvalidInputError(f"a twist basis must have 6 rows [lin; ang], got shape {B.shape}")
+            B = inputs.array(kind, (6, None), "a twist basis [lin; ang] (kind)")
             names = [f"twist{i}" for i in range(B.shape[1])]
             self.kind = "custom"
-        periodic = [not B[:3, i].any() for i in range(B.shape[1])]  # pure rotations about the origin
+        # exp(2 pi b) = identity for a rotation about an axis through the origin by a whole number of turns
+        periodic = [not B[:3, i].any() and float(np.linalg.norm(B[3:, i])).is_integer() for i in range(B.shape[1])]
         super().__init__(robot, B, np.zeros((robot.model.nv, B.shape[1])), names, periodic)
 
 
@@ -221,16 +226,19 @@ class JointGroup(SymmetryGroup):
     """
 
     def __init__(self, robot: Robot, joints: Sequence[str]) -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidInputError(f"robot must be a bundleimpact Robot (bundleimpact.load(...)), got {robot!r}")
         if isinstance(joints, str):
             joints = [joints]
+        if not isinstance(joints, Sequence):
+            raise InvalidInputError(f"joints must be a joint name or a sequence of them, got {joints!r}")
         valid = one_dof_joints(robot)
         V = np.zeros((robot.model.nv, len(joints)))
         periodic = []
         for i, name in enumerate(joints):
-            if name not in valid:
-                raise UnknownNameError("1-DoF joint", name, valid)
-            V[valid[name][0], i] = 1.0
-            periodic.append(valid[name][1])
+            iv, p = valid[inputs.choice(name, valid, "1-DoF joint")]
+            V[iv, i] = 1.0
+            periodic.append(p)
         if len(set(joints)) != len(joints):
             raise InvalidInputError(f"joint group lists a joint twice: {list(joints)}")
         super().__init__(robot, np.zeros((6, len(joints))), V, list(joints), periodic)
