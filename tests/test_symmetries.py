@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import importlib.metadata
+import math
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -9,6 +12,7 @@ from conftest import assert_close
 from trees import random_tree
 
 import bundleimpact as bi
+from bundleimpact.tolerances import SYMMETRY_TOL
 
 
 def test_talos_with_gravity_is_se2(talos):
@@ -111,3 +115,136 @@ def test_random_trees_zero_gravity_contain_se3():
         assert alg.names[:6] == ("x", "y", "z", "roll", "pitch", "yaw")
         tree.model.gravity.linear = np.array([0.0, 0.0, -9.81])
         assert bi.find_symmetries(tree).names[:3] == ("x", "y", "yaw")
+
+
+# ------------------------------------------------ discovery on real and hard robots
+def erd(rel: str):
+    robots = importlib.metadata.distribution("example-robot-data").locate_file(
+        "cmeel.prefix/share/example-robot-data/robots")
+    return robots / rel
+
+
+UNLIMITED = """<robot name="unlimited"><link name="world"/>
+  <link name="a"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.2" iyz="0" izz="0.3"/>
+  </inertial></link>
+  <link name="b"><inertial><origin xyz="0.3 0 0"/><mass value="1"/>
+  <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.2" iyz="0" izz="0.3"/></inertial></link>
+  <link name="c"><inertial><origin xyz="0.3 0 0"/><mass value="1"/>
+  <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.2" iyz="0" izz="0.3"/></inertial></link>
+  <joint name="slide" type="prismatic"><parent link="world"/><child link="a"/><axis xyz="1 0 0"/>
+  <limit lower="0" upper="0" effort="1" velocity="1"/></joint>
+  <joint name="hinge" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 1 0"/>
+  <limit lower="0" upper="0" effort="1" velocity="1"/></joint>
+  <joint name="spin" type="continuous"><parent link="b"/><child link="c"/><axis xyz="0 0 1"/></joint></robot>"""
+
+
+def test_sampler_moves_joints_written_without_limits():
+    """lower = upper = 0 means "no limits": a full turn for an angle, [-1, 1] m for a length, the root too."""
+    robot = bi.Robot("unlimited", pin.buildModelFromXML(UNLIMITED, pin.JointModelFreeFlyer()), "free-flyer")
+    rng = np.random.default_rng(0)
+    qs = np.array([robot.random_configuration(rng) for _ in range(300)])
+    assert all(pin.isNormalized(robot.model, q, 1e-12) for q in qs)
+    root, slide, hinge = qs[:, :3], qs[:, 7], qs[:, 8]
+    spin = np.arctan2(qs[:, 10], qs[:, 9])
+    for x, half in [(root, 1.0), (slide, 1.0), (hinge, math.pi), (spin, math.pi)]:
+        assert np.abs(x).max() <= half and x.min() < -0.9 * half and x.max() > 0.9 * half
+    assert np.abs(qs[:, 3:7]).min(axis=0).max() < 0.05 and np.abs(qs[:, 3:7]).max() > 0.9  # rotations all around
+
+
+def test_joints_without_limits_are_no_symmetry_under_gravity():
+    """ERD's double_pendulum_simple (limits 0, 0) reported joint1, joint2; its quadruped a knee/hip combination."""
+    alg = bi.find_symmetries(bi.load(erd("double_pendulum_description/urdf/double_pendulum_simple.urdf")))
+    assert alg.dim == 0 and alg.group is None
+    assert alg.broken["joint1"][0] == "gravity" and alg.broken["joint2"][0] == "mass distribution"
+    assert bi.find_symmetries(bi.load(erd("quadruped_description/urdf/quadruped.urdf"))).dim == 0
+
+
+def rotors_urdf(n: int, offset: float) -> str:
+    """n horizontal rotors on a fixed base, each with its centre of mass ``offset`` [m] off its axis."""
+    links = "".join(
+        f'<link name="r{i}"><inertial><origin xyz="{offset} 0 0"/><mass value="1"/>'
+        '<inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>'
+        f'<joint name="j{i}" type="continuous"><parent link="world"/><child link="r{i}"/>'
+        f'<origin xyz="{i} 0 0"/><axis xyz="0 1 0"/></joint>' for i in range(n))
+    return f'<robot name="rotors"><link name="world"/>{links}</robot>'
+
+
+def test_gravity_cannot_hide_in_too_few_samples():
+    """8 rotors, kinetic symmetries all, each broken by gravity at a normalised residual <= 1e-3.
+
+    One potential row per sample: 1 + 4 samples left a 3-dimensional false null space.
+    The residual of rotor j is m g e cos(theta_j) / (8 m g L) <= e / 8 = 1e-3.
+    """
+    robot = bi.Robot("rotors", pin.buildModelFromXML(rotors_urdf(8, 8e-3)), "fixed")
+    alg = bi.find_symmetries(robot)
+    assert alg.dim == 0
+    assert alg.kinetic_basis.shape[1] == 8
+    assert all(cause == "gravity" and 1e-4 < res <= 1e-3 + 1e-15 for cause, res in alg.broken.values())
+    assert bi.find_symmetries(bi.load(erd("quadruped_description/urdf/quadruped.urdf"), root="free-flyer")).names \
+        == ("x", "y", "yaw")
+
+
+def test_near_symmetric_wheels_are_named_directions_not_noise():
+    """tiago's wheel inertia is axisymmetric to 1e-8: the wheels are symmetries (residual ~1e-9 < SYMMETRY_TOL),
+    each its own unit column, and no twist carries 1e-8 wheel terms or is listed as broken."""
+    robot = bi.load(erd("tiago_description/robots/tiago_no_hand.urdf"), root="free-flyer", gravity=0)
+    alg = bi.find_symmetries(robot)
+    assert alg.names == ("x", "y", "z", "roll", "pitch", "yaw", "wheel_left_joint", "wheel_right_joint")
+    assert set(np.unique(alg.basis)) == {0.0, 1.0}
+    assert not set(alg.names) & set(alg.broken)
+    wheel = alg.names.index("wheel_left_joint")
+    assert 1e-11 < alg.residuals[wheel][0] <= SYMMETRY_TOL
+    assert bi.Bundle(robot, alg.group).dim == 8
+
+
+def test_centauro_free_flyer_has_a_bounded_basis():
+    """The elimination gave coefficients up to 1e9 here, then a false singular or dependent basis."""
+    alg = bi.find_symmetries(bi.load(erd("centauro_description/urdf/centauro.urdf"), root="free-flyer"))
+    assert alg.names == ("x", "y", "yaw", "j_wheel_1", "j_wheel_2", "j_wheel_3", "j_wheel_4")
+    assert set(np.unique(alg.basis)) == {0.0, 1.0}
+    assert all(max(r) <= SYMMETRY_TOL for r in alg.residuals)
+
+
+def test_nothing_moves_is_dimension_zero():
+    for robot in (bi.load("hector", root="fixed"), bi.load(erd("iris_description/robots/iris_simple.urdf"))):
+        alg = bi.find_symmetries(robot)
+        assert alg.dim == 0 and alg.candidates == () and alg.group is None
+
+
+def test_nothing_has_mass_is_one_clear_error():
+    urdf = """<robot name="ghost"><link name="a"/><link name="b"/>
+      <joint name="j" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint></robot>"""
+    robot = bi.Robot("ghost", pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer()), "free-flyer")
+    with pytest.raises(bi.InvalidInputError, match="moves no mass") as info:
+        bi.find_symmetries(robot)
+    assert "\n" not in str(info.value)
+
+
+def test_the_algebra_always_has_its_group():
+    """One closure test: a span between the old 1e-9 and 1e-7 is trimmed, never returned without a group."""
+    from bundleimpact.symmetries import _candidate_group, _closed
+
+    talos = bi.load("talos", gravity=0)
+    candidates = _candidate_group(talos, [])
+    span = np.eye(6)[:, [0, 1, 5]].copy()
+    span[3, 2] = 1e-8  # yaw + 1e-8 roll: [., y] leaves the span by 1e-8
+    with pytest.raises(bi.InvalidInputError, match="subalgebra"):
+        bi.FreeFlyerGroup(talos, span)
+    closed = _closed(candidates, span)
+    assert 1 <= closed.shape[1] < 3
+    bi.FreeFlyerGroup(talos, closed)  # accepted
+    assert_close(_closed(candidates, np.eye(6)[:, [0, 1, 5]]), np.eye(6)[:, [0, 1, 5]], atol=0.0)
+
+
+@pytest.mark.parametrize("kwargs", [{"samples": 0}, {"samples": -1}, {"samples": 2.5}, {"samples": True},
+                                    {"seed": -1}, {"seed": 1.5}, {"seed": "0"}, {"tol": 0.0}, {"tol": -1e-8},
+                                    {"tol": 1.0}, {"tol": math.nan}, {"tol": math.inf}, {"tol": "1e-8"}])
+def test_find_symmetries_refuses_bad_arguments(cart, kwargs):
+    with pytest.raises(bi.InvalidInputError) as info:
+        bi.find_symmetries(cart, **kwargs)
+    assert next(iter(kwargs)) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_find_symmetries_refuses_a_name_for_a_robot():
+    with pytest.raises(bi.InvalidInputError, match="Robot"):
+        bi.find_symmetries("talos")
