@@ -366,3 +366,65 @@ def test_bad_shapes(talos, anymal):
     with pytest.raises(bi.InvalidInputError):
         # the product repeats a direction: dependent
         bi.FreeFlyerGroup(talos, "se2") * bi.FreeFlyerGroup(talos, "yaw")
+
+
+# ------------------------------------------------------- argument checks
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("talos", np.zeros((6, 1)), None, ["a"], [False]),  # not a Robot
+        (None, "abc", None, ["a"], [False]),  # a string basis
+        (None, np.eye(6)[:, :1], None, "a", [False]),  # names as one string
+        (None, np.eye(6)[:, :1], None, [3], [False]),  # a name that is not a string
+        (None, np.eye(6)[:, :1], None, ["a"], [1]),  # a flag that is not a bool
+        (None, np.eye(6)[:, :1], None, ["a"], True),  # flags not a sequence
+        (None, np.eye(6)[:, :1], None, ["a"], [False, True]),  # one flag too many
+        (None, np.eye(5)[:, :1], None, ["a"], [False]),  # five rows
+    ],
+    ids=["robot", "basis-str", "names-str", "name-int", "flag-int", "flags-bool", "flags-count", "rows"],
+)
+def test_symmetry_group_refuses_bad_arguments(talos, args):
+    robot, B, V, names, periodic = args
+    robot = talos if robot is None else robot
+    V = np.zeros((talos.model.nv, 1)) if V is None else V
+    with pytest.raises(bi.InvalidInputError) as info:
+        bi.SymmetryGroup(robot, B, V, names, periodic)
+    assert "\n" not in str(info.value)
+
+
+def test_free_flyer_and_joint_groups_refuse_bad_arguments(talos):
+    for kind in (5, None, [[1, 0]], np.full((6, 1), np.nan)):
+        with pytest.raises(bi.InvalidInputError):
+            bi.FreeFlyerGroup(talos, kind)
+    with pytest.raises(bi.InvalidInputError, match="Robot"):
+        bi.FreeFlyerGroup("talos", "se3")
+    with pytest.raises(bi.InvalidInputError, match="Robot"):
+        bi.JointGroup("talos", ["leg_left_4_joint"])
+    with pytest.raises(bi.InvalidInputError):
+        bi.JointGroup(talos, 4)
+    with pytest.raises(bi.UnknownNameError):
+        bi.JointGroup(talos, [4])
+
+
+def test_custom_rotations_are_periodic_only_for_whole_turns(talos):
+    """exp(2 pi b) is the identity for a rotation about an axis through the origin by whole turns only."""
+    B = np.zeros((6, 4))
+    B[5, 0], B[5, 1], B[[3, 4], 2], B[[0, 5], 3] = 2.0, 0.5, (0.6, 0.8), (0.3, 1.0)
+    assert bi.FreeFlyerGroup(talos, B[:, [0]]).periodic == (True,)
+    assert bi.FreeFlyerGroup(talos, B[:, [1]]).periodic == (False,)
+    assert bi.FreeFlyerGroup(talos, B[:, [2]]).periodic == (True,)
+    assert bi.FreeFlyerGroup(talos, B[:, [3]]).periodic == (False,)
+    G = bi.FreeFlyerGroup(talos, B[:, [1]])
+    q = random_q(talos, np.random.default_rng(8))
+    assert np.linalg.norm(pin.difference(talos.model, q, G.act([2 * math.pi], q))) > 1.0  # half a turn
+
+
+def test_closure_residual_does_not_depend_on_the_basis(talos):
+    """The same span in two bases: one residual, so one decision (CLOSURE_TOL) wherever it is taken."""
+    from bundleimpact.groups import _closure_residual
+
+    mix = np.random.default_rng(3).standard_normal((3, 3))
+    B, V = np.eye(6)[:, [0, 5, 3]], np.zeros((talos.model.nv, 3))  # x, yaw, roll: [yaw, x] = y leaves it
+    r1, r2 = _closure_residual(B, V), _closure_residual(B @ mix, V)
+    assert r1 > 0.1
+    assert abs(r1 - r2) <= 1e-12 * r1
