@@ -230,8 +230,8 @@ def _triangular(A: np.ndarray) -> np.ndarray:
     n = A.shape[1]
     block = max(2 * n, 16)
     while A.shape[0] > block:
-        A = np.vstack([np.linalg.qr(A[i : i + block], mode="r") for i in range(0, A.shape[0], block)])
-    return np.linalg.qr(A, mode="r")
+        A = np.vstack([np.asarray(np.linalg.qr(A[i : i + block], mode="r")) for i in range(0, A.shape[0], block)])
+    return np.asarray(np.linalg.qr(A, mode="r"))
 
 
 def _surviving(rows: _Rows, C: np.ndarray, tol: float, potential: bool) -> np.ndarray:
@@ -363,7 +363,7 @@ def _periodic(candidates: SymmetryGroup, c: np.ndarray) -> bool:
     b = candidates.base_basis @ c
     if b[:3].any() or not float(np.linalg.norm(b[3:])).is_integer():
         return False
-    twist = candidates.base_basis.any(axis=0)
+    twist = [bool(candidates.base_basis[:, i].any()) for i in range(c.size)]
     shifts = [(x, p) for x, p, t in zip(c, candidates.periodic, twist, strict=True) if x and not t]
     return all(p and float(x).is_integer() for x, p in shifts)
 
