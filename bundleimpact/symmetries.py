@@ -301,7 +301,7 @@ def _echelon(Z: np.ndarray) -> np.ndarray:
         pivots.append(c)
         r += 1
     R = R[:r]
-    R[np.abs(R) <= np.finfo(float).eps * k] = 0.0
+    R[np.abs(R) <= np.finfo(float).eps * R.shape[1]] = 0.0  # rounding of the elimination
     R[:, pivots] = np.eye(r)
     return R.T
 

@@ -248,3 +248,19 @@ def test_find_symmetries_refuses_bad_arguments(cart, kwargs):
 def test_find_symmetries_refuses_a_name_for_a_robot():
     with pytest.raises(bi.InvalidInputError, match="Robot"):
         bi.find_symmetries("talos")
+
+
+def test_fresh_samples_refuse_what_few_samples_let_through():
+    """Directions that pass 3 samples exactly (null space of their 3 potential rows) fail 3 fresh ones at ~1e-3."""
+    from bundleimpact.symmetries import _candidate_group, _passes, _Rows
+
+    robot = bi.Robot("rotors", pin.buildModelFromXML(rotors_urdf(8, 8e-3)), "fixed")
+    candidates = _candidate_group(robot, [f"j{i}" for i in range(8)])
+    rng = np.random.default_rng(0)
+    seen, fresh = _Rows(robot, candidates), _Rows(robot, candidates)
+    seen.add([robot.random_configuration(rng) for _ in range(3)])
+    fresh.add([robot.random_configuration(np.random.default_rng(1)) for _ in range(3)])
+    false = np.linalg.svd(np.vstack(seen.P))[2][3:].T  # (8, 5): kinetic symmetries the 3 rows cannot see break
+    assert _passes(seen, false, SYMMETRY_TOL, True).all()
+    assert not _passes(fresh, false, SYMMETRY_TOL, True).any()
+    assert fresh.worst(false)[1].min() > 1e-5
