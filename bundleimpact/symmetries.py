@@ -317,10 +317,11 @@ def _sparse(rows: _Rows, C: np.ndarray, tol: float, potential: bool) -> np.ndarr
 
 
 def _closed(candidates: SymmetryGroup, C: np.ndarray) -> np.ndarray:
-    """The largest span {c in span(C): [c, span(C)] in span(C)}, repeated until it is a Lie subalgebra.
+    """A Lie subalgebra inside span(C): C itself when closed, else {c : [c, span(C)] in span(C)}, repeated.
 
     Exact symmetries are closed under the bracket; this only trims what rounding left
-    in, with the residual and tolerance `SymmetryGroup` applies (`CLOSURE_TOL`).
+    in, with the residual and tolerance `SymmetryGroup` applies (`CLOSURE_TOL`), so a
+    found algebra always has its group. Each pass drops at least one direction.
     """
     B0 = candidates.base_basis
     while C.shape[1] > 1 and _closure_residual(B0 @ C, candidates.joint_basis @ C) > CLOSURE_TOL:
@@ -369,13 +370,11 @@ def _periodic(candidates: SymmetryGroup, c: np.ndarray) -> bool:
 
 
 def _label(col: np.ndarray, names: tuple[str, ...]) -> str:
+    """A readable name of an element: its candidate name, or the sum "p1 + 2 p2", "x - 0.5 yaw"."""
     terms = [(float(x), n) for x, n in zip(col, names, strict=True) if x != 0]
-    if len(terms) == 1 and terms[0][0] == 1.0:
-        return terms[0][1]
     text = ""
     for i, (x, n) in enumerate(terms):
+        term = n if abs(x) == 1.0 else f"{abs(x):.6g} {n}"
         sign = "-" if x < 0 else "+"
-        mag = abs(x)
-        term = n if mag == 1.0 else f"{mag:.6g} {n}"
-        text += (("-" if sign == "-" else "") + term) if i == 0 else f" {sign} {term}"
+        text = (("-" if x < 0 else "") + term) if i == 0 else f"{text} {sign} {term}"
     return text
