@@ -99,8 +99,8 @@ class SymmetryGroup:
         if not isinstance(robot, Robot):
             raise InvalidInputError(f"robot must be a bundleimpact Robot (bundleimpact.load(...)), got {robot!r}")
         nv = robot.model.nv
-        B = inputs.array(base_basis, (6, None), "base_basis")
-        V = inputs.array(joint_basis, (nv, None), "joint_basis")
+        B = inputs.array(base_basis, (6, None), "base_basis").copy()  # frozen below: never the caller's array
+        V = inputs.array(joint_basis, (nv, None), "joint_basis").copy()
         if isinstance(names, str) or not isinstance(names, Sequence) or not all(isinstance(n, str) for n in names):
             raise InvalidInputError(f"names must be a sequence of strings, one per basis element, got {names!r}")
         if isinstance(periodic, str) or not isinstance(periodic, Sequence | np.ndarray):

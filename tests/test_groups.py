@@ -428,3 +428,10 @@ def test_closure_residual_does_not_depend_on_the_basis(talos):
     r1, r2 = _closure_residual(B, V), _closure_residual(B @ mix, V)
     assert r1 > 0.1
     assert abs(r1 - r2) <= 1e-12 * r1
+
+
+def test_a_group_does_not_freeze_or_alias_the_callers_arrays(talos):
+    B = np.eye(6)[:, [0, 1, 5]]
+    G = bi.FreeFlyerGroup(talos, B)
+    B[0, 0] = 7.0  # still writable, and the group keeps its own copy
+    assert G.base_basis[0, 0] == 1.0
