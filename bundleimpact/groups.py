@@ -230,7 +230,7 @@ class JointGroup(SymmetryGroup):
             raise InvalidInputError(f"robot must be a bundleimpact Robot (bundleimpact.load(...)), got {robot!r}")
         if isinstance(joints, str):
             joints = [joints]
-        if not isinstance(joints, Sequence):
+        if not isinstance(joints, Sequence | np.ndarray):
             raise InvalidInputError(f"joints must be a joint name or a sequence of them, got {joints!r}")
         valid = one_dof_joints(robot)
         V = np.zeros((robot.model.nv, len(joints)))
