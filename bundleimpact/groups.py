@@ -241,7 +241,7 @@ class JointGroup(SymmetryGroup):
             periodic.append(p)
         if len(set(joints)) != len(joints):
             raise InvalidInputError(f"joint group lists a joint twice: {list(joints)}")
-        super().__init__(robot, np.zeros((6, len(joints))), V, list(joints), periodic)
+        super().__init__(robot, np.zeros((6, len(joints))), V, [str(n) for n in joints], periodic)
 
 
 # ---------------------------------------------------------------- helpers
