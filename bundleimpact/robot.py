@@ -155,45 +155,51 @@ class Robot:
             raise InvalidInputError(f"rng must be a numpy.random.Generator (numpy.random.default_rng), got {rng!r}")
         length = inputs.positive(length, "length")
         model = self.model
-        half = np.zeros(model.nq)  # half-width of each coordinate drawn from its range (0: drawn otherwise)
-        angles: list[int] = []  # first slot of a (cos, sin) pair
-        quaternions: list[int] = []  # first slot of an (x, y, z, w) quaternion
-        tangent = np.zeros(model.nv)  # joints of other kinds move along a random tangent
-        for joint in model.joints[1:]:
-            kind, i = joint.shortname().removeprefix("JointModel"), joint.idx_q
-            if kind in ("FreeFlyer", "Spherical"):
-                t = 3 if kind == "FreeFlyer" else 0
-                half[i : i + t] = length
-                quaternions.append(i + t)
-            elif kind == "Planar":
-                half[i : i + 2] = length
-                angles.append(i + 2)
-            elif joint.nq == 2 and joint.nv == 1:  # continuous: (cos, sin)
-                angles.append(i)
-            elif joint.nq == joint.nv:
-                linear = kind in ("PX", "PY", "PZ", "PrismaticUnaligned", "Translation")
-                half[i : i + joint.nq] = length if linear else math.pi
-            else:
-                tangent[joint.idx_v : joint.idx_v + joint.nv] = rng.uniform(-math.pi, math.pi, joint.nv)
         lo, hi = model.lowerPositionLimit, model.upperPositionLimit
-        with np.errstate(over="ignore", invalid="ignore"):
-            width = hi - lo
-            limited = np.isfinite(width) & (width > 0)
-            centre = np.where(limited & (width > 2 * half), np.clip(0.0, lo + half, hi - half), 0.0)
-            inside = limited & (width <= 2 * half)
-            a = np.where(inside, lo, centre - half)
-            b = np.where(inside, hi, centre + half)
-        drawn = half > 0
+        plan = self.__dict__.get("_sampling")  # how each coordinate is drawn, for this model, length and limits
+        if plan is None or plan[0] is not model or plan[1] != length or not (
+                np.array_equal(plan[2], lo) and np.array_equal(plan[3], hi)):
+            linear, angular = np.zeros(model.nq, dtype=bool), np.zeros(model.nq, dtype=bool)
+            pairs: list[int] = []  # first slot of a (cos, sin) pair
+            quats: list[int] = []  # first slot of an (x, y, z, w) quaternion
+            other = np.zeros(model.nv, dtype=bool)  # joints of other kinds move along a random tangent
+            for joint in model.joints[1:]:
+                kind, i = joint.shortname().removeprefix("JointModel"), joint.idx_q
+                if kind in ("FreeFlyer", "Spherical"):
+                    t = 3 if kind == "FreeFlyer" else 0
+                    linear[i : i + t] = True
+                    quats.append(i + t)
+                elif kind == "Planar":
+                    linear[i : i + 2] = True
+                    pairs.append(i + 2)
+                elif joint.nq == 2 and joint.nv == 1:  # continuous: (cos, sin)
+                    pairs.append(i)
+                elif joint.nq == joint.nv:
+                    is_linear = kind in ("PX", "PY", "PZ", "PrismaticUnaligned", "Translation")
+                    (linear if is_linear else angular)[i : i + joint.nq] = True
+                else:
+                    other[joint.idx_v : joint.idx_v + joint.nv] = True
+            half = np.where(linear, length, np.where(angular, math.pi, 0.0))  # half-width of the range drawn
+            with np.errstate(over="ignore", invalid="ignore"):
+                width = hi - lo
+                limited = np.isfinite(width) & (width > 0)
+                inside = limited & (width <= 2 * half)
+                centre = np.where(limited & ~inside, np.clip(0.0, lo + half, hi - half), 0.0)
+                low = np.where(inside, lo, centre - half)
+                span = np.where(half > 0, np.where(inside, width, 2 * half), 0.0)
+            slots = np.add.outer(np.array(quats, dtype=int), np.arange(4)).reshape(-1, 4)
+            plan = self._sampling = (model, length, lo.copy(), hi.copy(), low, span, np.array(pairs, dtype=int),
+                                     slots, other)
+        low, span, angles, quaternions, other = plan[4:]
         q = pin.neutral(model)
-        q[drawn] = a[drawn] + rng.uniform(size=int(drawn.sum())) * (b[drawn] - a[drawn])
-        for i in angles:
-            theta = rng.uniform(-math.pi, math.pi)
-            q[i], q[i + 1] = math.cos(theta), math.sin(theta)
-        for i in quaternions:
-            x = rng.standard_normal(4)
-            q[i : i + 4] = x / np.linalg.norm(x)
-        if tangent.any():
-            q = pin.integrate(model, q, tangent)
+        drawn = span > 0
+        q[drawn] = low[drawn] + rng.uniform(size=int(drawn.sum())) * span[drawn]
+        theta = rng.uniform(-math.pi, math.pi, angles.size)
+        q[angles], q[angles + 1] = np.cos(theta), np.sin(theta)
+        x = rng.standard_normal(quaternions.shape)
+        q[quaternions] = x / np.linalg.norm(x, axis=1, keepdims=True)
+        if other.any():
+            q = pin.integrate(model, q, np.where(other, rng.uniform(-math.pi, math.pi, model.nv), 0.0))
         return q
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
