@@ -171,12 +171,19 @@ def find_symmetries(robot: Robot, *, samples: int = 4, seed: int = 0, tol: float
 
 
 def _candidate_group(robot: Robot, joints: list[str]) -> SymmetryGroup:
-    """The group of every candidate direction: root twists times the shifts of ``joints``."""
+    """The group of every candidate direction: root twists times the shifts of ``joints``, names unique."""
     root = {"free-flyer": "se3", "planar": "se2"}.get(robot.root)
     if root is None:
         return JointGroup(robot, joints)
     base = FreeFlyerGroup(robot, root)
-    return base * JointGroup(robot, joints) if joints else base
+    if not joints:
+        return base
+    group = base * JointGroup(robot, joints)
+    if not set(base.names) & set(joints):
+        return group
+    # a joint named like a twist ("x" of a cart on a planar root): name the joint apart, so names stay keys
+    names = list(base.names) + [f"{n} (joint)" if n in base.names else n for n in joints]
+    return SymmetryGroup(robot, group.base_basis, group.joint_basis, names, group.periodic)
 
 
 class _Rows:

@@ -22,8 +22,10 @@ LEGGED = ["talos", "icub", "simple_humanoid", "g1", "bolt", "anymal", "anymal_c"
           "solo8", "solo12"]
 ERD = ["double_pendulum_description/urdf/double_pendulum_simple.urdf", "quadruped_description/urdf/quadruped.urdf",
        "tiago_description/robots/tiago_no_hand.urdf"]  # tiago: wheels whose inertia is axisymmetric to 1e-8
+OURS = ["compass_gait", "five_link_biped", "rimless_wheel", "pendulum_cart", "iris", "hector"]
 MODES = {"fixed": {"root": "fixed"}, "free-flyer": {"root": "free-flyer"},
-         "zero-g": {"root": "free-flyer", "gravity": 0}}
+         "zero-g": {"root": "free-flyer", "gravity": 0}, "default": {}}
+THREE = ("fixed", "free-flyer", "zero-g")
 T_FINAL = 0.05
 RELATIVE = 1e-8
 
@@ -35,8 +37,9 @@ def erd_path(rel: str):
 
 
 def cases() -> list:
-    named = [pytest.param(n, m, id=f"{n}-{m}") for n in ARMS + LEGGED for m in MODES]
-    return named + [pytest.param(rel, m, id=f"{rel.split('/')[-1][:-5]}-{m}") for rel in ERD for m in MODES]
+    named = [pytest.param(n, m, id=f"{n}-{m}") for n in ARMS + LEGGED for m in THREE]
+    ours = [pytest.param(n, "default", id=f"{n}-default") for n in OURS]
+    return named + ours + [pytest.param(rel, m, id=f"{rel.split('/')[-1][:-5]}-{m}") for rel in ERD for m in THREE]
 
 
 def conserved(robot: bi.Robot, group: bi.SymmetryGroup, seed: int) -> tuple[float, float]:

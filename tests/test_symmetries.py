@@ -264,3 +264,11 @@ def test_fresh_samples_refuse_what_few_samples_let_through():
     assert _passes(seen, false, SYMMETRY_TOL, True).all()
     assert not _passes(fresh, false, SYMMETRY_TOL, True).any()
     assert fresh.worst(false)[1].min() > 1e-5
+
+
+def test_a_joint_named_like_a_twist_keeps_its_own_name():
+    """pendulum_cart on a planar root has a joint "x" beside the twist "x": one was in the algebra, both broken."""
+    alg = bi.find_symmetries(bi.load("pendulum_cart", root="planar"))
+    assert alg.candidates == ("x", "y", "yaw", "x (joint)", "theta")
+    assert alg.names == ("x", "y", "yaw")
+    assert set(alg.broken) == {"x (joint)", "theta"}
