@@ -42,6 +42,9 @@ from bundleimpact.tolerances import CLOSURE_TOL, DEFINITE_TOL, PIVOT_RATIO, SPAR
 _ROUNDS = 3
 """Verification rounds that may add samples before a failing element is left out."""
 
+_FRESH = 5
+"""Fewest fresh configurations per verification round: a residual of 1e-3 passes one with odds ~1e-5."""
+
 
 @dataclass(frozen=True)
 class SymmetryAlgebra:
@@ -93,8 +96,8 @@ def find_symmetries(robot: Robot, *, samples: int = 4, seed: int = 0, tol: float
     Args:
         robot: The robot (its gravity decides which twists survive).
         samples: Random configurations the invariance is tested at (plus ``q0``);
-            more are drawn when the candidates need them, and as many again, from
-            an independent seed, verify the result.
+            more are drawn when the candidates need them, and ``samples + 1`` (at
+            least 5) more per round, from an independent seed, verify the result.
         seed: Seed of the samples (the verification draws from a seed derived from it).
         tol: Largest normalised residual (|dM[xi_Q]| / |M|, |dV xi_Q| / (m g L),
             per unit |xi_Q|) of a symmetry; the test `Bundle` applies.
@@ -137,7 +140,7 @@ def find_symmetries(robot: Robot, *, samples: int = 4, seed: int = 0, tol: float
         extra = bases[False].shape[1] + 3 - rows.count
         rows.add([robot.random_configuration(find_rng) for _ in range(max(extra, 0))])
     bases[True] = _algebra(rows, tol, potential=True)
-    fresh_count = rows.count
+    fresh_count = max(samples + 1, _FRESH)
     for attempt in range(_ROUNDS + 1):  # verify on fresh samples; on a failure learn from them and retry
         rows.add([robot.random_configuration(check_rng) for _ in range(fresh_count)])
         failing = [p for p, C in bases.items() if not _passes(rows, C, tol, p).all()]
