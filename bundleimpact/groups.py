@@ -28,9 +28,10 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from bundleimpact.errors import InvalidInputError, UnknownNameError
+from bundleimpact import inputs
+from bundleimpact.errors import InvalidInputError
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import CLOSURE_TOL
+from bundleimpact.tolerances import CLOSURE_TOL, RANK_TOL
 
 TWIST_NAMES = ("x", "y", "z", "roll", "pitch", "yaw")
 """Names of the world-twist coordinates [lin; ang] at the world origin."""
@@ -95,17 +96,22 @@ class SymmetryGroup:
         names: Sequence[str],
         periodic: Sequence[bool],
     ) -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidInputError(f"robot must be a bundleimpact Robot (bundleimpact.load(...)), got {robot!r}")
         nv = robot.model.nv
-        B = np.array(base_basis, dtype=float, ndmin=2)
-        V = np.array(joint_basis, dtype=float, ndmin=2)
+        B = inputs.array(base_basis, (6, None), "base_basis").copy()  # frozen below: never the caller's array
+        V = inputs.array(joint_basis, (nv, None), "joint_basis").copy()
+        if isinstance(names, str) or not isinstance(names, Sequence) or not all(isinstance(n, str) for n in names):
+            raise InvalidInputError(f"names must be a sequence of strings, one per basis element, got {names!r}")
+        if isinstance(periodic, str) or not isinstance(periodic, Sequence | np.ndarray):
+            raise InvalidInputError(f"periodic must be a sequence of True/False, one per element, got {periodic!r}")
+        periodic = [inputs.flag(p, "periodic") for p in periodic]
         k = len(names)
-        if B.shape != (6, k) or V.shape != (nv, k) or len(periodic) != k or k == 0:
+        if B.shape[1] != k or V.shape[1] != k or len(periodic) != k or k == 0:
             raise InvalidInputError(
-                f"a group needs base_basis (6, k), joint_basis ({nv}, k) and k names, k >= 1; "
-                f"got {B.shape}, {V.shape}, {k} names"
+                f"a group needs base_basis (6, k), joint_basis ({nv}, k), k names and k periodic flags, k >= 1; "
+                f"got {B.shape}, {V.shape}, {k} names, {len(periodic)} flags"
             )
-        if not (np.isfinite(B).all() and np.isfinite(V).all()):
-            raise InvalidInputError("group basis has non-finite entries")
         self.robot = robot
         self.base_basis = B
         self.joint_basis = V
@@ -113,7 +119,7 @@ class SymmetryGroup:
         self.periodic = tuple(bool(p) for p in periodic)
         self._root_rows = _root_rows(robot, B)
         full = np.vstack([B, V])
-        if np.linalg.matrix_rank(full, tol=1e-10 * max(1.0, np.abs(full).max())) < k:
+        if np.linalg.matrix_rank(full, tol=RANK_TOL * np.abs(full).max()) < k:
             raise InvalidInputError(f"group basis {self.names} is not linearly independent")
         if robot.root != "fixed" and V[: robot.model.joints[1].nv].any():
             raise InvalidInputError(
@@ -188,24 +194,23 @@ class FreeFlyerGroup(SymmetryGroup):
     """
 
     def __init__(self, robot: Robot, kind: str | np.ndarray = "se3") -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidInputError(f"robot must be a bundleimpact Robot (bundleimpact.load(...)), got {robot!r}")
         if robot.root == "fixed":
             raise InvalidInputError(
                 f"{robot.name} has a fixed root: a free-flyer group needs load(..., root='free-flyer' or 'planar')"
             )
         if isinstance(kind, str):
-            if kind not in FREE_FLYER_KINDS:
-                raise UnknownNameError("free-flyer subgroup", kind, FREE_FLYER_KINDS)
-            rows = FREE_FLYER_KINDS[kind]
+            rows = FREE_FLYER_KINDS[inputs.choice(kind, FREE_FLYER_KINDS, "free-flyer subgroup")]
             B = np.eye(6)[:, rows]
             names = [TWIST_NAMES[r] for r in rows]
             self.kind = kind
         else:
-            B = np.array(kind, dtype=float, ndmin=2)
-            if B.shape[0] != 6:
-                raise InvalidInputError(f"a twist basis must have 6 rows [lin; ang], got shape {B.shape}")
+            B = inputs.array(kind, (6, None), "a twist basis [lin; ang] (kind)")
             names = [f"twist{i}" for i in range(B.shape[1])]
             self.kind = "custom"
-        periodic = [not B[:3, i].any() for i in range(B.shape[1])]  # pure rotations about the origin
+        # exp(2 pi b) = identity for a rotation about an axis through the origin by a whole number of turns
+        periodic = [not B[:3, i].any() and float(np.linalg.norm(B[3:, i])).is_integer() for i in range(B.shape[1])]
         super().__init__(robot, B, np.zeros((robot.model.nv, B.shape[1])), names, periodic)
 
 
@@ -221,19 +226,22 @@ class JointGroup(SymmetryGroup):
     """
 
     def __init__(self, robot: Robot, joints: Sequence[str]) -> None:
+        if not isinstance(robot, Robot):
+            raise InvalidInputError(f"robot must be a bundleimpact Robot (bundleimpact.load(...)), got {robot!r}")
         if isinstance(joints, str):
             joints = [joints]
+        if not isinstance(joints, Sequence | np.ndarray):
+            raise InvalidInputError(f"joints must be a joint name or a sequence of them, got {joints!r}")
         valid = one_dof_joints(robot)
         V = np.zeros((robot.model.nv, len(joints)))
         periodic = []
         for i, name in enumerate(joints):
-            if name not in valid:
-                raise UnknownNameError("1-DoF joint", name, valid)
-            V[valid[name][0], i] = 1.0
-            periodic.append(valid[name][1])
+            iv, p = valid[inputs.choice(name, valid, "1-DoF joint")]
+            V[iv, i] = 1.0
+            periodic.append(p)
         if len(set(joints)) != len(joints):
             raise InvalidInputError(f"joint group lists a joint twice: {list(joints)}")
-        super().__init__(robot, np.zeros((6, len(joints))), V, list(joints), periodic)
+        super().__init__(robot, np.zeros((6, len(joints))), V, [str(n) for n in joints], periodic)
 
 
 # ---------------------------------------------------------------- helpers
@@ -267,22 +275,22 @@ def _set_root_placement(robot: Robot, q: np.ndarray, oMb: pin.SE3) -> None:
 
 
 def _closure_residual(B: np.ndarray, V: np.ndarray) -> float:
-    """How far the brackets of the basis elements leave their span, relative (0 for a subalgebra).
+    r"""How far the brackets of the basis elements leave their span (0 for a subalgebra), basis-independent.
 
     An element is a pair (twist b, joint rates j); the joint shifts commute with
-    everything, so [(b1, j1), (b2, j2)] = ([b1, b2], 0). The basis is orthonormalised
-    first, so the residual does not depend on its scale.
+    everything, so [(b1, j1), (b2, j2)] = ([b1, b2], 0). With an orthonormal basis
+    :math:`z_i` of the span and P its projector, the residual is
+    :math:`(\sum_{i<j} |(I - P)[z_i, z_j]|^2)^{1/2}`, the norm of the bracket's part
+    outside the span: the same for every basis of the same span.
     """
     k = B.shape[1]
     if k < 2 or not B.any():
         return 0.0
-    full = np.vstack([B, V])
-    Q, _ = np.linalg.qr(full)
-    coeffs = np.linalg.lstsq(full, Q, rcond=None)[0]  # the orthonormal basis in terms of the given one
-    Bo = B @ coeffs
-    worst = 0.0
-    for i in range(Bo.shape[1]):
-        for j in range(i + 1, Bo.shape[1]):
-            br = np.concatenate([pin.Motion(Bo[:, i]).cross(pin.Motion(Bo[:, j])).vector, np.zeros(V.shape[0])])
-            worst = max(worst, float(np.linalg.norm(br - Q @ (Q.T @ br))))
-    return worst
+    Q, _ = np.linalg.qr(np.vstack([B, V]))
+    v, w = Q[:3].T, Q[3:6].T  # (k, 3) twist parts of the orthonormal basis
+    i, j = np.triu_indices(k, 1)
+    lin = np.cross(w[i], v[j]) - np.cross(w[j], v[i])
+    ang = np.cross(w[i], w[j])
+    br = np.hstack([lin, ang, np.zeros((i.size, V.shape[0]))])  # (pairs, 6 + nv)
+    out = br - (br[:, :6] @ Q[:6]) @ Q.T
+    return float(np.linalg.norm(out))

@@ -154,18 +154,77 @@ class Robot:
         """
         return _vector(v, self.model.nv, "v")
 
-    def random_configuration(self, rng: np.random.Generator) -> np.ndarray:
-        """A random configuration inside the joint limits (clipped to [-pi, pi]).
+    def random_configuration(self, rng: np.random.Generator, *, length: float = 1.0) -> np.ndarray:
+        """A random configuration that moves every joint over a meaningful range.
 
-        Quaternions and unit complex numbers are normalised by ``pin.normalize``.
+        Each coordinate is uniform over its URDF limits, narrowed to one full turn
+        (2 pi) for an angle and to ``2 length`` for a length when they are wider. An
+        empty, inverted or non-finite range (``lower = upper = 0`` is a common way to
+        write "no limits") means unlimited: [-pi, pi] for an angle, [-length, length]
+        for a length, the root's translation included. Continuous joints and the
+        planar root draw a uniform angle, quaternions (free-flyer, spherical) a
+        uniform rotation.
 
         Args:
             rng: The random generator (seeded by the caller for reproducibility).
+            length: Half-width in [m] of the range of an unlimited length.
+
+        Returns:
+            q (nq,) on the configuration manifold.
+
+        Raises:
+            InvalidInputError: ``rng`` is not a ``numpy.random.Generator``, or ``length`` is not positive.
         """
-        lo = np.clip(self.model.lowerPositionLimit, -math.pi, math.pi)
-        hi = np.clip(self.model.upperPositionLimit, -math.pi, math.pi)
-        q = lo + rng.uniform(size=self.model.nq) * (hi - lo)
-        return pin.normalize(self.model, q)
+        if not isinstance(rng, np.random.Generator):
+            raise InvalidInputError(f"rng must be a numpy.random.Generator (numpy.random.default_rng), got {rng!r}")
+        length = inputs.positive(length, "length")
+        model = self.model
+        lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+        plan = self.__dict__.get("_sampling")  # how each coordinate is drawn, for this model, length and limits
+        if plan is None or plan[0] is not model or plan[1] != length or not (
+                np.array_equal(plan[2], lo) and np.array_equal(plan[3], hi)):
+            linear, angular = np.zeros(model.nq, dtype=bool), np.zeros(model.nq, dtype=bool)
+            pairs: list[int] = []  # first slot of a (cos, sin) pair
+            quats: list[int] = []  # first slot of an (x, y, z, w) quaternion
+            other = np.zeros(model.nv, dtype=bool)  # joints of other kinds move along a random tangent
+            for joint in model.joints[1:]:
+                kind, i = joint.shortname().removeprefix("JointModel"), joint.idx_q
+                if kind in ("FreeFlyer", "Spherical"):
+                    t = 3 if kind == "FreeFlyer" else 0
+                    linear[i : i + t] = True
+                    quats.append(i + t)
+                elif kind == "Planar":
+                    linear[i : i + 2] = True
+                    pairs.append(i + 2)
+                elif joint.nq == 2 and joint.nv == 1:  # continuous: (cos, sin)
+                    pairs.append(i)
+                elif joint.nq == joint.nv:
+                    is_linear = kind in ("PX", "PY", "PZ", "PrismaticUnaligned", "Translation")
+                    (linear if is_linear else angular)[i : i + joint.nq] = True
+                else:
+                    other[joint.idx_v : joint.idx_v + joint.nv] = True
+            half = np.where(linear, length, np.where(angular, math.pi, 0.0))  # half-width of the range drawn
+            with np.errstate(over="ignore", invalid="ignore"):
+                width = hi - lo
+                limited = np.isfinite(width) & (width > 0)
+                inside = limited & (width <= 2 * half)
+                centre = np.where(limited & ~inside, np.clip(0.0, lo + half, hi - half), 0.0)
+                low = np.where(inside, lo, centre - half)
+                span = np.where(half > 0, np.where(inside, width, 2 * half), 0.0)
+            slots = np.add.outer(np.array(quats, dtype=int), np.arange(4)).reshape(-1, 4)
+            plan = self._sampling = (model, length, lo.copy(), hi.copy(), low, span, np.array(pairs, dtype=int),
+                                     slots, other)
+        low, span, angles, quaternions, other = plan[4:]
+        q = pin.neutral(model)
+        drawn = span > 0
+        q[drawn] = low[drawn] + rng.uniform(size=int(drawn.sum())) * span[drawn]
+        theta = rng.uniform(-math.pi, math.pi, angles.size)
+        q[angles], q[angles + 1] = np.cos(theta), np.sin(theta)
+        x = rng.standard_normal(quaternions.shape)
+        q[quaternions] = x / np.linalg.norm(x, axis=1, keepdims=True)
+        if other.any():
+            q = pin.integrate(model, q, np.where(other, rng.uniform(-math.pi, math.pi, model.nv), 0.0))
+        return q
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """The joint-space mass matrix M(q) (nv, nv), symmetric, from ``pin.crba``."""

@@ -50,3 +50,10 @@ objects, allocator overhead)."""
 FINGERPRINT_TOL = 1e-12
 """Relative difference (to max(1, |a|, |b|)) below which a stored model quantity (mass, inertia, placement) is
 unchanged: a rebuild of the same URDF that rounds differently is not a changed robot."""
+
+
+PIVOT_RATIO = 0.1
+"""Smallest ratio of a pivot to the largest entry left in a reduced echelon basis: bounds its coefficients."""
+
+SPARSE_TOL = 1e-6
+"""Coefficient (against a basis element's unit pivot) below which an entry is dropped if the element still passes."""
