@@ -24,8 +24,10 @@ import pinocchio as pin
 from scipy.integrate import RK45
 
 from bundleimpact.contacts import Contact
-from bundleimpact.errors import InvalidInputError
+from bundleimpact.errors import GuardError, InvalidInputError
+from bundleimpact.guards import Guard
 from bundleimpact.robot import Robot
+from bundleimpact.tolerances import CONTACT_TOL, PROJECT_TOL, RANK_TOL
 
 Control = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
@@ -90,7 +92,7 @@ def _check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray) -> None:
     pin.computeJointJacobians(robot.model, data, q)
     pin.updateFramePlacements(robot.model, data)
     J = np.vstack([c.jacobian(data) for c in contacts])
-    rank = int(np.linalg.matrix_rank(J, tol=1e-9 * max(1.0, float(np.abs(J).max()))))
+    rank = int(np.linalg.matrix_rank(J, tol=RANK_TOL * max(1.0, float(np.abs(J).max()))))
     if rank < J.shape[0]:
         raise InvalidInputError(
             f"the contacts {[c.frame for c in contacts]} pin {J.shape[0]} rows of rank {rank}: redundant "
@@ -117,6 +119,7 @@ class Flow:
         self.anchors: list[pin.SE3] = []
         self.aba_calls = 0
         self._zero = np.zeros(robot.model.nv)
+        self._shape = (robot.model.nv,)
         self._flat = robot.model.nq == robot.model.nv
 
     # ------------------------------------------------------------ contacts
@@ -146,7 +149,12 @@ class Flow:
         the rest, and ``forwardDynamics(tau, J, gamma)`` solves the KKT system.
         """
         self.aba_calls += 1
-        tau = self._zero if self.control is None else np.asarray(self.control(t, q, v), dtype=float)
+        if self.control is None:
+            tau = self._zero
+        else:
+            tau = self.control(t, q, v)
+            if not (isinstance(tau, np.ndarray) and tau.shape == self._shape and math.isfinite(tau.sum())):
+                tau = self._checked_control(tau, t, q, v)
         if not self.contacts:
             a = pin.aba(self.model, self.data, q, v, tau)
             return a.copy() if copy else a
@@ -164,6 +172,24 @@ class Flow:
         self.contact_forces = data.lambda_c  # the last evaluation's: read before the next one
         return a.copy() if copy else a
 
+    def _checked_control(self, tau: object, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The control's output as a float (nv,) array (the slow path of `acceleration`).
+
+        Raises:
+            InvalidInputError: not numbers, the wrong shape, or non-finite at a finite state.
+        """
+        nv = self.model.nv
+        try:
+            out = np.asarray(tau, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidInputError(f"control must return {nv} torques, got {type(tau).__name__} at t = {t:.9g} s") \
+                from None
+        if out.shape != self._shape:
+            raise InvalidInputError(f"control must return torques of shape ({nv},), got {out.shape} at t = {t:.9g} s")
+        if not np.isfinite(out).all() and math.isfinite(float(np.sum(q)) + float(np.sum(v))):
+            raise InvalidInputError(f"control returned non-finite torques {out.tolist()} at t = {t:.9g} s")
+        return out
+
     def normal_forces(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Normal force [N] of each active contact with a normal axis (nan for the others)."""
         self.acceleration(t, q, v)
@@ -177,19 +203,38 @@ class Flow:
             i += c.dim
         return np.array(out)
 
-    def project(self, q: np.ndarray, v: np.ndarray, tol: float = 1e-12) -> tuple[np.ndarray, np.ndarray]:
-        """Put (q, v) back on the contact constraints where they drifted by more than ``tol``: Newton on
-        positions, then the mass-orthogonal velocity projection (a plastic impulse, ``pin.impulseDynamics``)."""
+    def project(self, q: np.ndarray, v: np.ndarray, guard: Guard | None = None) -> tuple[np.ndarray, np.ndarray]:
+        r"""Put (q, v) back on the contact constraints (and on ``guard``'s surface, if given).
+
+        Positions: minimum-norm Newton steps on the stacked residual
+        :math:`[h(q); r(q)]` with the rows :math:`[dh; J]` (``Guard.project`` without contacts), until
+        :math:`|h| \le` PROJECT_TOL and :math:`|r| \le` CONTACT_TOL; velocities: the mass-orthogonal
+        projection onto :math:`J v = 0` (a plastic impulse, ``pin.impulseDynamics``) where
+        :math:`|J v| >` CONTACT_TOL max(1, |v|). The velocity is not projected onto the guard.
+
+        Raises:
+            GuardError: the guard's surface is not reached (a vanishing gradient, or no convergence).
+        """
         if not self.contacts:
-            return q, v
+            return (q, v) if guard is None else (guard.project(q, tol=PROJECT_TOL), v)
         model, data = self.model, self.data
-        for _ in range(4):
+        for _ in range(8 if guard is not None else 4):
             J = self.contact_jacobian(q)  # its kinematics also place the frames for the residual
             r = np.concatenate([c.residual(data, a) for c, a in zip(self.contacts, self.anchors, strict=True)])
-            if float(np.abs(r).max()) <= tol:
+            h = 0.0 if guard is None else guard.value(q)
+            if float(np.abs(r).max()) <= CONTACT_TOL and abs(h) <= PROJECT_TOL:
                 break
-            q = pin.integrate(model, q, -np.linalg.lstsq(J, r, rcond=None)[0])
-        if float(np.abs(J @ v).max()) <= tol * max(1.0, float(np.abs(v).max())):
+            if guard is None:
+                q = pin.integrate(model, q, -np.linalg.lstsq(J, r, rcond=None)[0])
+            else:
+                rows = np.vstack([guard.checked_gradient(q)[None, :], J])
+                q = pin.integrate(model, q, -np.linalg.lstsq(rows, np.concatenate([[h], r]), rcond=None)[0])
+        else:
+            if guard is not None:
+                raise GuardError(f"could not put the state on guard {guard.name!r} and the contacts "
+                                 f"{[c.frame for c in self.contacts]} at once: |h| = {abs(h):.2e}, |r| = "
+                                 f"{float(np.abs(r).max()):.2e} (a guard the contacts hold cannot be struck)")
+        if float(np.abs(J @ v).max()) <= CONTACT_TOL * max(1.0, float(np.abs(v).max())):
             return q, v
         return q, np.array(pin.impulseDynamics(model, data, q, v, J, 0.0, 0.0))
 

@@ -10,6 +10,12 @@ whose non-trivial root in velocities is
 :math:`v^+ = v^- - (1+e)\,\dfrac{dh\,v^-}{dh\,M^{-1}dh^T}\,M^{-1}dh^T` with
 restitution e = 1; e in [0, 1] scales the normal rebound (:math:`dh\,v^+ = -e\,dh\,v^-`).
 Both maps are computed by ``pin.impulseDynamics``.
+
+With contacts active through the impact (a stance foot), the impact map solves
+one impulse problem over the stacked rows: its own (the guard's dh with its
+restitution, or the struck frames' contact rows) and the held contacts' rows,
+which stay at rest (:math:`J_c v^+ = -e\,J_c v^- = 0`), so no second impulse is
+needed afterwards.
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ from bundleimpact.contacts import Contact, stacked
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.guards import Guard
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import SURFACE_TOL
+from bundleimpact.tolerances import RANK_TOL, SURFACE_TOL
 
 
 @dataclass(frozen=True)
@@ -57,9 +63,13 @@ class ImpactMap:
 
     robot: Robot
 
-    def apply(self, q: np.ndarray, v: np.ndarray) -> ImpactOutcome:  # pragma: no cover - abstract
-        """The impact at (q, v-), with impulses."""
-        raise NotImplementedError
+    pinned_frames: tuple[str, ...] = ()
+    """Frames the map leaves at rest in their contact rows (a plastic `ContactImpact`'s): a `Reset` that
+    adds contacts pins these, and only these, after the impact."""
+
+    def apply(self, q: np.ndarray, v: np.ndarray, *, held: Sequence[Contact] = ()) -> ImpactOutcome:
+        """The impact at (q, v-), with impulses; ``held`` contacts stay pinned through it."""
+        raise NotImplementedError  # pragma: no cover - abstract
 
     def __call__(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """v+ (nv,) for the state (q, v-) just before the impact."""
@@ -72,6 +82,27 @@ class ImpactMap:
         M = self.robot.mass_matrix(q)
         v_minus = cho_solve(cho_factor(M), p)
         return M @ self(q, v_minus)
+
+
+def _held_jacobian(robot: Robot, data: pin.Data, q: np.ndarray, held: Sequence[Contact]) -> np.ndarray:
+    """The stacked Jacobian (rows, nv) of the held contacts at q (joint Jacobians computed on ``data``)."""
+    for c in held:
+        if not isinstance(c, Contact) or c.robot is not robot:
+            raise InvalidInputError(f"held contacts must be Contacts of {robot.name}, got {c!r}")
+    pin.computeJointJacobians(robot.model, data, q)
+    pin.updateFramePlacements(robot.model, data)
+    return stacked(list(held), data)
+
+
+def _check_rows(J: np.ndarray, what: str) -> None:
+    """Refuse dependent impulse rows (the impulse problem would be singular).
+
+    Raises:
+        InvalidInputError: the rows are not of full rank.
+    """
+    if np.linalg.matrix_rank(J, tol=RANK_TOL * max(1.0, float(np.abs(J).max()))) < J.shape[0]:
+        raise InvalidInputError(f"{what} are redundant at this q (rows not of full rank): a 'point' contact on a "
+                                "planar robot needs kind='planar', and a guard held by the contacts cannot be struck")
 
 
 def _restitution(e: float) -> float:
@@ -108,19 +139,27 @@ class ElasticImpact(ImpactMap):
     def __repr__(self) -> str:
         return f"ElasticImpact({self.guard!r}, restitution={self.restitution})"
 
-    def apply(self, q: np.ndarray, v: np.ndarray) -> ImpactOutcome:
-        """The impact at (q, v-).
+    def apply(self, q: np.ndarray, v: np.ndarray, *, held: Sequence[Contact] = ()) -> ImpactOutcome:
+        r"""The impact at (q, v-), the ``held`` contacts kept pinned: one impulse problem on the rows
+        :math:`[dh; J_c]`, :math:`dh\,v^+ = -e\,dh\,v^-` and :math:`J_c v^+ = -e\,J_c v^-` (zero for
+        contacts at rest), :math:`M (v^+ - v^-) = [dh; J_c]^T \Lambda`.
+
+        Returns:
+            The outcome; its impulse is [lambda (the guard's), contact impulses...].
 
         Raises:
             GuardError: q is off the surface, or dh vanishes there.
-            InvalidInputError: q or v of the wrong shape or non-finite.
+            InvalidInputError: q or v of the wrong shape or non-finite, or dh in the span of the held rows.
         """
         q, v = self.robot.check_q(q), self.robot.check_v(v)
         self.guard.check_on_surface(q, self.surface_tol)
-        dh = self.guard.checked_gradient(q)[None, :]
-        v_plus = np.array(pin.impulseDynamics(self.robot.model, self._data, q, v, dh, self.restitution, 0.0))
+        rows = self.guard.checked_gradient(q)[None, :]
+        if held:
+            rows = np.vstack([rows, _held_jacobian(self.robot, self._data, q, held)])
+            _check_rows(rows, f"guard {self.guard.name!r} and the held contacts {[c.frame for c in held]}")
+        v_plus = np.array(pin.impulseDynamics(self.robot.model, self._data, q, v, rows, self.restitution, 0.0))
         _finite_or_singular(v_plus, self.robot)
-        return ImpactOutcome(v_plus, np.array(self._data.impulse_c), dh)
+        return ImpactOutcome(v_plus, np.array(self._data.impulse_c), rows)
 
 
 class ContactImpact(ImpactMap):
@@ -160,6 +199,7 @@ class ContactImpact(ImpactMap):
         self.contacts = [f if isinstance(f, Contact) else Contact(robot, f, kind) for f in frames]
         self.frames = [c.frame for c in self.contacts]
         self.restitution = _restitution(restitution)
+        self.pinned_frames = tuple(self.frames) if self.restitution == 0.0 else ()
         self._data = robot.model.createData()
 
     def __repr__(self) -> str:
@@ -173,19 +213,20 @@ class ContactImpact(ImpactMap):
         pin.updateFramePlacements(model, data)
         return stacked(self.contacts, data)
 
-    def apply(self, q: np.ndarray, v: np.ndarray) -> ImpactOutcome:
-        """The impact at (q, v-).
+    def apply(self, q: np.ndarray, v: np.ndarray, *, held: Sequence[Contact] = ()) -> ImpactOutcome:
+        """The impact at (q, v-); ``held`` contacts on other frames stay pinned (plastic rows appended).
+
+        Returns:
+            The outcome; impulses and directions are the own contacts' rows, then the held ones'.
 
         Raises:
             InvalidInputError: q or v of the wrong shape or non-finite, or a singular contact set.
         """
         q, v = self.robot.check_q(q), self.robot.check_v(v)
-        J = self.jacobian(q)
-        if np.linalg.matrix_rank(J, tol=1e-9 * max(1.0, float(np.abs(J).max()))) < J.shape[0]:
-            raise InvalidInputError(
-                f"the contacts {self.frames} are redundant at this q (Jacobian not of full row rank): a 'point' "
-                "contact on a planar robot needs kind='planar'"
-            )
+        extra = [c for c in held if c.frame not in self.frames]
+        contacts = self.contacts + extra
+        J = self.jacobian(q) if not extra else _held_jacobian(self.robot, self._data, q, contacts)
+        _check_rows(J, f"the contacts {[c.frame for c in contacts]}")
         v_plus = np.array(pin.impulseDynamics(self.robot.model, self._data, q, v, J, 0.0, 0.0))
         _finite_or_singular(v_plus, self.robot, f"the contact set {self.frames} is redundant or singular")
         impulse = np.array(self._data.impulse_c)
@@ -200,7 +241,7 @@ class ContactImpact(ImpactMap):
         On top of the plastic impact, the impulse dL with (J M^-1 J^T) dL = b, b = -e (J_n v-) on the
         normal rows and 0 elsewhere; M^-1 from ``pin.computeMinverse``.
         """
-        target = np.zeros(J.shape[0])
+        target = np.zeros(J.shape[0])  # held rows (after the own contacts') stay at rest
         row = 0
         for c in self.contacts:
             rows = J[row : row + c.dim] @ v

@@ -37,3 +37,52 @@ VERDICT_TOL = 1e-8
 
 ARM_TOL = 1e-9
 """An armed guard counts a state this far inside (h >= -ARM_TOL, the guard's unit) as on its admissible side."""
+
+INTEGRATOR_TOL = 1e-10
+"""Default relative and absolute tolerance of the hybrid integrator (`SimulationOptions.rtol`, ``atol``)."""
+
+GAIT_TOL = 1e-11
+"""Default integrator tolerance of walkers and gait searches: Newton differences return maps at steps of 1e-6."""
+
+CONTINUATION_TOL = 1e-9
+"""Integrator tolerance of the coarse gait continuation that builds a default guess (refined afterwards)."""
+
+INTEGRATOR_TOL_MIN = 1e-14
+"""Smallest accepted integrator rtol/atol: below it the error control asks for more than float64 resolves."""
+
+INTEGRATOR_TOL_MAX = 1e-3
+"""Largest accepted integrator rtol/atol: above it Dormand-Prince's error estimate no longer bounds the error."""
+
+EVENT_TOL = 1e-12
+"""Default time tolerance [s] of event location: an event is placed within 2 EVENT_TOL after the crossing."""
+
+EVENT_TOL_MAX = 1e-6
+"""Largest accepted event time tolerance [s] (the located state is projected onto its guard by this much times h')."""
+
+GRAZING_TOL = 1e-9
+"""Default |dh v| / (|dh| |v|) below which an impact is grazing (tangent to the guard, not bounced)."""
+
+STEP_UNDERFLOW_TOL = 1e-14
+"""Step size, relative to max(1, |t|) [s], below which the integrator gives up (step size underflow)."""
+
+PENETRATION_STEP = 1e-9
+"""Step [s] down to which a step pushing the state into its just-fired guard is shortened before the run
+calls it a resting contact."""
+
+TIME_TOL = 1e-12
+"""Slack [s], times max(1, |t|), within which a time counts as t_final or as inside [t0, t_final]."""
+
+ZENO_RATIO_TOL = 1e-3
+"""Spread of successive impact-interval ratios, relative to the ratio, below which they shrink geometrically."""
+
+ZENO_TIME_TOL = 1e-3
+"""Time left to the accumulation point, relative to max(1, t) [s], below which geometric impacts are Zeno."""
+
+CONTACT_TOL = 1e-12
+"""Contact residual ([m], [rad]) and relative contact velocity above which the state is projected back."""
+
+PROJECT_TOL = 1e-12
+"""|h(q)| (the guard's unit) to which `Guard.project` puts a located event onto its surface."""
+
+PERIOD_TOL = 1e-6
+"""Step periods [s] closer than this count as one (`GaitSweep.distinct_periods`)."""

@@ -303,3 +303,81 @@ def test_a_ball_in_a_wedge_settles_its_sequential_impacts():
     assert_close(v_out, [0.0, 1.0], atol=1e-12)
     assert n1[[0, 2]] @ v_out >= -1e-12 and n2[[0, 2]] @ v_out >= -1e-12  # leaves both walls
     assert np.linalg.norm(v_out) == pytest.approx(1.0, abs=1e-12)  # elastic: speed kept
+
+
+# ------------------------------------------------------------ faults of the hybrid layer (issue 7)
+@pytest.mark.parametrize("speed", [1e4, 1e6])
+def test_a_fast_impact_lands_on_the_surface(ball, speed):
+    """1e4 and 1e6 m/s into the floor: the event is placed on the floor and the bounce is exact (e = 1)."""
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 1.0], [0.0, -speed], t_final=1.5 / speed, guards=[floor])
+    assert res.status == "finished" and len(res.impacts) == 1
+    ev = res.impacts[0]
+    assert abs(floor.value(ev.q)) < bi.tolerances.SURFACE_TOL
+    assert ev.v_plus[1] == pytest.approx(-ev.v_minus[1], rel=1e-14)
+    t_hit = 2.0 / (speed + math.sqrt(speed**2 + 2 * G))  # root of 1 - speed t - g t^2 / 2
+    assert abs(ev.time - t_hit) < 2e-12  # within 2 event_tol
+
+
+def test_a_fast_pendulum_lands_on_its_stop():
+    """3e4 rad/s into the stop at 0.5 rad: every impact on the stop, |theta rate| kept (elastic)."""
+    robot = bi.load("pendulum_cart")
+    stop = bi.JointGuard(robot, "theta", 0.5, limit="upper")
+    res = bi.simulate(robot, [0.0, 1.0, 0.0], [0.0, 3e4], t_final=1e-4, guards=[stop], max_impacts=3)
+    assert res.impacts
+    for ev in res.impacts:
+        assert abs(stop.value(ev.q)) < bi.tolerances.SURFACE_TOL
+        assert ev.v_minus[1] > 0.0 > ev.v_plus[1]
+
+
+def test_a_huge_control_force_never_carries_the_state_through_the_floor(ball):
+    """-1e14 N: the ball bounces on the floor every few steps and is never found below it."""
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 1.0], [0.0, 0.0], t_final=1e-5, guards=[floor], max_impacts=50,
+                      control=lambda t, q, v: np.array([0.0, -1e14]))
+    assert res.impacts
+    assert res.q[:, 1].min() > -bi.tolerances.SURFACE_TOL
+
+
+@pytest.mark.parametrize("tau", [lambda t, q, v: np.array([0.0, math.nan]), lambda t, q, v: np.array([0.0, math.inf]),
+                                 lambda t, q, v: np.zeros(3), lambda t, q, v: "up"])
+def test_a_bad_control_is_refused_with_its_time(ball, tau):
+    with pytest.raises(bi.InvalidInputError, match=r"control .* at t = "):
+        bi.simulate(ball, [0.0, 1.0], [0.0, 0.0], t_final=1.0, control=tau)
+
+
+def test_max_impacts_zero_applies_none(ball):
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 0.5], [0.0, 0.0], t_final=3.0, guards=[floor], max_impacts=0)
+    assert res.status == "impact_cap" and not res.impacts
+    assert res.t_final == pytest.approx(math.sqrt(1.0 / G), abs=2e-12)  # stopped at the first impact, not applied
+    assert res.v[-1, 1] < 0.0
+
+
+def test_a_bundle_of_another_robot_is_refused(ball):
+    other = bi.Robot("ball", pin.buildModelFromXML(BALL), "fixed")
+    bundle = bi.Bundle(other, bi.JointGroup(other, ["x"]))
+    with pytest.raises(bi.InvalidInputError, match="bundle"):
+        bi.simulate(ball, [0.0, 1.0], [1.0, 0.0], t_final=1.0, bundle=bundle)
+
+
+@pytest.mark.parametrize("option", [{"rtol": 10.0}, {"atol": 10.0}, {"rtol": 1e-2}, {"rtol": 1e-20},
+                                    {"rtol": math.nan}, {"event_tol": 1.0}, {"grazing_tol": -1.0},
+                                    {"grazing_tol": 1.0}, {"zeno_window": 0}, {"zeno_window": 2.0},
+                                    {"max_steps": 0}, {"max_steps": 1.5}, {"max_impacts": -1},
+                                    {"max_impacts": True}, {"max_step": -1.0}, {"max_step": "1"}])
+def test_every_option_is_validated(ball, option):
+    with pytest.raises(bi.InvalidInputError, match=next(iter(option))):
+        bi.simulate(ball, [0.0, 1.0], [0.0, 0.0], t_final=1.0, guards=[bi.JointGuard(ball, "z", 0.0)], **option)
+
+
+def test_the_loosest_accepted_tolerance_keeps_the_cart_momentum():
+    """rtol = atol = 1e-3 (the loosest accepted): the cart's momentum, a symmetry's, is kept to 1e-2."""
+    robot = bi.load("pendulum_cart")
+    bundle = bi.Bundle(robot, bi.JointGroup(robot, ["x"]))
+    q0, v0 = np.array([0.0, 1.0, 0.0]), np.array([0.3, 3.0])
+    res = bi.simulate(robot, q0, v0, t_final=20.0, bundle=bundle, rtol=1e-3, atol=1e-3,
+                      guards=[bi.JointGuard(robot, "theta", -0.5), bi.JointGuard(robot, "theta", 0.5, limit="upper")])
+    p0 = bundle.momentum(q0, v0)[0]
+    drift = max(abs(bundle.momentum(q, v)[0] - p0) for q, v in zip(res.q, res.v, strict=True))
+    assert drift < 1e-2 * abs(p0)

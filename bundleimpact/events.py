@@ -1,0 +1,112 @@
+r"""The pieces of event handling that need no robot: crossing brackets, root location, step control, Zeno.
+
+Each works on plain numbers (samples of a guard along a step, a scalar function
+of the step size), so it is tested alone with synthetic data; `bundleimpact.simulate`
+composes them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+from scipy.optimize import brentq
+
+from bundleimpact.tolerances import ARM_TOL, ZENO_RATIO_TOL, ZENO_TIME_TOL
+
+
+def crossing_bracket(
+    values: Sequence[float], armed: bool, max_jump: float = math.inf
+) -> tuple[tuple[int, int] | None, bool]:
+    """The first pair of samples (k - 1, k) where h crosses from the admissible side to h < 0.
+
+    Args:
+        values: h at increasing sample times along a step, values[0] at its start.
+        armed: The guard may fire from the start (values[0] >= -ARM_TOL counts as admissible);
+            a disarmed guard (just fired) must first be seen positive.
+        max_jump: A change of h between neighbours larger than this is a wrap (a continuous
+            joint's angle at its antipode), not a crossing: the search starts afresh after it.
+
+    Returns:
+        (bracket or None, whether an admissible sample was seen).
+    """
+    seen = armed and values[0] >= -ARM_TOL
+    for k in range(1, len(values)):
+        if abs(values[k - 1] - values[k]) > max_jump:
+            seen = values[k] > 0.0 and (armed or seen)
+            continue
+        if seen and values[k] < 0.0:
+            return (k - 1, k), True
+        seen = seen or values[k] > 0.0
+    return None, seen
+
+
+def locate(
+    g: Callable[[float], float], lo: float, hi: float, g0: float, h: float, event_tol: float,
+    max_jump: float = math.inf,
+) -> float | None:
+    """The first crossing of g from >= 0 to < 0 in [0, h] near the bracket [lo, hi], or None.
+
+    g is evaluated on re-integrated steps (g(tau): the guard after a step of size tau);
+    the bracket comes from the dense output, and where the two disagree it moves to
+    [0, lo] or [hi, h]. The result tau has g(tau) < 0 and lies within 2 ``event_tol``
+    after the crossing (Brent's method). None where g does not cross, or where Brent
+    converged onto a jump of g larger than ``max_jump`` / 2 (a wrapped angle, not a zero).
+
+    Args:
+        g: The function of the step size.
+        lo: Bracket start [s] (g(lo) >= 0 expected).
+        hi: Bracket end [s] (g(hi) < 0 expected).
+        g0: g(0), the value at the step start.
+        h: The step size [s].
+        event_tol: Time tolerance [s].
+        max_jump: Largest jump of g that is continuous motion (inf: g is continuous).
+    """
+    g_lo = g(lo) if lo > 0.0 else g0
+    if g_lo < 0.0:  # already crossed before lo
+        if g0 < 0.0:
+            return 0.0
+        lo, hi, g_lo = 0.0, lo, g0
+    elif g(hi) >= 0.0:
+        if hi >= h or g(h) >= 0.0:
+            return None
+        lo, hi = hi, h
+        g_lo = g(lo)
+    if g_lo <= 0.0:
+        return lo
+    tau = brentq(g, lo, hi, xtol=event_tol, rtol=4 * np.finfo(float).eps, maxiter=200)
+    g_tau = g(tau)
+    if abs(g_tau) > 0.5 * max_jump:
+        return None
+    return tau if g_tau < 0.0 else min(hi, tau + event_tol)
+
+
+def next_step(h: float, err: float) -> float:
+    """The step size after a step of size h with error norm err (<= 1 accepted): 0.9 err^(-1/5), in [0.2, 5] h."""
+    if not err > 0.0:
+        return 5.0 * h
+    return h * min(5.0, max(0.2, 0.9 * err**-0.2))
+
+
+def zeno_time(times: Sequence[float], window: int) -> float | None:
+    r"""The accumulation time of impact times that shrink geometrically, else None.
+
+    With the last ``window`` + 1 times, gaps :math:`d_k` and ratios :math:`r_k = d_k / d_{k-1}`:
+    Zeno when the ratios agree to ZENO_RATIO_TOL, r < 1, and the time left,
+    :math:`d\,r / (1 - r)`, is below ZENO_TIME_TOL max(1, t); the estimate is t plus it.
+    Coinciding last times (a zero gap) are Zeno at once.
+    """
+    if len(times) < window + 1:
+        return None
+    gaps = np.diff(times[-(window + 1):])
+    if gaps[-1] <= 0.0:
+        return float(times[-1])
+    ratios = gaps[1:] / gaps[:-1]
+    r = float(ratios[-1])
+    if not (0.0 < r < 1.0) or np.ptp(ratios) > ZENO_RATIO_TOL * r:
+        return None
+    remaining = float(gaps[-1]) * r / (1.0 - r)
+    if remaining > ZENO_TIME_TOL * max(1.0, times[-1]):
+        return None
+    return float(times[-1]) + remaining

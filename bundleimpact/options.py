@@ -1,0 +1,104 @@
+"""The options of a hybrid simulation: integrator tolerances, caps, event and grazing tolerances, in one object.
+
+Like diffrax's step-size controller, one frozen, validated value is built once
+and passed down through `bundleimpact.simulate`, `bundleimpact.walking.Walker`,
+`bundleimpact.find_limit_cycle` and `bundleimpact.slope_sweep`; the keyword
+arguments of those functions (``rtol=``, ``max_impacts=``, ...) are shorthands
+that replace single fields (`SimulationOptions.replace`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from bundleimpact import inputs
+from bundleimpact.errors import InvalidInputError
+from bundleimpact.tolerances import (
+    EVENT_TOL,
+    EVENT_TOL_MAX,
+    GAIT_TOL,
+    GRAZING_TOL,
+    INTEGRATOR_TOL,
+    INTEGRATOR_TOL_MAX,
+    INTEGRATOR_TOL_MIN,
+)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimulationOptions:
+    r"""How a hybrid run is integrated, how its events are located and when it stops.
+
+    Attributes:
+        rtol: Relative tolerance of the Dormand-Prince error control, in
+            [INTEGRATOR_TOL_MIN, INTEGRATOR_TOL_MAX] = [1e-14, 1e-3]: looser, the error
+            estimate no longer bounds the error (rtol = 10 once gave a cart 90 m from
+            where its conserved momentum allows).
+        atol: Absolute tolerance, in the state's units ([m], [rad], [m/s], [rad/s]),
+            in the same range.
+        max_step: Largest step [s] (> 0, may be inf).
+        max_steps: Cap on integrator steps, accepted or rejected (>= 1).
+        max_impacts: Cap on impacts (>= 0): the run stops at the first impact beyond
+            it, before applying it (the last row is the state just before).
+        event_tol: Time tolerance [s] of event location, in (0, 1e-6]: an event is
+            placed within 2 event_tol after the crossing, then projected onto its guard.
+        grazing_tol: In [0, 1): an impact with :math:`|dh\,v| \le` grazing_tol
+            :math:`|dh|\,|v|` is grazing (not bounced).
+        zeno_window: Impacts on one guard whose intervals shrink geometrically
+            before the run is declared Zeno (>= 3: two ratios to compare).
+    """
+
+    rtol: float = INTEGRATOR_TOL
+    atol: float = INTEGRATOR_TOL
+    max_step: float = math.inf
+    max_steps: int = 200_000
+    max_impacts: int = 1_000
+    event_tol: float = EVENT_TOL
+    grazing_tol: float = GRAZING_TOL
+    zeno_window: int = 6
+
+    def __post_init__(self) -> None:
+        checked = {
+            "rtol": inputs.real(self.rtol, "rtol", low=INTEGRATOR_TOL_MIN, high=INTEGRATOR_TOL_MAX),
+            "atol": inputs.real(self.atol, "atol", low=INTEGRATOR_TOL_MIN, high=INTEGRATOR_TOL_MAX),
+            "max_step": inputs.positive(self.max_step, "max_step", finite=False),
+            "max_steps": inputs.count(self.max_steps, "max_steps"),
+            "max_impacts": inputs.count(self.max_impacts, "max_impacts", minimum=0),
+            "event_tol": inputs.real(self.event_tol, "event_tol", low=0.0, low_open=True, high=EVENT_TOL_MAX),
+            "grazing_tol": inputs.real(self.grazing_tol, "grazing_tol", low=0.0, high=1.0, high_open=True),
+            "zeno_window": inputs.count(self.zeno_window, "zeno_window", minimum=3),
+        }
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
+
+    def replace(self, **changes: Any) -> SimulationOptions:
+        """A copy with the given fields changed (None values are ignored: unset shorthands), validated again.
+
+        Raises:
+            InvalidInputError: an unknown field, or a value out of its range.
+        """
+        changes = {k: v for k, v in changes.items() if v is not None}
+        unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self)})
+        if unknown:
+            raise InvalidInputError(f"unknown simulation options {unknown}; valid: "
+                                    f"{[f.name for f in dataclasses.fields(self)]}")
+        return dataclasses.replace(self, **changes) if changes else self
+
+
+GAIT_OPTIONS = SimulationOptions(rtol=GAIT_TOL, atol=GAIT_TOL)
+"""The default options of walkers, gait searches and sweeps (tighter: Newton differences the return map)."""
+
+
+def resolve(options: SimulationOptions | None, default: SimulationOptions, **shorthands: Any) -> SimulationOptions:
+    """``options`` (or ``default``) with the shorthand keyword arguments that were given (not None) applied.
+
+    Raises:
+        InvalidInputError: ``options`` is not a `SimulationOptions`, or a shorthand is out of range.
+    """
+    if options is None:
+        options = default
+    elif not isinstance(options, SimulationOptions):
+        raise InvalidInputError(f"options must be a SimulationOptions, got {type(options).__name__}")
+    return options.replace(**shorthands)

@@ -1,0 +1,108 @@
+"""What happens when a guard is reached: the impact map, the contacts made and released, when it may fire."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from bundleimpact import inputs
+from bundleimpact.contacts import Contact
+from bundleimpact.errors import InvalidInputError
+from bundleimpact.guards import Guard
+from bundleimpact.impacts import ContactImpact, ElasticImpact, ImpactMap
+
+
+@dataclass
+class Reset:
+    """What happens when a guard is reached.
+
+    Whether the frames of ``add`` are pinned is decided by the impact map alone
+    (its ``pinned_frames``): a plastic `ContactImpact` pins them, a rebounding one
+    (restitution > 0) does not, and its rebound is kept.
+
+    Attributes:
+        guard: The surface h(q) = 0, reached from h > 0.
+        impact: The impact map. By default: when contacts are added, a `ContactImpact`
+            of restitution ``restitution`` over the contact set after the reset; otherwise
+            the elastic corner-condition map of ``guard``. Contacts active through the
+            impact (not in ``remove``) are held by it (one impulse problem).
+        add: Contacts made at the impact (a foot strike), anchored where they are; with a
+            restitution above 0 the frame rebounds and no contact is made. An explicit
+            ``impact`` must then be a `ContactImpact` over these frames.
+        remove: Frames whose contacts are released at the impact (the old stance foot).
+        restitution: Restitution of the default contact impact (an explicit impact carries its own).
+        when: Optional predicate (q, active contact frames) -> bool: the guard only
+            fires while it holds (a swing foot ahead of the stance foot, say).
+        terminal: Stop the simulation after this reset.
+
+    Raises:
+        InvalidInputError: a field of the wrong type, a restitution outside [0, 1] or given beside an
+            explicit impact, or ``add`` with an impact map that cannot pin those frames.
+    """
+
+    guard: Guard
+    impact: ImpactMap | None = None
+    add: Sequence[Contact] = ()
+    remove: Sequence[str] = ()
+    restitution: float = 0.0
+    when: Callable[[np.ndarray, tuple[str, ...]], bool] | None = None
+    terminal: bool = False
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.guard, Guard):
+            raise InvalidInputError(f"Reset needs a Guard, got {type(self.guard).__name__}")
+        robot = self.guard.robot
+        if self.impact is not None and not (isinstance(self.impact, ImpactMap) and self.impact.robot is robot):
+            raise InvalidInputError(f"impact must be an ImpactMap of {robot.name}, got {self.impact!r}")
+        self.add = tuple(self.add)
+        if any(not isinstance(c, Contact) or c.robot is not robot for c in self.add):
+            raise InvalidInputError(f"add must be Contacts of {robot.name}, got {list(self.add)!r}")
+        self.remove = (self.remove,) if isinstance(self.remove, str) else tuple(self.remove)
+        for f in self.remove:
+            if not isinstance(f, str):
+                raise InvalidInputError(f"remove must be frame names, got {f!r}")
+            robot.frame_id(f)
+        self.restitution = inputs.real(self.restitution, "restitution", low=0.0, high=1.0)
+        if self.when is not None and not callable(self.when):
+            raise InvalidInputError(f"when must be a callable (q, frames) -> bool, got {self.when!r}")
+        self.terminal = inputs.flag(self.terminal, "terminal")
+        if self.impact is not None and self.restitution != 0.0:
+            raise InvalidInputError("restitution configures the default impact only: give it to the impact map "
+                                    f"({self.impact!r}) instead")
+        if self.impact is not None and self.add:
+            frames = [c.frame for c in self.add]
+            if not isinstance(self.impact, ContactImpact) or not set(frames) <= set(self.impact.frames):
+                raise InvalidInputError(f"add={frames} needs a ContactImpact over those frames (it decides whether "
+                                        f"they are pinned), got {self.impact!r}")
+        if self.impact is None and not self.add:
+            self.impact = ElasticImpact(self.guard)
+        self._impacts: dict[tuple[str, ...], ContactImpact] = {}
+
+    def enabled(self, q: np.ndarray, frames: tuple[str, ...]) -> bool:
+        """Whether the guard can fire: ``when`` holds, and the contacts it would make are not all made."""
+        if self.add and all(c.frame in frames for c in self.add):
+            return False
+        return self.when is None or bool(self.when(q, frames))
+
+    def held(self, active: Sequence[Contact]) -> list[Contact]:
+        """The active contacts kept through the impact (not released by it)."""
+        return [c for c in active if c.frame not in self.remove]
+
+    def impact_map(self, active: Sequence[Contact]) -> ImpactMap:
+        """The impact map to apply with ``active`` contacts before the reset."""
+        if self.impact is not None:
+            return self.impact
+        added = {c.frame for c in self.add}
+        after = [c for c in self.held(active) if c.frame not in added] + list(self.add)
+        key = tuple(c.frame for c in after)
+        if key not in self._impacts:
+            self._impacts[key] = ContactImpact(self.guard.robot, after, restitution=self.restitution)
+        return self._impacts[key]
+
+    def contacts_after(self, active: Sequence[Contact], impact: ImpactMap) -> list[Contact]:
+        """The contact set after ``impact`` (the map applied): the held contacts, and those of ``add`` it pinned."""
+        added = [c for c in self.add if c.frame in impact.pinned_frames]
+        frames = {c.frame for c in added}
+        return [c for c in self.held(active) if c.frame not in frames] + added

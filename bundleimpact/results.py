@@ -1,0 +1,181 @@
+"""What a hybrid run returns: its status, its events (impacts and lift-offs) and its trajectory with dense output."""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from bundleimpact.errors import InvalidInputError
+from bundleimpact.flow import Step
+from bundleimpact.inputs import positive
+from bundleimpact.robot import Robot
+from bundleimpact.tolerances import TIME_TOL
+
+
+class Status(str, Enum):
+    """Why a run stopped. A `str`: ``run.status == "finished"`` and JSON keep working."""
+
+    FINISHED = "finished"
+    """t_final, or a terminal guard, was reached."""
+    IMPACT_CAP = "impact_cap"
+    """An impact beyond ``max_impacts`` was reached (and not applied)."""
+    STEP_CAP = "step_cap"
+    """``max_steps`` integrator steps were taken."""
+    ZENO = "zeno"
+    """Impact times accumulate; ``zeno_time`` estimates the accumulation point."""
+    GRAZING = "grazing"
+    """An impact with dh v ~ 0, or a state pushed into the guard it just left (a resting contact)."""
+    FAILURE = "failure"
+    """A non-finite state, a step size underflow, or impacts that do not settle."""
+
+    def __str__(self) -> str:
+        return self.value
+
+
+class EventKind(str, Enum):
+    """What an `ImpactEvent` is. A `str`: ``event.kind == "impact"`` keeps working."""
+
+    IMPACT = "impact"
+    """A reset on a guard (an impact map applied)."""
+    LIFT_OFF = "lift-off"
+    """A unilateral contact released where its normal force reached zero."""
+
+    def __str__(self) -> str:
+        return self.value
+
+
+@dataclass(frozen=True)
+class ImpactEvent:
+    """One reset (an impact) or a lift-off.
+
+    Attributes:
+        time: Event time [s].
+        kind: `EventKind.IMPACT` or `EventKind.LIFT_OFF` (equal to "impact" / "lift-off").
+        name: The guard's (or the released contact's frame) name, for reports: names round
+            numbers and can collide, so find the guard by ``guard_index``.
+        q: Configuration at the event.
+        v_minus: Velocity just before.
+        v_plus: Velocity just after.
+        impulse: The impact's impulses (empty for a lift-off).
+        momentum_minus / momentum_plus: The bundle's momentum map before / after (empty without a bundle).
+        connection_minus / connection_plus: The bundle's connection before / after.
+        guard_index: For an impact, the index of its guard in the ``guards`` given to
+            `bundleimpact.simulate`; -1 for a lift-off.
+    """
+
+    time: float
+    kind: EventKind
+    name: str
+    q: np.ndarray
+    v_minus: np.ndarray
+    v_plus: np.ndarray
+    impulse: np.ndarray
+    momentum_minus: np.ndarray
+    momentum_plus: np.ndarray
+    connection_minus: np.ndarray
+    connection_plus: np.ndarray
+    guard_index: int = -1
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.kind, EventKind):
+            object.__setattr__(self, "kind", EventKind(self.kind))
+
+    @property
+    def momentum_jump(self) -> np.ndarray:
+        """J(v+) - J(v-)."""
+        return self.momentum_plus - self.momentum_minus
+
+    @property
+    def connection_jump(self) -> np.ndarray:
+        """A(v+) - A(v-)."""
+        return self.connection_plus - self.connection_minus
+
+
+@dataclass
+class SimulationResult:
+    """A hybrid trajectory.
+
+    Attributes:
+        robot: The robot simulated.
+        t: Step end times (N,) [s], the first being t0; an impact time appears twice
+            (before and after the reset).
+        q: Configurations at those times (N, nq).
+        v: Velocities (N, nv).
+        events: Impacts and lift-offs in time order.
+        status: A `Status` (equal to "finished", "impact_cap", "step_cap", "zeno", "grazing" or "failure").
+        message: A sentence on why the run stopped.
+        zeno_time: Estimated accumulation time of the impacts when status is "zeno".
+        aba_calls: Dynamics evaluations made.
+        steps: The accepted integrator steps (for dense output).
+    """
+
+    robot: Robot
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    events: list[ImpactEvent]
+    status: Status
+    message: str
+    zeno_time: float = math.nan
+    aba_calls: int = 0
+    steps: list[Step] = field(default_factory=list, repr=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.status, Status):
+            self.status = Status(self.status)
+
+    @property
+    def impacts(self) -> list[ImpactEvent]:
+        """The impact events (no lift-offs)."""
+        return [e for e in self.events if e.kind is EventKind.IMPACT]
+
+    @property
+    def t_final(self) -> float:
+        """The time the run ended [s]."""
+        return float(self.t[-1])
+
+    def sample(self, times: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+        """Dense output: (q (len, nq), v (len, nv)) at the given times, right-continuous at impacts.
+
+        Raises:
+            InvalidInputError: a time outside [t0, t_final].
+        """
+        times = np.asarray(times, dtype=float)
+        starts = [s.t0 for s in self.steps]
+        slack = TIME_TOL * max(1.0, abs(self.t_final), abs(float(self.t[0])))
+        qs, vs = [], []
+        for t in times:
+            if not (self.t[0] - slack <= t <= self.t_final + slack):
+                raise InvalidInputError(f"time {t} is outside the simulated interval [{self.t[0]}, {self.t_final}]")
+            if t >= self.t_final:  # the end, after its last reset
+                qs.append(self.q[-1])
+                vs.append(self.v[-1])
+                continue
+            if not self.steps:
+                qs.append(self.q[0])
+                vs.append(self.v[0])
+                continue
+            i = max(0, bisect.bisect_right(starts, t) - 1)
+            while i + 1 < len(self.steps) and self.steps[i].t1 <= t and self.steps[i + 1].t0 <= t:
+                i += 1
+            q, v = self.steps[i].state(min(max(t, self.steps[i].t0), self.steps[i].t1), self.robot.model)
+            qs.append(q)
+            vs.append(v)
+        return np.array(qs), np.array(vs)
+
+    def resample(self, rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(times, q, v) on a uniform grid of ``rate`` samples per second, ends included.
+
+        Raises:
+            InvalidInputError: ``rate`` is not a positive number.
+        """
+        rate = positive(rate, "rate")
+        n = max(2, int(math.floor((self.t_final - self.t[0]) * rate)) + 1)
+        times = np.linspace(self.t[0], self.t_final, n)
+        q, v = self.sample(times)
+        return times, q, v
