@@ -25,6 +25,7 @@ from bundleimpact.groups import FreeFlyerGroup, JointGroup, SymmetryGroup
 from bundleimpact.guards import ComGuard, FrameGuard, FunctionGuard, Guard, JointGuard
 from bundleimpact.impacts import ContactImpact, ElasticImpact, ImpactMap, ImpactOutcome
 from bundleimpact.io import load_result, save_result
+from bundleimpact.options import SimulationOptions
 from bundleimpact.playback import save_html
 from bundleimpact.plots import (
     connection_curvature,
@@ -34,7 +35,7 @@ from bundleimpact.plots import (
     plot_run,
 )
 from bundleimpact.robot import Robot, available_robots, load
-from bundleimpact.simulate import ImpactEvent, Reset, SimulationResult, simulate
+from bundleimpact.simulate import EventKind, ImpactEvent, Reset, SimulationResult, Status, simulate
 from bundleimpact.symmetries import SymmetryAlgebra, find_symmetries
 from bundleimpact.walking import Walker
 
@@ -49,6 +50,7 @@ __all__ = [
     "Contact",
     "ContactImpact",
     "ElasticImpact",
+    "EventKind",
     "FrameGuard",
     "FreeFlyerGroup",
     "FunctionGuard",
@@ -67,7 +69,9 @@ __all__ = [
     "Reset",
     "RimlessWheelSteadyState",
     "Robot",
+    "SimulationOptions",
     "SimulationResult",
+    "Status",
     "SingularLockedInertiaError",
     "SymmetryAlgebra",
     "SymmetryGroup",

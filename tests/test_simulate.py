@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -310,7 +311,7 @@ def test_a_ball_in_a_wedge_settles_its_sequential_impacts():
 def test_a_fast_impact_lands_on_the_surface(ball, speed):
     """1e4 and 1e6 m/s into the floor: the event is placed on the floor and the bounce is exact (e = 1)."""
     floor = bi.JointGuard(ball, "z", 0.0)
-    res = bi.simulate(ball, [0.0, 1.0], [0.0, -speed], t_final=1.5 / speed, guards=[floor])
+    res = bi.simulate(ball, [0.0, 1.0], [0.0, -speed], t_final=0.01, guards=[floor])
     assert res.status == "finished" and len(res.impacts) == 1
     ev = res.impacts[0]
     assert abs(floor.value(ev.q)) < bi.tolerances.SURFACE_TOL
@@ -381,3 +382,84 @@ def test_the_loosest_accepted_tolerance_keeps_the_cart_momentum():
     p0 = bundle.momentum(q0, v0)[0]
     drift = max(abs(bundle.momentum(q, v)[0] - p0) for q, v in zip(res.q, res.v, strict=True))
     assert drift < 1e-2 * abs(p0)
+
+
+# ------------------------------------------------------------ one impulse problem with contacts (issue 13)
+@pytest.fixture(scope="module")
+def stance():
+    """The compass gait just after a strike, its left foot pinned (planar contact on a 3 degree slope)."""
+    from bundleimpact.walking import Walker
+
+    robot = bi.load("compass_gait")
+    walker = Walker(robot, math.radians(3.0))
+    q, v = walker.lift(np.array([0.2186688, -0.32338856, -1.09238359, -0.37737395]))
+    return robot, walker, q, v
+
+
+def test_an_elastic_stop_with_a_pinned_foot_is_one_impulse_problem(stance):
+    """An elastic stop on the swing hip while the stance foot is pinned: the logged v+ is the recorded state,
+    keeps the foot at rest and the energy (e = 1 on the stacked rows is a reflection in the mass metric), and the
+    logged momentum jump is the bundle's on the recorded states."""
+    robot, walker, q, v = stance
+    stop = bi.JointGuard(robot, "right_hip", -0.35)
+    bundle = walker.slope_bundle()
+    res = bi.simulate(robot, q, v, t_final=1.0, contacts=[walker.contacts["left_foot"]], bundle=bundle,
+                      guards=[bi.Reset(stop, terminal=True)])
+    assert res.status == "finished" and len(res.impacts) == 1
+    ev = res.impacts[0]
+    assert_close(res.v[-1], ev.v_plus, atol=0.0, what="logged v+ = recorded state after the impact")
+    assert_close(res.v[-2], ev.v_minus, atol=0.0, what="logged v- = recorded state before")
+    data = robot.model.createData()
+    pin.computeJointJacobians(robot.model, data, ev.q)
+    assert_close(walker.contacts["left_foot"].jacobian(data) @ ev.v_plus, np.zeros(2), atol=1e-11)
+    M = robot.mass_matrix(ev.q)
+    assert ev.v_plus @ M @ ev.v_plus == pytest.approx(ev.v_minus @ M @ ev.v_minus, rel=1e-12)
+    assert ev.v_plus[3] == pytest.approx(-ev.v_minus[3], rel=1e-12)  # the stop's row reversed
+    assert_close(ev.momentum_jump, bundle.momentum(res.q[-1], res.v[-1]) - bundle.momentum(res.q[-2], res.v[-2]),
+                 atol=1e-12, what="momentum jump on the recorded states")
+    assert len(ev.impulse) == 3  # lambda on the stop, then the held foot's two impulse components
+
+
+def test_a_rebounding_contact_impact_does_not_pin_its_frame(ball):
+    """Reset(add=...) with a ContactImpact of restitution 0.5: the ball rebounds at half its speed and flies on
+    (the map decides; no contact is made and no plastic projection removes the rebound)."""
+    contact = bi.Contact(ball, "ball", "planar")
+    floor = bi.JointGuard(ball, "z", 0.0)
+    bounce = bi.Reset(floor, bi.ContactImpact(ball, [contact], restitution=0.5), add=[contact])
+    res = bi.simulate(ball, [0.0, 0.5], [1.0, 0.0], t_final=0.5, guards=[bounce])
+    ev = res.impacts[0]
+    assert ev.v_plus[1] == pytest.approx(-0.5 * ev.v_minus[1], rel=1e-12)
+    assert ev.v_plus[0] == pytest.approx(0.0, abs=1e-12)  # the tangential row is stopped (Newton on the normal)
+    assert res.q[-1, 1] > 0.0 and not [e for e in res.events if e.kind == "lift-off"]  # it flies
+    rows = np.flatnonzero(res.t == ev.time)
+    assert_close(res.v[rows[1]], ev.v_plus, atol=0.0)
+
+
+def test_a_plastic_contact_impact_pins_its_frame(ball):
+    contact = bi.Contact(ball, "ball", "planar")
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 0.5], [1.0, 0.0], t_final=0.5, guards=[bi.Reset(floor, add=[contact])])
+    assert len(res.impacts) == 1 and res.status == "finished"
+    assert_close(res.q[-1], res.impacts[0].q, atol=1e-12, what="pinned where it struck")
+
+
+def test_reset_refuses_a_second_source_of_restitution(ball):
+    floor = bi.JointGuard(ball, "z", 0.0)
+    contact = bi.Contact(ball, "ball", "planar")
+    with pytest.raises(bi.InvalidInputError, match="restitution"):
+        bi.Reset(floor, bi.ContactImpact(ball, [contact]), add=[contact], restitution=0.5)
+    with pytest.raises(bi.InvalidInputError, match="ContactImpact"):
+        bi.Reset(floor, bi.ElasticImpact(floor), add=[contact])
+    with pytest.raises(bi.UnknownNameError):
+        bi.Reset(floor, remove=["nope"])
+
+
+def test_events_point_at_their_guard_by_index(ball):
+    """Two guards whose display names collide (rounded offsets): the events tell them apart by index."""
+    low, high = bi.FrameGuard(ball, "ball", [0, 0, 1], 0.1), bi.FrameGuard(ball, "ball", [0, 0, 1], 0.1 + 1e-6)
+    assert low.name == high.name
+    res = bi.simulate(ball, [0.0, 0.5], [0.0, 0.0], t_final=2.0, guards=[low, high], max_impacts=1)
+    assert res.impacts[0].guard_index == 1  # the higher floor is met first
+    assert res.impacts[0].kind == "impact" and res.impacts[0].kind is bi.EventKind.IMPACT
+    assert res.status == "impact_cap" and res.status is bi.Status.IMPACT_CAP
+    assert f"{res.status}" == "impact_cap" and json.dumps(res.status) == '"impact_cap"'
