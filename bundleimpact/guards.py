@@ -14,10 +14,11 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
+from bundleimpact import inputs
 from bundleimpact.errors import GuardError, InvalidInputError, UnknownNameError
 from bundleimpact.groups import one_dof_joints
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import GRADIENT_TOL, SURFACE_TOL
+from bundleimpact.tolerances import GRADIENT_TOL, PROJECT_TOL, SURFACE_TOL
 
 
 class Guard(ABC):
@@ -57,7 +58,7 @@ class Guard(ABC):
         """dh(q), refusing a vanishing gradient (S is not a smooth surface there).
 
         Raises:
-            GuardError: |dh(q)| is below 1e-12.
+            GuardError: |dh(q)| is below GRADIENT_TOL.
         """
         dh = self.gradient(q)
         if not np.isfinite(dh).all() or float(np.linalg.norm(dh)) < GRADIENT_TOL:
@@ -74,13 +75,16 @@ class Guard(ABC):
         if not abs(h) <= tol:
             raise GuardError(f"state is not on guard {self.name!r}: h(q) = {h:.3e} (tolerance {tol:.0e})")
 
-    def project(self, q: np.ndarray, *, tol: float = 1e-12, max_iter: int = 50) -> np.ndarray:
-        r"""A nearby point of S by Newton steps :math:`q \leftarrow q \oplus (-h\,dh^T/|dh|^2)`.
+    def project(self, q: np.ndarray, *, tol: float = PROJECT_TOL, max_iter: int = 50) -> np.ndarray:
+        r"""A nearby point of S by Newton steps :math:`q \leftarrow q \oplus (-h\,dh^T/|dh|^2)`, to :math:`|h| \le` tol.
 
         Raises:
             GuardError: no convergence within ``max_iter`` steps, or a vanishing gradient.
+            InvalidInputError: a bad q, tol or max_iter.
         """
         q = self.robot.check_q(q)
+        tol = inputs.positive(tol, "tol")
+        max_iter = inputs.count(max_iter, "max_iter")
         for _ in range(max_iter):
             h = self.value(q)
             if abs(h) <= tol:
@@ -251,10 +255,11 @@ class FunctionGuard(Guard):
             None, central differences on the manifold,
             :math:`(h(q\oplus\epsilon e_i) - h(q\oplus -\epsilon e_i)) / 2\epsilon`.
         name: A label for reports.
-        step: The difference step :math:`\epsilon`.
+        step: The difference step :math:`\epsilon` (> 0, in q's tangent units).
 
     Raises:
-        InvalidInputError: h is not callable, or returns a non-scalar or non-finite value.
+        InvalidInputError: h is not callable, a step that is not a positive number, or (when
+            evaluated) h returning a non-scalar or non-finite value.
     """
 
     def __init__(
@@ -269,7 +274,7 @@ class FunctionGuard(Guard):
         if not callable(h) or (gradient is not None and not callable(gradient)):
             raise InvalidInputError("h and gradient must be callables of q")
         super().__init__(robot, name or getattr(h, "__name__", "h"))
-        self._h, self._dh, self.step = h, gradient, float(step)
+        self._h, self._dh, self.step = h, gradient, inputs.positive(step, "step")
 
     def value(self, q: np.ndarray) -> float:
         out = np.asarray(self._h(q), dtype=float)

@@ -236,6 +236,21 @@ def test_function_guard_errors(cart):
         bi.FunctionGuard(cart, lambda q: q[0], lambda q: np.ones(3)).gradient(q)
 
 
+@pytest.mark.parametrize("step", [0.0, -1e-6, math.nan, math.inf, "1e-6", None])
+def test_function_guard_refuses_a_bad_difference_step(cart, step):
+    """step = 0 once divided by zero in the central differences (a silent nan gradient)."""
+    with pytest.raises(bi.InvalidInputError, match="step"):
+        bi.FunctionGuard(cart, lambda q: q[0], step=step)
+
+
+def test_project_refuses_bad_options(cart):
+    guard = bi.JointGuard(cart, "x", 0.0)
+    for option in ({"tol": 0.0}, {"tol": math.nan}, {"max_iter": 0}, {"max_iter": 2.5}):
+        with pytest.raises(bi.InvalidInputError):
+            guard.project(cart_q(0.3, 0.1), **option)
+    assert abs(guard.value(guard.project(cart_q(0.3, 0.1)))) <= bi.tolerances.PROJECT_TOL
+
+
 def test_com_guard_gradient(anymal, rng):
     guard = bi.ComGuard(anymal, [0.0, 1.0, 1.0], 0.1)
     n = np.array([0.0, 1.0, 1.0]) / math.sqrt(2)
