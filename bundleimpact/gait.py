@@ -14,9 +14,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bundleimpact import inputs
 from bundleimpact.errors import BundleImpactError, InvalidInputError
+from bundleimpact.options import GAIT_OPTIONS, SimulationOptions, resolve
 from bundleimpact.robot import Robot
 from bundleimpact.simulate import SimulationResult
+from bundleimpact.tolerances import CONTINUATION_TOL, PERIOD_TOL
 from bundleimpact.walking import Walker, walker_spec
 
 
@@ -65,8 +68,9 @@ def find_limit_cycle(
     tol: float = 1e-10,
     max_iter: int = 25,
     fd_step: float = 1e-6,
-    rtol: float = 1e-11,
-    atol: float = 1e-11,
+    options: SimulationOptions | None = None,
+    rtol: float | None = None,
+    atol: float | None = None,
 ) -> LimitCycle:
     """A passive gait on a slope: Newton's method on the quotient return map, with its Floquet multipliers.
 
@@ -77,13 +81,14 @@ def find_limit_cycle(
         tol: Newton stops when |P(x) - x| < tol.
         max_iter: Newton iteration cap.
         fd_step: Central-difference step of the Jacobian DP.
-        rtol: Integrator relative tolerance.
-        atol: Integrator absolute tolerance.
+        options: Integrator and event options (``GAIT_OPTIONS`` if None).
+        rtol: Shorthand replacing ``options.rtol``.
+        atol: Shorthand replacing ``options.atol``.
 
     Raises:
         BundleImpactError: no gait found from the guess (the walker falls, or Newton does not converge).
     """
-    walker = Walker(robot, slope, rtol=rtol, atol=atol)
+    walker = Walker(robot, slope, options=resolve(options, GAIT_OPTIONS, rtol=rtol, atol=atol))
     x = np.array(default_guess(robot, slope) if guess is None else guess, dtype=float)
     x, px, run, it = _fixed_point(walker, x, tol, max_iter, fd_step)
     D = _jacobian(walker, x, fd_step)
@@ -92,7 +97,7 @@ def find_limit_cycle(
     strike = run.impacts[-1]
     M = robot.mass_matrix(strike.q)
     loss = 0.5 * strike.v_minus @ M @ strike.v_minus - 0.5 * strike.v_plus @ M @ strike.v_plus
-    new_foot = walker.guard_feet[strike.name]
+    new_foot = walker.strike_foot(strike)
     length = float(walker.tangent @ (walker.foot(strike.q, new_foot) - walker.foot(strike.q, walker.spec.feet[0])))
     period = run.t_final
     return LimitCycle(robot.name, float(slope), x, mult, period, length, length / period, float(loss),
@@ -226,7 +231,8 @@ def default_guess(robot: Robot, slope: float) -> np.ndarray:
         known, x = math.radians(3.0), np.array([0.21867, -0.32339, -1.09238, -0.37737])
         steps = int(math.ceil(abs(slope - known) / math.radians(0.5)))
         for s in np.linspace(known, slope, steps + 1)[1:-1]:
-            x = find_limit_cycle(robot, slope=float(s), guess=x, tol=1e-8, rtol=1e-9, atol=1e-9).fixed_point
+            x = find_limit_cycle(robot, slope=float(s), guess=x, tol=1e-8, rtol=CONTINUATION_TOL,
+                                 atol=CONTINUATION_TOL).fixed_point
         return x
     raise InvalidInputError(f"no default guess for {robot.name}: pass guess=")
 
@@ -261,10 +267,27 @@ class GaitSweep:
     periods: list[np.ndarray]
     falls: tuple[float, ...]
 
-    def distinct_periods(self, slope_index: int, tol: float = 1e-6) -> int:
-        """Number of distinct step periods at one slope (1: period-one gait, 2: period two, ...)."""
-        values = np.sort(self.periods[slope_index])
-        return int(len(values) and 1 + np.count_nonzero(np.diff(values) > tol))
+    def period_values(self, slope_index: int, tol: float = PERIOD_TOL) -> np.ndarray:
+        """The distinct step periods [s] at one slope, sorted: the recorded ones clustered where sorted
+        neighbours differ by at most ``tol`` [s], each cluster given by its mean.
+
+        Raises:
+            InvalidInputError: a bad slope index or tol.
+        """
+        i = inputs.count(slope_index, "slope_index", minimum=-len(self.periods))
+        if i >= len(self.periods):
+            raise InvalidInputError(f"slope_index must be below {len(self.periods)}, got {i}")
+        tol = inputs.positive(tol, "tol")
+        values = np.sort(self.periods[i])
+        if not len(values):
+            return values
+        cuts = np.flatnonzero(np.diff(values) > tol) + 1
+        return np.array([c.mean() for c in np.split(values, cuts)])
+
+    def distinct_periods(self, slope_index: int, tol: float = PERIOD_TOL) -> int:
+        """Number of distinct step periods at one slope (1: period-one gait, 2: period two, ...; 0 where it fell
+        before recording): ``len(period_values(slope_index, tol))``."""
+        return len(self.period_values(slope_index, tol))
 
 
 def slope_sweep(
@@ -276,8 +299,9 @@ def slope_sweep(
     max_transient: int = 400,
     settle_tol: float = 1e-7,
     guess: np.ndarray | None = None,
-    rtol: float = 1e-10,
-    atol: float = 1e-10,
+    options: SimulationOptions | None = None,
+    rtol: float | None = None,
+    atol: float | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> GaitSweep:
     """Follow the attracting gait as the slope changes, recording its step periods.
@@ -296,15 +320,17 @@ def slope_sweep(
         max_transient: Most steps walked before recording.
         settle_tol: Distance on the section under which the gait counts as periodic.
         guess: Starting shape at the first slope.
-        rtol: Integrator relative tolerance.
-        atol: Integrator absolute tolerance.
+        options: Integrator and event options (``GAIT_OPTIONS`` if None), for the sweep and its first cycle.
+        rtol: Shorthand replacing ``options.rtol``.
+        atol: Shorthand replacing ``options.atol``.
         progress: Called with (slopes done, slopes in all) after each slope.
     """
+    options = resolve(options, GAIT_OPTIONS, rtol=rtol, atol=atol)
     slopes = np.asarray(slopes, dtype=float)
-    x = guess if guess is not None else find_limit_cycle(robot, slope=float(slopes[0])).fixed_point
+    x = guess if guess is not None else find_limit_cycle(robot, slope=float(slopes[0]), options=options).fixed_point
     periods, falls = [], []
     for k, slope in enumerate(slopes):
-        walker = Walker(robot, float(slope), rtol=rtol, atol=atol)
+        walker = Walker(robot, float(slope), options=options)
         record: list[float] = []
         try:
             history = [x]

@@ -30,13 +30,15 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from bundleimpact import inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.contacts import Contact
 from bundleimpact.errors import BundleImpactError, InvalidInputError, NotASymmetryWarning
 from bundleimpact.groups import SymmetryGroup
 from bundleimpact.guards import FrameGuard
+from bundleimpact.options import GAIT_OPTIONS, SimulationOptions, resolve
 from bundleimpact.robot import Robot
-from bundleimpact.simulate import Reset, SimulationResult, simulate
+from bundleimpact.simulate import ImpactEvent, Reset, SimulationResult, simulate
 
 
 def slope_frame(slope: float) -> tuple[np.ndarray, np.ndarray]:
@@ -88,17 +90,22 @@ class Walker:
 
     Args:
         robot: A walker with a sagittal base (joints ``x`` and ``z``).
-        slope: Slope angle in [rad].
+        slope: Slope angle in [rad], below pi/4 in size.
         spec: Its `WalkerSpec` (by default from the robot's name).
-        rtol: Integrator relative tolerance.
-        atol: Integrator absolute tolerance.
+        options: Integrator and event options (`SimulationOptions`; ``GAIT_OPTIONS`` if None).
+        rtol: Shorthand replacing ``options.rtol``.
+        atol: Shorthand replacing ``options.atol``.
+
+    Raises:
+        InvalidInputError: a bad slope or options, or a robot that is not a known sagittal walker.
     """
 
     def __init__(self, robot: Robot, slope: float, spec: WalkerSpec | None = None, *,
-                 rtol: float = 1e-11, atol: float = 1e-11) -> None:
-        if not (isinstance(slope, int | float) and math.isfinite(slope) and abs(slope) < math.pi / 4):
-            raise InvalidInputError(f"slope must be an angle in [rad] below pi/4, got {slope!r}")
-        self.robot, self.slope, self.spec = robot, float(slope), spec or walker_spec(robot)
+                 options: SimulationOptions | None = None, rtol: float | None = None,
+                 atol: float | None = None) -> None:
+        slope = inputs.real(slope, "slope", low=-math.pi / 4, high=math.pi / 4, low_open=True, high_open=True)
+        self.robot, self.slope, self.spec = robot, slope, spec or walker_spec(robot)
+        self.options = resolve(options, GAIT_OPTIONS, rtol=rtol, atol=atol)
         self.normal, self.tangent = slope_frame(self.slope)
         model = robot.model
         self.base_v = [model.joints[robot.joint_id(n)].idx_v for n in ("x", "z")]
@@ -106,10 +113,18 @@ class Walker:
         self.shape_v = [i for i in range(model.nv) if i not in self.base_v]
         self.shape_q = [i for i in range(model.nq) if i not in self.base_q]
         self.contacts = {f: Contact(robot, f, "planar", normal=self.normal) for f in self.spec.feet}
-        self.rtol, self.atol = rtol, atol
         self._data = model.createData()
-        self.guard_feet: dict[str, str] = {}
         self._frame_ids: dict[str, int] = {}
+
+    @property
+    def rtol(self) -> float:
+        """The integrator's relative tolerance (``options.rtol``)."""
+        return self.options.rtol
+
+    @property
+    def atol(self) -> float:
+        """The integrator's absolute tolerance (``options.atol``)."""
+        return self.options.atol
 
     # --------------------------------------------------------------- geometry
     def foot(self, q: np.ndarray, frame: str) -> np.ndarray:
@@ -163,49 +178,59 @@ class Walker:
         return self.contacts[frame].jacobian(data)
 
     # --------------------------------------------------------------- one step
-    def resets(self, stance: str) -> list[Reset]:
-        """A plastic strike for every other foot, armed once it is ``clearance`` ahead of ``stance``."""
+    def strikes(self, q: np.ndarray, frames: tuple[str, ...], foot: str) -> bool:
+        """Whether ``foot`` may strike at q with ``frames`` in contact: it is not in contact, and it is
+        ``clearance`` ahead of the stance foot along the slope (in flight, with no stance foot, it always may)."""
+        if foot in frames:
+            return False
+        return not frames or self.tangent @ (self.foot(q, foot) - self.foot(q, frames[0])) > self.spec.clearance
+
+    def resets(self, *, terminal: bool = True) -> list[Reset]:
+        """One plastic strike per foot, in ``spec.feet`` order (so an event's ``guard_index`` is its foot's
+        index there): it pins the foot, releases the others, and fires while `strikes` holds."""
         out = []
         for f in self.spec.feet:
-            if f == stance:
-                continue
             guard = FrameGuard(self.robot, f, self.normal, 0.0)
-            self.guard_feet[guard.name] = f
+            others = [g for g in self.spec.feet if g != f]
 
             def when(q: np.ndarray, frames: tuple[str, ...], f: str = f) -> bool:
-                ahead = self.tangent @ (self.foot(q, f) - self.foot(q, frames[0] if frames else stance))
-                return f not in frames and ahead > self.spec.clearance
+                return self.strikes(q, frames, f)
 
-            out.append(Reset(guard, add=[self.contacts[f]], remove=[stance], when=when, terminal=True))
+            out.append(Reset(guard, add=[self.contacts[f]], remove=others, when=when, terminal=terminal))
         return out
+
+    def strike_foot(self, event: ImpactEvent) -> str:
+        """The foot that struck in ``event`` (an impact of a run of `step` or `walk`).
+
+        Raises:
+            InvalidInputError: not a strike (a lift-off).
+        """
+        if event.guard_index < 0 or event.kind != "impact":
+            raise InvalidInputError(f"event {event.kind} at t = {event.time:.6g} s is not a foot strike")
+        return self.spec.feet[event.guard_index]
 
     def step(self, q: np.ndarray, v: np.ndarray, stance: str, *, t_max: float = 10.0,
              control: Callable | None = None, bundle: Bundle | None = None) -> SimulationResult:
         """Simulate from (q, v) with ``stance`` pinned until the next foot strike (or t_max)."""
-        return simulate(self.robot, q, v, t_final=t_max, contacts=[self.contacts[stance]],
-                        guards=self.resets(stance), control=control, bundle=bundle, rtol=self.rtol, atol=self.atol)
+        return simulate(self.robot, q, v, t_final=t_max, contacts=[self.contacts[stance]], guards=self.resets(),
+                        control=control, bundle=bundle, options=self.options)
 
     def walk(self, shape: np.ndarray, *, steps: int, control: Callable | None = None,
              bundle: Bundle | None = None, t_max: float | None = None) -> SimulationResult:
         """Walk ``steps`` steps in world coordinates (no quotient) from the shape, ``feet[0]`` in stance.
 
-        Every foot has a strike reset that pins it and releases the stance foot, so
-        the run is one hybrid trajectory (for playback and plots).
+        Every foot has a strike reset that pins it and releases the stance foot, so the run
+        is one hybrid trajectory (for playback and plots); it stops at the strike after the
+        ``steps``-th (not applied: the impact cap).
+
+        Raises:
+            InvalidInputError: ``steps`` is not a positive integer.
         """
+        steps = inputs.count(steps, "steps")
         q, v = self.lift(shape)
-        resets = []
-        for f in self.spec.feet:
-            guard = FrameGuard(self.robot, f, self.normal, 0.0)
-            self.guard_feet[guard.name] = f
-
-            def when(q: np.ndarray, frames: tuple[str, ...], f: str = f) -> bool:
-                return bool(frames) and f not in frames and \
-                    self.tangent @ (self.foot(q, f) - self.foot(q, frames[0])) > self.spec.clearance
-
-            resets.append(Reset(guard, add=[self.contacts[f]], remove=list(self.spec.feet), when=when))
         return simulate(self.robot, q, v, t_final=t_max or 10.0 * steps, contacts=[self.contacts[self.spec.feet[0]]],
-                        guards=resets, control=control, bundle=bundle, rtol=self.rtol, atol=self.atol,
-                        max_impacts=steps)
+                        guards=self.resets(terminal=False), control=control, bundle=bundle,
+                        options=self.options.replace(max_impacts=steps))
 
     def slope_group(self) -> SymmetryGroup:
         r"""The slope translation :math:`s \mapsto (x, z) + s\,(\cos\gamma, -\sin\gamma)` as a joint group.
@@ -235,4 +260,4 @@ class Walker:
         strikes = run.impacts
         if run.status != "finished" or not strikes or any(e.kind == "lift-off" for e in run.events):
             raise BundleImpactError(f"the step did not end in a foot strike: {run.status}: {run.message}")
-        return self.reduce(run.q[-1], run.v[-1], self.guard_feet[strikes[-1].name]), run
+        return self.reduce(run.q[-1], run.v[-1], self.strike_foot(strikes[-1])), run

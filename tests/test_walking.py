@@ -160,3 +160,42 @@ def test_rimless_wheel_needs_the_spoke_to_push():
     assert s.omega_plus**2 > 2 * 9.81 / 1.05 * (1 - math.cos(math.radians(25.0) - math.pi / 6))  # over the top
     assert 9.81 * math.cos(math.radians(25.0) + math.pi / 6) < s.omega_minus**2  # N < 0 at the strike
     assert not s.rolls
+
+
+def test_walk_and_step_share_one_strike_rule(compass):
+    """The first strike of a walk is the step's (same reset, same foot by guard index), the feet alternate,
+    and the walk stops at the strike after its last step, not applied (the impact cap)."""
+    slope = math.radians(3.0)
+    walker = Walker(compass, slope)
+    x = default_guess(compass, slope)
+    q, v = walker.lift(x)
+    one = walker.step(q, v, "left_foot")
+    run = walker.walk(x, steps=2)
+    assert [walker.strike_foot(e) for e in run.impacts] == ["right_foot", "left_foot"]
+    assert run.status == "impact_cap" and run.impacts[0].guard_index == 1
+    assert run.impacts[0].time == pytest.approx(one.impacts[0].time, abs=1e-12)
+    assert_close(run.impacts[0].v_plus, one.impacts[0].v_plus, atol=1e-12)
+    assert abs(walker.normal @ walker.foot(run.q[-1], "right_foot")) < 1e-9  # stopped on the third strike
+    with pytest.raises(bi.InvalidInputError, match="steps"):
+        walker.walk(x, steps=0)
+
+
+def test_walker_options_are_one_validated_object(compass):
+    assert Walker(compass, 0.05).options == bi.SimulationOptions(rtol=1e-11, atol=1e-11)
+    walker = Walker(compass, 0.05, options=bi.SimulationOptions(rtol=1e-9, atol=1e-8), rtol=1e-10)
+    assert (walker.rtol, walker.atol) == (1e-10, 1e-8)
+    for bad in ({"rtol": 10.0}, {"atol": 0.0}, {"options": "tight"}):
+        with pytest.raises(bi.InvalidInputError):
+            Walker(compass, 0.05, **bad)
+    with pytest.raises(bi.InvalidInputError, match="rtol"):
+        bi.find_limit_cycle(compass, slope=0.05, rtol=1.0)
+
+
+def test_distinct_periods_cluster_the_recorded_periods():
+    sweep = bi.GaitSweep("compass_gait", np.array([0.07, 0.08, 0.09]),
+                         [np.array([0.7, 0.5, 0.5 + 1e-7, 0.7 - 2e-7]), np.array([0.6] * 4), np.array([])], (0.09,))
+    assert_close(sweep.period_values(0), [0.5 + 5e-8, 0.7 - 1e-7], atol=1e-15)
+    assert [sweep.distinct_periods(i) for i in range(3)] == [2, 1, 0]
+    assert sweep.distinct_periods(0, tol=0.3) == 1
+    with pytest.raises(bi.InvalidInputError):
+        sweep.distinct_periods(3)
