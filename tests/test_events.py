@@ -1,0 +1,83 @@
+"""The robot-free pieces of event handling, on synthetic data: crossing brackets, root location, step control, Zeno."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from bundleimpact.events import crossing_bracket, locate, next_step, zeno_time
+from bundleimpact.tolerances import ARM_TOL
+
+TOL = 1e-12
+
+
+# ------------------------------------------------------------ crossing brackets
+def test_the_first_crossing_is_bracketed():
+    assert crossing_bracket([1.0, 0.5, -0.1, -0.3], armed=True) == ((1, 2), True)
+    assert crossing_bracket([1.0, 0.5, 0.2], armed=True) == (None, True)
+
+
+def test_a_start_on_the_surface_counts_only_when_armed():
+    assert crossing_bracket([-0.5 * ARM_TOL, -1.0], armed=True) == ((0, 1), True)
+    assert crossing_bracket([-2.0 * ARM_TOL, -1.0], armed=True) == (None, False)  # started inside: no crossing
+    assert crossing_bracket([0.0, -1.0], armed=False) == (None, False)  # just fired: must be positive first
+    assert crossing_bracket([0.0, 0.1, -1.0], armed=False) == ((1, 2), True)
+
+
+def test_a_wrapped_angle_is_no_crossing():
+    """h of a continuous joint jumps from +pi to -pi at the antipode: not a crossing, the search starts afresh."""
+    assert crossing_bracket([3.0, 3.1, -3.1, -3.0], armed=True, max_jump=math.pi) == (None, False)
+    assert crossing_bracket([3.0, -3.1, 0.2, -0.1], armed=True, max_jump=math.pi) == ((2, 3), True)
+    assert crossing_bracket([3.0, 3.1, -3.1], armed=True)[0] == (1, 2)  # without max_jump it is one
+
+
+# ------------------------------------------------------------ root location
+def linear(rate: float, root: float):
+    return lambda tau: rate * (root - tau)
+
+
+@pytest.mark.parametrize("rate", [1.0, 1e4, 1e8, 1e14])
+def test_a_crossing_is_located_just_after_the_root_at_any_speed(rate):
+    """A fast crossing once leaves |g| ~ rate event_tol at the located time, which was taken for a jump."""
+    g = linear(rate, 0.3)
+    tau = locate(g, 0.25, 0.5, g(0.0), 1.0, TOL)
+    assert tau is not None and g(tau) < 0.0 and 0.3 <= tau <= 0.3 + 2 * TOL
+
+
+def test_a_wrong_bracket_moves_to_where_the_crossing_is():
+    g = linear(1.0, 0.3)
+    for lo, hi in ((0.5, 0.75), (0.0, 0.1)):  # the dense output said later / earlier than the re-integration
+        tau = locate(g, lo, hi, g(0.0), 1.0, TOL)
+        assert tau is not None and 0.3 <= tau <= 0.3 + 2 * TOL
+
+
+def test_no_crossing_and_a_jump_give_none():
+    assert locate(lambda tau: 1.0 + tau, 0.2, 0.4, 1.0, 1.0, TOL) is None
+
+    def wrapped(tau: float) -> float:  # an angle wrapping at tau = 0.5, never zero
+        return math.remainder(2.0 + 4.0 * tau, 2 * math.pi)
+
+    assert locate(wrapped, 0.25, 0.75, wrapped(0.0), 1.0, TOL, max_jump=math.pi) is None
+
+
+def test_a_start_already_past_the_crossing_fires_at_once():
+    assert locate(linear(1.0, -0.1), 0.0, 0.5, -0.1, 1.0, TOL) == 0.0
+
+
+# ------------------------------------------------------------ step control and Zeno
+def test_step_control_is_bounded():
+    assert next_step(1.0, 0.0) == 5.0
+    assert next_step(1.0, 1.0) == pytest.approx(0.9)
+    assert next_step(1.0, 1e9) == 0.2
+    assert next_step(1.0, 1e-12) == 5.0
+
+
+def test_geometric_impacts_accumulate_where_the_series_says():
+    r, t1 = 0.5, 0.3
+    times = list(t1 + np.cumsum([0.0] + [2 * t1 * r**k for k in range(1, 30)]))
+    assert zeno_time(times, 6) == pytest.approx(t1 * (1 + r) / (1 - r), abs=1e-12)
+    assert zeno_time(times[:6], 6) is None  # too few impacts yet
+    assert zeno_time([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0], 6) is None  # periodic: no accumulation
+    assert zeno_time([0.0, 1.0, 1.0], 2) == 1.0  # coinciding impacts
