@@ -139,17 +139,17 @@ class SimulationResult:
         """The time the run ended [s]."""
         return float(self.t[-1])
 
-    def sample(self, times: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    def sample(self, times: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Dense output: (q (len, nq), v (len, nv)) at the given times, right-continuous at impacts.
 
         Raises:
             InvalidInputError: a time outside [t0, t_final].
         """
-        times = np.asarray(times, dtype=float)
+        grid = np.asarray(times, dtype=float)
         starts = [s.t0 for s in self.steps]
         slack = TIME_TOL * max(1.0, abs(self.t_final), abs(float(self.t[0])))
         qs, vs = [], []
-        for t in times:
+        for t in grid:
             if not (self.t[0] - slack <= t <= self.t_final + slack):
                 raise InvalidInputError(f"time {t} is outside the simulated interval [{self.t[0]}, {self.t_final}]")
             if t >= self.t_final:  # the end, after its last reset

@@ -180,7 +180,7 @@ class _Run:
                     return self._result(Status.FAILURE, f"{what} at t = {t:.6g} s")
                 continue
             event = self._first_event(step, forces0, self._forces())
-            if event == "penetration":
+            if isinstance(event, str):  # "penetration"
                 if h > PENETRATION_STEP:
                     h *= 0.25
                     continue
