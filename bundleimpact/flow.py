@@ -27,7 +27,7 @@ from bundleimpact.contacts import Contact
 from bundleimpact.errors import GuardError, InvalidInputError
 from bundleimpact.guards import Guard
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import CONTACT_TOL, PROJECT_TOL, RANK_TOL
+from bundleimpact.tolerances import CONTACT_TOL, PROJECT_TOL, RANK_TOL, SURFACE_TOL
 
 Control = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
@@ -206,35 +206,44 @@ class Flow:
     def project(self, q: np.ndarray, v: np.ndarray, guard: Guard | None = None) -> tuple[np.ndarray, np.ndarray]:
         r"""Put (q, v) back on the contact constraints (and on ``guard``'s surface, if given).
 
-        Positions: minimum-norm Newton steps on the stacked residual
-        :math:`[h(q); r(q)]` with the rows :math:`[dh; J]` (``Guard.project`` without contacts), until
-        :math:`|h| \le` PROJECT_TOL and :math:`|r| \le` CONTACT_TOL; velocities: the mass-orthogonal
-        projection onto :math:`J v = 0` (a plastic impulse, ``pin.impulseDynamics``) where
-        :math:`|J v| >` CONTACT_TOL max(1, |v|). The velocity is not projected onto the guard.
+        Positions: minimum-norm Newton steps on the stacked residual :math:`[h(q); r(q)]` with
+        the rows :math:`[dh; J]` (without contacts, `Guard.project`'s steps), until
+        :math:`|h| \le` PROJECT_TOL and :math:`|r| \le` CONTACT_TOL (or no step improves them);
+        velocities: the mass-orthogonal projection onto :math:`J v = 0` (a plastic impulse,
+        ``pin.impulseDynamics``) where :math:`|J v| >` CONTACT_TOL max(1, |v|). The velocity
+        is not projected onto the guard.
 
         Raises:
-            GuardError: the guard's surface is not reached (a vanishing gradient, or no convergence).
+            GuardError: the guard's surface is not reached to SURFACE_TOL (a vanishing gradient, or a
+                guard the contacts hold).
         """
-        if not self.contacts:
-            return (q, v) if guard is None else (guard.project(q, tol=PROJECT_TOL), v)
+        if not self.contacts and guard is None:
+            return q, v
         model, data = self.model, self.data
-        for _ in range(8 if guard is not None else 4):
-            J = self.contact_jacobian(q)  # its kinematics also place the frames for the residual
-            r = np.concatenate([c.residual(data, a) for c, a in zip(self.contacts, self.anchors, strict=True)])
-            h = 0.0 if guard is None else guard.value(q)
-            if float(np.abs(r).max()) <= CONTACT_TOL and abs(h) <= PROJECT_TOL:
+        h, r = 0.0, np.zeros(0)
+        for _ in range(8):
+            if self.contacts:
+                J = self.contact_jacobian(q)  # its kinematics also place the frames for the residual
+                r = np.concatenate([c.residual(data, a) for c, a in zip(self.contacts, self.anchors, strict=True)])
+            if guard is not None:
+                h = guard.value(q)
+            if (not len(r) or float(np.abs(r).max()) <= CONTACT_TOL) and abs(h) <= PROJECT_TOL:
                 break
             if guard is None:
                 q = pin.integrate(model, q, -np.linalg.lstsq(J, r, rcond=None)[0])
+            elif not self.contacts:
+                dh = guard.checked_gradient(q)
+                q = pin.integrate(model, q, -h * dh / float(dh @ dh))
             else:
                 rows = np.vstack([guard.checked_gradient(q)[None, :], J])
                 q = pin.integrate(model, q, -np.linalg.lstsq(rows, np.concatenate([[h], r]), rcond=None)[0])
         else:
-            if guard is not None:
-                raise GuardError(f"could not put the state on guard {guard.name!r} and the contacts "
-                                 f"{[c.frame for c in self.contacts]} at once: |h| = {abs(h):.2e}, |r| = "
-                                 f"{float(np.abs(r).max()):.2e} (a guard the contacts hold cannot be struck)")
-        if float(np.abs(J @ v).max()) <= CONTACT_TOL * max(1.0, float(np.abs(v).max())):
+            worst = max(abs(h), float(np.abs(r).max()) if len(r) else 0.0)
+            if guard is not None and worst > SURFACE_TOL:
+                raise GuardError(f"could not put the state on guard {guard.name!r}"
+                                 + (f" and the contacts {[c.frame for c in self.contacts]}" if self.contacts else "")
+                                 + f": residual {worst:.2e} (a guard the contacts hold cannot be struck)")
+        if not self.contacts or float(np.abs(J @ v).max()) <= CONTACT_TOL * max(1.0, float(np.abs(v).max())):
             return q, v
         return q, np.array(pin.impulseDynamics(model, data, q, v, J, 0.0, 0.0))
 
