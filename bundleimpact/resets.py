@@ -79,11 +79,16 @@ class Reset:
         if self.impact is None and not self.add:
             self.impact = ElasticImpact(self.guard)
         self._impacts: dict[tuple[str, ...], ContactImpact] = {}
+        self._add_frames = tuple(c.frame for c in self.add)
 
     def enabled(self, q: np.ndarray, frames: tuple[str, ...]) -> bool:
         """Whether the guard can fire: ``when`` holds, and the contacts it would make are not all made."""
-        if self.add and all(c.frame in frames for c in self.add):
-            return False
+        if self._add_frames:  # a for-else, not all(<generator>): called for every reset at every step
+            for f in self._add_frames:
+                if f not in frames:
+                    break
+            else:
+                return False
         return self.when is None or bool(self.when(q, frames))
 
     def held(self, active: Sequence[Contact]) -> list[Contact]:
