@@ -87,9 +87,13 @@ def find_limit_cycle(
 
     Raises:
         BundleImpactError: no gait found from the guess (the walker falls, or Newton does not converge).
+        InvalidInputError: a bad slope, guess, tolerance, iteration cap, step or options.
     """
     walker = Walker(robot, slope, options=resolve(options, GAIT_OPTIONS, rtol=rtol, atol=atol))
-    x = np.array(default_guess(robot, slope) if guess is None else guess, dtype=float)
+    tol, fd_step = inputs.positive(tol, "tol"), inputs.positive(fd_step, "fd_step")
+    max_iter = inputs.count(max_iter, "max_iter")
+    n = len(walker.shape_q) + len(walker.shape_v)
+    x = inputs.vector(default_guess(robot, slope) if guess is None else guess, n, "guess")
     x, px, run, it = _fixed_point(walker, x, tol, max_iter, fd_step)
     D = _jacobian(walker, x, fd_step)
     mult = np.linalg.eigvals(D)
@@ -324,9 +328,19 @@ def slope_sweep(
         rtol: Shorthand replacing ``options.rtol``.
         atol: Shorthand replacing ``options.atol``.
         progress: Called with (slopes done, slopes in all) after each slope.
+
+    Raises:
+        InvalidInputError: bad slopes, counts, tolerance, guess or options.
     """
     options = resolve(options, GAIT_OPTIONS, rtol=rtol, atol=atol)
-    slopes = np.asarray(slopes, dtype=float)
+    slopes = inputs.array(slopes, (None,), "slopes")
+    if not len(slopes):
+        raise InvalidInputError("slopes must hold at least one slope")
+    steps, transient = inputs.count(steps, "steps"), inputs.count(transient, "transient", minimum=0)
+    max_transient = inputs.count(max_transient, "max_transient", minimum=transient)
+    settle_tol = inputs.positive(settle_tol, "settle_tol")
+    if progress is not None and not callable(progress):
+        raise InvalidInputError(f"progress must be a callable (done, total), got {type(progress).__name__}")
     x = guess if guess is not None else find_limit_cycle(robot, slope=float(slopes[0]), options=options).fixed_point
     periods, falls = [], []
     for k, slope in enumerate(slopes):

@@ -28,6 +28,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import cho_factor, cho_solve
 
+from bundleimpact import inputs
 from bundleimpact.contacts import Contact, stacked
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.guards import Guard
@@ -133,7 +134,7 @@ class ElasticImpact(ImpactMap):
         self.guard = guard
         self.robot = guard.robot
         self.restitution = _restitution(restitution)
-        self.surface_tol = surface_tol
+        self.surface_tol = inputs.positive(surface_tol, "surface_tol")
         self._data = self.robot.model.createData()
 
     def __repr__(self) -> str:

@@ -49,6 +49,14 @@ class EventKind(str, Enum):
         return self.value
 
 
+def _enum(kind: type[Enum], value: object, what: str):  # noqa: ANN202
+    """``kind(value)``, refusing an unknown value in one line that lists the valid ones."""
+    try:
+        return kind(value)
+    except ValueError:
+        raise InvalidInputError(f"{what} must be one of {[m.value for m in kind]}, got {value!r}") from None
+
+
 @dataclass(frozen=True)
 class ImpactEvent:
     """One reset (an impact) or a lift-off.
@@ -83,7 +91,7 @@ class ImpactEvent:
 
     def __post_init__(self) -> None:
         if not isinstance(self.kind, EventKind):
-            object.__setattr__(self, "kind", EventKind(self.kind))
+            object.__setattr__(self, "kind", _enum(EventKind, self.kind, "event kind"))
 
     @property
     def momentum_jump(self) -> np.ndarray:
@@ -127,7 +135,7 @@ class SimulationResult:
 
     def __post_init__(self) -> None:
         if not isinstance(self.status, Status):
-            self.status = Status(self.status)
+            self.status = _enum(Status, self.status, "status")
 
     @property
     def impacts(self) -> list[ImpactEvent]:

@@ -211,7 +211,12 @@ class Walker:
 
     def step(self, q: np.ndarray, v: np.ndarray, stance: str, *, t_max: float = 10.0,
              control: Callable | None = None, bundle: Bundle | None = None) -> SimulationResult:
-        """Simulate from (q, v) with ``stance`` pinned until the next foot strike (or t_max)."""
+        """Simulate from (q, v) with ``stance`` pinned until the next foot strike (or t_max).
+
+        Raises:
+            UnknownNameError: ``stance`` is not one of the feet.
+        """
+        stance = inputs.choice(stance, self.spec.feet, "foot")
         return simulate(self.robot, q, v, t_final=t_max, contacts=[self.contacts[stance]], guards=self.resets(),
                         control=control, bundle=bundle, options=self.options)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -463,3 +464,16 @@ def test_events_point_at_their_guard_by_index(ball):
     assert res.impacts[0].kind == "impact" and res.impacts[0].kind is bi.EventKind.IMPACT
     assert res.status == "impact_cap" and res.status is bi.Status.IMPACT_CAP
     assert f"{res.status}" == "impact_cap" and json.dumps(res.status) == '"impact_cap"'
+
+
+def test_statuses_and_kinds_read_back_from_strings(ball):
+    """Results rebuilt from files carry plain strings: they become the enums, and unknown ones are refused."""
+    res = bi.simulate(ball, [0.0, 0.5], [0.0, 0.0], t_final=0.4, guards=[bi.JointGuard(ball, "z", 0.0)])
+    again = bi.SimulationResult(ball, res.t, res.q, res.v, res.events, "finished", res.message)
+    assert again.status is bi.Status.FINISHED
+    ev = res.impacts[0]
+    assert dataclasses.replace(ev, kind="lift-off").kind is bi.EventKind.LIFT_OFF
+    with pytest.raises(bi.InvalidInputError, match="status must be one of"):
+        bi.SimulationResult(ball, res.t, res.q, res.v, res.events, "done", res.message)
+    with pytest.raises(bi.InvalidInputError, match="event kind"):
+        dataclasses.replace(ev, kind="bounce")

@@ -199,3 +199,21 @@ def test_distinct_periods_cluster_the_recorded_periods():
     assert sweep.distinct_periods(0, tol=0.3) == 1
     with pytest.raises(bi.InvalidInputError):
         sweep.distinct_periods(3)
+
+
+def test_gait_options_are_validated(compass, wheel):
+    """fd_step = 0 once divided by zero in DP (nan multipliers); a bad stance was a raw KeyError."""
+    slope = math.radians(4.5)
+    guess = default_guess(wheel, slope)
+    for bad in ({"fd_step": 0.0}, {"tol": -1.0}, {"max_iter": 0}, {"guess": [1.0, 2.0, 3.0]},
+                {"guess": [0.0, math.nan]}):
+        with pytest.raises(bi.InvalidInputError):
+            bi.find_limit_cycle(wheel, slope=slope, **{"guess": guess, **bad})
+    for bad in ({"steps": 0}, {"transient": -1}, {"max_transient": 3}, {"settle_tol": 0.0}, {"slopes": []},
+                {"progress": "bar"}):
+        with pytest.raises(bi.InvalidInputError):
+            bi.slope_sweep(wheel, **{"slopes": [slope], "guess": guess, **bad})
+    walker = Walker(compass, 0.05)
+    q, v = walker.lift(default_guess(compass, math.radians(3.0)))
+    with pytest.raises(bi.UnknownNameError, match="left_foot"):
+        walker.step(q, v, "left_toe")
