@@ -321,10 +321,16 @@ class _Run:
         """
         opts, flow = self.options, self.flow
         pending, v_now, applied = [i], v, 0
+
+        def stop(status: Status, message: str) -> SimulationResult:
+            if applied:  # the last row: the state after the impacts applied at this instant
+                self._record(t, q, v_now)
+            return self._result(status, message)
+
         while pending:
             if applied >= _MAX_PER_INSTANT:
-                return self._result(Status.FAILURE, f"impacts at t = {t:.9g} s do not settle after "
-                                    f"{_MAX_PER_INSTANT} sequential resets")
+                return stop(Status.FAILURE, f"impacts at t = {t:.9g} s do not settle after "
+                            f"{_MAX_PER_INSTANT} sequential resets")
             j = pending.pop(0)
             r = self.resets[j]
             dh = r.guard.gradient(q)
@@ -338,14 +344,11 @@ class _Run:
             if applied == 0:
                 self._record(t, q, v_now)  # the state just before the impact(s), on the surface
             if self.n_impacts >= opts.max_impacts:
-                if applied:
-                    self._record(t, q, v_now)
-                return self._result(Status.IMPACT_CAP, f"impact cap of {opts.max_impacts} reached at t = {t:.6g} s "
-                                    f"(the impact on {r.guard.name!r} there is not applied)")
-            scale = float(np.linalg.norm(dh)) * float(np.linalg.norm(v_now)) + 1e-300
-            if abs(rate) <= opts.grazing_tol * scale:
-                return self._result(Status.GRAZING, f"grazing contact with {r.guard.name!r} at t = {t:.9g} s "
-                                    f"(dh v = {rate:.2e}): not bounced")
+                return stop(Status.IMPACT_CAP, f"impact cap of {opts.max_impacts} reached at t = {t:.6g} s "
+                            f"(the impact on {r.guard.name!r} there is not applied)")
+            if abs(rate) <= opts.grazing_tol * float(np.linalg.norm(dh)) * float(np.linalg.norm(v_now)):
+                return stop(Status.GRAZING, f"grazing contact with {r.guard.name!r} at t = {t:.9g} s "
+                            f"(dh v = {rate:.2e}): not bounced")
             active = flow.contacts
             impact = r.impact_map(active)
             out = impact.apply(q, v_now, held=r.held(active))

@@ -477,3 +477,16 @@ def test_statuses_and_kinds_read_back_from_strings(ball):
         bi.SimulationResult(ball, res.t, res.q, res.v, res.events, "done", res.message)
     with pytest.raises(bi.InvalidInputError, match="event kind"):
         dataclasses.replace(ev, kind="bounce")
+
+
+def test_the_impact_cap_counts_each_impact_of_a_corner():
+    """Two sequential impacts at one instant (the wedge) are two impacts: a cap of 1 stops between them,
+    the last row being the state after the first."""
+    robot = bi.Robot("ball", pin.buildModelFromXML(BALL), "fixed")
+    robot.model.gravity.linear = np.zeros(3)
+    a = math.radians(45.0)
+    walls = [bi.FunctionGuard(robot, lambda q, n=n: n[0] * q[0] + n[1] * q[1], lambda q, n=n: n, name=f"w{i}")
+             for i, n in enumerate((np.array([math.sin(a), math.cos(a)]), np.array([-math.sin(a), math.cos(a)])))]
+    res = bi.simulate(robot, [0.0, 0.5], [0.0, -1.0], t_final=1.0, guards=walls, max_impacts=1)
+    assert res.status == "impact_cap" and len(res.impacts) == 1
+    assert_close(res.v[-1], res.impacts[0].v_plus, atol=0.0)
