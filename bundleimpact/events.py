@@ -83,7 +83,13 @@ def locate(
 
 
 def next_step(h: float, err: float) -> float:
-    """The step size after a step of size h with error norm err (<= 1 accepted): 0.9 err^(-1/5), in [0.2, 5] h."""
+    """The next step size after a step of size h with error norm err: 0.9 err^(-1/5) h, within [0.2, 5] h.
+
+    The same rule retries a rejected step (err > 1: at most 0.9 h) and grows an accepted one;
+    a non-finite err (the step blew up) quarters h, a zero err grows it fivefold.
+    """
+    if not math.isfinite(err):
+        return 0.25 * h
     if not err > 0.0:
         return 5.0 * h
     return h * min(5.0, max(0.2, 0.9 * err**-0.2))

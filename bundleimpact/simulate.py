@@ -174,7 +174,7 @@ class _Run:
             h = min(h, opts.max_step, t_final - t)
             step, err = flow.step(t, q, v, a, h, opts.rtol, opts.atol)
             if not err <= 1.0:  # rejected (or non-finite): retry smaller, or give up
-                h = h * 0.25 if not math.isfinite(err) else h * max(0.2, 0.9 * err**-0.2)
+                h = next_step(h, err)
                 if h < STEP_UNDERFLOW_TOL * max(1.0, abs(t)):
                     what = "non-finite state" if not math.isfinite(err) else "step size underflow"
                     return self._result(Status.FAILURE, f"{what} at t = {t:.6g} s")

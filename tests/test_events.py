@@ -72,6 +72,8 @@ def test_step_control_is_bounded():
     assert next_step(1.0, 1.0) == pytest.approx(0.9)
     assert next_step(1.0, 1e9) == 0.2
     assert next_step(1.0, 1e-12) == 5.0
+    assert next_step(1.0, math.nan) == next_step(1.0, math.inf) == 0.25  # a step that blew up
+    assert 0.2 <= next_step(1.0, 2.0) < 0.9  # a rejected step is retried smaller
 
 
 def test_geometric_impacts_accumulate_where_the_series_says():
