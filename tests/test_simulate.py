@@ -490,3 +490,21 @@ def test_the_impact_cap_counts_each_impact_of_a_corner():
     res = bi.simulate(robot, [0.0, 0.5], [0.0, -1.0], t_final=1.0, guards=walls, max_impacts=1)
     assert res.status == "impact_cap" and len(res.impacts) == 1
     assert_close(res.v[-1], res.impacts[0].v_plus, atol=0.0)
+
+
+def test_a_fast_stop_with_a_pinned_foot_lands_on_the_stop_and_the_contact(stance):
+    """The elastic hip stop at 1e4 times the gait's speed, the foot held bilaterally (a unilateral one lifts off
+    at such speeds): the located state is put on the stop and on the contact at once, and the one impulse problem
+    keeps the foot at rest."""
+    robot, walker, q, v = stance
+    stop = bi.JointGuard(robot, "right_hip", -0.35)
+    foot = bi.Contact(robot, "left_foot", "planar", normal=None)
+    res = bi.simulate(robot, q, 1e4 * v, t_final=1e-4, contacts=[foot], guards=[bi.Reset(stop, terminal=True)])
+    assert res.status == "finished" and len(res.impacts) == 1
+    ev = res.impacts[0]
+    assert abs(stop.value(ev.q)) <= bi.tolerances.PROJECT_TOL
+    assert np.linalg.norm(walker.foot(ev.q, "left_foot")) < 1e-12
+    data = robot.model.createData()
+    pin.computeJointJacobians(robot.model, data, ev.q)
+    assert np.abs(foot.jacobian(data) @ ev.v_plus).max() < 1e-11 * np.abs(ev.v_plus).max()
+    assert_close(res.v[-1], ev.v_plus, atol=0.0)
