@@ -46,6 +46,7 @@ _E = (71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 4
 _A_MAT = np.array([list(row) + [0.0] * (7 - len(row)) for row in _A])  # (7, 7), row i uses columns < i
 _DENSE = np.asarray(RK45.P)  # Dormand-Prince dense-output coefficients (7, 4), as scipy publishes them
 _E_ARR = np.array(_E)
+_EMPTY = np.zeros(0)
 
 
 @dataclass
@@ -220,7 +221,7 @@ class Flow:
         if not self.contacts and guard is None:
             return q, v
         model, data = self.model, self.data
-        h, r = 0.0, np.zeros(0)
+        h, r = 0.0, _EMPTY
         for _ in range(8):
             if self.contacts:
                 J = self.contact_jacobian(q)  # its kinematics also place the frames for the residual

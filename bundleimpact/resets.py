@@ -81,15 +81,18 @@ class Reset:
         self._impacts: dict[tuple[str, ...], ContactImpact] = {}
         self._add_frames = tuple(c.frame for c in self.add)
 
+    def made(self, frames: tuple[str, ...]) -> bool:
+        """Whether the contacts this reset makes are all made already (then it cannot fire, whatever q)."""
+        if not self._add_frames:
+            return False
+        for f in self._add_frames:  # a for-else, not all(<generator>): called for every reset at every step
+            if f not in frames:
+                return False
+        return True
+
     def enabled(self, q: np.ndarray, frames: tuple[str, ...]) -> bool:
         """Whether the guard can fire: ``when`` holds, and the contacts it would make are not all made."""
-        if self._add_frames:  # a for-else, not all(<generator>): called for every reset at every step
-            for f in self._add_frames:
-                if f not in frames:
-                    break
-            else:
-                return False
-        return self.when is None or bool(self.when(q, frames))
+        return not self.made(frames) and (self.when is None or bool(self.when(q, frames)))
 
     def held(self, active: Sequence[Contact]) -> list[Contact]:
         """The active contacts kept through the impact (not released by it)."""

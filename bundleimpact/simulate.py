@@ -45,6 +45,9 @@ _MAX_PER_INSTANT = 50
 _FIRST_STEP = 1e-3
 """The first trial step [s] (the error control adapts it from there)."""
 
+_NO_FORCES = np.zeros(0)
+"""The normal forces of an empty contact set."""
+
 _DENSE_SAMPLES = 17
 """Samples of a guard along a step where h turns from falling to rising within it."""
 
@@ -159,14 +162,11 @@ class _Run:
         return SimulationResult(self.robot, np.array(self.ts), np.array(self.qs), np.array(self.vs), self.events,
                                 status, message, zeno, self.flow.aba_calls, self.steps)
 
-    def _forces(self) -> np.ndarray:
-        return self.flow.last_normal_forces() if self.flow.contacts else np.zeros(0)
-
     def run(self, t: float, q: np.ndarray, v: np.ndarray, t_final: float) -> SimulationResult:
         """Integrate from (t, q, v) to t_final, handling every event on the way."""
         flow, opts = self.flow, self.options
         a = flow.acceleration(t, q, v)
-        forces0 = self._forces()
+        forces0 = flow.last_normal_forces() if flow.contacts else _NO_FORCES
         self._record(t, q, v)
         end = t_final - TIME_TOL * max(1.0, abs(t_final))
         h = min(opts.max_step, _FIRST_STEP, t_final - t)
@@ -179,7 +179,8 @@ class _Run:
                     what = "non-finite state" if not math.isfinite(err) else "step size underflow"
                     return self._result(Status.FAILURE, f"{what} at t = {t:.6g} s")
                 continue
-            event = self._first_event(step, forces0, self._forces())
+            forces1 = flow.last_normal_forces() if flow.contacts else _NO_FORCES  # the step's end (its last stage)
+            event = self._first_event(step, forces0, forces1)
             if isinstance(event, str):  # "penetration"
                 if h > PENETRATION_STEP:
                     h *= 0.25
@@ -197,7 +198,7 @@ class _Run:
             if event is None:
                 q, v = flow.project(q, v)
                 a = step.a1 if not flow.contacts else flow.acceleration(t, q, v)
-                forces0 = self._forces()
+                forces0 = flow.last_normal_forces() if flow.contacts else _NO_FORCES
                 self._record(t, q, v)
                 self._rearm(q)
                 if t >= end:
@@ -220,7 +221,7 @@ class _Run:
                 if self.resets[index].terminal:
                     return self._result(Status.FINISHED, f"terminal guard {self.resets[index].guard.name!r} reached")
             a = flow.acceleration(t, q, v)
-            forces0 = self._forces()
+            forces0 = flow.last_normal_forces() if flow.contacts else _NO_FORCES
             if t >= end:
                 return self._result(Status.FINISHED, f"reached t_final = {t_final:g} s")
         return self._result(Status.STEP_CAP, f"step cap of {opts.max_steps} reached at t = {t:.6g} s")
@@ -236,7 +237,8 @@ class _Run:
     ) -> tuple[float, EventKind, int] | None | str:
         """(step size to the earliest event, kind, index) within the step, None, or "penetration".
 
-        Each enabled guard is sampled at the step's ends and mid-step on the dense output;
+        Each guard enabled at the step's start, or at its end with h < 0 there (then only
+        a crossing where it is enabled counts), is sampled at the step's ends and mid-step on the dense output;
         where all samples are positive but h turns from falling to rising within the step
         (dh v < 0 at the start, > 0 at the end), it is sampled densely, so a guard entered
         and left within one step is found. A disarmed guard (just fired) counts only once it
@@ -250,9 +252,14 @@ class _Run:
         states = [step.q0, q_mid, step.q1]
         frames = tuple(c.frame for c in flow.contacts)
         for i, r in enumerate(self.resets):
-            if not r.enabled(step.q0, frames):
-                continue
             guard = r.guard
+            if r.made(frames):
+                continue
+            late = False  # enabled within the step: the crossing counts only where ``when`` holds
+            if r.when is not None and not r.when(step.q0, frames):
+                if not (self.armed[i] and guard.value(step.q1) < 0.0 and r.when(step.q1, frames)):
+                    continue
+                late = True
             values = [guard.value(x) for x in states]
             fr = fractions
             if self.armed[i] and min(values) > 0.0 and guard.rate(step.q0, step.v0) < 0.0 < guard.rate(step.q1,
@@ -271,6 +278,9 @@ class _Run:
                 return guard.value(flow.step(step.t0, step.q0, step.v0, step.a0, tau, opts.rtol, opts.atol)[0].q1)
 
             tau = locate(g, fr[bracket[0]] * h, fr[bracket[1]] * h, values[0], h, opts.event_tol, guard.max_jump)
+            if tau is not None and late:
+                q_tau = flow.step(step.t0, step.q0, step.v0, step.a0, tau, opts.rtol, opts.atol)[0].q1
+                tau = tau if r.enabled(q_tau, frames) else None
             if tau is not None and (best is None or tau < best[0]):
                 best = (tau, EventKind.IMPACT, i)
         if flow.contacts and len(forces1) and not np.isnan(forces1).all():

@@ -508,3 +508,13 @@ def test_a_fast_stop_with_a_pinned_foot_lands_on_the_stop_and_the_contact(stance
     pin.computeJointJacobians(robot.model, data, ev.q)
     assert np.abs(foot.jacobian(data) @ ev.v_plus).max() < 1e-11 * np.abs(ev.v_plus).max()
     assert_close(res.v[-1], ev.v_plus, atol=0.0)
+
+
+@pytest.mark.parametrize("enable_at, fires", [(0.4, True), (0.5, False)])
+def test_a_guard_enabled_within_a_step_still_fires(ball, enable_at, fires):
+    """A floor armed only for x > enable_at, met at x = t* = sqrt(2 / g) = 0.4515 in free flight (whose steps grow
+    large: the flow is a polynomial): enabled before the crossing it fires there, even inside the step that enables
+    it; enabled after, the crossing happened while disabled and does not fire."""
+    floor = bi.Reset(bi.JointGuard(ball, "z", 0.0), when=lambda q, frames: q[0] > enable_at)
+    res = bi.simulate(ball, [0.0, 1.0], [1.0, 0.0], t_final=0.6, guards=[floor])
+    assert [abs(e.time - math.sqrt(2.0 / G)) < 2e-12 for e in res.impacts] == ([True] if fires else [])
