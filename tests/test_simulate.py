@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import json
 import math
 
 import numpy as np
@@ -303,3 +305,216 @@ def test_a_ball_in_a_wedge_settles_its_sequential_impacts():
     assert_close(v_out, [0.0, 1.0], atol=1e-12)
     assert n1[[0, 2]] @ v_out >= -1e-12 and n2[[0, 2]] @ v_out >= -1e-12  # leaves both walls
     assert np.linalg.norm(v_out) == pytest.approx(1.0, abs=1e-12)  # elastic: speed kept
+
+
+# ------------------------------------------------------------ faults of the hybrid layer (issue 7)
+@pytest.mark.parametrize("speed", [1e4, 1e6])
+def test_a_fast_impact_lands_on_the_surface(ball, speed):
+    """1e4 and 1e6 m/s into the floor: the event is placed on the floor and the bounce is exact (e = 1)."""
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 1.0], [0.0, -speed], t_final=0.01, guards=[floor])
+    assert res.status == "finished" and len(res.impacts) == 1
+    ev = res.impacts[0]
+    assert abs(floor.value(ev.q)) < bi.tolerances.SURFACE_TOL
+    assert ev.v_plus[1] == pytest.approx(-ev.v_minus[1], rel=1e-14)
+    t_hit = 2.0 / (speed + math.sqrt(speed**2 + 2 * G))  # root of 1 - speed t - g t^2 / 2
+    assert abs(ev.time - t_hit) < 2e-12  # within 2 event_tol
+
+
+def test_a_fast_pendulum_lands_on_its_stop():
+    """3e4 rad/s into the stop at 0.5 rad: every impact on the stop, |theta rate| kept (elastic)."""
+    robot = bi.load("pendulum_cart")
+    stop = bi.JointGuard(robot, "theta", 0.5, limit="upper")
+    res = bi.simulate(robot, [0.0, 1.0, 0.0], [0.0, 3e4], t_final=1e-4, guards=[stop], max_impacts=3)
+    assert res.impacts
+    for ev in res.impacts:
+        assert abs(stop.value(ev.q)) < bi.tolerances.SURFACE_TOL
+        assert ev.v_minus[1] > 0.0 > ev.v_plus[1]
+
+
+def test_a_huge_control_force_never_carries_the_state_through_the_floor(ball):
+    """-1e14 N: the ball bounces on the floor every few steps and is never found below it."""
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 1.0], [0.0, 0.0], t_final=1e-5, guards=[floor], max_impacts=50,
+                      control=lambda t, q, v: np.array([0.0, -1e14]))
+    assert res.impacts
+    assert res.q[:, 1].min() > -bi.tolerances.SURFACE_TOL
+
+
+@pytest.mark.parametrize("tau", [lambda t, q, v: np.array([0.0, math.nan]), lambda t, q, v: np.array([0.0, math.inf]),
+                                 lambda t, q, v: np.zeros(3), lambda t, q, v: "up"])
+def test_a_bad_control_is_refused_with_its_time(ball, tau):
+    with pytest.raises(bi.InvalidInputError, match=r"control .* at t = "):
+        bi.simulate(ball, [0.0, 1.0], [0.0, 0.0], t_final=1.0, control=tau)
+
+
+def test_max_impacts_zero_applies_none(ball):
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 0.5], [0.0, 0.0], t_final=3.0, guards=[floor], max_impacts=0)
+    assert res.status == "impact_cap" and not res.impacts
+    assert res.t_final == pytest.approx(math.sqrt(1.0 / G), abs=2e-12)  # stopped at the first impact, not applied
+    assert res.v[-1, 1] < 0.0
+
+
+def test_a_bundle_of_another_robot_is_refused(ball):
+    other = bi.Robot("ball", pin.buildModelFromXML(BALL), "fixed")
+    bundle = bi.Bundle(other, bi.JointGroup(other, ["x"]))
+    with pytest.raises(bi.InvalidInputError, match="bundle"):
+        bi.simulate(ball, [0.0, 1.0], [1.0, 0.0], t_final=1.0, bundle=bundle)
+
+
+@pytest.mark.parametrize("option", [{"rtol": 10.0}, {"atol": 10.0}, {"rtol": 1e-2}, {"rtol": 1e-20},
+                                    {"rtol": math.nan}, {"event_tol": 1.0}, {"grazing_tol": -1.0},
+                                    {"grazing_tol": 1.0}, {"zeno_window": 0}, {"zeno_window": 2.0},
+                                    {"max_steps": 0}, {"max_steps": 1.5}, {"max_impacts": -1},
+                                    {"max_impacts": True}, {"max_step": -1.0}, {"max_step": "1"}])
+def test_every_option_is_validated(ball, option):
+    with pytest.raises(bi.InvalidInputError, match=next(iter(option))):
+        bi.simulate(ball, [0.0, 1.0], [0.0, 0.0], t_final=1.0, guards=[bi.JointGuard(ball, "z", 0.0)], **option)
+
+
+def test_the_loosest_accepted_tolerance_keeps_the_cart_momentum():
+    """rtol = atol = 1e-3 (the loosest accepted): the cart's momentum, a symmetry's, is kept to 1e-2."""
+    robot = bi.load("pendulum_cart")
+    bundle = bi.Bundle(robot, bi.JointGroup(robot, ["x"]))
+    q0, v0 = np.array([0.0, 1.0, 0.0]), np.array([0.3, 3.0])
+    res = bi.simulate(robot, q0, v0, t_final=20.0, bundle=bundle, rtol=1e-3, atol=1e-3,
+                      guards=[bi.JointGuard(robot, "theta", -0.5), bi.JointGuard(robot, "theta", 0.5, limit="upper")])
+    p0 = bundle.momentum(q0, v0)[0]
+    drift = max(abs(bundle.momentum(q, v)[0] - p0) for q, v in zip(res.q, res.v, strict=True))
+    assert drift < 1e-2 * abs(p0)
+
+
+# ------------------------------------------------------------ one impulse problem with contacts (issue 13)
+@pytest.fixture(scope="module")
+def stance():
+    """The compass gait just after a strike, its left foot pinned (planar contact on a 3 degree slope)."""
+    from bundleimpact.walking import Walker
+
+    robot = bi.load("compass_gait")
+    walker = Walker(robot, math.radians(3.0))
+    q, v = walker.lift(np.array([0.2186688, -0.32338856, -1.09238359, -0.37737395]))
+    return robot, walker, q, v
+
+
+def test_an_elastic_stop_with_a_pinned_foot_is_one_impulse_problem(stance):
+    """An elastic stop on the swing hip while the stance foot is pinned: the logged v+ is the recorded state,
+    keeps the foot at rest and the energy (e = 1 on the stacked rows is a reflection in the mass metric), and the
+    logged momentum jump is the bundle's on the recorded states."""
+    robot, walker, q, v = stance
+    stop = bi.JointGuard(robot, "right_hip", -0.35)
+    bundle = walker.slope_bundle()
+    res = bi.simulate(robot, q, v, t_final=1.0, contacts=[walker.contacts["left_foot"]], bundle=bundle,
+                      guards=[bi.Reset(stop, terminal=True)])
+    assert res.status == "finished" and len(res.impacts) == 1
+    ev = res.impacts[0]
+    assert_close(res.v[-1], ev.v_plus, atol=0.0, what="logged v+ = recorded state after the impact")
+    assert_close(res.v[-2], ev.v_minus, atol=0.0, what="logged v- = recorded state before")
+    data = robot.model.createData()
+    pin.computeJointJacobians(robot.model, data, ev.q)
+    assert_close(walker.contacts["left_foot"].jacobian(data) @ ev.v_plus, np.zeros(2), atol=1e-11)
+    M = robot.mass_matrix(ev.q)
+    assert ev.v_plus @ M @ ev.v_plus == pytest.approx(ev.v_minus @ M @ ev.v_minus, rel=1e-12)
+    assert ev.v_plus[3] == pytest.approx(-ev.v_minus[3], rel=1e-12)  # the stop's row reversed
+    assert_close(ev.momentum_jump, bundle.momentum(res.q[-1], res.v[-1]) - bundle.momentum(res.q[-2], res.v[-2]),
+                 atol=1e-12, what="momentum jump on the recorded states")
+    assert len(ev.impulse) == 3  # lambda on the stop, then the held foot's two impulse components
+
+
+def test_a_rebounding_contact_impact_does_not_pin_its_frame(ball):
+    """Reset(add=...) with a ContactImpact of restitution 0.5: the ball rebounds at half its speed and flies on
+    (the map decides; no contact is made and no plastic projection removes the rebound)."""
+    contact = bi.Contact(ball, "ball", "planar")
+    floor = bi.JointGuard(ball, "z", 0.0)
+    bounce = bi.Reset(floor, bi.ContactImpact(ball, [contact], restitution=0.5), add=[contact])
+    res = bi.simulate(ball, [0.0, 0.5], [1.0, 0.0], t_final=0.5, guards=[bounce])
+    ev = res.impacts[0]
+    assert ev.v_plus[1] == pytest.approx(-0.5 * ev.v_minus[1], rel=1e-12)
+    assert ev.v_plus[0] == pytest.approx(0.0, abs=1e-12)  # the tangential row is stopped (Newton on the normal)
+    assert res.q[-1, 1] > 0.0 and not [e for e in res.events if e.kind == "lift-off"]  # it flies
+    rows = np.flatnonzero(res.t == ev.time)
+    assert_close(res.v[rows[1]], ev.v_plus, atol=0.0)
+
+
+def test_a_plastic_contact_impact_pins_its_frame(ball):
+    contact = bi.Contact(ball, "ball", "planar")
+    floor = bi.JointGuard(ball, "z", 0.0)
+    res = bi.simulate(ball, [0.0, 0.5], [1.0, 0.0], t_final=0.5, guards=[bi.Reset(floor, add=[contact])])
+    assert len(res.impacts) == 1 and res.status == "finished"
+    assert_close(res.q[-1], res.impacts[0].q, atol=1e-12, what="pinned where it struck")
+
+
+def test_reset_refuses_a_second_source_of_restitution(ball):
+    floor = bi.JointGuard(ball, "z", 0.0)
+    contact = bi.Contact(ball, "ball", "planar")
+    with pytest.raises(bi.InvalidInputError, match="restitution"):
+        bi.Reset(floor, bi.ContactImpact(ball, [contact]), add=[contact], restitution=0.5)
+    with pytest.raises(bi.InvalidInputError, match="ContactImpact"):
+        bi.Reset(floor, bi.ElasticImpact(floor), add=[contact])
+    with pytest.raises(bi.UnknownNameError):
+        bi.Reset(floor, remove=["nope"])
+
+
+def test_events_point_at_their_guard_by_index(ball):
+    """Two guards whose display names collide (rounded offsets): the events tell them apart by index."""
+    low, high = bi.FrameGuard(ball, "ball", [0, 0, 1], 0.1), bi.FrameGuard(ball, "ball", [0, 0, 1], 0.1 + 1e-6)
+    assert low.name == high.name
+    res = bi.simulate(ball, [0.0, 0.5], [0.0, 0.0], t_final=2.0, guards=[low, high], max_impacts=1)
+    assert res.impacts[0].guard_index == 1  # the higher floor is met first
+    assert res.impacts[0].kind == "impact" and res.impacts[0].kind is bi.EventKind.IMPACT
+    assert res.status == "impact_cap" and res.status is bi.Status.IMPACT_CAP
+    assert f"{res.status}" == "impact_cap" and json.dumps(res.status) == '"impact_cap"'
+
+
+def test_statuses_and_kinds_read_back_from_strings(ball):
+    """Results rebuilt from files carry plain strings: they become the enums, and unknown ones are refused."""
+    res = bi.simulate(ball, [0.0, 0.5], [0.0, 0.0], t_final=0.4, guards=[bi.JointGuard(ball, "z", 0.0)])
+    again = bi.SimulationResult(ball, res.t, res.q, res.v, res.events, "finished", res.message)
+    assert again.status is bi.Status.FINISHED
+    ev = res.impacts[0]
+    assert dataclasses.replace(ev, kind="lift-off").kind is bi.EventKind.LIFT_OFF
+    with pytest.raises(bi.InvalidInputError, match="status must be one of"):
+        bi.SimulationResult(ball, res.t, res.q, res.v, res.events, "done", res.message)
+    with pytest.raises(bi.InvalidInputError, match="event kind"):
+        dataclasses.replace(ev, kind="bounce")
+
+
+def test_the_impact_cap_counts_each_impact_of_a_corner():
+    """Two sequential impacts at one instant (the wedge) are two impacts: a cap of 1 stops between them,
+    the last row being the state after the first."""
+    robot = bi.Robot("ball", pin.buildModelFromXML(BALL), "fixed")
+    robot.model.gravity.linear = np.zeros(3)
+    a = math.radians(45.0)
+    walls = [bi.FunctionGuard(robot, lambda q, n=n: n[0] * q[0] + n[1] * q[1], lambda q, n=n: n, name=f"w{i}")
+             for i, n in enumerate((np.array([math.sin(a), math.cos(a)]), np.array([-math.sin(a), math.cos(a)])))]
+    res = bi.simulate(robot, [0.0, 0.5], [0.0, -1.0], t_final=1.0, guards=walls, max_impacts=1)
+    assert res.status == "impact_cap" and len(res.impacts) == 1
+    assert_close(res.v[-1], res.impacts[0].v_plus, atol=0.0)
+
+
+def test_a_fast_stop_with_a_pinned_foot_lands_on_the_stop_and_the_contact(stance):
+    """The elastic hip stop at 1e4 times the gait's speed, the foot held bilaterally (a unilateral one lifts off
+    at such speeds): the located state is put on the stop and on the contact at once, and the one impulse problem
+    keeps the foot at rest."""
+    robot, walker, q, v = stance
+    stop = bi.JointGuard(robot, "right_hip", -0.35)
+    foot = bi.Contact(robot, "left_foot", "planar", normal=None)
+    res = bi.simulate(robot, q, 1e4 * v, t_final=1e-4, contacts=[foot], guards=[bi.Reset(stop, terminal=True)])
+    assert res.status == "finished" and len(res.impacts) == 1
+    ev = res.impacts[0]
+    assert abs(stop.value(ev.q)) <= bi.tolerances.PROJECT_TOL
+    assert np.linalg.norm(walker.foot(ev.q, "left_foot")) < 1e-12
+    data = robot.model.createData()
+    pin.computeJointJacobians(robot.model, data, ev.q)
+    assert np.abs(foot.jacobian(data) @ ev.v_plus).max() < 1e-11 * np.abs(ev.v_plus).max()
+    assert_close(res.v[-1], ev.v_plus, atol=0.0)
+
+
+@pytest.mark.parametrize("enable_at, fires", [(0.4, True), (0.5, False)])
+def test_a_guard_enabled_within_a_step_still_fires(ball, enable_at, fires):
+    """A floor armed only for x > enable_at, met at x = t* = sqrt(2 / g) = 0.4515 in free flight (whose steps grow
+    large: the flow is a polynomial): enabled before the crossing it fires there, even inside the step that enables
+    it; enabled after, the crossing happened while disabled and does not fire."""
+    floor = bi.Reset(bi.JointGuard(ball, "z", 0.0), when=lambda q, frames: q[0] > enable_at)
+    res = bi.simulate(ball, [0.0, 1.0], [1.0, 0.0], t_final=0.6, guards=[floor])
+    assert [abs(e.time - math.sqrt(2.0 / G)) < 2e-12 for e in res.impacts] == ([True] if fires else [])
