@@ -48,7 +48,7 @@ def main(output: Path, robot_name: str, height: float, t_final: float, fps: floa
     print(f"{robot_name} dropped from {height} m: {result.status} ({result.message})")
     print(f"  {'t [s]':>9}  {'foot':<8} {'dJ (x, y, yaw)':>32}  {'dA (vx, vy, wz)':>30}  classify")
     for ev in result.impacts:
-        guard = next(g for g in guards if g.name == ev.name)
+        guard = guards[ev.guard_index]  # the event points at its guard by index (names round numbers)
         free = bi.classify(bundle, guard, impact=bi.ElasticImpact(guard, restitution=0.0), samples=3,
                            orbit_samples=3)
         stick = bi.classify(bundle, guard, impact=bi.ContactImpact(robot, [guard.frame]), samples=3,
