@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from bundleimpact import catalog, inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.classify import Classification, classify
 from bundleimpact.errors import BundleImpactError, NotASymmetryWarning
@@ -16,6 +17,13 @@ from bundleimpact.groups import one_dof_joints
 from bundleimpact.guards import FrameGuard, Guard, JointGuard
 from bundleimpact.robot import Robot
 from bundleimpact.symmetries import SymmetryAlgebra, find_symmetries
+from bundleimpact.tolerances import GRADIENT_TOL
+
+WORLD_LINKS = ("world", "world_link", "map", "odom", "ground")
+"""Root link names that mean "this URDF attaches the robot to the world" (a fixed root is intended)."""
+
+NO_SYMMETRY = "no symmetry: nothing to classify"
+"""The reason given for every guard when the symmetry algebra is zero-dimensional."""
 
 
 @dataclass(frozen=True)
@@ -25,9 +33,10 @@ class Analysis:
     Attributes:
         robot: The robot.
         algebra: The symmetry algebra found.
-        locked_inertia: Locked inertia at ``robot.q0`` (k, k), or None when k = 0.
+        locked_inertia: Locked inertia at ``robot.q0`` (k, k), or None when k = 0 (or it is singular).
         guards: The natural guards, in order.
         reports: Their classifications (same order), or an error message each.
+        notes: Hints for the reader, each one sentence (e.g. a fixed root on a robot that looks free).
     """
 
     robot: Robot
@@ -35,6 +44,7 @@ class Analysis:
     locked_inertia: np.ndarray | None
     guards: list[Guard]
     reports: list[Classification | str]
+    notes: tuple[str, ...] = ()
 
     def as_dict(self) -> dict:
         """Plain Python types, for JSON."""
@@ -46,6 +56,7 @@ class Analysis:
             "nv": r.model.nv,
             "reference_pose": r.default_pose or "neutral",
             "gravity": r.model.gravity.linear.tolist(),
+            "notes": list(self.notes),
             "symmetry_algebra": {
                 "dim": self.algebra.dim,
                 "names": list(self.algebra.names),
@@ -62,33 +73,113 @@ class Analysis:
         }
 
 
+def floating_base_note(robot: Robot) -> str | None:
+    """A hint when a fixed root was probably not meant: the URDF's root link is not a world link.
+
+    A legged robot or a drone loaded from its URDF path gets a fixed root by default,
+    which welds its base to the world (no symmetry can survive). Robots whose catalog
+    entry is fixed (arms) get no hint.
+    """
+    if robot.root != "fixed" or robot.model.nframes < 2:
+        return None
+    source = (robot.source or {}).get("robot")
+    entry = catalog.CATALOG.get(source) if isinstance(source, str) else None
+    if entry is not None and entry.root == "fixed":
+        return None
+    root_link = robot.model.frames[1].name  # the root link's BODY frame, on the universe joint
+    if root_link.lower() in WORLD_LINKS:
+        return None
+    return (f"the root link {root_link!r} is not attached to a world link, yet the root is fixed (the default for "
+            "URDF paths): if the robot's base is free (legged robot, humanoid, drone), try --root free-flyer "
+            "(load(..., root='free-flyer'))")
+
+
+def _moving_columns(robot: Robot, massless: tuple[str, ...]) -> np.ndarray:
+    """Velocity indices of the joints that move mass, the free root excluded."""
+    model, cols = robot.model, []
+    for j in range(1, model.njoints):
+        if (j == 1 and robot.root != "fixed") or model.names[j] in massless:
+            continue
+        cols += range(model.joints[j].idx_v, model.joints[j].idx_v + model.joints[j].nv)
+    return np.array(cols, dtype=int)
+
+
+def end_frames(robot: Robot, massless: tuple[str, ...] = ()) -> list[int]:
+    """The frames ending the kinematic tree that move: feet, hands, end effectors.
+
+    From each leaf joint, the last frame whose position changes along some joint (the
+    free root excluded, massless joints excluded) at ``q0`` or at a random configuration;
+    when none on that joint does (a wheel or a rotor spinning about its own origin, a
+    massless finger), its parent joint's frames, and so on up to the root.
+
+    Args:
+        robot: The robot.
+        massless: Names of joints that move no mass (`SymmetryAlgebra.massless`).
+
+    Returns:
+        Frame indices, each once, in tree order.
+    """
+    model, data = robot.model, robot.model.createData()
+    cols = _moving_columns(robot, massless)
+    if cols.size == 0:
+        return []
+    configurations = [np.array(robot.q0), robot.random_configuration(np.random.default_rng(0))]
+
+    def moves(fid: int) -> bool:
+        for q in configurations:
+            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+            if np.linalg.norm(J[:3, cols]) > GRADIENT_TOL:
+                return True
+        return False
+
+    top = 1 if robot.root != "fixed" else 0
+    out: list[int] = []
+    for leaf in (j for j in range(1, model.njoints) if len(model.children[j]) == 0):
+        j = leaf
+        while j > top:
+            found = None if model.names[j] in massless else next(
+                (f for f in reversed(range(model.nframes)) if model.frames[f].parentJoint == j and moves(f)), None)
+            if found is not None:
+                if found not in out:
+                    out.append(found)
+                break
+            j = model.parents[j]
+    return out
+
+
 def natural_guards(robot: Robot, algebra: SymmetryAlgebra, *, max_joints: int = 3, max_frames: int = 4) -> list[Guard]:
     """Joint-limit guards and the heights of the tree's end frames (feet, end effectors).
 
     Joint limits: the lower limit of the cyclic joints of the algebra first, then
-    of other 1-DoF joints with finite limits, ``max_joints`` in all. End frames:
-    the last frame on each leaf joint, guarded by its height through ``q0``.
+    of other 1-DoF joints with finite limits (massless ones left out), ``max_joints``
+    in all. End frames (see `end_frames`), lowest first, ``max_frames`` in all, each
+    guarded by its height z in the standing pose: ``q0``, with a free-flyer's base
+    lifted so that the lowest end frame stands at z = 0 (heights rounded to 1 um).
+
+    Raises:
+        InvalidInputError: ``max_joints`` or ``max_frames`` not an integer >= 0.
     """
+    max_joints = inputs.count(max_joints, "max_joints", minimum=0)
+    max_frames = inputs.count(max_frames, "max_frames", minimum=0)
     model = robot.model
     joints = one_dof_joints(robot)
     cyclic = [n for n in algebra.names if n in joints]
     order = cyclic + [n for n in joints if n not in cyclic and n not in algebra.massless]
     guards: list[Guard] = []
     for name in order:
-        lo = model.lowerPositionLimit[model.joints[robot.joint_id(name)].idx_q]
-        if len([g for g in guards if isinstance(g, JointGuard)]) >= max_joints:
+        if len(guards) >= max_joints:
             break
-        if model.joints[robot.joint_id(name)].nq == 1 and math.isfinite(lo) and abs(lo) < 1e6:
+        joint = model.joints[robot.joint_id(name)]
+        lo = model.lowerPositionLimit[joint.idx_q]
+        if joint.nq == 1 and math.isfinite(lo) and abs(lo) < 1e6:
             guards.append(JointGuard(robot, name, float(lo)))
+    frames = end_frames(robot, algebra.massless) if max_frames else []
     data = model.createData()
     pin.framesForwardKinematics(model, data, np.array(robot.q0))
-    leaves = [j for j in range(1, model.njoints) if len(model.children[j]) == 0]
-    for j in leaves[:max_frames]:
-        frames = [i for i, f in enumerate(model.frames) if f.parentJoint == j]
-        if frames:
-            fid = frames[-1]
-            height = float(data.oMf[fid].translation[2])
-            guards.append(FrameGuard(robot, model.frames[fid].name, [0.0, 0.0, 1.0], height))
+    heights = {f: float(data.oMf[f].translation[2]) for f in frames}
+    ground = min(heights.values()) if heights and robot.root == "free-flyer" else 0.0
+    for f in sorted(frames, key=heights.__getitem__)[:max_frames]:
+        guards.append(FrameGuard(robot, model.frames[f].name, [0.0, 0.0, 1.0], round(heights[f] - ground, 6) + 0.0))
     return guards
 
 
@@ -97,22 +188,33 @@ def analyse(robot: Robot, *, max_joints: int = 3, max_frames: int = 4, samples: 
 
     Args:
         robot: The robot.
-        max_joints: Joint-limit guards to classify.
-        max_frames: End-frame height guards to classify.
-        samples: Points of each guard's surface to sample.
-        seed: Seed of every random draw.
+        max_joints: Joint-limit guards to classify (>= 0).
+        max_frames: End-frame height guards to classify (>= 0).
+        samples: Points of each guard's surface to sample (>= 1).
+        seed: Seed of every random draw (>= 0).
+
+    Raises:
+        InvalidInputError: an option of the wrong type or out of range.
     """
+    samples = inputs.count(samples, "samples")
+    seed = inputs.count(seed, "seed", minimum=0)
     algebra = find_symmetries(robot, seed=seed)
     guards = natural_guards(robot, algebra, max_joints=max_joints, max_frames=max_frames)
+    notes = tuple(n for n in (floating_base_note(robot),) if n)
     if algebra.group is None:
-        return Analysis(robot, algebra, None, guards, ["no symmetry: nothing to classify"] * len(guards))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", NotASymmetryWarning)
-        bundle = Bundle(robot, algebra.group, seed=seed)
+        return Analysis(robot, algebra, None, guards, [NO_SYMMETRY] * len(guards), notes)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotASymmetryWarning)
+            bundle = Bundle(robot, algebra.group, seed=seed)
+        locked = bundle.locked_inertia(np.array(robot.q0))
+    except BundleImpactError as exc:  # e.g. a group direction that moves no mass: no bundle to classify on
+        reason = f"no bundle: {exc}"
+        return Analysis(robot, algebra, None, guards, [reason] * len(guards), (*notes, reason))
     reports: list[Classification | str] = []
     for guard in guards:
         try:
             reports.append(classify(bundle, guard, samples=samples, seed=seed))
         except BundleImpactError as exc:
             reports.append(str(exc))
-    return Analysis(robot, algebra, bundle.locked_inertia(np.array(robot.q0)), guards, reports)
+    return Analysis(robot, algebra, locked, guards, reports, notes)

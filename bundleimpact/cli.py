@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import errno
+import functools
 import json
+import os
+import re
 import sys
 import traceback
 from collections.abc import Sequence
@@ -11,22 +15,53 @@ from pathlib import Path
 
 import numpy as np
 
-from bundleimpact import __version__
+from bundleimpact import __version__, inputs
 from bundleimpact.analysis import Analysis, analyse
 from bundleimpact.classify import Classification
-from bundleimpact.errors import BundleImpactError, InvalidInputError
+from bundleimpact.cli_run import load_robot
+from bundleimpact.errors import BundleImpactError
 from bundleimpact.robot import available_robots, load
+
+EXIT_ERROR = 1
+"""Exit code of a refused input or an unusable file (one line on stderr)."""
+
+EXIT_INTERNAL = 2
+"""Exit code of a command-line usage error (argparse's) and of an internal error (a bug to report)."""
+
+EXIT_BROKEN_PIPE = 141
+"""Exit code when the reader of stdout went away (128 + SIGPIPE, as for other Unix tools)."""
+
+EXIT_INTERRUPTED = 130
+"""Exit code on Ctrl-C (128 + SIGINT)."""
+
+OS_ERRORS = {errno.ENOENT, errno.EACCES, errno.EPERM, errno.EISDIR, errno.ENOTDIR, errno.EEXIST, errno.ENOSPC,
+             errno.EROFS, errno.EDQUOT}
+"""errno values reported as a user's problem with a path (missing, not allowed, a folder, a full or read-only
+disk); any other OSError is an internal error."""
+
+MAX_SAMPLES = 1000
+"""Most points per guard ``analyse --samples`` accepts (each costs a projection, an impact and an orbit search)."""
+
+_NEGATIVE_NUMBER = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with usage errors in one line."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_INTERNAL, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def _robot_arguments(p: argparse.ArgumentParser) -> None:
     """ROBOT, --root and --zero-gravity, shared by the subcommands that load any robot."""
     p.add_argument("robot", metavar="ROBOT", help="a name from 'bundleimpact robots' or a URDF path")
-    p.add_argument("--root", choices=("fixed", "free-flyer", "planar"), help="root joint (default: the catalog's)")
+    p.add_argument("--root", choices=("fixed", "free-flyer", "planar"),
+                   help="root joint (default: the catalog's for names, fixed for URDF paths)")
     p.add_argument("--zero-gravity", action="store_true", help="without gravity")
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="bundleimpact",
         description="The geometry of impacts on robots with symmetry: symmetry groups, the mechanical "
         "connection of Q -> Q/G, and the classification of impact surfaces.",
@@ -34,6 +69,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"bundleimpact {__version__}")
     p.add_argument("--debug", action="store_true", help="show the full traceback on errors")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    debug = _Parser(add_help=False)  # --debug after the command too; only set when given (no default overwrite)
+    debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show the full traceback")
+    sub.add_parser = functools.partial(sub.add_parser, parents=[debug])  # type: ignore[method-assign]
 
     r = sub.add_parser("robots", help="list the robots loadable by name, with nq, nv and root")
     r.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -47,9 +85,11 @@ def _parser() -> argparse.ArgumentParser:
         "interior, exterior, connection preserved / reversed / changed).",
     )
     _robot_arguments(a)
-    a.add_argument("--joints", type=int, default=3, metavar="N", help="joint-limit guards to classify (3)")
-    a.add_argument("--frames", type=int, default=4, metavar="N", help="end-frame height guards (4)")
-    a.add_argument("--samples", type=int, default=6, metavar="N", help="points sampled on each guard (6)")
+    a.add_argument("--joints", type=int, default=3, metavar="N", help="joint-limit guards to classify, 0 for none (3)")
+    a.add_argument("--frames", type=int, default=4, metavar="N",
+                   help="height guards of end frames (feet first, from the standing pose), 0 for none (4)")
+    a.add_argument("--samples", type=int, default=6, metavar="N", help=f"points sampled on each guard, 1 to "
+                   f"{MAX_SAMPLES} (6)")
     a.add_argument("--seed", type=int, default=0, help="random seed (0)")
     a.add_argument("--json", action="store_true", help="print JSON instead of tables")
 
@@ -76,8 +116,10 @@ def _parser() -> argparse.ArgumentParser:
     sm.add_argument("--group", default="auto", help="bundle logged at impacts: auto, none, se2, se3, translations, "
                     "... or joints:NAME,NAME (auto)")
     sm.add_argument("--t-final", type=float, default=2.0, metavar="T", help="end time [s] (2)")
-    sm.add_argument("--rtol", type=float, default=1e-10, help="integrator tolerance (1e-10)")
-    sm.add_argument("--max-impacts", type=int, default=1000, help="impact cap (1000)")
+    sm.add_argument("--rtol", type=float, default=1e-10, help="integrator relative tolerance (1e-10)")
+    sm.add_argument("--atol", type=float, default=1e-10, help="integrator absolute tolerance [m, rad, m/s, rad/s] "
+                    "(1e-10)")
+    sm.add_argument("--max-impacts", type=int, default=1000, metavar="N", help="impact cap, >= 1 (1000)")
     sm.add_argument("-o", "--output", type=Path, metavar="PATH", help="result file (.npz; default out/ROBOT.npz)")
     sm.add_argument("--html", type=Path, metavar="PATH", help="also write the meshcat playback as one HTML file")
     sm.add_argument("--fps", type=float, default=30.0, help="playback frames per second (30)")
@@ -91,11 +133,12 @@ def _parser() -> argparse.ArgumentParser:
         "its period, step length, speed, Floquet multipliers and the energy lost per strike.",
     )
     w.add_argument("robot", metavar="ROBOT", help="compass_gait or rimless_wheel")
-    w.add_argument("--slope", default="3deg", help="slope: 3deg or 0.05 (radians) (3deg)")
-    w.add_argument("--steps", type=int, default=6, help="steps walked for --html (6)")
+    w.add_argument("--slope", default="3deg", help="downhill slope: 3deg or 0.05 (radians) (3deg)")
+    w.add_argument("--steps", type=int, default=6, metavar="N", help="steps walked for --html, 1 to 10000 (6)")
     w.add_argument("--html", type=Path, metavar="PATH", help="write the playback of --steps steps as one HTML file")
     w.add_argument("--plot", type=Path, metavar="PATH", help="write the limit cycle in phase space (PNG)")
-    w.add_argument("--sweep", metavar="FROM:TO:STEP", help="also sweep the slope [deg], e.g. 4:5.2:0.1")
+    w.add_argument("--sweep", metavar="FROM:TO:STEP",
+                   help="also sweep the slope [deg], e.g. 4:5.2:0.1 (at most 1000 slopes)")
     w.add_argument("--plot-sweep", type=Path, metavar="PATH", help="write the sweep's period diagram (PNG)")
     w.add_argument("--json", action="store_true", help="print JSON")
     return p
@@ -103,6 +146,39 @@ def _parser() -> argparse.ArgumentParser:
 
 def _yes(flag: bool) -> str:
     return "yes" if flag else "no"
+
+
+def _guard_table(res: Analysis) -> list[str]:
+    """The guards' verdicts, one row each; a reason shared by every guard is said once."""
+    names = [g.name for g in res.guards]
+    if not names:
+        return ["\nguards: none (no joint limits and no end frame that moves)"]
+    shown = ", ".join(names[:8]) + (f", ... ({len(names)} in all)" if len(names) > 8 else "")
+    reasons = {rep for rep in res.reports if isinstance(rep, str)}
+    if len(reasons) == 1 and len(res.reports) == len(names) and all(isinstance(r, str) for r in res.reports):
+        reason = reasons.pop()
+        return [f"\nguards ({shown}): not classified: {reason}"]
+    header = ("guard", "vertical", "horizontal", "interior", "exterior", "connection", "|ver n|", "|hor n|", "A+ vs A-")
+    rows = []
+    for guard, rep in zip(res.guards, res.reports, strict=True):
+        if isinstance(rep, Classification):
+            jump = rep.preserved_residual if rep.connection != "reversed" else rep.reversed_residual
+            rows.append((guard.name, _yes(rep.vertical), _yes(rep.horizontal), _yes(rep.interior),
+                         f"{_yes(rep.exterior)} ({rep.exterior_fraction:.0%})", rep.connection,
+                         f"{rep.vertical_residual:.1e}", f"{rep.horizontal_residual:.1e}", f"{jump:.1e}"))
+        else:
+            rows.append((guard.name, f"not classified: {rep}"))
+    table = [header] + [r for r in rows if len(r) == len(header)]
+    widths = [max(len(str(x)) for x in col) for col in zip(*table, strict=True)]
+    widths[0] = max(widths[0], *(len(r[0]) for r in rows))
+    lines = ["\nguards (elastic impacts; residuals: the metric normal n's vertical and horizontal parts, "
+             "and the jump of the connection):"]
+    for row in (header, *rows):
+        if len(row) != len(header):  # an error: the guard, then its one-line reason
+            lines.append(f"  {row[0].ljust(widths[0])}  {row[1]}")
+            continue
+        lines.append("  " + "  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
+    return lines
 
 
 def format_analysis(res: Analysis) -> str:
@@ -122,33 +198,13 @@ def format_analysis(res: Analysis) -> str:
         lines.append(f"broken by {cause}: {shown}")
     if alg.massless:
         lines.append(f"massless joints (left out): {', '.join(alg.massless)}")
+    lines += [f"note: {n}" for n in res.notes if not any(n == rep for rep in res.reports)]
     if res.locked_inertia is not None:
         pose = r.default_pose or "neutral"
         lines.append(f"\nlocked inertia at {pose} ([kg], [kg m], [kg m^2]; basis {', '.join(alg.names)}):")
         with np.printoptions(precision=4, suppress=True, linewidth=120):
             lines += ["  " + row for row in str(res.locked_inertia).splitlines()]
-    header = ("guard", "vertical", "horizontal", "interior", "exterior", "connection", "|ver n|", "|hor n|", "A+ vs A-")
-    rows = []
-    for guard, rep in zip(res.guards, res.reports, strict=True):
-        if isinstance(rep, Classification):
-            jump = rep.preserved_residual if rep.connection != "reversed" else rep.reversed_residual
-            rows.append((guard.name, _yes(rep.vertical), _yes(rep.horizontal), _yes(rep.interior),
-                         f"{_yes(rep.exterior)} ({rep.exterior_fraction:.0%})", rep.connection,
-                         f"{rep.vertical_residual:.1e}", f"{rep.horizontal_residual:.1e}", f"{jump:.1e}"))
-        else:
-            rows.append((guard.name, f"not classified: {rep}"))
-    if rows:
-        table = [header] + [r for r in rows if len(r) == len(header)]
-        widths = [max(len(str(x)) for x in col) for col in zip(*table, strict=True)]
-        widths[0] = max(widths[0], *(len(r[0]) for r in rows))
-        lines.append("\nguards (elastic impacts; residuals: the metric normal n's vertical and horizontal parts, "
-                     "and the jump of the connection):")
-        for row in (header, *rows):
-            if len(row) != len(header):  # an error: the guard, then its one-line reason
-                lines.append(f"  {row[0].ljust(widths[0])}  {row[1]}")
-                continue
-            lines.append("  " + "  ".join(str(x).ljust(w) for x, w in zip(row, widths, strict=True)).rstrip())
-    return "\n".join(lines)
+    return "\n".join(lines + _guard_table(res))
 
 
 def _robots(args: argparse.Namespace) -> int:
@@ -167,123 +223,107 @@ def _robots(args: argparse.Namespace) -> int:
 
 
 def _analyse(args: argparse.Namespace) -> int:
-    robot = load(args.robot, root=args.root, gravity=0 if args.zero_gravity else None)
-    res = analyse(robot, max_joints=args.joints, max_frames=args.frames, samples=args.samples, seed=args.seed)
+    joints = inputs.count(args.joints, "--joints", minimum=0)
+    frames = inputs.count(args.frames, "--frames", minimum=0)
+    samples = int(inputs.real(inputs.count(args.samples, "--samples"), "--samples", high=MAX_SAMPLES))
+    seed = inputs.count(args.seed, "--seed", minimum=0)
+    robot = load_robot(args)
+    res = analyse(robot, max_joints=joints, max_frames=frames, samples=samples, seed=seed)
     print(json.dumps(res.as_dict(), indent=2) if args.json else format_analysis(res))
     return 0
 
 
-def _simulate(args: argparse.Namespace) -> int:
-    from bundleimpact import cli_run
-    from bundleimpact.io import save_result
-    from bundleimpact.simulate import simulate
+def _join_negative_values(argv: list[str], parser: argparse.ArgumentParser) -> list[str]:
+    """``--slope -3deg`` as ``--slope=-3deg``: argparse takes a value starting with '-' for an option.
 
-    robot = load(args.robot, root=args.root, gravity=0 if args.zero_gravity else None)
-    guards = [cli_run.parse_guard(robot, g) for g in args.guard]
-    q0, v0 = cli_run.initial_state(robot, args, guards)
-    result = simulate(robot, q0, v0, t_final=args.t_final, guards=cli_run.resets_for(robot, guards, args),
-                      bundle=cli_run.bundle_for(robot, args.group), rtol=args.rtol, atol=args.rtol,
-                      max_impacts=args.max_impacts, progress=cli_run.progress_bar("simulating"))
-    output = args.output or Path("out") / f"{robot.name}.npz"
-    output.parent.mkdir(parents=True, exist_ok=True)
-    saved = save_result(result, output)
-    html = None
-    if args.html:
-        from bundleimpact.playback import save_html
+    Only values that start like a number (``-3``, ``-.5``, ``-1e-3``, ``-inf``, ``-nan``) and follow an
+    option that takes a value are joined, so a forgotten value still reads as a missing one.
+    """
+    takes_value = set()
+    parsers = [parser]
+    while parsers:
+        for action in parsers.pop()._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                parsers += list(action.choices.values())
+            elif action.option_strings and action.nargs is None:
+                takes_value.update(action.option_strings)
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        if argv[i] in takes_value and i + 1 < len(argv) and _NEGATIVE_NUMBER.match(argv[i + 1]):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
 
-        args.html.parent.mkdir(parents=True, exist_ok=True)
-        html = save_html(result, args.html, fps=args.fps, guards=guards)
-    if args.json:
-        print(json.dumps(dict(cli_run.summary(result), output=str(saved), html=str(html) if html else None), indent=2))
-    else:
-        print(cli_run.format_run(result, saved, html))
-    return 0 if result.status not in ("failure",) else 1
+
+def _one_line(text: str, limit: int = 300) -> str:
+    first = next((line for line in str(text).splitlines() if line.strip()), "")
+    return first if len(first) <= limit else first[: limit - 3] + "..."
 
 
-def _walk(args: argparse.Namespace) -> int:
-    import math
-
-    from bundleimpact import cli_run
-    from bundleimpact.gait import find_limit_cycle, slope_sweep
-    from bundleimpact.walking import Walker
-
-    robot = load(args.robot)
-    slope = cli_run.parse_slope(args.slope)
-    cycle = find_limit_cycle(robot, slope=slope)
-    out = {
-        "robot": robot.name, "slope_deg": math.degrees(slope), "period": cycle.period,
-        "step_length": cycle.step_length, "speed": cycle.speed, "energy_loss": cycle.energy_loss,
-        "stable": cycle.stable, "multipliers": [[float(m.real), float(m.imag)] for m in cycle.multipliers],
-        "fixed_point": cycle.fixed_point.tolist(), "residual": cycle.residual,
-    }
-    if args.html:
-        from bundleimpact.guards import FrameGuard
-        from bundleimpact.playback import save_html
-        from bundleimpact.walking import slope_frame
-
-        walker = Walker(robot, slope)
-        run = walker.walk(cycle.fixed_point, steps=args.steps)
-        n, _ = slope_frame(slope)
-        feet = [FrameGuard(robot, f, n, 0.0) for f in walker.spec.feet]  # the slope, and markers at footfalls
-        args.html.parent.mkdir(parents=True, exist_ok=True)
-        out["html"] = str(save_html(run, args.html, guards=feet, title=f"{robot.name} on a "
-                                    f"{math.degrees(slope):g} deg slope"))
-    if args.plot:
-        from bundleimpact.plots import plot_limit_cycle
-
-        args.plot.parent.mkdir(parents=True, exist_ok=True)
-        out["plot"] = str(plot_limit_cycle(cycle, args.plot))
-    if args.sweep:
-        try:
-            lo, hi, step = (float(x) for x in args.sweep.split(":"))
-        except ValueError as exc:
-            raise InvalidInputError(f"cannot read --sweep {args.sweep!r}: write FROM:TO:STEP in degrees") from exc
-        slopes = np.radians(np.arange(lo, hi + 0.5 * step, step))
-        bar = cli_run.progress_bar("sweeping")
-        sweep = slope_sweep(robot, slopes, progress=None if bar is None else (lambda k, n: bar(k / n)))
-        out["sweep"] = {"slopes_deg": np.degrees(sweep.slopes).tolist(), "periods": [p.tolist() for p in sweep.periods],
-                        "falls_deg": np.degrees(sweep.falls).tolist()}
-        if args.plot_sweep:
-            from bundleimpact.plots import plot_bifurcation
-
-            args.plot_sweep.parent.mkdir(parents=True, exist_ok=True)
-            out["plot_sweep"] = str(plot_bifurcation(sweep, args.plot_sweep))
-    if args.json:
-        print(json.dumps(out, indent=2))
-    else:
-        mult = ", ".join(f"{abs(m):.4f}" for m in cycle.multipliers)
-        lines = [
-            f"{robot.name} on a {out['slope_deg']:g} deg slope: {'stable' if cycle.stable else 'UNSTABLE'} "
-            f"period-one gait",
-            f"  period       {cycle.period:.6f} s",
-            f"  step length  {cycle.step_length:.6f} m",
-            f"  speed        {cycle.speed:.6f} m/s",
-            f"  energy lost  {cycle.energy_loss:.6f} J per strike",
-            f"  |multipliers| {mult}",
-        ]
-        for key in ("html", "plot", "plot_sweep"):
-            if key in out:
-                lines.append(f"wrote {out[key]}")
-        if "sweep" in out:
-            for s_deg, periods in zip(out["sweep"]["slopes_deg"], out["sweep"]["periods"], strict=True):
-                distinct = sorted({round(p, 4) for p in periods})
-                lines.append(f"  sweep {s_deg:5.2f} deg: {len(distinct)} distinct step periods "
-                             f"{', '.join(f'{p:.4f}' for p in distinct[:6])}{' ...' if len(distinct) > 6 else ''}")
-        print("\n".join(lines))
-    return 0
+def _quiet_stdout() -> None:
+    """Point stdout at /dev/null, so the interpreter's last flush cannot fail on a closed pipe."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # not a real file (captured in tests): nothing will be flushed to a pipe
+        pass
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit code (errors: one line on stderr, code 1)."""
-    args = _parser().parse_args(argv)
+    """Run the command line; returns the exit code.
+
+    Exit codes: 0 success; 1 (`EXIT_ERROR`) a refused input (a `BundleImpactError`) or a path
+    that cannot be read or written (`OS_ERRORS`), one line on stderr; 2 a usage error or an
+    internal error (a bug: one line asking for a report with ``--debug``, which shows the
+    traceback); 130 Ctrl-C, one line naming the files already written (they are kept); 141 a
+    closed stdout pipe (``| head``), silently.
+    """
+    parser = _parser()
+    args = parser.parse_args(_join_negative_values(list(sys.argv[1:] if argv is None else argv), parser))
+    args.written = []  # files the command finished writing, named if it is interrupted
+    from bundleimpact import cli_run
+
+    commands = {"robots": _robots, "analyse": _analyse, "analyze": _analyse, "simulate": cli_run.simulate_command,
+                "walk": cli_run.walk_command}
     try:
-        commands = {"robots": _robots, "analyse": _analyse, "analyze": _analyse, "simulate": _simulate, "walk": _walk}
-        return commands[args.command](args)
-    except (BundleImpactError, FileNotFoundError, OSError, ValueError) as exc:
-        if args.debug:
-            traceback.print_exc()
-        print(f"bundleimpact: error: {exc}", file=sys.stderr)
-        return 1
+        code = commands[args.command](args)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
+    except BrokenPipeError:
+        _quiet_stdout()
+        return EXIT_BROKEN_PIPE
+    except KeyboardInterrupt:
+        kept = f"; kept {', '.join(str(p) for p in args.written)}" if args.written else ""
+        print(f"{chr(10) if sys.stderr.isatty() else ''}bundleimpact: interrupted{kept}", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except BundleImpactError as exc:
+        error, message, code = exc, _one_line(exc), EXIT_ERROR
+    except OSError as exc:
+        error = exc
+        if exc.errno not in OS_ERRORS and not isinstance(exc, FileNotFoundError | PermissionError):
+            message, code = _internal(exc), EXIT_INTERNAL
+        elif exc.filename:
+            why = exc.strerror or "cannot use"
+            if why == os.strerror(exc.errno or 0):  # the system's sentence: lower case inside ours
+                why = why[:1].lower() + why[1:]
+            message, code = f"{why}: {exc.filename}", EXIT_ERROR
+        else:
+            message, code = _one_line(exc), EXIT_ERROR
+    except Exception as exc:  # a bug: say so, and how to report it
+        error, message, code = exc, _internal(exc), EXIT_INTERNAL
+    if getattr(args, "debug", False):
+        traceback.print_exception(error)
+    print(f"bundleimpact: error: {message}", file=sys.stderr)
+    return code
+
+
+def _internal(exc: BaseException) -> str:
+    return (f"internal error ({type(exc).__name__}: {_one_line(exc, 200)}); please report it with the output "
+            "of the same command run with --debug")
 
 
 if __name__ == "__main__":

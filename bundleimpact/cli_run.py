@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import errno
+import json
 import math
+import os
 import re
 import sys
 from pathlib import Path
@@ -11,17 +14,52 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from bundleimpact import inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.contacts import Contact
 from bundleimpact.errors import InvalidInputError, NotASymmetryWarning
 from bundleimpact.groups import FREE_FLYER_KINDS, FreeFlyerGroup, JointGroup, one_dof_joints
 from bundleimpact.guards import ComGuard, FrameGuard, Guard, JointGuard
 from bundleimpact.impacts import ElasticImpact
-from bundleimpact.robot import Robot
+from bundleimpact.robot import Robot, available_robots, load
 from bundleimpact.simulate import Reset, SimulationResult
 
 _GUARD = re.compile(r"^\s*(?P<lhs>[^<>=\s]+?)(?:\.(?P<axis>-?[xyz]))?\s*(?P<op>>=|<=)\s*(?P<val>[-+0-9.eE]+)\s*$")
 _AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def load_robot(args: argparse.Namespace) -> Robot:
+    """ROBOT with --root and --zero-gravity; a path that does not exist is named as such.
+
+    Raises:
+        FileNotFoundError, IsADirectoryError: ROBOT looks like a path and is not a file.
+        BundleImpactError: what `bundleimpact.load` refuses.
+    """
+    text = args.robot
+    path = Path(text).expanduser()
+    looks_like_path = text.endswith((".urdf", ".xml")) or os.sep in text
+    if text not in available_robots() and looks_like_path and not path.is_file():
+        if path.is_dir():
+            raise IsADirectoryError(errno.EISDIR, "ROBOT is a folder, not a URDF file", text)
+        raise FileNotFoundError(errno.ENOENT, "no such URDF file (ROBOT)", text)
+    return load(text, root=args.root, gravity=0 if args.zero_gravity else None)
+
+
+def output_path(path: Path, what: str) -> Path:
+    """Check an output path before the work starts: not a folder; its folder made if missing.
+
+    Raises:
+        IsADirectoryError: ``path`` is a folder.
+        OSError: the folder cannot be made (a file in the way, no permission, ...).
+    """
+    if path.is_dir():
+        raise IsADirectoryError(errno.EISDIR, f"{what} is a folder, not a file", str(path))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except (FileExistsError, NotADirectoryError):
+        raise NotADirectoryError(errno.ENOTDIR, f"cannot make the folder of {what}: a file is in the way",
+                                 str(path.parent)) from None
+    return path
 
 
 def parse_guard(robot: Robot, spec: str) -> Guard:
@@ -34,7 +72,13 @@ def parse_guard(robot: Robot, spec: str) -> Guard:
     m = _GUARD.match(spec)
     if m is None:
         raise InvalidInputError(f"cannot read guard {spec!r}: write JOINT>=VALUE, FRAME.z>=VALUE or com.x<=VALUE")
-    lhs, axis, op, value = m["lhs"], m["axis"], m["op"], float(m["val"])
+    lhs, axis, op = m["lhs"], m["axis"], m["op"]
+    try:
+        value = inputs.real(float(m["val"]), f"the value of guard {spec!r}")
+    except ValueError as exc:  # "1.2.3", "e5": the pattern lets them through
+        if isinstance(exc, InvalidInputError):
+            raise
+        raise InvalidInputError(f"cannot read the number {m['val']!r} of guard {spec!r}") from None
     if axis is None:
         return JointGuard(robot, lhs, value, limit="lower" if op == ">=" else "upper")
     n = np.zeros(3)
@@ -46,12 +90,49 @@ def parse_guard(robot: Robot, spec: str) -> Guard:
 
 
 def parse_slope(text: str) -> float:
-    """A slope in [rad] from ``3deg``, ``3°`` or ``0.05`` (radians)."""
+    """A downhill slope in [rad], in (0, pi/2), from ``3deg``, ``3°`` or ``0.05`` (radians).
+
+    Raises:
+        InvalidInputError: not a number, not finite, or not in (0, 90) deg.
+    """
     t = text.strip().lower().replace("°", "deg")
     try:
-        return math.radians(float(t[:-3])) if t.endswith("deg") else float(t)
-    except ValueError as exc:
-        raise InvalidInputError(f"cannot read slope {text!r}: write 3deg or 0.05 (radians)") from exc
+        slope = math.radians(float(t[:-3])) if t.endswith("deg") else float(t)
+    except ValueError:
+        raise InvalidInputError(f"cannot read --slope {text!r}: write 3deg or 0.05 (radians)") from None
+    inputs.real(slope, "--slope")
+    if not 0.0 < slope < math.pi / 2:
+        raise InvalidInputError(f"--slope must be downhill, in (0, 90) deg (a passive walker's energy comes from the "
+                                f"descent), got {math.degrees(slope):g} deg")
+    return slope
+
+
+MAX_SWEEP = 1000
+"""Most slopes a ``walk --sweep`` may visit."""
+
+
+def parse_sweep(text: str) -> np.ndarray:
+    """Slopes [rad] from ``FROM:TO:STEP`` in degrees, both ends included (FROM <= TO, STEP > 0, in (0, 90)).
+
+    Raises:
+        InvalidInputError: not three numbers, not finite, an empty or reversed range, or too many slopes.
+    """
+    try:
+        lo, hi, step = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise InvalidInputError(f"cannot read --sweep {text!r}: write FROM:TO:STEP in degrees, e.g. 4:5.2:0.1"
+                                ) from None
+    for value, what in ((lo, "FROM"), (hi, "TO"), (step, "STEP")):
+        inputs.real(value, f"--sweep {what}")
+    inputs.positive(step, "--sweep STEP")
+    if hi < lo:
+        raise InvalidInputError(f"--sweep {text!r}: TO = {hi:g} is below FROM = {lo:g}")
+    if not (0.0 < lo and hi < 90.0):
+        raise InvalidInputError(f"--sweep {text!r}: slopes must be downhill, in (0, 90) deg")
+    n = math.floor((hi - lo) / step + 0.5) + 1
+    if n > MAX_SWEEP:
+        raise InvalidInputError(f"--sweep {text!r} visits {n} slopes, more than {MAX_SWEEP}: take a larger STEP")
+    return np.radians(lo + step * np.arange(n))
 
 
 def initial_state(robot: Robot, args: argparse.Namespace, guards: list[Guard]) -> tuple[np.ndarray, np.ndarray]:
@@ -62,20 +143,27 @@ def initial_state(robot: Robot, args: argparse.Namespace, guards: list[Guard]) -
     base = {"vx": 0, "vy": 1, "vz": 2, "wx": 3, "wy": 4, "wz": 5} if robot.root == "free-flyer" else {}
     for item, target in [(s, "q") for s in args.set] + [(s, "v") for s in args.vel]:
         name, _, val = item.partition("=")
+        option = "--set" if target == "q" else "--vel"
         try:
             x = float(val)
-        except ValueError as exc:
-            raise InvalidInputError(f"cannot read {item!r}: write NAME=VALUE") from exc
+        except ValueError:
+            raise InvalidInputError(f"cannot read {option} {item!r}: write NAME=VALUE") from None
+        inputs.real(x, f"{option} {name}")
         if target == "v" and name in base:
             v[base[name]] = x
         elif name in joints and target == "q":
-            q[robot.model.joints[robot.joint_id(name)].idx_q] = x
+            joint = robot.model.joints[robot.joint_id(name)]
+            if joint.nq == 2:  # a continuous joint stores the angle as (cos, sin)
+                q[joint.idx_q : joint.idx_q + 2] = math.cos(x), math.sin(x)
+            else:
+                q[joint.idx_q] = x
         elif name in joints:
             v[joints[name][0]] = x
         else:
             robot.joint_id(name)  # raises with the valid names
             raise InvalidInputError(f"{name} is not a 1-DoF joint{' or a base rate vx..wz' if base else ''}")
     if args.drop is not None:
+        inputs.real(args.drop, "--drop", low=0.0)
         planes = [g for g in guards if isinstance(g, FrameGuard)]
         if robot.root != "free-flyer" or not planes:
             raise InvalidInputError("--drop needs a free-flyer robot and at least one FRAME.z>=VALUE guard")
@@ -156,6 +244,8 @@ def format_run(result: SimulationResult, saved: Path | None, html: Path | None) 
 
 def resets_for(robot: Robot, guards: list[Guard], args: argparse.Namespace) -> list[Reset]:
     """Elastic impacts (restitution --restitution), or plastic strikes making a --strike contact on frame guards."""
+    if args.restitution is not None:
+        inputs.real(args.restitution, "--restitution", low=0.0, high=1.0)
     out = []
     for g in guards:
         if args.strike != "none" and isinstance(g, FrameGuard):
@@ -165,3 +255,122 @@ def resets_for(robot: Robot, guards: list[Guard], args: argparse.Namespace) -> l
             e = args.restitution if args.restitution is not None else 1.0
             out.append(Reset(g, ElasticImpact(g, restitution=e)))
     return out
+
+
+TOLERANCE_RANGE = (1e-14, 1e-2)
+"""Accepted --rtol and --atol: below, the step error estimate is rounding noise (steps shrink to nothing);
+above, the motion is too coarse to log momentum jumps."""
+
+MAX_STEPS = 10_000
+"""Most steps ``walk --steps`` walks for its playback."""
+
+
+def simulate_command(args: argparse.Namespace) -> int:
+    """``bundleimpact simulate``: run, save the .npz (then --html), print the summary."""
+    from bundleimpact.io import save_result
+    from bundleimpact.playback import MAX_FRAMES, save_html
+    from bundleimpact.simulate import simulate
+
+    t_final = inputs.positive(args.t_final, "--t-final")
+    rtol, atol = (inputs.real(x, name, low=TOLERANCE_RANGE[0], high=TOLERANCE_RANGE[1])
+                  for x, name in ((args.rtol, "--rtol"), (args.atol, "--atol")))
+    max_impacts = inputs.count(args.max_impacts, "--max-impacts")
+    fps = inputs.positive(args.fps, "--fps")
+    if args.html:
+        inputs.real(t_final * fps, "--html frames (--t-final x --fps)", high=MAX_FRAMES)
+    robot = load_robot(args)
+    guards = [parse_guard(robot, g) for g in args.guard]
+    resets = resets_for(robot, guards, args)
+    q0, v0 = initial_state(robot, args, guards)
+    bundle = bundle_for(robot, args.group)
+    output = output_path(args.output or Path("out") / f"{robot.name}.npz", "--output")
+    html = output_path(args.html, "--html") if args.html else None
+    result = simulate(robot, q0, v0, t_final=t_final, guards=resets, bundle=bundle, rtol=rtol, atol=atol,
+                      max_impacts=max_impacts, progress=progress_bar("simulating"))
+    saved = save_result(result, output)
+    args.written.append(saved)
+    if html is not None:
+        html = save_html(result, html, fps=fps, guards=guards)
+        args.written.append(html)
+    if args.json:
+        print(json.dumps(dict(summary(result), output=str(saved), html=str(html) if html else None), indent=2))
+    else:
+        print(format_run(result, saved, html))
+    return 0 if result.status not in ("failure",) else 1
+
+
+def walk_command(args: argparse.Namespace) -> int:
+    """``bundleimpact walk``: the limit cycle, then --html, --plot and --sweep in that order."""
+    from bundleimpact.gait import find_limit_cycle, slope_sweep
+    from bundleimpact.walking import Walker
+
+    slope = parse_slope(args.slope)
+    steps = int(inputs.real(inputs.count(args.steps, "--steps"), "--steps", high=MAX_STEPS))
+    slopes = parse_sweep(args.sweep) if args.sweep else None
+    if args.plot_sweep and slopes is None:
+        raise InvalidInputError("--plot-sweep needs --sweep FROM:TO:STEP")
+    paths = {key: output_path(getattr(args, key), f"--{key.replace('_', '-')}")
+             for key in ("html", "plot", "plot_sweep") if getattr(args, key)}
+    robot = load(args.robot)
+    cycle = find_limit_cycle(robot, slope=slope)
+    out = {
+        "robot": robot.name, "slope_deg": math.degrees(slope), "period": cycle.period,
+        "step_length": cycle.step_length, "speed": cycle.speed, "energy_loss": cycle.energy_loss,
+        "stable": cycle.stable, "multipliers": [[float(m.real), float(m.imag)] for m in cycle.multipliers],
+        "fixed_point": cycle.fixed_point.tolist(), "residual": cycle.residual,
+    }
+    if "html" in paths:
+        from bundleimpact.guards import FrameGuard
+        from bundleimpact.playback import save_html
+        from bundleimpact.walking import slope_frame
+
+        walker = Walker(robot, slope)
+        run = walker.walk(cycle.fixed_point, steps=steps)
+        n, _ = slope_frame(slope)
+        feet = [FrameGuard(robot, f, n, 0.0) for f in walker.spec.feet]  # the slope, and markers at footfalls
+        out["html"] = str(save_html(run, paths["html"], guards=feet,
+                                    title=f"{robot.name} on a {math.degrees(slope):g} deg slope"))
+        args.written.append(out["html"])
+    if "plot" in paths:
+        from bundleimpact.plots import plot_limit_cycle
+
+        out["plot"] = str(plot_limit_cycle(cycle, paths["plot"]))
+        args.written.append(out["plot"])
+    if slopes is not None:
+        bar = progress_bar("sweeping")
+        sweep = slope_sweep(robot, slopes, progress=None if bar is None else (lambda k, n: bar(k / n)))
+        out["sweep"] = {"slopes_deg": np.degrees(sweep.slopes).tolist(), "periods": [p.tolist() for p in sweep.periods],
+                        "distinct_periods": [sweep.distinct_periods(i) for i in range(len(sweep.slopes))],
+                        "falls_deg": np.degrees(sweep.falls).tolist()}
+        if "plot_sweep" in paths:
+            from bundleimpact.plots import plot_bifurcation
+
+            out["plot_sweep"] = str(plot_bifurcation(sweep, paths["plot_sweep"]))
+            args.written.append(out["plot_sweep"])
+    print(json.dumps(out, indent=2) if args.json else format_walk(cycle, out))
+    return 0
+
+
+def format_walk(cycle, out: dict) -> str:  # noqa: ANN001
+    """The gait (and its sweep) as a short text report."""
+    mult = ", ".join(f"{abs(m):.4f}" for m in cycle.multipliers)
+    lines = [
+        f"{out['robot']} on a {out['slope_deg']:g} deg slope: {'stable' if cycle.stable else 'UNSTABLE'} "
+        "period-one gait",
+        f"  period       {cycle.period:.6f} s",
+        f"  step length  {cycle.step_length:.6f} m",
+        f"  speed        {cycle.speed:.6f} m/s",
+        f"  energy lost  {cycle.energy_loss:.6f} J per strike",
+        f"  |multipliers| {mult}",
+    ]
+    lines += [f"wrote {out[key]}" for key in ("html", "plot", "plot_sweep") if key in out]
+    if "sweep" in out:
+        sweep = out["sweep"]
+        falls = set(sweep["falls_deg"])
+        for s_deg, periods, n in zip(sweep["slopes_deg"], sweep["periods"], sweep["distinct_periods"], strict=True):
+            if s_deg in falls:
+                lines.append(f"  sweep {s_deg:5.2f} deg: fell (no foot strike within a step); the sweep stops here")
+            else:
+                lines.append(f"  sweep {s_deg:5.2f} deg: {n} distinct step period{'s' if n != 1 else ''} "
+                             f"({min(periods):.4f} to {max(periods):.4f} s)")
+    return "\n".join(lines)

@@ -3,13 +3,20 @@
 from __future__ import annotations
 
 import json
+import math
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
+import numpy as np
+import pinocchio as pin
 import pytest
 
+import bundleimpact as bi
 from bundleimpact import catalog
+from bundleimpact.analysis import natural_guards
 from bundleimpact.cli import main
 
 
@@ -131,3 +138,236 @@ def test_analyse_reports_guards_it_cannot_classify(capsys):
     out = capsys.readouterr().out
     assert "symmetries dim 3: x, y, yaw" in out and "massless joints (left out)" in out
     assert "not classified: romeo's mass matrix is singular" in out
+
+
+# ---------------------------------------------------------------- a Unix tool: pipes, Ctrl-C, one-line errors
+EXE = Path(sys.executable).parent / "bundleimpact"
+
+CART_POLE = """<robot name="cart_pole">
+  <link name="world"/>
+  <link name="cart"><inertial><mass value="1.0"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/>
+  </inertial></link>
+  <link name="pole"><inertial><origin xyz="0 0 0.5"/><mass value="0.2"/>
+    <inertia ixx="0.001" iyy="0.001" izz="0.001" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="x" type="prismatic"><parent link="world"/><child link="cart"/><axis xyz="1 0 0"/>
+    <limit lower="-10" upper="10" effort="0" velocity="0"/></joint>
+  <joint name="theta" type="continuous"><parent link="cart"/><child link="pole"/><axis xyz="0 1 0"/></joint>
+</robot>"""
+
+
+def test_closed_stdout_pipe_is_quiet():
+    """`bundleimpact robots | head -1`: the reader goes away; no message, exit 141 (128 + SIGPIPE)."""
+    proc = subprocess.Popen([str(EXE), "robots"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # before the command writes anything
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 141 and err == ""
+
+
+def test_ctrl_c_is_one_line_and_keeps_what_was_written(tmp_path):
+    png = tmp_path / "cycle.png"
+    proc = subprocess.Popen([str(EXE), "walk", "compass_gait", "--plot", str(png), "--sweep", "4:4.6:0.01"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not png.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.3)  # into the 61-slope sweep
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert err == f"bundleimpact: interrupted; kept {png}\n"
+    assert png.read_bytes().startswith(b"\x89PNG") and png.stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(("argv", "says"), [
+    (["walk", "compass_gait", "--slope", "-3deg"], "--slope must be downhill"),
+    (["walk", "compass_gait", "--sweep", "-5:-4:0.5"], "--sweep '-5:-4:0.5': slopes must be downhill"),
+    (["simulate", "pendulum_cart", "--restitution", "-1e-3"], "--restitution must be >= 0"),
+    (["simulate", "pendulum_cart", "--drop", "-inf"], "--drop must be a finite number"),
+    (["simulate", "pendulum_cart", "--t-final", "-.5"], "--t-final must be > 0"),
+    (["analyse", "pendulum_cart", "--seed", "-1"], "--seed must be an integer >= 0"),
+])
+def test_negative_numbers_are_option_values(capsys, argv, says):
+    """`--slope -3deg` is read as the slope (and refused for being uphill), not as an unknown option."""
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err == f"bundleimpact: error: {err.split('error: ', 1)[1]}" and err.count("\n") == 1 and says in err
+
+
+@pytest.mark.parametrize(("argv", "says"), [
+    (["walk", "compass_gait", "--sweep", "5:4:0.1"], "TO = 4 is below FROM = 5"),
+    (["walk", "compass_gait", "--sweep", "4:5:0"], "--sweep STEP must be > 0"),
+    (["walk", "compass_gait", "--sweep", "nan:5:1"], "--sweep FROM must be a finite number"),
+    (["walk", "compass_gait", "--sweep", "4:inf:1"], "--sweep TO must be a finite number"),
+    (["walk", "compass_gait", "--sweep", "4:5:1e-6"], "more than 1000"),
+    (["walk", "compass_gait", "--sweep", "4:5"], "cannot read --sweep '4:5'"),
+    (["walk", "compass_gait", "--slope", "nan"], "--slope must be a finite number"),
+    (["walk", "compass_gait", "--steps", "0"], "--steps must be an integer >= 1"),
+    (["walk", "compass_gait", "--steps", "100000000"], "--steps must be <= 10000"),
+    (["walk", "compass_gait", "--plot-sweep", "x.png"], "--plot-sweep needs --sweep"),
+    (["analyse", "pendulum_cart", "--joints", "-1"], "--joints must be an integer >= 0"),
+    (["analyse", "pendulum_cart", "--frames", "-2"], "--frames must be an integer >= 0"),
+    (["analyse", "pendulum_cart", "--samples", "0"], "--samples must be an integer >= 1"),
+    (["analyse", "pendulum_cart", "--samples", "1000000"], "--samples must be <= 1000"),
+    (["simulate", "pendulum_cart", "--t-final", "0"], "--t-final must be > 0"),
+    (["simulate", "pendulum_cart", "--t-final", "nan"], "--t-final must be a finite number"),
+    (["simulate", "pendulum_cart", "--rtol", "10"], "--rtol must be <= 0.01"),
+    (["simulate", "pendulum_cart", "--rtol", "0"], "--rtol must be >= 1e-14"),
+    (["simulate", "pendulum_cart", "--atol", "inf"], "--atol must be a finite number"),
+    (["simulate", "pendulum_cart", "--max-impacts", "0"], "--max-impacts must be an integer >= 1"),
+    (["simulate", "pendulum_cart", "--fps", "0"], "--fps must be > 0"),
+    (["simulate", "pendulum_cart", "--fps", "1e9", "--html", "x.html"], "--html frames"),
+    (["simulate", "pendulum_cart", "--restitution", "2"], "--restitution must be <= 1"),
+    (["simulate", "pendulum_cart", "--set", "theta=nan"], "--set theta must be a finite number"),
+    (["simulate", "pendulum_cart", "--vel", "theta=inf"], "--vel theta must be a finite number"),
+    (["simulate", "pendulum_cart", "--guard", "theta>=1e999"], "must be a finite number, got inf"),
+    (["simulate", "pendulum_cart", "--guard", "theta>=1.2.3"], "cannot read the number '1.2.3'"),
+])
+def test_bad_numbers_are_one_line(capsys, argv, says):
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("bundleimpact: error: ") and err.count("\n") == 1 and says in err, err
+
+
+def test_usage_errors_are_one_line(capsys):
+    for argv in (["analyse"], ["walk", "compass_gait", "--slope"], ["simulate", "pendulum_cart", "--bogus"]):
+        with pytest.raises(SystemExit) as info:
+            main(argv)
+        assert info.value.code == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "error:" in err and "--help" in err, err
+
+
+def test_bugs_are_reported_as_internal_errors(capsys, monkeypatch):
+    """Only BundleImpactError and path errors are the user's; anything else is a bug to report."""
+    from bundleimpact import cli
+
+    def broken(args):
+        raise ValueError("an internal slip")
+
+    monkeypatch.setattr(cli, "_robots", broken)
+    assert main(["robots"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "internal error (ValueError: an internal slip)" in err and "--debug" in err
+    assert main(["robots", "--debug"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" in err and err.rstrip().endswith("with --debug")
+
+
+def test_path_errors_name_the_path(capsys, tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    cases = [
+        (["analyse", str(tmp_path / "missing.urdf")], f"no such URDF file (ROBOT): {tmp_path / 'missing.urdf'}"),
+        (["analyse", str(tmp_path) + "/"], "ROBOT is a folder"),
+        (["simulate", "pendulum_cart", "-o", str(tmp_path)], f"--output is a folder, not a file: {tmp_path}"),
+        (["simulate", "pendulum_cart", "-o", str(blocker / "x.npz")], f"a file is in the way: {blocker}"),
+    ]
+    for argv, says in cases:
+        assert main(argv) == 1
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and says in err, err
+
+
+# ---------------------------------------------------------------- simulate: initial state and tolerances
+@pytest.mark.parametrize("angle", [1.0, -1.0, 2.5])
+def test_set_and_vel_on_a_continuous_joint(tmp_path, capsys, angle):
+    """A continuous joint stores (cos, sin): --set theta=a must give the angle a, not cos = a."""
+    urdf = tmp_path / "cart_pole.urdf"
+    urdf.write_text(CART_POLE)
+    out = tmp_path / "run.npz"
+    assert main(["simulate", str(urdf), "--set", f"theta={angle}", "--vel", "theta=-3", "--vel", "x=0.5",
+                 "--group", "none", "--t-final", "1e-3", "-o", str(out), "--json"]) == 0, capsys.readouterr().err
+    from bundleimpact.io import load_result
+
+    run = load_result(out)
+    assert run.robot.model.joints[2].nq == 2  # the joint is continuous here
+    q, v = run.q[0], run.v[0]
+    assert abs(math.atan2(q[2], q[1]) - angle) < 1e-12 and abs(math.hypot(q[1], q[2]) - 1) < 1e-12
+    assert v.tolist() == [0.5, -3.0]
+
+
+def test_atol_is_its_own_option(capsys, tmp_path):
+    """A loose --atol with a tight --rtol takes fewer steps: atol reaches the integrator (it was rtol)."""
+    calls = []
+    for atol in ("1e-10", "1e-3"):
+        assert main(["simulate", "pendulum_cart", "--vel", "theta=3", "--rtol", "1e-10", "--atol", atol,
+                     "--group", "none", "--t-final", "1", "-o", str(tmp_path / "c.npz"), "--json"]) == 0
+        calls.append(json.loads(capsys.readouterr().out)["aba_calls"])
+    assert calls[1] < calls[0]
+
+
+# ---------------------------------------------------------------- analyse: the hint and the guard table
+def test_floating_base_path_gets_the_free_flyer_hint(capsys):
+    path = catalog.erd_path("anymal_b_simple_description/robots/anymal.urdf")
+    assert main(["analyse", str(path), "--joints", "2", "--frames", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "symmetries dim 0" in out and "try --root free-flyer" in out
+    assert out.count("nothing to classify") == 1
+    assert main(["analyse", str(path), "--joints", "0", "--frames", "1", "--json"]) == 0
+    notes = json.loads(capsys.readouterr().out)["notes"]
+    assert len(notes) == 1 and "'base' is not attached to a world link" in notes[0]
+    for robot in ("panda", str(catalog.robots_dir() / "pendulum_cart.urdf")):  # an arm; a URDF with a world link
+        assert main(["analyse", robot, "--joints", "0", "--frames", "0", "--json"]) == 0
+        assert json.loads(capsys.readouterr().out)["notes"] == []
+
+
+def test_foot_guards_stand_on_the_ground():
+    """Guards at heights from the standing pose: the lowest foot at z = 0, none below the ground."""
+    for name, feet in (("a1", 4), ("talos", 2)):
+        robot = bi.load(name)
+        guards = [g for g in natural_guards(robot, bi.find_symmetries(robot), max_joints=0, max_frames=8)
+                  if isinstance(g, bi.FrameGuard)]
+        offsets = sorted(g.offset for g in guards)
+        assert offsets[0] == 0.0 and all(o >= 0.0 for o in offsets)
+        assert all(abs(o) <= 1e-6 for o in offsets[:feet])  # the standing pose stands on all its feet
+        data = robot.model.createData()
+        pin.framesForwardKinematics(robot.model, data, np.array(robot.q0))
+        z = {g.frame: data.oMf[robot.frame_id(g.frame)].translation[2] for g in guards}
+        ground = min(z.values())
+        assert all(abs(g.offset - (z[g.frame] - ground)) <= 5e-7 for g in guards)
+
+
+WHEELED = """<robot name="wheeled_arm">
+  <link name="base"><inertial><mass value="5.0"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ixz="0" iyz="0"/>
+  </inertial></link>
+  <link name="wheel"><inertial><mass value="0.5"/><inertia ixx="0.01" iyy="0.02" izz="0.01" ixy="0" ixz="0" iyz="0"/>
+  </inertial></link>
+  <link name="arm"><inertial><origin xyz="0 0 0.2"/><mass value="1.0"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="hand"/>
+  <joint name="wheel_joint" type="continuous"><parent link="base"/><child link="wheel"/>
+    <origin xyz="0 0.2 -0.1"/><axis xyz="0 1 0"/></joint>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="arm"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="0" velocity="0"/></joint>
+  <joint name="hand_joint" type="fixed"><parent link="arm"/><child link="hand"/><origin xyz="0 0 0.4"/></joint>
+</robot>"""
+
+
+def test_guards_are_on_frames_that_move(tmp_path):
+    """A wheel spins about its own centre: its frames do not move along any joint, so get no height guard."""
+    path = tmp_path / "wheeled_arm.urdf"
+    path.write_text(WHEELED)
+    robot = bi.load(path, root="free-flyer")
+    names = [g.name for g in natural_guards(robot, bi.find_symmetries(robot), max_joints=0, max_frames=8)]
+    assert names == ["hand.z >= 0"]  # the hand is the only end frame, so it is the lowest
+    from bundleimpact.analysis import end_frames
+
+    romeo = bi.load("romeo")
+    algebra = bi.find_symmetries(romeo)
+    frames = [romeo.model.frames[f] for f in end_frames(romeo, algebra.massless)]
+    assert frames and all(romeo.model.names[f.parentJoint] not in algebra.massless for f in frames)
+    assert {"l_sole", "r_sole"} <= {f.name for f in frames}
+
+
+def test_analyse_without_a_bundle_says_why_once(capsys):
+    """compass_gait on a free-flyer: yaw moves no mass (point masses in a plane): no bundle, one reason."""
+    assert main(["analyse", "compass_gait", "--root", "free-flyer", "--joints", "1", "--frames", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "symmetries dim 3" in out and out.count("not classified: no bundle: ") == 1 and "singular" in out
+
+
+def test_walk_sweep_counts_periods_as_the_gait_does(capsys):
+    """The compass gait's period doubling between 4 and 4.8 deg, counted by GaitSweep.distinct_periods."""
+    assert main(["walk", "compass_gait", "--slope", "4deg", "--sweep", "4:4.8:0.8", "--json"]) == 0
+    sweep = json.loads(capsys.readouterr().out)["sweep"]
+    assert sweep["distinct_periods"] == [1, 2] and sweep["falls_deg"] == []
