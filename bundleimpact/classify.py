@@ -27,6 +27,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from bundleimpact import inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import GuardError, InvalidInputError
 from bundleimpact.guards import Guard
@@ -106,18 +107,28 @@ def classify(
         bundle: The principal bundle (robot and group).
         guard: The impact surface; must be on the same robot.
         impact: The impact map; the elastic corner-condition map on ``guard`` by default.
-        samples: Points of S (random configurations projected onto S) to test at.
-        orbit_samples: Shapes whose G-orbit is searched for S (exterior test).
-        seed: Seed of every random draw.
-        tol: Residual below which a property holds.
+        samples: Points of S (random configurations projected onto S) to test at (>= 1).
+        orbit_samples: Shapes whose G-orbit is searched for S (exterior test) (>= 1).
+        seed: Seed of every random draw (>= 0).
+        tol: Residual below which a property holds, in (0, 1).
 
     Returns:
         The `Classification`.
 
     Raises:
-        InvalidInputError: guard and bundle are on different robots.
+        InvalidInputError: guard and bundle are on different robots, or an option out of range.
         GuardError: no point of S could be found.
     """
+    if not isinstance(bundle, Bundle):
+        raise InvalidInputError(f"bundle must be a Bundle, got {type(bundle).__name__}")
+    if not isinstance(guard, Guard):
+        raise InvalidInputError(f"guard must be a Guard, got {type(guard).__name__}")
+    if impact is not None and not callable(impact):
+        raise InvalidInputError(f"impact must be an ImpactMap (or None), got {type(impact).__name__}")
+    samples = inputs.count(samples, "samples")
+    orbit_samples = inputs.count(orbit_samples, "orbit_samples")
+    seed = inputs.count(seed, "seed", minimum=0)
+    tol = inputs.real(tol, "tol", low=0.0, high=1.0, low_open=True, high_open=True)
     robot = bundle.robot
     if guard.robot is not robot:
         raise InvalidInputError("guard and bundle must be built on the same robot")

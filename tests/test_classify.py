@@ -63,3 +63,19 @@ def test_unreachable_surface_is_reported(cart_bundle):
     guard = bi.FunctionGuard(cart_bundle.robot, lambda q: 1.0 + q[1] ** 2, lambda q: np.zeros(2), name="never")
     with pytest.raises(bi.GuardError, match="never"):
         bi.classify(cart_bundle, guard)
+
+
+@pytest.mark.parametrize(("option", "value", "says"), [
+    ("samples", 0, "samples must be an integer >= 1"),
+    ("samples", 2.5, "samples must be an integer"),
+    ("orbit_samples", 0, "orbit_samples must be an integer >= 1"),
+    ("seed", -1, "seed must be an integer >= 0"),
+    ("tol", math.nan, "tol must be a finite number"),
+    ("tol", 0.0, "tol must be > 0"),
+    ("tol", 2.0, "tol must be < 1"),
+    ("impact", "elastic", "impact must be an ImpactMap"),
+])
+def test_bad_options_are_refused(cart_bundle, option, value, says):
+    guard = bi.JointGuard(cart_bundle.robot, "theta", 0.3)
+    with pytest.raises(bi.InvalidInputError, match=says):
+        bi.classify(cart_bundle, guard, **{option: value})
