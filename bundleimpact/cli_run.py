@@ -17,7 +17,7 @@ import pinocchio as pin
 from bundleimpact import inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.contacts import Contact
-from bundleimpact.errors import InvalidInputError, NotASymmetryWarning
+from bundleimpact.errors import BundleImpactError, InvalidInputError, NotASymmetryWarning
 from bundleimpact.groups import FREE_FLYER_KINDS, FreeFlyerGroup, JointGroup, one_dof_joints
 from bundleimpact.guards import ComGuard, FrameGuard, Guard, JointGuard
 from bundleimpact.impacts import ElasticImpact
@@ -172,7 +172,13 @@ def initial_state(robot: Robot, args: argparse.Namespace, guards: list[Guard]) -
 
 
 def bundle_for(robot: Robot, spec: str) -> Bundle | None:
-    """The bundle named on the command line: a free-flyer kind, ``joints:a,b``, ``auto`` or ``none``."""
+    """The bundle named on the command line: a free-flyer kind, ``joints:a,b``, ``auto`` or ``none``.
+
+    ``auto`` is the symmetry algebra's bundle, or none (with a note on stderr) when it has no bundle.
+
+    Raises:
+        InvalidInputError: an unknown spec; BundleImpactError: the named group has no bundle.
+    """
     import warnings
 
     from bundleimpact.symmetries import find_symmetries
@@ -191,7 +197,13 @@ def bundle_for(robot: Robot, spec: str) -> Bundle | None:
         raise InvalidInputError(f"--group must be auto, none, joints:NAME,... or one of {sorted(FREE_FLYER_KINDS)}")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", NotASymmetryWarning)
-        return Bundle(robot, group)
+        try:
+            return Bundle(robot, group)
+        except BundleImpactError as exc:
+            if spec != "auto":
+                raise
+            print(f"bundleimpact: note: no momentum or connection logged (--group auto): {exc}", file=sys.stderr)
+            return None
 
 
 def progress_bar(label: str):  # noqa: ANN201
