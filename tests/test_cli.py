@@ -102,9 +102,12 @@ def test_simulate_bad_guard_is_one_line(capsys):
 
 
 def test_walk_compass_gait(capsys):
-    assert main(["walk", "compass_gait", "--slope", "3deg", "--json"]) == 0
+    """The limit cycle at 3 deg, and the period doubling between 4 and 4.8 deg counted by
+    GaitSweep.distinct_periods (the CLI used to count by rounding on its own)."""
+    assert main(["walk", "compass_gait", "--slope", "3deg", "--sweep", "4:4.8:0.8", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["stable"] and abs(data["period"] - 0.7343) < 1e-3 and data["residual"] < 1e-10
+    assert data["sweep"]["distinct_periods"] == [1, 2] and data["sweep"]["falls_deg"] == []
 
 
 def test_walk_writes_playback_and_plot(capsys, tmp_path):
@@ -365,9 +368,3 @@ def test_analyse_without_a_bundle_says_why_once(capsys):
     out = capsys.readouterr().out
     assert "symmetries dim 3" in out and out.count("not classified: no bundle: ") == 1 and "singular" in out
 
-
-def test_walk_sweep_counts_periods_as_the_gait_does(capsys):
-    """The compass gait's period doubling between 4 and 4.8 deg, counted by GaitSweep.distinct_periods."""
-    assert main(["walk", "compass_gait", "--slope", "4deg", "--sweep", "4:4.8:0.8", "--json"]) == 0
-    sweep = json.loads(capsys.readouterr().out)["sweep"]
-    assert sweep["distinct_periods"] == [1, 2] and sweep["falls_deg"] == []
