@@ -12,7 +12,7 @@ import pinocchio as pin
 from bundleimpact import catalog, inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.classify import Classification, classify
-from bundleimpact.errors import BundleImpactError, NotASymmetryWarning
+from bundleimpact.errors import BundleImpactError, NotASymmetryWarning, SingularLockedInertiaError
 from bundleimpact.groups import one_dof_joints
 from bundleimpact.guards import FrameGuard, Guard, JointGuard
 from bundleimpact.robot import Robot
@@ -96,7 +96,7 @@ def floating_base_note(robot: Robot) -> str | None:
 
 def _moving_columns(robot: Robot, massless: tuple[str, ...]) -> np.ndarray:
     """Velocity indices of the joints that move mass, the free root excluded."""
-    model, cols = robot.model, []
+    model, cols = robot.model, list[int]()
     for j in range(1, model.njoints):
         if (j == 1 and robot.root != "fixed") or model.names[j] in massless:
             continue
@@ -179,7 +179,8 @@ def natural_guards(robot: Robot, algebra: SymmetryAlgebra, *, max_joints: int = 
     heights = {f: float(data.oMf[f].translation[2]) for f in frames}
     ground = min(heights.values()) if heights and robot.root == "free-flyer" else 0.0
     for f in sorted(frames, key=heights.__getitem__)[:max_frames]:
-        guards.append(FrameGuard(robot, model.frames[f].name, [0.0, 0.0, 1.0], round(heights[f] - ground, 6) + 0.0))
+        height = round(heights[f] - ground, 6) + 0.0  # + 0.0: no "-0" in the name
+        guards.append(FrameGuard(robot, model.frames[f].name, np.array([0.0, 0.0, 1.0]), height))
     return guards
 
 
@@ -208,13 +209,23 @@ def analyse(robot: Robot, *, max_joints: int = 3, max_frames: int = 4, samples: 
             warnings.simplefilter("ignore", NotASymmetryWarning)
             bundle = Bundle(robot, algebra.group, seed=seed)
         locked = bundle.locked_inertia(np.array(robot.q0))
-    except BundleImpactError as exc:  # e.g. a group direction that moves no mass: no bundle to classify on
-        reason = f"no bundle: {exc}"
+    except SingularLockedInertiaError:
+        reason = ("no bundle: the locked inertia is singular at the reference pose (a direction of the algebra moves "
+                  "no mass)")
+        return Analysis(robot, algebra, None, guards, [reason] * len(guards), (*notes, reason))
+    except BundleImpactError as exc:
+        reason = f"no bundle: {_sentence(exc)}"
         return Analysis(robot, algebra, None, guards, [reason] * len(guards), (*notes, reason))
     reports: list[Classification | str] = []
     for guard in guards:
         try:
             reports.append(classify(bundle, guard, samples=samples, seed=seed))
         except BundleImpactError as exc:
-            reports.append(str(exc))
+            reports.append(_sentence(exc))
     return Analysis(robot, algebra, locked, guards, reports, notes)
+
+
+def _sentence(exc: BaseException, limit: int = 240) -> str:
+    """An error as one line of at most ``limit`` characters (its whitespace collapsed)."""
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -159,7 +159,7 @@ def _guard_table(res: Analysis) -> list[str]:
         reason = reasons.pop()
         return [f"\nguards ({shown}): not classified: {reason}"]
     header = ("guard", "vertical", "horizontal", "interior", "exterior", "connection", "|ver n|", "|hor n|", "A+ vs A-")
-    rows = []
+    rows: list[tuple[str, ...]] = []
     for guard, rep in zip(res.guards, res.reports, strict=True):
         if isinstance(rep, Classification):
             jump = rep.preserved_residual if rep.connection != "reversed" else rep.reversed_residual
@@ -239,7 +239,7 @@ def _join_negative_values(argv: list[str], parser: argparse.ArgumentParser) -> l
     Only values that start like a number (``-3``, ``-.5``, ``-1e-3``, ``-inf``, ``-nan``) and follow an
     option that takes a value are joined, so a forgotten value still reads as a missing one.
     """
-    takes_value = set()
+    takes_value: set[str] = set()
     parsers = [parser]
     while parsers:
         for action in parsers.pop()._actions:
@@ -259,9 +259,10 @@ def _join_negative_values(argv: list[str], parser: argparse.ArgumentParser) -> l
     return out
 
 
-def _one_line(text: str, limit: int = 300) -> str:
-    first = next((line for line in str(text).splitlines() if line.strip()), "")
-    return first if len(first) <= limit else first[: limit - 3] + "..."
+def _one_line(text: object, limit: int | None = None) -> str:
+    """``text`` on one line (whitespace collapsed), cut to ``limit`` characters if given."""
+    line = " ".join(str(text).split())
+    return line if limit is None or len(line) <= limit else line[: limit - 3] + "..."
 
 
 def _quiet_stdout() -> None:
@@ -289,6 +290,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     commands = {"robots": _robots, "analyse": _analyse, "analyze": _analyse, "simulate": cli_run.simulate_command,
                 "walk": cli_run.walk_command}
+    error: BaseException
     try:
         code = commands[args.command](args)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
