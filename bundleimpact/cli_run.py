@@ -155,8 +155,10 @@ def initial_state(robot: Robot, args: argparse.Namespace, guards: list[Guard]) -
             joint = robot.model.joints[robot.joint_id(name)]
             if joint.nq == 2:  # a continuous joint stores the angle as (cos, sin)
                 q[joint.idx_q : joint.idx_q + 2] = math.cos(x), math.sin(x)
-            else:
-                q[joint.idx_q] = x
+            else:  # within the URDF's limits: outside them the robot is not one that can be built
+                lo, hi = robot.model.lowerPositionLimit[joint.idx_q], robot.model.upperPositionLimit[joint.idx_q]
+                q[joint.idx_q] = inputs.real(x, f"--set {name} (the URDF's limits)", low=lo if lo < hi else None,
+                                             high=hi if lo < hi else None)
         elif name in joints:
             v[joints[name][0]] = x
         else:

@@ -222,6 +222,7 @@ def test_negative_numbers_are_option_values(capsys, argv, says):
     (["simulate", "pendulum_cart", "--restitution", "2"], "--restitution must be <= 1"),
     (["simulate", "pendulum_cart", "--set", "theta=nan"], "--set theta must be a finite number"),
     (["simulate", "pendulum_cart", "--vel", "theta=inf"], "--vel theta must be a finite number"),
+    (["simulate", "pendulum_cart", "--set", "x=20"], "--set x (the URDF's limits) must be <= 10, got 20"),
     (["simulate", "pendulum_cart", "--guard", "theta>=1e999"], "must be a finite number, got inf"),
     (["simulate", "pendulum_cart", "--guard", "theta>=1.2.3"], "cannot read the number '1.2.3'"),
 ])
