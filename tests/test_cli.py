@@ -171,7 +171,9 @@ def test_ctrl_c_is_one_line_and_keeps_what_was_written(tmp_path):
     proc = subprocess.Popen([str(EXE), "walk", "compass_gait", "--plot", str(png), "--sweep", "4:4.6:0.01"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
-    while not png.exists() and proc.poll() is None and time.monotonic() < deadline:
+    while proc.poll() is None and time.monotonic() < deadline:  # until the PNG is whole (its IEND chunk)
+        if png.exists() and png.read_bytes().endswith(b"IEND\xaeB`\x82"):
+            break
         time.sleep(0.05)
     time.sleep(0.3)  # into the 61-slope sweep
     proc.send_signal(signal.SIGINT)
