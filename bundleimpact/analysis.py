@@ -89,9 +89,9 @@ def floating_base_note(robot: Robot) -> str | None:
     root_link = robot.model.frames[1].name  # the root link's BODY frame, on the universe joint
     if root_link.lower() in WORLD_LINKS:
         return None
-    return (f"the root link {root_link!r} is not attached to a world link, yet the root is fixed (the default for "
-            "URDF paths): if the robot's base is free (legged robot, humanoid, drone), try --root free-flyer "
-            "(load(..., root='free-flyer'))")
+    return (f"the root link {root_link!r} is not attached to a world link, yet the root is fixed (welded to the "
+            "world; the default for URDF paths): if the base is free (legged robot, humanoid, drone), try "
+            "--root free-flyer (load(..., root='free-flyer'))")
 
 
 def _moving_columns(robot: Robot, massless: tuple[str, ...]) -> np.ndarray:
