@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import errno
 import json
 import math
@@ -60,6 +61,17 @@ def output_path(path: Path, what: str) -> Path:
         raise NotADirectoryError(errno.ENOTDIR, f"cannot make the folder of {what}: a file is in the way",
                                  str(path.parent)) from None
     return path
+
+
+@contextlib.contextmanager
+def writing(path: Path):  # noqa: ANN201
+    """Name ``path`` in an OSError raised without a file name (a full disk fails in ``write``, not ``open``)."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is None and exc.errno is not None:
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+        raise
 
 
 def parse_guard(robot: Robot, spec: str) -> Guard:
@@ -301,10 +313,12 @@ def simulate_command(args: argparse.Namespace) -> int:
     html = output_path(args.html, "--html") if args.html else None
     result = simulate(robot, q0, v0, t_final=t_final, guards=resets, bundle=bundle, rtol=rtol, atol=atol,
                       max_impacts=max_impacts, progress=progress_bar("simulating"))
-    saved = save_result(result, output)
+    with writing(output):
+        saved = save_result(result, output)
     args.written.append(saved)
     if html is not None:
-        html = save_html(result, html, fps=fps, guards=guards)
+        with writing(html):
+            html = save_html(result, html, fps=fps, guards=guards)
         args.written.append(html)
     if args.json:
         print(json.dumps(dict(summary(result), output=str(saved), html=str(html) if html else None), indent=2))
@@ -342,13 +356,15 @@ def walk_command(args: argparse.Namespace) -> int:
         run = walker.walk(cycle.fixed_point, steps=steps)
         n, _ = slope_frame(slope)
         feet = [FrameGuard(robot, f, n, 0.0) for f in walker.spec.feet]  # the slope, and markers at footfalls
-        out["html"] = str(save_html(run, paths["html"], guards=feet,
-                                    title=f"{robot.name} on a {math.degrees(slope):g} deg slope"))
+        with writing(paths["html"]):
+            out["html"] = str(save_html(run, paths["html"], guards=feet,
+                                        title=f"{robot.name} on a {math.degrees(slope):g} deg slope"))
         args.written.append(out["html"])
     if "plot" in paths:
         from bundleimpact.plots import plot_limit_cycle
 
-        out["plot"] = str(plot_limit_cycle(cycle, paths["plot"]))
+        with writing(paths["plot"]):
+            out["plot"] = str(plot_limit_cycle(cycle, paths["plot"]))
         args.written.append(out["plot"])
     if slopes is not None:
         bar = progress_bar("sweeping")
@@ -359,7 +375,8 @@ def walk_command(args: argparse.Namespace) -> int:
         if "plot_sweep" in paths:
             from bundleimpact.plots import plot_bifurcation
 
-            out["plot_sweep"] = str(plot_bifurcation(sweep, paths["plot_sweep"]))
+            with writing(paths["plot_sweep"]):
+                out["plot_sweep"] = str(plot_bifurcation(sweep, paths["plot_sweep"]))
             args.written.append(out["plot_sweep"])
     print(json.dumps(out, indent=2) if args.json else format_walk(cycle, out))
     return 0

@@ -371,3 +371,23 @@ def test_analyse_without_a_bundle_says_why_once(capsys):
     out = capsys.readouterr().out
     assert "symmetries dim 3" in out and out.count("not classified: no bundle: ") == 1 and "singular" in out
 
+
+
+@pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs Linux's /dev/full")
+def test_a_full_disk_names_the_file(capsys, monkeypatch, tmp_path):
+    """write() on a full disk raises ENOSPC without a file name: the CLI names the file it was writing."""
+    import os
+
+    from bundleimpact import cli, cli_run
+
+    target = tmp_path / "result.npz"
+
+    def fill_the_disk(args):
+        with cli_run.writing(target), open("/dev/full", "wb", buffering=0) as full:
+            full.write(b"x")  # a real ENOSPC from the kernel
+        return 0
+
+    monkeypatch.setattr(cli, "_robots", fill_the_disk)
+    assert main(["robots"]) == 1
+    assert capsys.readouterr().err == f"bundleimpact: error: no space left on device: {target}\n"
+    assert not os.path.exists(target)
