@@ -108,6 +108,11 @@ def test_walk_compass_gait(capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["stable"] and abs(data["period"] - 0.7343) < 1e-3 and data["residual"] < 1e-10
     assert data["sweep"]["distinct_periods"] == [1, 2] and data["sweep"]["falls_deg"] == []
+    from bundleimpact.cli_run import format_walk
+
+    text = format_walk(bi.find_limit_cycle(bi.load("compass_gait"), slope=math.radians(3)), data)
+    assert "stable period-one gait" in text and "sweep  4.00 deg: 1 distinct step period (" in text
+    assert "sweep  4.80 deg: 2 distinct step periods (" in text
 
 
 def test_walk_writes_playback_and_plot(capsys, tmp_path):
