@@ -32,7 +32,7 @@ from bundleimpact.bundle import Bundle
 from bundleimpact.errors import GuardError, InvalidInputError
 from bundleimpact.guards import Guard
 from bundleimpact.impacts import ElasticImpact, ImpactMap
-from bundleimpact.tolerances import VERDICT_TOL
+from bundleimpact.tolerances import GRADIENT_TOL, VERDICT_TOL
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,7 @@ class Classification:
         connection: "preserved", "reversed" or "changed" across the impact.
         preserved_residual: max |A(v+) - A(v-)| / |A(v-)|.
         reversed_residual: max |A(v+) + A(v-)| / |A(v-)|.
-        connection_factor: least-squares c in A(v+) = c A(v-) (nan when no single c fits).
+        connection_factor: least-squares c in A(v+) = c A(v-) (nan when no single c fits to ``tol``).
         shape_kept: T pi o Delta = T pi: v+ - v- is vertical.
         shape_residual: max |hor(v+ - v-)|_M / |v+ - v-|_M.
         impact: repr of the impact map used.
@@ -175,7 +175,7 @@ def classify(
     verdict = "preserved" if pres <= tol else "reversed" if rres <= tol else "changed"
     am_all, ap_all = np.concatenate(a_minus), np.concatenate(a_plus)
     c = float(am_all @ ap_all / (am_all @ am_all))
-    factor = c if np.linalg.norm(ap_all - c * am_all) <= 1e-6 * np.linalg.norm(am_all) else math.nan
+    factor = c if np.linalg.norm(ap_all - c * am_all) <= tol * np.linalg.norm(am_all) else math.nan  # as verdicts
     fraction = _exterior_fraction(bundle, guard, rng, orbit_samples)
     vertical = ver_res <= tol
     return Classification(
@@ -215,7 +215,7 @@ def _points_on(guard: Guard, rng: np.random.Generator, samples: int) -> list[np.
             q = guard.project(robot.random_configuration(rng))
         except GuardError:
             continue
-        if np.linalg.norm(guard.gradient(q)) > 1e-9:
+        if np.linalg.norm(guard.gradient(q)) > GRADIENT_TOL:
             points.append(q)
         if len(points) == samples:
             return points
