@@ -1,11 +1,18 @@
-"""The robots bundleimpact loads by name: example-robot-data's and the ones in robots/."""
+"""The robots bundleimpact loads by name (example-robot-data's and robots/), and finding robot files and meshes."""
 
 from __future__ import annotations
 
 import importlib.metadata
+import os
+import re
+import xml.etree.ElementTree as ET
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
+
+from bundleimpact.errors import InvalidInputError, UnknownNameError
 
 ROOTS = ("fixed", "free-flyer", "planar")
 
@@ -118,3 +125,113 @@ def robots_dir() -> Path:
     import bundleimpact.robots
 
     return Path(next(iter(bundleimpact.robots.__path__)))
+
+
+_PACKAGE = re.compile(r"package://([^/\"'\s]+)/")
+
+
+def package_dirs(urdf_path: Path | None, text: str, given: Iterable[str] = ()) -> tuple[str, ...]:
+    """The folders where pinocchio looks for ``package://NAME/...`` meshes, in search order.
+
+    The folders ``given``, then those of ``ROS_PACKAGE_PATH``, then, for every
+    package NAME the URDF names, the nearest ancestor of the URDF's folder that is
+    called NAME (its parent is returned) or holds a folder NAME. So a file of
+    example-robot-data, or of a ROS package laid out as ``NAME/urdf/robot.urdf``,
+    finds its meshes without help. The URDF's own folder comes last (pinocchio
+    resolves relative mesh paths in the package directories).
+    """
+    dirs = [str(d) for d in given]
+    dirs += [d for d in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep) if d]
+    if urdf_path is not None:
+        for name in dict.fromkeys(_PACKAGE.findall(text)):
+            for folder in urdf_path.resolve().parents:
+                if folder.name == name:
+                    dirs.append(str(folder.parent))
+                    break
+                if (folder / name).is_dir():
+                    dirs.append(str(folder))
+                    break
+        dirs.append(str(urdf_path.resolve().parent))  # pinocchio resolves relative mesh paths in package dirs
+    return tuple(dict.fromkeys(dirs))
+
+
+def missing_mesh(urdf_path: Path | None, text: str, dirs: Iterable[str]) -> str | None:
+    """Why the first visual mesh of the URDF cannot be found in ``dirs``, or None when all can."""
+    folders = [Path(d) for d in dirs]
+    try:
+        meshes = ET.fromstring(text).findall("link/visual/geometry/mesh")
+    except ET.ParseError:
+        return None  # `load` parsed it already; pinocchio will say what is wrong
+    for uri in dict.fromkeys(m.get("filename", "") for m in meshes):
+        if uri.startswith("package://"):
+            package, _, rest = uri[len("package://"):].partition("/")
+            if not any((d / package / rest).is_file() for d in folders):
+                return (
+                    f"mesh {uri!r} not found: no package directory holds {package}/ (searched: "
+                    f"{', '.join(map(str, folders)) or 'none'}); pass load(..., package_dirs=[<the folder that "
+                    f"contains {package}/>]) or add that folder to ROS_PACKAGE_PATH"
+                )
+        elif uri.startswith("file://") or Path(uri).is_absolute():
+            path = Path(uri[len("file://"):] if uri.startswith("file://") else uri)
+            if not path.is_file():
+                return f"mesh file {uri!r} not found"
+        elif not any((d / uri).is_file() for d in folders):
+            return f"mesh {uri!r} not found in the package directories ({', '.join(map(str, folders)) or 'none'})"
+    return None
+
+
+def find_file(name: Any, what: str) -> Path:
+    """``name`` as an existing file (``what``: "robot", "srdf").
+
+    Raises:
+        InvalidInputError: not a path, a directory, or a file that does not exist.
+        UnknownNameError: for ``what="robot"``, a plain name that is no catalog name (the names are listed).
+    """
+    if not isinstance(name, str | os.PathLike):
+        raise InvalidInputError(f"{what} must be a file path, got {name!r}")
+    text = os.fspath(name)
+    path = Path(text).expanduser()
+    if path.is_file():
+        return path
+    if path.exists():
+        raise InvalidInputError(f"{what} {text!r} is not a file (a directory?)")
+    looks_like_path = what != "robot" or os.sep in text or "/" in text or path.suffix != "" or text.startswith("~")
+    if not looks_like_path:
+        raise UnknownNameError("robot", text, sorted(CATALOG) + ["<path to a .urdf file>"])
+    raise InvalidInputError(f"{what} file {text!r} does not exist")
+
+
+def read_text(path: Path | None, source: str) -> str:
+    """The UTF-8 text of ``path``.
+
+    Raises:
+        InvalidInputError: not text, or unreadable (``source`` names it).
+    """
+    try:
+        return Path(str(path)).read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InvalidInputError(f"{source}: not a text file (not UTF-8): a URDF is XML text") from None
+    except OSError as exc:
+        raise InvalidInputError(f"{source}: cannot be read ({exc.strerror or exc})") from None
+
+
+def check_package_dirs(dirs: Any) -> tuple[str, ...]:
+    """``dirs`` (one folder or several) as absolute folder names.
+
+    Raises:
+        InvalidInputError: not folders, or a folder that does not exist.
+    """
+    if dirs is None:
+        return ()
+    if isinstance(dirs, str | os.PathLike):
+        dirs = [dirs]
+    try:
+        items = list(dirs)
+    except TypeError:
+        raise InvalidInputError(f"package_dirs must be a folder or a list of folders, got {dirs!r}") from None
+    out = []
+    for d in items:
+        if not isinstance(d, str | os.PathLike) or not Path(d).expanduser().is_dir():
+            raise InvalidInputError(f"package_dirs: {d!r} is not an existing folder")
+        out.append(str(Path(d).expanduser().resolve()))
+    return tuple(out)

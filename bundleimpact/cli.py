@@ -10,6 +10,7 @@ import os
 import re
 import sys
 import traceback
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -210,7 +211,9 @@ def format_analysis(res: Analysis) -> str:
 def _robots(args: argparse.Namespace) -> int:
     rows = []
     for name in available_robots():
-        r = load(name)
+        with warnings.catch_warnings():  # a listing: what load warns about is for the commands that use the robot
+            warnings.simplefilter("ignore")
+            r = load(name)
         rows.append({"name": name, "nq": r.model.nq, "nv": r.model.nv, "root": r.root,
                      "pose": r.default_pose or "neutral"})
     if args.json:
@@ -290,9 +293,21 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     commands = {"robots": _robots, "analyse": _analyse, "analyze": _analyse, "simulate": cli_run.simulate_command,
                 "walk": cli_run.walk_command}
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        return _run(commands[args.command], args)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
+    """A warning as one line on stderr, without the source line Python adds."""
+    print(f"bundleimpact: warning: {_one_line(message)}", file=sys.stderr)
+
+
+def _run(command, args: argparse.Namespace) -> int:  # noqa: ANN001, C901
+    """``command(args)`` with the errors turned into one line and an exit code (see `main`)."""
     error: BaseException
     try:
-        code = commands[args.command](args)
+        code = command(args)
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
         return code
     except BrokenPipeError:

@@ -140,12 +140,12 @@ def test_help_reads_well(capsys):
     assert "JOINT>=VALUE" in text and "--slope" in text and "--zero-gravity" in text
 
 
-def test_analyse_reports_guards_it_cannot_classify(capsys):
-    """romeo's massless finger links make M singular: the guards say so, the run still succeeds."""
+def test_analyse_romeo_whose_massless_fingers_load_locked(capsys):
+    """romeo's massless finger joints made M singular; load now locks them (bundleimpact.validation)."""
     assert main(["analyse", "romeo", "--joints", "1", "--frames", "1", "--samples", "2"]) == 0
-    out = capsys.readouterr().out
-    assert "symmetries dim 3: x, y, yaw" in out and "massless joints (left out)" in out
-    assert "not classified: romeo's mass matrix is singular" in out
+    out, err = capsys.readouterr()
+    assert "symmetries dim 3: x, y, yaw" in out and "not classified" not in out
+    assert err.startswith("bundleimpact: warning: romeo: joints LFinger21") and err.count("\n") == 1  # no source line
 
 
 # ---------------------------------------------------------------- a Unix tool: pipes, Ctrl-C, one-line errors
@@ -363,18 +363,23 @@ def test_guards_are_on_frames_that_move(tmp_path):
     assert names == ["hand.z >= 0"]  # the hand is the only end frame, so it is the lowest
     from bundleimpact.analysis import end_frames
 
-    romeo = bi.load("romeo")
+    romeo = bi.load("romeo", validate=False)  # validated, load locks the massless fingers: keep them here
     algebra = bi.find_symmetries(romeo)
     frames = [romeo.model.frames[f] for f in end_frames(romeo, algebra.massless)]
-    assert frames and all(romeo.model.names[f.parentJoint] not in algebra.massless for f in frames)
+    assert "RFinger23" in algebra.massless and frames
+    assert all(romeo.model.names[f.parentJoint] not in algebra.massless for f in frames)
     assert {"l_sole", "r_sole"} <= {f.name for f in frames}
 
 
-def test_analyse_without_a_bundle_says_why_once(capsys):
-    """compass_gait on a free-flyer: yaw moves no mass (point masses in a plane): no bundle, one reason."""
-    assert main(["analyse", "compass_gait", "--root", "free-flyer", "--joints", "1", "--frames", "2"]) == 0
-    out = capsys.readouterr().out
-    assert "symmetries dim 3" in out and out.count("not classified: no bundle: ") == 1 and "singular" in out
+def test_analyse_without_a_bundle_says_why_once():
+    """compass_gait on a free-flyer (unvalidated: load refuses it): yaw moves no mass (point masses in a plane),
+    so there is no bundle; the table gives that one reason once."""
+    from bundleimpact.cli import format_analysis
+
+    robot = bi.load("compass_gait", root="free-flyer", validate=False)
+    text = format_analysis(bi.analyse(robot, max_joints=1, max_frames=2, samples=2))
+    assert "symmetries dim 3" in text and text.count("not classified: no bundle: ") == 1
+    assert "locked inertia is singular" in text
 
 
 
