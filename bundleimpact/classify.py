@@ -27,11 +27,12 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from bundleimpact import inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import GuardError, InvalidInputError
 from bundleimpact.guards import Guard
 from bundleimpact.impacts import ElasticImpact, ImpactMap
-from bundleimpact.tolerances import VERDICT_TOL
+from bundleimpact.tolerances import GRADIENT_TOL, VERDICT_TOL
 
 
 @dataclass(frozen=True)
@@ -54,7 +55,7 @@ class Classification:
         connection: "preserved", "reversed" or "changed" across the impact.
         preserved_residual: max |A(v+) - A(v-)| / |A(v-)|.
         reversed_residual: max |A(v+) + A(v-)| / |A(v-)|.
-        connection_factor: least-squares c in A(v+) = c A(v-) (nan when no single c fits).
+        connection_factor: least-squares c in A(v+) = c A(v-) (nan when no single c fits to ``tol``).
         shape_kept: T pi o Delta = T pi: v+ - v- is vertical.
         shape_residual: max |hor(v+ - v-)|_M / |v+ - v-|_M.
         impact: repr of the impact map used.
@@ -106,18 +107,28 @@ def classify(
         bundle: The principal bundle (robot and group).
         guard: The impact surface; must be on the same robot.
         impact: The impact map; the elastic corner-condition map on ``guard`` by default.
-        samples: Points of S (random configurations projected onto S) to test at.
-        orbit_samples: Shapes whose G-orbit is searched for S (exterior test).
-        seed: Seed of every random draw.
-        tol: Residual below which a property holds.
+        samples: Points of S (random configurations projected onto S) to test at (>= 1).
+        orbit_samples: Shapes whose G-orbit is searched for S (exterior test) (>= 1).
+        seed: Seed of every random draw (>= 0).
+        tol: Residual below which a property holds, in (0, 1).
 
     Returns:
         The `Classification`.
 
     Raises:
-        InvalidInputError: guard and bundle are on different robots.
+        InvalidInputError: guard and bundle are on different robots, or an option out of range.
         GuardError: no point of S could be found.
     """
+    if not isinstance(bundle, Bundle):
+        raise InvalidInputError(f"bundle must be a Bundle, got {type(bundle).__name__}")
+    if not isinstance(guard, Guard):
+        raise InvalidInputError(f"guard must be a Guard, got {type(guard).__name__}")
+    if impact is not None and not callable(impact):
+        raise InvalidInputError(f"impact must be an ImpactMap (or None), got {type(impact).__name__}")
+    samples = inputs.count(samples, "samples")
+    orbit_samples = inputs.count(orbit_samples, "orbit_samples")
+    seed = inputs.count(seed, "seed", minimum=0)
+    tol = inputs.real(tol, "tol", low=0.0, high=1.0, low_open=True, high_open=True)
     robot = bundle.robot
     if guard.robot is not robot:
         raise InvalidInputError("guard and bundle must be built on the same robot")
@@ -164,7 +175,7 @@ def classify(
     verdict = "preserved" if pres <= tol else "reversed" if rres <= tol else "changed"
     am_all, ap_all = np.concatenate(a_minus), np.concatenate(a_plus)
     c = float(am_all @ ap_all / (am_all @ am_all))
-    factor = c if np.linalg.norm(ap_all - c * am_all) <= 1e-6 * np.linalg.norm(am_all) else math.nan
+    factor = c if np.linalg.norm(ap_all - c * am_all) <= tol * np.linalg.norm(am_all) else math.nan  # as verdicts
     fraction = _exterior_fraction(bundle, guard, rng, orbit_samples)
     vertical = ver_res <= tol
     return Classification(
@@ -204,7 +215,7 @@ def _points_on(guard: Guard, rng: np.random.Generator, samples: int) -> list[np.
             q = guard.project(robot.random_configuration(rng))
         except GuardError:
             continue
-        if np.linalg.norm(guard.gradient(q)) > 1e-9:
+        if np.linalg.norm(guard.gradient(q)) > GRADIENT_TOL:
             points.append(q)
         if len(points) == samples:
             return points
