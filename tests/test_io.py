@@ -4,7 +4,6 @@ stale and old-format files, writes interrupted by signals, fields added to the r
 from __future__ import annotations
 
 import dataclasses
-import enum
 import json
 import math
 import os
@@ -171,7 +170,7 @@ def _meta(raw: bytes, path: Path, **fields) -> np.ndarray:
     (lambda a, m: {"meta": np.array("{not json")}, "meta entry is not valid JSON"),
     (lambda a, m: {"meta": m(format="bundleimpact.result/9")}, r"format 'bundleimpact.result/9'"),
     (lambda a, m: {"meta": m(counts={"event": 3, "step": 30})}, "event_time has shape"),
-    (lambda a, m: {"meta": m(result={"status": 1, "message": "", "aba_calls": 0})}, "status must be a str"),
+    (lambda a, m: {"meta": m(result={"status": 1, "message": "", "aba_calls": 0})}, r"status 1 is not one of"),
     (lambda a, m: {"meta": m(source={"robot": "no_such_robot", "root": "fixed", "gravity": [0, 0, 0],
                                      "params": {}})}, "cannot load its robot 'no_such_robot' again"),
     (lambda a, m: {"event_q": np.array([{}, {}])}, "holds Python objects"),
@@ -291,7 +290,8 @@ def _save_format_1(result, path: Path) -> None:
 
 def test_files_of_format_1_still_load(run, tmp_path):
     _save_format_1(run, tmp_path / "v1.npz")
-    assert same(run, load_result(tmp_path / "v1.npz"))
+    unindexed = [dataclasses.replace(e, guard_index=-1) for e in run.events]  # format 1 had no guard index
+    assert same(dataclasses.replace(run, events=unindexed), load_result(tmp_path / "v1.npz"))
     quiet = bi.simulate(run.robot, [0.0, 1.0, 0.0], [0.1, 0.2], t_final=0.2)
     _save_format_1(quiet, tmp_path / "quiet.npz")
     assert same(quiet, load_result(tmp_path / "quiet.npz"))
@@ -305,48 +305,32 @@ def test_files_of_format_1_still_load(run, tmp_path):
             load_result(_edit(v1, tmp_path / "v1_edited.npz", **change))
 
 
-class Status(str, enum.Enum):
-    """A string-compatible status, as simulate's may become."""
-
-    FINISHED = "finished"
-    IMPACT_CAP = "impact_cap"
-
-
 @dataclasses.dataclass(frozen=True)
-class IndexedEvent(bi.ImpactEvent):
+class TaggedEvent(bi.ImpactEvent):
     """An event with one more field (with a default), as another module may add."""
 
-    guard_index: int | None = None
+    tag: int | None = None
     guard: object = None  # an object no file can hold: not stored, loaded as the default
 
 
-@dataclasses.dataclass
-class TypedResult(bi.SimulationResult):
-    """A result whose status is an enum."""
-
-    status: Status
-
-
 def test_fields_round_trip_by_name_and_added_fields_default(run, tmp_path, monkeypatch):
-    """Fields are written and read by name: an added field round-trips (ints, None), enums come back as enums,
-    and a file written before the field existed loads with its default."""
+    """Fields are written and read by name: an added field round-trips (ints, None), the status comes back as
+    its enum, and a file written before the field existed loads with its default."""
     save_result(run, tmp_path / "before.npz")
-    save_result(dataclasses.replace(run, status="zeno"), tmp_path / "zeno.npz")
-    monkeypatch.setattr(bio, "ImpactEvent", IndexedEvent)
-    monkeypatch.setattr(bio, "SimulationResult", TypedResult)
-    for indices in ([0, 1, 0, 1, 0], [0, None, 1, None, 0]):  # an int column, then a column with None
-        events = [IndexedEvent(**{f.name: getattr(e, f.name) for f in dataclasses.fields(e)}, guard_index=i)
-                  for e, i in zip(run.events, indices, strict=True)]
+    back = load_result(save_result(dataclasses.replace(run, status="zeno"), tmp_path / "zeno.npz"))
+    assert back.status is bi.Status.ZENO and back.status == "zeno"
+    monkeypatch.setattr(bio, "ImpactEvent", TaggedEvent)
+    for tags in ([0, 1, 0, 1, 0], [0, None, 1, None, 0]):  # an int column, then a column with None
+        events = [TaggedEvent(**{f.name: getattr(e, f.name) for f in dataclasses.fields(e)}, tag=i)
+                  for e, i in zip(run.events, tags, strict=True)]
+        tagged = dataclasses.replace(run, events=events)
         with_guards = [dataclasses.replace(e, guard=run.robot) for e in events]
-        typed = TypedResult(**{f.name: getattr(run, f.name) for f in dataclasses.fields(run)} | {
-            "events": events, "status": Status(run.status)})
-        back = load_result(save_result(dataclasses.replace(typed, events=with_guards), tmp_path / "typed.npz"))
-        assert same(typed, back) and back.status is Status.FINISHED
-        assert [e.guard_index for e in back.events] == indices
+        back = load_result(save_result(dataclasses.replace(run, events=with_guards), tmp_path / "tagged.npz"))
+        assert same(tagged, back) and back.status is bi.Status.FINISHED
+        assert [e.tag for e in back.events] == tags
+        assert [e.guard_index for e in back.events] == [e.guard_index for e in run.events]
     old = load_result(tmp_path / "before.npz")
-    assert [e.guard_index for e in old.events] == [None] * 5 and old.status is Status.FINISHED
-    with pytest.raises(bi.InvalidInputError, match=r"status 'zeno' is not one of \['finished', 'impact_cap'\]"):
-        load_result(tmp_path / "zeno.npz")
+    assert [e.tag for e in old.events] == [None] * 5 and old.status is bi.Status.FINISHED
 
 
 def test_a_changed_urdf_is_named_and_can_be_read_anyway(tmp_path):

@@ -140,7 +140,8 @@ UNLIMITED = """<robot name="unlimited"><link name="world"/>
 
 def test_sampler_moves_joints_written_without_limits():
     """lower = upper = 0 means "no limits": a full turn for an angle, [-1, 1] m for a length, the root too."""
-    robot = bi.Robot("unlimited", pin.buildModelFromXML(UNLIMITED, pin.JointModelFreeFlyer()), "free-flyer")
+    robot = bi.Robot("unlimited", pin.buildModelFromXML(UNLIMITED, pin.JointModelFreeFlyer()), "free-flyer",
+                     validate=False)  # its slide repeats the root x: validated loads refuse it
     rng = np.random.default_rng(0)
     qs = np.array([robot.random_configuration(rng) for _ in range(300)])
     assert all(pin.isNormalized(robot.model, q, 1e-12) for q in qs)
@@ -206,7 +207,8 @@ def test_centauro_free_flyer_has_a_bounded_basis():
 
 
 def test_nothing_moves_is_dimension_zero():
-    for robot in (bi.load("hector", root="fixed"), bi.load(erd("iris_description/robots/iris_simple.urdf"))):
+    for path in ("hector_description/robots/quadrotor_base.urdf", "iris_description/robots/iris_simple.urdf"):
+        robot = bi.load(erd(path), validate=False)  # validated loads refuse a robot that cannot move
         alg = bi.find_symmetries(robot)
         assert alg.dim == 0 and alg.candidates == () and alg.group is None
 
@@ -214,7 +216,7 @@ def test_nothing_moves_is_dimension_zero():
 def test_nothing_has_mass_is_one_clear_error():
     urdf = """<robot name="ghost"><link name="a"/><link name="b"/>
       <joint name="j" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint></robot>"""
-    robot = bi.Robot("ghost", pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer()), "free-flyer")
+    robot = bi.Robot("ghost", pin.buildModelFromXML(urdf, pin.JointModelFreeFlyer()), "free-flyer", validate=False)
     with pytest.raises(bi.InvalidInputError, match="moves no mass") as info:
         bi.find_symmetries(robot)
     assert "\n" not in str(info.value)
@@ -268,7 +270,7 @@ def test_fresh_samples_refuse_what_few_samples_let_through():
 
 def test_a_joint_named_like_a_twist_keeps_its_own_name():
     """pendulum_cart on a planar root has a joint "x" beside the twist "x": one was in the algebra, both broken."""
-    alg = bi.find_symmetries(bi.load("pendulum_cart", root="planar"))
+    alg = bi.find_symmetries(bi.load("pendulum_cart", root="planar", validate=False))  # root x repeats joint x
     assert alg.candidates == ("x", "y", "yaw", "x (joint)", "theta")
     assert alg.names == ("x", "y", "yaw")
     assert set(alg.broken) == {"x (joint)", "theta"}
