@@ -120,7 +120,7 @@ def _parser() -> argparse.ArgumentParser:
     sm.add_argument("--rtol", type=float, default=1e-10, help="integrator relative tolerance (1e-10)")
     sm.add_argument("--atol", type=float, default=1e-10, help="integrator absolute tolerance [m, rad, m/s, rad/s] "
                     "(1e-10)")
-    sm.add_argument("--max-impacts", type=int, default=1000, metavar="N", help="impact cap, >= 1 (1000)")
+    sm.add_argument("--max-impacts", type=int, default=1000, metavar="N", help="impact cap, >= 0 (1000)")
     sm.add_argument("-o", "--output", type=Path, metavar="PATH", help="result file (.npz; default out/ROBOT.npz)")
     sm.add_argument("--html", type=Path, metavar="PATH", help="also write the meshcat playback as one HTML file")
     sm.add_argument("--fps", type=float, default=30.0, help="playback frames per second (30)")

@@ -22,6 +22,7 @@ from bundleimpact.errors import BundleImpactError, InvalidInputError, NotASymmet
 from bundleimpact.groups import FREE_FLYER_KINDS, FreeFlyerGroup, JointGroup, one_dof_joints
 from bundleimpact.guards import ComGuard, FrameGuard, Guard, JointGuard
 from bundleimpact.impacts import ElasticImpact
+from bundleimpact.options import SimulationOptions
 from bundleimpact.robot import Robot, available_robots, load
 from bundleimpact.simulate import Reset, SimulationResult
 
@@ -283,9 +284,18 @@ def resets_for(robot: Robot, guards: list[Guard], args: argparse.Namespace) -> l
     return out
 
 
-TOLERANCE_RANGE = (1e-14, 1e-2)
-"""Accepted --rtol and --atol: below, the step error estimate is rounding noise (steps shrink to nothing);
-above, the motion is too coarse to log momentum jumps."""
+def simulation_options(args: argparse.Namespace) -> SimulationOptions:
+    """The integrator options of --rtol, --atol and --max-impacts, checked once by `SimulationOptions`.
+
+    Raises:
+        InvalidInputError: a value out of its range (the message names the option).
+    """
+    try:
+        return SimulationOptions(rtol=args.rtol, atol=args.atol, max_impacts=args.max_impacts)
+    except InvalidInputError as exc:
+        name, _, rest = str(exc).partition(" ")
+        raise InvalidInputError(f"--{name.replace('_', '-')} {rest}") from None
+
 
 MAX_STEPS = 10_000
 """Most steps ``walk --steps`` walks for its playback."""
@@ -298,9 +308,7 @@ def simulate_command(args: argparse.Namespace) -> int:
     from bundleimpact.simulate import simulate
 
     t_final = inputs.positive(args.t_final, "--t-final")
-    rtol, atol = (inputs.real(x, name, low=TOLERANCE_RANGE[0], high=TOLERANCE_RANGE[1])
-                  for x, name in ((args.rtol, "--rtol"), (args.atol, "--atol")))
-    max_impacts = inputs.count(args.max_impacts, "--max-impacts")
+    options = simulation_options(args)
     fps = inputs.positive(args.fps, "--fps")
     if args.html:
         inputs.real(t_final * fps, "--html frames (--t-final x --fps)", high=MAX_FRAMES)
@@ -311,8 +319,8 @@ def simulate_command(args: argparse.Namespace) -> int:
     bundle = bundle_for(robot, args.group)
     output = output_path(args.output or Path("out") / f"{robot.name}.npz", "--output")
     html = output_path(args.html, "--html") if args.html else None
-    result = simulate(robot, q0, v0, t_final=t_final, guards=resets, bundle=bundle, rtol=rtol, atol=atol,
-                      max_impacts=max_impacts, progress=progress_bar("simulating"))
+    result = simulate(robot, q0, v0, t_final=t_final, guards=resets, bundle=bundle, options=options,
+                      progress=progress_bar("simulating"))
     with writing(output):
         saved = save_result(result, output)
     args.written.append(saved)
