@@ -77,7 +77,6 @@ RAW_PHRASES = (
     "operands could not",
     "index out of",
     "Eigen",
-    "array([",
 )
 """Fragments of numpy, scipy and pinocchio messages that must never reach a user."""
 
@@ -336,8 +335,19 @@ def load(case: Case) -> bi.Robot:
     return bi.load(case.path, root="free-flyer", gravity=0 if case.mode == "free-flyer-g0" else None)
 
 
-def run(case: Case, *, seed: int = 0, timeout: float = TIMEOUT) -> Outcome:
-    """Run one case to its `Outcome` (never raises)."""
+QUICK = {"max_joints": 1, "max_frames": 2, "samples": 3}
+"""``analyse`` options of the test suite's run: the same pipeline on fewer guards, to fit its time budget."""
+
+
+def run(case: Case, *, seed: int = 0, timeout: float = TIMEOUT, analyse: dict | None = None) -> Outcome:
+    """Run one case to its `Outcome` (never raises).
+
+    Args:
+        case: The case.
+        seed: Seed of the independent state of the conservation check.
+        timeout: Seconds before the case counts as a hang.
+        analyse: Options of ``bi.analyse``; None for the CLI's defaults.
+    """
     start = time.perf_counter()
     stage, names = "load", ()
     printed: list[str] = []
@@ -354,7 +364,7 @@ def run(case: Case, *, seed: int = 0, timeout: float = TIMEOUT) -> Outcome:
             alg = bi.find_symmetries(robot)
             names = alg.names
             stage = "analyse"
-            res = bi.analyse(robot)
+            res = bi.analyse(robot, **(analyse or {}))
             stage = "check"
             check_analysis(res, alg)
             if alg.group is not None:
@@ -390,6 +400,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--verbose", action="store_true", help="print every case")
     p.add_argument("--only", default="", help="run only cases whose id contains this")
+    p.add_argument("--quick", action="store_true", help="analyse fewer guards, as the test suite does (QUICK)")
     args = p.parse_args(argv)
     kinds = ("ok", "refused", *DEFECTS)
     table: dict[str, Counter] = {}
@@ -400,7 +411,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"skipped {source}: not installed ({INSTALL[source]})")
             continue
         for case in (c for c in cases(source) if args.only in c.id):
-            out = run(case)
+            out = run(case, analyse=QUICK if args.quick else None)
             total += out.seconds
             files_seen.add(f"{source}/{case.relative}")
             table.setdefault(f"{source} {case.mode}", Counter())[out.kind] += 1

@@ -1,0 +1,545 @@
+"""Property tests of the whole public API: garbage is refused in one clear line, valid input answered right.
+
+Every argument slot of every public function in `GARBAGE` gets values drawn by
+tests/strategies.py that are invalid for that slot: the call must raise a
+`bundleimpact.BundleImpactError` whose message is one line and quotes no library
+internals (`strategies.refused`). Random valid inputs must give finite results of
+the right shape that satisfy the identities of the maths (momentum map, connection,
+impact law, conservation laws, round trips). Slots with a known defect are
+``xfail(strict=True)`` with the defect in one line (`KNOWN`).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import tempfile
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any
+
+import corpus
+import numpy as np
+import pinocchio as pin
+import pytest
+import strategies as S
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from trees import random_tree
+
+import bundleimpact as bi
+from bundleimpact.groups import FREE_FLYER_KINDS
+
+HANG = 5.0
+"""Seconds one call may take before it counts as a hang."""
+
+
+@functools.cache
+def env() -> SimpleNamespace:
+    """Robots, groups, bundles, guards and a short run, built once (hypothesis draws many examples)."""
+    e = SimpleNamespace()
+    e.cart = bi.load("pendulum_cart")
+    e.ff = bi.load("solo12", gravity=0)
+    e.cart_bundle = bi.Bundle(e.cart, bi.JointGroup(e.cart, ["x"]))
+    e.ff_bundle = bi.Bundle(e.ff, bi.FreeFlyerGroup(e.ff, "se3"))
+    e.cart_guard = bi.JointGuard(e.cart, "theta", -0.5)
+    e.ff_foot = e.ff.frame_names[-1]
+    e.frame_guard = bi.FrameGuard(e.ff, e.ff_foot, [0.0, 0.0, 1.0], -1.0)
+    e.q_cart = np.array(e.cart.q0)
+    e.v_cart = np.array([0.3, -1.0])
+    e.q_ff = np.array(e.ff.q0)
+    e.run = bi.simulate(e.cart, e.q_cart, e.v_cart, t_final=0.05)
+    e.tmp = Path(tempfile.mkdtemp(prefix="bi-props-"))
+    e.saved = bi.save_result(e.run, e.tmp / "run.npz")
+    e.on_guard = e.cart_guard.project(e.q_cart)
+    return e
+
+
+_JUNK_OBJECTS = st.sampled_from([None, 1, "x", 1.5, [1, 2], object(), np.zeros(3)])
+_NO_DIR = st.sampled_from(["/no/such/dir/x.npz", "/no/such/dir/x.html", "/no/such/dir/x.png"])
+
+
+def _bad_paths() -> st.SearchStrategy:
+    return st.one_of(_NO_DIR, st.sampled_from([None, 1, 2.5, b"\x00", "/", "", "\x00"]))
+
+
+def _corrupted_file(kind: str) -> Path:
+    """A result file that was truncated, filled with junk, or is no .npz at all."""
+    e = env()
+    data = e.saved.read_bytes()
+    out = e.tmp / f"bad-{kind}.npz"
+    out.write_bytes({"truncated": data[: len(data) // 2], "junk": b"PK\x03\x04" + b"\x00" * 200, "empty": b"",
+                     "text": b"hello"}[kind])
+    return out
+
+
+# slot id -> (strategy of garbage, the call with that garbage in the slot)
+Slot = tuple[Callable[[], st.SearchStrategy], Callable[[Any], Any]]
+GARBAGE: dict[str, Slot] = {
+    # load and Robot
+    "load.name": (lambda: st.one_of(S.bad_names(bi.available_robots()).filter(lambda s: not Path(str(s)).is_file()),
+                                    st.just("/no/such/robot.urdf")), lambda x: bi.load(x)),
+    "load.root": (lambda: S.bad_names(["fixed", "free-flyer", "planar"]).filter(lambda x: x is not None),
+                  lambda x: bi.load("pendulum_cart", root=x)),
+    "load.gravity": (lambda: S.bad_vectors(3).filter(lambda x: x is not None), lambda x: bi.load("pendulum_cart",
+                                                                                                   gravity=x)),
+    "load.params": (lambda: S.bad_positives(), lambda x: bi.load("pendulum_cart", M=x)),
+    "Robot.check_q": (lambda: S.bad_configurations(env().ff), lambda x: env().ff.check_q(x)),
+    "Robot.check_v": (lambda: S.bad_vectors(env().ff.model.nv), lambda x: env().ff.check_v(x)),
+    "Robot.joint_id": (lambda: S.bad_names(env().ff.joint_names), lambda x: env().ff.joint_id(x)),
+    "Robot.frame_id": (lambda: S.bad_names(env().ff.frame_names), lambda x: env().ff.frame_id(x)),
+    "Robot.mass_matrix": (lambda: S.bad_configurations(env().ff), lambda x: env().ff.mass_matrix(x)),
+    "Robot.random_configuration": (lambda: _JUNK_OBJECTS, lambda x: env().ff.random_configuration(x)),
+    # groups
+    "FreeFlyerGroup.kind": (lambda: st.one_of(S.bad_names(list(FREE_FLYER_KINDS)).filter(lambda x: not isinstance(
+        x, list | np.ndarray)), st.just(np.zeros((5, 2))), st.just(np.full((6, 1), np.nan)), st.just(np.zeros((6, 1)))),
+        lambda x: bi.FreeFlyerGroup(env().ff, x)),
+    "JointGroup.joints": (lambda: st.one_of(S.bad_names(list(bi.JointGroup(env().cart, ["x"]).names) + ["theta"]),
+                                            st.just(["x", "x"]), st.just([])),
+                          lambda x: bi.JointGroup(env().cart, x)),
+    "SymmetryGroup.base_basis": (lambda: S.bad_vectors(6), lambda x: bi.SymmetryGroup(
+        env().ff, x, np.zeros((env().ff.model.nv, 1)), ["a"], [False])),
+    "group.act.xi": (lambda: S.bad_vectors(6), lambda x: env().ff_bundle.group.act(x, env().q_ff)),
+    "group.act.q": (lambda: S.bad_configurations(env().ff), lambda x: env().ff_bundle.group.act(np.zeros(6), x)),
+    "group.generators.q": (lambda: S.bad_configurations(env().ff), lambda x: env().ff_bundle.group.generators(x)),
+    # Bundle
+    "Bundle.group": (lambda: _JUNK_OBJECTS, lambda x: bi.Bundle(env().cart, x)),
+    "Bundle.samples": (lambda: S.bad_counts(0), lambda x: bi.Bundle(env().cart, env().cart_bundle.group, samples=x)),
+    "Bundle.seed": (lambda: S.bad_counts(0).filter(lambda x: x is not None),
+                    lambda x: bi.Bundle(env().cart, env().cart_bundle.group, seed=x)),
+    **{f"Bundle.{m}.q[{b}]": (lambda b=b: S.bad_configurations(getattr(env(), b).robot),
+                              lambda x, m=m, b=b: _bundle_call(getattr(env(), b), m, q=x))
+       for m in ("generators", "mass_matrix", "locked_inertia", "momentum", "connection", "connection_form",
+                 "vertical", "horizontal", "local_connection_form")
+       for b in ("cart_bundle", "ff_bundle")},
+    **{f"Bundle.{m}.v[{b}]": (lambda b=b: S.bad_vectors(getattr(env(), b).robot.model.nv),
+                              lambda x, m=m, b=b: _bundle_call(getattr(env(), b), m, v=x))
+       for m in ("momentum", "connection", "vertical", "horizontal") for b in ("cart_bundle", "ff_bundle")},
+    # guards
+    "JointGuard.joint": (lambda: S.bad_names(["x", "theta"]), lambda x: bi.JointGuard(env().cart, x, 0.0)),
+    "JointGuard.value": (lambda: S.bad_reals(), lambda x: bi.JointGuard(env().cart, "theta", x)),
+    "JointGuard.limit": (lambda: S.bad_names(["lower", "upper"]), lambda x: bi.JointGuard(env().cart, "theta", 0.0,
+                                                                                           limit=x)),
+    "FrameGuard.frame": (lambda: S.bad_names(env().ff.frame_names), lambda x: bi.FrameGuard(env().ff, x)),
+    "FrameGuard.normal": (lambda: st.one_of(S.bad_vectors(3), st.just(np.zeros(3))),
+                          lambda x: bi.FrameGuard(env().ff, env().ff_foot, x)),
+    "FrameGuard.offset": (lambda: S.bad_reals(), lambda x: bi.FrameGuard(env().ff, env().ff_foot, [0, 0, 1], x)),
+    "FrameGuard.point": (lambda: S.bad_vectors(3), lambda x: bi.FrameGuard(env().ff, env().ff_foot, point=x)),
+    "ComGuard.normal": (lambda: st.one_of(S.bad_vectors(3), st.just(np.zeros(3))), lambda x: bi.ComGuard(env().ff, x)),
+    "ComGuard.offset": (lambda: S.bad_reals(), lambda x: bi.ComGuard(env().ff, [0, 0, 1], x)),
+    "FunctionGuard.h": (lambda: _JUNK_OBJECTS, lambda x: bi.FunctionGuard(env().cart, x)),
+    "FunctionGuard.step": (lambda: S.bad_positives(), lambda x: bi.FunctionGuard(env().cart, lambda q: q[0], step=x)),
+    "Guard.value.q": (lambda: S.bad_configurations(env().ff), lambda x: env().frame_guard.value(x)),
+    "Guard.gradient.q": (lambda: S.bad_configurations(env().ff), lambda x: env().frame_guard.gradient(x)),
+    "Guard.rate.v": (lambda: S.bad_vectors(env().ff.model.nv), lambda x: env().frame_guard.rate(env().q_ff, x)),
+    "Guard.project.q": (lambda: S.bad_configurations(env().ff), lambda x: env().frame_guard.project(x)),
+    "JointGuard.value.q": (lambda: S.bad_configurations(env().cart), lambda x: env().cart_guard.value(x)),
+    # impacts and contacts
+    "ElasticImpact.guard": (lambda: _JUNK_OBJECTS, lambda x: bi.ElasticImpact(x)),
+    "ElasticImpact.restitution": (lambda: st.one_of(S.bad_reals(), st.sampled_from([-0.5, 1.5, 1e300])),
+                                  lambda x: bi.ElasticImpact(env().cart_guard, restitution=x)),
+    "ElasticImpact.surface_tol": (lambda: S.bad_positives(),
+                                  lambda x: bi.ElasticImpact(env().cart_guard, surface_tol=x)),
+    "ElasticImpact.apply.q": (lambda: S.bad_configurations(env().cart),
+                              lambda x: bi.ElasticImpact(env().cart_guard).apply(x, env().v_cart)),
+    "ElasticImpact.apply.v": (lambda: S.bad_vectors(2),
+                              lambda x: bi.ElasticImpact(env().cart_guard).apply(env().on_guard, x)),
+    "ContactImpact.frames": (lambda: st.one_of(S.bad_names(env().ff.frame_names), st.just([])),
+                             lambda x: bi.ContactImpact(env().ff, x)),
+    "ContactImpact.restitution": (lambda: st.one_of(S.bad_reals(), st.sampled_from([-0.5, 1.5])),
+                                  lambda x: bi.ContactImpact(env().ff, [env().ff_foot], restitution=x)),
+    "ContactImpact.kind": (lambda: S.bad_names(["point", "planar", "flat"]),
+                           lambda x: bi.ContactImpact(env().ff, [env().ff_foot], kind=x)),
+    "ContactImpact.apply.v": (lambda: S.bad_vectors(env().ff.model.nv),
+                              lambda x: bi.ContactImpact(env().ff, [env().ff_foot]).apply(env().q_ff, x)),
+    "Contact.frame": (lambda: S.bad_names(env().ff.frame_names), lambda x: bi.Contact(env().ff, x)),
+    "Contact.kind": (lambda: S.bad_names(["point", "planar", "flat"]),
+                     lambda x: bi.Contact(env().ff, env().ff_foot, x)),
+    "Contact.normal": (lambda: st.one_of(S.bad_vectors(3).filter(lambda x: x is not None), st.just(np.zeros(3))),
+                       lambda x: bi.Contact(env().ff, env().ff_foot, normal=x)),
+    "Reset.guard": (lambda: _JUNK_OBJECTS, lambda x: bi.Reset(x)),
+    # discovery, analysis, classification
+    "find_symmetries.robot": (lambda: _JUNK_OBJECTS, lambda x: bi.find_symmetries(x)),
+    "find_symmetries.samples": (lambda: S.bad_counts(0), lambda x: bi.find_symmetries(env().cart, samples=x)),
+    "find_symmetries.seed": (lambda: S.bad_counts(0).filter(lambda x: x is not None),
+                             lambda x: bi.find_symmetries(env().cart, seed=x)),
+    "find_symmetries.tol": (lambda: S.bad_positives(), lambda x: bi.find_symmetries(env().cart, tol=x)),
+    "analyse.robot": (lambda: _JUNK_OBJECTS, lambda x: bi.analyse(x)),
+    "analyse.max_joints": (lambda: S.bad_counts(0), lambda x: bi.analyse(env().cart, max_joints=x, max_frames=0)),
+    "analyse.samples": (lambda: S.bad_counts(1), lambda x: bi.analyse(env().cart, samples=x, max_frames=0)),
+    "classify.bundle": (lambda: _JUNK_OBJECTS, lambda x: bi.classify(x, env().cart_guard)),
+    "classify.guard": (lambda: _JUNK_OBJECTS, lambda x: bi.classify(env().cart_bundle, x)),
+    "classify.samples": (lambda: S.bad_counts(1), lambda x: bi.classify(env().cart_bundle, env().cart_guard,
+                                                                        samples=x)),
+    "classify.orbit_samples": (lambda: S.bad_counts(1), lambda x: bi.classify(
+        env().cart_bundle, env().cart_guard, samples=1, orbit_samples=x)),
+    "classify.tol": (lambda: S.bad_positives(), lambda x: bi.classify(env().cart_bundle, env().cart_guard, samples=1,
+                                                                      orbit_samples=1, tol=x)),
+    "classify.impact": (lambda: _JUNK_OBJECTS.filter(lambda x: x is not None),
+                        lambda x: bi.classify(env().cart_bundle, env().cart_guard, impact=x, samples=1)),
+    # simulation
+    "simulate.q0": (lambda: S.bad_configurations(env().cart), lambda x: _sim(q0=x)),
+    "simulate.v0": (lambda: S.bad_vectors(2), lambda x: _sim(v0=x)),
+    "simulate.t_final": (lambda: st.one_of(S.bad_reals(), st.sampled_from([0.0, -1.0])), lambda x: _sim(t_final=x)),
+    "simulate.t0": (lambda: S.bad_reals(), lambda x: _sim(t0=x)),
+    **{f"simulate.{k}": (lambda: S.bad_positives(), lambda x, k=k: _sim(**{k: x}))
+       for k in ("rtol", "atol", "max_step", "event_tol", "grazing_tol")},
+    **{f"simulate.{k}": (lambda: S.bad_counts(1), lambda x, k=k: _sim(**{k: x}))
+       for k in ("max_steps", "zeno_window")},
+    "simulate.max_impacts": (lambda: S.bad_counts(0), lambda x: _sim(max_impacts=x, guards=[env().cart_guard])),
+    "simulate.guards": (lambda: st.sampled_from([[1], ["x"], [None], 5, "theta>=0"]), lambda x: _sim(guards=x)),
+    "simulate.contacts": (lambda: st.sampled_from([[1], ["x"], [None], 5]), lambda x: _sim(contacts=x)),
+    "simulate.control": (lambda: st.sampled_from([1, "x", [1.0, 2.0]]), lambda x: _sim(control=x)),
+    "simulate.control_output": (lambda: st.sampled_from([lambda t, q, v: np.array([np.nan, 0.0]),
+                                                         lambda t, q, v: np.zeros(5), lambda t, q, v: "x",
+                                                         lambda t, q, v: np.array([1e300, 1e300])]),
+                                lambda x: _sim(control=x)),
+    "simulate.bundle": (lambda: st.sampled_from([1, "x", object()]), lambda x: _sim(bundle=x)),
+    "simulate.bundle_of_another_robot": (lambda: st.just(None), lambda x: _sim(bundle=env().ff_bundle)),
+    "SimulationResult.sample": (lambda: st.one_of(S.bad_reals(), st.sampled_from([[-1.0], [1e9], ["a"]])),
+                                lambda x: env().run.sample(x if isinstance(x, list) else [x])),
+    "SimulationResult.resample": (lambda: S.bad_positives(), lambda x: env().run.resample(x)),
+    # files
+    "save_result.path": (lambda: _bad_paths(), lambda x: bi.save_result(env().run, x)),
+    "save_result.result": (lambda: _JUNK_OBJECTS, lambda x: bi.save_result(x, env().tmp / "junk.npz")),
+    "load_result.path": (lambda: st.one_of(_bad_paths(), st.sampled_from(["truncated", "junk", "empty", "text"])
+                                           .map(_corrupted_file)), lambda x: bi.load_result(x)),
+    "load_result.robot": (lambda: st.sampled_from([1, "x", "ff"]),
+                          lambda x: bi.load_result(env().saved, robot=env().ff if x == "ff" else x)),
+    "save_html.path": (lambda: _bad_paths(), lambda x: bi.save_html(env().run, x)),
+    "save_html.fps": (lambda: S.bad_positives(), lambda x: bi.save_html(env().run, env().tmp / "p.html", fps=x)),
+    "save_html.result": (lambda: _JUNK_OBJECTS, lambda x: bi.save_html(x, env().tmp / "p.html")),
+    "save_html.guards": (lambda: st.sampled_from([[1], ["x"], 5]), lambda x: bi.save_html(env().run, env().tmp /
+                                                                                          "p.html", guards=x)),
+    # plots and gaits
+    "plot_run.path": (lambda: _bad_paths(), lambda x: bi.plot_run(env().run, x)),
+    "plot_run.rate": (lambda: S.bad_positives(), lambda x: bi.plot_run(env().run, env().tmp / "r.png", rate=x)),
+    "plot_run.result": (lambda: _JUNK_OBJECTS, lambda x: bi.plot_run(x, env().tmp / "r.png")),
+    "plot_limit_cycle.cycle": (lambda: _JUNK_OBJECTS, lambda x: bi.plot_limit_cycle(x, env().tmp / "c.png")),
+    "plot_bifurcation.sweep": (lambda: _JUNK_OBJECTS, lambda x: bi.plot_bifurcation(x, env().tmp / "b.png")),
+    "connection_curvature.q": (lambda: S.bad_configurations(env().ff), lambda x: bi.connection_curvature(
+        env().ff_bundle, x, env().ff.joint_names[1:3])),
+    "connection_curvature.shape_joints": (lambda: st.sampled_from([None, "x", ["x"], ["nope", "nada"], [1, 2]]),
+                                          lambda x: bi.connection_curvature(env().ff_bundle, env().q_ff, x)),
+    "connection_curvature.row": (lambda: st.one_of(S.bad_counts(0), st.just(6), st.just(10**9)),
+                                 lambda x: bi.connection_curvature(env().ff_bundle, env().q_ff,
+                                                                   env().ff.joint_names[1:3], row=x)),
+    "connection_curvature.h": (lambda: S.bad_positives(), lambda x: bi.connection_curvature(
+        env().ff_bundle, env().q_ff, env().ff.joint_names[1:3], h=x)),
+    "plot_connection_field.grid": (lambda: S.bad_counts(3), lambda x: bi.plot_connection_field(
+        env().ff_bundle, env().tmp / "f.png", shape_joints=env().ff.joint_names[1:3], grid=x)),
+    "find_limit_cycle.slope": (lambda: st.one_of(S.bad_reals(), st.sampled_from([1.0, -1.0, 1e9])),
+                               lambda x: bi.find_limit_cycle(bi.load("compass_gait"), slope=x)),
+    "find_limit_cycle.robot": (lambda: st.sampled_from([None, 1, "pendulum_cart"]),
+                               lambda x: bi.find_limit_cycle(env().cart if x == "pendulum_cart" else x, slope=0.05)),
+    "rimless_wheel_steady_state": (lambda: S.bad_positives(), lambda x: bi.rimless_wheel_steady_state(
+        x, 1.0, 8, 0.1, 0.1)),
+    "rimless_wheel_steady_state.spokes": (lambda: S.bad_counts(3), lambda x: bi.rimless_wheel_steady_state(
+        1.0, 1.0, x, 0.1, 0.1)),
+    "slope_sweep.slopes": (lambda: st.sampled_from([None, "x", [], [np.nan], [1.0], np.zeros((2, 2))]),
+                           lambda x: bi.slope_sweep(bi.load("compass_gait"), x)),
+    "slope_sweep.steps": (lambda: S.bad_counts(1), lambda x: bi.slope_sweep(bi.load("compass_gait"), [0.05],
+                                                                            steps=x)),
+    "Walker.slope": (lambda: st.one_of(S.bad_reals(), st.sampled_from([1.0, -1.0])),
+                     lambda x: bi.Walker(bi.load("compass_gait"), x)),
+    "Walker.robot": (lambda: st.sampled_from(["pendulum_cart", "solo12"]),
+                     lambda x: bi.Walker(env().cart if x == "pendulum_cart" else env().ff, 0.05)),
+}
+
+
+_DEFAULT = object()
+
+
+def _bundle_call(bundle: bi.Bundle, method: str, *, q: Any = _DEFAULT, v: Any = _DEFAULT) -> Any:
+    robot = bundle.robot
+    q = np.array(robot.q0) if q is _DEFAULT else q
+    fn = getattr(bundle, method)
+    if method in ("momentum", "connection", "vertical", "horizontal"):
+        return fn(q, np.zeros(robot.model.nv) if v is _DEFAULT else v)
+    return fn(q)
+
+
+def _sim(**kw: Any) -> bi.SimulationResult:
+    e = env()
+    args = {"q0": e.q_cart, "v0": e.v_cart, "t_final": 0.01, **kw}
+    q0, v0 = args.pop("q0"), args.pop("v0")
+    return bi.simulate(e.cart, q0, v0, **args)
+
+
+KNOWN: dict[str, str] = {
+    "Robot.mass_matrix": "raw ValueError for array([0., 0., 0., 0....; raw ArgumentError for [[0.0, 0.0, 0.0, 0.0,....",
+    "Robot.random_configuration": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
+    'FreeFlyerGroup.kind': "raw ValueError for b'x'",
+    "JointGroup.joints": "raw TypeError for None, 0, 1.5",
+    'SymmetryGroup.base_basis': "raw ValueError for ['a', 'a', 'a', 'a', ...",
+    'group.act.xi': "raw ValueError for array([0., 0., 0., 0...., [[0.0, 0.0, 0.0, 0.0,..., '000000' (+3); accepts ...",
+    'group.act.q': "accepts array([0., 0., 0., 0...., [[0.0, 0.0, 0.0, 0.0,..., None (+9); raw ValueError for ['a',...",
+    "group.generators.q": "accepts array([0., 0., 0., 0...., a vector with inf, array([ 0.00e+00, 0.0... (+1); raw ...",
+    'Bundle.samples': "accepts -1; raw TypeError for None, b'1', 3.0 (+7)",
+    'Bundle.seed': "raw ValueError for -1; raw TypeError for '1.0', b'1', 3.0 (+8); accepts ()",
+    "Bundle.momentum.v[ff_bundle]": "accepts an (n, 1) array",
+    "Bundle.connection.v[ff_bundle]": "accepts an (n, 1) array",
+    "Bundle.vertical.v[ff_bundle]": "accepts an (n, 1) array",
+    'Bundle.horizontal.v[cart_bundle]': "raw ValueError for ['a', 'a']",
+    'Bundle.horizontal.v[ff_bundle]': "raw ValueError for ['a', 'a', 'a', 'a', ...; accepts an (n, 1) array",
+    'JointGuard.joint': "raw TypeError for ['no such name']",
+    'JointGuard.value': "raw TypeError for array([1., 2.]), None, b'1' (+6); accepts False, np.complex128(1j), np.T...",
+    'FrameGuard.normal': "raw ValueError for ['a', 'a', 'a']; 3 lines message for array([[0., 0., 0.], ..., an (n, ...",
+    'FrameGuard.offset': "raw TypeError for array([1., 2.]), None, b'1' (+6); accepts False, np.complex128(1j), np....",
+    'FrameGuard.point': "raw ValueError for ['a', 'a', 'a']",
+    'ComGuard.normal': "raw ValueError for ['a', 'a', 'a']; 3 lines message for array([[0., 0., 0.], ..., an (n, 1)...",
+    'ComGuard.offset': "raw TypeError for array([1., 2.]), None, b'1' (+6); accepts False, np.complex128(1j), np.True_",
+    'FunctionGuard.step': "accepts nan; raw TypeError for (1+2j), array([[1.]]), () (+3); raw ValueError for 'abc'",
+    "Guard.value.q": "raw ValueError for array([0., 0., 0., 0....; raw ArgumentError for [[0.0, 0.0, 0.0, 0.0,..., ...",
+    "Guard.gradient.q": "raw ValueError for array([0., 0., 0., 0....; raw ArgumentError for [[0.0, 0.0, 0.0, 0.0,.....",
+    "Guard.rate.v": "raw ValueError for array([0., 0., 0., 0...., None; accepts a vector with NaN, a vector with in...",
+    "JointGuard.value.q": "raw IndexError for array([0., 0.]), [[0.0, 0.0, 0.0], [0...., array([[0., 0., 0.]]) (+2)...",
+    "ElasticImpact.restitution": "accepts True, False",
+    "ElasticImpact.surface_tol": "accepts nan",
+    "ContactImpact.frames": "raw TypeError for 1.5",
+    "ContactImpact.restitution": "accepts True, False",
+    'ContactImpact.kind': "raw TypeError for ['no such name']",
+    'Contact.kind': "raw TypeError for ['no such name']",
+    'Contact.normal': "raw ValueError for ['a', 'a', 'a']; 3 lines message for array([[0., 0., 0.], ..., an (n, 1) ...",
+    "find_symmetries.robot": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
+    'find_symmetries.samples': "accepts -1; raw TypeError for None, b'1', 3.0 (+7)",
+    'find_symmetries.seed': "raw ValueError for -1; raw TypeError for '1.0', b'1', 3.0 (+8); accepts ()",
+    "find_symmetries.tol": "accepts nan, 0.0; raw TypeError for (), {}, None",
+    "analyse.robot": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
+    'analyse.max_joints': "accepts -1; raw TypeError for None, b'1', [1.0] (+5)",
+    'analyse.samples': "accepts 0; raw TypeError for None, b'1', 3.0 (+7)",
+    "classify.bundle": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
+    "classify.guard": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
+    'classify.samples': "raw TypeError for None, b'1', 3.0 (+7)",
+    'classify.orbit_samples': "raw ZeroDivisionError for 0; raw TypeError for None, b'1', 3.0 (+7); accepts -83867",
+    "classify.tol": "accepts nan, array([[1.]]), inf; raw TypeError for (1+2j), (), {} (+3); raw ValueError for arr...",
+    "classify.impact": "raw TypeError for 1, <object object at 0x7..., 1.5 (+3)",
+    'simulate.t_final': "raw TypeError for array([[1.]]), None, b'1' (+6); accepts True; raw ArgumentError for np.c...",
+    'simulate.t0': "raw ValueError for array([1., 2.]); raw TypeError for None, b'1', [] (+5); accepts False; hangs...",
+    "simulate.rtol": "raw TypeError for (1+2j), (), {} (+3); accepts array([[1.]]); raw ValueError for array([1., 2.])",
+    "simulate.atol": "raw TypeError for (1+2j), (), {} (+3); accepts array([[1.]]); raw ValueError for array([1., 2.])",
+    "simulate.max_step": "raw TypeError for (1+2j), (), {} (+3); accepts array([[1.]]); raw ValueError for array([1...",
+    "simulate.event_tol": "raw TypeError for (1+2j), (), {} (+3); accepts array([[1.]]); raw ValueError for array([...",
+    "simulate.grazing_tol": "accepts nan",
+    'simulate.max_steps': "accepts 0; raw TypeError for None, b'1', 3.0 (+7)",
+    "simulate.zeno_window": "accepts 0",
+    "simulate.max_impacts": "accepts -1",
+    "simulate.guards": "raw TypeError for 5",
+    'simulate.contacts': "raw AttributeError for [1], [None], ['x']; raw TypeError for 5",
+    'simulate.control': "raw TypeError for 1, [1.0, 2.0], 'x'",
+    "simulate.control_output": "accepts a control; raw ValueError for a control",
+    "simulate.bundle": "accepts 1",
+    "simulate.bundle_of_another_robot": "accepts None",
+    'SimulationResult.sample': "raw ValueError for array([1., 2.]), ['a'], 'abc' (+1); raw TypeError for {}, <objec...",
+    "SimulationResult.resample": "raw TypeError for (1+2j), array([[1.]]), () (+4); raw ValueError for array([1., 2...",
+    'save_result.path': "raw TypeError for None, 1, 2.5 (+1); raw OSError for '', '/'; raw ValueError for '\\x00'",
+    "save_result.result": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
+    'load_result.path': "raw BadZipFile for a truncated .npz file; raw TypeError for 2.5, None, 1; quotes ('allow_p...",
+    'load_result.robot': "accepts 1, 'ff', 'x'",
+    'save_html.path': "raw TypeError for None, 1, 2.5 (+1); raw ValueError for '\\x00'",
+    "save_html.guards": "raw TypeError for 5",
+    'plot_run.path': "raw TypeError for None, 1, 2.5 (+1); raw ValueError for '', '/', '\\x00'",
+    "plot_run.rate": "accepts 0.0; raw ValueError for array([1., 2.]), (); raw TypeError for {}, None; raw Overflow...",
+    "plot_run.result": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
+    "plot_limit_cycle.cycle": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
+    "plot_bifurcation.sweep": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
+    "connection_curvature.shape_joints": "raw TypeError for None",
+    "connection_curvature.h": "raw TypeError for (1+2j), array([[1.]]), () (+4); accepts True",
+    "find_limit_cycle.robot": "raw AttributeError for None, 1",
+    "rimless_wheel_steady_state": "accepts nan, -1, -1.1016232471427262e+308 (+4); raw ZeroDivisionError for 0.0; r...",
+    'rimless_wheel_steady_state.spokes': "raw ZeroDivisionError for 0; raw TypeError for None, b'1', [1.0] (+5); ra...",
+    'slope_sweep.slopes': "raw IndexError for None, []; raw ValueError for 'x'; raw TypeError for array([[0., 0.], ...",
+    'slope_sweep.steps': "accepts 0; raw TypeError for None, b'1', 3.0 (+7)",
+    "Walker.slope": "accepts False",
+}
+"""Slot id -> the defect it shows today (one line)."""
+
+
+@pytest.mark.parametrize("slot", [
+    pytest.param(k, id=k, marks=[pytest.mark.xfail(strict=True, reason=KNOWN[k])] if k in KNOWN else [])
+    for k in GARBAGE
+])
+def test_garbage_is_refused_in_one_line(slot):
+    strategy, call = GARBAGE[slot]
+
+    @S.SETTINGS
+    @given(strategy())
+    def check(x: Any) -> None:
+        with corpus.time_limit(HANG):
+            S.refused(lambda: call(x))
+
+    check()
+
+
+EXOTIC: dict[str, Callable[[Any], Any]] = {
+    "Robot.check_q": lambda x: env().cart.check_q(x),
+    "Robot.check_v": lambda x: env().cart.check_v(np.asarray(x)[:2]),
+    "Bundle.connection.v": lambda x: env().ff_bundle.connection(env().q_ff, np.resize(x, 18)),
+    "load.gravity": lambda x: bi.load("pendulum_cart", gravity=np.asarray(x)[:3]),
+}
+"""Array arguments given complex or object arrays (one test each: they share the checks of inputs.py)."""
+
+_OBJ = "an object array gets numpy's multi-line repr in the message (inputs._describe)"
+_CPLX = "complex arrays are accepted, their imaginary part dropped with a ComplexWarning"
+KNOWN_EXOTIC: dict[str, str] = {
+    "Robot.check_q": _OBJ,
+    "Robot.check_v": f"{_CPLX}; {_OBJ}",
+    "Bundle.connection.v": f"{_CPLX}; {_OBJ}",
+    "load.gravity": f"{_CPLX}; {_OBJ}",
+}
+
+
+@pytest.mark.parametrize("slot", [
+    pytest.param(k, id=k, marks=[pytest.mark.xfail(strict=True, reason=KNOWN_EXOTIC[k])] if k in KNOWN_EXOTIC else [])
+    for k in EXOTIC
+])
+def test_complex_and_object_arrays_are_refused_in_one_line(slot):
+    for x in (np.ones(3, dtype=complex) * 1j, np.array([object()] * 3, dtype=object)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", np.exceptions.ComplexWarning)
+            S.refused(lambda x=x: EXOTIC[slot](x))
+
+
+def test_every_public_function_has_a_garbage_slot():
+    """Each callable of ``bi.__all__`` (exceptions and plain records aside) is exercised above."""
+    exercised = {k.split(".")[0].split("[")[0] for k in GARBAGE}
+    records = {"Analysis", "Classification", "GaitSweep", "ImpactEvent", "ImpactMap", "ImpactOutcome", "Guard",
+               "LimitCycle", "RimlessWheelSteadyState", "SymmetryAlgebra", "available_robots"}
+    exercised |= {"Robot", "SimulationResult", "SymmetryGroup"}
+    def is_error(x: Any) -> bool:
+        return isinstance(x, type) and issubclass(x, Exception | Warning)
+
+    public = {n for n in bi.__all__ if callable(getattr(bi, n)) and not is_error(getattr(bi, n))}
+    missing = sorted(public - exercised - records)
+    assert not missing, f"public callables with no garbage test: {missing}"
+
+
+# ------------------------------------------------------------ valid inputs
+@pytest.mark.parametrize("which", ["cart_bundle", "ff_bundle"])
+def test_bundle_identities_on_random_states(which):
+    bundle = getattr(env(), which)
+    robot = bundle.robot
+
+    @S.SETTINGS
+    @given(S.configurations(robot), S.velocities(robot))
+    def check(q: np.ndarray, v: np.ndarray) -> None:
+        k, nv = bundle.dim, robot.model.nv
+        I = S.finite(bundle.locked_inertia(q), (k, k))
+        assert np.allclose(I, I.T, rtol=0, atol=1e-12 * np.abs(I).max()) and np.linalg.eigvalsh(I).min() > 0
+        J = S.finite(bundle.momentum(q, v), (k,))
+        A = S.finite(bundle.connection(q, v), (k,))
+        scale = 1.0 + np.abs(J).max()
+        assert np.abs(I @ A - J).max() <= 1e-9 * scale  # J = I A v
+        assert np.abs(S.finite(bundle.connection_form(q), (k, nv)) @ v - A).max() <= 1e-9 * (1 + np.abs(A).max())
+        hor, ver = S.finite(bundle.horizontal(q, v), (nv,)), S.finite(bundle.vertical(q, v), (nv,))
+        assert np.abs(hor + ver - v).max() <= 1e-12 * (1 + np.abs(v).max())
+        assert np.abs(bundle.momentum(q, hor)).max() <= 1e-9 * scale  # horizontal: zero momentum
+        X = S.finite(bundle.generators(q), (nv, k))
+        assert np.abs(X.T @ bundle.mass_matrix(q) @ X - I).max() <= 1e-9 * (1 + np.abs(I).max())
+
+    check()
+
+
+def test_group_action_is_a_left_action_on_the_manifold():
+    group, robot = env().ff_bundle.group, env().ff
+
+    @S.SETTINGS
+    @given(S.configurations(robot), st.integers(0, 2**32 - 1))
+    def check(q: np.ndarray, seed: int) -> None:
+        xi = np.random.default_rng(seed).standard_normal(group.dim)
+        moved = S.finite(group.act(xi, q), (robot.model.nq,))
+        assert pin.isNormalized(robot.model, moved, 1e-12)
+        back = group.act(-xi, moved)
+        assert np.abs(pin.difference(robot.model, q, back)).max() <= 1e-10
+        # the locked inertia is Ad-covariant, the kinetic energy of the same motion invariant: |Xi^T M Xi|
+        # eigenvalues of the translation block (total mass) do not change
+        m0 = np.linalg.eigvalsh(env().ff_bundle.locked_inertia(q)[:3, :3])
+        m1 = np.linalg.eigvalsh(env().ff_bundle.locked_inertia(moved)[:3, :3])
+        assert np.allclose(m0, m1, rtol=1e-12)
+
+    check()
+
+
+def test_guard_gradients_match_finite_differences_and_projection_lands():
+    e = env()
+
+    @S.SETTINGS
+    @given(S.configurations(e.ff), S.velocities(e.ff, 1.0))
+    def check(q: np.ndarray, v: np.ndarray) -> None:
+        for guard in (e.frame_guard, bi.ComGuard(e.ff, [0.3, 0.0, 1.0], 0.1)):
+            eps = 1e-6
+            ahead, behind = pin.integrate(e.ff.model, q, eps * v), pin.integrate(e.ff.model, q, -eps * v)
+            fd = (guard.value(ahead) - guard.value(behind)) / (2 * eps)
+            assert abs(fd - guard.rate(q, v)) <= 1e-6 * (1 + np.linalg.norm(v))
+            on = S.answered(lambda g=guard: g.project(q))
+            if on is not None:
+                assert abs(guard.value(on)) <= 1e-12 * 10
+
+    check()
+
+
+def test_elastic_impact_obeys_newtons_law_and_moves_along_the_normal():
+    e = env()
+    guard, model = e.cart_guard, e.cart.model
+
+    @S.SETTINGS
+    @given(S.configurations(e.cart), S.velocities(e.cart), st.floats(0.0, 1.0))
+    def check(q: np.ndarray, v: np.ndarray, restitution: float) -> None:
+        on = guard.project(q)
+        out = bi.ElasticImpact(guard, restitution=restitution).apply(on, v)
+        dh = guard.gradient(on)
+        v_plus = S.finite(out.v_plus, (model.nv,))
+        assert abs(dh @ v_plus + restitution * dh @ v) <= 1e-10 * (1 + np.abs(v).max())  # dh v+ = -e dh v-
+        jump = e.cart.mass_matrix(on) @ (v_plus - v)  # M (v+ - v-) = dh^T lambda
+        assert np.linalg.norm(jump - dh * (dh @ jump) / (dh @ dh)) <= 1e-10 * (1 + np.linalg.norm(jump))
+
+    check()
+
+
+def test_free_cart_conserves_energy_and_round_trips_through_a_file():
+    e = env()
+
+    @settings(S.SETTINGS, max_examples=8)
+    @given(S.configurations(e.cart), S.velocities(e.cart, 1.0))
+    def check(q: np.ndarray, v: np.ndarray) -> None:
+        run = bi.simulate(e.cart, q, v, t_final=0.05)
+        assert run.status == "finished"
+        S.finite(run.q, (len(run.t), e.cart.model.nq))
+        energy = [0.5 * v_ @ e.cart.mass_matrix(q_) @ v_ + pin.computePotentialEnergy(e.cart.model, e.cart.data, q_)
+                  for q_, v_ in zip(run.q, run.v, strict=True)]
+        assert np.ptp(energy) <= 1e-7 * (1 + abs(energy[0]))
+        back = bi.load_result(bi.save_result(run, e.tmp / "round.npz"))
+        assert np.array_equal(back.q, run.q) and np.array_equal(back.v, run.v) and back.status == run.status
+
+    check()
+
+
+def test_discovered_symmetries_of_random_trees_conserve_their_momentum():
+    """On random kinematic trees, every symmetry find_symmetries reports is conserved by a free simulation."""
+
+    @settings(S.SETTINGS, max_examples=10)
+    @given(st.integers(0, 2**32 - 1), st.sampled_from(["free-flyer", "fixed"]), st.booleans())
+    def check(seed: int, root: str, gravity: bool) -> None:
+        robot = random_tree(np.random.default_rng(seed), n_links=4, root=root)
+        if not gravity:
+            robot.model.gravity.linear = np.zeros(3)
+            robot.data = robot.model.createData()
+        alg = S.answered(lambda: bi.find_symmetries(robot))
+        if alg is None or alg.group is None:
+            return
+        corpus.check_conservation(robot, bi.Bundle(robot, alg.group), seed)
+
+    check()
+
+
+def test_refused_catches_what_it_must():
+    """The checker itself: silence, foreign exceptions and multi-line messages all fail it."""
+    with pytest.raises(AssertionError, match="silently"):
+        S.refused(lambda: 1.0)
+    with pytest.raises(AssertionError, match="ValueError"):
+        S.refused(lambda: math.sqrt(-1))
+    with pytest.raises(AssertionError, match="lines"):
+        S.refused(lambda: (_ for _ in ()).throw(bi.InvalidInputError("a\nb")))
+    assert S.refused(lambda: bi.load("no such robot")).startswith("unknown robot")
