@@ -54,7 +54,8 @@ def bad_positives() -> st.SearchStrategy:
 def bad_counts(minimum: int = 1) -> st.SearchStrategy:
     """Not an integer >= minimum: smaller integers, floats (also integral ones), bools, NaN, junk."""
     return st.one_of(
-        st.integers(max_value=minimum - 1).filter(lambda n: n > -10**6), st.sampled_from([2.5, 3.0, math.nan]),
+        st.sampled_from([minimum - 1, -1, -(10**9)]), st.integers(max_value=minimum - 1).filter(lambda n: n > -10**6),
+        st.sampled_from([2.5, 3.0, math.nan]),
         _scalar_junk.filter(lambda x: not isinstance(x, bool | np.bool_) or minimum > 1),
     )
 
@@ -81,6 +82,7 @@ def bad_vectors(n: int) -> st.SearchStrategy:
     return st.one_of(
         st.sampled_from(shapes).filter(lambda s: s != (n,) and (n > 1 or s != (1, n)) and (n > 1 or s != (n, 1)))
         .map(lambda s: np.zeros(s)),
+        st.sampled_from([with_entry(bad)(0) for bad in NON_FINITE]),
         st.tuples(st.sampled_from(NON_FINITE), st.integers(0, 100)).map(lambda t: with_entry(t[0])(t[1])),
         st.just(["a"] * n), st.just(None), st.just("0" * n), st.just([[0.0] * n] * 2), st.just(1.0),
     )
@@ -151,6 +153,49 @@ def velocities(robot: bi.Robot, scale: float = 3.0) -> st.SearchStrategy:
         st.integers(0, 2**32 - 1).map(lambda s: scale * np.random.default_rng(s).standard_normal(nv)),
         st.just(np.zeros(nv)), st.just(np.full(nv, 1e-9)),
     )
+
+
+def fixed_values(strategy: st.SearchStrategy, limit: int = 64) -> list:
+    """The values of the ``sampled_from`` / ``just`` leaves of ``strategy`` (maps and filters applied), in order.
+
+    Tests run these first, outside hypothesis, so a failure on one of them does not depend on
+    the hypothesis version's choice of examples (the ``xfail(strict=True)`` marks rely on it).
+    Leaves drawn at random (integers, floats, text) give nothing here.
+    """
+    lazy = strategy
+    s = getattr(strategy, "wrapped_strategy", strategy)
+    if hasattr(s, "original_strategies"):
+        out = [v for x in s.original_strategies for v in fixed_values(x, limit)]
+    elif hasattr(s, "filtered_strategy"):
+        out = [v for v in fixed_values(s.filtered_strategy, limit) if all(c(v) for c in s.flat_conditions)]
+    elif hasattr(s, "mapped_strategy"):
+        out = [s.pack(v) for v in fixed_values(s.mapped_strategy, limit)]
+    elif hasattr(s, "element_strategies"):  # tuples: the first fixed value of each element, with each other's
+        parts = [fixed_values(x, limit) for x in s.element_strategies]
+        out = [tuple(p[min(i, len(p) - 1)] for p in parts) for i in range(max(map(len, parts)))] if all(parts) else []
+    elif isinstance(getattr(s, "elements", None), list | tuple):
+        out = _transformed(list(s.elements), getattr(s, "_transformations", ()))
+    else:
+        out = []
+    if lazy is not s:
+        out = _transformed(out, getattr(lazy, "_transformations", ()))
+    return out[:limit]
+
+
+def _transformed(values: list, transformations: Any) -> list:
+    out = []
+    for v in values:
+        keep = True
+        for step in transformations:  # (kind, function, ...) across hypothesis versions
+            kind, f = step[0], step[1]
+            if kind == "map":
+                v = f(v)
+            elif not f(v):
+                keep = False
+                break
+        if keep:
+            out.append(v)
+    return out
 
 
 # -------------------------------------------------------------------- checks

@@ -11,8 +11,10 @@ impact law, conservation laws, round trips). Slots with a known defect are
 
 from __future__ import annotations
 
+import atexit
 import functools
 import math
+import shutil
 import tempfile
 import warnings
 from collections.abc import Callable
@@ -52,6 +54,7 @@ def env() -> SimpleNamespace:
     e.q_ff = np.array(e.ff.q0)
     e.run = bi.simulate(e.cart, e.q_cart, e.v_cart, t_final=0.05)
     e.tmp = Path(tempfile.mkdtemp(prefix="bi-props-"))
+    atexit.register(shutil.rmtree, e.tmp, True)
     e.saved = bi.save_result(e.run, e.tmp / "run.npz")
     e.on_guard = e.cart_guard.project(e.q_cart)
     return e
@@ -364,13 +367,13 @@ KNOWN: dict[str, str] = {
 def test_garbage_is_refused_in_one_line(slot):
     strategy, call = GARBAGE[slot]
 
-    @S.SETTINGS
-    @given(strategy())
     def check(x: Any) -> None:
         with corpus.time_limit(HANG):
             S.refused(lambda: call(x))
 
-    check()
+    for x in S.fixed_values(strategy()):  # the same on every hypothesis version
+        check(x)
+    S.SETTINGS(given(strategy())(check))()
 
 
 EXOTIC: dict[str, Callable[[Any], Any]] = {
