@@ -14,40 +14,7 @@ import pytest
 import bundleimpact as bi
 from bundleimpact import catalog
 
-_ILL_BASIS = "find_symmetries gives an ill-conditioned basis (coefficients ~1e8-1e9): SingularLockedInertiaError"
-_MASSLESS = "massless finger links make M singular: a free simulation ends 'failure: non-finite state', cause unnamed"
-KNOWN: dict[str, str] = {
-    # wrong symmetries
-    "erd/double_pendulum_description/urdf/double_pendulum_simple.urdf/fixed":
-        "limits lower = upper = 0 are never sampled: joint1, joint2 reported as symmetries under gravity",
-    "erd/quadruped_description/urdf/quadruped.urdf/fixed":
-        "limits lower = upper = 0 are never sampled: HFE/KFE combinations reported, momentum not conserved",
-    "erd/tiago_description/robots/tiago.urdf/free-flyer-g0":
-        "1e-8 wheel terms in the basis fail the closure check: an algebra of dim 9 with group None",
-    "erd/tiago_description/robots/tiago_no_hand.urdf/free-flyer-g0":
-        "1e-8 wheel terms in the basis fail the closure check: an algebra of dim 6 with group None",
-    # raw messages
-    "erd/centauro_description/urdf/centauro.urdf/fixed": _ILL_BASIS + " of several lines",
-    "erd/centauro_description/urdf/centauro.urdf/free-flyer": _ILL_BASIS + " of several lines",
-    "erd/centauro_description/urdf/centauro.urdf/free-flyer-g0": _ILL_BASIS + " of several lines",
-    "erd/tiago_description/robots/tiago.urdf/free-flyer": _ILL_BASIS + " of several lines",
-    "erd/tiago_description/robots/tiago_no_hand.urdf/free-flyer": _ILL_BASIS + " of several lines",
-    "erd/tiago_description/robots/tiago_dual.urdf/free-flyer":
-        "ill-conditioned basis: a false 'not linearly independent' InvalidInputError of several kilobytes",
-    "erd/tiago_description/robots/tiago_dual.urdf/free-flyer-g0":
-        "ill-conditioned basis: a false 'not linearly independent' InvalidInputError of several kilobytes",
-    # tracebacks
-    "erd/hector_description/robots/quadrotor_base.urdf/fixed":
-        "nothing moves: find_symmetries raises numpy's 'need at least one array to concatenate'",
-    "erd/iris_description/robots/iris_simple.urdf/fixed":
-        "nothing moves: find_symmetries raises numpy's 'need at least one array to concatenate'",
-    "erd/ur_description/urdf/ur3.urdf/fixed": "a xacro macro with no robot name: pinocchio's raw ValueError",
-    "erd/ur_description/urdf/ur3.urdf/free-flyer": "a xacro macro with no robot name: pinocchio's raw ValueError",
-    "erd/ur_description/urdf/ur3.urdf/free-flyer-g0": "a xacro macro with no robot name: pinocchio's raw ValueError",
-    # bad results
-    **{f"erd/romeo_description/urdf/{f}/{m}": _MASSLESS
-       for f in ("romeo.urdf", "romeo_laas_small.urdf") for m in corpus.MODES},
-}
+KNOWN: dict[str, str] = {}
 """Case id -> the defect it shows today (one line), for the cases that fail."""
 
 

@@ -86,8 +86,8 @@ GARBAGE: dict[str, Slot] = {
                                     st.just("/no/such/robot.urdf")), lambda x: bi.load(x)),
     "load.root": (lambda: S.bad_names(["fixed", "free-flyer", "planar"]).filter(lambda x: x is not None),
                   lambda x: bi.load("pendulum_cart", root=x)),
-    "load.gravity": (lambda: S.bad_vectors(3).filter(lambda x: x is not None), lambda x: bi.load("pendulum_cart",
-                                                                                                   gravity=x)),
+    "load.gravity": (lambda: S.bad_vectors(3).filter(lambda x: x is not None and np.shape(x) != ()),  # () = 0: none
+                     lambda x: bi.load("pendulum_cart", gravity=x)),
     "load.params": (lambda: S.bad_positives(), lambda x: bi.load("pendulum_cart", M=x)),
     "Robot.check_q": (lambda: S.bad_configurations(env().ff), lambda x: env().ff.check_q(x)),
     "Robot.check_v": (lambda: S.bad_vectors(env().ff.model.nv), lambda x: env().ff.check_v(x)),
@@ -192,6 +192,16 @@ GARBAGE: dict[str, Slot] = {
     **{f"simulate.{k}": (lambda: S.bad_counts(1), lambda x, k=k: _sim(**{k: x}))
        for k in ("max_steps", "zeno_window")},
     "simulate.max_impacts": (lambda: S.bad_counts(0), lambda x: _sim(max_impacts=x, guards=[env().cart_guard])),
+    **{f"SimulationOptions.{k}": (lambda: S.bad_positives(), lambda x, k=k: bi.SimulationOptions(**{k: x}))
+       for k in ("rtol", "atol", "event_tol")},
+    # max_step = inf (no cap) and grazing_tol = 0 (never grazing) are valid
+    "SimulationOptions.max_step": (lambda: S.bad_positives().filter(lambda x: not (isinstance(x, float) and x == math.inf)),
+                                   lambda x: bi.SimulationOptions(max_step=x)),
+    "SimulationOptions.grazing_tol": (lambda: S.bad_positives().filter(lambda x: not (isinstance(x, int | float) and x == 0)),
+                                      lambda x: bi.SimulationOptions(grazing_tol=x)),
+    **{f"SimulationOptions.{k}": (lambda: S.bad_counts(1), lambda x, k=k: bi.SimulationOptions(**{k: x}))
+       for k in ("max_steps", "zeno_window")},
+    "SimulationOptions.max_impacts": (lambda: S.bad_counts(0), lambda x: bi.SimulationOptions(max_impacts=x)),
     "simulate.guards": (lambda: st.sampled_from([[1], ["x"], [None], 5, "theta>=0"]), lambda x: _sim(guards=x)),
     "simulate.contacts": (lambda: st.sampled_from([[1], ["x"], [None], 5]), lambda x: _sim(contacts=x)),
     "simulate.control": (lambda: st.sampled_from([1, "x", [1.0, 2.0]]), lambda x: _sim(control=x)),
@@ -273,20 +283,9 @@ def _sim(**kw: Any) -> bi.SimulationResult:
 
 KNOWN: dict[str, str] = {
     "Robot.mass_matrix": "raw ValueError for array([0., 0., 0., 0....; raw ArgumentError for [[0.0, 0.0, 0.0, 0.0,....",
-    "Robot.random_configuration": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
-    'FreeFlyerGroup.kind': "raw ValueError for b'x'",
-    "JointGroup.joints": "raw TypeError for None, 0, 1.5",
-    'SymmetryGroup.base_basis': "raw ValueError for ['a', 'a', 'a', 'a', ...",
     'group.act.xi': "raw ValueError for array([0., 0., 0., 0...., [[0.0, 0.0, 0.0, 0.0,..., '000000' (+3); accepts ...",
     'group.act.q': "accepts array([0., 0., 0., 0...., [[0.0, 0.0, 0.0, 0.0,..., None (+9); raw ValueError for ['a',...",
     "group.generators.q": "accepts array([0., 0., 0., 0...., a vector with inf, array([ 0.00e+00, 0.0... (+1); raw ...",
-    'Bundle.samples': "accepts -1; raw TypeError for None, b'1', 3.0 (+7)",
-    'Bundle.seed': "raw ValueError for -1; raw TypeError for '1.0', b'1', 3.0 (+8); accepts ()",
-    "Bundle.momentum.v[ff_bundle]": "accepts an (n, 1) array",
-    "Bundle.connection.v[ff_bundle]": "accepts an (n, 1) array",
-    "Bundle.vertical.v[ff_bundle]": "accepts an (n, 1) array",
-    'Bundle.horizontal.v[cart_bundle]': "raw ValueError for ['a', 'a']",
-    'Bundle.horizontal.v[ff_bundle]': "raw ValueError for ['a', 'a', 'a', 'a', ...; accepts an (n, 1) array",
     'JointGuard.joint': "raw TypeError for ['no such name']",
     'JointGuard.value': "raw TypeError for array([1., 2.]), None, b'1' (+6); accepts False, np.complex128(1j), np.T...",
     'FrameGuard.normal': "raw ValueError for ['a', 'a', 'a']; 3 lines message for array([[0., 0., 0.], ..., an (n, ...",
@@ -294,33 +293,16 @@ KNOWN: dict[str, str] = {
     'FrameGuard.point': "raw ValueError for ['a', 'a', 'a']",
     'ComGuard.normal': "raw ValueError for ['a', 'a', 'a']; 3 lines message for array([[0., 0., 0.], ..., an (n, 1)...",
     'ComGuard.offset': "raw TypeError for array([1., 2.]), None, b'1' (+6); accepts False, np.complex128(1j), np.True_",
-    'FunctionGuard.step': "accepts nan; raw TypeError for (1+2j), array([[1.]]), () (+3); raw ValueError for 'abc'",
     "Guard.value.q": "raw ValueError for array([0., 0., 0., 0....; raw ArgumentError for [[0.0, 0.0, 0.0, 0.0,..., ...",
     "Guard.gradient.q": "raw ValueError for array([0., 0., 0., 0....; raw ArgumentError for [[0.0, 0.0, 0.0, 0.0,.....",
     "Guard.rate.v": "raw ValueError for array([0., 0., 0., 0...., None; accepts a vector with NaN, a vector with in...",
     "JointGuard.value.q": "raw IndexError for array([0., 0.]), [[0.0, 0.0, 0.0], [0...., array([[0., 0., 0.]]) (+2)...",
     "ElasticImpact.restitution": "accepts True, False",
-    "ElasticImpact.surface_tol": "accepts nan",
     "ContactImpact.frames": "raw TypeError for 1.5",
     "ContactImpact.restitution": "accepts True, False",
     'ContactImpact.kind': "raw TypeError for ['no such name']",
     'Contact.kind': "raw TypeError for ['no such name']",
     'Contact.normal': "raw ValueError for ['a', 'a', 'a']; 3 lines message for array([[0., 0., 0.], ..., an (n, 1) ...",
-    "find_symmetries.robot": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
-    'find_symmetries.samples': "accepts -1; raw TypeError for None, b'1', 3.0 (+7)",
-    'find_symmetries.seed': "raw ValueError for -1; raw TypeError for '1.0', b'1', 3.0 (+8); accepts ()",
-    "find_symmetries.tol": "accepts nan, 0.0; raw TypeError for (), {}, None",
-    "analyse.robot": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
-    'analyse.max_joints': "accepts -1; raw TypeError for None, b'1', [1.0] (+5)",
-    'analyse.samples': "accepts 0; raw TypeError for None, b'1', 3.0 (+7)",
-    "classify.bundle": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
-    "classify.guard": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
-    'classify.samples': "raw TypeError for None, b'1', 3.0 (+7)",
-    'classify.orbit_samples': "raw ZeroDivisionError for 0; raw TypeError for None, b'1', 3.0 (+7); accepts -83867",
-    "classify.tol": "accepts nan, array([[1.]]), inf; raw TypeError for (1+2j), (), {} (+3); raw ValueError for arr...",
-    "classify.impact": "raw TypeError for 1, <object object at 0x7..., 1.5 (+3)",
-    'simulate.t_final': "raw TypeError for array([[1.]]), None, b'1' (+6); accepts True; raw ArgumentError for np.c...",
-    'simulate.t0': "raw ValueError for array([1., 2.]); raw TypeError for None, b'1', [] (+5); accepts False; hangs...",
     "simulate.rtol": "raw TypeError for (1+2j), (), {} (+3); accepts array([[1.]]); raw ValueError for array([1., 2.])",
     "simulate.atol": "raw TypeError for (1+2j), (), {} (+3); accepts array([[1.]]); raw ValueError for array([1., 2.])",
     "simulate.max_step": "raw TypeError for (1+2j), (), {} (+3); accepts array([[1.]]); raw ValueError for array([1...",
@@ -331,31 +313,15 @@ KNOWN: dict[str, str] = {
     "simulate.max_impacts": "accepts -1",
     "simulate.guards": "raw TypeError for 5",
     'simulate.contacts': "raw AttributeError for [1], [None], ['x']; raw TypeError for 5",
-    'simulate.control': "raw TypeError for 1, [1.0, 2.0], 'x'",
     "simulate.control_output": "accepts a control; raw ValueError for a control",
-    "simulate.bundle": "accepts 1",
-    "simulate.bundle_of_another_robot": "accepts None",
     'SimulationResult.sample': "raw ValueError for array([1., 2.]), ['a'], 'abc' (+1); raw TypeError for {}, <objec...",
-    "SimulationResult.resample": "raw TypeError for (1+2j), array([[1.]]), () (+4); raw ValueError for array([1., 2...",
     'save_result.path': "raw TypeError for None, 1, 2.5 (+1); raw OSError for '', '/'; raw ValueError for '\\x00'",
-    "save_result.result": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
-    'load_result.path': "raw BadZipFile for a truncated .npz file; raw TypeError for 2.5, None, 1; quotes ('allow_p...",
-    'load_result.robot': "accepts 1, 'ff', 'x'",
     'save_html.path': "raw TypeError for None, 1, 2.5 (+1); raw ValueError for '\\x00'",
-    "save_html.guards": "raw TypeError for 5",
     'plot_run.path': "raw TypeError for None, 1, 2.5 (+1); raw ValueError for '', '/', '\\x00'",
-    "plot_run.rate": "accepts 0.0; raw ValueError for array([1., 2.]), (); raw TypeError for {}, None; raw Overflow...",
-    "plot_run.result": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
-    "plot_limit_cycle.cycle": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
-    "plot_bifurcation.sweep": "raw AttributeError for None, <object object at 0x7..., 1 (+4)",
     "connection_curvature.shape_joints": "raw TypeError for None",
-    "connection_curvature.h": "raw TypeError for (1+2j), array([[1.]]), () (+4); accepts True",
     "find_limit_cycle.robot": "raw AttributeError for None, 1",
     "rimless_wheel_steady_state": "accepts nan, -1, -1.1016232471427262e+308 (+4); raw ZeroDivisionError for 0.0; r...",
     'rimless_wheel_steady_state.spokes': "raw ZeroDivisionError for 0; raw TypeError for None, b'1', [1.0] (+5); ra...",
-    'slope_sweep.slopes': "raw IndexError for None, []; raw ValueError for 'x'; raw TypeError for array([[0., 0.], ...",
-    'slope_sweep.steps': "accepts 0; raw TypeError for None, b'1', 3.0 (+7)",
-    "Walker.slope": "accepts False",
 }
 """Slot id -> the defect it shows today (one line)."""
 
@@ -387,10 +353,6 @@ EXOTIC: dict[str, Callable[[Any], Any]] = {
 _OBJ = "an object array gets numpy's multi-line repr in the message (inputs._describe)"
 _CPLX = "complex arrays are accepted, their imaginary part dropped with a ComplexWarning"
 KNOWN_EXOTIC: dict[str, str] = {
-    "Robot.check_q": _OBJ,
-    "Robot.check_v": f"{_CPLX}; {_OBJ}",
-    "Bundle.connection.v": f"{_CPLX}; {_OBJ}",
-    "load.gravity": f"{_CPLX}; {_OBJ}",
 }
 
 
@@ -409,7 +371,8 @@ def test_every_public_function_has_a_garbage_slot():
     """Each callable of ``bi.__all__`` (exceptions and plain records aside) is exercised above."""
     exercised = {k.split(".")[0].split("[")[0] for k in GARBAGE}
     records = {"Analysis", "Classification", "GaitSweep", "ImpactEvent", "ImpactMap", "ImpactOutcome", "Guard",
-               "LimitCycle", "RimlessWheelSteadyState", "SymmetryAlgebra", "available_robots"}
+               "LimitCycle", "RimlessWheelSteadyState", "SymmetryAlgebra", "available_robots",
+               "Status", "EventKind"}  # str enums: Status("bogus") is Python's own ValueError, as for any Enum
     exercised |= {"Robot", "SimulationResult", "SymmetryGroup"}
     def is_error(x: Any) -> bool:
         return isinstance(x, type) and issubclass(x, Exception | Warning)
