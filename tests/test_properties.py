@@ -195,9 +195,10 @@ GARBAGE: dict[str, Slot] = {
     **{f"SimulationOptions.{k}": (lambda: S.bad_positives(), lambda x, k=k: bi.SimulationOptions(**{k: x}))
        for k in ("rtol", "atol", "event_tol")},
     # max_step = inf (no cap) and grazing_tol = 0 (never grazing) are valid
-    "SimulationOptions.max_step": (lambda: S.bad_positives().filter(lambda x: not (isinstance(x, float) and x == math.inf)),
+    "SimulationOptions.max_step": (lambda: S.bad_positives().filter(lambda x: not (type(x) is float and x == math.inf)),
                                    lambda x: bi.SimulationOptions(max_step=x)),
-    "SimulationOptions.grazing_tol": (lambda: S.bad_positives().filter(lambda x: not (isinstance(x, int | float) and x == 0)),
+    "SimulationOptions.grazing_tol": (lambda: S.bad_positives().filter(lambda x: not (type(x) in (int, float)
+                                                                                        and x == 0)),
                                       lambda x: bi.SimulationOptions(grazing_tol=x)),
     **{f"SimulationOptions.{k}": (lambda: S.bad_counts(1), lambda x, k=k: bi.SimulationOptions(**{k: x}))
        for k in ("max_steps", "zeno_window")},
