@@ -19,9 +19,6 @@ GRADIENT_TOL = 1e-12
 SYMMETRY_TOL = 1e-8
 """Normalised invariance residual (|dM[xi_Q]| / |M|, |dV xi_Q| / (m g L)) above which a group is no symmetry."""
 
-NULL_TOL = 1e-9
-"""Singular value, relative to the largest, below which a candidate direction is in a null space."""
-
 CLOSURE_TOL = 1e-9
 """Bracket residual of an orthonormalised basis above which its span is not a Lie subalgebra."""
 
