@@ -21,6 +21,7 @@ from bundleimpact.analysis import Analysis, analyse
 from bundleimpact.classify import Classification
 from bundleimpact.cli_run import load_robot
 from bundleimpact.errors import BundleImpactError
+from bundleimpact.options import SimulationOptions
 from bundleimpact.robot import available_robots, load
 
 EXIT_ERROR = 1
@@ -117,10 +118,13 @@ def _parser() -> argparse.ArgumentParser:
     sm.add_argument("--group", default="auto", help="bundle logged at impacts: auto, none, se2, se3, translations, "
                     "... or joints:NAME,NAME (auto)")
     sm.add_argument("--t-final", type=float, default=2.0, metavar="T", help="end time [s] (2)")
-    sm.add_argument("--rtol", type=float, default=1e-10, help="integrator relative tolerance (1e-10)")
-    sm.add_argument("--atol", type=float, default=1e-10, help="integrator absolute tolerance [m, rad, m/s, rad/s] "
-                    "(1e-10)")
-    sm.add_argument("--max-impacts", type=int, default=1000, metavar="N", help="impact cap, >= 0 (1000)")
+    defaults = SimulationOptions()
+    sm.add_argument("--rtol", type=float, default=defaults.rtol,
+                    help=f"integrator relative tolerance ({defaults.rtol:g})")
+    sm.add_argument("--atol", type=float, default=defaults.atol,
+                    help=f"integrator absolute tolerance [m, rad, m/s, rad/s] ({defaults.atol:g})")
+    sm.add_argument("--max-impacts", type=int, default=defaults.max_impacts, metavar="N",
+                    help=f"impact cap, >= 0 ({defaults.max_impacts})")
     sm.add_argument("-o", "--output", type=Path, metavar="PATH", help="result file (.npz; default out/ROBOT.npz)")
     sm.add_argument("--html", type=Path, metavar="PATH", help="also write the meshcat playback as one HTML file")
     sm.add_argument("--fps", type=float, default=30.0, help="playback frames per second (30)")
