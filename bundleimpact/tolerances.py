@@ -46,3 +46,6 @@ dummy links)."""
 MEMORY_SAFETY = 1.5
 """Factor on the estimated memory of pinocchio's Data before it is compared with the available memory (other Data
 objects, allocator overhead)."""
+
+BASIN_CONVERGED_TOL = 1e-6
+"""Step |P(x) - x| on the Poincare section (shape units, [rad] and [rad/s]) below which a basin cell has converged."""

@@ -1,0 +1,141 @@
+"""A study's results in a Zarr store: one Zarr chunk per study chunk, written once, then marked done.
+
+Layout (Zarr format 2 with consolidated metadata, loadable with ``xarray.open_zarr(path)``):
+
+- a coordinate array per axis (its dimension named in ``_ARRAY_DIMENSIONS``, as xarray reads),
+  written when the store is made;
+- an array per output of the kind, chunked like the study, compressed (Zarr's default zstd),
+  filled with the kind's fill value where a chunk is not computed yet;
+- group attributes ``study`` (`Study.to_dict`), ``study_digest`` and ``versions``;
+- ``chunk_done`` (dimensions ``<axis>_chunk``, one Zarr chunk per study chunk): 1 once the
+  study chunk's data is written, written after it (0 before).
+
+Zarr's local store writes every chunk file to a temporary name and renames it, so a
+reader sees a chunk whole or not at all; a chunk without its marker (a run killed
+between the data and the marker) counts as missing and is computed again, to the same bits.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import os
+import platform
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from bundleimpact.studies.spec import UNITS, Study, StudyError
+
+DIMS = "_ARRAY_DIMENSIONS"
+"""The attribute by which xarray names an array's dimensions in Zarr format 2."""
+
+MARKERS = "chunk_done"
+"""The store's array of chunk-done markers."""
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python and of the packages whose code or format makes the numbers."""
+    out = {"python": platform.python_version()}
+    for dist in ("bundleimpact", "pin", "numpy", "scipy", "zarr", "numcodecs", "dask", "distributed"):
+        try:
+            out[dist] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            out[dist] = "not installed"
+    return out
+
+
+class Store:
+    """The Zarr store of one study: made on first use, refused if it holds another study.
+
+    Args:
+        study: The study.
+        path: The store's folder (made if absent).
+
+    Raises:
+        StudyError: the folder holds a different study, or is not a study store.
+    """
+
+    def __init__(self, study: Study, path: str | os.PathLike) -> None:
+        import zarr
+
+        self.study, self.path = study, Path(path)
+        if self.path.exists() and not self.path.is_dir():
+            raise StudyError(f"store {str(self.path)!r} is a file, not a folder")
+        if self.path.is_dir() and any(self.path.iterdir()):
+            self._check()
+            self.group = zarr.open_group(self.path, mode="r+")
+        else:
+            self.group = self._create()
+
+    def _check(self) -> None:
+        meta = self.path / ".zattrs"
+        try:
+            attrs = json.loads(meta.read_text())
+            digest, stored = attrs["study_digest"], attrs["study"]
+        except (OSError, ValueError, KeyError, TypeError):
+            raise StudyError(f"store {str(self.path)!r} is not the store of a study (no readable .zattrs with "
+                             "its description); give another path or remove it") from None
+        if digest != self.study.digest:
+            changed = sorted(k for k in set(stored) | set(self.study.to_dict())
+                             if stored.get(k) != self.study.to_dict().get(k))
+            raise StudyError(f"store {str(self.path)!r} holds another study ({stored.get('study', {}).get('name')!r}, "
+                             f"differing in {', '.join(changed) or 'its digest'}); give another path or remove it")
+
+    def _create(self) -> Any:
+        import zarr
+
+        group = zarr.open_group(self.path, mode="w-", zarr_format=2, attributes={
+            "study": self.study.to_dict(), "study_digest": self.study.digest, "versions": versions()})
+        for axis in self.study.axes:
+            coord = group.create_array(axis.name, shape=(len(axis.values),), dtype="float64",
+                                       attributes={"units": UNITS[axis.name], DIMS: [axis.name]})
+            coord[:] = np.array(axis.values)
+        for name, dtype, fill, description in self.study.outputs:
+            group.create_array(name, shape=self.study.shape, chunks=self.study.chunk_shape, dtype=dtype,
+                               fill_value=fill, attributes={"description": description, DIMS: list(self.study.dims)})
+        group.create_array(MARKERS, shape=self.study.chunk_grid, chunks=(1,) * len(self.study.axes), dtype="int8",
+                           fill_value=0, attributes={"description": "1 once the study chunk is written whole, else 0",
+                                                     DIMS: [f"{d}_chunk" for d in self.study.dims]})
+        zarr.consolidate_metadata(self.path)  # the metadata is final: data writes never touch it
+        return zarr.open_group(self.path, mode="r+")
+
+    # ------------------------------------------------------------------ chunks
+    def missing(self) -> list[tuple[int, ...]]:
+        """The chunks not written whole yet, in C order."""
+        done = self.group[MARKERS][...]
+        return [i for i in self.study.chunks() if not done[i]]
+
+    def write(self, index: tuple[int, ...], arrays: dict[str, np.ndarray]) -> None:
+        """Write chunk ``index`` (every output), then its marker (a temporary file renamed into place).
+
+        Raises:
+            StudyError: ``arrays`` lacks an output or has the wrong shape or dtype.
+        """
+        slices = self.study.chunk_slices(index)
+        shape = tuple(s.stop - s.start for s in slices)
+        for name, dtype, _, _ in self.study.outputs:
+            a = arrays.get(name)
+            if not isinstance(a, np.ndarray) or a.shape != shape or a.dtype != np.dtype(dtype):
+                raise StudyError(f"chunk {index}: output {name!r} must be a {dtype} array of shape {shape}")
+        for name, *_ in self.study.outputs:
+            self.group[name][slices] = arrays[name]
+        self.group[MARKERS][index] = 1
+
+    def read(self, name: str) -> np.ndarray:
+        """The whole array of output or axis ``name`` (fill values where not computed)."""
+        return self.group[name][...]
+
+
+def open_result(path: str | os.PathLike) -> Any:
+    """A study's store as an `xarray.Dataset` (lazy, dask-backed), its description in ``attrs``.
+
+    Raises:
+        StudyError: no study store at ``path``.
+    """
+    import xarray
+
+    if not (Path(path) / ".zmetadata").is_file():
+        raise StudyError(f"no study store at {os.fspath(path)!r}")
+    return xarray.open_zarr(path, consolidated=True, mask_and_scale=False)
