@@ -1,0 +1,58 @@
+"""``bundleimpact study SPEC.toml``: run a study (resuming its store) from the command line.
+
+The lead wires it as a subcommand with one line: ``main(argv)`` parses the
+arguments after ``study`` and returns the exit code.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from bundleimpact.cli_run import progress_bar
+from bundleimpact.errors import BundleImpactError
+
+
+def parser(prog: str = "bundleimpact study") -> argparse.ArgumentParser:
+    """The subcommand's arguments."""
+    p = argparse.ArgumentParser(
+        prog=prog,
+        description="Run the study described by SPEC (a TOML file, e.g. one of bundleimpact/studies/specs) on Dask "
+        "and write it to a Zarr store chunk by chunk; a rerun resumes, computing only the missing chunks.",
+    )
+    p.add_argument("spec", metavar="SPEC", help="the study's TOML file")
+    p.add_argument("--store", metavar="DIR", help="the Zarr store (default: SPEC's name with .zarr, here)")
+    p.add_argument("--scheduler", default="local", metavar="ADDRESS",
+                   help="'local' (a LocalCluster, the default), 'serial', or a running Dask scheduler's address")
+    p.add_argument("--workers", type=int, default=2, metavar="N", help="LocalCluster worker processes (2)")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the subcommand; returns the exit code (errors: one line on stderr, code 1; Ctrl-C: 130)."""
+    from bundleimpact.studies.run import run_study
+    from bundleimpact.studies.spec import load_spec
+
+    args = parser().parse_args(argv)
+    store = Path(args.store) if args.store else Path(Path(args.spec).stem + ".zarr")
+    bar = progress_bar("study")
+    try:
+        study = load_spec(args.spec)
+        report = run_study(study, store, scheduler=args.scheduler, n_workers=args.workers,
+                           progress=None if bar is None else (lambda k, n: bar(k / n)))
+    except BundleImpactError as exc:
+        print(f"bundleimpact: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"bundleimpact: interrupted; the chunks written are kept in {str(store)!r}: rerun to resume",
+              file=sys.stderr)
+        return 130
+    print(f"{study.name}: {report.computed} chunks computed, {report.skipped} already there, of {report.total}, "
+          f"in {report.seconds:.1f} s ({report.scheduler}); load with xarray.open_zarr({str(store)!r})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,84 @@
+"""Pictures of study results: a basin of attraction and a gait atlas (matplotlib, the ``plot`` extra)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from bundleimpact.studies.spec import StudyError
+
+
+def _pyplot() -> Any:
+    try:
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise StudyError("plots need matplotlib: pip install 'bundleimpact[plot]'") from None
+    return plt
+
+
+def _grid(ds: Any, kind: str, x: str, y: str, extra: dict[str, int]) -> dict[str, Any]:
+    """The 2-D slice (x, y) of a study dataset of ``kind``; other axes at the indices in ``extra`` (default 0)."""
+    study = ds.attrs.get("study", {})
+    if study.get("study", {}).get("kind") != kind:
+        raise StudyError(f"this plot needs a {kind} study, got {study.get('study', {}).get('kind')!r}")
+    for name in (x, y):
+        if name not in ds.dims:
+            raise StudyError(f"the {kind} plot needs {name!r} as an axis of the study; axes: {', '.join(ds.dims)}")
+    others = {d: extra.get(d, 0) for d in study["axes"] if d not in (x, y)}
+    return {"sel": others, "fixed": dict(study.get("fixed", {})), "study": study}
+
+
+def plot_basin(ds: Any, *, ax: Any = None, at: dict[str, int] | None = None) -> Any:
+    """The basin of attraction: strides walked over (stance angle, stance rate), converged cells outlined.
+
+    Args:
+        ds: A basin study's dataset (`bundleimpact.studies.open_result`).
+        ax: Axes to draw in (a new figure by default).
+        at: Index along each other axis (e.g. ``{"slope": 2}``); 0 by default.
+
+    Returns:
+        The matplotlib Axes.
+    """
+    plt = _pyplot()
+    g = _grid(ds, "basin", "stance_angle", "stance_rate", at or {})
+    sub = ds.isel(g["sel"]).transpose("stance_rate", "stance_angle")
+    strides = np.asarray(sub["strides"].values, dtype=float)
+    strides[strides < 0] = np.nan  # not computed yet
+    outcome = np.asarray(sub["outcome"].values)
+    ax = ax or plt.subplots(figsize=(6, 4.5))[1]
+    x, y = np.asarray(sub["stance_angle"]), np.asarray(sub["stance_rate"])
+    mesh = ax.pcolormesh(x, y, strides, shading="nearest", cmap="viridis",
+                         vmin=0, vmax=g["study"]["compute"]["strides"])
+    if (outcome == 1).any() and len(x) > 1 and len(y) > 1:
+        ax.contour(x, y, (outcome == 1).astype(float), levels=[0.5], colors="w", linewidths=1.5)
+    ax.figure.colorbar(mesh, ax=ax, label="strides before falling (cap: converged or still walking)")
+    slope = float(sub["slope"]) if "slope" in sub.coords else g["fixed"].get("slope", math.nan)
+    ax.set(xlabel="stance angle [rad]", ylabel="stance rate [rad/s]",
+           title=f"{g['study']['study']['robot']} basin of attraction, slope {math.degrees(slope):.2f} deg")
+    return ax
+
+
+def plot_atlas(ds: Any, *, ax: Any = None, output: str = "period") -> Any:
+    """The gait atlas: an output (``period``, ``step_length``, ``speed``, ``max_multiplier``) over slope x mass ratio,
+    unstable gaits hatched.
+
+    Returns:
+        The matplotlib Axes.
+    """
+    plt = _pyplot()
+    g = _grid(ds, "atlas", "slope", "mass_ratio", {})
+    if output not in ("period", "step_length", "speed", "max_multiplier"):
+        raise StudyError(f"output must be one of period, step_length, speed, max_multiplier, got {output!r}")
+    sub = ds.isel(g["sel"]).transpose("mass_ratio", "slope")
+    values = np.asarray(sub[output].values, dtype=float)
+    ax = ax or plt.subplots(figsize=(6, 4.5))[1]
+    x, y = np.degrees(np.asarray(sub["slope"])), np.asarray(sub["mass_ratio"])
+    mesh = ax.pcolormesh(x, y, values, shading="nearest", cmap="magma")
+    unstable = np.asarray(sub["max_multiplier"].values, dtype=float) >= 1.0
+    if unstable.any():
+        ax.contourf(x, y, unstable.astype(float), levels=[0.5, 1.5], colors="none", hatches=["//"])
+    ax.figure.colorbar(mesh, ax=ax, label=ds[output].attrs.get("description", output))
+    ax.set(xlabel="slope [deg]", ylabel="hip-to-leg mass ratio", title=f"{g['study']['study']['robot']} gait atlas")
+    return ax

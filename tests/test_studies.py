@@ -1,0 +1,232 @@
+"""Studies: specs refused in one line, cells against the gait functions, and the Dask runner's store equal bit for bit
+to a serial run's, through a killed worker and an interrupted run."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import math
+import os
+import signal
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("distributed", reason="the studies runner needs the 'study' extra (dask[distributed])")
+pytest.importorskip("zarr", reason="study stores need the 'study' extra (zarr)")
+xarray = pytest.importorskip("xarray", reason="study results load with the 'study' extra (xarray)")
+
+import bundleimpact as bi  # noqa: E402
+from bundleimpact.studies import Store, Study, StudyError, load_spec, open_result, run_study  # noqa: E402
+from bundleimpact.studies.cells import atlas_cell, basin_cell, load_robot  # noqa: E402
+from bundleimpact.studies.cli import main  # noqa: E402
+
+SLOPE = math.radians(3.0)
+SMALL = {  # 4 x 6 cells in 6 chunks of 2 x 2; about half of them fall
+    "study": {"name": "small_basin", "kind": "basin", "robot": "compass_gait"},
+    "fixed": {"slope": SLOPE, "swing_rate": -0.37737},
+    "axes": {"stance_angle": {"start": 0.15, "stop": 0.3, "num": 4, "chunk": 2},
+             "stance_rate": {"start": -1.4, "stop": -0.8, "num": 6, "chunk": 2}},
+    "compute": {"strides": 3},
+}
+SPECS = Path(bi.__file__).parent / "studies" / "specs"
+
+
+def files(path: Path) -> dict[str, bytes]:
+    """Every file of a store by relative path, with its bytes."""
+    return {str(p.relative_to(path)): p.read_bytes() for p in sorted(path.rglob("*")) if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def small() -> Study:
+    return Study.from_dict(SMALL)
+
+
+@pytest.fixture(scope="module")
+def serial(small, tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("serial") / "basin.zarr"
+    report = run_study(small, path, scheduler="serial")
+    assert (report.computed, report.skipped, report.total) == (6, 0, 6)
+    return path
+
+
+# --------------------------------------------------------------------------- specs
+def test_spec_round_trips_and_digest_names_the_study(small):
+    again = Study.from_dict(small.to_dict())
+    assert again == small and again.digest == small.digest
+    changed = Study.from_dict({**SMALL, "compute": {"strides": 4}})
+    assert changed.digest != small.digest
+    assert small.shape == (4, 6) and small.chunk_grid == (2, 3) and len(small.chunks()) == 6
+    assert small.axis_values("stance_angle") == tuple(np.linspace(0.15, 0.3, 4).tolist())
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda d: d.pop("study"), "needs a [study] table"),
+    (lambda d: d["study"].update(kind="sweep"), "kind must be one of basin, atlas"),
+    (lambda d: d["study"].update(robot="talos"), "robot must be one of compass_gait"),
+    (lambda d: d["study"].update(name="a b"), "name must be letters"),
+    (lambda d: d.update(extra={}), "unknown key 'extra'"),
+    (lambda d: d["fixed"].pop("swing_rate"), "needs swing_rate"),
+    (lambda d: d["fixed"].update(stance_angle=0.2), "stance_angle both fixed and an axis"),
+    (lambda d: d["fixed"].update(mass_ratio=2.0), "variable of a basin study must be one of"),
+    (lambda d: d["fixed"].update(slope="steep"), "slope must be a real number"),
+    (lambda d: d["fixed"].update(slope=1.0), "slope must be an angle"),
+    (lambda d: d["axes"]["stance_rate"].update(num=0), "num must be an integer >= 1"),
+    (lambda d: d["axes"]["stance_rate"].update(chunk=0), "chunk must be an integer >= 1"),
+    (lambda d: d["axes"].update(stance_rate={"values": [1.0, 1.0]}), "repeated values"),
+    (lambda d: d["axes"].update(stance_rate={"values": [1.0, float("nan")]}), "non-finite"),
+    (lambda d: d["axes"].update(stance_rate={"start": 1.0}), "missing 'stop'"),
+    (lambda d: d["compute"].update(strides=2.5), "strides must be an integer"),
+    (lambda d: d["compute"].update(max_time=2), "option of a basin study must be one of strides, converge_tol"),
+    (lambda d: d.update(robot_parameters={"m_hip": -1.0}), "m_hip must be > 0"),
+    (lambda d: d.update(robot_parameters={"wings": 2.0}), "[robot_parameters]"),
+])
+def test_bad_specs_are_one_line(edit, words):
+    import copy
+
+    spec = copy.deepcopy(SMALL)
+    edit(spec)
+    with pytest.raises(StudyError) as info:
+        Study.from_dict(spec)
+    assert words in str(info.value) and "\n" not in str(info.value)
+
+
+def test_spec_files(tmp_path):
+    shipped = {p.stem: load_spec(p) for p in SPECS.glob("*.toml")}
+    assert shipped["compass_gait_basin"].dims == ("slope", "stance_angle", "stance_rate")
+    assert shipped["compass_gait_atlas"].dims == ("slope", "mass_ratio")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[study\nname = 1")
+    for path, words in ((bad, "not valid TOML"), (tmp_path / "none.toml", "does not exist"), (tmp_path, "directory")):
+        with pytest.raises(StudyError, match=words):
+            load_spec(path)
+
+
+# --------------------------------------------------------------------------- cells
+def test_basin_cell_converges_on_the_limit_cycle_and_falls_backwards():
+    robot = load_robot("compass_gait", ())
+    x = bi.find_limit_cycle(robot, slope=SLOPE).fixed_point
+    assert abs(x[1] - (-2 * SLOPE - x[0])) < 1e-9  # the section: both feet on the slope
+    cycle = {"slope": SLOPE, "stance_angle": x[0], "stance_rate": x[2], "swing_rate": x[3]}
+    assert basin_cell(robot, cycle, strides=5, converge_tol=1e-6)[:2] == (1, 1)
+    backwards = {**cycle, "stance_rate": 0.5}  # rocking back uphill: the swing foot never gets ahead
+    strides, outcome, period = basin_cell(robot, backwards, strides=5, converge_tol=1e-6)
+    assert (strides, outcome) == (0, 0) and math.isnan(period)
+
+
+def test_atlas_cell_at_mass_ratio_two_is_the_default_walker_gait():
+    cycle = bi.find_limit_cycle(bi.load("compass_gait"), slope=SLOPE)  # m_hip = 10 = 2 m_leg
+    found, period, step, speed, mult = atlas_cell((), "compass_gait", {"slope": SLOPE, "mass_ratio": 2.0})
+    assert found == 1 and period == cycle.period and step == cycle.step_length and speed == cycle.speed
+    assert mult == float(np.abs(cycle.multipliers).max()) < 1.0
+
+
+# --------------------------------------------------------------------------- store and runner
+def test_store_loads_with_xarray(small, serial):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        plain = xarray.open_zarr(serial)
+    ds = open_result(serial)
+    assert ds["strides"].dims == ("stance_angle", "stance_rate") and ds["strides"].dtype == np.int32
+    assert tuple(ds["stance_rate"].values) == small.axis_values("stance_rate")
+    assert ds.attrs["study_digest"] == small.digest and ds.attrs["study"] == small.to_dict()
+    assert ds.attrs["versions"]["pin"] == importlib.metadata.version("pin")
+    assert int(ds["chunk_done"].sum()) == 6 and np.array_equal(plain["outcome"].values, ds["outcome"].values)
+    assert set(np.unique(ds["outcome"].values)) <= {0, 1, 2} and (ds["strides"].values >= 0).all()
+    assert 0 < int((ds["outcome"] == 0).sum()) < small.shape[0] * small.shape[1]  # both falls and walks
+
+
+def test_local_cluster_equals_serial_bit_for_bit(small, serial, tmp_path):
+    seen = []
+    report = run_study(small, tmp_path / "dask.zarr", n_workers=2, progress=lambda k, n: seen.append((k, n)))
+    assert (report.computed, report.scheduler) == (6, "local") and seen == [(k, 6) for k in range(1, 7)]
+    assert files(tmp_path / "dask.zarr") == files(serial)
+    again = run_study(small, tmp_path / "dask.zarr")  # complete: nothing to compute, no cluster started
+    assert (again.computed, again.skipped) == (0, 6)
+
+
+def test_killed_worker_mid_run_gives_the_serial_store(small, serial, tmp_path):
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        pids = client.run(os.getpid)
+        killed: list[str] = []
+        seen: list[int] = []
+
+        def kill_once(done: int, total: int) -> None:
+            seen.append(done)
+            if not killed:
+                busy = {w: keys for w, keys in client.processing().items() if keys}
+                worker, keys = next(iter(busy.items()))
+                killed.extend(str(k) for k in keys)
+                os.kill(pids[worker], signal.SIGKILL)
+
+        report = run_study(small, tmp_path / "killed.zarr", scheduler=cluster.scheduler_address, progress=kill_once)
+        story = cluster.scheduler.story(*killed)
+        assert set(client.run(os.getpid).values()) != set(pids.values())  # the nanny started a new worker
+    assert killed and seen[0] < 6  # a chunk was in flight on the killed worker
+    assert sum(1 for t in story if t[2] == "processing") >= 2  # ... and was run again
+    assert seen == list(range(1, 7)) and report.computed == 6  # every chunk written once
+    assert files(tmp_path / "killed.zarr") == files(serial)
+
+
+def test_rerun_after_interrupt_computes_only_missing_chunks(small, serial, tmp_path):
+    path = tmp_path / "resume.zarr"
+
+    def interrupt(done: int, total: int) -> None:
+        if done == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_study(small, path, scheduler="serial", progress=interrupt)
+    store = Store(small, path)
+    assert len(store.missing()) == 4
+    # a run killed between a chunk's data and its marker: the data is there, the marker is not
+    index = store.missing()[0]
+    store.group["strides"][small.chunk_slices(index)] = 99
+    report = run_study(small, path, scheduler="serial")
+    assert (report.computed, report.skipped) == (4, 2)
+    assert files(path) == files(serial)
+
+
+def test_changed_or_corrupted_store_is_refused(small, serial, tmp_path):
+    other = Study.from_dict({**SMALL, "compute": {"strides": 4}})
+    with pytest.raises(StudyError, match=r"holds another study \('small_basin', differing in compute\)"):
+        run_study(other, serial, scheduler="serial")
+    broken = tmp_path / "broken.zarr"
+    broken.mkdir()
+    (broken / ".zattrs").write_text("{not json")
+    (tmp_path / "file.zarr").write_text("")
+    for path, words in ((broken, "is not the store of a study"), (tmp_path / "file.zarr", "is a file")):
+        with pytest.raises(StudyError, match=words):
+            run_study(small, path, scheduler="serial")
+    for kwargs, words in (({"n_workers": 0}, "n_workers must be an integer >= 1"),
+                          ({"scheduler": 3}, "scheduler must be")):
+        with pytest.raises(StudyError, match=words):
+            run_study(small, tmp_path / "x.zarr", **kwargs)
+
+
+def test_cli_main_runs_and_errors_in_one_line(serial, tmp_path, capsys):
+    spec = tmp_path / "small.toml"
+    spec.write_text(_toml(SMALL))
+    assert main([str(spec), "--store", str(tmp_path / "cli.zarr"), "--scheduler", "serial"]) == 0
+    assert "6 chunks computed, 0 already there, of 6" in capsys.readouterr().out
+    assert files(tmp_path / "cli.zarr") == files(serial)
+    assert main([str(tmp_path / "none.toml")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("bundleimpact: error: study file") and err.count("\n") == 1
+
+
+def _toml(spec: dict) -> str:
+    """A study's tables as TOML (floats in repr: exact)."""
+    def value(v: object) -> str:
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
+        if isinstance(v, list):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        return f'"{v}"' if isinstance(v, str) else repr(v)
+
+    return "\n".join(f"[{table}]\n" + "\n".join(f"{k} = {value(v)}" for k, v in body.items()) + "\n"
+                     for table, body in spec.items())
