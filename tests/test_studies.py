@@ -137,6 +137,21 @@ def test_store_loads_with_xarray(small, serial):
     assert 0 < int((ds["outcome"] == 0).sum()) < small.shape[0] * small.shape[1]  # both falls and walks
 
 
+def test_basin_plot(serial):
+    matplotlib = pytest.importorskip("matplotlib", reason="plots need the 'plot' extra (matplotlib)")
+    matplotlib.use("Agg")
+    from bundleimpact.studies.plots import plot_atlas, plot_basin
+
+    ds = open_result(serial)
+    ax = plot_basin(ds)
+    mesh = ax.collections[0].get_array()
+    assert np.array_equal(np.asarray(mesh).reshape(6, 4), ds["strides"].values.T)  # rows: stance rate
+    assert "3.00 deg" in ax.get_title()
+    with pytest.raises(StudyError, match="needs a study of kind .atlas."):
+        plot_atlas(ds)
+    matplotlib.pyplot.close("all")
+
+
 def test_local_cluster_equals_serial_bit_for_bit(small, serial, tmp_path):
     seen = []
     report = run_study(small, tmp_path / "dask.zarr", n_workers=2, progress=lambda k, n: seen.append((k, n)))

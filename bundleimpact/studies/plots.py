@@ -22,7 +22,7 @@ def _grid(ds: Any, kind: str, x: str, y: str, extra: dict[str, int]) -> dict[str
     """The 2-D slice (x, y) of a study dataset of ``kind``; other axes at the indices in ``extra`` (default 0)."""
     study = ds.attrs.get("study", {})
     if study.get("study", {}).get("kind") != kind:
-        raise StudyError(f"this plot needs a {kind} study, got {study.get('study', {}).get('kind')!r}")
+        raise StudyError(f"this plot needs a study of kind {kind!r}, got {study.get('study', {}).get('kind')!r}")
     for name in (x, y):
         if name not in ds.dims:
             raise StudyError(f"the {kind} plot needs {name!r} as an axis of the study; axes: {', '.join(ds.dims)}")
@@ -43,7 +43,7 @@ def plot_basin(ds: Any, *, ax: Any = None, at: dict[str, int] | None = None) -> 
     """
     plt = _pyplot()
     g = _grid(ds, "basin", "stance_angle", "stance_rate", at or {})
-    sub = ds.isel(g["sel"]).transpose("stance_rate", "stance_angle")
+    sub = ds[["strides", "outcome"]].isel(g["sel"]).transpose("stance_rate", "stance_angle")
     strides = np.asarray(sub["strides"].values, dtype=float)
     strides[strides < 0] = np.nan  # not computed yet
     outcome = np.asarray(sub["outcome"].values)
@@ -71,7 +71,7 @@ def plot_atlas(ds: Any, *, ax: Any = None, output: str = "period") -> Any:
     g = _grid(ds, "atlas", "slope", "mass_ratio", {})
     if output not in ("period", "step_length", "speed", "max_multiplier"):
         raise StudyError(f"output must be one of period, step_length, speed, max_multiplier, got {output!r}")
-    sub = ds.isel(g["sel"]).transpose("mass_ratio", "slope")
+    sub = ds[[output, "max_multiplier"]].isel(g["sel"]).transpose("mass_ratio", "slope")
     values = np.asarray(sub[output].values, dtype=float)
     ax = ax or plt.subplots(figsize=(6, 4.5))[1]
     x, y = np.degrees(np.asarray(sub["slope"])), np.asarray(sub["mass_ratio"])
