@@ -172,9 +172,8 @@ def test_killed_worker_mid_run_gives_the_serial_store(small, serial, tmp_path):
 
         def kill_once(done: int, total: int) -> None:
             seen.append(done)
-            if not killed:
-                busy = {w: keys for w, keys in client.processing().items() if keys}
-                worker, keys = next(iter(busy.items()))
+            busy = {w: keys for w, keys in client.processing().items() if keys} if not killed else {}
+            for worker, keys in list(busy.items())[:1]:  # the first worker seen computing a chunk
                 killed.extend(str(k) for k in keys)
                 os.kill(pids[worker], signal.SIGKILL)
 

@@ -38,7 +38,7 @@ DEFAULT_M_LEG = 5.0
 @functools.lru_cache(maxsize=64)
 def load_robot(name: str, params: tuple[tuple[str, float], ...], mass_ratio: float | None = None) -> Robot:
     """The study's robot, loaded once per process (``mass_ratio`` sets ``m_hip`` from ``m_leg``)."""
-    kwargs = dict(params)
+    kwargs: dict[str, Any] = dict(params)
     if mass_ratio is not None:
         kwargs["m_hip"] = mass_ratio * kwargs.get("m_leg", DEFAULT_M_LEG)
     return load(name, **kwargs)

@@ -61,6 +61,7 @@ class Store:
         import zarr
 
         self.study, self.path = study, Path(path)
+        self.group: Any  # the zarr.Group (typed loosely: zarr's item types are a union of nodes)
         if self.path.exists() and not self.path.is_dir():
             raise StudyError(f"store {str(self.path)!r} is a file, not a folder")
         if self.path.is_dir() and any(self.path.iterdir()):
