@@ -4,8 +4,10 @@ to a serial run's, through a killed worker and an interrupted run."""
 from __future__ import annotations
 
 import importlib.metadata
+import json
 import math
 import os
+import shutil
 import signal
 import warnings
 from pathlib import Path
@@ -52,6 +54,18 @@ def serial(small, tmp_path_factory) -> Path:
 
 
 # --------------------------------------------------------------------------- specs
+def test_store_is_made_whole_or_not_at_all(small, tmp_path):
+    empty = tmp_path / "empty.zarr"
+    empty.mkdir()  # an empty folder is taken
+    Store(small, empty)
+    assert (empty / ".zmetadata").is_file() and [p.name for p in tmp_path.iterdir()] == ["empty.zarr"]
+    half = tmp_path / "half.zarr"
+    shutil.copytree(empty, half)
+    (half / ".zmetadata").unlink()  # a store made by hand (or by an older version) without its last file
+    with pytest.raises(StudyError, match="is incomplete"):
+        Store(small, half)
+
+
 def test_spec_round_trips_and_digest_names_the_study(small):
     again = Study.from_dict(small.to_dict())
     assert again == small and again.digest == small.digest
@@ -216,6 +230,13 @@ def test_changed_or_corrupted_store_is_refused(small, serial, tmp_path):
     for path, words in ((broken, "is not the store of a study"), (tmp_path / "file.zarr", "is a file")):
         with pytest.raises(StudyError, match=words):
             run_study(small, path, scheduler="serial")
+    older = tmp_path / "older.zarr"
+    shutil.copytree(serial, older)
+    attrs = json.loads((older / ".zattrs").read_text())
+    attrs["versions"]["pin"] = "3.0.0"
+    (older / ".zattrs").write_text(json.dumps(attrs))
+    with pytest.raises(StudyError, match=r"was made with pin 3.0.0 \(here "):
+        run_study(small, older, scheduler="serial")
     for kwargs, words in (({"n_workers": 0}, "n_workers must be an integer >= 1"),
                           ({"scheduler": 3}, "scheduler must be")):
         with pytest.raises(StudyError, match=words):

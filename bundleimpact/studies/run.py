@@ -24,7 +24,7 @@ from bundleimpact import inputs
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.studies.cells import compute_chunk
 from bundleimpact.studies.spec import Study, StudyError, load_spec
-from bundleimpact.studies.store import Store
+from bundleimpact.studies.store import NUMBERS, Store, versions
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,8 @@ def run_study(
 
     Raises:
         StudyError: ``store`` holds another study; a bad ``scheduler`` or ``n_workers``; no scheduler at the
-            address; a chunk whose task killed its worker again and again.
+            address; a Dask worker with other versions of the packages that make the numbers; a chunk whose task
+            killed its worker again and again.
     """
     if not isinstance(study, Study):
         raise StudyError(f"study must be a Study (see load_spec), got {type(study).__name__}")
@@ -117,6 +118,12 @@ def _run_dask(study: Study, todo: list[tuple[int, ...]], written: Callable, sche
             except (OSError, TimeoutError, ValueError) as exc:
                 raise StudyError(f"no Dask scheduler at {scheduler!r} ({type(exc).__name__}: {exc}); "
                                  "give 'local', 'serial' or the address of a running scheduler") from None
+        here = {d: v for d, v in versions().items() if d in NUMBERS}
+        for worker, theirs in client.run(versions).items():
+            other = [f"{d} {theirs.get(d)} (here {v})" for d, v in here.items() if theirs.get(d) != v]
+            if other:
+                raise StudyError(f"Dask worker {worker} has {', '.join(other)}: its cells would not be this "
+                                 "process's numbers; install the same versions on the workers")
         futures = [client.submit(compute_chunk, spec, index, pure=False,
                                  key=f"bundleimpact-study-{tag}-{'.'.join(map(str, index))}") for index in todo]
         try:

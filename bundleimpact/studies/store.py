@@ -21,6 +21,8 @@ import importlib.metadata
 import json
 import os
 import platform
+import shutil
+import uuid
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +38,7 @@ MARKERS = "chunk_done"
 
 
 def versions() -> dict[str, str]:
-    """Versions of Python and of the packages whose code or format makes the numbers."""
+    """Versions of Python and of the packages whose code or format makes the numbers (the store's ``versions``)."""
     out = {"python": platform.python_version()}
     for dist in ("bundleimpact", "pin", "numpy", "scipy", "zarr", "numcodecs", "dask", "distributed"):
         try:
@@ -44,6 +46,10 @@ def versions() -> dict[str, str]:
         except importlib.metadata.PackageNotFoundError:
             out[dist] = "not installed"
     return out
+
+
+NUMBERS = ("bundleimpact", "pin", "numpy", "scipy")
+"""The packages whose versions make a cell's bits: a store is resumed only under the same versions."""
 
 
 class Store:
@@ -54,7 +60,8 @@ class Store:
         path: The store's folder (made if absent).
 
     Raises:
-        StudyError: the folder holds a different study, or is not a study store.
+        StudyError: the folder holds a different study, is not a study store, or was made with other versions of
+            the packages in `NUMBERS` (resuming would mix their numbers).
     """
 
     def __init__(self, study: Study, path: str | os.PathLike) -> None:
@@ -83,8 +90,31 @@ class Store:
                              if stored.get(k) != self.study.to_dict().get(k))
             raise StudyError(f"store {str(self.path)!r} holds another study ({stored.get('study', {}).get('name')!r}, "
                              f"differing in {', '.join(changed) or 'its digest'}); give another path or remove it")
+        here, then = versions(), attrs.get("versions", {})
+        other = [f"{d} {then.get(d)} (here {here[d]})" for d in NUMBERS if then.get(d) != here[d]]
+        if other:
+            raise StudyError(f"store {str(self.path)!r} was made with {', '.join(other)}: resuming would mix their "
+                             "numbers; give another path or use those versions")
+        if not (self.path / ".zmetadata").is_file():
+            raise StudyError(f"store {str(self.path)!r} is incomplete (no .zmetadata); give another path or remove it")
 
     def _create(self) -> Any:
+        """Make the store in a temporary sibling folder and rename it into place (a crash leaves no half store)."""
+        import zarr
+
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        final, self.path = self.path, self.path.with_name(f".{self.path.name}.{uuid.uuid4().hex}.partial")
+        try:
+            self._build()
+            os.replace(self.path, final)  # replaces an empty folder of that name, atomically
+        except BaseException:
+            shutil.rmtree(self.path, ignore_errors=True)
+            raise
+        finally:
+            self.path = final
+        return zarr.open_group(self.path, mode="r+")
+
+    def _build(self) -> None:
         import zarr
 
         group = zarr.open_group(self.path, mode="w-", zarr_format=2, attributes={
@@ -100,7 +130,6 @@ class Store:
                            fill_value=0, attributes={"description": "1 once the study chunk is written whole, else 0",
                                                      DIMS: [f"{d}_chunk" for d in self.study.dims]})
         zarr.consolidate_metadata(self.path)  # the metadata is final: data writes never touch it
-        return zarr.open_group(self.path, mode="r+")
 
     # ------------------------------------------------------------------ chunks
     def missing(self) -> list[tuple[int, ...]]:
