@@ -129,11 +129,26 @@ def test_basin_cell_converges_on_the_limit_cycle_and_falls_backwards():
     assert (strides, outcome) == (0, 0) and math.isnan(period)
 
 
-def test_atlas_cell_at_mass_ratio_two_is_the_default_walker_gait():
+def test_atlas_at_mass_ratio_two_is_the_default_walker_gait(tmp_path):
     cycle = bi.find_limit_cycle(bi.load("compass_gait"), slope=SLOPE)  # m_hip = 10 = 2 m_leg
-    found, period, step, speed, mult = atlas_cell((), "compass_gait", {"slope": SLOPE, "mass_ratio": 2.0})
-    assert found == 1 and period == cycle.period and step == cycle.step_length and speed == cycle.speed
-    assert mult == float(np.abs(cycle.multipliers).max()) < 1.0
+    atlas = Study.from_dict({"study": {"name": "one_gait", "kind": "atlas", "robot": "compass_gait"},
+                             "robot_parameters": {"m_leg": 5.0},
+                             "axes": {"slope": {"values": [SLOPE]}, "mass_ratio": {"values": [2.0]}}})
+    run_study(atlas, tmp_path / "atlas.zarr", scheduler="serial")
+    ds = open_result(tmp_path / "atlas.zarr").isel(slope=0, mass_ratio=0)
+    assert int(ds["found"]) == 1 and float(ds["period"]) == cycle.period and float(ds["speed"]) == cycle.speed
+    assert float(ds["step_length"]) == cycle.step_length
+    assert float(ds["max_multiplier"]) == float(np.abs(cycle.multipliers).max()) < 1.0
+    assert atlas_cell((("m_leg", 5.0),), "compass_gait", {"slope": SLOPE, "mass_ratio": 2.0})[1] == cycle.period
+    matplotlib = pytest.importorskip("matplotlib", reason="plots need the 'plot' extra (matplotlib)")
+    matplotlib.use("Agg")
+    from bundleimpact.studies.plots import plot_atlas
+
+    ax = plot_atlas(open_result(tmp_path / "atlas.zarr"), output="period")
+    assert np.asarray(ax.collections[0].get_array()).ravel().tolist() == [cycle.period]
+    matplotlib.pyplot.close("all")
+    with pytest.raises(StudyError, match="remove m_hip"):
+        Study.from_dict({**atlas.to_dict(), "robot_parameters": {"m_hip": 10.0}})
 
 
 # --------------------------------------------------------------------------- store and runner
