@@ -7,6 +7,9 @@ cluster; ``"serial"`` computes the chunks here, in order. Tasks are whole chunks
 Only this process writes the store, as each result arrives, so a chunk is written
 once even when Dask reruns the task of a killed worker; a chunk's bits do not
 depend on where or when it ran, so every schedule gives the store a serial run gives.
+Interrupting a run (Ctrl-C) keeps the chunks written; running it again resumes.
+The LocalCluster starts its workers with ``spawn``: a script that runs a study
+needs the usual ``if __name__ == "__main__":`` guard.
 """
 
 from __future__ import annotations
