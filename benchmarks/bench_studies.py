@@ -63,7 +63,7 @@ def main(cells: int, chunk: int, strides: int, repeat: int) -> None:
             for workers, times in ((1, one), (2, two)):
                 t0 = time.perf_counter()
                 with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster, Client(cluster) as client:
+                                  dashboard_address=":0") as cluster, Client(cluster) as client:
                     warm(client)
                     start = time.perf_counter() - t0
                     stores.append(Path(tmp) / f"w{workers}_{r}")

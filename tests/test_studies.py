@@ -193,7 +193,7 @@ def test_local_cluster_equals_serial_bit_for_bit(small, serial, tmp_path):
 def test_killed_worker_mid_run_gives_the_serial_store(small, serial, tmp_path):
     from distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster, \
             Client(cluster) as client:
         pids = client.run(os.getpid)
         killed: list[str] = []
