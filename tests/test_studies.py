@@ -210,7 +210,8 @@ def test_killed_worker_mid_run_gives_the_serial_store(small, serial, tmp_path):
         story = cluster.scheduler.story(*killed)
         assert set(client.run(os.getpid).values()) != set(pids.values())  # the nanny started a new worker
     assert killed and seen[0] < 6  # a chunk was in flight on the killed worker
-    assert sum(1 for t in story if t[2] == "processing") >= 2  # ... and was run again
+    for key in killed:  # ... and was given to a worker again
+        assert sum(1 for t in story if str(t[0]) == key and t[2] == "processing") >= 2, key
     assert seen == list(range(1, 7)) and report.computed == 6  # every chunk written once
     assert files(tmp_path / "killed.zarr") == files(serial)
 
