@@ -174,7 +174,8 @@ def test_basin_plot(serial):
     ds = open_result(serial)
     ax = plot_basin(ds)
     mesh = ax.collections[0].get_array()
-    assert np.array_equal(np.asarray(mesh).reshape(6, 4), ds["strides"].values.T)  # rows: stance rate
+    expected = np.where(ds["outcome"].values == 0, ds["strides"].values, 3).T  # rows: stance rate; 3: the cap
+    assert np.array_equal(np.asarray(mesh).reshape(6, 4), expected)
     assert "3.00 deg" in ax.get_title()
     with pytest.raises(StudyError, match="needs a study of kind .atlas."):
         plot_atlas(ds)

@@ -31,7 +31,8 @@ def _grid(ds: Any, kind: str, x: str, y: str, extra: dict[str, int]) -> dict[str
 
 
 def plot_basin(ds: Any, *, ax: Any = None, at: dict[str, int] | None = None) -> Any:
-    """The basin of attraction: strides walked over (stance angle, stance rate), converged cells outlined.
+    """The basin of attraction: strides before falling over (stance angle, stance rate), the stride cap where the
+    walker did not fall, the cells that converged to the gait outlined in white.
 
     Args:
         ds: A basin study's dataset (`bundleimpact.studies.open_result`).
@@ -44,16 +45,17 @@ def plot_basin(ds: Any, *, ax: Any = None, at: dict[str, int] | None = None) -> 
     plt = _pyplot()
     g = _grid(ds, "basin", "stance_angle", "stance_rate", at or {})
     sub = ds[["strides", "outcome"]].isel(g["sel"]).transpose("stance_rate", "stance_angle")
-    strides = np.asarray(sub["strides"].values, dtype=float)
-    strides[strides < 0] = np.nan  # not computed yet
+    cap = g["study"]["compute"]["strides"]
     outcome = np.asarray(sub["outcome"].values)
+    strides = np.where(outcome == 0, np.asarray(sub["strides"].values, dtype=float), float(cap))
+    strides[outcome < 0] = np.nan  # not computed yet
     ax = ax or plt.subplots(figsize=(6, 4.5))[1]
     x, y = np.asarray(sub["stance_angle"]), np.asarray(sub["stance_rate"])
     mesh = ax.pcolormesh(x, y, strides, shading="nearest", cmap="viridis",
-                         vmin=0, vmax=g["study"]["compute"]["strides"])
+                         vmin=0, vmax=cap)
     if (outcome == 1).any() and len(x) > 1 and len(y) > 1:
         ax.contour(x, y, (outcome == 1).astype(float), levels=[0.5], colors="w", linewidths=1.5)
-    ax.figure.colorbar(mesh, ax=ax, label="strides before falling (cap: converged or still walking)")
+    ax.figure.colorbar(mesh, ax=ax, label=f"strides before falling ({cap}: did not fall)")
     slope = float(sub["slope"]) if "slope" in sub.coords else g["fixed"].get("slope", math.nan)
     ax.set(xlabel="stance angle [rad]", ylabel="stance rate [rad/s]",
            title=f"{g['study']['study']['robot']} basin of attraction, slope {math.degrees(slope):.2f} deg")
