@@ -103,3 +103,6 @@ PROJECT_TOL = 1e-12
 
 PERIOD_TOL = 1e-6
 """Step periods [s] closer than this count as one (`GaitSweep.distinct_periods`)."""
+
+BASIN_CONVERGED_TOL = 1e-6
+"""Step |P(x) - x| on the Poincare section (shape units, [rad] and [rad/s]) below which a basin cell has converged."""
