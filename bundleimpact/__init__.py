@@ -37,6 +37,7 @@ from bundleimpact.plots import (
 )
 from bundleimpact.robot import Robot, available_robots, load
 from bundleimpact.simulate import EventKind, ImpactEvent, Reset, SimulationResult, Status, simulate
+from bundleimpact.studies import study
 from bundleimpact.symmetries import SymmetryAlgebra, find_symmetries
 from bundleimpact.walking import Walker
 
@@ -97,4 +98,5 @@ __all__ = [
     "save_result",
     "simulate",
     "slope_sweep",
+    "study",
 ]

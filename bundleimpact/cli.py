@@ -75,6 +75,8 @@ def _parser() -> argparse.ArgumentParser:
     debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help="show the full traceback")
     sub.add_parser = functools.partial(sub.add_parser, parents=[debug])  # type: ignore[method-assign]
 
+    sub.add_parser("study", help="run a study (a basin or an atlas: bundleimpact/studies/specs/*.toml) on Dask into a "
+                   "resumable Zarr store; 'bundleimpact study --help' for its options", add_help=False)
     r = sub.add_parser("robots", help="list the robots loadable by name, with nq, nv and root")
     r.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
@@ -290,8 +292,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     traceback); 130 Ctrl-C, one line naming the files already written (they are kept); 141 a
     closed stdout pipe (``| head``), silently.
     """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["study"]:  # its own parser and runner (bundleimpact.studies.cli)
+        from bundleimpact.studies.cli import main as study_main
+
+        return study_main(argv[1:])
     parser = _parser()
-    args = parser.parse_args(_join_negative_values(list(sys.argv[1:] if argv is None else argv), parser))
+    args = parser.parse_args(_join_negative_values(argv, parser))
     args.written = []  # files the command finished writing, named if it is interrupted
     from bundleimpact import cli_run
 

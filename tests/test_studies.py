@@ -271,6 +271,22 @@ def test_cli_main_runs_and_errors_in_one_line(serial, tmp_path, capsys):
     assert err.startswith("bundleimpact: error: study file") and err.count("\n") == 1
 
 
+def test_the_package_cli_runs_a_study_and_shipped_studies_load_by_name(serial, tmp_path, capsys):
+    from bundleimpact.cli import main as package_main
+    from bundleimpact.studies.spec import SPECS, load_spec, shipped_specs
+
+    spec = tmp_path / "small.toml"
+    spec.write_text(_toml(SMALL))
+    assert package_main(["study", str(spec), "--store", str(tmp_path / "p.zarr"), "--scheduler", "serial"]) == 0
+    assert files(tmp_path / "p.zarr") == files(serial)
+    assert bi.study is not None and "study" in bi.__all__
+    assert shipped_specs() == ["compass_gait_atlas", "compass_gait_basin"]
+    for name in shipped_specs():
+        assert load_spec(name).digest == load_spec(SPECS / f"{name}.toml").digest
+    assert package_main(["study", "no_such_study"]) == 1
+    assert "shipped studies: compass_gait_atlas, compass_gait_basin" in capsys.readouterr().err
+
+
 def _toml(spec: dict) -> str:
     """A study's tables as TOML (floats in repr: exact)."""
     def value(v: object) -> str:

@@ -40,6 +40,7 @@ import math
 import os
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -283,17 +284,29 @@ class Study:
         return f"Study({self.name!r}, {self.kind} of {self.robot}, {grid}, {len(self.chunks())} chunks)"
 
 
+SPECS = Path(__file__).parent / "specs"
+"""The studies shipped with the package (``compass_gait_basin``, ``compass_gait_atlas``), loadable by name."""
+
+
+def shipped_specs() -> list[str]:
+    """The names `load_spec` accepts besides paths."""
+    return sorted(p.stem for p in SPECS.glob("*.toml"))
+
+
 def load_spec(path: str | os.PathLike) -> Study:
-    """The `Study` described by a TOML file.
+    """The `Study` described by a TOML file, or by the name of a shipped one (`shipped_specs`).
 
     Raises:
-        StudyError: no such file, not TOML, or not a valid study (see `Study.from_dict`).
+        StudyError: no such file or name, not TOML, or not a valid study (see `Study.from_dict`).
     """
+    if isinstance(path, str) and path in shipped_specs() and not Path(path).exists():
+        path = SPECS / f"{path}.toml"
     try:
         with open(path, "rb") as f:
             data = tomllib.load(f)
     except FileNotFoundError:
-        raise StudyError(f"study file {os.fspath(path)!r} does not exist") from None
+        raise StudyError(f"study file {os.fspath(path)!r} does not exist; shipped studies: "
+                         f"{', '.join(shipped_specs())}") from None
     except IsADirectoryError:
         raise StudyError(f"study file {os.fspath(path)!r} is a directory") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
