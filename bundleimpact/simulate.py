@@ -20,7 +20,8 @@ accumulation time is estimated), "grazing" (an impact with :math:`dh\,v \approx 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
+from types import UnionType
 
 import numpy as np
 
@@ -113,8 +114,8 @@ def simulate(
     if bundle is not None and not (isinstance(bundle, Bundle) and bundle.robot is robot):
         raise InvalidInputError(f"bundle must be a Bundle of this robot ({robot.name}), got {bundle!r}"
                                 + (" of another robot" if isinstance(bundle, Bundle) else ""))
-    if isinstance(guards, Guard | Reset):
-        guards = [guards]
+    guards = _items(guards, Guard | Reset, "guards", "Guards or Resets")
+    contacts = _items(contacts, Contact, "contacts", f"Contacts of this robot ({robot.name})")
     for g in guards:
         if not isinstance(g, Guard | Reset):
             raise InvalidInputError(f"guards must be Guards or Resets, got {type(g).__name__}")
@@ -134,6 +135,19 @@ def simulate(
     run = _Run(robot, flow, resets, bundle, opts)
     run.progress = None if progress is None else (lambda t: progress((t - t0) / (t_final - t0)))
     return run.run(t0, q, v, t_final)
+
+
+def _items(x: object, kind: type | UnionType, what: str, valid: str) -> list:
+    """``x`` as a list: one object of ``kind`` (a list of it), or an iterable of them (checked by the caller).
+
+    Raises:
+        InvalidInputError: neither one object of ``kind`` nor an iterable (a string is no list of them).
+    """
+    if isinstance(x, kind):
+        return [x]
+    if isinstance(x, str | bytes) or not isinstance(x, Iterable):
+        raise InvalidInputError(f"{what} must be a list of {valid}, got {type(x).__name__}")
+    return list(x)
 
 
 class _Run:

@@ -187,11 +187,18 @@ GARBAGE: dict[str, Slot] = {
     "simulate.v0": (lambda: S.bad_vectors(2), lambda x: _sim(v0=x)),
     "simulate.t_final": (lambda: st.one_of(S.bad_reals(), st.sampled_from([0.0, -1.0])), lambda x: _sim(t_final=x)),
     "simulate.t0": (lambda: S.bad_reals(), lambda x: _sim(t0=x)),
-    **{f"simulate.{k}": (lambda: S.bad_positives(), lambda x, k=k: _sim(**{k: x}))
-       for k in ("rtol", "atol", "max_step", "event_tol", "grazing_tol")},
-    **{f"simulate.{k}": (lambda: S.bad_counts(1), lambda x, k=k: _sim(**{k: x}))
+    # simulate's shorthands are SimulationOptions fields with None = not given (the options' value is kept), so
+    # None is valid there; max_step = inf (no cap) and grazing_tol = 0 (never grazing) are valid as in the options
+    **{f"simulate.{k}": (lambda: S.bad_positives().filter(lambda x: x is not None), lambda x, k=k: _sim(**{k: x}))
+       for k in ("rtol", "atol", "event_tol")},
+    "simulate.max_step": (lambda: S.bad_positives().filter(lambda x: x is not None and not (
+        type(x) is float and x == math.inf)), lambda x: _sim(max_step=x)),
+    "simulate.grazing_tol": (lambda: S.bad_positives().filter(lambda x: x is not None and not (
+        type(x) in (int, float) and x == 0)), lambda x: _sim(grazing_tol=x)),
+    **{f"simulate.{k}": (lambda: S.bad_counts(1).filter(lambda x: x is not None), lambda x, k=k: _sim(**{k: x}))
        for k in ("max_steps", "zeno_window")},
-    "simulate.max_impacts": (lambda: S.bad_counts(0), lambda x: _sim(max_impacts=x, guards=[env().cart_guard])),
+    "simulate.max_impacts": (lambda: S.bad_counts(0).filter(lambda x: x is not None),
+                             lambda x: _sim(max_impacts=x, guards=[env().cart_guard])),
     **{f"SimulationOptions.{k}": (lambda: S.bad_positives(), lambda x, k=k: bi.SimulationOptions(**{k: x}))
        for k in ("rtol", "atol", "event_tol")},
     # max_step = inf (no cap) and grazing_tol = 0 (never grazing) are valid
@@ -304,16 +311,6 @@ KNOWN: dict[str, str] = {
     'ContactImpact.kind': "raw TypeError for ['no such name']",
     'Contact.kind': "raw TypeError for ['no such name']",
     'Contact.normal': "raw ValueError for ['a', 'a', 'a']; 3 lines message for array([[0., 0., 0.], ..., an (n, 1) ...",
-    "simulate.rtol": "raw TypeError for (1+2j), (), {} (+3); accepts array([[1.]]); raw ValueError for array([1., 2.])",
-    "simulate.atol": "raw TypeError for (1+2j), (), {} (+3); accepts array([[1.]]); raw ValueError for array([1., 2.])",
-    "simulate.max_step": "raw TypeError for (1+2j), (), {} (+3); accepts array([[1.]]); raw ValueError for array([1...",
-    "simulate.event_tol": "raw TypeError for (1+2j), (), {} (+3); accepts array([[1.]]); raw ValueError for array([...",
-    "simulate.grazing_tol": "accepts nan",
-    'simulate.max_steps': "accepts 0; raw TypeError for None, b'1', 3.0 (+7)",
-    "simulate.zeno_window": "accepts 0",
-    "simulate.max_impacts": "accepts -1",
-    "simulate.guards": "raw TypeError for 5",
-    'simulate.contacts': "raw AttributeError for [1], [None], ['x']; raw TypeError for 5",
     "simulate.control_output": "accepts a control; raw ValueError for a control",
     'SimulationResult.sample': "raw ValueError for array([1., 2.]), ['a'], 'abc' (+1); raw TypeError for {}, <objec...",
     'save_result.path': "raw TypeError for None, 1, 2.5 (+1); raw OSError for '', '/'; raw ValueError for '\\x00'",
