@@ -12,7 +12,7 @@ import numpy as np
 
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.flow import Step
-from bundleimpact.inputs import positive
+from bundleimpact.inputs import array, positive
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import TIME_TOL
 
@@ -150,10 +150,13 @@ class SimulationResult:
     def sample(self, times: Sequence[float] | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Dense output: (q (len, nq), v (len, nv)) at the given times, right-continuous at impacts.
 
+        Args:
+            times: Times [s] (n,) in [t0, t_final]; none gives arrays (0, nq), (0, nv).
+
         Raises:
-            InvalidInputError: a time outside [t0, t_final].
+            InvalidInputError: not a list of finite real numbers, or a time outside [t0, t_final].
         """
-        grid = np.asarray(times, dtype=float)
+        grid = array(times, (None,), "times")
         starts = [s.t0 for s in self.steps]
         slack = TIME_TOL * max(1.0, abs(self.t_final), abs(float(self.t[0])))
         qs, vs = [], []
@@ -174,7 +177,8 @@ class SimulationResult:
             q, v = self.steps[i].state(min(max(t, self.steps[i].t0), self.steps[i].t1), self.robot.model)
             qs.append(q)
             vs.append(v)
-        return np.array(qs), np.array(vs)
+        model = self.robot.model
+        return np.array(qs).reshape(-1, model.nq), np.array(vs).reshape(-1, model.nv)
 
     def resample(self, rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(times, q, v) on a uniform grid of ``rate`` samples per second, ends included.

@@ -219,7 +219,9 @@ GARBAGE: dict[str, Slot] = {
                                 lambda x: _sim(control=x)),
     "simulate.bundle": (lambda: st.sampled_from([1, "x", object()]), lambda x: _sim(bundle=x)),
     "simulate.bundle_of_another_robot": (lambda: st.just(None), lambda x: _sim(bundle=env().ff_bundle)),
-    "SimulationResult.sample": (lambda: st.one_of(S.bad_reals(), st.sampled_from([[-1.0], [1e9], ["a"]])),
+    # [] is valid: no times, arrays (0, nq) and (0, nv)
+    "SimulationResult.sample": (lambda: st.one_of(S.bad_reals().filter(lambda x: not (isinstance(x, list) and not x)),
+                                                  st.sampled_from([[-1.0], [1e9], ["a"]])),
                                 lambda x: env().run.sample(x if isinstance(x, list) else [x])),
     "SimulationResult.resample": (lambda: S.bad_positives(), lambda x: env().run.resample(x)),
     # files
@@ -312,7 +314,6 @@ KNOWN: dict[str, str] = {
     'Contact.kind': "raw TypeError for ['no such name']",
     'Contact.normal': "raw ValueError for ['a', 'a', 'a']; 3 lines message for array([[0., 0., 0.], ..., an (n, 1) ...",
     "simulate.control_output": "accepts a control; raw ValueError for a control",
-    'SimulationResult.sample': "raw ValueError for array([1., 2.]), ['a'], 'abc' (+1); raw TypeError for {}, <objec...",
     'save_result.path': "raw TypeError for None, 1, 2.5 (+1); raw OSError for '', '/'; raw ValueError for '\\x00'",
     'save_html.path': "raw TypeError for None, 1, 2.5 (+1); raw ValueError for '\\x00'",
     'plot_run.path': "raw TypeError for None, 1, 2.5 (+1); raw ValueError for '', '/', '\\x00'",

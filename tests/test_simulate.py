@@ -38,6 +38,16 @@ def test_free_flight_is_exact_on_a_parabola(ball):
     assert_close(v[:, 1], 2.0 - G * times, atol=1e-11, what="dense output vz")
 
 
+
+def test_sample_takes_a_list_of_times_only(ball):
+    res = bi.simulate(ball, [0.0, 1.0], [1.0, 2.0], t_final=0.1)
+    q, v = res.sample([])
+    assert q.shape == (0, 2) and v.shape == (0, 2)  # no times: empty rows of the state's width
+    for bad in ([True], ["a"], [1j], [[0.0]], "abc", [math.nan]):
+        with pytest.raises(bi.InvalidInputError, match="times"):
+            res.sample(bad)
+
+
 def test_bouncing_ball_event_times_and_zeno(ball):
     """Restitution 0.5 from 1 m: impacts at t1 (1 + 2e + 2e^2 + ...), accumulating at t1 (1 + e)/(1 - e)."""
     e, H = 0.5, 1.0
