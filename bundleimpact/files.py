@@ -30,10 +30,13 @@ def output_path(path: Any, what: str = "path") -> Path:
     """``path`` as a `Path` a file can be written to: its folder exists and is writable, it is no folder.
 
     Raises:
-        InvalidInputError: not a path, a folder, a missing or unwritable folder.
+        InvalidInputError: not a path (also an empty one or one with a NUL character), a folder, a missing or
+            unwritable folder.
     """
     if not isinstance(path, str | os.PathLike) or isinstance(os.fspath(path), bytes) or not os.fspath(path):
         raise InvalidInputError(f"{what} must be a file path, got {path!r}")
+    if "\x00" in os.fspath(path):  # the OS cannot name it: os and pathlib raise ValueError
+        raise InvalidInputError(f"{what} must be a file path, got {path!r} (it holds a NUL character)")
     out = Path(path).expanduser()
     if out.is_dir():
         raise InvalidInputError(f"cannot write {out}: it is a folder; give a file name")

@@ -100,6 +100,8 @@ def test_refusals(run, tmp_path):
         save_result(run, "/proc/run.npz")  # writable for os.access as root, yet no file can be made there
     with pytest.raises(bi.InvalidInputError, match="must be a SimulationResult"):
         save_result("run", tmp_path / "a.npz")
+    with pytest.raises(bi.InvalidInputError, match="NUL character"):  # os and pathlib raise ValueError
+        save_result(run, str(tmp_path / "a\x00b.npz"))
     with pytest.raises(bi.InvalidInputError, match="the file does not exist"):
         load_result(tmp_path / "nothing.npz")
     with pytest.raises(bi.InvalidInputError, match="is a folder, not a result file"):
