@@ -233,7 +233,8 @@ def _shape(bundle: Bundle, shape_joints: Sequence[str], row: int) -> tuple[list[
     _check(bundle, Bundle, "bundle")
     if count(row, "row", minimum=0) >= bundle.dim:
         raise InvalidInputError(f"row must be an integer in [0, {bundle.dim}), got {row!r}")
-    if isinstance(shape_joints, str) or len(shape_joints) != 2 or shape_joints[0] == shape_joints[1]:
+    if (isinstance(shape_joints, str | bytes) or not isinstance(shape_joints, Sequence | np.ndarray)
+            or len(shape_joints) != 2 or shape_joints[0] == shape_joints[1]):  # a list (ordered: r_1, r_2)
         raise InvalidInputError(f"shape_joints must name two distinct joints, got {shape_joints!r}")
     fiber, model = bundle.fiber_indices(), bundle.robot.model
     jids = [bundle.robot.joint_id(n) for n in shape_joints]

@@ -125,6 +125,8 @@ def test_missing_folder_and_bad_arguments_are_refused(tmp_path, chain):
     (lambda p, run, c, q: plots.connection_curvature(c, q, ("j1", "j2"), row=-1), "row must be an integer >= 0"),
     (lambda p, run, c, q: plots.connection_curvature(c, q, ("j1", "j2"), row=True), "row must be an integer"),
     (lambda p, run, c, q: plots.connection_curvature("c", q, ("j1", "j2")), "bundle must be a Bundle"),
+    (lambda p, run, c, q: plots.connection_curvature(c, q, None), "shape_joints must name two"),
+    (lambda p, run, c, q: plots.connection_curvature(c, q, {"j1", "j2"}), "shape_joints must name two"),  # unordered
     (lambda p, run, c, q: plots.plot_connection_field(c, p, shape_joints=("j1", "j2"), grid=2), "grid .* >= 3"),
     (lambda p, run, c, q: plots.plot_connection_field(c, p, shape_joints=("j1", "j2"), grid=5.0), "grid"),
     (lambda p, run, c, q: plots.plot_connection_field(c, p, shape_joints=("j1", "j2"), span=-1.0),
