@@ -183,13 +183,35 @@ class RimlessWheelSteadyState:
 def rimless_wheel_steady_state(
     mass: float, length: float, spokes: int, hub_inertia: float, slope: float, gravity: float = 9.81
 ) -> RimlessWheelSteadyState:
-    """The closed form of `RimlessWheelSteadyState` for the given parameters (SI units, slope in [rad])."""
+    """The closed form of `RimlessWheelSteadyState` for the given parameters.
+
+    Args:
+        mass: Hub mass m [kg], > 0.
+        length: Spoke length l [m], > 0.
+        spokes: Number of spokes N, >= 3.
+        hub_inertia: Hub inertia I about its axis [kg m^2], >= 0.
+        slope: Slope angle gamma [rad], in [0, pi/2) (downhill rolling).
+        gravity: Gravity g [m/s^2], > 0.
+
+    Raises:
+        InvalidInputError: a parameter that is not a number in its range, or parameters so far apart in scale
+            that the strike loses no energy in float64 (:math:`c^2 = 1`: m l^2 vanishes next to I).
+    """
     from scipy.integrate import quad
 
-    alpha = math.pi / spokes
-    inertia_foot = mass * length**2 + hub_inertia
-    c = (mass * length**2 * math.cos(2 * alpha) + hub_inertia) / inertia_foot
+    mass, length = inputs.positive(mass, "mass"), inputs.positive(length, "length")
+    spokes = inputs.count(spokes, "spokes", minimum=3)
+    hub_inertia = inputs.real(hub_inertia, "hub_inertia", low=0.0)
+    slope = inputs.real(slope, "slope", low=0.0, high=math.pi / 2, high_open=True)
+    gravity = inputs.positive(gravity, "gravity")
+    alpha = math.pi / spokes  # l * l below: float's ** raises OverflowError where * gives inf
+    inertia_foot = mass * length * length + hub_inertia
+    c = (mass * length * length * math.cos(2 * alpha) + hub_inertia) / inertia_foot
     K = 4 * mass * gravity * length * math.sin(slope) * math.sin(alpha) / inertia_foot
+    if not (math.isfinite(inertia_foot) and math.isfinite(K) and 1 - c**2 > 0):
+        raise InvalidInputError(f"the rimless wheel's m l^2 = {mass * length * length:.3g}, hub_inertia = "
+                                f"{hub_inertia:.3g} and m g l = {mass * gravity * length:.3g} give no finite steady "
+                                "state in float64")
     w_minus = math.sqrt(K / (1 - c**2))
     w_plus = c * w_minus
     over = 2 * mass * gravity * length / inertia_foot

@@ -75,8 +75,10 @@ def walker_spec(robot: Robot) -> WalkerSpec:
     """The `WalkerSpec` of a shipped walker (the rimless wheel's from its spoke frames).
 
     Raises:
-        InvalidInputError: the robot is not a known sagittal walker.
+        InvalidInputError: the robot is not a `Robot`, or not a known sagittal walker.
     """
+    if not isinstance(robot, Robot):
+        raise InvalidInputError(f"robot must be a Robot (bi.load(\"compass_gait\")), got {type(robot).__name__}")
     if robot.name in WALKERS:
         return WALKERS[robot.name]
     spokes = tuple(f for f in robot.frame_names if f.startswith("spoke") and f[5:].isdigit())
@@ -104,6 +106,8 @@ class Walker:
                  options: SimulationOptions | None = None, rtol: float | None = None,
                  atol: float | None = None) -> None:
         slope = inputs.real(slope, "slope", low=-math.pi / 4, high=math.pi / 4, low_open=True, high_open=True)
+        if spec is not None and not isinstance(robot, Robot):
+            raise InvalidInputError(f"robot must be a Robot, got {type(robot).__name__}")
         self.robot, self.slope, self.spec = robot, slope, spec or walker_spec(robot)
         self.options = resolve(options, GAIT_OPTIONS, rtol=rtol, atol=atol)
         self.normal, self.tangent = slope_frame(self.slope)

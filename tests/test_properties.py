@@ -314,9 +314,6 @@ KNOWN: dict[str, str] = {
     'Contact.kind': "raw TypeError for ['no such name']",
     'Contact.normal': "raw ValueError for ['a', 'a', 'a']; 3 lines message for array([[0., 0., 0.], ..., an (n, 1) ...",
     "simulate.control_output": "accepts a control; raw ValueError for a control",
-    "find_limit_cycle.robot": "raw AttributeError for None, 1",
-    "rimless_wheel_steady_state": "accepts nan, -1, -1.1016232471427262e+308 (+4); raw ZeroDivisionError for 0.0; r...",
-    'rimless_wheel_steady_state.spokes': "raw ZeroDivisionError for 0; raw TypeError for None, b'1', [1.0] (+5); ra...",
 }
 """Slot id -> the defect it shows today (one line)."""
 

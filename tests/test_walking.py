@@ -10,7 +10,7 @@ from conftest import assert_close
 
 import bundleimpact as bi
 from bundleimpact.gait import default_guess, rimless_wheel_parameters
-from bundleimpact.walking import Walker
+from bundleimpact.walking import Walker, WalkerSpec
 
 
 @pytest.fixture(scope="module")
@@ -47,6 +47,31 @@ def test_rimless_wheel_closed_form_limits():
     assert s.omega_plus == pytest.approx(math.cos(math.pi / 4) * s.omega_minus, abs=1e-15)
     assert s.energy_loss == pytest.approx(9.81 * 2 * math.sin(math.pi / 8) * math.sin(math.radians(5.0)), abs=1e-12)
     assert not bi.rimless_wheel_steady_state(1.0, 1.0, 8, 0.0, math.radians(2.0)).rolls
+
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    ((0.0, 1.0, 8, 0.1, 0.1), "mass must be > 0"),
+    ((1.0, -1.0, 8, 0.1, 0.1), "length must be > 0"),
+    ((1.0, 1.0, 2, 0.1, 0.1), "spokes must be an integer >= 3"),
+    ((1.0, 1.0, 8.0, 0.1, 0.1), "spokes must be an integer"),
+    ((1.0, 1.0, 8, -0.1, 0.1), "hub_inertia must be >= 0"),
+    ((1.0, 1.0, 8, 0.1, -0.1), "slope must be >= 0"),  # uphill: sqrt of a negative K
+    ((1.0, 1.0, 8, 0.1, math.nan), "slope must be a finite number"),
+    ((1e-300, 1e-10, 8, 1.0, 0.1), "no finite steady state"),  # m l^2 underflows: c = 1, 1 / (1 - c^2)
+    ((1e300, 1e300, 8, 0.1, 0.1), "no finite steady state"),
+])
+def test_rimless_wheel_closed_form_refuses_bad_parameters(args, message):
+    with pytest.raises(bi.InvalidInputError, match=message):
+        bi.rimless_wheel_steady_state(*args)
+
+
+@pytest.mark.parametrize("robot", [None, 1, "compass_gait"])
+def test_gait_functions_refuse_what_is_no_robot(robot):
+    with pytest.raises(bi.InvalidInputError, match="robot must be a Robot"):
+        bi.find_limit_cycle(robot, slope=0.05)
+    with pytest.raises(bi.InvalidInputError, match="robot must be a Robot"):
+        bi.Walker(robot, 0.05, WalkerSpec(("foot",)))
 
 
 def test_rimless_wheel_without_a_gait_is_a_clear_error(wheel):
