@@ -190,6 +190,8 @@ class _Run:
             if not err <= 1.0:  # rejected (or non-finite): retry smaller, or give up
                 h = next_step(h, err)
                 if h < STEP_UNDERFLOW_TOL * max(1.0, abs(t)):
+                    if not math.isfinite(err) and flow.control is not None:
+                        self._overflowing_control(t, q, v)
                     what = "non-finite state" if not math.isfinite(err) else "step size underflow"
                     return self._result(Status.FAILURE, f"{what} at t = {t:.6g} s")
                 continue
@@ -239,6 +241,17 @@ class _Run:
             if t >= end:
                 return self._result(Status.FINISHED, f"reached t_final = {t_final:g} s")
         return self._result(Status.STEP_CAP, f"step cap of {opts.max_steps} reached at t = {t:.6g} s")
+
+    def _overflowing_control(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Refuse the control whose finite torques at (t, q, v) overflow the dynamics within the smallest step.
+
+        Raises:
+            InvalidInputError: always (as for non-finite torques: the control, not the model, is at fault).
+        """
+        tau = np.asarray(self.flow.control(t, q, v), dtype=float)  # checked finite by Flow.acceleration
+        raise InvalidInputError(f"control torques up to {float(np.abs(tau).max()):.3g} at t = {t:.9g} s make the "
+                                f"state non-finite in every step down to {STEP_UNDERFLOW_TOL * max(1.0, abs(t)):.1e} s "
+                                "(float64 overflow): bound the control")
 
     def _rearm(self, q: np.ndarray) -> None:
         """Re-arm the guards that fired and are positive again."""

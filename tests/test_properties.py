@@ -313,7 +313,6 @@ KNOWN: dict[str, str] = {
     'ContactImpact.kind': "raw TypeError for ['no such name']",
     'Contact.kind': "raw TypeError for ['no such name']",
     'Contact.normal': "raw ValueError for ['a', 'a', 'a']; 3 lines message for array([[0., 0., 0.], ..., an (n, 1) ...",
-    "simulate.control_output": "accepts a control; raw ValueError for a control",
 }
 """Slot id -> the defect it shows today (one line)."""
 

@@ -358,6 +358,16 @@ def test_a_bad_control_is_refused_with_its_time(ball, tau):
         bi.simulate(ball, [0.0, 1.0], [0.0, 0.0], t_final=1.0, control=tau)
 
 
+
+def test_a_finite_control_that_overflows_the_dynamics_is_refused():
+    """1e300 N on a cart-pole: v ~ 1e297 within a step, its Coriolis terms ~ v^2 overflow (not a 'failure' status)."""
+    cart = bi.load("pendulum_cart")
+    with pytest.raises(bi.InvalidInputError, match=r"control torques up to 1e\+300 at t = 0 s .* overflow"):
+        bi.simulate(cart, cart.q0, [0.3, -1.0], t_final=0.01, control=lambda t, q, v: np.array([1e300, 1e300]))
+    res = bi.simulate(cart, cart.q0, [0.3, -1.0], t_final=0.01, control=lambda t, q, v: np.array([1e3, 1e3]))
+    assert res.status == "finished"
+
+
 def test_max_impacts_zero_applies_none(ball):
     floor = bi.JointGuard(ball, "z", 0.0)
     res = bi.simulate(ball, [0.0, 0.5], [0.0, 0.0], t_final=3.0, guards=[floor], max_impacts=0)
