@@ -150,6 +150,18 @@ def _items(x: object, kind: type | UnionType, what: str, valid: str) -> list:
     return list(x)
 
 
+def _refuse_overflowing(control: Control, t: float, q: np.ndarray, v: np.ndarray) -> None:
+    """Refuse ``control``, whose finite torques at (t, q, v) overflow the dynamics within the smallest step.
+
+    Raises:
+        InvalidInputError: always (as for non-finite torques: the control, not the model, is at fault).
+    """
+    tau = np.asarray(control(t, q, v), dtype=float)  # checked finite by Flow.acceleration
+    raise InvalidInputError(f"control torques up to {float(np.abs(tau).max()):.3g} at t = {t:.9g} s make the "
+                            f"state non-finite in every step down to {STEP_UNDERFLOW_TOL * max(1.0, abs(t)):.1e} s "
+                            "(float64 overflow): bound the control")
+
+
 class _Run:
     """The state of one simulation (kept out of the public API)."""
 
@@ -191,7 +203,7 @@ class _Run:
                 h = next_step(h, err)
                 if h < STEP_UNDERFLOW_TOL * max(1.0, abs(t)):
                     if not math.isfinite(err) and flow.control is not None:
-                        self._overflowing_control(t, q, v)
+                        _refuse_overflowing(flow.control, t, q, v)
                     what = "non-finite state" if not math.isfinite(err) else "step size underflow"
                     return self._result(Status.FAILURE, f"{what} at t = {t:.6g} s")
                 continue
@@ -241,17 +253,6 @@ class _Run:
             if t >= end:
                 return self._result(Status.FINISHED, f"reached t_final = {t_final:g} s")
         return self._result(Status.STEP_CAP, f"step cap of {opts.max_steps} reached at t = {t:.6g} s")
-
-    def _overflowing_control(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
-        """Refuse the control whose finite torques at (t, q, v) overflow the dynamics within the smallest step.
-
-        Raises:
-            InvalidInputError: always (as for non-finite torques: the control, not the model, is at fault).
-        """
-        tau = np.asarray(self.flow.control(t, q, v), dtype=float)  # checked finite by Flow.acceleration
-        raise InvalidInputError(f"control torques up to {float(np.abs(tau).max()):.3g} at t = {t:.9g} s make the "
-                                f"state non-finite in every step down to {STEP_UNDERFLOW_TOL * max(1.0, abs(t)):.1e} s "
-                                "(float64 overflow): bound the control")
 
     def _rearm(self, q: np.ndarray) -> None:
         """Re-arm the guards that fired and are positive again."""
