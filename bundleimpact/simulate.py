@@ -82,9 +82,9 @@ def simulate(
         q0: Initial configuration (nq,), on the admissible side of every guard.
         v0: Initial velocity (nv,).
         t_final: End time [s].
-        guards: Guards (elastic impacts) or `Reset` objects; events point at them by index
+        guards: Guards (elastic impacts) or `Reset` objects, a list or one; events point at them by index
             (`ImpactEvent.guard_index`).
-        contacts: Contacts active at t0 (anchored where their frames are at q0).
+        contacts: Contacts active at t0 (anchored where their frames are at q0), a list or one.
         control: Torques tau(t, q, v) (nv,), or None.
         bundle: A bundle of ``robot`` whose momentum map and connection are logged at each event.
         t0: Start time [s].

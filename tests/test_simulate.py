@@ -359,6 +359,16 @@ def test_a_bad_control_is_refused_with_its_time(ball, tau):
 
 
 
+@pytest.mark.parametrize("slot", ["guards", "contacts"])
+def test_guards_and_contacts_that_are_no_list_are_refused(ball, slot):
+    for bad in (5, 2.5, "theta>=0"):
+        with pytest.raises(bi.InvalidInputError, match=f"{slot} must be"):
+            bi.simulate(ball, [0.0, 1.0], [0.0, 0.0], t_final=0.1, **{slot: bad})
+    floor = bi.JointGuard(ball, "z", 0.0)
+    one = bi.simulate(ball, [0.0, 1.0], [0.0, 0.0], t_final=0.5, guards=floor)  # one guard: a list of it
+    assert one.impacts and one.impacts[0].guard_index == 0
+
+
 def test_a_finite_control_that_overflows_the_dynamics_is_refused():
     """1e300 N on a cart-pole: v ~ 1e297 within a step, its Coriolis terms ~ v^2 overflow (not a 'failure' status)."""
     cart = bi.load("pendulum_cart")
