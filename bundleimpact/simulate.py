@@ -20,7 +20,8 @@ accumulation time is estimated), "grazing" (an impact with :math:`dh\,v \approx 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
+from types import UnionType
 
 import numpy as np
 
@@ -81,9 +82,9 @@ def simulate(
         q0: Initial configuration (nq,), on the admissible side of every guard.
         v0: Initial velocity (nv,).
         t_final: End time [s].
-        guards: Guards (elastic impacts) or `Reset` objects; events point at them by index
+        guards: Guards (elastic impacts) or `Reset` objects, a list or one; events point at them by index
             (`ImpactEvent.guard_index`).
-        contacts: Contacts active at t0 (anchored where their frames are at q0).
+        contacts: Contacts active at t0 (anchored where their frames are at q0), a list or one.
         control: Torques tau(t, q, v) (nv,), or None.
         bundle: A bundle of ``robot`` whose momentum map and connection are logged at each event.
         t0: Start time [s].
@@ -113,8 +114,8 @@ def simulate(
     if bundle is not None and not (isinstance(bundle, Bundle) and bundle.robot is robot):
         raise InvalidInputError(f"bundle must be a Bundle of this robot ({robot.name}), got {bundle!r}"
                                 + (" of another robot" if isinstance(bundle, Bundle) else ""))
-    if isinstance(guards, Guard | Reset):
-        guards = [guards]
+    guards = _items(guards, Guard | Reset, "guards", "Guards or Resets")
+    contacts = _items(contacts, Contact, "contacts", f"Contacts of this robot ({robot.name})")
     for g in guards:
         if not isinstance(g, Guard | Reset):
             raise InvalidInputError(f"guards must be Guards or Resets, got {type(g).__name__}")
@@ -134,6 +135,31 @@ def simulate(
     run = _Run(robot, flow, resets, bundle, opts)
     run.progress = None if progress is None else (lambda t: progress((t - t0) / (t_final - t0)))
     return run.run(t0, q, v, t_final)
+
+
+def _items(x: object, kind: type | UnionType, what: str, valid: str) -> list:
+    """``x`` as a list: one object of ``kind`` (a list of it), or an iterable of them (checked by the caller).
+
+    Raises:
+        InvalidInputError: neither one object of ``kind`` nor an iterable (a string is no list of them).
+    """
+    if isinstance(x, kind):
+        return [x]
+    if isinstance(x, str | bytes) or not isinstance(x, Iterable):
+        raise InvalidInputError(f"{what} must be a list of {valid}, got {type(x).__name__}")
+    return list(x)
+
+
+def _refuse_overflowing(control: Control, t: float, q: np.ndarray, v: np.ndarray) -> None:
+    """Refuse ``control``, whose finite torques at (t, q, v) overflow the dynamics within the smallest step.
+
+    Raises:
+        InvalidInputError: always (as for non-finite torques: the control, not the model, is at fault).
+    """
+    tau = np.asarray(control(t, q, v), dtype=float)  # checked finite by Flow.acceleration
+    raise InvalidInputError(f"control torques up to {float(np.abs(tau).max()):.3g} at t = {t:.9g} s make the "
+                            f"state non-finite in every step down to {STEP_UNDERFLOW_TOL * max(1.0, abs(t)):.1e} s "
+                            "(float64 overflow): bound the control")
 
 
 class _Run:
@@ -176,6 +202,8 @@ class _Run:
             if not err <= 1.0:  # rejected (or non-finite): retry smaller, or give up
                 h = next_step(h, err)
                 if h < STEP_UNDERFLOW_TOL * max(1.0, abs(t)):
+                    if not math.isfinite(err) and flow.control is not None:
+                        _refuse_overflowing(flow.control, t, q, v)
                     what = "non-finite state" if not math.isfinite(err) else "step size underflow"
                     return self._result(Status.FAILURE, f"{what} at t = {t:.6g} s")
                 continue

@@ -38,6 +38,16 @@ def test_free_flight_is_exact_on_a_parabola(ball):
     assert_close(v[:, 1], 2.0 - G * times, atol=1e-11, what="dense output vz")
 
 
+
+def test_sample_takes_a_list_of_times_only(ball):
+    res = bi.simulate(ball, [0.0, 1.0], [1.0, 2.0], t_final=0.1)
+    q, v = res.sample([])
+    assert q.shape == (0, 2) and v.shape == (0, 2)  # no times: empty rows of the state's width
+    for bad in ([True], ["a"], [1j], [[0.0]], "abc", [math.nan]):
+        with pytest.raises(bi.InvalidInputError, match="times"):
+            res.sample(bad)
+
+
 def test_bouncing_ball_event_times_and_zeno(ball):
     """Restitution 0.5 from 1 m: impacts at t1 (1 + 2e + 2e^2 + ...), accumulating at t1 (1 + e)/(1 - e)."""
     e, H = 0.5, 1.0
@@ -346,6 +356,26 @@ def test_a_huge_control_force_never_carries_the_state_through_the_floor(ball):
 def test_a_bad_control_is_refused_with_its_time(ball, tau):
     with pytest.raises(bi.InvalidInputError, match=r"control .* at t = "):
         bi.simulate(ball, [0.0, 1.0], [0.0, 0.0], t_final=1.0, control=tau)
+
+
+
+@pytest.mark.parametrize("slot", ["guards", "contacts"])
+def test_guards_and_contacts_that_are_no_list_are_refused(ball, slot):
+    for bad in (5, 2.5, "theta>=0"):
+        with pytest.raises(bi.InvalidInputError, match=f"{slot} must be"):
+            bi.simulate(ball, [0.0, 1.0], [0.0, 0.0], t_final=0.1, **{slot: bad})
+    floor = bi.JointGuard(ball, "z", 0.0)
+    one = bi.simulate(ball, [0.0, 1.0], [0.0, 0.0], t_final=0.5, guards=floor)  # one guard: a list of it
+    assert one.impacts and one.impacts[0].guard_index == 0
+
+
+def test_a_finite_control_that_overflows_the_dynamics_is_refused():
+    """1e300 N on a cart-pole: v ~ 1e297 within a step, its Coriolis terms ~ v^2 overflow (not a 'failure' status)."""
+    cart = bi.load("pendulum_cart")
+    with pytest.raises(bi.InvalidInputError, match=r"control torques up to 1e\+300 at t = 0 s .* overflow"):
+        bi.simulate(cart, cart.q0, [0.3, -1.0], t_final=0.01, control=lambda t, q, v: np.array([1e300, 1e300]))
+    res = bi.simulate(cart, cart.q0, [0.3, -1.0], t_final=0.01, control=lambda t, q, v: np.array([1e3, 1e3]))
+    assert res.status == "finished"
 
 
 def test_max_impacts_zero_applies_none(ball):
