@@ -71,3 +71,9 @@ def test_robot_drop(tmp_path):
     stdout = run("robot_drop.py", str(out), "--robot", "bolt", "--t-final", "0.15", "--fps", "10")
     assert out.stat().st_size > 100_000
     assert stdout.count("frictionless: preserved, sticking: changed") == 2  # two feet, each a strike
+
+
+def test_compass_gait_basin(tmp_path):
+    out = tmp_path / "basin.png"
+    stdout = run("compass_gait_basin.py", str(out))
+    assert out.stat().st_size > 10_000 and "4 chunks computed, 0 already" in stdout
