@@ -3,6 +3,11 @@ r"""Impact surfaces :math:`S = \{q : h(q) = 0\}`, the admissible side being :mat
 A guard gives its value h(q) and its differential dh(q), a row of nv numbers
 in pinocchio's tangent coordinates (:math:`\tfrac{d}{dt} h(q(t)) = dh\,v`).
 An impact happens when h reaches 0 with :math:`dh\,v < 0`.
+
+``value``, ``gradient`` and ``rate`` run at every integrator step: they accept a
+float64 array of the right shape, finite and on the manifold after a few float
+operations (`Guard._q`, `Guard._v`) and run the full checks of
+`bundleimpact.inputs` only when that test fails.
 """
 
 from __future__ import annotations
@@ -15,16 +20,18 @@ import numpy as np
 import pinocchio as pin
 
 from bundleimpact import inputs
-from bundleimpact.errors import GuardError, InvalidInputError, UnknownNameError
+from bundleimpact.errors import GuardError, InvalidInputError
 from bundleimpact.groups import one_dof_joints
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import GRADIENT_TOL, PROJECT_TOL, SURFACE_TOL
+from bundleimpact.tolerances import GRADIENT_TOL, NORM_TOL, PROJECT_TOL, SURFACE_TOL
+
+_F64 = np.dtype(np.float64)
 
 
 class Guard(ABC):
     """An impact surface h(q) = 0 on a robot's configuration space.
 
-    Subclasses implement `value` and `gradient`; the rest is shared.
+    Subclasses implement `value` and `gradient`, passing q through `_q` first; the rest is shared.
 
     Attributes:
         robot: The robot.
@@ -38,9 +45,32 @@ class Guard(ABC):
     def __init__(self, robot: Robot, name: str) -> None:
         self.robot = robot
         self.name = name
+        self._qshape, self._vshape = (robot.model.nq,), (robot.model.nv,)
+        self._flat = robot.model.nq == robot.model.nv  # no quaternion, no (cos, sin): every q is on the manifold
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.name!r})"
+
+    def _q(self, q: np.ndarray) -> np.ndarray:
+        """q itself when it is a float64 (nq,) array, finite (q.q is) and on the manifold; else `Robot.check_q`.
+
+        Raises:
+            InvalidInputError: not a configuration of the robot (shape, type, non-finite entry, off the manifold).
+        """
+        if (type(q) is np.ndarray and q.shape == self._qshape and q.dtype == _F64 and math.isfinite(q.dot(q))
+                and (self._flat or pin.isNormalized(self.robot.model, q, NORM_TOL))):
+            return q
+        return self.robot.check_q(q)
+
+    def _v(self, v: np.ndarray) -> np.ndarray:
+        """v itself when it is a finite float64 (nv,) array; else `Robot.check_v`.
+
+        Raises:
+            InvalidInputError: not a velocity of the robot (shape, type, non-finite entry).
+        """
+        if type(v) is np.ndarray and v.shape == self._vshape and v.dtype == _F64 and math.isfinite(v.dot(v)):
+            return v
+        return self.robot.check_v(v)
 
     @abstractmethod
     def value(self, q: np.ndarray) -> float:
@@ -51,8 +81,12 @@ class Guard(ABC):
         """dh(q) (nv,), the differential in pinocchio's tangent coordinates."""
 
     def rate(self, q: np.ndarray, v: np.ndarray) -> float:
-        r""":math:`\dot h = dh(q)\,v`: negative while approaching S from the admissible side."""
-        return float(self.gradient(q) @ v)
+        r""":math:`\dot h = dh(q)\,v`: negative while approaching S from the admissible side.
+
+        Raises:
+            InvalidInputError: a bad q or v.
+        """
+        return float(self.gradient(q).dot(self._v(v)))
 
     def checked_gradient(self, q: np.ndarray) -> np.ndarray:
         """dh(q), refusing a vanishing gradient (S is not a smooth surface there).
@@ -105,16 +139,14 @@ class JointGuard(Guard):
 
     Raises:
         UnknownNameError: ``joint`` is not a 1-DoF joint; lists the valid ones.
+        InvalidInputError: ``value`` is not a finite real number, or ``limit`` is neither "lower" nor "upper".
     """
 
     def __init__(self, robot: Robot, joint: str, value: float, *, limit: str = "lower") -> None:
-        valid = one_dof_joints(robot)
-        if joint not in valid:
-            raise UnknownNameError("1-DoF joint", joint, valid)
+        joint = inputs.choice(joint, one_dof_joints(robot), "1-DoF joint")
         if limit not in ("lower", "upper"):
             raise InvalidInputError(f"limit must be 'lower' or 'upper', got {limit!r}")
-        if not math.isfinite(value):
-            raise InvalidInputError(f"joint limit value must be finite, got {value}")
+        value = inputs.real(value, "value (the joint limit)")
         super().__init__(robot, f"{joint} {'>=' if limit == 'lower' else '<='} {value:g}")
         jmodel = robot.model.joints[robot.joint_id(joint)]
         self.joint, self.limit_value, self.limit = joint, float(value), limit
@@ -128,16 +160,16 @@ class JointGuard(Guard):
         self._grad.setflags(write=False)
 
     def value(self, q: np.ndarray) -> float:
+        q = self._q(q)
         if self._continuous:
             angle = math.atan2(q[self._iq + 1], q[self._iq])
             d = math.remainder(angle - self.limit_value, 2 * math.pi)
         else:
             d = q[self._iq] - self.limit_value
-        if not math.isfinite(d):
-            raise InvalidInputError(f"guard {self.name!r}: h(q) is not finite (q has non-finite entries)")
         return self._sign * float(d)
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
+        self._q(q)
         return self._grad.copy()
 
 
@@ -156,7 +188,8 @@ class FrameGuard(Guard):
 
     Raises:
         UnknownNameError: no such frame; lists the valid ones.
-        InvalidInputError: a zero or non-finite normal or point.
+        InvalidInputError: a normal that is not a finite non-zero 3-vector, a point that is not a finite
+            3-vector, or an offset that is not a finite real number.
     """
 
     def __init__(
@@ -169,39 +202,36 @@ class FrameGuard(Guard):
         point: np.ndarray = (0.0, 0.0, 0.0),
     ) -> None:
         fid = robot.frame_id(frame)
-        n = np.asarray(normal, dtype=float)
-        if n.shape != (3,) or not np.isfinite(n).all() or np.linalg.norm(n) == 0:
-            raise InvalidInputError(f"normal must be a finite non-zero 3-vector, got {normal}")
-        p = np.asarray(point, dtype=float)
-        if p.shape != (3,) or not np.isfinite(p).all() or not math.isfinite(offset):
-            raise InvalidInputError("point must be a finite 3-vector and offset a finite number")
-        unit = n / np.linalg.norm(n)
+        unit = inputs.unit_vector(normal, 3, "normal")
+        offset = inputs.real(offset, "offset")
+        p = inputs.vector(point, 3, "point").copy()
         axes = [f"{'-' if unit[i] < 0 else ''}{'xyz'[i]}" for i in range(3) if abs(abs(unit[i]) - 1) < 1e-12]
         axis = axes[0] if axes else None
         where = f"{frame}.{axis}" if axis else f"{np.round(unit, 3).tolist()} . {frame}"
         super().__init__(robot, f"{where} >= {offset:.4g}")
         self.frame, self.frame_index = frame, fid
-        self.normal = n / np.linalg.norm(n)
-        self.offset, self.point = float(offset), p
+        self.normal = unit
+        self.offset, self.point = offset, p
         self._has_point = bool(p.any())
         self._normal_list = self.normal.tolist()
         self._data = robot.model.createData()
 
     def position(self, q: np.ndarray) -> np.ndarray:
-        """World position p(q) of the guarded point (3,), in [m]."""
-        pin.forwardKinematics(self.robot.model, self._data, q)
+        """World position p(q) of the guarded point (3,), in [m].
+
+        Raises:
+            InvalidInputError: a bad q.
+        """
+        pin.forwardKinematics(self.robot.model, self._data, self._q(q))
         oMf = pin.updateFramePlacement(self.robot.model, self._data, self.frame_index)
         return oMf.act(self.point)
 
     def value(self, q: np.ndarray) -> float:
-        h = float(self.normal @ self.position(q)) - self.offset
-        if not math.isfinite(h):
-            raise InvalidInputError(f"guard {self.name!r}: h(q) is not finite (q has non-finite entries)")
-        return h
+        return float(self.normal.dot(self.position(q))) - self.offset
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
         model, data = self.robot.model, self._data
-        J = pin.computeFrameJacobian(model, data, q, self.frame_index, pin.LOCAL_WORLD_ALIGNED)
+        J = pin.computeFrameJacobian(model, data, self._q(q), self.frame_index, pin.LOCAL_WORLD_ALIGNED)
         # velocity of the point: v_origin + w x r  =>  n.(J_lin - [r]x J_ang) = n.J_lin + (r x n).J_ang
         grad = self.normal.dot(J[:3])
         if self._has_point:
@@ -224,25 +254,20 @@ class ComGuard(Guard):
         offset: :math:`c_0` in [m].
 
     Raises:
-        InvalidInputError: a zero or non-finite normal, or a non-finite offset.
+        InvalidInputError: a normal that is not a finite non-zero 3-vector, or an offset that is not a finite
+            real number.
     """
 
     def __init__(self, robot: Robot, normal: np.ndarray = (0.0, 0.0, 1.0), offset: float = 0.0) -> None:
-        n = np.asarray(normal, dtype=float)
-        if n.shape != (3,) or not np.isfinite(n).all() or np.linalg.norm(n) == 0 or not math.isfinite(offset):
-            raise InvalidInputError(f"normal must be a finite non-zero 3-vector and offset finite, got {normal}")
-        self.normal, self.offset = n / np.linalg.norm(n), float(offset)
+        self.normal, self.offset = inputs.unit_vector(normal, 3, "normal"), inputs.real(offset, "offset")
         super().__init__(robot, f"{np.round(self.normal, 3).tolist()} . com >= {offset:.4g}")
         self._data = robot.model.createData()
 
     def value(self, q: np.ndarray) -> float:
-        h = float(self.normal @ pin.centerOfMass(self.robot.model, self._data, q)) - self.offset
-        if not math.isfinite(h):
-            raise InvalidInputError(f"guard {self.name!r}: h(q) is not finite (q has non-finite entries)")
-        return h
+        return float(self.normal.dot(pin.centerOfMass(self.robot.model, self._data, self._q(q)))) - self.offset
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
-        return self.normal @ pin.jacobianCenterOfMass(self.robot.model, self._data, q)
+        return self.normal.dot(pin.jacobianCenterOfMass(self.robot.model, self._data, self._q(q)))
 
 
 class FunctionGuard(Guard):
@@ -277,13 +302,13 @@ class FunctionGuard(Guard):
         self._h, self._dh, self.step = h, gradient, inputs.positive(step, "step")
 
     def value(self, q: np.ndarray) -> float:
-        out = np.asarray(self._h(q), dtype=float)
+        out = np.asarray(self._h(self._q(q)), dtype=float)
         if out.size != 1 or not np.isfinite(out).all():
             raise InvalidInputError(f"guard {self.name!r}: h(q) must be a finite scalar, got {out}")
         return float(out.reshape(()))
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
-        nv = self.robot.model.nv
+        nv, q = self.robot.model.nv, self._q(q)
         if self._dh is not None:
             g = np.asarray(self._dh(q), dtype=float)
             if g.shape != (nv,):

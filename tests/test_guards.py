@@ -261,6 +261,54 @@ def test_com_guard_gradient(anymal, rng):
         assert_close(guard.gradient(q), fd_gradient(guard, q), atol=1e-7)
 
 
+_GUARDS = {
+    "joint": lambda cart: bi.JointGuard(cart, "theta", 0.3),
+    "frame": lambda cart: bi.FrameGuard(cart, "cart", [1, 0, 0], 0.2, point=[0.0, 0.0, 0.1]),
+    "com": lambda cart: bi.ComGuard(cart, [0, 0, 1], -0.1),
+    "function": lambda cart: bi.FunctionGuard(cart, lambda q: q[0] - 0.1),
+}
+_BAD_Q = {
+    "column": cart_q(0.1, 0.2)[:, None],  # pinocchio reads an (nq, 1) array as q: once a silent number
+    "short": np.zeros(2),  # JointGuard read past it (IndexError), pinocchio dumped its C++ check
+    "nan": np.array([0.1, np.nan, 0.0]),
+    "off the circle": np.array([0.1, 2.0, 0.0]),  # atan2 gives an angle anyway: once a silent number
+    "strings": ["a", "b", "c"],
+    "none": None,
+}
+
+
+@pytest.mark.parametrize("bad", list(_BAD_Q), ids=list(_BAD_Q))
+@pytest.mark.parametrize("kind", list(_GUARDS))
+def test_every_guard_refuses_a_bad_state_in_one_line(cart, kind, bad):
+    """value, gradient and rate check q (and v) cheaply, then fully: one InvalidInputError naming q or v."""
+    guard = _GUARDS[kind](cart)
+    q, v = cart_q(0.1, 0.2), np.array([0.5, -1.0])
+    for call in (guard.value, guard.gradient, lambda x: guard.rate(x, v)):
+        with pytest.raises(bi.InvalidInputError, match=r"^q ") as info:
+            call(_BAD_Q[bad])
+        assert "\n" not in str(info.value)
+    for bad_v in (np.array([0.5, np.inf]), np.zeros(3), np.zeros((2, 1)), None):
+        with pytest.raises(bi.InvalidInputError, match=r"^v "):
+            guard.rate(q, bad_v)
+    assert guard.rate(q, v) == pytest.approx(float(guard.gradient(q) @ v), abs=0.0)
+
+
+@pytest.mark.parametrize("value", [True, None, "0.1", 1j, np.array([0.1, 0.2])])
+def test_guard_numbers_must_be_real(cart, value):
+    """Bools and 0-d junk were once read as numbers (True as 1.0), arrays raised numpy's TypeError."""
+    with pytest.raises(bi.InvalidInputError, match="value"):
+        bi.JointGuard(cart, "theta", value)
+    with pytest.raises(bi.InvalidInputError, match="offset"):
+        bi.FrameGuard(cart, "cart", [1, 0, 0], value)
+    with pytest.raises(bi.InvalidInputError, match="offset"):
+        bi.ComGuard(cart, [0, 0, 1], value)
+    for bad in (["a", "b", "c"], np.zeros((3, 1)), [value] * 3):
+        with pytest.raises(bi.InvalidInputError, match="normal"):
+            bi.ComGuard(cart, bad)
+        with pytest.raises(bi.InvalidInputError, match="point"):
+            bi.FrameGuard(cart, "cart", point=bad)
+
+
 # --------------------------------------------------------------- projection
 @pytest.mark.parametrize(
     "make",
