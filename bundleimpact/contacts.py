@@ -22,6 +22,7 @@ import math
 import numpy as np
 import pinocchio as pin
 
+from bundleimpact import inputs
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.robot import Robot
 
@@ -41,15 +42,14 @@ class Contact:
             None for a contact that never releases.
 
     Raises:
-        UnknownNameError: no such frame; lists the valid ones.
-        InvalidInputError: an unknown kind, or a normal with no component in the pinned rows.
+        UnknownNameError: no such frame, or an unknown kind; lists the valid ones.
+        InvalidInputError: a normal that is not a finite non-zero 3-vector, or has no component in the pinned rows.
     """
 
     def __init__(
         self, robot: Robot, frame: str, kind: str = "point", *, normal: np.ndarray | None = (0.0, 0.0, 1.0)
     ) -> None:
-        if kind not in KINDS:
-            raise InvalidInputError(f"contact kind must be one of {sorted(KINDS)}, got {kind!r}")
+        kind = inputs.choice(kind, KINDS, "contact kind")
         self.robot, self.frame, self.kind = robot, frame, kind
         self.frame_id = robot.frame_id(frame)
         self.rows = KINDS[kind]
@@ -58,10 +58,7 @@ class Contact:
         self.normal = None
         self.normal_row = None
         if normal is not None:
-            n = np.asarray(normal, dtype=float)
-            if n.shape != (3,) or not np.isfinite(n).all() or np.linalg.norm(n) == 0:
-                raise InvalidInputError(f"normal must be a finite non-zero 3-vector, got {normal}")
-            self.normal = n / np.linalg.norm(n)
+            self.normal = inputs.unit_vector(normal, 3, "normal")
             row = np.zeros(self.dim)
             for i, r in enumerate(self.rows):
                 if r < 3:

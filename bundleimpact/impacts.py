@@ -29,7 +29,7 @@ import pinocchio as pin
 from scipy.linalg import cho_factor, cho_solve
 
 from bundleimpact import inputs
-from bundleimpact.contacts import Contact, stacked
+from bundleimpact.contacts import KINDS, Contact, stacked
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.guards import Guard
 from bundleimpact.robot import Robot
@@ -77,19 +77,35 @@ class ImpactMap:
         return self.apply(q, v).v_plus
 
     def momenta(self, q: np.ndarray, p: np.ndarray) -> np.ndarray:
-        r"""The same map on momenta, :math:`\tilde\Delta: p^- \mapsto p^+` with p = M(q) v."""
+        r"""The same map on momenta, :math:`\tilde\Delta: p^- \mapsto p^+` with p = M(q) v.
+
+        Raises:
+            InvalidInputError: q or p of the wrong shape or non-finite.
+        """
         q = self.robot.check_q(q)
-        p = np.asarray(p, dtype=float)
+        p = inputs.vector(p, self.robot.model.nv, "p")
         M = self.robot.mass_matrix(q)
         v_minus = cho_solve(cho_factor(M), p)
         return M @ self(q, v_minus)
 
 
+def _contacts(robot: Robot, contacts: object, what: str) -> list[Contact]:
+    """``contacts`` as a list of `Contact` objects of ``robot``.
+
+    Raises:
+        InvalidInputError: not a list or tuple of Contacts of ``robot``.
+    """
+    if not isinstance(contacts, list | tuple) or not all(
+            isinstance(c, Contact) and c.robot is robot for c in contacts):
+        bad = next((c for c in contacts if not isinstance(c, Contact) or c.robot is not robot), contacts) \
+            if isinstance(contacts, list | tuple) else contacts
+        raise InvalidInputError(f"{what} must be a list of Contacts of {robot.name}, got a {type(bad).__name__}"
+                                + (f" of {bad.robot.name}" if isinstance(bad, Contact) else ""))
+    return list(contacts)
+
+
 def _held_jacobian(robot: Robot, data: pin.Data, q: np.ndarray, held: Sequence[Contact]) -> np.ndarray:
-    """The stacked Jacobian (rows, nv) of the held contacts at q (joint Jacobians computed on ``data``)."""
-    for c in held:
-        if not isinstance(c, Contact) or c.robot is not robot:
-            raise InvalidInputError(f"held contacts must be Contacts of {robot.name}, got {c!r}")
+    """The stacked Jacobian (rows, nv) of the held contacts (checked by `_contacts`) at q, computed on ``data``."""
     pin.computeJointJacobians(robot.model, data, q)
     pin.updateFramePlacements(robot.model, data)
     return stacked(list(held), data)
@@ -107,9 +123,7 @@ def _check_rows(J: np.ndarray, what: str) -> None:
 
 
 def _restitution(e: float) -> float:
-    if not (isinstance(e, int | float) and 0.0 <= e <= 1.0):
-        raise InvalidInputError(f"restitution must be a number in [0, 1], got {e!r}")
-    return float(e)
+    return inputs.real(e, "restitution (in [0, 1])", low=0.0, high=1.0)
 
 
 class ElasticImpact(ImpactMap):
@@ -153,6 +167,7 @@ class ElasticImpact(ImpactMap):
             InvalidInputError: q or v of the wrong shape or non-finite, or dh in the span of the held rows.
         """
         q, v = self.robot.check_q(q), self.robot.check_v(v)
+        held = _contacts(self.robot, held, "held")
         self.guard.check_on_surface(q, self.surface_tol)
         rows = self.guard.checked_gradient(q)[None, :]
         if held:
@@ -185,19 +200,27 @@ class ContactImpact(ImpactMap):
         kind: Contact kind for frames given by name.
 
     Raises:
-        UnknownNameError: a frame does not exist; lists the valid ones.
-        InvalidInputError: bad restitution or kind, or no frames.
+        UnknownNameError: a frame does not exist, or an unknown kind; lists the valid ones.
+        InvalidInputError: bad restitution, frames that are not a non-empty list of names and Contacts
+            of ``robot``, or the same frame twice.
     """
 
     def __init__(
         self, robot: Robot, frames: Sequence[str | Contact], *, restitution: float = 0.0, kind: str = "point"
     ) -> None:
+        kind = inputs.choice(kind, KINDS, "contact kind")
         if isinstance(frames, str | Contact):
             frames = [frames]
-        if not frames:
-            raise InvalidInputError("ContactImpact needs at least one frame")
+        if not isinstance(frames, list | tuple) or not frames:
+            got = "an empty one" if isinstance(frames, list | tuple) else f"a {type(frames).__name__}"
+            raise InvalidInputError(f"frames must be a non-empty list of frame names or Contacts, got {got}")
+        for f in frames:
+            if isinstance(f, Contact) and f.robot is not robot:
+                raise InvalidInputError(f"frames: {f!r} is a Contact of {f.robot.name}, not of {robot.name}")
         self.robot = robot
         self.contacts = [f if isinstance(f, Contact) else Contact(robot, f, kind) for f in frames]
+        if len({c.frame for c in self.contacts}) < len(self.contacts):
+            raise InvalidInputError(f"frames: each frame once, got {[c.frame for c in self.contacts]}")
         self.frames = [c.frame for c in self.contacts]
         self.restitution = _restitution(restitution)
         self.pinned_frames = tuple(self.frames) if self.restitution == 0.0 else ()
@@ -224,7 +247,7 @@ class ContactImpact(ImpactMap):
             InvalidInputError: q or v of the wrong shape or non-finite, or a singular contact set.
         """
         q, v = self.robot.check_q(q), self.robot.check_v(v)
-        extra = [c for c in held if c.frame not in self.frames]
+        extra = [c for c in _contacts(self.robot, held, "held") if c.frame not in self.frames]
         contacts = self.contacts + extra
         J = self.jacobian(q) if not extra else _held_jacobian(self.robot, self._data, q, contacts)
         _check_rows(J, f"the contacts {[c.frame for c in contacts]}")

@@ -273,7 +273,7 @@ def test_contact_errors(talos):
     assert "left_sole_link" in str(info.value)
     with pytest.raises(bi.InvalidInputError):
         bi.ContactImpact(talos, [])
-    with pytest.raises(bi.InvalidInputError):
+    with pytest.raises(bi.UnknownNameError, match="point, planar, flat"):  # an unknown name lists the valid ones
         bi.ContactImpact(talos, ["left_sole_link"], kind="2d")
     with pytest.raises(bi.InvalidInputError):
         bi.ContactImpact(talos, ["left_sole_link"], restitution=2.0)
@@ -284,3 +284,47 @@ def test_contact_errors(talos):
         impact(np.array(talos.q0), v)
     with pytest.raises(bi.InvalidInputError):
         impact(np.array(talos.q0)[:-1], np.zeros(talos.model.nv))
+
+
+@pytest.mark.parametrize("e", [True, False, np.True_, 1j, None, np.array([0.5, 0.5])])
+def test_restitution_is_a_real_number(cart, e):
+    """A bool was read as e = 1 or 0 (isinstance(True, int)): refused, like the other non-numbers."""
+    with pytest.raises(bi.InvalidInputError, match="restitution"):
+        bi.ElasticImpact(bi.JointGuard(cart, "theta", 0.4), restitution=e)
+    with pytest.raises(bi.InvalidInputError, match="restitution"):
+        bi.ContactImpact(cart, ["cart"], restitution=e, kind="planar")
+
+
+def test_contact_arguments_are_refused_in_one_line(talos, anymal):
+    foot = "left_sole_link"
+    for kind in (["point"], None, 3):  # unhashable kinds raised TypeError
+        with pytest.raises(bi.UnknownNameError, match="valid contact kind names: point, planar, flat"):
+            bi.Contact(talos, foot, kind)
+        with pytest.raises(bi.UnknownNameError, match="valid contact kind names"):
+            bi.ContactImpact(talos, [foot], kind=kind)
+    for normal in (["a", "b", "c"], np.zeros((3, 1)), np.zeros(3), [0.0, 0.0, np.nan]):
+        with pytest.raises(bi.InvalidInputError, match="^normal ") as info:
+            bi.Contact(talos, foot, normal=normal)
+        assert "\n" not in str(info.value)  # an (3, 1) array was printed on three lines
+    for frames in (1.5, None, b"x", {foot}):  # a float raised "not iterable"
+        with pytest.raises(bi.InvalidInputError, match="^frames must be a non-empty list"):
+            bi.ContactImpact(talos, frames)
+    with pytest.raises(bi.InvalidInputError, match="anymal"):  # a Contact of another robot
+        bi.ContactImpact(talos, [bi.Contact(anymal, "LF_FOOT")])
+    with pytest.raises(bi.InvalidInputError, match="each frame once"):
+        bi.ContactImpact(talos, [foot, foot])
+
+
+def test_impact_state_arguments_are_refused_in_one_line(talos):
+    impact = bi.ContactImpact(talos, ["left_sole_link"])
+    q, v = np.array(talos.q0), np.zeros(talos.model.nv)
+    for held in (5, [1], [None], "right_sole_link"):  # raised TypeError / AttributeError
+        with pytest.raises(bi.InvalidInputError, match="^held must be a list of Contacts"):
+            impact.apply(q, v, held=held)
+    for p in (None, ["a"] * talos.model.nv, np.zeros(3), np.full(talos.model.nv, np.nan)):  # np.asarray(p) only
+        with pytest.raises(bi.InvalidInputError, match="^p "):
+            impact.momenta(q, p)
+    guard = bi.FrameGuard(talos, "left_sole_link", [0, 0, 1], 0.0)
+    on = guard.project(q)
+    with pytest.raises(bi.InvalidInputError, match="^held must be a list of Contacts"):
+        bi.ElasticImpact(guard).apply(on, v, held=[object()])
