@@ -104,7 +104,9 @@ class Guard(ABC):
 
         Raises:
             GuardError: q is off the surface.
+            InvalidInputError: a bad q, or a tol that is not a positive number.
         """
+        tol = inputs.positive(tol, "tol")
         h = self.value(q)
         if not abs(h) <= tol:
             raise GuardError(f"state is not on guard {self.name!r}: h(q) = {h:.3e} (tolerance {tol:.0e})")

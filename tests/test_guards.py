@@ -377,3 +377,6 @@ def test_check_on_surface(cart):
         guard.check_on_surface(cart_q(0.31, 1.0))
     with pytest.raises(bi.GuardError):
         guard.check_on_surface(cart_q(0.3 + 1e-6, 1.0), tol=1e-7)
+    for tol in ("1e-7", None, math.nan, 0.0):  # a string raised numpy's TypeError, NaN refused every q as off S
+        with pytest.raises(bi.InvalidInputError, match="tol"):
+            guard.check_on_surface(cart_q(0.3, 1.0), tol=tol)
