@@ -304,17 +304,25 @@ class FunctionGuard(Guard):
         self._h, self._dh, self.step = h, gradient, inputs.positive(step, "step")
 
     def value(self, q: np.ndarray) -> float:
-        out = np.asarray(self._h(self._q(q)), dtype=float)
-        if out.size != 1 or not np.isfinite(out).all():
-            raise InvalidInputError(f"guard {self.name!r}: h(q) must be a finite scalar, got {out}")
-        return float(out.reshape(()))
+        out = self._h(self._q(q))
+        if type(out) is float and math.isfinite(out):
+            return out
+        if isinstance(out, np.ndarray) and out.size == 1:  # h = q[:1] and the like: its one entry
+            out = out.reshape(())
+        return inputs.real(out, f"guard {self.name!r}: h(q)")
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
         nv, q = self.robot.model.nv, self._q(q)
         if self._dh is not None:
-            g = np.asarray(self._dh(q), dtype=float)
-            if g.shape != (nv,):
-                raise InvalidInputError(f"guard {self.name!r}: gradient must have shape ({nv},), got {g.shape}")
+            out = self._dh(q)
+            try:  # non-finite entries pass: checked_gradient refuses them as a singular surface (GuardError)
+                g = None if isinstance(out, str | bytes) or np.iscomplexobj(out) else np.asarray(out, dtype=float)
+            except (TypeError, ValueError):
+                g = None
+            if g is None or g.shape != (nv,):
+                shape = f"shape {g.shape}" if g is not None else f"a {type(out).__name__}"
+                raise InvalidInputError(f"guard {self.name!r}: gradient(q) must be a real array of shape ({nv},), "
+                                        f"got {shape}")
             return g
         model, eps = self.robot.model, self.step
         g = np.empty(nv)

@@ -236,6 +236,18 @@ def test_function_guard_errors(cart):
         bi.FunctionGuard(cart, lambda q: q[0], lambda q: np.ones(3)).gradient(q)
 
 
+@pytest.mark.parametrize("h_out, dh_out", [("x", "ab"), (True, ["a", "b"]), (1j, [1j, 0.0]), ([0.0, 1.0], np.ones(3)),
+                                           (None, None)])
+def test_function_guard_refuses_what_its_functions_return(cart, h_out, dh_out):
+    """Strings or lists from h or dh raised numpy's ValueError, a bool passed as 1.0, complex lost its imaginary."""
+    q = cart_q(0.1, 0.2)
+    with pytest.raises(bi.InvalidInputError, match=r"h\(q\) must be a real number"):
+        bi.FunctionGuard(cart, lambda q: h_out).value(q)
+    with pytest.raises(bi.InvalidInputError, match=r"gradient\(q\) must be a real array of shape \(2,\)"):
+        bi.FunctionGuard(cart, lambda q: q[0], lambda q: dh_out).gradient(q)
+    assert bi.FunctionGuard(cart, lambda q: q[:1]).value(q) == 0.1  # a one-entry array is its entry
+
+
 @pytest.mark.parametrize("step", [0.0, -1e-6, math.nan, math.inf, "1e-6", None])
 def test_function_guard_refuses_a_bad_difference_step(cart, step):
     """step = 0 once divided by zero in the central differences (a silent nan gradient)."""
