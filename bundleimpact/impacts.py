@@ -231,7 +231,14 @@ class ContactImpact(ImpactMap):
         return f"ContactImpact({self.frames}, restitution={self.restitution}, kind={'/'.join(kinds)})"
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """Stacked contact Jacobian (rows per contact, LOCAL_WORLD_ALIGNED) at q."""
+        """Stacked contact Jacobian (rows per contact, LOCAL_WORLD_ALIGNED) at q.
+
+        Raises:
+            InvalidInputError: q of the wrong shape, non-finite or off the manifold.
+        """
+        return self._jacobian(self.robot.check_q(q))
+
+    def _jacobian(self, q: np.ndarray) -> np.ndarray:
         model, data = self.robot.model, self._data
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
@@ -249,7 +256,7 @@ class ContactImpact(ImpactMap):
         q, v = self.robot.check_q(q), self.robot.check_v(v)
         extra = [c for c in _contacts(self.robot, held, "held") if c.frame not in self.frames]
         contacts = self.contacts + extra
-        J = self.jacobian(q) if not extra else _held_jacobian(self.robot, self._data, q, contacts)
+        J = self._jacobian(q) if not extra else _held_jacobian(self.robot, self._data, q, contacts)
         _check_rows(J, f"the contacts {[c.frame for c in contacts]}")
         v_plus = np.array(pin.impulseDynamics(self.robot.model, self._data, q, v, J, 0.0, 0.0))
         _finite_or_singular(v_plus, self.robot, f"the contact set {self.frames} is redundant or singular")

@@ -324,6 +324,9 @@ def test_impact_state_arguments_are_refused_in_one_line(talos):
     for p in (None, ["a"] * talos.model.nv, np.zeros(3), np.full(talos.model.nv, np.nan)):  # np.asarray(p) only
         with pytest.raises(bi.InvalidInputError, match="^p "):
             impact.momenta(q, p)
+    for bad_q in (q[:-1], q[:, None], np.full_like(q, np.nan), None):  # jacobian passed q to pinocchio unchecked
+        with pytest.raises(bi.InvalidInputError, match="^q "):
+            impact.jacobian(bad_q)
     guard = bi.FrameGuard(talos, "left_sole_link", [0, 0, 1], 0.0)
     on = guard.project(q)
     with pytest.raises(bi.InvalidInputError, match="^held must be a list of Contacts"):
