@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from bundleimpact import inputs
 from bundleimpact.errors import InvalidInputError
@@ -47,7 +48,7 @@ class Contact:
     """
 
     def __init__(
-        self, robot: Robot, frame: str, kind: str = "point", *, normal: np.ndarray | None = (0.0, 0.0, 1.0)
+        self, robot: Robot, frame: str, kind: str = "point", *, normal: ArrayLike | None = (0.0, 0.0, 1.0)
     ) -> None:
         kind = inputs.choice(kind, KINDS, "contact kind")
         self.robot, self.frame, self.kind = robot, frame, kind

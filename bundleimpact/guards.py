@@ -18,6 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from bundleimpact import inputs
 from bundleimpact.errors import GuardError, InvalidInputError
@@ -198,10 +199,10 @@ class FrameGuard(Guard):
         self,
         robot: Robot,
         frame: str,
-        normal: np.ndarray = (0.0, 0.0, 1.0),
+        normal: ArrayLike = (0.0, 0.0, 1.0),
         offset: float = 0.0,
         *,
-        point: np.ndarray = (0.0, 0.0, 0.0),
+        point: ArrayLike = (0.0, 0.0, 0.0),
     ) -> None:
         fid = robot.frame_id(frame)
         unit = inputs.unit_vector(normal, 3, "normal")
@@ -260,7 +261,7 @@ class ComGuard(Guard):
             real number.
     """
 
-    def __init__(self, robot: Robot, normal: np.ndarray = (0.0, 0.0, 1.0), offset: float = 0.0) -> None:
+    def __init__(self, robot: Robot, normal: ArrayLike = (0.0, 0.0, 1.0), offset: float = 0.0) -> None:
         self.normal, self.offset = inputs.unit_vector(normal, 3, "normal"), inputs.real(offset, "offset")
         super().__init__(robot, f"{np.round(self.normal, 3).tolist()} . com >= {offset:.4g}")
         self._data = robot.model.createData()
@@ -300,7 +301,7 @@ class FunctionGuard(Guard):
     ) -> None:
         if not callable(h) or (gradient is not None and not callable(gradient)):
             raise InvalidInputError("h and gradient must be callables of q")
-        super().__init__(robot, name or getattr(h, "__name__", "h"))
+        super().__init__(robot, str(name or getattr(h, "__name__", "h")))
         self._h, self._dh, self.step = h, gradient, inputs.positive(step, "step")
 
     def value(self, q: np.ndarray) -> float:
