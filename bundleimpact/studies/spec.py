@@ -299,6 +299,9 @@ def load_spec(path: str | os.PathLike) -> Study:
     Raises:
         StudyError: no such file or name, not TOML, or not a valid study (see `Study.from_dict`).
     """
+    if not isinstance(path, str | os.PathLike):
+        raise StudyError(f"a study is a TOML file, the name of a shipped study ({', '.join(shipped_specs())}) or "
+                         f"a Study, got {type(path).__name__}")
     if isinstance(path, str) and path in shipped_specs() and not Path(path).exists():
         path = SPECS / f"{path}.toml"
     try:
