@@ -23,6 +23,7 @@ in the base frame, so :math:`\xi_Q` has base rows :math:`\mathrm{Ad}_{{}^bM_o}\x
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -49,6 +50,7 @@ FREE_FLYER_KINDS: dict[str, tuple[int, ...]] = {
 """Named subgroups of SE(3) (gravity along -z): the twist coordinates they span."""
 
 _SE2_ROWS = (0, 1, 5)
+_F64 = np.dtype(np.float64)
 _ONE_DOF_PERIODIC = ("RX", "RY", "RZ", "RevoluteUnaligned", "RUBX", "RUBY", "RUBZ", "RevoluteUnboundedUnaligned")
 _ONE_DOF_LINEAR = ("PX", "PY", "PZ", "PrismaticUnaligned")
 
@@ -159,7 +161,12 @@ class SymmetryGroup:
 
     # ------------------------------------------------------------------ maths
     def generators(self, q: np.ndarray) -> np.ndarray:
-        r"""Infinitesimal generators :math:`\xi_Q(q)`, (nv, k), one column per basis element."""
+        r"""Infinitesimal generators :math:`\xi_Q(q)`, (nv, k), one column per basis element.
+
+        Raises:
+            InvalidInputError: ``q`` is not a configuration of the robot (`Robot.check_q`).
+        """
+        q = self.robot.check_q(q)
         X = self.joint_basis.copy()
         if self._root_rows is not None:
             bMo = _root_placement(self.robot, q).actionInverse
@@ -167,9 +174,16 @@ class SymmetryGroup:
         return X
 
     def act(self, xi: np.ndarray, q: np.ndarray) -> np.ndarray:
-        r"""The configuration :math:`\exp(\xi)\cdot q` for an algebra element ``xi`` (k,)."""
-        xi = np.asarray(xi, dtype=float).reshape(self.dim)
-        out = np.array(q, dtype=float)
+        r"""The configuration :math:`\exp(\xi)\cdot q` for an algebra element ``xi`` (k,), a new array (nq,).
+
+        Raises:
+            InvalidInputError: ``xi`` is not a finite (k,) vector, or ``q`` not a configuration (`Robot.check_q`).
+        """
+        if not (type(xi) is np.ndarray and xi.shape == (self.dim,) and xi.dtype == _F64
+                and math.isfinite(xi.dot(xi))):
+            xi = inputs.vector(xi, self.dim, "xi")
+        q = self.robot.check_q(q)
+        out = q.copy()
         twist = self.base_basis @ xi
         if self._root_rows is not None and twist.any():
             oMb = pin.exp6(pin.Motion(twist)) * _root_placement(self.robot, q)
@@ -177,6 +191,8 @@ class SymmetryGroup:
         shift = self.joint_basis @ xi
         if shift.any():
             out = pin.integrate(self.robot.model, out, shift)
+        if not math.isfinite(out.dot(out)):
+            raise InvalidInputError(f"xi is too large: exp(xi) q overflows (|xi| = {np.linalg.norm(xi):.3g})")
         return out
 
 

@@ -17,6 +17,7 @@ from bundleimpact import catalog, inputs, models, validation
 from bundleimpact.errors import InvalidInputError, ModelWarning, UnknownNameError
 from bundleimpact.tolerances import NORM_TOL
 
+_F64 = np.dtype(np.float64)
 _ROOT_JOINTS = {"free-flyer": pin.JointModelFreeFlyer, "planar": pin.JointModelPlanar}
 
 
@@ -135,10 +136,16 @@ class Robot:
     def check_q(self, q: Any) -> np.ndarray:
         """``q`` as a float array of shape (nq,), finite, with unit quaternions and unit complex numbers.
 
+        A float64 array that passes is returned as it is (no copy); anything else is converted (a copy).
+
         Raises:
             InvalidInputError: wrong shape, a non-finite entry, or a joint off its manifold.
         """
-        q = _vector(q, self.model.nq, "q")
+        model = self.model
+        if (type(q) is np.ndarray and q.shape == (model.nq,) and q.dtype == _F64 and math.isfinite(q.dot(q))
+                and pin.isNormalized(model, q, NORM_TOL)):
+            return q  # fast path (about 1 us): a float64 (nq,) array, finite (q.q is NaN or inf otherwise), on Q
+        q = _vector(q, model.nq, "q")
         if not pin.isNormalized(self.model, q, NORM_TOL):
             raise InvalidInputError(
                 "q is off the configuration manifold: a quaternion or a continuous joint's (cos, sin) is not of "
@@ -152,6 +159,8 @@ class Robot:
         Raises:
             InvalidInputError: wrong shape or a non-finite entry.
         """
+        if type(v) is np.ndarray and v.shape == (self.model.nv,) and v.dtype == _F64 and math.isfinite(v.dot(v)):
+            return v
         return _vector(v, self.model.nv, "v")
 
     def random_configuration(self, rng: np.random.Generator, *, length: float = 1.0) -> np.ndarray:
@@ -227,9 +236,26 @@ class Robot:
         return q
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """The joint-space mass matrix M(q) (nv, nv), symmetric, from ``pin.crba``."""
+        """The joint-space mass matrix M(q) (nv, nv) in [kg], [kg m], [kg m^2], symmetric, from ``pin.crba``.
+
+        ``pin.crba`` fills the upper triangle; the strict lower one is copied from it.
+
+        Raises:
+            InvalidInputError: ``q`` is not a configuration (`check_q`).
+        """
+        q = self.check_q(q)
         M = pin.crba(self.model, self.data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        if not M.flags.c_contiguous:
+            M = np.ascontiguousarray(M)
+        nv = M.shape[0]
+        mirror = self.__dict__.get("_mirror")  # flat indices of the strict lower triangle and of its transpose
+        if mirror is None or mirror[0] != nv:
+            lower = np.tril_indices(nv, -1)
+            mirror = self._mirror = (nv, np.ravel_multi_index(lower, (nv, nv)),
+                                     np.ravel_multi_index(lower[::-1], (nv, nv)))
+        flat = M.reshape(-1)  # a view (C-contiguous): about 0.5 us, where np.triu twice costs 25 us (nv 18)
+        flat[mirror[1]] = flat[mirror[2]]
+        return M
 
     # ------------------------------------------------------------- geometry
     @property

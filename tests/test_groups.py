@@ -435,3 +435,28 @@ def test_a_group_does_not_freeze_or_alias_the_callers_arrays(talos):
     G = bi.FreeFlyerGroup(talos, B)
     B[0, 0] = 7.0  # still writable, and the group keeps its own copy
     assert G.base_basis[0, 0] == 1.0
+
+
+@pytest.mark.parametrize("bad", [np.zeros(19), np.zeros(18), np.r_[np.zeros(18), np.inf], "q"],
+                         ids=["zero-quaternion", "short", "inf", "string"])
+def test_generators_and_action_refuse_what_is_not_a_configuration(anymal, bad):
+    """They used to answer off the manifold (a zero quaternion read as a rotation) or raise numpy's errors."""
+    G = bi.FreeFlyerGroup(anymal, "se3")
+    with pytest.raises(bi.InvalidInputError, match="^q "):
+        G.generators(bad)
+    with pytest.raises(bi.InvalidInputError, match="^q "):
+        G.act(np.zeros(6), bad)
+
+
+@pytest.mark.parametrize("bad", [np.zeros(5), np.zeros((6, 1)), "000000", np.r_[np.zeros(5), np.nan], 1.0],
+                         ids=["short", "column", "string", "nan", "scalar"])
+def test_action_refuses_a_bad_algebra_element(anymal, bad):
+    G = bi.FreeFlyerGroup(anymal, "se3")
+    with pytest.raises(bi.InvalidInputError, match="^xi "):
+        G.act(bad, np.array(anymal.q0))
+
+
+def test_action_refuses_an_element_whose_exponential_overflows(anymal):
+    G = bi.FreeFlyerGroup(anymal, "translations")
+    with pytest.warns(RuntimeWarning), pytest.raises(bi.InvalidInputError, match="xi is too large"):
+        G.act(np.full(3, 1e200), np.array(anymal.q0))

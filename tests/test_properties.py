@@ -283,10 +283,6 @@ def _sim(**kw: Any) -> bi.SimulationResult:
 
 
 KNOWN: dict[str, str] = {
-    "Robot.mass_matrix": "raw ValueError for array([0., 0., 0., 0....; raw ArgumentError for [[0.0, 0.0, 0.0, 0.0,....",
-    'group.act.xi': "raw ValueError for array([0., 0., 0., 0...., [[0.0, 0.0, 0.0, 0.0,..., '000000' (+3); accepts ...",
-    'group.act.q': "accepts array([0., 0., 0., 0...., [[0.0, 0.0, 0.0, 0.0,..., None (+9); raw ValueError for ['a',...",
-    "group.generators.q": "accepts array([0., 0., 0., 0...., a vector with inf, array([ 0.00e+00, 0.0... (+1); raw ...",
     'JointGuard.joint': "raw TypeError for ['no such name']",
     'JointGuard.value': "raw TypeError for array([1., 2.]), None, b'1' (+6); accepts False, np.complex128(1j), np.T...",
     'FrameGuard.normal': "raw ValueError for ['a', 'a', 'a']; 3 lines message for array([[0., 0., 0.], ..., an (n, ...",

@@ -338,6 +338,23 @@ def test_mass_matrix_symmetric_and_equal_to_crba(talos, rng):
     assert talos.model.armature.max() > 0
 
 
+@pytest.mark.parametrize(
+    "bad",
+    [np.zeros(19), np.zeros(18), [[0.0] * 19] * 2, None, np.r_[np.zeros(18), np.nan]],
+    ids=["zero-quaternion", "short", "matrix", "none", "nan"],
+)
+def test_mass_matrix_refuses_what_is_not_a_configuration(anymal, bad):
+    """crba used to get any array: pinocchio's C++ size message, or M at a zero quaternion."""
+    with pytest.raises(bi.InvalidInputError, match="^q "):
+        anymal.mass_matrix(bad)
+
+
+def test_check_q_and_v_return_a_valid_float_array_itself(anymal):
+    q, v = np.array(anymal.q0), np.zeros(anymal.model.nv)
+    assert anymal.check_q(q) is q and anymal.check_v(v) is v
+    assert anymal.mass_matrix(list(q)).shape == (18, 18)
+
+
 # ------------------------------------------------------------ pendulum_cart
 def test_shipped_urdf_equals_template():
     assert CART_URDF.read_text() == models.pendulum_cart()
