@@ -31,19 +31,29 @@ def metric_derivative(robot: Robot, q: np.ndarray, w: np.ndarray) -> np.ndarray:
 def candidate_rows(robot: Robot, q: np.ndarray, fields: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     r"""The linear maps :math:`c \mapsto dM[\Xi c]` and :math:`c \mapsto dV\,\Xi c`, normalised.
 
+    Only the entries of :math:`dM` a kinematic tree can make non-zero are kept
+    (`Robot.tree_entries`: the others are zero at every q), each off-diagonal one
+    once, weighted by :math:`\sqrt 2`, so the rows are few and the norm is exact:
+    :math:`|K c| = \|dM[\Xi c]\|_F / \|M\|_F`.
+
     Args:
         robot: The robot.
         q: Configuration (nq,).
         fields: (nv, N) vector fields at q, one per column.
 
     Returns:
-        (K, P): K (nv*nv, N) with column i = vec(dM[fields_i]) / ||M||_F, and
-        P (1, N) with entry i = g(q) . fields_i / (total mass |gravity| LENGTH_SCALE)
-        (zeros without gravity).
+        (K, P): K (E, N) with column i the E kept entries of dM[fields_i] / ||M||_F
+        (weighted), and P (1, N) with entry i = g(q) . fields_i / (total mass |gravity|
+        LENGTH_SCALE) (zeros without gravity).
     """
     M = robot.mass_matrix(q)
     scale_k = float(np.linalg.norm(M)) or 1.0  # M = 0 is a minimum of the PSD M(q): dM = 0 there too
-    K = np.column_stack([metric_derivative(robot, q, fields[:, i]).ravel() for i in range(fields.shape[1])])
+    upper, lower, weight = robot.tree_entries()
+    K = np.empty((upper.size, fields.shape[1]))
+    for i in range(fields.shape[1]):
+        C = pin.computeCoriolisMatrix(robot.model, robot.data, q, fields[:, i]).ravel()  # dM[w] = C + C^T
+        K[:, i] = C[upper] + C[lower]
+    K *= (weight / scale_k)[:, None]
     g = pin.computeGeneralizedGravity(robot.model, robot.data, q)
     gnorm = float(np.linalg.norm(robot.model.gravity.linear))
     mass = sum(inertia.mass for inertia in robot.model.inertias)
@@ -51,7 +61,7 @@ def candidate_rows(robot: Robot, q: np.ndarray, fields: np.ndarray) -> tuple[np.
         P = np.zeros((1, fields.shape[1]))
     else:
         P = (g @ fields)[None, :] / (mass * gnorm * LENGTH_SCALE)
-    return K / scale_k, P
+    return K, P
 
 
 def residuals(robot: Robot, qs: list[np.ndarray], generators) -> tuple[float, float]:  # noqa: ANN001

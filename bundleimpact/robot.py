@@ -257,6 +257,40 @@ class Robot:
         flat[mirror[1]] = flat[mirror[2]]
         return M
 
+    def tree_entries(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r"""The entries :math:`a \le b` of M(q) a kinematic tree can make non-zero, as flat indices.
+
+        :math:`M_{ab}` couples dofs a and b through the bodies both move, so it vanishes
+        for every q (and so do all its derivatives) unless the joint of one dof supports
+        the other's: b's joint in the subtree of a's (joints are depth first, checked by
+        the constructor). On a branching robot that keeps a fraction of the nv (nv + 1) / 2
+        entries (tiago_dual: 1557 of 5778).
+
+        Returns:
+            (upper, lower, weight), each (E,): flat indices ``a nv + b`` and ``b nv + a`` of
+            the E entries, and 1 on the diagonal, sqrt 2 off it, so that for a symmetric S
+            with this sparsity :math:`\|S\|_F = |w \odot S_{flat}[upper]|`.
+        """
+        model = self.model
+        cached = self.__dict__.get("_tree_entries")
+        if cached is not None and cached[0] is model and cached[1] == model.nv:
+            return cached[2]
+        nv = model.nv
+        end = np.empty(nv, dtype=np.intp)  # one past the last dof of the subtree of each dof's joint
+        for j in range(1, model.njoints):
+            sub = model.subtrees[j]
+            last = sub[len(sub) - 1]
+            end[model.idx_vs[j] : model.idx_vs[j] + model.nvs[j]] = model.idx_vs[last] + model.nvs[last]
+        a = np.arange(nv)
+        counts = end - a
+        rows = np.repeat(a, counts)
+        cols = rows + np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+        out = (rows * nv + cols, cols * nv + rows, np.where(rows == cols, 1.0, math.sqrt(2.0)))
+        for x in out:
+            x.setflags(write=False)
+        self._tree_entries = (model, nv, out)
+        return out
+
     # ------------------------------------------------------------- geometry
     @property
     def visual_model(self) -> pin.GeometryModel:

@@ -28,10 +28,12 @@ every q. Both are linear in c, so the algebra is found in four steps:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+from threadpoolctl import ThreadpoolController
 
 from bundleimpact import inputs, invariance
 from bundleimpact.errors import InvalidInputError
@@ -102,6 +104,8 @@ def find_symmetries(robot: Robot, *, samples: int = 4, seed: int = 0, tol: float
         tol: Largest normalised residual (|dM[xi_Q]| / |M|, |dV xi_Q| / (m g L),
             per unit |xi_Q|) of a symmetry; the test `Bundle` applies.
 
+    numpy's BLAS runs on one thread during the call (threadpoolctl), restored after.
+
     Returns:
         The `SymmetryAlgebra`, with a `SymmetryGroup` ready for `Bundle` when k > 0.
 
@@ -114,6 +118,24 @@ def find_symmetries(robot: Robot, *, samples: int = 4, seed: int = 0, tol: float
     samples = inputs.count(samples, "samples")
     seed = inputs.count(seed, "seed", minimum=0)
     tol = inputs.real(tol, "tol", low=0.0, high=1.0, low_open=True, high_open=True)
+    with _blas_controller().limit(limits=1, user_api="blas"):
+        return _find(robot, samples, seed, tol)
+
+
+@functools.cache
+def _blas_controller() -> ThreadpoolController:
+    """numpy's BLAS, found once (about 1 ms), to run discovery on one thread.
+
+    Discovery makes hundreds of BLAS calls on matrices of tens to a few hundred rows
+    (QR, SVD, products of the (E, N) residual maps): on a loaded 2-core machine
+    OpenBLAS's threads made them 20-100x slower than one thread (tiago_dual, free-flyer:
+    38-66 s against 1.6 s before the residual maps kept only the entries a tree allows).
+    """
+    return ThreadpoolController()
+
+
+def _find(robot: Robot, samples: int, seed: int, tol: float) -> SymmetryAlgebra:
+    """`find_symmetries` on checked arguments."""
     joints = one_dof_joints(robot)
     twists = robot.root != "fixed"
     if not joints and not twists:
@@ -193,8 +215,9 @@ class _Rows:
     r"""The residual maps of the candidate directions at sampled configurations.
 
     At each q it keeps R (N, N) with :math:`|R c| = |dM[\Xi c]| / |M|` (the triangular
-    factor of the (nv^2, N) map, so memory does not grow with nv^2), the potential
-    row p (N,) and the generators :math:`\Xi(q)` (nv, N).
+    factor of the (E, N) map of `invariance.candidate_rows`, E <= nv (nv + 1) / 2, so
+    memory does not grow with nv^2), the potential row p (N,) and the generators
+    :math:`\Xi(q)` (nv, N).
     """
 
     def __init__(self, robot: Robot, candidates: SymmetryGroup) -> None:
@@ -208,13 +231,10 @@ class _Rows:
         return len(self.R)
 
     def add(self, qs: list[np.ndarray]) -> None:
-        nv = self.robot.model.nv
-        upper = np.triu_indices(nv)
-        weight = np.where(upper[0] == upper[1], 1.0, np.sqrt(2.0))[:, None]  # dM is symmetric: half its entries
         for q in qs:
             X = self.candidates.generators(q)
-            K, P = invariance.candidate_rows(self.robot, q, X)
-            self.R.append(_triangular(K.reshape(nv, nv, -1)[upper] * weight))
+            K, P = invariance.candidate_rows(self.robot, q, X)  # (E, N): the entries of dM a tree allows
+            self.R.append(_triangular(K))
             self.P.append(P[0])
             self.X.append(X)
 
@@ -236,11 +256,7 @@ class _Rows:
 
 
 def _triangular(A: np.ndarray) -> np.ndarray:
-    """R (min(m, n), n) of A = QR by a tree of QRs of short blocks (TSQR: stable, and cheap for tall A)."""
-    n = A.shape[1]
-    block = max(2 * n, 16)
-    while A.shape[0] > block:
-        A = np.vstack([np.asarray(np.linalg.qr(A[i : i + block], mode="r")) for i in range(0, A.shape[0], block)])
+    """R (min(m, n), n) of A = QR: one Householder QR (LAPACK geqrf), |R c| = |A c|."""
     return np.asarray(np.linalg.qr(A, mode="r"))
 
 

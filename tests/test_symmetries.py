@@ -274,3 +274,50 @@ def test_a_joint_named_like_a_twist_keeps_its_own_name():
     assert alg.candidates == ("x", "y", "yaw", "x (joint)", "theta")
     assert alg.names == ("x", "y", "yaw")
     assert set(alg.broken) == {"x (joint)", "theta"}
+
+
+def test_residual_rows_keep_exactly_the_entries_a_tree_allows(talos, rng):
+    """candidate_rows keeps the entries a <= b of dM whose dofs are on one branch: the rest is zero, norms exact."""
+    from bundleimpact import invariance
+
+    model, nv = talos.model, talos.model.nv
+    q = pin.integrate(model, np.array(talos.q0), 0.5 * rng.standard_normal(nv))
+    fields = rng.standard_normal((nv, 4))
+    K, _ = invariance.candidate_rows(talos, q, fields)
+    joint = [j for j in range(1, model.njoints) for _ in range(model.joints[j].nv)]  # the joint of each dof
+    on_branch = np.array([[joint[a] in model.supports[joint[b]] or joint[b] in model.supports[joint[a]]
+                           for b in range(nv)] for a in range(nv)])
+    assert K.shape == (int(np.triu(on_branch).sum()), 4) and K.shape[0] < nv * (nv + 1) // 2
+    d = model.createData()
+    M = pin.crba(model, d, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    c = rng.standard_normal(4)
+    for w, column in [*zip(fields.T, K.T, strict=True), (fields @ c, K @ c)]:
+        C = pin.computeCoriolisMatrix(model, d, q, w)
+        dM = C + C.T  # dM[w], in full
+        assert not dM[~on_branch].any()
+        assert abs(np.linalg.norm(column) - np.linalg.norm(dM) / np.linalg.norm(M)) <= 1e-13 * np.linalg.norm(column)
+
+
+def test_discovery_runs_blas_on_one_thread_and_restores_it(cart):
+    """OpenBLAS threads on a loaded 2-core machine made discovery 20-100x slower (tiago_dual: up to a minute)."""
+    import threadpoolctl
+
+    def blas_threads() -> set[int]:
+        return {i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"}
+
+    class Watched(bi.Robot):
+        seen: list[set[int]] = []
+
+        def random_configuration(self, rng, *, length=1.0):
+            self.seen.append(blas_threads())
+            return super().random_configuration(rng, length=length)
+
+    robot = Watched("cart", cart.model, cart.root)
+    with threadpoolctl.threadpool_limits(limits=2, user_api="blas"):
+        if blas_threads() != {2}:
+            pytest.skip("BLAS cannot run two threads here")
+        alg = bi.find_symmetries(robot)
+        after = blas_threads()
+    assert alg.names == ("x",) and Watched.seen and all(s == {1} for s in Watched.seen)
+    assert after == {2}
