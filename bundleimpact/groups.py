@@ -134,6 +134,7 @@ class SymmetryGroup:
                 f"(residual {self.closure_residual:.2e}); add the missing directions"
             )
         self.is_free_flyer = robot.root == "free-flyer" and not V.any()
+        self._shifts = bool(V.any())  # whether any element shifts joints (act skips the product otherwise)
         B.setflags(write=False)
         V.setflags(write=False)
 
@@ -168,9 +169,10 @@ class SymmetryGroup:
         """
         q = self.robot.check_q(q)
         X = self.joint_basis.copy()
-        if self._root_rows is not None:
-            bMo = _root_placement(self.robot, q).actionInverse
-            X[: len(self._root_rows)] += (bMo @ self.base_basis)[self._root_rows, :]
+        rows = self._root_rows
+        if rows is not None:
+            moved = _root_placement(self.robot, q).actionInverse.dot(self.base_basis)  # .dot: ~2 us less than @
+            X[: len(rows)] += moved if len(rows) == 6 else moved[rows, :]
         return X
 
     def act(self, xi: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -184,13 +186,14 @@ class SymmetryGroup:
             xi = inputs.vector(xi, self.dim, "xi")
         q = self.robot.check_q(q)
         out = q.copy()
-        twist = self.base_basis @ xi
-        if self._root_rows is not None and twist.any():
-            oMb = pin.exp6(pin.Motion(twist)) * _root_placement(self.robot, q)
-            _set_root_placement(self.robot, out, oMb)
-        shift = self.joint_basis @ xi
-        if shift.any():
-            out = pin.integrate(self.robot.model, out, shift)
+        if self._root_rows is not None:
+            twist = self.base_basis.dot(xi)
+            if np.count_nonzero(twist):  # (cheaper than .any() on small arrays)
+                _set_root_placement(self.robot, out, pin.exp6(twist) * _root_placement(self.robot, q))
+        if self._shifts:
+            shift = self.joint_basis.dot(xi)
+            if np.count_nonzero(shift):
+                out = pin.integrate(self.robot.model, out, shift)
         if not math.isfinite(out.dot(out)):
             raise InvalidInputError(f"xi is too large: exp(xi) q overflows (|xi| = {np.linalg.norm(xi):.3g})")
         return out
