@@ -23,6 +23,7 @@ in the base frame, so :math:`\xi_Q` has base rows :math:`\mathrm{Ad}_{{}^bM_o}\x
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -49,6 +50,7 @@ FREE_FLYER_KINDS: dict[str, tuple[int, ...]] = {
 """Named subgroups of SE(3) (gravity along -z): the twist coordinates they span."""
 
 _SE2_ROWS = (0, 1, 5)
+_F64 = np.dtype(np.float64)
 _ONE_DOF_PERIODIC = ("RX", "RY", "RZ", "RevoluteUnaligned", "RUBX", "RUBY", "RUBZ", "RevoluteUnboundedUnaligned")
 _ONE_DOF_LINEAR = ("PX", "PY", "PZ", "PrismaticUnaligned")
 
@@ -132,6 +134,7 @@ class SymmetryGroup:
                 f"(residual {self.closure_residual:.2e}); add the missing directions"
             )
         self.is_free_flyer = robot.root == "free-flyer" and not V.any()
+        self._shifts = bool(V.any())  # whether any element shifts joints (act skips the product otherwise)
         B.setflags(write=False)
         V.setflags(write=False)
 
@@ -159,24 +162,40 @@ class SymmetryGroup:
 
     # ------------------------------------------------------------------ maths
     def generators(self, q: np.ndarray) -> np.ndarray:
-        r"""Infinitesimal generators :math:`\xi_Q(q)`, (nv, k), one column per basis element."""
+        r"""Infinitesimal generators :math:`\xi_Q(q)`, (nv, k), one column per basis element.
+
+        Raises:
+            InvalidInputError: ``q`` is not a configuration of the robot (`Robot.check_q`).
+        """
+        q = self.robot.check_q(q)
         X = self.joint_basis.copy()
-        if self._root_rows is not None:
-            bMo = _root_placement(self.robot, q).actionInverse
-            X[: len(self._root_rows)] += (bMo @ self.base_basis)[self._root_rows, :]
+        rows = self._root_rows
+        if rows is not None:
+            moved = _root_placement(self.robot, q).actionInverse.dot(self.base_basis)  # .dot: ~2 us less than @
+            X[: len(rows)] += moved if len(rows) == 6 else moved[rows, :]
         return X
 
     def act(self, xi: np.ndarray, q: np.ndarray) -> np.ndarray:
-        r"""The configuration :math:`\exp(\xi)\cdot q` for an algebra element ``xi`` (k,)."""
-        xi = np.asarray(xi, dtype=float).reshape(self.dim)
-        out = np.array(q, dtype=float)
-        twist = self.base_basis @ xi
-        if self._root_rows is not None and twist.any():
-            oMb = pin.exp6(pin.Motion(twist)) * _root_placement(self.robot, q)
-            _set_root_placement(self.robot, out, oMb)
-        shift = self.joint_basis @ xi
-        if shift.any():
-            out = pin.integrate(self.robot.model, out, shift)
+        r"""The configuration :math:`\exp(\xi)\cdot q` for an algebra element ``xi`` (k,), a new array (nq,).
+
+        Raises:
+            InvalidInputError: ``xi`` is not a finite (k,) vector, or ``q`` not a configuration (`Robot.check_q`).
+        """
+        if not (type(xi) is np.ndarray and xi.shape == (self.dim,) and xi.dtype == _F64
+                and math.isfinite(xi.dot(xi))):
+            xi = inputs.vector(xi, self.dim, "xi")
+        q = self.robot.check_q(q)
+        out = q.copy()
+        if self._root_rows is not None:
+            twist = self.base_basis.dot(xi)
+            if np.count_nonzero(twist):  # (cheaper than .any() on small arrays)
+                _set_root_placement(self.robot, out, pin.exp6(twist) * _root_placement(self.robot, q))
+        if self._shifts:
+            shift = self.joint_basis.dot(xi)
+            if np.count_nonzero(shift):
+                out = pin.integrate(self.robot.model, out, shift)
+        if not math.isfinite(out.dot(out)):
+            raise InvalidInputError(f"xi is too large: exp(xi) q overflows (|xi| = {np.linalg.norm(xi):.3g})")
         return out
 
 
