@@ -17,7 +17,6 @@ state carried between cells), so any schedule gives the same bits.
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any
 
@@ -25,24 +24,12 @@ import numpy as np
 
 from bundleimpact.errors import BundleImpactError
 from bundleimpact.gait import find_limit_cycle
-from bundleimpact.robot import Robot, load
+from bundleimpact.robot import Robot
+from bundleimpact.studies.spec import load_robot
 from bundleimpact.walking import Walker
 
 RATIO_STEP = 0.25
 """Largest change of the hip-to-leg mass ratio between two limit cycles of an atlas cell's continuation."""
-
-DEFAULT_M_LEG = 5.0
-"""Leg mass [kg] of the compass gait template (`bundleimpact.models.compass_gait`), used when none is given."""
-
-
-@functools.lru_cache(maxsize=64)
-def load_robot(name: str, params: tuple[tuple[str, float], ...], mass_ratio: float | None = None) -> Robot:
-    """The study's robot, loaded once per process (``mass_ratio`` sets ``m_hip`` from ``m_leg``)."""
-    kwargs: dict[str, Any] = dict(params)
-    if mass_ratio is not None:
-        kwargs["m_hip"] = mass_ratio * kwargs.get("m_leg", DEFAULT_M_LEG)
-    return load(name, **kwargs)
-
 
 def basin_cell(robot: Robot, values: dict[str, float], *, strides: int, converge_tol: float) -> tuple[int, int, float]:
     """(strides walked, outcome: 0 fell / 1 converged / 2 walking at the cap, last stride's duration [s])."""

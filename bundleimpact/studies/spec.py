@@ -33,6 +33,7 @@ canonical JSON of `to_dict`) identifies a store's contents.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import json
@@ -47,6 +48,7 @@ import numpy as np
 
 from bundleimpact import inputs
 from bundleimpact.errors import BundleImpactError, InvalidInputError
+from bundleimpact.robot import Robot, load
 from bundleimpact.tolerances import BASIN_CONVERGED_TOL
 
 if sys.version_info >= (3, 11):
@@ -204,8 +206,6 @@ class Study:
 
     def _check_robot(self, source: str) -> None:
         """Load the robot once with the template parameters (and every mass ratio of an atlas)."""
-        from bundleimpact.studies.cells import load_robot  # the cells import this module
-
         ratios = dict(self.fixed).get("mass_ratio")
         samples = [ratios] if ratios is not None else list(self.axis_values("mass_ratio") or [None])
         for ratio in samples:
@@ -363,3 +363,16 @@ def _axis(name: str, spec: Any, source: str) -> Axis:
     except InvalidInputError as exc:
         raise StudyError(str(exc)) from None
     return Axis(name, tuple(float(v) for v in values), min(chunk, len(values)))
+
+
+DEFAULT_M_LEG = 5.0
+"""Leg mass [kg] of the compass gait template (`bundleimpact.models.compass_gait`), used when none is given."""
+
+
+@functools.lru_cache(maxsize=64)
+def load_robot(name: str, params: tuple[tuple[str, float], ...], mass_ratio: float | None = None) -> Robot:
+    """The study's robot, loaded once per process (``mass_ratio`` sets ``m_hip`` from ``m_leg``)."""
+    kwargs: dict[str, Any] = dict(params)
+    if mass_ratio is not None:
+        kwargs["m_hip"] = mass_ratio * kwargs.get("m_leg", DEFAULT_M_LEG)
+    return load(name, **kwargs)
