@@ -46,3 +46,10 @@ def test_hybrid_example_runs():
     exec(compile("import numpy as np\nimport bundleimpact as bi\n" + code, "README", "exec"), scope)
     assert scope["run"].status == "finished" and scope["cycle"].stable
     assert all(abs(e.momentum_jump[0]) < 1e-12 for e in scope["run"].impacts)
+
+
+def test_public_api_section_lists_exactly_all():
+    section = README.split("## The public API, by level", 1)[1].split("\n## ", 1)[0]
+    listed = re.findall(r"`(\w+)`", section.split("\n", 3)[3])  # after the sentence that names bi.__all__
+    assert sorted(listed) == sorted(n for n in bi.__all__ if n != "__version__")
+    assert len(listed) == len(set(listed))
