@@ -242,6 +242,8 @@ class Flow:
         self._nodes = tuple(float(x) for x in self.pair.c)
         self.stage_nodes = self.pair.c
         self.stage_forces = np.zeros((len(self.pair.c), 0))
+        self.time = 0.0  # moving contacts (hybrid/moving_contacts.py): the time their surfaces are read at
+        self._moving: list[Contact] = []
 
     # ------------------------------------------------------------ contacts
     def set_contacts(self, contacts: Sequence[Contact], q: np.ndarray) -> None:
@@ -256,7 +258,10 @@ class Flow:
         self.contact_frames = tuple(c.frame for c in self.contacts)
         self._at = None
         pin.framesForwardKinematics(self.model, self.data, q)
-        self.anchors = [old.get(c.frame, self.data.oMf[c.frame_id]).copy() for c in self.contacts]
+        self._moving = [c for c in self.contacts if getattr(c, "moving", False)]  # moving contacts: at the
+        self.set_time(self.time)  # flow's time, anchored in their surfaces' frames (hybrid/moving_contacts.py)
+        self.anchors = [old[c.frame].copy() if c.frame in old else c.anchor(self.data)  # type: ignore[attr-defined]
+                        if c in self._moving else self.data.oMf[c.frame_id].copy() for c in self.contacts]
         rows = sum(c.dim for c in self.contacts)
         self._normals = np.full((rows, len(self.contacts)), math.nan)  # force rows -> normal forces
         i = 0
@@ -273,6 +278,12 @@ class Flow:
             step = r[1] - r[0] if len(r) > 1 else 1
             if tuple(range(r[0], r[-1] + 1, step)) == r:
                 self._single = (self.contacts[0].frame_id, slice(r[0], r[-1] + 1, step))
+
+    def set_time(self, t: float) -> None:
+        """The time [s] at which contacts on moving surfaces read them (`bundleimpact.hybrid.moving_contacts`)."""
+        self.time = t
+        for c in self._moving:
+            c.set_time(t)  # type: ignore[attr-defined]
 
     def contact_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Stacked Jacobian of the active contacts at q (frame placements updated on the way).
@@ -295,6 +306,8 @@ class Flow:
         the drift) and ``forwardDynamics(tau, J, gamma)`` for the KKT system.
         """
         self.aba_calls += 1
+        if self._moving:  # moving contacts read the time (hybrid/moving_contacts.py)
+            self.set_time(t)
         if self.control is None:
             tau = self._zero
         else:
@@ -415,9 +428,14 @@ class Flow:
                 raise GuardError(f"could not put the state on guard {guard.name!r}"
                                  + (f" and the contacts {[c.frame for c in self.contacts]}" if self.contacts else "")
                                  + f": residual {worst:.2e} (a guard the contacts hold cannot be struck)")
-        if not self.contacts or float(np.abs(J.dot(v)).max()) <= CONTACT_TOL * max(1.0, float(np.abs(v).max())):
+        w = np.concatenate([c.velocity() if c in self._moving else np.zeros(c.dim)  # type: ignore[attr-defined]
+                            for c in self.contacts]) if self._moving else 0.0
+        if not self.contacts or float(np.abs(J.dot(v) - w).max()) <= CONTACT_TOL * max(1.0, float(np.abs(v).max())):
             return q, v
         self._at = None  # impulseDynamics overwrites the Jacobians' kinematics
+        if self._moving:  # J v = the surfaces' velocity: project v - v_s with J v_s = w (moving_contacts.py)
+            v_s = _min_norm(J, w)  # type: ignore[arg-type]
+            return q, v_s + np.array(pin.impulseDynamics(model, data, q, v - v_s, J, 0.0, 0.0))
         return q, np.array(pin.impulseDynamics(model, data, q, v, J, 0.0, 0.0))
 
     # ------------------------------------------------------------ stepping

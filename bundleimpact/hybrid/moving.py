@@ -61,8 +61,10 @@ from bundleimpact.hybrid.results import EventKind, SimulationResult
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import SURFACE_TOL
 
-Motion = Callable[[float], tuple[ArrayLike, ArrayLike]]
-"""t [s] -> (position (3,) [m], velocity (3,) [m/s]) of a point carried by a moving plane."""
+Motion = Callable[[float], tuple[ArrayLike, ...]]
+"""t [s] -> (position (3,) [m], velocity (3,) [m/s]) of a point carried by a moving plane, or with its
+acceleration (3,) [m/s^2] as a third entry (a `bundleimpact.hybrid.moving_contacts.MovingContact` on the
+plane needs it)."""
 
 
 class MovingGuard(Guard):
@@ -152,7 +154,8 @@ class MovingPlane(MovingGuard):
     Args:
         robot: The robot.
         frame: Frame name.
-        motion: Callable t -> (o(t) (3,) [m], o'(t) (3,) [m/s]).
+        motion: Callable t -> (o(t) (3,) [m], o'(t) (3,) [m/s]), or (o, o', o''(t) (3,) [m/s^2]): the
+            acceleration is needed by a contact made on the plane (`MovingContact`), not by impacts.
         normal: Plane normal (3,), normalised here.
         point: Point (3,) in the frame's coordinates [m] (default its origin).
         time_scale: Shortest time [s] over which the motion turns (its period); inf for none.
@@ -183,9 +186,21 @@ class MovingPlane(MovingGuard):
             InvalidInputError: the motion does not return two finite 3-vectors.
         """
         out = self._motion(t)
-        if not (isinstance(out, tuple | list) and len(out) == 2):
+        if not (isinstance(out, tuple | list) and len(out) in (2, 3)):
             raise InvalidInputError(f"guard {self.name!r}: motion(t) must return (position, velocity), got {out!r}")
         return inputs.vector(out[0], 3, "motion position"), inputs.vector(out[1], 3, "motion velocity")
+
+    def acceleration(self, t: float) -> np.ndarray:
+        """o''(t) (3,) [m/s^2], the third entry of ``motion(t)``.
+
+        Raises:
+            InvalidInputError: the motion gives no acceleration, or not a finite 3-vector.
+        """
+        out = self._motion(t)
+        if not (isinstance(out, tuple | list) and len(out) == 3):
+            raise InvalidInputError(f"guard {self.name!r}: a contact on this plane needs its acceleration: "
+                                    "motion(t) must return (position, velocity, acceleration)")
+        return inputs.vector(out[2], 3, "motion acceleration")
 
     def position(self, q: np.ndarray) -> np.ndarray:
         """World position p(q) (3,) [m] of the guarded point."""
@@ -236,8 +251,9 @@ class VibratingTable(MovingPlane):
         self.offset, self.phase = inputs.real(offset, "offset"), inputs.real(phase, "phase")
         a, w, c, p = self.amplitude, self.frequency, self.offset, self.phase
 
-        def motion(t: float) -> tuple[np.ndarray, np.ndarray]:
-            return np.array([0.0, 0.0, c + a * math.sin(w * t + p)]), np.array([0.0, 0.0, a * w * math.cos(w * t + p)])
+        def motion(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            s, k = math.sin(w * t + p), math.cos(w * t + p)
+            return np.array([0.0, 0.0, c + a * s]), np.array([0.0, 0.0, a * w * k]), np.array([0.0, 0.0, -a * w * w * s])
 
         super().__init__(robot, frame, motion, point=point, time_scale=2 * math.pi / w,
                          name=f"{frame} on a table {a:g} sin({w:g} t)")

@@ -79,11 +79,13 @@ class Reset:
             if not isinstance(self.impact, ContactImpact) or not set(frames) <= set(self.impact.frames):
                 raise InvalidInputError(f"add={frames} needs a ContactImpact over those frames (it decides whether "
                                         f"they are pinned), got {self.impact!r}")
-        if self.guard.moving and (self.add or self.remove or not (
+        strike_on_surface = self.impact is None and bool(self.add) and all(  # hybrid/moving_contacts.py: a strike
+            getattr(c, "moving", False) for c in self.add)  # making contacts on the moving surface
+        if self.guard.moving and not strike_on_surface and (self.add or self.remove or not (
                 self.impact is None or getattr(self.impact, "guard", None) is self.guard
                 and getattr(self.impact, "moving", False))):
             raise InvalidInputError(f"a moving guard ({self.guard.name!r}) takes its own SurfaceImpact "
-                                    "(guard.impact(e)) and makes or releases no contacts")
+                                    "(guard.impact(e)) and makes or releases no contacts, or strikes with MovingContacts")
         if self.impact is None and not self.add:
             self.impact = self.guard.impact() if self.guard.moving else ElasticImpact(self.guard)  # type: ignore
         self._impacts: dict[tuple[str, ...], ContactImpact] = {}

@@ -48,6 +48,7 @@ from bundleimpact.hybrid._events import crossing_bracket, locate, next_step, zen
 from bundleimpact.hybrid._flow import Control, Flow, Step
 from bundleimpact.hybrid.complementarity import solve_forces, solve_impulses, watched, worst_cone
 from bundleimpact.hybrid.contacts import Contact
+from bundleimpact.hybrid.moving_contacts import relative_offset
 from bundleimpact.hybrid.guards import Guard
 from bundleimpact.hybrid.options import SimulationOptions, resolve
 from bundleimpact.hybrid.resets import Reset
@@ -168,6 +169,7 @@ def simulate(
             raise InvalidInputError(f"initial state is inside guard {r.guard.name!r}: "
                                     f"h(q0) = {r.guard.at(t0).value(q):.3e}")
     flow = Flow(robot, control, opts.method)
+    flow.set_time(t0)  # moving contacts are anchored at t0 (hybrid/moving_contacts.py)
     flow.set_contacts(contacts, q)
     q, v = flow.project(q, v)
     run = _Run(robot, flow, resets, bundle, opts)
@@ -276,6 +278,7 @@ class _Run:
             if self.progress is not None:
                 self.progress(t)
             if event is None:
+                flow.set_time(t)  # moving contacts: projected at the step's end (hybrid/moving_contacts.py)
                 qp, vp = flow.project(q, v)
                 if qp is q and vp is v:  # projection changed nothing: the last stage is a(t, q, v)
                     a, forces0 = step.a1, forces1
@@ -519,6 +522,7 @@ class _Run:
         separated.
         """
         active = list(self.flow.contacts)
+        self.flow.set_time(t)  # moving contacts at t (hybrid/moving_contacts.py)
         sol = solve_forces(self.robot, self._work, q, v, self._tau(t, q, v), active, forced_out=[index])
         if sol is None:
             return self._inconsistent(t, active, "forces")
@@ -587,13 +591,15 @@ class _Run:
         """
         opts, flow, robot = self.options, self.flow, self.robot
         r = self.resets[i]
-        rate = float(r.guard.gradient(q) @ v)
+        flow.set_time(t)  # moving surfaces: their guards and contacts at t (hybrid/moving_contacts.py)
+        surface = r.guard.at(t)
+        rate = surface.rate(q, v)
         bound = SURFACE_TOL + 4.0 * opts.event_tol * abs(rate)
-        if abs(r.guard.value(q)) > max(bound, ARM_TOL):
+        if abs(surface.value(q)) > max(bound, ARM_TOL):
             self._record(t, q, v)
             return self._result(Status.FAILURE, f"the event on {r.guard.name!r} at t = {t:.9g} s was located "
-                                f"{abs(r.guard.value(q)):.2e} off its surface (allowed {bound:.1e})")
-        q, v = flow.project(q, v, guard=r.guard)
+                                f"{abs(surface.value(q)):.2e} off its surface (allowed {bound:.1e})")
+        q, v = flow.project(q, v, guard=surface)
         self._record(t, q, v)  # the state just before the impact, on the surface
         if self.n_impacts >= opts.max_impacts:
             return self._result(Status.IMPACT_CAP, f"impact cap of {opts.max_impacts} reached at t = {t:.6g} s "
@@ -604,9 +610,10 @@ class _Run:
         for k, other in enumerate(self.resets):  # simultaneous strikes: on their surface and approaching
             if k == i or not self._is_strike(other) or not self.armed[k] or not other.enabled(q, frames):
                 continue
-            dh_k = other.guard.gradient(q)
-            rate_k = float(dh_k @ v)
-            if abs(other.guard.value(q)) <= max(SURFACE_TOL + 4.0 * opts.event_tol * abs(rate_k), ARM_TOL) \
+            other_surface = other.guard.at(t)  # moving surfaces: at t, the rate relative to them
+            dh_k = other_surface.gradient(q)
+            rate_k = other_surface.rate(q, v)
+            if abs(other_surface.value(q)) <= max(SURFACE_TOL + 4.0 * opts.event_tol * abs(rate_k), ARM_TOL) \
                     and rate_k < -opts.grazing_tol * float(np.linalg.norm(dh_k)) * float(np.linalg.norm(v)):
                 struck.append(k)
         removed = {f for k in struck for f in self.resets[k].remove}
@@ -619,7 +626,8 @@ class _Run:
                     restitution.append(self.resets[k].restitution)
         held_old = [c for c in active if c.frame not in removed and c.frame not in {x.frame for x in new}]
         candidates = new + held_old
-        sol = solve_impulses(robot, self._work, q, v, candidates, restitution + [0.0] * len(held_old))
+        v_s = relative_offset(robot, self._work, q, candidates, t)  # moving contacts: plastic relative to their surfaces
+        sol = solve_impulses(robot, self._work, q, v - v_s, candidates, restitution + [0.0] * len(held_old))
         if sol is None:
             return self._inconsistent(t, candidates, "impulses")
         worst, ratio = worst_cone(candidates, [p if h else np.zeros(c.dim)
@@ -630,7 +638,7 @@ class _Run:
             return self._result(Status.SLIPPING, f"the impulse of contact {c.frame!r} at t = {t:.9g} s leaves its "
                                 f"friction cone: |p_t| / (mu p_n) = {ratio:.6g} with mu = {c.friction:g} (the "
                                 "strike is not applied; sliding is not modelled: raise friction=, or None to stick)")
-        v_plus = sol.v_plus
+        v_plus = sol.v_plus + v_s
         made = [c for c, h, e in zip(candidates, sol.held, restitution + [0.0] * len(held_old), strict=True)
                 if h and e == 0.0]
         resting = self._resting(t, q, v_plus, made, [c for c, h, vn in zip(candidates, sol.held, sol.normal_velocity,
@@ -674,6 +682,7 @@ class _Run:
         if self._is_strike(self.resets[i]):
             return self._strike(i, t, q, v)
         opts, flow = self.options, self.flow
+        flow.set_time(t)  # moving contacts at t (hybrid/moving_contacts.py)
         pending, v_now, applied = [i], v, 0
 
         def stop(status: Status, message: str) -> SimulationResult:
