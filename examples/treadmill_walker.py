@@ -5,11 +5,12 @@ constant, and in it the walker is the passive walker on a slope: its gait is fou
 bi.find_periodic_orbit on the full hybrid system (stance contact, strikes of either foot, the leg swap
 and the slope translation as the symmetry), from a guess 1 mm/rad off the quotient map's fixed point.
 In the lab, every point moves by -u t along the slope's downhill tangent besides, so the hip advances
-step_length - u * period per step: the walker holds its place for u = step_length / period. The
-run is replayed in the lab frame, the belt drawn as a moving plane sliding uphill (bi.MovingPlane).
+step_length - u * period per step: the walker holds its place for u = step_length / period.
 
-Limitation, said plainly: contacts are anchored in the world, so the stance foot riding the belt is
-simulated in the belt frame and moved to the lab, not as a contact on a moving surface.
+The walk is then simulated in the LAB frame: the belt under each foot is a bi.MovingPlane sliding
+uphill, each stance foot a bi.MovingContact riding it (J v = the belt's velocity) and each strike
+plastic relative to the belt. It agrees with the belt-frame walk moved by -u t (the exact Galilean
+boost) at every strike; the largest difference is printed, and the lab run is replayed.
 
     python examples/treadmill_walker.py out/treadmill.json --slope 3 --belt 0.4 --html out/treadmill.html
 """
@@ -25,6 +26,29 @@ from pathlib import Path
 import numpy as np
 
 import bundleimpact as bi
+
+
+def lab_walk(walker: bi.gait.Walker, shape: np.ndarray, u: float, steps: int) -> tuple[bi.SimulationResult, float]:
+    """The walk in the lab (contacts and strikes on the belt moving at -u along the tangent), and its largest
+    difference at the strikes from the belt-frame walk moved by -u t."""
+    tan, robot = walker.tangent, walker.robot
+    belts = {f: bi.MovingPlane(robot, f, lambda t: (-u * t * tan, -u * tan, np.zeros(3)), walker.normal,
+                               name=f"belt under {f}") for f in walker.spec.feet}
+    rides = {f: bi.MovingContact(belts[f], "planar") for f in walker.spec.feet}
+    resets = [bi.Reset(belts[f], add=[rides[f]], remove=[g for g in walker.spec.feet if g != f],
+                       when=lambda q, frames, f=f: walker.strikes(q, frames, f)) for f in walker.spec.feet]
+    q, v = walker.lift(shape)
+    v[walker.base_v] -= u * tan[[0, 2]]
+    belt = walker.walk(shape, steps=steps)
+    lab = bi.simulate(robot, q, v, t_final=belt.t[-1] + 1.0, guards=resets, contacts=[rides[walker.spec.feet[0]]],
+                      options=walker.options.replace(max_impacts=steps))
+    error = 0.0
+    for b, e in zip(belt.impacts, lab.impacts, strict=True):
+        q_b, v_b = b.q.copy(), b.v_plus.copy()
+        q_b[walker.base_q] -= u * b.time * tan[[0, 2]]
+        v_b[walker.base_v] -= u * tan[[0, 2]]
+        error = max(error, abs(b.time - e.time), float(np.abs(q_b - e.q).max()), float(np.abs(v_b - e.v_plus).max()))
+    return lab, error
 
 
 def main(output: Path, slope_deg: float, belt: float | None, html: Path | None) -> dict:
@@ -56,16 +80,14 @@ def main(output: Path, slope_deg: float, belt: float | None, html: Path | None) 
     result = {"slope_deg": slope_deg, "period": orbit.period, "period_find_limit_cycle": reference.period,
               "step_length": step, "belt_speed": u, "holding_speed": hold, "drift_per_step": drift,
               "multipliers": [str(m) for m in orbit.multipliers[:3]], "iterations": orbit.iterations}
+    lab, error = lab_walk(walker, walker.reduce(orbit.q, orbit.v, "left_foot"), u, steps=6)
+    print(f"  lab-frame walk on the moving belt: {len(lab.impacts)} strikes, {lab.status}; against the belt-frame "
+          f"walk boosted by -u t: {error:.1e}")
+    result["lab_vs_boost"] = error
     if html is not None:
-        run = walker.walk(walker.reduce(orbit.q, orbit.v, "left_foot"), steps=6)
-        lab = run.q.copy()  # the belt frame moved to the lab: -u t along the downhill tangent
-        lab[:, walker.base_q] -= np.outer(u * run.t, walker.tangent[[0, 2]])
-        lab_v = run.v.copy()
-        lab_v[:, walker.base_v] -= u * walker.tangent[[0, 2]]
         belt_plane = bi.MovingPlane(robot, "left_foot", lambda t: (-u * t * walker.tangent, -u * walker.tangent),
                                     walker.normal, name="belt")
-        page = bi.view.save_html(replace(run, q=lab, v=lab_v, events=[]), html, guards=[belt_plane],
-                                 title="compass gait on a treadmill")
+        page = bi.view.save_html(replace(lab, events=[]), html, guards=[belt_plane], title="compass gait on a treadmill")
         print(f"wrote {page}")
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(json.dumps(result, indent=2))

@@ -171,3 +171,4 @@ def test_treadmill_walker(tmp_path):
     assert abs(data["period"] - data["period_find_limit_cycle"]) < 1e-9
     assert abs(data["drift_per_step"] - (data["step_length"] - 0.4 * data["period"])) < 1e-12
     assert data["holding_speed"] > 0.4 and page.stat().st_size > 100_000
+    assert data["lab_vs_boost"] < 1e-9  # the lab-frame walk on the moving belt is the boosted belt-frame walk

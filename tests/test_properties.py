@@ -562,6 +562,14 @@ GARBAGE.update({
         moving_env().ball, "ball", amplitude=0.1, frequency=1.0, **{k: x})) for k in ("offset", "phase")},
     "VibratingTable.point": (lambda: S.bad_vectors(3), lambda x: bi.VibratingTable(
         moving_env().ball, "ball", amplitude=0.1, frequency=1.0, point=x)),
+    "MovingContact.surface": (lambda: _JUNK_OBJECTS, lambda x: bi.MovingContact(x)),
+    "MovingContact.kind": (lambda: S.bad_names(["point", "planar", "flat", "normal"]),
+                           lambda x: bi.MovingContact(moving_env().table, x)),
+    "MovingContact.frame": (lambda: S.bad_names(moving_env().ball.frame_names).filter(lambda x: x is not None),
+                            lambda x: bi.MovingContact(moving_env().table, "normal", frame=x)),
+    "MovingContact.friction": (lambda: st.one_of(S.bad_reals().filter(lambda x: x is not None and not (
+        isinstance(x, float) and x == math.inf)), st.sampled_from([-0.1, -1e-300, -math.inf])),
+                               lambda x: bi.MovingContact(moving_env().table, friction=x)),
     "MovingGuard.at.t": (lambda: S.bad_reals(), lambda x: moving_env().table.at(x)),
     "MovingGuard.rate_at.t": (lambda: S.bad_reals(), lambda x: moving_env().table.rate_at(moving_env().q, [1.0], x)),
     "MovingGuard.rate_at.v": (lambda: S.bad_vectors(1), lambda x: moving_env().table.rate_at(moving_env().q, x, 0.3)),

@@ -18,6 +18,7 @@ from bundleimpact.hybrid.moving import (
     VibratingTable,
     impact_work,
 )
+from bundleimpact.hybrid.moving_contacts import MovingContact
 from bundleimpact.hybrid.options import SimulationOptions
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import EventKind, ImpactEvent, SimulationResult, Status
@@ -37,6 +38,7 @@ __all__ = [
     "ImpactMap",
     "ImpactOutcome",
     "JointGuard",
+    "MovingContact",
     "MovingFunctionGuard",
     "MovingGuard",
     "MovingPlane",

@@ -54,7 +54,7 @@ class MovingContact(Contact):
 
     Raises:
         UnknownNameError: no such frame, or an unknown kind; lists the valid ones.
-        InvalidInputError: not a `MovingPlane`, a plane whose guarded point is not its frame's origin (the contact
+        InvalidInputError: not a `MovingPlane` (or one whose motion gives no acceleration), a plane whose guarded point is not its frame's origin (the contact
             pins a frame origin: put a frame there), or a bad friction coefficient.
     """
 
@@ -74,6 +74,7 @@ class MovingContact(Contact):
                                     "frame origin: add a frame at that point")
         super().__init__(surface.robot, frame, "point" if kind == "normal" else kind, normal=surface.normal,
                          friction=friction)
+        surface.acceleration(0.0)  # a plane without an acceleration is refused here, not mid-run
         self.surface, self.time = surface, 0.0
         if kind == "normal":  # one row, n . (linear velocity): a frictionless contact
             self.kind, self.rows, self.dim = "normal", (0,), 1
