@@ -87,7 +87,8 @@ def main(output: Path, slope_deg: float, belt: float | None, html: Path | None) 
     if html is not None:
         belt_plane = bi.MovingPlane(robot, "left_foot", lambda t: (-u * t * walker.tangent, -u * walker.tangent),
                                     walker.normal, name="belt")
-        page = bi.view.save_html(replace(lab, events=[]), html, guards=[belt_plane], title="compass gait on a treadmill")
+        page = bi.view.save_html(replace(lab, events=[]), html, guards=[belt_plane],
+                                 title="compass gait on a treadmill")
         print(f"wrote {page}")
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(json.dumps(result, indent=2))

@@ -50,7 +50,7 @@ def test_a_block_leaves_the_table_where_it_falls_faster_than_gravity_and_lands_b
             assert abs(e.v_plus[0] - A * W * math.cos(W * e.time)) < AGREE  # it leaves with the table's velocity
             t_l, z_l, u_l = e.time, table.height(e.time), A * W * math.cos(W * e.time)
         else:
-            def gap(s: float) -> float:
+            def gap(s: float, t_l: float = t_l, z_l: float = z_l, u_l: float = u_l) -> float:
                 return z_l + u_l * s - 0.5 * G * s * s - table.height(t_l + s)
 
             s = brentq(gap, 1e-3, 2.0, xtol=1e-15)

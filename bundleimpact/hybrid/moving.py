@@ -253,7 +253,8 @@ class VibratingTable(MovingPlane):
 
         def motion(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             s, k = math.sin(w * t + p), math.cos(w * t + p)
-            return np.array([0.0, 0.0, c + a * s]), np.array([0.0, 0.0, a * w * k]), np.array([0.0, 0.0, -a * w * w * s])
+            return (np.array([0.0, 0.0, c + a * s]), np.array([0.0, 0.0, a * w * k]),
+                    np.array([0.0, 0.0, -a * w * w * s]))
 
         super().__init__(robot, frame, motion, point=point, time_scale=2 * math.pi / w,
                          name=f"{frame} on a table {a:g} sin({w:g} t)")

@@ -54,8 +54,9 @@ class MovingContact(Contact):
 
     Raises:
         UnknownNameError: no such frame, or an unknown kind; lists the valid ones.
-        InvalidInputError: not a `MovingPlane` (or one whose motion gives no acceleration), a plane whose guarded point is not its frame's origin (the contact
-            pins a frame origin: put a frame there), or a bad friction coefficient.
+        InvalidInputError: not a `MovingPlane` (or one whose motion gives no acceleration), a plane whose guarded
+            point is not its frame's origin (the contact pins a frame origin: put a frame there), or a bad
+            friction coefficient.
     """
 
     moving = True

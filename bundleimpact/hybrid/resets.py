@@ -85,7 +85,8 @@ class Reset:
                 self.impact is None or getattr(self.impact, "guard", None) is self.guard
                 and getattr(self.impact, "moving", False))):
             raise InvalidInputError(f"a moving guard ({self.guard.name!r}) takes its own SurfaceImpact "
-                                    "(guard.impact(e)) and makes or releases no contacts, or strikes with MovingContacts")
+                                    "(guard.impact(e)) and makes or releases no contacts, or strikes with "
+                                    "MovingContacts")
         if self.impact is None and not self.add:
             self.impact = self.guard.impact() if self.guard.moving else ElasticImpact(self.guard)  # type: ignore
         self._impacts: dict[tuple[str, ...], ContactImpact] = {}

@@ -48,8 +48,8 @@ from bundleimpact.hybrid._events import crossing_bracket, locate, next_step, zen
 from bundleimpact.hybrid._flow import Control, Flow, Step
 from bundleimpact.hybrid.complementarity import solve_forces, solve_impulses, watched, worst_cone
 from bundleimpact.hybrid.contacts import Contact
-from bundleimpact.hybrid.moving_contacts import relative_offset
 from bundleimpact.hybrid.guards import Guard
+from bundleimpact.hybrid.moving_contacts import relative_offset
 from bundleimpact.hybrid.options import SimulationOptions, resolve
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import EventKind, ImpactEvent, SimulationResult, Status
@@ -626,7 +626,7 @@ class _Run:
                     restitution.append(self.resets[k].restitution)
         held_old = [c for c in active if c.frame not in removed and c.frame not in {x.frame for x in new}]
         candidates = new + held_old
-        v_s = relative_offset(robot, self._work, q, candidates, t)  # moving contacts: plastic relative to their surfaces
+        v_s = relative_offset(robot, self._work, q, candidates, t)  # moving contacts: plastic relative to them
         sol = solve_impulses(robot, self._work, q, v - v_s, candidates, restitution + [0.0] * len(held_old))
         if sol is None:
             return self._inconsistent(t, candidates, "impulses")
