@@ -16,9 +16,13 @@ An orthonormal basis B of that tangent space (the null space of the constraint r
 by SVD) carries x to the state :math:`(t_0 + \delta t,\ \mathrm{proj}(q_0 \oplus \delta q),\ v_0 + \delta v)`,
 projected back onto the surface, and the return back to
 :math:`B^T (t' - T - t_0,\ q' \ominus q_0,\ v' - v_0)`. Newton solves :math:`P(x) = x`
-with the Jacobian :math:`DP` by central differences of step ``step``
-(:math:`(P(x + \epsilon e_i) - P(x - \epsilon e_i)) / 2\epsilon`), re-centred at each
-iterate. The **multipliers** are the eigenvalues of DP at the fixed point: the
+with the Jacobian :math:`DP = B\,D\,B^T`, re-centred at each iterate, where D is the exact derivative of
+the returned state (`bundleimpact._orbit_jacobian`: the variational equations of each phase from
+pinocchio's ABA derivatives, the saltation matrix of each impact with the moving guard's
+:math:`\partial_t h` and the impact map's own derivative), so Newton converges quadratically; where
+that is not available (contacts, a symmetry, joints with nq != nv) ``jacobian="auto"`` falls back to
+central differences of step ``step``, :math:`(P(x + \epsilon e_i) - P(x - \epsilon e_i)) / 2\epsilon`
+(``jacobian="central"`` asks for them, ``"exact"`` refuses the system instead, naming why). The **multipliers** are the eigenvalues of DP at the fixed point: the
 orbit is asymptotically stable when all lie inside the unit circle.
 
 A ``symmetry`` (q, v) -> (q, v) maps the returned state before it is compared (a
@@ -36,6 +40,7 @@ import numpy as np
 import pinocchio as pin
 
 from bundleimpact import _inputs as inputs
+from bundleimpact._orbit_jacobian import return_derivative, unsupported
 from bundleimpact.errors import BundleImpactError, GuardError, InvalidInputError
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
@@ -63,8 +68,10 @@ class PeriodicOrbit:
         basis: The section coordinates' basis B (rows: [t,] tangent of q, v), at the fixed point.
         residual: |P(x) - x| at the fixed point.
         iterations: Newton iterations taken.
-        step: The central-difference step of the Jacobian.
+        step: The central-difference step of the Jacobian (used only when ``method`` is "central").
         run: The simulation of one period from the fixed point.
+        method: How the Jacobian was computed: "exact" or "central".
+        residuals: |P(x) - x| at each Newton iterate, the last one the fixed point's.
     """
 
     t: float
@@ -78,6 +85,8 @@ class PeriodicOrbit:
     iterations: int
     step: float
     run: SimulationResult
+    method: str = "central"
+    residuals: tuple[float, ...] = ()
 
     @property
     def stable(self) -> bool:
@@ -120,7 +129,9 @@ class _ReturnMap:
         return t, self.guard.at(t).project(q), self.v0 + d[k + self.nv:]
 
     def flow(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[float, np.ndarray, np.ndarray, SimulationResult]:
-        """The state just after the ``returns``-th next impact on the section, and the last return's run."""
+        """The state just after the ``returns``-th next impact on the section, and the last return's run
+        (all of them in ``self.runs``)."""
+        self.runs: list[SimulationResult] = []
         for _ in range(self.returns):
             run = simulate(self.robot, q, v, t0=t, t_final=t + self.t_max, guards=self.stopping,
                            contacts=self.contacts, options=self.options)
@@ -130,6 +141,7 @@ class _ReturnMap:
                 raise GuardError(f"no return to the section {self.guard.name!r} within t_max = {self.t_max:g} s "
                                  f"from t = {t:.9g} s ({run.status}: {run.message})")
             t, q, v = float(run.t[-1]), run.q[-1], run.v[-1]
+            self.runs.append(run)
         return t, q, v, run
 
     def __call__(self, x: np.ndarray) -> tuple[np.ndarray, float, SimulationResult]:
@@ -142,6 +154,11 @@ class _ReturnMap:
         d = np.concatenate([[t1 - self.period - self.t0] if self.period is not None else [],
                             pin.difference(self.robot.model, self.q0, q1), v1 - self.v0])
         return self.basis @ d, t1 - t, run
+
+    def exact_jacobian(self) -> np.ndarray:
+        """DP at x = 0 from the runs of the last evaluation of P at x = 0: B D B^T (see the module)."""
+        D = return_derivative(self.robot, self.resets, self.runs)
+        return self.basis @ (D if self.timed else D[1:, 1:]) @ self.basis.T
 
     def jacobian(self, x: np.ndarray, eps: float) -> np.ndarray:
         """DP at x by central differences of step eps."""
@@ -168,6 +185,7 @@ def find_periodic_orbit(
     tol: float = ORBIT_TOL,
     max_iter: int = 30,
     step: float = ORBIT_STEP,
+    jacobian: str = "auto",
     t_max: float = 100.0,
     options: SimulationOptions | None = None,
 ) -> PeriodicOrbit:
@@ -189,6 +207,7 @@ def find_periodic_orbit(
         tol: Newton stops when |P(x) - x| <= tol (> 0).
         max_iter: Newton iterations (>= 1).
         step: Central-difference step of the Jacobian (> 0), in the section's coordinates.
+        jacobian: "auto" (exact where the system allows it, else central differences), "exact" or "central".
         t_max: Longest time [s] allowed for one return (> 0).
         options: Simulation options (`SimulationOptions`; tolerances 1e-12 by default).
 
@@ -196,7 +215,8 @@ def find_periodic_orbit(
         The `PeriodicOrbit`.
 
     Raises:
-        InvalidInputError: bad arguments.
+        InvalidInputError: bad arguments, or ``jacobian="exact"`` for a system it cannot differentiate (the
+            reason is named).
         GuardError: no return to the section from an iterate.
         BundleImpactError: Newton did not converge within ``max_iter`` (the last residual is given).
     """
@@ -235,27 +255,35 @@ def find_periodic_orbit(
     tol, step = inputs.positive(tol, "tol"), inputs.positive(step, "step")
     max_iter, t_max = inputs.count(max_iter, "max_iter"), inputs.positive(t_max, "t_max")
     opts = resolve(options, SimulationOptions(rtol=1e-12, atol=1e-12, event_tol=1e-14))
+    jacobian = inputs.choice(jacobian, ("auto", "exact", "central"), "jacobian")
+    why = unsupported(robot, rs, list(contacts), symmetry)
+    if jacobian == "exact" and why is not None:
+        raise InvalidInputError(f"no exact Jacobian for this system: {why} (use jacobian='central')")
+    method = "exact" if jacobian == "exact" or (jacobian == "auto" and why is None) else "central"
     if rs[section].guard.moving and period is None:
         raise InvalidInputError("a section on a moving guard needs the orbit's period (a multiple of the forcing's)")
 
     P = _ReturnMap(robot, rs, section, arrival, period, returns, symmetry, list(contacts), t_max, opts)
     t, q, v = t0, rs[section].guard.at(t0).project(q0), v0
-    residual, iterations = math.inf, 0
+    residual, iterations, history = math.inf, 0, []
     for iterations in range(1, max_iter + 1):  # noqa: B007 - the count is reported
         P.rebase(t, q, v)
         x = np.zeros(P.basis.shape[0])
-        F, _, _ = P(x)
+        F, time, run = P(x)
         residual = float(np.linalg.norm(F))
+        history.append(residual)
         if residual <= tol:
             break
-        J = P.jacobian(x, step)
+        J = P.exact_jacobian() if method == "exact" else P.jacobian(x, step)
         dx = np.linalg.lstsq(J - np.eye(len(x)), -F, rcond=None)[0]
         t, q, v = P.lift(dx)
     else:
         raise BundleImpactError(f"no periodic orbit found from this guess: |P(x) - x| = {residual:.2e} after "
                                 f"{max_iter} Newton steps (tolerance {tol:.0e})")
-    J = P.jacobian(np.zeros(P.basis.shape[0]), step)
+    J = P.exact_jacobian() if method == "exact" else P.jacobian(np.zeros(P.basis.shape[0]), step)
+    if method == "central":
+        _, time, run = P(np.zeros(P.basis.shape[0]))
     mult = np.linalg.eigvals(J)
     mult = mult[np.argsort(-np.abs(mult))]
-    _, time, run = P(np.zeros(P.basis.shape[0]))
-    return PeriodicOrbit(t, q.copy(), v.copy(), time, mult, J, P.basis.copy(), residual, iterations, step, run)
+    return PeriodicOrbit(t, q.copy(), v.copy(), time, mult, J, P.basis.copy(), residual, iterations, step, run,
+                         method, tuple(history))
