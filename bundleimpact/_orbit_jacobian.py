@@ -180,7 +180,8 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
         t, q, v = float(run.t[0]), run.q[0], run.v[0]
         for ev in run.events:
             if ev.kind is not EventKind.IMPACT:
-                raise InvalidInputError(f"the exact Jacobian handles impacts only, got a {ev.kind} at t = {ev.time:.9g}")
+                raise InvalidInputError(f"the exact Jacobian handles impacts only, got a {ev.kind} at "
+                                        f"t = {ev.time:.9g} s")
             Psi = _phase(robot, t, q, v, ev.time, tol)
             r = resets[ev.guard_index]
             v_plus, DDelta = impact_derivative(r, ev.time, ev.q, ev.v_minus)
