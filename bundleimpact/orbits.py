@@ -23,7 +23,8 @@ pinocchio's ABA derivatives, the saltation matrix of each impact with the moving
 that is not available (contacts, a symmetry, joints with nq != nv) ``jacobian="auto"`` falls back to
 central differences of step ``step``, :math:`(P(x + \epsilon e_i) - P(x - \epsilon e_i)) / 2\epsilon`
 (``jacobian="central"`` asks for them, ``"exact"`` refuses the system instead, naming why).
-The **multipliers** are the eigenvalues of DP at the fixed point: the orbit is asymptotically stable when all lie inside the unit circle.
+The **multipliers** are the eigenvalues of DP at the fixed point: the orbit is asymptotically stable when all
+lie inside the unit circle.
 
 A ``symmetry`` (q, v) -> (q, v) maps the returned state before it is compared (a
 walker's leg swap and slope translation): a fixed point of the map modulo it.
