@@ -52,6 +52,7 @@ from bundleimpact.hybrid import (
 )
 from bundleimpact.legged.control import JointPD
 from bundleimpact.legged.touchdown import touchdown_report
+from bundleimpact.orbit_continuation import OrbitFamily, continue_periodic_orbit
 from bundleimpact.orbits import PeriodicOrbit, find_periodic_orbit
 from bundleimpact.prescribed import PrescribedMotion, simulate_prescribed
 from bundleimpact.reconstruction import Reconstruction, holonomy, reconstruct
@@ -91,6 +92,7 @@ __all__ = [
     "MovingPlane",
     "NotASymmetryError",
     "NotASymmetryWarning",
+    "OrbitFamily",
     "PeriodicOrbit",
     "PrescribedMotion",
     "Reconstruction",
@@ -111,6 +113,7 @@ __all__ = [
     "available_robots",
     "classify",
     "connection_curvature",
+    "continue_periodic_orbit",
     "curvature",
     "find_periodic_orbit",
     "find_symmetries",

@@ -538,6 +538,13 @@ def _orbit(**kw: Any) -> bi.PeriodicOrbit:
                                   **args)
 
 
+def _family(**kw: Any) -> bi.OrbitFamily:
+    m = moving_env()
+    args = {"robot": m.ball, "system": lambda p: m.resets, "guess": m.guess, "start": 1.0, "stop": 1.1,
+            "period": 1.0, **kw}
+    return bi.continue_periodic_orbit(args.pop("robot"), args.pop("system"), args.pop("guess"), **args)
+
+
 _NO_INF = S.bad_positives().filter(lambda x: not (type(x) is float and x == math.inf))  # inf: a surface at rest
 GARBAGE.update({
     "MovingPlane.frame": (lambda: S.bad_names(moving_env().ball.frame_names),
@@ -622,6 +629,30 @@ GARBAGE.update({
        for k in ("tol", "step", "t_max")},
     "find_periodic_orbit.max_iter": (lambda: S.bad_counts(1), lambda x: _orbit(max_iter=x)),
     "find_periodic_orbit.options": (lambda: st.sampled_from([1, "x", object()]), lambda x: _orbit(options=x)),
+    "find_periodic_orbit.jacobian": (lambda: S.bad_names(["auto", "exact", "central"]), lambda x: _orbit(jacobian=x)),
+    "find_periodic_orbit.jacobian_unsupported": (lambda: st.just("exact"), lambda x: bi.find_periodic_orbit(
+        moving_env().ball, moving_env().resets, 0, moving_env().guess, period=1.0, jacobian=x,
+        symmetry=lambda q, v: (q, v))),
+    "continue_periodic_orbit.robot": (lambda: _JUNK_OBJECTS, lambda x: _family(robot=x)),
+    "continue_periodic_orbit.system": (lambda: st.one_of(_JUNK_OBJECTS, st.just(lambda p: 1), st.just(lambda p: [])),
+                                       lambda x: _family(system=x)),
+    "continue_periodic_orbit.guess": (lambda: st.one_of(_JUNK_OBJECTS, st.just((0.3, [math.nan], [1.0]))),
+                                      lambda x: _family(guess=x)),
+    **{f"continue_periodic_orbit.{k}": (lambda: S.bad_reals(), lambda x, k=k: _family(**{k: x}))
+       for k in ("start", "stop")},
+    "continue_periodic_orbit.stop_equal": (lambda: st.just(1.0), lambda x: _family(start=x, stop=x)),
+    "continue_periodic_orbit.period": (lambda: S.bad_positives().filter(lambda x: x is not None),
+                                       lambda x: _family(period=x)),
+    "continue_periodic_orbit.section": (lambda: st.one_of(S.bad_counts(0), st.just(1)), lambda x: _family(section=x)),
+    "continue_periodic_orbit.returns": (lambda: S.bad_counts(1), lambda x: _family(returns=x)),
+    "continue_periodic_orbit.arrival": (lambda: st.one_of(S.bad_counts(0).filter(lambda x: x is not None),
+                                                          st.just(1)), lambda x: _family(arrival=x)),
+    "continue_periodic_orbit.steps": (lambda: S.bad_counts(1), lambda x: _family(steps=x)),
+    **{f"continue_periodic_orbit.{k}": (lambda: S.bad_positives(), lambda x, k=k: _family(**{k: x}))
+       for k in ("min_step", "tol", "t_max")},
+    "continue_periodic_orbit.jacobian": (lambda: S.bad_names(["auto", "exact", "central"]),
+                                         lambda x: _family(jacobian=x)),
+    "continue_periodic_orbit.options": (lambda: st.sampled_from([1, "x", object()]), lambda x: _family(options=x)),
 })
 
 
@@ -699,7 +730,7 @@ def test_every_public_function_has_a_garbage_slot():
                "Control",  # a type alias: Callable[[t, q, v], tau]
                "Scenario", "ScenarioRun", "Touchdown", "TouchdownReport",  # records of bi.legged
                "Bifurcation", "GaitFamily", "GaitTable", "PoincareJacobian",  # results of continue_gait and co.
-               "MovingGuard", "SurfaceOutcome", "PeriodicOrbit"}  # a base class and plain records
+               "MovingGuard", "SurfaceOutcome", "PeriodicOrbit", "OrbitFamily"}  # a base class and plain records
     exercised |= {"Robot", "SimulationResult", "SymmetryGroup"}
     def is_error(x: Any) -> bool:
         return isinstance(x, type) and issubclass(x, Exception | Warning)
