@@ -1,0 +1,143 @@
+"""Exact sensitivities of hybrid return maps and the continuation of periodic orbits (`bi.find_periodic_orbit`
+with ``jacobian="exact"``, `bi.continue_periodic_orbit`).
+
+The closed forms are those of a ball on a sinusoidal table (derived in examples/vibrating_table.py): the
+period-1 orbit's phase cos(phi) = n pi (1 - e) / (Gamma (1 + e)), its multipliers the roots of
+mu^2 - tr mu + e^2 with tr = 1 + e^2 - (1 + e)^2 Gamma sin(phi), and its period doubling at
+Gamma_pd^2 = (n pi (1 - e) / (1 + e))^2 + (2 (1 + e^2) / (1 + e)^2)^2. Central differences (step FD_STEP)
+check the exact Jacobian where no closed form exists: their error is O(h^2) + O(1e-12 / h) ~ 1e-7 here,
+far below the O(1) a missing term makes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import bundleimpact as bi
+from bundleimpact.hybrid.options import SimulationOptions
+from bundleimpact.orbits import _ReturnMap
+from bundleimpact.tolerances import ORBIT_TOL
+
+G, W = 9.81, 2 * math.pi
+
+FD_STEP = 1e-5
+"""Central-difference step of the check of the exact Jacobian, in the section's coordinates."""
+
+FD_AGREE = 1e-6
+"""Agreement of the exact Jacobian with central differences of step FD_STEP, relative to its largest entry."""
+
+
+@pytest.fixture(scope="module")
+def ball():
+    return bi.load("bouncing_ball")
+
+
+def _closed_form(gamma, e, n=1):
+    threshold = n * math.pi * (1 - e) / (1 + e)
+    phi = math.acos(threshold / gamma)
+    trace = 1 + e * e - (1 + e) ** 2 * gamma * math.sin(phi)
+    return threshold, phi, np.sort_complex(np.roots([1.0, -trace, e * e]))
+
+
+def _system(ball, e):
+    def system(gamma):
+        table = bi.VibratingTable(ball, "ball_bottom", amplitude=gamma * G / W**2, frequency=W)
+        return [bi.Reset(table, impact=table.impact(e))]
+    return system
+
+
+def _guess(gamma, e, n=1, off=0.004):
+    threshold, A, T = n * math.pi * (1 - e) / (1 + e), gamma * G / W**2, 2 * math.pi * n / W
+    t0 = math.acos(threshold / gamma) / W + off
+    return (t0, [A * math.sin(W * t0) + 10 * off], [G * T / 2 - 10 * off])
+
+
+@pytest.mark.parametrize(("gamma", "e", "n"), [(1.2, 0.5, 1), (1.45, 0.5, 1), (1.8, 0.5, 1), (3.6, 0.3, 2)])
+def test_ball_multipliers_are_the_closed_form(ball, gamma, e, n):
+    threshold, phi, closed = _closed_form(gamma, e, n)
+    T = 2 * math.pi * n / W
+    o = bi.find_periodic_orbit(ball, _system(ball, e)(gamma), 0, _guess(gamma, e, n), period=T, jacobian="exact")
+    assert o.method == "exact"
+    assert abs(((W * o.t) % (2 * math.pi)) - phi) < 1e-9
+    assert abs(gamma * math.cos(W * o.t) - threshold) < 1e-8  # the existence threshold, from the orbit
+    assert np.abs(np.sort_complex(o.multipliers) - closed).max() < 1e-9
+    assert o.stable == bool(np.all(np.abs(closed) < 1))
+
+
+def test_newton_with_the_exact_jacobian_converges_quadratically(ball):
+    """|P(x_k+1) - x_k+1| <= C |P(x_k) - x_k|^2 with C of order one (the guess is 2 cm/s and 2 ms off)."""
+    o = bi.find_periodic_orbit(ball, _system(ball, 0.5)(1.45), 0, _guess(1.45, 0.5, off=0.02), period=1.0,
+                               jacobian="exact")
+    r = np.array(o.residuals)
+    assert len(r) >= 4 and r[-1] <= ORBIT_TOL
+    big = r[:-1] > 1e-7  # the steps before rounding takes over
+    ratios = r[1:][big] / r[:-1][big] ** 2
+    assert big.sum() >= 2 and ratios.max() < 10.0
+    assert (r[1:][big] / r[:-1][big]).max() < 0.2  # and much faster than linear
+
+
+def test_exact_jacobian_against_central_differences_through_two_guards():
+    """A double pendulum whose tip bounces on a moving table (dh/dt, d2h/dt2) and off a wall: the exact DP of
+    the return map (ABA variational equations, the impact maps' derivatives with the guards' Hessians, the
+    saltation matrices) against central differences of P."""
+    robot = bi.load("double_pendulum")
+    table = bi.MovingPlane(robot, "link2", lambda t: (np.array([0.0, 0.0, -0.2 + 0.02 * math.sin(5 * t)]),
+                                                      np.array([0.0, 0.0, 0.1 * math.cos(5 * t)]),
+                                                      np.array([0.0, 0.0, -0.5 * math.sin(5 * t)])),
+                           point=[0.0, 0.0, 0.2], time_scale=2 * math.pi / 5)
+    wall = bi.FrameGuard(robot, "link2", normal=[0.0, -1.0, 0.0], offset=-0.15, point=[0.0, 0.0, 0.2])
+    resets = [bi.Reset(table, impact=table.impact(0.8)), bi.Reset(wall, impact=bi.ElasticImpact(wall, restitution=0.9))]
+    q = table.at(0.0).project(np.array([math.pi - 0.3, 0.4]))
+    opts = SimulationOptions(rtol=1e-12, atol=1e-12, event_tol=1e-14)
+    P = _ReturnMap(robot, resets, 0, 0, 4 * math.pi / 5, 1, None, [], 20.0, opts)
+    for v in ([-3.0, 6.0], [-4.0, 14.0]):  # one return straight to the table; one off the wall first
+        P.rebase(0.0, q, np.array(v))
+        _, _, run = P(np.zeros(P.basis.shape[0]))
+        exact = P.exact_jacobian()
+        central = P.jacobian(np.zeros(P.basis.shape[0]), FD_STEP)
+        assert np.abs(exact - central).max() < FD_AGREE * np.abs(exact).max()
+    assert [e.guard_index for e in run.impacts] == [1, 0]
+
+
+def test_exact_jacobian_is_refused_in_one_line_where_it_does_not_exist():
+    robot, slope = bi.load("compass_gait"), math.radians(3)
+    walker = bi.gait.Walker(robot, slope)
+    q, v = walker.lift(bi.gait.find_limit_cycle(robot, slope=slope).fixed_point)
+    with pytest.raises(bi.InvalidInputError, match="contacts .* jacobian='central'"):
+        bi.find_periodic_orbit(robot, walker.resets(terminal=False), 0, (q, v), arrival=1,
+                               contacts=[walker.contacts["left_foot"]], jacobian="exact")
+
+
+def test_the_table_family_through_its_period_doubling(ball):
+    """Continued from just above the existence threshold to Gamma = 1.8: every orbit on the closed form's phase,
+    stable below the doubling, unstable above, and the doubling located to 1e-6 (Brent on det(I + DP))."""
+    e = 0.5
+    threshold, _, _ = _closed_form(1.2, e)
+    doubling = math.hypot(threshold, 2 * (1 + e * e) / (1 + e) ** 2)
+    start = threshold + 0.05
+    family = bi.continue_periodic_orbit(ball, _system(ball, e), _guess(start, e), start=start, stop=1.8, period=1.0,
+                                        steps=10)
+    assert family.message.startswith("reached stop")
+    assert family.parameters[0] == start and family.parameters[-1] == 1.8
+    pds = [b for b in family.bifurcations if b.kind == "period-doubling"]
+    assert len(pds) == 1 and abs(pds[0].parameter - doubling) < 1e-6
+    assert np.abs(pds[0].multipliers + 1.0).min() < 1e-6
+    for gamma, o in zip(family.parameters, family.orbits, strict=True):
+        _, phi, closed = _closed_form(gamma, e)
+        assert abs(((W * o.t) % (2 * math.pi)) - phi) < 1e-9
+        assert np.abs(np.sort_complex(o.multipliers) - closed).max() < 1e-9
+        assert o.stable == (gamma < doubling)
+
+
+def test_continuation_stops_where_the_family_ends(ball):
+    """Below the threshold Gamma = pi / 3 (e = 0.5) no period-1 orbit exists: continued downwards, the family
+    stops with the last orbit above the threshold, which its phase reaches (sin(phi) -> 0)."""
+    e = 0.5
+    threshold = math.pi * (1 - e) / (1 + e)
+    family = bi.continue_periodic_orbit(ball, _system(ball, e), _guess(1.3, e), start=1.3, stop=1.0, period=1.0,
+                                        steps=6, min_step=1e-4)
+    assert family.message.startswith("stopped") and family.parameters[-1] > threshold
+    assert family.parameters[-1] - threshold < 1e-3
