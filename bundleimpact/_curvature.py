@@ -12,6 +12,18 @@ measures how much a small loop of shape changes moves the fibre: a counter-clock
 (r_i, r_j) moves it by :math:`\exp(-a F_{ij})` to second order (the geometric phase). The derivative of the mass
 matrix along a tangent direction e_i is exact, :math:`\partial_i M = C(q, e_i) + C(q, e_i)^T` with pinocchio's
 ``computeCoriolisMatrix`` (its C satisfies :math:`\dot M = C + C^T`); no finite difference is taken unless asked.
+
+**Multi-DoF shape joints.** The directions of a spherical, planar or free-flyer joint are pinocchio's tangent
+directions, the fields :math:`X_i(q) = \frac{d}{ds} q \oplus s e_i` (body angular velocity, body twist), which do
+not commute: :math:`[X_i, X_j] = X_{[e_i, e_j]}` with the joint's Lie bracket (so(3): :math:`e_i \times e_j`;
+se(2), se(3): pinocchio's motion cross product; left-invariant fields, since :math:`q \oplus v = q \exp(v)`). The
+curvature is then the exterior derivative of the form on those fields,
+
+.. math::
+    F(X_i, X_j) = X_i(A_j) - X_j(A_i) - A_{loc}[X_i, X_j] - [A_i, A_j],
+
+with :math:`X_i(A_j)` from the same exact :math:`\partial_i M` (:math:`\dot M` along the velocity e_i).
+Directions of different joints commute.
 """
 
 from __future__ import annotations
@@ -42,19 +54,59 @@ def shape_indices(bundle: Bundle) -> list[int]:
     return [i for i in range(bundle.robot.model.nv) if i not in fiber]
 
 
-def _commuting(bundle: Bundle) -> set[int]:
-    """Shape velocity indices whose tangent directions are coordinate fields (1-DoF joints): their brackets vanish."""
+_LIE = {"JointModelSpherical": "so3", "JointModelPlanar": "se2", "JointModelFreeFlyer": "se3"}
+"""Multi-DoF joints whose tangent fields are left-invariant fields of a Lie group, by pinocchio's short name."""
+
+_COORDINATE = ("JointModelSphericalZYX", "JointModelTranslation")
+"""Multi-DoF joints whose tangent directions are coordinate fields (they commute)."""
+
+
+def _joint_of(bundle: Bundle, vidx: int) -> int:
+    """The joint id whose velocity block holds index vidx."""
     model = bundle.robot.model
-    return {model.joints[j].idx_v for j in range(1, model.njoints) if model.joints[j].nv == 1}
+    return next(j for j in range(1, model.njoints) if model.joints[j].idx_v <= vidx
+                < model.joints[j].idx_v + model.joints[j].nv)
+
+
+def _field_bracket(bundle: Bundle, vi: int, vj: int) -> np.ndarray:
+    """[X_i, X_j] (nv,) of two tangent directions: zero across joints and for coordinate fields."""
+    model = bundle.robot.model
+    out = np.zeros(model.nv)
+    ji, jj = _joint_of(bundle, vi), _joint_of(bundle, vj)
+    if ji != jj or model.joints[ji].nv == 1:
+        return out
+    kind, start = _LIE.get(model.joints[ji].shortname()), model.joints[ji].idx_v
+    a, b = np.zeros(6), np.zeros(6)
+    if kind == "so3":
+        out[start:start + 3] = np.cross(np.eye(3)[vi - start], np.eye(3)[vj - start])
+    elif kind == "se3":
+        a[vi - start], b[vj - start] = 1.0, 1.0
+        out[start:start + 6] = pin.Motion(a).cross(pin.Motion(b)).vector
+    elif kind == "se2":  # pinocchio's planar velocity (v_x, v_y, w_z) in se(3)'s rows 0, 1, 5
+        rows = [0, 1, 5]
+        a[rows[vi - start]], b[rows[vj - start]] = 1.0, 1.0
+        out[start:start + 3] = pin.Motion(a).cross(pin.Motion(b)).vector[rows]
+    return out
 
 
 def direction(bundle: Bundle, d: Any, what: str) -> tuple[int, int]:
-    """(velocity index, column of A_loc) of a shape direction given as a 1-DoF joint name or a column index.
+    """(velocity index, column of A_loc) of a shape direction: a 1-DoF joint's name, a column index, or a
+    (joint name, k) pair for the k-th tangent direction of a multi-DoF joint.
 
     Raises:
-        InvalidInputError: not a shape direction of a 1-DoF joint (a name, or an int in [0, nv - k)).
+        InvalidInputError: not a shape direction (a fibre joint, an index out of range, a joint whose tangent
+            fields' brackets are not known).
     """
     shape = shape_indices(bundle)
+    model = bundle.robot.model
+    if isinstance(d, tuple) and len(d) == 2 and isinstance(d[0], str):
+        jm = model.joints[bundle.robot.joint_id(d[0])]
+        k = d[1]
+        if isinstance(k, bool | np.bool_) or not isinstance(k, numbers.Integral) or not 0 <= int(k) < jm.nv:
+            raise InvalidInputError(f"{what}: direction {k!r} of joint {d[0]!r} must be an integer in [0, {jm.nv})")
+        if jm.idx_v + int(k) not in shape:
+            raise InvalidInputError(f"{what} {d!r} is not a shape direction of {bundle!r}")
+        d = shape.index(jm.idx_v + int(k))
     if isinstance(d, str):
         j = bundle.robot.joint_id(d)
         i = bundle.robot.model.joints[j].idx_v
@@ -62,11 +114,13 @@ def direction(bundle: Bundle, d: Any, what: str) -> tuple[int, int]:
             raise InvalidInputError(f"{what} {d!r} is not a 1-DoF shape joint of {bundle!r}")
         return i, shape.index(i)
     if isinstance(d, bool | np.bool_) or not isinstance(d, numbers.Integral) or not 0 <= int(d) < len(shape):
-        raise InvalidInputError(f"{what} must be a shape joint name or an integer in [0, {len(shape)}), got {d!r}")
+        raise InvalidInputError(f"{what} must be a shape joint name, a (joint name, k) pair or an integer in "
+                                f"[0, {len(shape)}), got {d!r}")
     i = shape[int(d)]
-    if i not in _commuting(bundle):
-        raise InvalidInputError(f"{what} {d!r} is a direction of a multi-DoF joint (its tangent fields do not "
-                                "commute): give directions of 1-DoF joints")
+    jm = model.joints[_joint_of(bundle, i)]
+    if jm.nv > 1 and jm.shortname() not in _LIE and jm.shortname() not in _COORDINATE:
+        raise InvalidInputError(f"{what} {d!r} is a direction of a {jm.shortname()} joint, whose tangent fields' "
+                                f"brackets are not known here (known: {sorted(_LIE) + sorted(_COORDINATE)})")
     return i, int(d)
 
 
@@ -112,24 +166,27 @@ def _derivatives(bundle: Bundle, q: np.ndarray, vidx: list[int]) -> tuple[np.nda
 
 
 def curvature(bundle: Bundle, q: np.ndarray, i: Any, j: Any) -> np.ndarray:
-    r"""Curvature :math:`F_{ij} = \partial_i A_j - \partial_j A_i - [A_i, A_j]` (k,) of the local connection at q.
+    r"""Curvature :math:`F_{ij} = \partial_i A_j - \partial_j A_i - A_{loc}[X_i, X_j] - [A_i, A_j]` (k,) at q.
 
     Derivatives are exact (`connection_derivative`: pinocchio's Coriolis matrix gives dM/dr); the bracket is
     zero for a joint group (abelian) and the se(3) / se(2) one (pinocchio's motion cross product) otherwise, in
-    the body frame of `Bundle.local_connection_form`. :math:`F_{ji} = -F_{ij}`, :math:`F_{ii} = 0`.
+    the body frame of `Bundle.local_connection_form`; :math:`[X_i, X_j]` is zero but for two directions of one
+    spherical, planar or free-flyer joint (see the module). :math:`F_{ji} = -F_{ij}`, :math:`F_{ii} = 0`.
 
     Args:
         bundle: A bundle with `Bundle.fiber_indices` (joint group, SE(3) on a free-flyer, SE(2) on a planar root).
         q: Configuration (nq,).
-        i: First shape direction: a 1-DoF shape joint's name, or a column index of ``local_connection_form``.
+        i: First shape direction: a 1-DoF shape joint's name, a column index of ``local_connection_form``
+            (any tangent direction, also of a spherical, planar or free-flyer shape joint), or a pair
+            (joint name, k) for the k-th tangent direction of a multi-DoF joint.
         j: Second shape direction, the same way.
 
     Returns:
         F_ij (k,), in the order of ``bundle.group.names`` [fibre unit / (r_i unit * r_j unit)].
 
     Raises:
-        InvalidInputError: a bad q or direction (a fibre joint, a multi-DoF joint, out of range), or a bundle
-            without fibre coordinates.
+        InvalidInputError: a bad q or direction (a fibre joint, out of range, a joint whose brackets are not
+            known), or a bundle without fibre coordinates.
         SingularLockedInertiaError: the locked inertia is singular at q.
     """
     _check(bundle, Bundle, "bundle")
@@ -139,7 +196,8 @@ def curvature(bundle: Bundle, q: np.ndarray, i: Any, j: Any) -> np.ndarray:
         bundle.local_connection_form(q)  # the singularity test of every other pair
         return np.zeros(bundle.dim)
     A, (dAi, dAj) = _derivatives(bundle, q, [vi, vj])
-    return dAi[:, cj] - dAj[:, ci] - _bracket(bundle, A[:, ci], A[:, cj])
+    lie = _field_bracket(bundle, vi, vj)[shape_indices(bundle)]  # [X_i, X_j] of a multi-DoF joint's directions
+    return dAi[:, cj] - dAj[:, ci] - A @ lie - _bracket(bundle, A[:, ci], A[:, cj])
 
 
 def _curvature_fd(bundle: Bundle, q: np.ndarray, vidx: list[int], cols: list[int], h: float) -> np.ndarray:

@@ -19,9 +19,11 @@ of determinant e^2 and trace 1 + e^2 - (1 + e)^2 Gamma sin(phi). A multiplier re
 (the saddle-node at the threshold) and -1 where 1 + trace + e^2 = 0: period doubling at
 Gamma sin(phi) = 2 (1 + e^2) / (1 + e)^2, i.e. Gamma_pd^2 = (n pi (1 - e) / (1 + e))^2 + (2 (1 + e^2) / (1 + e)^2)^2.
 
-The package finds the orbit (bi.find_periodic_orbit on the section at the table, from a guess 4 ms and
-5 cm/s off), its multipliers (central differences), and the doubling point (Brent's method on
-det(I + DP) = 0); with --plot it draws the bifurcation diagram (impact phases after a transient).
+The package continues the period-1 family over Gamma (bi.continue_periodic_orbit: each orbit found by
+bi.find_periodic_orbit's Newton on the section at the table, its multipliers from the exact Jacobian,
+variational equations and saltation matrices), which locates the doubling point (Brent's method on
+det(I + DP) = 0); --plot draws the bifurcation diagram (impact phases after a transient; the continued
+branch, unstable dashed).
 
     python examples/vibrating_table.py out/vibrating_table.json --plot out/vibrating_table.png
 """
@@ -34,19 +36,25 @@ import math
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import brentq
 
 import bundleimpact as bi
 
 G, W = 9.81, 2 * math.pi
 
 
-def orbit(ball: bi.Robot, gamma: float, e: float, n: int) -> bi.PeriodicOrbit:
-    A, T = gamma * G / W**2, 2 * math.pi * n / W
-    table = bi.VibratingTable(ball, "ball_bottom", amplitude=A, frequency=W)
-    t0 = math.acos(min(1.0, n * math.pi * (1 - e) / (1 + e) / gamma)) / W + 0.004
+def system(ball: bi.Robot, e: float):  # noqa: ANN201 - Gamma -> the bounce on the table of that Gamma
+    def resets(gamma: float) -> list[bi.Reset]:
+        table = bi.VibratingTable(ball, "ball_bottom", amplitude=gamma * G / W**2, frequency=W)
+        return [bi.Reset(table, impact=table.impact(e))]
+    return resets
+
+
+def family(ball: bi.Robot, e: float, n: int, start: float, stop: float) -> bi.OrbitFamily:
+    """The period-1 branch over Gamma in [start, stop], from a guess 4 ms and 5 cm/s off the orbit at start."""
+    A, T = start * G / W**2, 2 * math.pi * n / W
+    t0 = math.acos(n * math.pi * (1 - e) / (1 + e) / start) / W + 0.004
     guess = (t0, [A * math.sin(W * t0) + 0.05], [G * T / 2 - 0.05])
-    return bi.find_periodic_orbit(ball, [bi.Reset(table, impact=table.impact(e))], 0, guess, period=T)
+    return bi.continue_periodic_orbit(ball, system(ball, e), guess, start=start, stop=stop, period=T, steps=12)
 
 
 def phases(ball: bi.Robot, gamma: float, e: float, bounces: int, keep: int) -> list[float]:
@@ -63,8 +71,8 @@ def main(output: Path, e: float, n: int, plot: Path | None) -> dict:
     doubling = math.hypot(threshold, 2 * (1 + e * e) / (1 + e) ** 2)
     rows = {}
     print(f"ball on a table, e = {e}, n = {n}: threshold {threshold:.12f}, doubling {doubling:.12f}")
-    for gamma in np.linspace(threshold, doubling, 6)[1:] * [1, 1, 1, 1, 0.999]:
-        o = orbit(ball, gamma, e, n)
+    branch = family(ball, e, n, threshold + 0.02, doubling + 0.3)
+    for gamma, o in zip(branch.parameters, branch.orbits, strict=True):
         phi = math.acos(threshold / gamma)
         trace = 1 + e * e - (1 + e) ** 2 * gamma * math.sin(phi)
         closed = np.sort_complex(np.roots([1.0, -trace, e * e]))
@@ -73,10 +81,9 @@ def main(output: Path, e: float, n: int, plot: Path | None) -> dict:
                                 "threshold_from_orbit": gamma * math.cos(o.t * W), "multiplier_error": error,
                                 "multipliers": [str(m) for m in o.multipliers], "stable": o.stable}
         print(f"  Gamma {gamma:.6f}: phase {o.t * W % (2 * math.pi):.12f} (closed form {phi:.12f}), "
-              f"Gamma cos(phase) {gamma * math.cos(o.t * W):.12f}, |multipliers}} {np.abs(o.multipliers)}, "
+              f"Gamma cos(phase) {gamma * math.cos(o.t * W):.12f}, |multipliers| {np.abs(o.multipliers)}, "
               f"error {error:.1e}")
-    found = brentq(lambda g: float(np.linalg.det(np.eye(2) + orbit(ball, g, e, n).jacobian)),
-                   threshold + 0.5 * (doubling - threshold), doubling + 0.3, xtol=1e-10)
+    found = next(b.parameter for b in branch.bifurcations if b.kind == "period-doubling")
     print(f"  period doubling at Gamma = {found:.12f} (closed form {doubling:.12f}, {found - doubling:+.1e})")
     result = {"threshold": threshold, "doubling_closed_form": doubling, "doubling_found": found, "orbits": rows}
     if plot is not None:
@@ -87,6 +94,10 @@ def main(output: Path, e: float, n: int, plot: Path | None) -> dict:
         for gamma in np.linspace(1.1, 1.9, 41):
             ys = phases(ball, gamma, e, 120, 40)
             ax.plot([gamma] * len(ys), ys, ".", color="k", ms=2)
+        phase = np.array([o.t * W % (2 * math.pi) for o in branch.orbits])
+        ax.plot(branch.parameters, phase, "--", color="C0", lw=1.2)  # unstable dashed, stable solid over it
+        ax.plot(np.where(branch.stable, branch.parameters, np.nan), phase, "-", color="C0", lw=1.2,
+                label="period-1 branch (continued)")
         ax.axvline(doubling, color="C3", lw=0.8, label="closed-form doubling")
         ax.set(xlabel="Gamma = A w^2 / g", ylabel="impact phase [rad]", title=f"ball on a vibrating table, e = {e}")
         ax.legend(fontsize=8)
@@ -105,5 +116,4 @@ if __name__ == "__main__":
     parser.add_argument("--e", type=float, default=0.5, help="restitution on the relative velocity")
     parser.add_argument("--n", type=int, default=1, help="table periods per bounce")
     parser.add_argument("--plot", type=Path, default=None, help="write the bifurcation diagram here (PNG)")
-    args = parser.parse_args()
-    main(args.output, args.e, args.n, args.plot)
+    main(*vars(parser.parse_args()).values())

@@ -161,7 +161,7 @@ def test_vibrating_table(tmp_path):
     assert abs(data["doubling_found"] - data["doubling_closed_form"]) < 1e-6
     for row in data["orbits"].values():
         assert abs(row["threshold_from_orbit"] - data["threshold"]) < 1e-8
-        assert abs(row["phase"] - row["phase_closed_form"]) < 1e-9 and row["multiplier_error"] < 1e-7
+        assert abs(row["phase"] - row["phase_closed_form"]) < 1e-9 and row["multiplier_error"] < 1e-9
 
 
 def test_treadmill_walker(tmp_path):
