@@ -170,5 +170,6 @@ def test_bad_directions_are_refused_in_one_line(chain, talos):
     ff = bi.load("solo12", gravity=0)
     with pytest.warns(bi.NotASymmetryWarning):  # a group of a joint on a free-flyer: its shape holds the base
         joint = bi.Bundle(ff, bi.JointGroup(ff, [ff.joint_names[1]]), allow_broken=True)
-    with pytest.raises(bi.InvalidInputError, match="multi-DoF joint"):
-        bi.curvature(joint, np.array(ff.q0), 0, 7)
+    assert np.isfinite(bi.curvature(joint, np.array(ff.q0), 0, 7)).all()  # the base's directions: multi-DoF
+    with pytest.raises(bi.InvalidInputError, match=r"direction 6 of joint 'root_joint' must be an integer"):
+        bi.curvature(joint, np.array(ff.q0), ("root_joint", 6), 7)

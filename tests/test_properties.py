@@ -498,7 +498,9 @@ def _bad_tables() -> st.SearchStrategy:
 
 
 def _bad_directions() -> st.SearchStrategy:
-    return st.sampled_from([None, -1, 12, 10**9, 1.5, True, "nope", "root_joint", [0], env().ff.joint_names[0]])
+    return st.sampled_from([None, -1, 12, 10**9, 1.5, True, "nope", "root_joint", [0], env().ff.joint_names[0],
+                            ("nope", 0), ("root_joint", 0), (env().ff.joint_names[1], 1),
+                            (env().ff.joint_names[1], 1.5), (env().ff.joint_names[1], True)])
 
 
 def _bad_paths_of_shape() -> st.SearchStrategy:
