@@ -49,7 +49,7 @@ from bundleimpact.hybrid._flow import Control, Flow, Step
 from bundleimpact.hybrid.complementarity import solve_forces, solve_impulses, watched, worst_cone
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
-from bundleimpact.hybrid.moving_contacts import relative_offset
+from bundleimpact.hybrid.moving_contacts import relative_offset, velocities
 from bundleimpact.hybrid.options import SimulationOptions, resolve
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import EventKind, ImpactEvent, SimulationResult, Status
@@ -562,7 +562,7 @@ class _Run:
         pin.computeJointJacobians(self.robot.model, self._work, q)
         resting = []
         for c, k in zip(released, out, strict=True):
-            u = float(c.normal_row @ (c.jacobian(self._work) @ v))
+            u = float(c.normal_row @ (c.jacobian(self._work) @ v - velocities([c])))  # moving: relative (marked)
             s = float(sol.separation[k])
             if s < 0.0 and u * u <= 2.0 * SURFACE_TOL * -s:
                 resting.append(c)
