@@ -113,3 +113,19 @@ def test_moving_contacts_refuse_what_they_cannot_ride(ball):
     with pytest.raises(bi.InvalidInputError, match="frame origin"):
         bi.MovingContact(bi.VibratingTable(ball, "ball", amplitude=0.1, frequency=W, point=[0, 0, -0.05]))
     assert "normal" in repr(bi.MovingContact(table, "normal"))
+
+
+def test_the_readme_moving_surfaces_example_runs_and_says_what_the_readme_says():
+    readme = (__import__("pathlib").Path(__file__).parents[1] / "README.md").read_text()
+    code = readme.split("## Moving impact surfaces and periodic orbits", 1)[1].split("```python", 1)[1]
+    scope: dict = {}
+    exec(compile("import numpy as np\nimport bundleimpact as bi\n" + code.split("```", 1)[0], "README", "exec"), scope)
+    pd = [b.parameter for b in scope["family"].bifurcations if b.kind == "period-doubling"]
+    e = 0.5
+    assert len(pd) == 1 and abs(pd[0] - math.hypot(math.pi * (1 - e) / (1 + e), 2 * (1 + e * e) / (1 + e) ** 2)) < 1e-9
+    assert f"{pd[0]:.10f}".startswith("1.5268237005")
+    run, table = scope["run"], scope["table"]
+    gamma = table.amplitude * W**2 / G
+    lift = [ev for ev in run.events if ev.kind == "lift-off"]
+    assert run.status == "finished" and lift and [ev.kind for ev in run.events][1] == "impact"
+    assert abs((W * lift[0].time) % (2 * math.pi) - math.asin(1 / gamma)) < AGREE

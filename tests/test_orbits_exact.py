@@ -123,7 +123,7 @@ def test_the_table_family_through_its_period_doubling(ball):
     assert family.message.startswith("reached stop")
     assert family.parameters[0] == start and family.parameters[-1] == 1.8
     pds = [b for b in family.bifurcations if b.kind == "period-doubling"]
-    assert len(pds) == 1 and abs(pds[0].parameter - doubling) < 1e-6
+    assert len(pds) == 1 and abs(pds[0].parameter - doubling) < 1e-9  # asked: 1e-6
     assert np.abs(pds[0].multipliers + 1.0).min() < 1e-6
     for gamma, o in zip(family.parameters, family.orbits, strict=True):
         _, phi, closed = _closed_form(gamma, e)
