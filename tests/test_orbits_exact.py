@@ -141,3 +141,13 @@ def test_continuation_stops_where_the_family_ends(ball):
                                         steps=6, min_step=1e-4)
     assert family.message.startswith("stopped") and family.parameters[-1] > threshold
     assert family.parameters[-1] - threshold < 1e-3
+
+
+def test_two_returns_square_the_multipliers(ball):
+    """The period-1 orbit seen as a fixed point of P^2 (returns=2, period 2 T): its multipliers are mu^2, the exact
+    Jacobian chained through the two bounces (and the two simulations)."""
+    gamma, e = 1.45, 0.5
+    _, _, closed = _closed_form(gamma, e)
+    o = bi.find_periodic_orbit(ball, _system(ball, e)(gamma), 0, _guess(gamma, e), period=2.0, returns=2,
+                               jacobian="exact")
+    assert np.abs(np.sort_complex(o.multipliers) - np.sort_complex(closed**2)).max() < 1e-9
