@@ -45,7 +45,7 @@ class MovingContact(Contact):
     Args:
         surface: The `MovingPlane` (its motion must give the acceleration: ``motion(t) -> (o, o', o'')``;
             `VibratingTable` does). Its frame is the contact's unless ``frame`` is given.
-        kind: "point", "planar", "flat" or "normal" (`MOVING_KINDS`).
+        kind: "point", "planar", "flat" or "normal" (``MOVING_KINDS``).
         frame: The frame pinned (default the plane's own frame); its origin is the contact point.
         friction: Coulomb coefficient mu >= 0, or None to stick (unused for "normal": it has no tangent rows).
 
@@ -119,7 +119,7 @@ class MovingContact(Contact):
         return oMf
 
     def residual(self, data: pin.Data, anchor: pin.SE3) -> np.ndarray:
-        """How far the frame is from its anchor carried to ``time`` (``anchor`` as `anchor` gives it)."""
+        """How far the frame is from its anchor carried to ``time`` (``anchor`` as the method ``anchor`` gives it)."""
         moved = anchor.copy()
         moved.translation = anchor.translation + self.surface.motion(self.time)[0]
         if self.kind == "normal":
