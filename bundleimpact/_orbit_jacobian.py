@@ -24,7 +24,16 @@ and for a plane reached by a frame point :math:`x(q)` (`FrameGuard`, `MovingPlan
 :math:`H_{kj} = n\cdot\partial_k \dot x|_{v = e_j}`, :math:`\partial\dot x = \partial v_O - [x]_\times
 \partial\omega + [\omega]_\times J_x` (``pin.getFrameVelocityDerivatives`` in WORLD).
 
-Supported: vector-space joints (nq = nv), no contacts, no control, resets that are impacts on those guards.
+With contacts (world `Contact` objects: "point", "flat", and "planar" on a robot that stays in the x-z
+plane, where pinocchio's 3D contact has a zero y row) the flow of a phase is pinocchio's constrained
+dynamics and its derivatives ``pin.computeConstraintDynamicsDerivatives``; a strike that makes contacts
+(a `Reset` adding them, plastic) is :math:`v^+ = a_c(q, 0, \tau = M v + g)`, the constrained acceleration
+at rest under the torque ``pin.rnea(q, 0, v)``, so :math:`\partial_q v^+ = \partial_q a_c + \partial_\tau
+a_c\,\partial_q \mathrm{RNEA}` and :math:`\partial_v v^+ = \partial_\tau a_c\,M`. A symmetry S applied to the
+returned state enters through its Jacobian DS, given by the caller.
+
+Supported: vector-space joints (nq = nv), no control, resets that are impacts on those guards (without
+contacts held through them) or plastic strikes making such contacts; no lift-off within a return.
 """
 
 from __future__ import annotations
@@ -36,29 +45,96 @@ import pinocchio as pin
 from scipy.integrate import solve_ivp
 
 from bundleimpact.errors import InvalidInputError
+from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import FrameGuard, Guard, JointGuard
 from bundleimpact.hybrid.impacts import ElasticImpact
 from bundleimpact.hybrid.moving import MovingPlane, SurfaceImpact
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import EventKind, SimulationResult
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import VARIATIONAL_TOL
+from bundleimpact.tolerances import PROXIMAL_TOL, VARIATIONAL_TOL
 
 
-def unsupported(robot: Robot, resets: Sequence[Reset], contacts: Sequence[object], symmetry: object) -> str | None:
+def _plain(c: object) -> bool:
+    """A world contact of a kind pinocchio's constraint models pin (a `Contact` itself, not a subclass)."""
+    return type(c) is Contact and c.kind in ("point", "flat", "planar")
+
+
+def unsupported(robot: Robot, resets: Sequence[Reset], contacts: Sequence[object], symmetry: object,
+                symmetry_jacobian: object = None) -> str | None:
     """Why the exact Jacobian cannot be computed for this system (None if it can)."""
     if robot.model.nq != robot.model.nv:
         return f"{robot.name} has joints with nq != nv (quaternions, (cos, sin)): the variational flow needs nq = nv"
-    if contacts or any(r.add for r in resets):
-        return "contacts (stance phases, strikes that make contacts) are not differentiated exactly yet"
-    if symmetry is not None:
-        return "a symmetry map has no derivative here"
+    if not all(_plain(c) for c in contacts) or not all(_plain(c) for r in resets for c in r.add):
+        return "only world contacts (Contact of kind point, flat or planar) are differentiated exactly"
+    if symmetry is not None and symmetry_jacobian is None:
+        return "a symmetry needs its Jacobian (symmetry_jacobian=) for the exact Jacobian"
     for r in resets:
-        if not isinstance(r.impact, ElasticImpact | SurfaceImpact) or not isinstance(
+        strike = r.impact is None and bool(r.add) and r.restitution == 0.0 and not r.guard.moving
+        if not (strike or isinstance(r.impact, ElasticImpact | SurfaceImpact)) or not isinstance(
                 r.guard, JointGuard | FrameGuard | MovingPlane):
-            return (f"reset on {r.guard.name!r}: only ElasticImpact / SurfaceImpact maps on JointGuard, FrameGuard "
-                    "and MovingPlane guards are differentiated exactly")
+            return (f"reset on {r.guard.name!r}: only ElasticImpact / SurfaceImpact maps and plastic strikes on "
+                    "JointGuard, FrameGuard and MovingPlane guards are differentiated exactly")
     return None
+
+
+class _Pinned:
+    """Pinocchio's constrained dynamics of a contact set, with its derivatives (a proximal KKT solve)."""
+
+    def __init__(self, robot: Robot, contacts: Sequence[Contact]) -> None:
+        model = robot.model
+        self.model, self.robot = model, robot
+        self.data, self.rnea_data = model.createData(), model.createData()
+        self.models = pin.StdVec_RigidConstraintModel()
+        self.contacts = list(contacts)
+        for c in contacts:
+            frame = model.frames[c.frame_id]
+            kind = pin.ContactType.CONTACT_6D if c.kind == "flat" else pin.ContactType.CONTACT_3D
+            self.models.append(pin.RigidConstraintModel(kind, model, frame.parentJoint, frame.placement,
+                                                        pin.LOCAL_WORLD_ALIGNED))
+        self.datas = pin.StdVec_RigidConstraintData()
+        for cm in self.models:
+            self.datas.append(cm.createData())
+        pin.initConstraintDynamics(model, self.data, self.models, self.datas)
+        self.prox = pin.ProximalSettings(PROXIMAL_TOL, PROXIMAL_TOL, 100)
+        self.zero = np.zeros(model.nv)
+
+    def check(self, q: np.ndarray) -> None:
+        """Refuse a planar contact on a robot that moves out of the x-z plane (its y row is not zero)."""
+        data = self.robot.model.createData()
+        pin.computeJointJacobians(self.model, data, q)
+        pin.updateFramePlacements(self.model, data)
+        for c in self.contacts:
+            J = pin.getFrameJacobian(self.model, data, c.frame_id, pin.LOCAL_WORLD_ALIGNED)
+            if c.kind == "planar" and np.abs(J[1]).max() > 1e-12:
+                raise InvalidInputError(f"the planar contact {c.frame!r} moves along y: the exact Jacobian pins it "
+                                        "with pinocchio's 3D contact, which needs a robot in the x-z plane")
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        if not self.contacts:
+            return np.array(pin.aba(self.model, self.data, q, v, self.zero))
+        return np.array(pin.constraintDynamics(self.model, self.data, q, v, self.zero, self.models, self.datas,
+                                               self.prox))
+
+    def derivatives(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(a, da/dq, da/dv)."""
+        if not self.contacts:
+            da_dq, da_dv, _ = pin.computeABADerivatives(self.model, self.data, q, v, self.zero)
+            return np.array(self.data.ddq), np.array(da_dq), np.array(da_dv)
+        a = self.acceleration(q, v)
+        pin.computeConstraintDynamicsDerivatives(self.model, self.data, self.models, self.datas, self.prox)
+        return a, np.array(self.data.ddq_dq), np.array(self.data.ddq_dv)
+
+    def strike(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(v+, dv+/dq, dv+/dv-) of the plastic impact that pins these contacts (see the module)."""
+        model, data, zero = self.model, self.data, self.zero
+        tau = pin.rnea(model, data, q, zero, v).copy()
+        v_plus = np.array(pin.constraintDynamics(model, data, q, zero, tau, self.models, self.datas, self.prox))
+        pin.computeConstraintDynamicsDerivatives(model, data, self.models, self.datas, self.prox)
+        da_dq, da_dtau = np.array(data.ddq_dq), np.array(data.ddq_dtau)
+        dtau_dq, _, M = pin.computeRNEADerivatives(model, self.rnea_data, q, zero, v)
+        M = np.triu(M) + np.triu(M, 1).T
+        return v_plus, da_dq + da_dtau @ dtau_dq, da_dtau @ M
 
 
 def _hessian(guard: Guard, q: np.ndarray) -> np.ndarray:
@@ -137,22 +213,19 @@ def impact_derivative(reset: Reset, t: float, q: np.ndarray, v: np.ndarray) -> t
     return v_plus, D
 
 
-def _vector_field(robot: Robot, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """F = (1, v, a) (2 nv + 1,) of the free flow."""
-    a = pin.aba(robot.model, robot.model.createData(), q, v, np.zeros(robot.model.nv))
-    return np.concatenate([[1.0], v, a])
+def _vector_field(flow: _Pinned, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """F = (1, v, a) (2 nv + 1,) of a phase's flow."""
+    return np.concatenate([[1.0], v, flow.acceleration(q, v)])
 
 
-def _phase(robot: Robot, t0: float, q: np.ndarray, v: np.ndarray, t1: float, tol: float) -> np.ndarray:
-    """Psi (2 nv + 1, 2 nv + 1) of the free flow from (t0, q, v) over [t0, t1]."""
-    model, nv = robot.model, robot.model.nv
+def _phase(flow: _Pinned, t0: float, q: np.ndarray, v: np.ndarray, t1: float, tol: float) -> np.ndarray:
+    """Psi (2 nv + 1, 2 nv + 1) of a phase's flow from (t0, q, v) over [t0, t1]."""
+    nv = flow.model.nv
     n = 2 * nv + 1
-    data, zero = model.createData(), np.zeros(nv)
 
     def rhs(_t: float, y: np.ndarray) -> np.ndarray:
         qq, vv = y[:nv], y[nv:2 * nv]
-        da_dq, da_dv, _ = pin.computeABADerivatives(model, data, qq, vv, zero)
-        a = np.array(data.ddq)
+        a, da_dq, da_dv = flow.derivatives(qq, vv)
         P = y[2 * nv:].reshape(n, n)
         dP = np.zeros((n, n))
         dP[1:1 + nv] = P[1 + nv:]
@@ -169,23 +242,57 @@ def _phase(robot: Robot, t0: float, q: np.ndarray, v: np.ndarray, t1: float, tol
 
 
 def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[SimulationResult],
+                      contacts: Sequence[Contact] = (), start: tuple[np.ndarray, np.ndarray] | None = None,
                       tol: float = VARIATIONAL_TOL) -> np.ndarray:
     """D (2 nv + 1, 2 nv + 1): the derivative of the state (t', q', v') just after the last impact of ``runs``
-    (consecutive runs of one return, each from the state just after the previous one's last impact) with respect
-    to the extended state at the first run's start."""
+    (consecutive runs of one return, each from the state just after the previous one's last impact; the first
+    with ``contacts`` active) with respect to the extended state at the first run's start, or, given ``start``
+    = (q, v) before the simulation put v on the contacts (J v = 0, a plastic projection), with respect to it.
+
+    Raises:
+        InvalidInputError: an event the exact Jacobian does not handle (a lift-off, an impact with contacts held
+            through it, a contact made and released at one strike), or failed variational equations.
+    """
     nv = robot.model.nv
+    pool = {c.frame: c for c in [*contacts, *(c for r in resets for c in r.add)]}
+    flows: dict[tuple[str, ...], _Pinned] = {}
+
+    def pinned(active: Sequence[Contact], q: np.ndarray) -> _Pinned:
+        key = tuple(c.frame for c in active)
+        if key not in flows:
+            flows[key] = _Pinned(robot, active)
+            flows[key].check(q)
+        return flows[key]
+
     D = np.eye(2 * nv + 1)
     last = None
+    active = list(contacts)
     for run in runs:
         t, q, v = float(run.t[0]), run.q[0], run.v[0]
         for ev in run.events:
             if ev.kind is not EventKind.IMPACT:
-                raise InvalidInputError(f"the exact Jacobian handles impacts only, got a {ev.kind} at "
+                raise InvalidInputError(f"the exact Jacobian handles impacts and strikes only, got a {ev.kind} at "
                                         f"t = {ev.time:.9g} s")
-            Psi = _phase(robot, t, q, v, ev.time, tol)
+            flow = pinned(active, q)
+            Psi = _phase(flow, t, q, v, ev.time, tol)
             r = resets[ev.guard_index]
-            v_plus, DDelta = impact_derivative(r, ev.time, ev.q, ev.v_minus)
-            f_minus, f_plus = _vector_field(robot, ev.q, ev.v_minus), _vector_field(robot, ev.q, v_plus)
+            if r.impact is None and r.add:  # a strike: plastic, pinning the contacts that stay made
+                made = {c.frame for c in r.add}
+                if any(f in made for f in ev.released) or len(ev.guard_indices) > 1:
+                    raise InvalidInputError(f"the strike at t = {ev.time:.9g} s releases what it makes, or strikes "
+                                            "several guards at once: not differentiated exactly")
+                after = [pool[f] for f in ev.contact_frames if f not in ev.released]
+                v_plus, dvq, dvv = pinned(after, ev.q).strike(ev.q, ev.v_minus)
+                DDelta = np.eye(2 * nv + 1)
+                DDelta[1 + nv:, 1:1 + nv], DDelta[1 + nv:, 1 + nv:] = dvq, dvv
+            elif active:
+                raise InvalidInputError(f"the impact on {r.guard.name!r} at t = {ev.time:.9g} s holds contacts "
+                                        "through it: not differentiated exactly")
+            else:
+                after = []
+                v_plus, DDelta = impact_derivative(r, ev.time, ev.q, ev.v_minus)
+            f_minus = _vector_field(flow, ev.q, ev.v_minus)
+            f_plus = _vector_field(pinned(after, ev.q), ev.q, v_plus)
             ht, _ = _time_terms(r.guard, ev.q, ev.time)
             grad = np.concatenate([[ht], r.guard.at(ev.time).gradient(ev.q), np.zeros(nv)])
             rate = float(grad @ f_minus)
@@ -193,8 +300,14 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
             before = Psi @ D
             D = saltation @ before
             last = (f_plus, grad, rate, before)
-            t, q, v = ev.time, ev.q, ev.v_plus
+            t, q, v, active = ev.time, ev.q, ev.v_plus, after
     if last is None:
         raise InvalidInputError("the return has no impact: no saltation to apply")
     f_plus, grad, rate, before = last
-    return D + np.outer(f_plus, -(grad @ before) / rate)
+    D = D + np.outer(f_plus, -(grad @ before) / rate)
+    if contacts and start is not None:  # the simulation's first velocity projection onto J v = 0
+        _, dvq, dvv = pinned(list(contacts), start[0]).strike(*start)
+        Pi = np.eye(2 * nv + 1)
+        Pi[1 + nv:, 1:1 + nv], Pi[1 + nv:, 1 + nv:] = dvq, dvv
+        D = D @ Pi
+    return D

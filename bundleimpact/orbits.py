@@ -100,10 +100,11 @@ class _ReturnMap:
 
     def __init__(self, robot: Robot, resets: list[Reset], section: int, arrival: int, period: float | None,
                  returns: int, symmetry: Symmetry | None, contacts: list[Contact], t_max: float,
-                 options: SimulationOptions) -> None:
+                 options: SimulationOptions, symmetry_jacobian: Callable | None = None) -> None:
         self.robot, self.resets, self.section, self.arrival, self.period = robot, resets, section, arrival, period
         self.returns, self.symmetry, self.t_max, self.options = returns, symmetry, t_max, options
         self.contacts = contacts
+        self.symmetry_jacobian = symmetry_jacobian
         self.guard = resets[section].guard
         stop = copy.copy(resets[arrival])
         stop.terminal = True
@@ -148,7 +149,9 @@ class _ReturnMap:
     def __call__(self, x: np.ndarray) -> tuple[np.ndarray, float, SimulationResult]:
         """(P(x) in the base coordinates, the return time, the run)."""
         t, q, v = self.lift(x)
+        self.lifted = (q, v)  # before the simulation projects v onto the contacts
         t1, q1, v1, run = self.flow(t, q, v)
+        self.returned = (q1, v1)  # before the symmetry: where its Jacobian is taken
         if self.symmetry is not None:
             q1, v1 = self.symmetry(q1, v1)
             q1, v1 = self.robot.check_q(q1), self.robot.check_v(v1)
@@ -158,7 +161,11 @@ class _ReturnMap:
 
     def exact_jacobian(self) -> np.ndarray:
         """DP at x = 0 from the runs of the last evaluation of P at x = 0: B D B^T (see the module)."""
-        D = return_derivative(self.robot, self.resets, self.runs)
+        D = return_derivative(self.robot, self.resets, self.runs, self.contacts, self.lifted)
+        if self.symmetry_jacobian is not None:
+            n = 2 * self.nv
+            DS = inputs.array(self.symmetry_jacobian(*self.returned), (n, n), "symmetry_jacobian(q, v)")
+            D[1:] = DS @ D[1:]
         return self.basis @ (D if self.timed else D[1:, 1:]) @ self.basis.T
 
     def jacobian(self, x: np.ndarray, eps: float) -> np.ndarray:
@@ -181,6 +188,7 @@ def find_periodic_orbit(
     period: float | None = None,
     returns: int = 1,
     symmetry: Symmetry | None = None,
+    symmetry_jacobian: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     contacts: Sequence[Contact] = (),
     arrival: int | None = None,
     tol: float = ORBIT_TOL,
@@ -201,6 +209,8 @@ def find_periodic_orbit(
             None for an autonomous one (then the period is found).
         returns: Impacts on the section per period (>= 1).
         symmetry: Optional map (q, v) -> (q, v) applied to the returned state before comparing.
+        symmetry_jacobian: Its Jacobian (q, v) -> d(q', v') / d(q, v) (2 nv, 2 nv) in tangent coordinates, for the
+            exact Jacobian of a system with a symmetry.
         contacts: Contacts active just after the section's impact (a stance foot), as for `simulate`;
             with contacts, ``returns`` must be 1 (the contact set after an intermediate impact is not carried).
         arrival: Index of the reset whose impact ends a return (default ``section``); with a ``symmetry``
@@ -257,14 +267,18 @@ def find_periodic_orbit(
     max_iter, t_max = inputs.count(max_iter, "max_iter"), inputs.positive(t_max, "t_max")
     opts = resolve(options, SimulationOptions(rtol=1e-12, atol=1e-12, event_tol=1e-14))
     jacobian = inputs.choice(jacobian, ("auto", "exact", "central"), "jacobian")
-    why = unsupported(robot, rs, list(contacts), symmetry)
+    if symmetry_jacobian is not None and not callable(symmetry_jacobian):
+        raise InvalidInputError(f"symmetry_jacobian must be a callable (q, v) -> (2 nv, 2 nv) array, got "
+                                f"{type(symmetry_jacobian).__name__}")
+    why = unsupported(robot, rs, list(contacts), symmetry, symmetry_jacobian)
     if jacobian == "exact" and why is not None:
         raise InvalidInputError(f"no exact Jacobian for this system: {why} (use jacobian='central')")
     method = "exact" if jacobian == "exact" or (jacobian == "auto" and why is None) else "central"
     if rs[section].guard.moving and period is None:
         raise InvalidInputError("a section on a moving guard needs the orbit's period (a multiple of the forcing's)")
 
-    P = _ReturnMap(robot, rs, section, arrival, period, returns, symmetry, list(contacts), t_max, opts)
+    P = _ReturnMap(robot, rs, section, arrival, period, returns, symmetry, list(contacts), t_max, opts,
+                   symmetry_jacobian)
     t, q, v = t0, rs[section].guard.at(t0).project(q0), v0
     residual, iterations, history = math.inf, 0, []
     for iterations in range(1, max_iter + 1):  # noqa: B007 - the count is reported

@@ -151,3 +151,63 @@ def test_two_returns_square_the_multipliers(ball):
     o = bi.find_periodic_orbit(ball, _system(ball, e)(gamma), 0, _guess(gamma, e), period=2.0, returns=2,
                                jacobian="exact")
     assert np.abs(np.sort_complex(o.multipliers) - np.sort_complex(closed**2)).max() < 1e-9
+
+
+@pytest.fixture(scope="module")
+def compass():
+    robot, slope = bi.load("compass_gait"), math.radians(3)
+    walker = bi.gait.Walker(robot, slope)
+    nv = robot.model.nv
+    legs = [robot.model.joints[robot.joint_id(n)].idx_v for n in ("left_hip", "right_hip")]
+    perm = np.eye(nv)
+    perm[legs] = perm[legs[::-1]]
+    lift = np.zeros((nv, 2))
+    lift[walker.base_q, [0, 1]] = 1.0
+
+    def swap(q, v):
+        """The leg swap, then the slope translation that puts the new stance foot at the origin."""
+        q, v = perm @ q, perm @ v
+        q[walker.base_q] -= walker.foot(q, "left_foot")[[0, 2]]
+        return q, v
+
+    def swap_jacobian(q, v):
+        """d(swap)/d(q, v): q' = P q - E p(P q), v' = P v, with J the stance foot's (x, z) Jacobian at P q."""
+        J = walker._foot_jacobian(perm @ q, "left_foot")
+        out = np.zeros((2 * nv, 2 * nv))
+        out[:nv, :nv], out[nv:, nv:] = perm - lift @ J @ perm, perm
+        return out
+
+    cycle = bi.gait.find_limit_cycle(robot, slope=slope)
+    return robot, walker, swap, swap_jacobian, cycle
+
+
+def test_the_compass_gait_by_find_periodic_orbit_with_the_exact_jacobian(compass):
+    """Stance phases (pinocchio's constrained dynamics derivatives), the plastic strike's derivative, the leg swap's
+    Jacobian: Newton converges quadratically to find_limit_cycle's gait, and the multipliers are those of the
+    quotient's exact Poincare Jacobian (bi.gait.poincare_jacobian), the others zero (the pinned foot, J v = 0)."""
+    robot, walker, swap, swap_jacobian, cycle = compass
+    q, v = walker.lift(cycle.fixed_point + 1e-3)
+    o = bi.find_periodic_orbit(robot, walker.resets(terminal=False), 0, (q, v), symmetry=swap, arrival=1,
+                               symmetry_jacobian=swap_jacobian, contacts=[walker.contacts["left_foot"]],
+                               options=walker.options, jacobian="exact")
+    assert o.method == "exact" and abs(o.period - cycle.period) < 1e-9
+    r = np.array(o.residuals)
+    big = r[:-1] > 1e-7
+    assert big.sum() >= 2 and (r[1:][big] / r[:-1][big] ** 2).max() < 10.0
+    quotient = bi.gait.floquet_multipliers(bi.gait.poincare_jacobian(walker, cycle.fixed_point))
+    assert np.abs(o.multipliers[:3] - quotient).max() < 1e-8
+    assert np.abs(o.multipliers[3:]).max() < 1e-9
+
+
+def test_the_exact_jacobian_with_contacts_against_central_differences(compass):
+    """Away from the fixed point (the guess 1 mm/rad off), the exact DP against central differences of P."""
+    robot, walker, swap, swap_jacobian, cycle = compass
+    q, v = walker.lift(cycle.fixed_point + 1e-3)
+    resets = [r if isinstance(r, bi.Reset) else bi.Reset(r) for r in walker.resets(terminal=False)]
+    P = _ReturnMap(robot, resets, 0, 1, None, 1, swap, [walker.contacts["left_foot"]], 100.0, walker.options,
+                   swap_jacobian)
+    P.rebase(0.0, resets[0].guard.at(0.0).project(q), v)
+    P(np.zeros(P.basis.shape[0]))
+    exact = P.exact_jacobian()
+    central = P.jacobian(np.zeros(P.basis.shape[0]), FD_STEP)
+    assert np.abs(exact - central).max() < FD_AGREE * np.abs(exact).max()

@@ -631,6 +631,12 @@ GARBAGE.update({
        for k in ("tol", "step", "t_max")},
     "find_periodic_orbit.max_iter": (lambda: S.bad_counts(1), lambda x: _orbit(max_iter=x)),
     "find_periodic_orbit.options": (lambda: st.sampled_from([1, "x", object()]), lambda x: _orbit(options=x)),
+    "find_periodic_orbit.symmetry_jacobian": (lambda: st.sampled_from([1, "x", [1.0]]),
+                                              lambda x: _orbit(symmetry_jacobian=x)),
+    "find_periodic_orbit.symmetry_jacobian_output": (lambda: st.sampled_from([None, "x", np.zeros((3, 3)),
+                                                                             np.full((2, 2), math.nan)]),
+                                                     lambda x: _orbit(symmetry=lambda q, v: (q, v),
+                                                                      symmetry_jacobian=lambda q, v: x)),
     "find_periodic_orbit.jacobian": (lambda: S.bad_names(["auto", "exact", "central"]), lambda x: _orbit(jacobian=x)),
     "find_periodic_orbit.jacobian_unsupported": (lambda: st.just("exact"), lambda x: bi.find_periodic_orbit(
         moving_env().ball, moving_env().resets, 0, moving_env().guess, period=1.0, jacobian=x,
