@@ -3,7 +3,8 @@
 The belt (a plane of slope gamma whose surface slides uphill at speed u) is an inertial frame while u is
 constant, and in it the walker is the passive walker on a slope: its gait is found by
 bi.find_periodic_orbit on the full hybrid system (stance contact, strikes of either foot, the leg swap
-and the slope translation as the symmetry), from a guess 1 mm/rad off the quotient map's fixed point.
+and the slope translation as the symmetry, with its Jacobian for Newton's exact Jacobian), from a guess
+1 mm/rad off the quotient map's fixed point.
 In the lab, every point moves by -u t along the slope's downhill tangent besides, so the hip advances
 step_length - u * period per step: the walker holds its place for u = step_length / period.
 
@@ -24,6 +25,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 
 import bundleimpact as bi
 
@@ -63,10 +65,21 @@ def main(output: Path, slope_deg: float, belt: float | None, html: Path | None) 
         q[walker.base_q] -= walker.foot(q, "left_foot")[[0, 2]]
         return q, v
 
+    perm, nv, data = np.eye(robot.model.nv)[[0, 1, 3, 2]], robot.model.nv, robot.model.createData()  # hips: 2, 3
+    base = np.eye(nv)[:, walker.base_q]  # E: (x, z) of the new stance foot into the base coordinates
+
+    def swap_jacobian(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Its Jacobian: q' = P q - E p(P q), v' = P v (for find_periodic_orbit's exact Jacobian)."""
+        pin.computeJointJacobians(robot.model, data, perm @ q)
+        pin.updateFramePlacements(robot.model, data)
+        J = walker.contacts["left_foot"].jacobian(data)
+        return np.block([[perm - base @ J @ perm, np.zeros((nv, nv))], [np.zeros((nv, nv)), perm]])
+
     reference = bi.gait.find_limit_cycle(robot, slope=slope)
     q, v = walker.lift(reference.fixed_point + 1e-3)
     orbit = bi.find_periodic_orbit(robot, walker.resets(terminal=False), 0, (q, v), symmetry=swap, arrival=1,
-                                   contacts=[walker.contacts["left_foot"]], options=walker.options)
+                                   symmetry_jacobian=swap_jacobian, contacts=[walker.contacts["left_foot"]],
+                                   options=walker.options)
     strike = orbit.run.impacts[-1]
     step = float(walker.tangent @ (walker.foot(strike.q, "right_foot") - walker.foot(strike.q, "left_foot")))
     hold = step / orbit.period
@@ -74,7 +87,8 @@ def main(output: Path, slope_deg: float, belt: float | None, html: Path | None) 
     drift = step - u * orbit.period
     print(f"compass gait on a {slope_deg} deg treadmill: period {orbit.period:.12f} s "
           f"(find_limit_cycle {reference.period:.12f}), step {step:.12f} m")
-    print(f"  multipliers {np.round(orbit.multipliers[:3], 9)}; stable: {orbit.stable}")
+    print(f"  multipliers {np.round(orbit.multipliers[:3], 9)} ({orbit.method} Jacobian, Newton residuals "
+          f"{', '.join(f'{r:.1e}' for r in orbit.residuals)}); stable: {orbit.stable}")
     print(f"  the walker holds its place at a belt speed of {hold:.9f} m/s; at {u:.6f} m/s it drifts "
           f"{drift:+.6f} m per step ({drift / orbit.period:+.6f} m/s) in the lab")
     result = {"slope_deg": slope_deg, "period": orbit.period, "period_find_limit_cycle": reference.period,
