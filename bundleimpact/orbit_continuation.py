@@ -31,10 +31,11 @@ from scipy.optimize import brentq
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import BundleImpactError, InvalidInputError
 from bundleimpact.gait.continuation import Bifurcation
+from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
 from bundleimpact.hybrid.options import SimulationOptions
 from bundleimpact.hybrid.resets import Reset
-from bundleimpact.orbits import PeriodicOrbit, find_periodic_orbit
+from bundleimpact.orbits import PeriodicOrbit, Symmetry, find_periodic_orbit
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import LOCATE_TOL, ORBIT_TOL
 
@@ -92,6 +93,9 @@ def continue_periodic_orbit(
     section: int = 0,
     returns: int = 1,
     arrival: int | None = None,
+    contacts: Sequence[Contact] = (),
+    symmetry: Symmetry | None = None,
+    symmetry_jacobian: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     steps: int = 20,
     min_step: float = 1e-6,
     jacobian: str = "auto",
@@ -111,6 +115,9 @@ def continue_periodic_orbit(
         section: Index of the reset whose impacts form the Poincare section.
         returns: Impacts on the section per period (>= 1).
         arrival: Index of the reset whose impact ends a return (default ``section``).
+        contacts: Contacts active just after the section's impact, the same at every p (`find_periodic_orbit`).
+        symmetry: A map (q, v) -> (q, v) applied to the returned state, the same at every p.
+        symmetry_jacobian: Its Jacobian (q, v) -> (2 nv, 2 nv), for the exact Jacobian.
         steps: Parameter steps from start to stop (>= 1); a step is halved where Newton fails.
         min_step: Smallest step, as a fraction of |stop - start| (> 0): the continuation stops below it.
         jacobian: "auto", "exact" or "central" (`find_periodic_orbit`).
@@ -136,6 +143,7 @@ def continue_periodic_orbit(
 
     def orbit_at(p: float, g: tuple) -> PeriodicOrbit:
         return find_periodic_orbit(robot, system(p), section, g, period=period, returns=returns, arrival=arrival,
+                                   contacts=contacts, symmetry=symmetry, symmetry_jacobian=symmetry_jacobian,
                                    jacobian=jacobian, tol=tol, t_max=t_max, options=options)
 
     def as_guess(x: np.ndarray) -> tuple:

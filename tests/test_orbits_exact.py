@@ -211,3 +211,20 @@ def test_the_exact_jacobian_with_contacts_against_central_differences(compass):
     exact = P.exact_jacobian()
     central = P.jacobian(np.zeros(P.basis.shape[0]), FD_STEP)
     assert np.abs(exact - central).max() < FD_AGREE * np.abs(exact).max()
+
+
+def test_the_compass_gait_family_doubles_where_the_walkers_continuation_says(compass):
+    """bi.continue_periodic_orbit on the full hybrid system over the slope (the walker's resets at each slope, the
+    leg swap with its Jacobian) locates the period doubling where bi.gait.continue_gait (the quotient map, exact
+    dP/d(slope), pseudo-arclength) does: two different machineries, to 1e-9 rad."""
+    robot, walker, swap, swap_jacobian, _ = compass
+    start, stop = math.radians(4.0), math.radians(4.6)
+    q, v = walker.lift(bi.gait.find_limit_cycle(robot, slope=start).fixed_point)
+    family = bi.continue_periodic_orbit(robot, lambda p: bi.gait.Walker(robot, p).resets(terminal=False), (q, v),
+                                        start=start, stop=stop, arrival=1, contacts=[walker.contacts["left_foot"]],
+                                        symmetry=swap, symmetry_jacobian=swap_jacobian, steps=6, options=walker.options)
+    ours = [b.parameter for b in family.bifurcations if b.kind == "period-doubling"]
+    theirs = [b.parameter for b in bi.gait.continue_gait(robot, start=start, stop=stop).bifurcations
+              if b.kind == "period-doubling"]
+    assert family.orbits[0].method == "exact" and len(ours) == len(theirs) == 1
+    assert abs(ours[0] - theirs[0]) < 1e-9

@@ -655,6 +655,11 @@ GARBAGE.update({
     "continue_periodic_orbit.returns": (lambda: S.bad_counts(1), lambda x: _family(returns=x)),
     "continue_periodic_orbit.arrival": (lambda: st.one_of(S.bad_counts(0).filter(lambda x: x is not None),
                                                           st.just(1)), lambda x: _family(arrival=x)),
+    "continue_periodic_orbit.contacts": (lambda: st.sampled_from([1, "x", [None], [1.0]]),
+                                         lambda x: _family(contacts=x)),
+    "continue_periodic_orbit.symmetry": (lambda: st.sampled_from([1, "x", [1.0]]), lambda x: _family(symmetry=x)),
+    "continue_periodic_orbit.symmetry_jacobian": (lambda: st.sampled_from([1, "x", [1.0]]),
+                                                  lambda x: _family(symmetry_jacobian=x)),
     "continue_periodic_orbit.steps": (lambda: S.bad_counts(1), lambda x: _family(steps=x)),
     **{f"continue_periodic_orbit.{k}": (lambda: S.bad_positives(), lambda x, k=k: _family(**{k: x}))
        for k in ("min_step", "tol", "t_max")},
