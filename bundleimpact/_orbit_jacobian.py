@@ -52,7 +52,7 @@ from bundleimpact.hybrid.moving import MovingPlane, SurfaceImpact
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import EventKind, SimulationResult
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import PROXIMAL_TOL, VARIATIONAL_TOL
+from bundleimpact.tolerances import PROXIMAL_TOL, SAGITTAL_TOL, VARIATIONAL_TOL
 
 
 def _plain(c: object) -> bool:
@@ -106,7 +106,7 @@ class _Pinned:
         pin.updateFramePlacements(self.model, data)
         for c in self.contacts:
             J = pin.getFrameJacobian(self.model, data, c.frame_id, pin.LOCAL_WORLD_ALIGNED)
-            if c.kind == "planar" and np.abs(J[1]).max() > 1e-12:
+            if c.kind == "planar" and np.abs(J[1]).max() > SAGITTAL_TOL:
                 raise InvalidInputError(f"the planar contact {c.frame!r} moves along y: the exact Jacobian pins it "
                                         "with pinocchio's 3D contact, which needs a robot in the x-z plane")
 

@@ -37,7 +37,7 @@ from bundleimpact.hybrid.options import SimulationOptions
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.orbits import PeriodicOrbit, Symmetry, find_periodic_orbit
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import LOCATE_TOL, ORBIT_TOL
+from bundleimpact.tolerances import LOCATE_TOL, ORBIT_TOL, REAL_TOL
 
 System = Callable[[float], Sequence[Guard | Reset]]
 """p -> the resets of the hybrid system at parameter p."""
@@ -79,7 +79,7 @@ def _tests(o: PeriodicOrbit) -> tuple[float, float]:
 
 def _outside(o: PeriodicOrbit) -> int:
     """Complex multipliers (counted in pairs) outside the unit circle."""
-    return int(sum(1 for m in o.multipliers if abs(m.imag) > 1e-12 and abs(m) > 1.0))
+    return int(sum(1 for m in o.multipliers if abs(m.imag) > REAL_TOL and abs(m) > 1.0))
 
 
 def continue_periodic_orbit(
@@ -179,8 +179,8 @@ def continue_periodic_orbit(
             message = f"a fold at p = {bifs[-1].parameter:.9g}: the family turns back there"
             break
         if _outside(a) != _outside(b):
-            ra = max(abs(m) for m in a.multipliers if abs(m.imag) > 1e-12) if _outside(a) or _outside(b) else 1.0
-            rb = max(abs(m) for m in b.multipliers if abs(m.imag) > 1e-12) if _outside(a) or _outside(b) else 1.0
+            ra = max(abs(m) for m in a.multipliers if abs(m.imag) > REAL_TOL) if _outside(a) or _outside(b) else 1.0
+            rb = max(abs(m) for m in b.multipliers if abs(m.imag) > REAL_TOL) if _outside(a) or _outside(b) else 1.0
             pns = params[-1] + (1.0 - ra) / (rb - ra) * (p - params[-1]) if rb != ra else p
             bifs.append(Bifurcation("neimark-sacker", float(pns), returns, _state(b), b.multipliers))
         points.append(o)

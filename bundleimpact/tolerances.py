@@ -177,3 +177,10 @@ ORBIT_STEP = 1e-5
 """Default central-difference step (section coordinates) of the return map's Jacobian in
 `bundleimpact.find_periodic_orbit`: truncation error ~ step^2 |P'''|, noise ~ (event and integration error,
 ~1e-12) / step; on the vibrating-table ball 1e-5 gives the multipliers to 1e-9 (1e-6: 7e-7, 1e-4: 2e-7)."""
+
+SAGITTAL_TOL = 1e-12
+"""Largest |y row| of a planar contact's world-aligned Jacobian for pinocchio's 3D contact to stand in for it in
+the exact Jacobian of a periodic orbit (the robot stays in the x-z plane)."""
+
+REAL_TOL = 1e-12
+"""Largest |imaginary part| of a multiplier that counts as real (a continued family's Neimark-Sacker test)."""
