@@ -55,6 +55,11 @@ from bundleimpact.robot import Robot
 from bundleimpact.tolerances import PROXIMAL_TOL, SAGITTAL_TOL, VARIATIONAL_TOL
 
 
+class NotDifferentiable(InvalidInputError):
+    """An event of the return that the exact Jacobian does not handle (``jacobian="auto"`` then takes central
+    differences)."""
+
+
 def _plain(c: object) -> bool:
     """A world contact of a kind pinocchio's constraint models pin (a `Contact` itself, not a subclass)."""
     return type(c) is Contact and c.kind in ("point", "flat", "planar")
@@ -107,7 +112,7 @@ class _Pinned:
         for c in self.contacts:
             J = pin.getFrameJacobian(self.model, data, c.frame_id, pin.LOCAL_WORLD_ALIGNED)
             if c.kind == "planar" and np.abs(J[1]).max() > SAGITTAL_TOL:
-                raise InvalidInputError(f"the planar contact {c.frame!r} moves along y: the exact Jacobian pins it "
+                raise NotDifferentiable(f"the planar contact {c.frame!r} moves along y: the exact Jacobian pins it "
                                         "with pinocchio's 3D contact, which needs a robot in the x-z plane")
 
     def acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -271,7 +276,7 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
         t, q, v = float(run.t[0]), run.q[0], run.v[0]
         for ev in run.events:
             if ev.kind is not EventKind.IMPACT:
-                raise InvalidInputError(f"the exact Jacobian handles impacts and strikes only, got a {ev.kind} at "
+                raise NotDifferentiable(f"the exact Jacobian handles impacts and strikes only, got a {ev.kind} at "
                                         f"t = {ev.time:.9g} s")
             flow = pinned(active, q)
             Psi = _phase(flow, t, q, v, ev.time, tol)
@@ -279,14 +284,14 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
             if r.impact is None and r.add:  # a strike: plastic, pinning the contacts that stay made
                 made = {c.frame for c in r.add}
                 if any(f in made for f in ev.released) or len(ev.guard_indices) > 1:
-                    raise InvalidInputError(f"the strike at t = {ev.time:.9g} s releases what it makes, or strikes "
+                    raise NotDifferentiable(f"the strike at t = {ev.time:.9g} s releases what it makes, or strikes "
                                             "several guards at once: not differentiated exactly")
                 after = [pool[f] for f in ev.contact_frames if f not in ev.released]
                 v_plus, dvq, dvv = pinned(after, ev.q).strike(ev.q, ev.v_minus)
                 DDelta = np.eye(2 * nv + 1)
                 DDelta[1 + nv:, 1:1 + nv], DDelta[1 + nv:, 1 + nv:] = dvq, dvv
             elif active:
-                raise InvalidInputError(f"the impact on {r.guard.name!r} at t = {ev.time:.9g} s holds contacts "
+                raise NotDifferentiable(f"the impact on {r.guard.name!r} at t = {ev.time:.9g} s holds contacts "
                                         "through it: not differentiated exactly")
             else:
                 after = []

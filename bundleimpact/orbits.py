@@ -41,7 +41,7 @@ import numpy as np
 import pinocchio as pin
 
 from bundleimpact import _inputs as inputs
-from bundleimpact._orbit_jacobian import return_derivative, unsupported
+from bundleimpact._orbit_jacobian import NotDifferentiable, return_derivative, unsupported
 from bundleimpact.errors import BundleImpactError, GuardError, InvalidInputError
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
@@ -179,6 +179,21 @@ class _ReturnMap:
         return J
 
 
+def _jacobian(P: _ReturnMap, x: np.ndarray, step: float, method: str, asked: str) -> tuple[np.ndarray, str]:
+    """(DP at x, the method used): exact where it can be, else (asked "auto") central differences.
+
+    Raises:
+        InvalidInputError: ``asked`` is "exact" and an event of the return is not differentiated (named).
+    """
+    if method == "exact":
+        try:
+            return P.exact_jacobian(), "exact"
+        except NotDifferentiable as err:
+            if asked == "exact":
+                raise InvalidInputError(f"no exact Jacobian for this return: {err} (use jacobian='central')") from None
+    return P.jacobian(x, step), "central"
+
+
 def find_periodic_orbit(
     robot: Robot,
     resets: Sequence[Guard | Reset],
@@ -289,13 +304,13 @@ def find_periodic_orbit(
         history.append(residual)
         if residual <= tol:
             break
-        J = P.exact_jacobian() if method == "exact" else P.jacobian(x, step)
+        J, method = _jacobian(P, x, step, method, jacobian)
         dx = np.linalg.lstsq(J - np.eye(len(x)), -F, rcond=None)[0]
         t, q, v = P.lift(dx)
     else:
         raise BundleImpactError(f"no periodic orbit found from this guess: |P(x) - x| = {residual:.2e} after "
                                 f"{max_iter} Newton steps (tolerance {tol:.0e})")
-    J = P.exact_jacobian() if method == "exact" else P.jacobian(np.zeros(P.basis.shape[0]), step)
+    J, method = _jacobian(P, np.zeros(P.basis.shape[0]), step, method, jacobian)
     if method == "central":
         _, time, run = P(np.zeros(P.basis.shape[0]))
     mult = np.linalg.eigvals(J)

@@ -228,3 +228,30 @@ def test_the_compass_gait_family_doubles_where_the_walkers_continuation_says(com
               if b.kind == "period-doubling"]
     assert family.orbits[0].method == "exact" and len(ours) == len(theirs) == 1
     assert abs(ours[0] - theirs[0]) < 1e-9
+
+
+def test_a_lift_off_within_a_return_is_not_differentiated():
+    """A body on three prismatic joints with a heavy spinning arm: the arm's pull lifts its foot off at once. The
+    exact Jacobian refuses the lift-off by name (not yet differentiated: the event function would be the normal
+    force)."""
+    import pinocchio as pin
+
+    from bundleimpact._orbit_jacobian import NotDifferentiable, return_derivative
+
+    model = pin.Model()
+    j = 0
+    for name, jm in (("x", pin.JointModelPX()), ("y", pin.JointModelPY()), ("z", pin.JointModelPZ())):
+        j = model.addJoint(j, jm, pin.SE3.Identity(), name)
+        body = (0.3, 0.01 * np.eye(3)) if name == "z" else (0.0, np.zeros((3, 3)))  # the body rides on z
+        model.appendBodyToJoint(j, pin.Inertia(body[0], np.zeros(3), body[1]), pin.SE3.Identity())
+    model.addFrame(pin.Frame("foot", j, 0, pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.05])), pin.FrameType.OP_FRAME))
+    arm = model.addJoint(j, pin.JointModelRX(), pin.SE3.Identity(), "arm")
+    model.appendBodyToJoint(arm, pin.Inertia(1.0, np.array([0.0, 0.1, 0.3]), 0.003 * np.eye(3)), pin.SE3.Identity())
+    robot = bi.Robot("hopper", model, "fixed")
+    foot = bi.Contact(robot, "foot", "point", friction=None)
+    strike = bi.Reset(bi.FrameGuard(robot, "foot"), add=[foot])
+    run = bi.simulate(robot, np.array([0.0, 0.0, 0.05, 0.3]), np.array([0.0, 0.0, 0.0, 9.0]), t_final=2.0,
+                      guards=[strike], contacts=[foot], max_impacts=1)
+    assert [e.kind for e in run.events][:2] == ["lift-off", "impact"]
+    with pytest.raises(NotDifferentiable, match="lift-off"):
+        return_derivative(robot, [strike], [run], [foot])
