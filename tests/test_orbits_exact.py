@@ -102,13 +102,19 @@ def test_exact_jacobian_against_central_differences_through_two_guards():
     assert [e.guard_index for e in run.impacts] == [1, 0]
 
 
-def test_exact_jacobian_is_refused_in_one_line_where_it_does_not_exist():
+def test_exact_jacobian_is_refused_in_one_line_where_it_does_not_exist(ball):
     robot, slope = bi.load("compass_gait"), math.radians(3)
     walker = bi.gait.Walker(robot, slope)
     q, v = walker.lift(bi.gait.find_limit_cycle(robot, slope=slope).fixed_point)
-    with pytest.raises(bi.InvalidInputError, match="contacts .* jacobian='central'"):
-        bi.find_periodic_orbit(robot, walker.resets(terminal=False), 0, (q, v), arrival=1,
+    with pytest.raises(bi.InvalidInputError, match="symmetry_jacobian=.* jacobian='central'") as err:
+        bi.find_periodic_orbit(robot, walker.resets(terminal=False), 0, (q, v), arrival=1, symmetry=lambda q, v: (q, v),
                                contacts=[walker.contacts["left_foot"]], jacobian="exact")
+    assert "\n" not in str(err.value)
+    table = bi.VibratingTable(ball, "ball_bottom", amplitude=0.1, frequency=W)
+    rest = bi.MovingContact(table, "normal")
+    with pytest.raises(bi.InvalidInputError, match="only world contacts"):
+        bi.find_periodic_orbit(ball, [bi.Reset(table, add=[rest])], 0, (0.2, [0.3], [0.0]), period=1.0,
+                               contacts=[rest], jacobian="exact")
 
 
 def test_the_table_family_through_its_period_doubling(ball):
