@@ -80,6 +80,11 @@ def unsupported(robot: Robot, resets: Sequence[Reset], contacts: Sequence[object
                 r.guard, JointGuard | FrameGuard | MovingPlane):
             return (f"reset on {r.guard.name!r}: only ElasticImpact / SurfaceImpact maps and plastic strikes on "
                     "JointGuard, FrameGuard and MovingPlane guards are differentiated exactly")
+        if isinstance(r.guard, MovingPlane):
+            try:
+                r.guard.acceleration(0.0)
+            except InvalidInputError:
+                return f"the motion of {r.guard.name!r} gives no acceleration (the impact's d2h/dt2 needs it)"
     return None
 
 

@@ -261,3 +261,20 @@ def test_a_lift_off_within_a_return_is_not_differentiated():
     assert [e.kind for e in run.events][:2] == ["lift-off", "impact"]
     with pytest.raises(NotDifferentiable, match="lift-off"):
         return_derivative(robot, [strike], [run], [foot])
+
+
+def test_a_moving_plane_without_its_acceleration_falls_back_to_central_differences(ball):
+    """The table as a MovingPlane whose motion gives (o, o') only: "auto" takes central differences (of the same
+    orbit and multipliers, to their accuracy), "exact" refuses naming the missing acceleration."""
+    gamma, e, A = 1.45, 0.5, 1.45 * G / W**2
+    def motion(t):
+        return [0, 0, A * math.sin(W * t)], [0, 0, A * W * math.cos(W * t)]
+
+    plane = bi.MovingPlane(ball, "ball_bottom", motion, time_scale=1.0)
+    resets = [bi.Reset(plane, impact=plane.impact(e))]
+    o = bi.find_periodic_orbit(ball, resets, 0, _guess(gamma, e), period=1.0)
+    _, phi, closed = _closed_form(gamma, e)
+    assert o.method == "central" and abs(((W * o.t) % (2 * math.pi)) - phi) < 1e-9
+    assert np.abs(np.sort_complex(o.multipliers) - closed).max() < 1e-6
+    with pytest.raises(bi.InvalidInputError, match="no acceleration"):
+        bi.find_periodic_orbit(ball, resets, 0, _guess(gamma, e), period=1.0, jacobian="exact")
