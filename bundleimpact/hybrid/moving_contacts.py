@@ -79,7 +79,7 @@ class MovingContact(Contact):
         self.surface, self.time = surface, 0.0
         if kind == "normal":  # one row, n . (linear velocity): a frictionless contact
             self.kind, self.rows, self.dim = "normal", (0,), 1
-            self.normal_row = np.ones(1)
+            self.normal_row, self.friction = np.ones(1), None  # no tangent rows: no cone
             self._force_rows = [0]
         self._n = surface.normal
 
