@@ -48,7 +48,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import null_space
+from scipy.linalg import lu_factor, lu_solve
 
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
@@ -78,7 +78,7 @@ class MassSplit:
 
     def __init__(self, robot: Robot, light: Sequence[str] = ()) -> None:
         model = robot.model
-        self.model = model
+        self.robot, self.model = robot, model
         self.light = tuple(light)
         ids = {robot.joint_id(n) for n in self.light}
         self.heavy_model = model.copy()
@@ -103,32 +103,6 @@ class MassSplit:
         th = np.array(pin.rnea(self.heavy_model, self.heavy_data, q, v, a))
         tl = None if self.light_model is None else np.array(pin.rnea(self.light_model, self.light_data, q, v, a))
         return th, tl
-
-    def solve(self, T: np.ndarray, q: np.ndarray, rh: np.ndarray, rl: np.ndarray | None,
-              masses: tuple[np.ndarray, np.ndarray | None] | None = None) -> np.ndarray:
-        r"""u with :math:`A u = r` on the motions T (nv, k), or its limit with infinitesimal light bodies.
-
-        Raises:
-            InvalidInputError: the pinned motions move no mass in some direction (A singular, and no light
-                body to resolve it).
-        """
-        Mh, Ml = masses if masses is not None else self.mass_matrices(q)
-        Ah = T.T @ Mh @ T
-        values, vectors = np.linalg.eigh(Ah)
-        scale = max(float(values[-1]), 0.0) if len(values) else 0.0
-        null = values <= INFINITESIMAL_TOL * scale
-        if not null.any():
-            return np.linalg.solve(Ah, rh)
-        if Ml is None or rl is None:
-            raise InvalidInputError(
-                f"{self.model.name}: with the stance pinned, {int(null.sum())} direction(s) move no mass (the "
-                "kinetic energy on the pinned motions is singular): give the bodies mass, or declare them "
-                "infinitesimal (WalkerSpec.infinitesimal)"
-            )
-        R, N = vectors[:, ~null], vectors[:, null]
-        Al = T.T @ Ml @ T
-        rows = np.vstack([R.T @ Ah, N.T @ Al])
-        return np.linalg.solve(rows, np.concatenate([R.T @ rh, N.T @ rl]))
 
 
 class JointLock(Contact):
@@ -197,8 +171,234 @@ class JointLock(Contact):
         return np.array([self.angle(data) - self.value])
 
 
+class PinnedSystem:
+    r"""The pinned stance of a contact set as one KKT system, its solution and its exact derivatives.
+
+    With the heavy and light copies of `MassSplit` (:math:`M = M_h + \varepsilon M_l`), the contact rows J
+    and drift :math:`\gamma = \dot J v`, and E the light joints' coordinate directions that move neither a
+    heavy body nor a contact (:math:`M_h E = 0`, :math:`J E = 0`, found once from the model's structure),
+
+    .. math::
+        K = \begin{bmatrix} M_h & J^T & M_l E \\ J & 0 & 0 \\ E^T M_l & 0 & 0 \end{bmatrix},\qquad
+        K \begin{bmatrix} a \\ -\lambda \\ \sigma \end{bmatrix}
+        = \begin{bmatrix} \tau_h - b_h \\ -\gamma \\ -E^T b_l \end{bmatrix}
+
+    is the exact limit :math:`\varepsilon \to 0` (orders :math:`\varepsilon^0`, and :math:`\varepsilon^1` on E;
+    :math:`\sigma = 0` at the solution, :math:`\tau_h` the torque without its entries on E). Without light
+    bodies it is :math:`[M\ J^T; J\ 0]`, regular wherever M is positive definite on ker J, even where M is
+    singular (the point-mass wheel). One LU factorisation per evaluation; the derivatives of the solution
+    z are :math:`\partial z = -K^{-1}\,\partial R` with R the residual at fixed z, whose q- and
+    v-derivatives come from ``pin.computeRNEADerivatives`` (the contact forces as ``fext``, plus the turn
+    of a world-aligned force in the joint frame) and ``pin.getFrameAccelerationDerivatives``. The plastic
+    strike is the same K with right side :math:`[M_h v^-; 0; E^T M_l v^-]` and unknowns
+    :math:`[v^+; -\Lambda; \sigma]`.
+
+    Args:
+        split: The robot's `MassSplit`.
+        contacts: The active contacts and joint locks.
+        q: A configuration at which the structure and the regularity of K are checked.
+
+    Raises:
+        InvalidInputError: K is singular: the pinned motions move no mass in some direction (and no
+            infinitesimal body resolves it).
+    """
+
+    def __init__(self, split: MassSplit, contacts: Sequence[Contact], q: np.ndarray) -> None:
+        self.split, self.contacts = split, list(contacts)
+        model = split.model
+        self.model, self.nv = model, model.nv
+        self.m = sum(c.dim for c in self.contacts)
+        self._data, self._dd, self._hd, self._ld = (model.createData() for _ in range(4))
+        Mh, Ml = split.mass_matrices(q)
+        J = self.jacobian(q, self._data)
+        light = [k for n in split.light for k in _coordinates(model, split.robot.joint_id(n))]
+        self.E = np.array([k for k in light if not Mh[:, k].any() and not J[:, k].any()], dtype=int)
+        K = self._matrix(Mh, Ml, J)
+        s = np.linalg.svd(K, compute_uv=False)
+        if s[-1] <= INFINITESIMAL_TOL * s[0]:
+            n = int(np.sum(s <= INFINITESIMAL_TOL * s[0]))
+            raise InvalidInputError(
+                f"{model.name}: with {[c.frame for c in self.contacts]} pinned, {n} direction(s) move no mass (the "
+                "kinetic energy on the pinned motions is singular): give the bodies mass, or declare them "
+                "infinitesimal (WalkerSpec.infinitesimal)"
+            )
+
+    # ------------------------------------------------------------ pieces
+    def jacobian(self, q: np.ndarray, data: pin.Data) -> np.ndarray:
+        """The stacked contact rows J (m, nv) at q (kinematics computed on ``data``)."""
+        pin.computeJointJacobians(self.model, data, q)
+        pin.updateFramePlacements(self.model, data)
+        return stacked(self.contacts, data)
+
+    def _matrix(self, Mh: np.ndarray, Ml: np.ndarray | None, J: np.ndarray) -> np.ndarray:
+        nv, m, k = self.nv, self.m, len(self.E)
+        K = np.zeros((nv + m + k, nv + m + k))
+        K[:nv, :nv] = Mh
+        K[:nv, nv:nv + m] = J.T
+        K[nv:nv + m, :nv] = J
+        if k:
+            assert Ml is not None  # E holds light joints only
+            K[:nv, nv + m:] = Ml[:, self.E]
+            K[nv + m:, :nv] = Ml[self.E]
+        return K
+
+    def _forces(self, force: np.ndarray, data: pin.Data) -> tuple[pin.StdVec_Force, np.ndarray]:
+        r"""The contact forces as pinocchio's ``fext`` (joint frames), and the q-derivative (nv, nv) of
+        :math:`-\sum_i J_i^T F_i(q)` that holding ``fext`` fixed misses: a world-aligned force turns in its joint's
+        frame, :math:`\delta f_i = [f_i]_\times J_{i,\omega}\,\delta q` (needs joint Jacobians on ``data``)."""
+        model = self.model
+        fext = pin.StdVec_Force()
+        for _ in range(model.njoints):
+            fext.append(pin.Force.Zero())
+        turn = np.zeros((self.nv, self.nv))
+        i = 0
+        for c in self.contacts:
+            f = force[i:i + c.dim]
+            i += c.dim
+            if isinstance(c, JointLock):  # a joint torque on a constant row: no fext, no derivative
+                continue
+            frame = model.frames[c.frame_id]
+            jid = frame.parentJoint
+            w = c.world_wrench(f)
+            R = data.oMi[jid].rotation
+            fl, ml = R.T @ w[:3], R.T @ w[3:]
+            t = frame.placement.translation
+            fext[jid] = fext[jid] + pin.Force(fl, ml + np.cross(t, fl))
+            Ji = pin.getJointJacobian(model, data, jid, pin.LOCAL)
+            dF = np.vstack([pin.skew(fl), pin.skew(ml) + pin.skew(t) @ pin.skew(fl)]) @ Ji[3:]
+            turn -= Ji.T @ dF
+        return fext, turn
+
+    def _row_derivatives(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, order: int = 2,
+                         ) -> tuple[np.ndarray, np.ndarray]:
+        r"""q- and v-derivatives (m, nv) of the contact rows' classical acceleration :math:`J a + \dot J v` at fixed
+        a (``order`` 2), or of their velocity J v (``order`` 1, then a = 0).
+
+        From pinocchio's LOCAL frame derivatives (its LOCAL_WORLD_ALIGNED ones differ from differences of
+        ``getFrameAcceleration`` in pinocchio 4.1), turned to world axes: for a local vector x,
+        :math:`\delta(R x) = R\,(\delta x - [x]_\times J_\omega \delta q)`, J_omega the frame's local angular rows.
+        """
+        model, data = self.model, self._dd
+        pin.computeForwardKinematicsDerivatives(model, data, q, v, a)
+        dq, dv = np.zeros((self.m, self.nv)), np.zeros((self.m, self.nv))
+        i = 0
+        for c in self.contacts:
+            if not isinstance(c, JointLock):
+                dV_dq, dA_dq, dA_dv, dA_da = pin.getFrameAccelerationDerivatives(model, data, c.frame_id, pin.LOCAL)
+                vel = pin.getFrameVelocity(model, data, c.frame_id, pin.LOCAL)
+                lin, ang = vel.linear, vel.angular
+                R = pin.updateFramePlacement(model, data, c.frame_id).rotation
+                Jw = pin.getFrameJacobian(model, data, c.frame_id, pin.LOCAL)[3:]
+                if order == 1:
+                    x = np.concatenate([lin, ang])
+                    xq, xv = dV_dq, dA_da
+                else:  # classical acceleration a_lin + w x v_lin: d(w x v) = -[v] dw + [w] dv
+                    acc = pin.getFrameAcceleration(model, data, c.frame_id, pin.LOCAL)
+                    x = np.concatenate([acc.linear + np.cross(ang, lin), acc.angular])
+                    xq = np.vstack([dA_dq[:3] - pin.skew(lin) @ dV_dq[3:] + pin.skew(ang) @ dV_dq[:3], dA_dq[3:]])
+                    xv = np.vstack([dA_dv[:3] - pin.skew(lin) @ dA_da[3:] + pin.skew(ang) @ dA_da[:3], dA_dv[3:]])
+                wq = np.vstack([R @ (xq[:3] - pin.skew(x[:3]) @ Jw), R @ (xq[3:] - pin.skew(x[3:]) @ Jw)])
+                wv = np.vstack([R @ xv[:3], R @ xv[3:]])
+                dq[i:i + c.dim], dv[i:i + c.dim] = wq[list(c.rows)], wv[list(c.rows)]
+            i += c.dim
+        return dq, dv
+
+    # ------------------------------------------------------------ the flow
+    def solve(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray | None = None,
+              ) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """(a (nv,), contact forces lambda (m,), the LU factors of K) at (q, v) under torques tau."""
+        split, nv, m = self.split, self.nv, self.m
+        model, hd = split.heavy_model, self._hd
+        pin.computeAllTerms(model, hd, q, v)  # M, b, Jacobians, and the kinematics at zero acceleration (drift)
+        Mh = _symmetric(hd.M)
+        J = stacked(self.contacts, hd)
+        gamma = np.concatenate([c.drift(hd) for c in self.contacts])
+        rhs = np.zeros(nv + m + len(self.E))
+        rhs[:nv] = -hd.nle
+        if tau is not None:
+            rhs[:nv] += tau
+        rhs[nv:nv + m] = -gamma
+        Ml = None
+        if len(self.E):
+            assert split.light_model is not None and split.light_data is not None
+            Ml = _symmetric(pin.crba(split.light_model, split.light_data, q))
+            rhs[self.E] = -hd.nle[self.E]  # no torque on an infinitesimal body's coordinate
+            rhs[nv + m:] = -pin.nonLinearEffects(split.light_model, split.light_data, q, v)[self.E]
+        lu = lu_factor(self._matrix(Mh, Ml, J), check_finite=False)
+        z = lu_solve(lu, rhs, check_finite=False)
+        return z[:nv], -z[nv:nv + m], lu
+
+    def derivatives(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(a, da/dq, da/dv) of the passive pinned stance (exact)."""
+        a, lam, lu = self.solve(q, v)
+        dq, dv = self._residual_derivatives(q, v, a, lam)
+        dz = lu_solve(lu, -np.hstack([dq, dv]), check_finite=False)
+        return a, dz[:self.nv, :self.nv], dz[:self.nv, self.nv:]
+
+    def _residual_derivatives(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, lam: np.ndarray,
+                              ) -> tuple[np.ndarray, np.ndarray]:
+        split, nv, m = self.split, self.nv, self.m
+        data = self._data
+        pin.computeJointJacobians(self.model, data, q)
+        fext, turn = self._forces(lam, data)
+        tq, tv, _ = pin.computeRNEADerivatives(split.heavy_model, split.heavy_data, q, v, a, fext)
+        cq, cv = self._row_derivatives(q, v, a)
+        rows = nv + m + len(self.E)
+        dq, dv = np.zeros((rows, nv)), np.zeros((rows, nv))
+        dq[:nv], dv[:nv] = tq + turn, tv
+        dq[nv:nv + m], dv[nv:nv + m] = cq, cv
+        if len(self.E):
+            assert split.light_model is not None and split.light_data is not None
+            lq, lv, _ = pin.computeRNEADerivatives(split.light_model, split.light_data, q, v, a)
+            dq[nv + m:], dv[nv + m:] = lq[self.E], lv[self.E]
+        return dq, dv
+
+    # ------------------------------------------------------------ the strike
+    def impact(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple, np.ndarray,
+                                                            np.ndarray | None]:
+        """(v+ (nv,), impulses Lambda (m,), the LU of K, M_h, M_l) of the plastic strike onto J v+ = 0."""
+        split, nv, m = self.split, self.nv, self.m
+        Mh, Ml = split.mass_matrices(q)
+        J = self.jacobian(q, self._data)
+        rhs = np.zeros(nv + m + len(self.E))
+        rhs[:nv] = Mh @ v
+        if len(self.E):
+            assert Ml is not None
+            rhs[nv + m:] = (Ml @ v)[self.E]
+        lu = lu_factor(self._matrix(Mh, Ml, J), check_finite=False)
+        z = lu_solve(lu, rhs, check_finite=False)
+        return z[:nv], -z[nv:nv + m], lu, Mh, Ml
+
+    def impact_derivatives(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r"""(v+, dv+/dq, dv+/dv-) of the plastic strike (exact): :math:`\partial_q (M \Delta v)` from RNEA's
+        derivatives at zero velocity minus gravity's, :math:`\partial_q (J v^+)` from the frame velocity's."""
+        split, nv, m, model = self.split, self.nv, self.m, self.model
+        v_plus, imp, lu, Mh, Ml = self.impact(q, v)
+        dv = v_plus - v
+        zero = np.zeros(nv)
+        fext, turn = self._forces(imp, self._data)
+        tq = pin.computeRNEADerivatives(split.heavy_model, split.heavy_data, q, zero, dv, fext)[0].copy()
+        tq -= pin.computeGeneralizedGravityDerivatives(split.heavy_model, split.heavy_data, q)
+        rows = nv + m + len(self.E)
+        dq, dvm = np.zeros((rows, nv)), np.zeros((rows, nv))
+        dq[:nv], dvm[:nv] = tq + turn, -Mh
+        dq[nv:nv + m] = self._row_derivatives(q, v_plus, zero, order=1)[0]
+        if len(self.E):
+            assert split.light_model is not None and split.light_data is not None and Ml is not None
+            lq = pin.computeRNEADerivatives(split.light_model, split.light_data, q, zero, dv)[0].copy()
+            lq -= pin.computeGeneralizedGravityDerivatives(split.light_model, split.light_data, q)
+            dq[nv + m:], dvm[nv + m:] = lq[self.E], -Ml[self.E]
+        dz = lu_solve(lu, -np.hstack([dq, dvm]), check_finite=False)
+        return v_plus, dz[:nv, :nv], dz[:nv, nv:]
+
+
+def _coordinates(model: pin.Model, jid: int) -> range:
+    """The velocity coordinates of joint ``jid``."""
+    return range(model.joints[jid].idx_v, model.joints[jid].idx_v + model.joints[jid].nv)
+
+
 class PinnedFlow(Flow):
-    """`Flow` whose contact dynamics and velocity projection are solved on the null space of the contacts.
+    """`Flow` whose contact dynamics and velocity projection are one `PinnedSystem` solve (no M^-1).
 
     Without contacts it is pinocchio's ABA as in `Flow` (needs a regular M). Control torques act on the
     heavy bodies' equations (an infinitesimal body cannot take a finite torque).
@@ -212,64 +412,61 @@ class PinnedFlow(Flow):
     def __init__(self, robot: Robot, split: MassSplit, control: Control | None = None, method: str = "RK45") -> None:
         super().__init__(robot, control, method)
         self.split = split
+        self.system: PinnedSystem | None = None
+        self._systems: dict[tuple[str, ...], PinnedSystem] = {}
+
+    def set_contacts(self, contacts: Sequence[Contact], q: np.ndarray) -> None:
+        """`Flow.set_contacts`, and the `PinnedSystem` of the set (built and checked once per set)."""
+        super().set_contacts(contacts, q)
+        self.system = pinned_system(self.split, self._systems, self.contacts, q) if self.contacts else None
 
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, copy: bool = True) -> np.ndarray:
         """a(t, q, v) (nv,) with the active contacts pinned; the contact forces go to ``contact_forces``."""
-        if not self.contacts:
+        if self.system is None:
             return super().acceleration(t, q, v, copy)
         self.aba_calls += 1
-        tau = self._zero if self.control is None else self._checked_control(self.control(t, q, v), t, q, v)
-        model, data = self.model, self.data
-        pin.forwardKinematics(model, data, q, v, self._zero)
-        gamma = np.concatenate([c.drift(data) for c in self.contacts])
-        J = self.contact_jacobian(q)
-        T = null_space(J)
-        a0 = -np.linalg.lstsq(J, gamma, rcond=None)[0]
-        th, tl = self.split.rnea(q, v, a0)
-        u = self.split.solve(T, q, T.T @ (tau - th), None if tl is None else -T.T @ tl)
-        a = T @ u + a0
-        th, tl = self.split.rnea(q, v, a)
-        self.contact_forces = np.linalg.lstsq(J.T, (th if tl is None else th + tl) - tau, rcond=None)[0]
+        tau = None if self.control is None else self._checked_control(self.control(t, q, v), t, q, v)
+        a, self.contact_forces, _ = self.system.solve(q, v, tau)
         return a
 
     def project(self, q: np.ndarray, v: np.ndarray, guard: Guard | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """`Flow.project`'s positions, and the mass-orthogonal velocity projection onto J v = 0 in its limit form."""
+        """`Flow.project`'s positions, and the velocity projection onto J v = 0 as a plastic `PinnedSystem` strike."""
         q, _ = super().project(q, np.zeros_like(v), guard)
-        if not self.contacts:
+        if self.system is None:
             return q, v
-        J = self.contact_jacobian(q)
-        return q, project_velocity(self.split, J, q, v)
+        return q, self.system.impact(q, v)[0]
 
 
-def project_velocity(split: MassSplit, J: np.ndarray, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    r"""The plastic impact onto :math:`J v^+ = 0`: :math:`v^+ = T u`, :math:`T^T M (T u - v^-) = 0` (its limit form)."""
-    T = null_space(J)
-    Mh, Ml = split.mass_matrices(q)
-    u = split.solve(T, q, T.T @ Mh @ v, None if Ml is None else T.T @ Ml @ v, masses=(Mh, Ml))
-    return T @ u
+def pinned_system(split: MassSplit, cache: dict[tuple[str, ...], PinnedSystem], contacts: Sequence[Contact],
+                  q: np.ndarray) -> PinnedSystem:
+    """The `PinnedSystem` of a contact set, from ``cache`` (keyed by the frames) or built there."""
+    key = tuple(c.frame for c in contacts)
+    if key not in cache:
+        cache[key] = PinnedSystem(split, contacts, q)
+    return cache[key]
 
 
 class PinnedStrike(ContactImpact):
-    """A plastic strike of frames on the world, solved on the null space of the contact set (no M^-1)."""
+    """A plastic strike of frames on the world, solved as a `PinnedSystem` (no M^-1)."""
 
     def __init__(self, robot: Robot, contacts: Sequence[Contact], split: MassSplit) -> None:
         super().__init__(robot, list(contacts))
         self.split = split
+        self._systems: dict[tuple[str, ...], PinnedSystem] = {}
+
+    def system(self, q: np.ndarray, held: Sequence[Contact] = ()) -> PinnedSystem:
+        """The `PinnedSystem` of the struck frames and the ``held`` contacts."""
+        contacts = self.contacts + [c for c in held if c.frame not in self.frames]
+        return pinned_system(self.split, self._systems, contacts, q)
 
     def apply(self, q: np.ndarray, v: np.ndarray, *, held: Sequence[Contact] = ()) -> ImpactOutcome:
-        """The plastic impact at (q, v-) with ``held`` contacts kept at rest; impulses from the base rows of M dv."""
+        """The plastic impact at (q, v-) with ``held`` contacts kept at rest; impulses from the same solve."""
         q, v = self.robot.check_q(q), self.robot.check_v(v)
-        contacts = self.contacts + [c for c in held if c.frame not in self.frames]
-        model, data = self.robot.model, self._data
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        J = stacked(contacts, data)
-        v_plus = project_velocity(self.split, J, q, v)
-        M = _symmetric(pin.crba(model, data, q))
-        impulse = np.linalg.lstsq(J.T, M @ (v_plus - v), rcond=None)[0]
+        system = self.system(q, held)
+        v_plus, impulse, _, _, _ = system.impact(q, v)
         if not math.isfinite(float(v_plus.sum())):
             raise InvalidInputError(f"the strike of {self.frames} gave non-finite velocities")
-        return ImpactOutcome(v_plus, impulse, J)
+        return ImpactOutcome(v_plus, impulse, system.jacobian(q, system._data))
 
 
 def simulate_pinned(robot: Robot, split: MassSplit, q: np.ndarray, v: np.ndarray, *, t_final: float,
