@@ -156,7 +156,5 @@ def test_sensitivity_refuses_bad_input(walker):
         poincare_jacobian(walker, OFF, t_max=-1.0)
     with pytest.raises(bi.BundleImpactError, match="no foot strike"):
         poincare_jacobian(walker, OFF, t_max=0.05)
-    with pytest.raises(bi.InvalidInputError, match="minimal coordinates: use central differences"):
-        poincare_jacobian(Walker(bi.load("rimless_wheel"), SLOPE), np.array([0.3, 1.0]))
     with pytest.raises(bi.UnknownNameError, match="central"):
         bi.gait.find_limit_cycle(walker.robot, slope=SLOPE, jacobian="forward")

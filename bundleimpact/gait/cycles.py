@@ -94,7 +94,7 @@ class LimitCycle:
 
 JACOBIANS = ("auto", "exact", "central")
 """How `find_limit_cycle` differentiates the return map: the variational equations ("exact"), central differences
-("central"), or "auto": exact where the walker's stance is pinocchio's constrained dynamics, else central."""
+("central"), or "auto": exact where every joint has one coordinate per rate (nq = nv), else central."""
 
 
 def find_limit_cycle(
@@ -112,8 +112,8 @@ def find_limit_cycle(
 ) -> LimitCycle:
     """A passive gait on a slope: Newton's method on the quotient return map, with its Floquet multipliers.
 
-    With ``jacobian="exact"`` (what ``"auto"``, the default, picks for walkers with ``stance="contact"``;
-    walkers solved in minimal coordinates get ``"central"``) every Newton step uses the exact DP of
+    With ``jacobian="exact"`` (what ``"auto"``, the default, picks for every walker whose joints have nq = nv,
+    the shipped ones and those solved in minimal coordinates included) every Newton step uses the exact DP of
     `bundleimpact.gait.sensitivity.poincare_jacobian` (quadratic convergence), and the
     multipliers are those of the exact DP on the post-strike section; with ``"central"``,
     a central-difference DP (step ``fd_step``) then Broyden's updates on the simulated map.
@@ -140,7 +140,7 @@ def find_limit_cycle(
     max_iter = inputs.count(max_iter, "max_iter")
     method = inputs.choice(jacobian, JACOBIANS, "jacobian")
     if method == "auto":
-        method = "exact" if getattr(walker.spec, "stance", "contact") == "contact" else "central"
+        method = "exact" if robot.model.nq == robot.model.nv else "central"
     n = len(walker.shape_q) + len(walker.shape_v)
     x = inputs.vector(default_guess(robot, slope) if guess is None else guess, n, "guess")
     if method == "exact":

@@ -42,7 +42,9 @@ from scipy.integrate import solve_ivp
 
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import BundleImpactError, InvalidInputError
+from bundleimpact.gait._pinned import PinnedFlow, PinnedSystem, pinned_system
 from bundleimpact.gait.walker import Walker
+from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.tolerances import PROXIMAL_TOL, SECTION_TOL, VARIATIONAL_TOL
 
 
@@ -132,6 +134,22 @@ class _Constraint:
         return v_plus, da_dq + da_dtau @ dtau_dq, da_dtau @ M
 
 
+class _Minimal:
+    """`_Constraint`'s interface on a `bundleimpact.gait._pinned.PinnedSystem` (the minimal-coordinate stance)."""
+
+    def __init__(self, system: PinnedSystem) -> None:
+        self.system = system
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return self.system.solve(q, v)[0]
+
+    def derivatives(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.system.derivatives(q, v)
+
+    def impact(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.system.impact_derivatives(q, v)
+
+
 def _constraints(walker: Walker) -> dict[str, _Constraint]:
     cache = walker.__dict__.setdefault("_sensitivity_constraints", {})
     for f in walker.spec.feet:
@@ -140,13 +158,18 @@ def _constraints(walker: Walker) -> dict[str, _Constraint]:
     return cache
 
 
+def _dynamics(walker: Walker, contacts: list[Contact], q: np.ndarray) -> _Constraint | _Minimal:
+    """The pinned dynamics of a contact set: pinocchio's constrained dynamics for ``stance="contact"`` (one foot),
+    else the `PinnedSystem` of the set (feet and knee latches)."""
+    if walker.split is None:
+        return _constraints(walker)[contacts[0].frame]
+    cache = walker.__dict__.setdefault("_sensitivity_systems", {})
+    return _Minimal(pinned_system(walker.split, cache, contacts, q))
+
+
 def _check_walker(walker: object) -> Walker:
     if not isinstance(walker, Walker):
         raise InvalidInputError(f"walker must be a bi.gait.Walker, got {type(walker).__name__}")
-    if getattr(walker.spec, "stance", "contact") != "contact":
-        raise InvalidInputError(f"exact sensitivities need a walker whose stance is solved by pinocchio's constrained "
-                                f"dynamics (stance='contact', a regular mass matrix); {walker.robot.name}'s is solved "
-                                "in minimal coordinates: use central differences (jacobian='central')")
     model = walker.robot.model
     if model.nq != model.nv:
         raise InvalidInputError(f"exact sensitivities need joints with one coordinate per rate (nq = nv); "
@@ -205,7 +228,9 @@ def _reduce_jacobian(walker: Walker, stance: str) -> np.ndarray:
 
 
 def section_basis(walker: Walker, shape: np.ndarray, released: str) -> np.ndarray:
-    """Orthonormal basis of ker dg, g(s) = n . (p_released - p_0), the post-strike section's tangent space."""
+    """Orthonormal basis of the post-strike section's tangent space: ker dg, g(s) = n . (p_released - p_0), and for
+    a kneed walker the knees' angles and rates too (both knees are latched through the heel strike: at rest at
+    their stops in every image of P)."""
     q, _ = walker.lift(shape)
     _, Jr = _foot_jacobian(walker, q, released)
     _, J0 = _foot_jacobian(walker, q, walker.spec.feet[0])
@@ -214,8 +239,15 @@ def section_basis(walker: Walker, shape: np.ndarray, released: str) -> np.ndarra
     dg[:ns] = (walker.normal @ (Jr - J0))[walker.shape_v]
     if np.linalg.norm(dg) < SECTION_TOL:
         raise BundleImpactError(f"the section g = n . (p_{released} - p_0) = 0 is singular here (|dg| = 0)")
-    _, _, vt = np.linalg.svd(dg[None, :])
-    return vt[1:].T
+    rows = [dg]
+    model = walker.robot.model
+    for knee in walker.spec.knees:
+        j = model.joints[walker.robot.joint_id(knee)]
+        for k in (walker.shape_q.index(j.idx_q), ns + walker.shape_v.index(j.idx_v)):
+            rows.append(np.eye(2 * ns)[k])
+    G = np.array(rows)
+    _, _, vt = np.linalg.svd(G)
+    return vt[len(rows):].T
 
 
 def released_foot(walker: Walker, shape: np.ndarray) -> str:
@@ -238,69 +270,136 @@ def poincare_jacobian(walker: Walker, shape: np.ndarray, *, t_max: float = 10.0,
 
     Raises:
         InvalidInputError: a bad walker, shape, t_max or tol.
-        BundleImpactError: no foot strikes within t_max.
+        BundleImpactError: no foot strikes within t_max, or a strike grazes.
     """
     walker = _check_walker(walker)
     ns = len(walker.shape_v)
     shape = inputs.vector(shape, 2 * ns, "shape")
     t_max, tol = inputs.positive(t_max, "t_max"), inputs.positive(tol, "tol")
-    model = walker.robot.model
-    nv = model.nv
+    nv = walker.robot.model.nv
     feet = walker.spec.feet
-    cons = _constraints(walker)
-    stance = cons[feet[0]]
-    q0, v0 = walker.lift(shape)
-    DL = _lift_jacobian(walker, q0, v0)
-    m = 2 * ns
-
-    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
-        q, v = y[:nv], y[nv:2 * nv]
-        a, da_dq, da_dv = stance.derivatives(q, v)
-        Phi = y[2 * nv:].reshape(2 * nv, m)
-        dPhi = np.vstack([Phi[nv:], da_dq @ Phi[:nv] + da_dv @ Phi[nv:]])
-        return np.concatenate([v, a, dPhi.ravel()])
-
-    def guard(foot: str):  # noqa: ANN202
-        def h(_t: float, y: np.ndarray) -> float:
-            q = y[:nv]
-            if walker.strikes(q, (feet[0],), foot):
-                return float(walker.normal @ walker.foot(q, foot))
-            return 1.0
-        h.terminal, h.direction = True, -1  # type: ignore[attr-defined]  # scipy's event attributes
-        return h
-
-    swing = list(feet[1:])
-    y0 = np.concatenate([q0, v0, DL.ravel()])
-    sol = solve_ivp(rhs, (0.0, t_max), y0, method="DOP853", rtol=tol, atol=tol, events=[guard(f) for f in swing])
-    hits = [(te[0], i) for i, te in enumerate(sol.t_events) if len(te)]
-    if sol.status != 1 or not hits:
-        raise BundleImpactError(f"no foot strike within t_max = {t_max} s ({sol.message})")
-    t_star, i = min(hits)
-    foot = swing[i]
-    y = sol.y_events[i][0]
-    q, v = y[:nv], y[nv:2 * nv]
-    Phi = y[2 * nv:].reshape(2 * nv, m)
-    f_minus = np.concatenate([v, stance.acceleration(q, v)])
-    p, J = _foot_jacobian(walker, q, foot)
-    grad_h = np.concatenate([walker.normal @ J, np.zeros(nv)])
-    hdot = float(grad_h @ f_minus)
-    if not hdot < 0:
-        raise BundleImpactError(f"the strike of {foot} at t = {t_star:.6g} s grazes (dh/dt = {hdot:.3g})")
-    new = cons[foot]
-    v_plus, dvp_dq, dvp_dv = new.impact(q, v)
-    DDelta = np.block([[np.eye(nv), np.zeros((nv, nv))], [dvp_dq, dvp_dv]])
-    f_plus = np.concatenate([v_plus, new.acceleration(q, v_plus)])
-    saltation = DDelta + np.outer(f_plus - DDelta @ f_minus, grad_h) / hdot
+    q, v = walker.lift(shape)
+    Phi = _lift_jacobian(walker, q, v)
+    contacts = walker.stance_contacts(q, feet[0]) if walker.split is not None else [walker.contacts[feet[0]]]
+    stance = _dynamics(walker, contacts, q)
+    if walker.split is not None:
+        q, v, Phi = _start_on_contacts(walker, contacts, stance, q, v, Phi)
+    t = 0.0
+    while True:  # phases: knee strikes inside the step, until a foot strikes
+        t, event, q, v, Phi = _phase(walker, stance, contacts, t, q, v, Phi, t_max, tol)
+        f_minus = np.concatenate([v, stance.acceleration(q, v)])
+        grad_h = _guard_gradient(walker, q, event)
+        hdot = float(grad_h @ f_minus)
+        if not hdot < 0:
+            raise BundleImpactError(f"the strike of {event} at t = {t:.6g} s grazes (dh/dt = {hdot:.3g})")
+        if event in walker.contacts:
+            held = [c for c in contacts if c.frame not in walker.contacts]  # the knee latches stay
+            new = _dynamics(walker, [walker.contacts[event], *held], q)
+        else:
+            held = [*contacts, walker.locks[event]]
+            new = _dynamics(walker, held, q)
+        v_plus, dvp_dq, dvp_dv = new.impact(q, v)
+        DDelta = np.block([[np.eye(nv), np.zeros((nv, nv))], [dvp_dq, dvp_dv]])
+        f_plus = np.concatenate([v_plus, new.acceleration(q, v_plus)])
+        saltation = DDelta + np.outer(f_plus - DDelta @ f_minus, grad_h) / hdot
+        if event in walker.contacts:
+            break
+        Phi, v, stance, contacts = saltation @ Phi, v_plus, new, held
+    foot = event
     dt_ds = -(grad_h @ Phi) / hdot
     DR = _reduce_jacobian(walker, foot)
     D = DR @ (saltation @ Phi + np.outer(f_plus, dt_ds))
+    p = walker.foot(q, foot)
     dt_dslope = -float(walker.tangent @ p) / hdot
     dslope = DR @ (DDelta @ f_minus) * dt_dslope
     image = walker.reduce(q, v_plus, foot)
     released = released_foot(walker, image)
     B = section_basis(walker, image, released)
-    return PoincareJacobian(shape, image, D, dslope, B, B.T @ D @ B, saltation, Phi, float(t_star), released,
+    return PoincareJacobian(shape, image, D, dslope, B, B.T @ D @ B, saltation, Phi, float(t), released,
                             foot, q.copy(), v.copy(), v_plus)
+
+
+def _start_on_contacts(walker: Walker, contacts: list[Contact], stance: _Minimal, q: np.ndarray, v: np.ndarray,
+                       Phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""The event loop's start (`bundleimpact.gait._pinned.simulate_pinned`) with its derivative: q projected onto
+    the latches (a knee at its stop; feet anchored where they are), :math:`\delta q \mapsto (I - J^+ E_k)\,\delta q`
+    with :math:`E_k` the latches' rows, then v by a plastic strike onto the contacts."""
+    nv = walker.robot.model.nv
+    locks = [c for c in contacts if c.frame not in walker.contacts]
+    if locks:
+        flow = PinnedFlow(walker.robot, walker.split)  # type: ignore[arg-type]  # minimal stance: a split
+        flow.set_contacts(contacts, q)
+        q, _ = flow.project(q, np.zeros(nv))
+        J = stance.system.jacobian(q, stance.system._data)
+        rows = np.zeros_like(J)
+        i = 0
+        for c in contacts:
+            if c in locks:
+                rows[i:i + c.dim] = c.jacobian(stance.system._data)
+            i += c.dim
+        Pq = np.eye(nv) - np.linalg.pinv(J) @ rows
+        Phi = np.vstack([Pq @ Phi[:nv], Phi[nv:]])
+    v, dvq, dvv = stance.impact(q, v)
+    return q, v, np.vstack([Phi[:nv], dvq @ Phi[:nv] + dvv @ Phi[nv:]])
+
+
+def _guard_gradient(walker: Walker, q: np.ndarray, event: str) -> np.ndarray:
+    """The gradient (2 nv,) of a foot's guard n . p_f(q) or a knee's q_k - stop, in (q, v)."""
+    nv = walker.robot.model.nv
+    grad = np.zeros(2 * nv)
+    if event in walker.contacts:
+        grad[:nv] = walker.normal @ _foot_jacobian(walker, q, event)[1]
+    else:
+        grad[walker.robot.model.joints[walker.locks[event].joint_id].idx_v] = 1.0
+    return grad
+
+
+def _phase(walker: Walker, stance: _Constraint | _Minimal, contacts: list[Contact], t0: float, q: np.ndarray,
+           v: np.ndarray, Phi: np.ndarray, t_max: float, tol: float,
+           ) -> tuple[float, str, np.ndarray, np.ndarray, np.ndarray]:
+    """Integrate the state and its sensitivity Phi (2 nv, 2 n_s) from t0 with ``contacts`` pinned until a swing
+    foot strikes or a free knee reaches its stop: (t, the foot or knee, q, v, Phi) there."""
+    model = walker.robot.model
+    nv, m = model.nv, Phi.shape[1]
+    active = {c.frame for c in contacts}
+    feet = walker.spec.feet
+    stance_foot = next(c.frame for c in contacts if c.frame in walker.contacts)
+
+    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+        q, v = y[:nv], y[nv:2 * nv]
+        a, da_dq, da_dv = stance.derivatives(q, v)
+        P = y[2 * nv:].reshape(2 * nv, m)
+        dP = np.vstack([P[nv:], da_dq @ P[:nv] + da_dv @ P[nv:]])
+        return np.concatenate([v, a, dP.ravel()])
+
+    def foot_guard(foot: str):  # noqa: ANN202
+        def h(_t: float, y: np.ndarray) -> float:
+            q = y[:nv]
+            if walker.strikes(q, (stance_foot,), foot):
+                return float(walker.normal @ walker.foot(q, foot))
+            return 1.0
+        h.terminal, h.direction = True, -1  # type: ignore[attr-defined]  # scipy's event attributes
+        return h
+
+    def knee_guard(knee: str):  # noqa: ANN202
+        lock = walker.locks[knee]
+        k = model.joints[lock.joint_id].idx_q
+
+        def h(_t: float, y: np.ndarray) -> float:
+            return float(y[k] - lock.value)
+        h.terminal, h.direction = True, -1  # type: ignore[attr-defined]
+        return h
+
+    names = [f for f in feet if f != stance_foot] + [k for k in walker.locks if k not in active]
+    events = [foot_guard(n) if n in walker.contacts else knee_guard(n) for n in names]
+    y0 = np.concatenate([q, v, Phi.ravel()])
+    sol = solve_ivp(rhs, (t0, t_max), y0, method="DOP853", rtol=tol, atol=tol, events=events)
+    hits = [(te[0], i) for i, te in enumerate(sol.t_events) if len(te)]
+    if sol.status != 1 or not hits:
+        raise BundleImpactError(f"no foot strike within t_max = {t_max} s ({sol.message})")
+    t, i = min(hits)
+    y = sol.y_events[i][0]
+    return float(t), names[i], y[:nv], y[nv:2 * nv], y[2 * nv:].reshape(2 * nv, m)
 
 
 def floquet_multipliers(jac: PoincareJacobian) -> np.ndarray:
