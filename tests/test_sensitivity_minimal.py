@@ -15,7 +15,6 @@ import pinocchio as pin
 import pytest
 
 import bundleimpact as bi
-from bundleimpact.gait import _pinned
 from bundleimpact.gait._pinned import MassSplit, PinnedFlow, PinnedSystem
 from bundleimpact.gait.cycles import default_guess, rimless_wheel_parameters
 from bundleimpact.gait.sensitivity import poincare_jacobian
@@ -96,22 +95,22 @@ def test_the_simplest_walkers_limit_system_borders_the_swing_leg(simplest):
 
 
 def test_one_factorisation_per_evaluation_and_no_svd(monkeypatch, wheel):
-    """PinnedFlow.acceleration is one LU of the KKT matrix: no SVD, no least squares, no M^-1."""
+    """PinnedFlow.acceleration is one LU solve of the KKT matrix: no SVD, no least squares, no M^-1."""
     walker = Walker(wheel, 0.05)
     flow = PinnedFlow(wheel, walker.split)
     q, v = walker.lift(np.array([-0.3, 1.0]))
     flow.set_contacts([walker.contacts["spoke0"]], q)
     calls = []
-    real = _pinned.lu_factor
-    monkeypatch.setattr(_pinned, "lu_factor", lambda *a, **k: calls.append(1) or real(*a, **k))
+    real = np.linalg.solve
+    monkeypatch.setattr(np.linalg, "solve", lambda *a, **k: calls.append(a[0].shape) or real(*a, **k))
 
     def refuse(*a, **k):  # noqa: ANN002, ANN003, ANN202
         raise AssertionError("no SVD or least squares in an evaluation")
 
-    for name in ("svd", "lstsq", "pinv", "inv"):
+    for name in ("svd", "lstsq", "pinv", "inv", "eigh"):
         monkeypatch.setattr(np.linalg, name, refuse)
     flow.acceleration(0.0, q, v)
-    assert calls == [1]
+    assert calls == [(5, 5)]  # nv + 2 contact rows
 
 
 @pytest.mark.parametrize("degrees", [4.5, 6.0])

@@ -1,4 +1,4 @@
-r"""The pinned stance without :math:`M^{-1}`: null-space (minimal-coordinate) dynamics, and infinitesimal masses.
+r"""The pinned stance without :math:`M^{-1}`: one KKT solve, exact derivatives, and infinitesimal masses.
 
 Textbook walkers are limits that the usual route cannot take. The point-mass
 rimless wheel has three coordinates (x, z, pitch) for two degrees of freedom of
@@ -6,39 +6,42 @@ its one point mass, so :math:`M(q)` is singular and ``pin.aba``,
 ``pin.forwardDynamics`` and ``pin.impulseDynamics`` (which factor M) fail;
 Garcia's simplest walker has feet of infinitesimal mass, so M is singular in the
 limit and ill-conditioned near it. Yet with the stance foot pinned both are
-regular in **minimal coordinates**: the kinetic energy restricted to the
-motions :math:`v = T u` that keep the foot at rest (:math:`J T = 0`) is
+regular: the KKT matrix
 
 .. math::
-    A(q) = T^T M T \quad (m l^2 \text{ for the wheel}),
+    K = \begin{bmatrix} M & J^T \\ J & 0 \end{bmatrix},\qquad
+    K \begin{bmatrix} a \\ -\lambda \end{bmatrix} = \begin{bmatrix} \tau - b \\ -\dot J v \end{bmatrix},
 
-positive definite. So the stance phase is solved on the null space of the
-contact Jacobian, with pinocchio's CRBA (M), RNEA (bias and gravity) and frame
-Jacobians and drift, and no factorisation of M:
-
-.. math::
-    a = T u + a_0,\quad J a_0 = -\dot J v,\qquad
-    A\,u = T^T\big(\tau - \mathrm{rnea}(q, v, a_0)\big).
-
-(Chosen over a proximal KKT solve because it is exact, needs no regularisation
-and no iteration, and gives the infinitesimal limit below in closed form.)
+is non-singular wherever M is positive definite on ker J (the wheel's :math:`m l^2`),
+whatever M is elsewhere. So every evaluation is one LU factorisation of K, with
+pinocchio's CRBA, bias, frame Jacobians and drift (one ``computeAllTerms``), and no
+SVD, no least squares, no :math:`M^{-1}` (`PinnedSystem`). The derivatives of its
+solution z are those of the linear system, :math:`\partial z = -K^{-1}\,\partial R`,
+R = K z - rhs at fixed z, whose q- and v-derivatives are pinocchio's:
+``computeRNEADerivatives`` for :math:`M a + b - J^T\lambda` (the contact forces as
+``fext``) and the frame acceleration derivatives for :math:`J a + \dot J v`; the
+plastic strike :math:`K [v^+; -\Lambda] = [M v^-; 0]` likewise. So the variational
+equations of a step, and its exact Poincaré Jacobian, need no finite differences.
 
 **Infinitesimal masses.** Bodies declared infinitesimal (`WalkerSpec.infinitesimal`)
 carry masses :math:`\varepsilon m_i` with :math:`\varepsilon \to 0`: M and the RNEA
 are linear in the inertias, so with the heavy and the light bodies in two copies
-of the model, :math:`A = A_h + \varepsilon A_l`, :math:`r = r_h + \varepsilon r_l`.
-With N an orthonormal basis of the null space of :math:`A_h` (the motions that
-move only light bodies) and R of its range, the orders :math:`\varepsilon^0`
-(projected on R) and :math:`\varepsilon^1` (projected on N) give the exact limit
+of the model, :math:`M = M_h + \varepsilon M_l`, :math:`b = b_h + \varepsilon b_l`.
+At order :math:`\varepsilon^0` the heavy KKT matrix is singular along the joints
+that move only light bodies and no contact (E: coordinate directions, found once
+from the model, :math:`M_h E = 0`, :math:`J E = 0`); the order :math:`\varepsilon^1`
+projected on E closes it, and the exact limit is the bordered system
 
 .. math::
-    \begin{bmatrix} R^T A_h \\ N^T A_l \end{bmatrix} u
-    = \begin{bmatrix} R^T r_h \\ N^T r_l \end{bmatrix},
+    \begin{bmatrix} M_h & J^T & M_l E \\ J & 0 & 0 \\ E^T M_l & 0 & 0 \end{bmatrix}
+    \begin{bmatrix} a \\ -\lambda \\ \sigma \end{bmatrix}
+    = \begin{bmatrix} \tau_h - b_h \\ -\dot J v \\ -E^T b_l \end{bmatrix},\qquad \sigma = 0,
 
 the heavy bodies unaffected by the light ones, the light ones driven by the
-heavy ones (Garcia et al.'s simplest walker). The plastic strike is the same
-solve with :math:`r = T^T M v^-` over the null space of the new contact set (the
-mass-orthogonal projection onto it, :math:`M(v^+ - v^-) = J^T\Lambda`).
+heavy ones (Garcia et al.'s simplest walker). E is constant, so the derivatives
+are those of the same linear system. The plastic strike is the same matrix with
+right side :math:`[M_h v^-; 0; E^T M_l v^-]` (the mass-orthogonal projection onto
+the new contact set in its limit form, :math:`M(v^+ - v^-) = J^T\Lambda`).
 """
 
 from __future__ import annotations
@@ -48,7 +51,6 @@ from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
-from scipy.linalg import lu_factor, lu_solve
 
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
@@ -306,7 +308,8 @@ class PinnedSystem:
     # ------------------------------------------------------------ the flow
     def solve(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray | None = None,
               ) -> tuple[np.ndarray, np.ndarray, tuple]:
-        """(a (nv,), contact forces lambda (m,), the LU factors of K) at (q, v) under torques tau."""
+        """(a (nv,), contact forces lambda (m,), K) at (q, v) under torques tau: one LU solve (numpy's, which is
+        much cheaper than scipy's ``lu_solve`` at these sizes)."""
         split, nv, m = self.split, self.nv, self.m
         model, hd = split.heavy_model, self._hd
         pin.computeAllTerms(model, hd, q, v)  # M, b, Jacobians, and the kinematics at zero acceleration (drift)
@@ -324,15 +327,15 @@ class PinnedSystem:
             Ml = _symmetric(pin.crba(split.light_model, split.light_data, q))
             rhs[self.E] = -hd.nle[self.E]  # no torque on an infinitesimal body's coordinate
             rhs[nv + m:] = -pin.nonLinearEffects(split.light_model, split.light_data, q, v)[self.E]
-        lu = lu_factor(self._matrix(Mh, Ml, J), check_finite=False)
-        z = lu_solve(lu, rhs, check_finite=False)
-        return z[:nv], -z[nv:nv + m], lu
+        K = self._matrix(Mh, Ml, J)
+        z = np.linalg.solve(K, rhs)
+        return z[:nv], -z[nv:nv + m], K
 
     def derivatives(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(a, da/dq, da/dv) of the passive pinned stance (exact)."""
-        a, lam, lu = self.solve(q, v)
+        a, lam, K = self.solve(q, v)
         dq, dv = self._residual_derivatives(q, v, a, lam)
-        dz = lu_solve(lu, -np.hstack([dq, dv]), check_finite=False)
+        dz = np.linalg.solve(K, -np.hstack([dq, dv]))
         return a, dz[:self.nv, :self.nv], dz[:self.nv, self.nv:]
 
     def _residual_derivatives(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, lam: np.ndarray,
@@ -356,7 +359,7 @@ class PinnedSystem:
     # ------------------------------------------------------------ the strike
     def impact(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple, np.ndarray,
                                                             np.ndarray | None]:
-        """(v+ (nv,), impulses Lambda (m,), the LU of K, M_h, M_l) of the plastic strike onto J v+ = 0."""
+        """(v+ (nv,), impulses Lambda (m,), K, M_h, M_l) of the plastic strike onto J v+ = 0."""
         split, nv, m = self.split, self.nv, self.m
         Mh, Ml = split.mass_matrices(q)
         J = self.jacobian(q, self._data)
@@ -365,15 +368,15 @@ class PinnedSystem:
         if len(self.E):
             assert Ml is not None
             rhs[nv + m:] = (Ml @ v)[self.E]
-        lu = lu_factor(self._matrix(Mh, Ml, J), check_finite=False)
-        z = lu_solve(lu, rhs, check_finite=False)
-        return z[:nv], -z[nv:nv + m], lu, Mh, Ml
+        K = self._matrix(Mh, Ml, J)
+        z = np.linalg.solve(K, rhs)
+        return z[:nv], -z[nv:nv + m], K, Mh, Ml
 
     def impact_derivatives(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         r"""(v+, dv+/dq, dv+/dv-) of the plastic strike (exact): :math:`\partial_q (M \Delta v)` from RNEA's
         derivatives at zero velocity minus gravity's, :math:`\partial_q (J v^+)` from the frame velocity's."""
         split, nv, m, model = self.split, self.nv, self.m, self.model
-        v_plus, imp, lu, Mh, Ml = self.impact(q, v)
+        v_plus, imp, K, Mh, Ml = self.impact(q, v)
         dv = v_plus - v
         zero = np.zeros(nv)
         fext, turn = self._forces(imp, self._data)
@@ -388,7 +391,7 @@ class PinnedSystem:
             lq = pin.computeRNEADerivatives(split.light_model, split.light_data, q, zero, dv)[0].copy()
             lq -= pin.computeGeneralizedGravityDerivatives(split.light_model, split.light_data, q)
             dq[nv + m:], dvm[nv + m:] = lq[self.E], -Ml[self.E]
-        dz = lu_solve(lu, -np.hstack([dq, dvm]), check_finite=False)
+        dz = np.linalg.solve(K, -np.hstack([dq, dvm]))
         return v_plus, dz[:nv, :nv], dz[:nv, nv:]
 
 

@@ -29,15 +29,13 @@ no registry of names).
 gait, the five-link biped) by pinocchio's constrained and impulse dynamics
 (``stance="contact"``, the fast route). The textbook limits have none: the
 point-mass rimless wheel's M is singular, the simplest walker's is in the limit
-of its infinitesimal feet. For them (``stance="minimal"``) the stance is
-solved in minimal coordinates, on the null space of the contact Jacobian
-(`bundleimpact.gait._pinned`): :math:`T^T M T` is regular there (m l^2 for
-the wheel), only CRBA, RNEA and the frame Jacobian and drift are needed, and
-infinitesimal bodies enter by the two leading orders of their mass, exactly.
-It was chosen over pinocchio's proximal KKT solve because it is exact (no
-regularisation, no iterations, no stopping tolerance) and gives the
-infinitesimal limit in closed form, where a KKT solve could only take a small
-mass ratio. Knee latches (McGeer's kneed walker) are constraint rows of the
+of its infinitesimal feet. For them (``stance="minimal"``) the stance is one
+solve of the KKT system :math:`[M\ J^T; J\ 0]` (`bundleimpact.gait._pinned`),
+regular wherever M is positive definite on the pinned motions (m l^2 for the
+wheel), with infinitesimal bodies entering by the two leading orders of their
+mass, exactly (a bordered KKT system). Its derivatives are exact too (pinocchio's
+RNEA and frame-acceleration derivatives), so these walkers' return maps have
+exact Jacobians like the others'. Knee latches (McGeer's kneed walker) are constraint rows of the
 same solve.
 """
 
