@@ -177,3 +177,8 @@ ORBIT_STEP = 1e-5
 """Default central-difference step (section coordinates) of the return map's Jacobian in
 `bundleimpact.find_periodic_orbit`: truncation error ~ step^2 |P'''|, noise ~ (event and integration error,
 ~1e-12) / step; on the vibrating-table ball 1e-5 gives the multipliers to 1e-9 (1e-6: 7e-7, 1e-4: 2e-7)."""
+
+REST_MOMENTUM_TOL = 1e-9
+"""Momentum of the infinitesimal bodies along their free directions, relative to |M_l| |v|, below which a
+post-strike shape counts as having them at rest there (a planted infinitesimal foot: one more section row,
+`bundleimpact.gait.sensitivity.section_basis`)."""

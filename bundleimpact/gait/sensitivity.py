@@ -45,7 +45,7 @@ from bundleimpact.errors import BundleImpactError, InvalidInputError
 from bundleimpact.gait._pinned import PinnedFlow, PinnedSystem, pinned_system
 from bundleimpact.gait.walker import Walker
 from bundleimpact.hybrid.contacts import Contact
-from bundleimpact.tolerances import PROXIMAL_TOL, SECTION_TOL, VARIATIONAL_TOL
+from bundleimpact.tolerances import PROXIMAL_TOL, REST_MOMENTUM_TOL, SECTION_TOL, VARIATIONAL_TOL
 
 
 @dataclass(frozen=True)
@@ -245,9 +245,38 @@ def section_basis(walker: Walker, shape: np.ndarray, released: str) -> np.ndarra
         j = model.joints[walker.robot.joint_id(knee)]
         for k in (walker.shape_q.index(j.idx_q), ns + walker.shape_v.index(j.idx_v)):
             rows.append(np.eye(2 * ns)[k])
+    rows += _resting_light_rows(walker, shape)
     G = np.array(rows)
     _, _, vt = np.linalg.svd(G)
     return vt[len(rows):].T
+
+
+def _resting_light_rows(walker: Walker, shape: np.ndarray) -> list[np.ndarray]:
+    r"""Gradients in the shape of :math:`c(s) = E^T M_l(q) v`, the infinitesimal bodies' momentum along their free
+    directions E, where it vanishes at ``shape``: an infinitesimal point foot planted before the strike leaves the
+    strike with :math:`E^T M_l v^+ = E^T M_l v^- = 0` (the bordered row of the strike), so every image of P
+    lies there (Garcia's :math:`\dot\phi^+ = (1 - \cos 2\theta)\,\dot\theta^+`) and its normal carries no
+    multiplier."""
+    split = walker.split
+    if split is None or split.light_model is None or split.light_data is None:
+        return []
+    q, v = walker.lift(shape)
+    system = pinned_system(split, walker.__dict__.setdefault("_sensitivity_systems", {}),
+                           [walker.contacts[walker.spec.feet[0]]], q)
+    if not len(system.E):
+        return []
+    _, Ml = split.mass_matrices(q)
+    assert Ml is not None
+    c = (Ml @ v)[system.E]
+    if np.abs(c).max() > REST_MOMENTUM_TOL * max(1e-300, float(np.abs(Ml).max() * np.abs(v).max())):
+        return []
+    zero = np.zeros(len(v))
+    dq = pin.computeRNEADerivatives(split.light_model, split.light_data, q, zero, v)[0].copy()
+    dq -= pin.computeGeneralizedGravityDerivatives(split.light_model, split.light_data, q)
+    DL = _lift_jacobian(walker, q, v)
+    nv = len(v)
+    grad = (dq[system.E] @ DL[:nv] + Ml[system.E] @ DL[nv:])
+    return [g / np.linalg.norm(g) for g in grad]
 
 
 def released_foot(walker: Walker, shape: np.ndarray) -> str:
