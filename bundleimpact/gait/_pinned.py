@@ -307,7 +307,7 @@ class PinnedSystem:
 
     # ------------------------------------------------------------ the flow
     def solve(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray | None = None,
-              ) -> tuple[np.ndarray, np.ndarray, tuple]:
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(a (nv,), contact forces lambda (m,), K) at (q, v) under torques tau: one LU solve (numpy's, which is
         much cheaper than scipy's ``lu_solve`` at these sizes)."""
         split, nv, m = self.split, self.nv, self.m
@@ -357,7 +357,7 @@ class PinnedSystem:
         return dq, dv
 
     # ------------------------------------------------------------ the strike
-    def impact(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple, np.ndarray,
+    def impact(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                                             np.ndarray | None]:
         """(v+ (nv,), impulses Lambda (m,), K, M_h, M_l) of the plastic strike onto J v+ = 0."""
         split, nv, m = self.split, self.nv, self.m
@@ -375,7 +375,7 @@ class PinnedSystem:
     def impact_derivatives(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         r"""(v+, dv+/dq, dv+/dv-) of the plastic strike (exact): :math:`\partial_q (M \Delta v)` from RNEA's
         derivatives at zero velocity minus gravity's, :math:`\partial_q (J v^+)` from the frame velocity's."""
-        split, nv, m, model = self.split, self.nv, self.m, self.model
+        split, nv, m = self.split, self.nv, self.m
         v_plus, imp, K, Mh, Ml = self.impact(q, v)
         dv = v_plus - v
         zero = np.zeros(nv)

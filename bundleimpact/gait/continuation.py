@@ -76,7 +76,8 @@ class GaitFamily:
         parameter: The continued parameter's name ("slope" [rad], or a model keyword in its unit).
         values: Parameter at each point (k,).
         points: Fixed points (shapes) (k, 2 n_s).
-        multipliers: Section multipliers of the point's map P^branch (k, 2 n_s - 1), by decreasing modulus.
+        multipliers: Section multipliers of the point's map P^branch (k, the section's dimension: 2 n_s - 1, less
+            the latched knees' and planted infinitesimal feet's rows), by decreasing modulus.
         branch: Steps per period at each point (k,) (1 or 2).
         step_periods: Duration of each step of the cycle [s] (k, 2) (the second nan on period-1 points).
         step_lengths: Length of each step along the slope [m] (k, 2).
@@ -106,7 +107,7 @@ class GaitFamily:
     @property
     def stable(self) -> np.ndarray:
         """Whether each point is stable (all multipliers inside the unit circle) (k,)."""
-        return np.abs(self.multipliers).max(axis=1) < 1.0
+        return np.nanmax(np.abs(self.multipliers), axis=1) < 1.0
 
     def first(self, kind: str) -> Bifurcation:
         """The first bifurcation of a kind.
@@ -238,8 +239,8 @@ def continue_gait(
     """Continue the passive gait from ``start`` towards ``stop`` of ``parameter``, through its bifurcations.
 
     Args:
-        robot: A walker (`Robot`) for the slope; the shipped model's name for a model parameter. Its stance
-            must be pinocchio's constrained dynamics (``stance="contact"``: exact sensitivities).
+        robot: A walker (`Robot`) for the slope; the shipped model's name for a model parameter. Its joints must
+            have nq = nv (exact sensitivities, either stance: pinocchio's constrained dynamics or the minimal one).
         start: Parameter value of the first point (slope in [rad]).
         stop: The run ends once the parameter passes it (on whichever branch is being followed).
         parameter: "slope", or a keyword of the model's template (``bi.load(name, **{parameter: value})``).
@@ -407,11 +408,10 @@ def _switch(fam: _Family, pd: Bifurcation, dp: float, tol: float) -> _Point | No
 
 def _family(fam: _Family, points: list[_Point], bifs: list[Bifurcation], message: str) -> GaitFamily:
     k = len(points)
-    n = len(points[0].x)
     periods, lengths, losses = (np.full((k, 2), np.nan) for _ in range(3))
     mass = np.empty(k)
     slope = np.empty(k)
-    mult = np.full((k, n - 1), np.nan + 0j)
+    mult = np.full((k, max(len(pt.mult) for pt in points)), np.nan + 0j)
     for i, pt in enumerate(points):
         w = fam.walker(pt.p)
         model = w.robot.model

@@ -311,7 +311,7 @@ def poincare_jacobian(walker: Walker, shape: np.ndarray, *, t_max: float = 10.0,
     Phi = _lift_jacobian(walker, q, v)
     contacts = walker.stance_contacts(q, feet[0]) if walker.split is not None else [walker.contacts[feet[0]]]
     stance = _dynamics(walker, contacts, q)
-    if walker.split is not None:
+    if isinstance(stance, _Minimal):
         q, v, Phi = _start_on_contacts(walker, contacts, stance, q, v, Phi)
     t = 0.0
     while True:  # phases: knee strikes inside the step, until a foot strikes
