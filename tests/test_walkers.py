@@ -67,7 +67,7 @@ def test_point_mass_wheel_period_matches_its_closed_form(wheel, degrees):
     assert abs(cycle.period - closed.period) <= 1e-10 * closed.period
     assert abs(cycle.fixed_point[1]) == pytest.approx(closed.omega_plus, rel=1e-10)
     assert cycle.energy_loss == pytest.approx(closed.energy_loss, rel=1e-9)
-    assert abs(cycle.multipliers[0]) == pytest.approx(math.cos(math.pi / 4) ** 2, abs=1e-5)  # c^2, FD step 1e-6
+    assert abs(cycle.multipliers[0]) == pytest.approx(math.cos(math.pi / 4) ** 2, abs=1e-9)  # c^2, exact DP
 
 
 def test_point_mass_wheel_at_rtol_1e12_does_not_hit_a_step_cap(wheel):

@@ -23,9 +23,9 @@ def compass():
     return bi.load("compass_gait")
 
 
-# hub inertia -> tolerance of the multiplier: the point-mass wheel's stance is solved in minimal coordinates and
-# differenced centrally (step 1e-6); with a hub inertia pinocchio's constrained dynamics give the exact DP
-MULTIPLIER_TOL = {0.0: 1e-5, 1e-4: 1e-9}
+# hub inertia -> tolerance of the multiplier: both wheels have the exact DP (the point-mass wheel's stance by the
+# minimal-coordinate KKT system and its derivatives, the hub wheel's by pinocchio's constrained dynamics)
+MULTIPLIER_TOL = {0.0: 1e-9, 1e-4: 1e-9}
 
 
 @pytest.mark.parametrize("hub_inertia", sorted(MULTIPLIER_TOL))
@@ -45,7 +45,7 @@ def test_rimless_wheel_matches_its_closed_form(hub_inertia, degrees):
     # DP on the 1-D section (the strike resets the stance angle: no second multiplier)
     assert len(cycle.multipliers) == 1
     assert cycle.multipliers[0] == pytest.approx(closed.multiplier, abs=MULTIPLIER_TOL[hub_inertia])
-    assert (cycle.jacobian is not None) == (hub_inertia > 0)
+    assert cycle.jacobian is not None
     assert cycle.stable
 
 
