@@ -46,6 +46,7 @@ the new contact set in its limit form, :math:`M(v^+ - v^-) = J^T\Lambda`).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
@@ -66,8 +67,17 @@ from bundleimpact.tolerances import INFINITESIMAL_TOL
 
 
 def _symmetric(M: np.ndarray) -> np.ndarray:
-    """CRBA's upper triangle made a full symmetric matrix."""
-    return np.triu(M) + np.triu(M, 1).T
+    """CRBA's upper triangle made a full symmetric matrix (a copy)."""
+    out = np.array(M)
+    i, j = _lower(len(out))
+    out[i, j] = out[j, i]
+    return out
+
+
+@functools.lru_cache(maxsize=32)
+def _lower(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of the strict lower triangle of an n x n matrix."""
+    return np.tril_indices(n, -1)
 
 
 class MassSplit:
@@ -233,8 +243,11 @@ class PinnedSystem:
         return stacked(self.contacts, data)
 
     def _matrix(self, Mh: np.ndarray, Ml: np.ndarray | None, J: np.ndarray) -> np.ndarray:
+        """K filled in place (its zero blocks stay zero): valid until the next evaluation."""
         nv, m, k = self.nv, self.m, len(self.E)
-        K = np.zeros((nv + m + k, nv + m + k))
+        K = self.__dict__.get("_K")
+        if K is None:
+            K = self._K = np.zeros((nv + m + k, nv + m + k))
         K[:nv, :nv] = Mh
         K[:nv, nv:nv + m] = J.T
         K[nv:nv + m, :nv] = J
