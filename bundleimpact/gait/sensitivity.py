@@ -25,11 +25,20 @@ The slope enters only through the guard's normal, so
 :math:`\partial_\gamma P = DR\,D\Delta\,f^-\,\partial_\gamma t^*` with
 :math:`\partial_\gamma t^* = -(t_\gamma\cdot p_f)/(\nabla h^T f^-)`, t the downhill tangent.
 
+**Walkers solved in minimal coordinates** (``stance="minimal"``: the point-mass wheel, the simplest and the
+kneed walker) take the same route with the derivatives of their KKT solve
+(`bundleimpact.gait._pinned.PinnedSystem`: :math:`\partial_x f` and :math:`D\Delta` from pinocchio's RNEA and
+frame-acceleration derivatives, no differences); the event loop's start on the contacts (a latched knee put
+at its stop, v projected by a plastic strike) is differentiated too, and a kneed walker's knee strike inside
+the step enters by its own saltation matrix, :math:`\Phi \leftarrow \Xi_{knee}\Phi`, before the heel strike.
+
 **The section.** After a strike the released foot is on the slope:
 :math:`g(s) = n\cdot(p_r - p_0) = 0`. P maps into that hypersurface Σ, so DP
 has an exact zero multiplier that belongs to no gait; the Floquet multipliers
 are the eigenvalues of :math:`B^T DP\,B` with B an orthonormal basis of
-:math:`T\Sigma = \ker dg` (the quotient section, of dimension ``2 n_s - 1``).
+:math:`T\Sigma = \ker dg` (the quotient section, of dimension ``2 n_s - 1``), less the rows every image
+of P also satisfies: a kneed walker's knees latched (angle and rate at their stops), an infinitesimal point
+foot planted before the strike (its free momentum zero after it).
 """
 
 from __future__ import annotations
