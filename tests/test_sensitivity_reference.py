@@ -25,7 +25,9 @@ finds the fixed point; its multipliers are DP's eigenvalues without the strike's
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -155,3 +157,17 @@ def test_compass_gait_return_map_jacobian_agrees_off_the_cycle(compass):
     px, D = reference_step(x, slope)
     assert np.abs(jac.image - px).max() < 1e-10
     assert np.abs(jac.jacobian - D).max() < 1e-9 * max(1.0, np.abs(D).max())
+
+
+def test_compass_gait_agrees_with_drake(compass):
+    """Drake 1.58's CompassGait (its own C++ dynamics, witness and collision dynamics; numbers written by
+    ``/work/drake-venv/bin/python tests/drake_compass_gait.py tests/data/drake_compass_gait.json``, which the
+    suite cannot run): the fixed point (Drake's angles are the negatives of ours), the step period, and the
+    multipliers, which Drake gives only through central differences (step 1e-5 at accuracy 1e-13: ~1e-7)."""
+    doc = json.loads((Path(__file__).parent / "data" / "drake_compass_gait.json").read_text())
+    assert doc["drake"] == "1.58.0" and doc["residual"] < 1e-12
+    cycle = bi.gait.find_limit_cycle(compass, slope=math.radians(doc["slope_deg"]))
+    assert np.abs(cycle.fixed_point + np.array(doc["fixed_point"])).max() < 1e-9
+    assert abs(cycle.period - doc["period"]) < 1e-9
+    drake = np.array(doc["multipliers_re"]) + 1j * np.array(doc["multipliers_im"])
+    assert np.abs(np.sort_complex(cycle.multipliers) - np.sort_complex(drake)).max() < 1e-6
