@@ -184,3 +184,7 @@ the exact Jacobian of a periodic orbit (the robot stays in the x-z plane)."""
 
 REAL_TOL = 1e-12
 """Largest |imaginary part| of a multiplier that counts as real (a continued family's Neimark-Sacker test)."""
+REST_MOMENTUM_TOL = 1e-9
+"""Momentum of the infinitesimal bodies along their free directions, relative to |M_l| |v|, below which a
+post-strike shape counts as having them at rest there (a planted infinitesimal foot: one more section row,
+`bundleimpact.gait.sensitivity.section_basis`)."""
