@@ -128,7 +128,7 @@ def end_frames(robot: Robot, massless: tuple[str, ...] = ()) -> list[int]:
 
     def moves(fid: int) -> bool:
         for q in configurations:
-            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, model.nv)
             if np.linalg.norm(J[:3, cols]) > GRADIENT_TOL:
                 return True
         return False

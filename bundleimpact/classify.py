@@ -240,7 +240,10 @@ def _exterior_fraction(bundle: Bundle, guard: Guard, rng: np.random.Generator, s
     Along rays :math:`t \mapsto h(\exp(t\xi)\cdot q)` for the basis directions and
     random combinations, over :math:`|t| \le \pi` for periodic directions and on
     a geometric grid out to :math:`10^3` otherwise, a sign change or a zero of h
-    means the orbit meets S.
+    means the orbit meets S. A non-periodic ray is first tried at the Newton step
+    :math:`t_1 = -h / (dh\,\xi_Q)` and just beyond it (1.01 t_1, 2 t_1), so a
+    surface that is affine along the orbit is found at any distance (a rail's stop
+    a kilometre away).
     """
     group, robot = bundle.group, bundle.robot
     k = group.dim
@@ -261,7 +264,9 @@ def _exterior_fraction(bundle: Bundle, guard: Guard, rng: np.random.Generator, s
                 rate = float(np.abs(np.concatenate([group.base_basis[3:] @ xi, group.joint_basis @ xi])).max())
                 ts = near / rate
             else:
-                ts = np.concatenate([-far[::-1], far])
+                slope = float(guard.gradient(q) @ (group.generators(q) @ xi))
+                newton = -h0 / slope if slope != 0.0 and math.isfinite(slope) else 0.0
+                ts = np.concatenate([newton * np.array([1.0, 1.01, 2.0]), -far[::-1], far])
             for t in ts:
                 if h0 * guard.value(group.act(t * xi, q)) <= 0.0:
                     found = True

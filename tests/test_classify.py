@@ -79,3 +79,15 @@ def test_bad_options_are_refused(cart_bundle, option, value, says):
     guard = bi.JointGuard(cart_bundle.robot, "theta", 0.3)
     with pytest.raises(bi.InvalidInputError, match=says):
         bi.classify(cart_bundle, guard, **{option: value})
+
+
+@pytest.mark.parametrize("offset", [-1000.0, 5000.0])
+def test_a_far_stop_along_a_translation_orbit_is_exterior(offset):
+    """Every orbit of the translations of a rail is the whole rail: it meets a stop at any distance."""
+    ball = bi.load("bouncing_ball", gravity=0)
+    bundle = bi.Bundle(ball, bi.JointGroup(ball, ["z"]))
+    report = bi.classify(bundle, bi.FrameGuard(ball, "ball_bottom", [0.0, 0.0, 1.0], offset))
+    assert report.exterior and report.exterior_fraction == 1.0
+    cart = bi.load("pendulum_cart")
+    wall = bi.FrameGuard(cart, "cart", normal=[1.0, 0.0, 0.0], offset=offset)
+    assert bi.classify(bi.Bundle(cart, bi.JointGroup(cart, ["x"])), wall).exterior

@@ -402,3 +402,16 @@ def test_a_full_disk_names_the_file(capsys, monkeypatch, tmp_path):
     assert main(["robots"]) == 1
     assert capsys.readouterr().err == f"bundleimpact: error: no space left on device: {target}\n"
     assert not os.path.exists(target)
+
+
+def test_analyse_a_one_dof_robot(capsys):
+    """pinocchio returns a 1-DoF robot's 6 x 1 frame Jacobian as a (6,) array: the guards are still found."""
+    assert main(["analyse", "bouncing_ball", "--zero-gravity", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["symmetry_algebra"]["names"] == ["z"]
+    stops = {g["guard"]: g for g in data["guards"]}
+    assert set(stops) == {"z >= -1000", "ball_bottom.z >= -0.05"}
+    for guard in stops.values():  # h = z - c on the rail: horizontal and exterior, the connection reversed
+        assert guard["horizontal"] and guard["exterior"] and guard["connection"] == "reversed"
+    assert main(["analyse", "bouncing_ball"]) == 0
+    assert "no symmetry: nothing to classify" in capsys.readouterr().out
