@@ -226,9 +226,17 @@ def format_analysis(res: Analysis) -> str:
     if res.locked_inertia is not None:
         pose = r.default_pose or "neutral"
         lines.append(f"\nlocked inertia at {pose} ([kg], [kg m], [kg m^2]; basis {', '.join(alg.names)}):")
-        with np.printoptions(precision=4, suppress=True, linewidth=120):
-            lines += ["  " + row for row in str(res.locked_inertia).splitlines()]
+        lines += _matrix_rows(res.locked_inertia)
     return "\n".join(lines + _guard_table(res))
+
+
+def _matrix_rows(a: np.ndarray, digits: int = 6) -> list[str]:
+    """A matrix as aligned rows of ``digits`` significant figures, whatever its scale (a 2e-5 kg m^2 inertia
+    is not printed as 0); entries below 1e-12 of the largest are rounding and print as 0."""
+    scale = float(np.abs(a).max()) if a.size else 0.0
+    cells = [[("0" if abs(x) <= 1e-12 * scale else f"{x:.{digits}g}") for x in row] for row in a.tolist()]
+    width = max((len(c) for row in cells for c in row), default=1)
+    return ["  [" + "  ".join(c.rjust(width) for c in row) + "]" for row in cells]
 
 
 def _robots(args: argparse.Namespace) -> int:

@@ -415,3 +415,17 @@ def test_analyse_a_one_dof_robot(capsys):
         assert guard["horizontal"] and guard["exterior"] and guard["connection"] == "reversed"
     assert main(["analyse", "bouncing_ball"]) == 0
     assert "no symmetry: nothing to classify" in capsys.readouterr().out
+
+
+def test_a_small_locked_inertia_is_printed_as_its_value(capsys, tmp_path):
+    """A 2e-6 kg m^2 rotor is not rounded to 0 in the table (numpy's fixed-point printing would)."""
+    rotor = ('<robot name="rotor"><link name="base"/><link name="disc"><inertial><mass value="0.01"/><inertia '
+             'ixx="1e-6" iyy="1e-6" izz="2e-6" ixy="0" ixz="0" iyz="0"/></inertial></link><joint name="spin" '
+             'type="continuous"><parent link="base"/><child link="disc"/><axis xyz="0 0 1"/></joint></robot>')
+    path = tmp_path / "rotor.urdf"
+    path.write_text(rotor)
+    assert main(["analyse", str(path)]) == 0
+    out = capsys.readouterr().out
+    robot = bi.load(path)
+    izz = pin.crba(robot.model, robot.model.createData(), robot.q0)[0, 0]  # the disc about its axis
+    assert "locked inertia" in out and f"[{izz:.6g}]" in out and izz == pytest.approx(2e-6)
