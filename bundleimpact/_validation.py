@@ -28,6 +28,8 @@ Each refusal is one `InvalidInputError` line naming the file, the link or joint 
   per link, one root link, no loop.
 - *A robot that can move*: nv > 0 (a fixed-root model of a floating robot needs
   ``root="free-flyer"``).
+- *A mass matrix of float64's scale*: the largest entry of M(q0) is in [1e-60, 1e60]
+  (``MASS_SCALE``), so that no norm or kinetic energy overflows or underflows.
 - *A regular mass matrix*: M(q0) is positive definite (Cholesky pivot^2 >=
   ``DEFINITE_TOL`` times its largest diagonal entry); otherwise the joints along the
   singular direction are named (a point mass on its own axis, a zero axis, ...).
@@ -80,7 +82,7 @@ import pinocchio as pin
 from scipy.linalg.lapack import dpotrf
 
 from bundleimpact.errors import InvalidInputError, ModelWarning
-from bundleimpact.tolerances import DEFINITE_TOL, INERTIA_TOL, MEMORY_SAFETY
+from bundleimpact.tolerances import DEFINITE_TOL, INERTIA_TOL, MASS_SCALE, MEMORY_SAFETY
 
 _OPT_OUT = "load(..., validate=False) skips this check"
 _JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
@@ -354,6 +356,13 @@ def check_mass_matrix(model: pin.Model, data: pin.Data, q: np.ndarray, source: s
     """
     M = pin.crba(model, data, q)
     M = np.triu(M) + np.triu(M, 1).T
+    size = float(np.abs(M).max())
+    if size != 0.0 and not 1.0 / MASS_SCALE <= size <= MASS_SCALE:  # (NaN too; M = 0 is singular, below)
+        raise InvalidInputError(
+            f"{source}: the mass matrix's largest entry at q0 is {size:.3g} (kg, kg m, kg m^2): outside "
+            f"[{1 / MASS_SCALE:g}, {MASS_SCALE:g}], where float64 arithmetic on it (its square, v^T M v) overflows "
+            f"or underflows; write the model in other units (g, mm, t, km); {_OPT_OUT}"
+        )
     factor, info = dpotrf(M, lower=1)
     if info == 0 and min(factor.diagonal().tolist()) ** 2 > DEFINITE_TOL * max(M.diagonal().tolist()):
         return

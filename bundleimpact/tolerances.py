@@ -40,6 +40,11 @@ INERTIA_TOL = 1e-4
 principal moment, a triangle-inequality excess, the inertia of a massless link) is negligible (CAD rounding, 1 mg
 dummy links)."""
 
+MASS_SCALE = 1e60
+"""Widest range, [1 / MASS_SCALE, MASS_SCALE], of the largest entry of M(q0) in SI units that `bundleimpact.load`
+accepts: its square and the kinetic energy v^T M v stay inside float64's 1e+-308 with room for any velocity, where a
+1e300 kg link overflows every norm (and a 1e-300 one underflows to zero) and each relative test becomes noise."""
+
 MEMORY_SAFETY = 1.5
 """Factor on the estimated memory of pinocchio's Data before it is compared with the available memory (other Data
 objects, allocator overhead)."""

@@ -488,3 +488,14 @@ def test_load_arguments_give_a_robot_or_one_line(root, gravity, package_dirs, po
         assert "\n" not in str(exc) and str(exc)
     else:
         assert robot.model.nv >= 2 and np.isfinite(robot.model.gravity.linear).all()
+
+
+@pytest.mark.parametrize(("mass", "moment"), [("1e300", "1e300"), ("1e-300", "1e-300"), ("1e70", "1e70")],
+                         ids=["huge", "tiny", "astronomical"])
+def test_masses_beyond_float64s_scale_are_refused(tmp_path, mass, moment):
+    """A 1e300 kg link overflows every norm, a 1e-300 one underflows to 0: refused in one line, not analysed."""
+    inertia = ROD.replace('"0.1"', f'"{moment}"')
+    message = refused(write(tmp_path, one_link(mass=mass, inertia=inertia)), r"mass matrix's largest entry at q0 is")
+    assert "other units" in message and "validate=False" in message
+    bi.load(write(tmp_path, one_link(mass="1e-9", inertia=ROD.replace('"0.1"', '"1e-12"')), "nano.urdf"))
+    bi.load(write(tmp_path, one_link(mass="1e9", inertia=ROD.replace('"0.1"', '"1e12"')), "ship.urdf"))
