@@ -43,7 +43,9 @@ the body is not realisable; real CAD exports do this):
   than ``INERTIA_TOL`` times the robot's largest principal moment (so thin rods, the
   equality case, and rounding pass);
 - a massless link with a rotational inertia above that size;
-- what urdfdom printed while still building a model (with ``validate=False``).
+- what urdfdom printed while still building a model (with ``validate=False``);
+- ``<mimic>`` joints: pinocchio's URDF parser loads them as independent joints (the
+  coupling is not modelled), as panda's and baxter's fingers and talos_full's grippers.
 
 **Repaired** with a `ModelWarning`: a moving joint whose whole subtree is massless
 (no mass, no rotational inertia: e.g. the unmodelled fingers of romeo) makes M
@@ -55,9 +57,10 @@ massive one need nothing: pinocchio merges fixed joints.
 (`UnknownNameError`); a catalog robot whose SRDF lacks its default pose, or a pose
 that sets none of the model's joints, gets a `ModelWarning` (q0 is then neutral).
 
-Of example-robot-data's 69 URDF files (fixed root), 64 load, 7 of them with a
-warning (triangle inequality: alex, allegro, anymal_c, pr2, romeo_small; romeo's 24
-finger joints locked); 5 are refused: ``ur3.urdf`` (a xacro macro file),
+Of example-robot-data's 69 URDF files (fixed root), 64 load, 13 of them with a
+warning (triangle inequality: alex, allegro, anymal_c, pr2, romeo_small; mimic joints
+loaded as independent: alex, baxter, panda, pr2, romeo, talos_full_v2, tiago_pro;
+romeo's 24 finger joints locked); 5 are refused: ``ur3.urdf`` (a xacro macro file),
 ``quadrotor_base`` and ``iris_simple`` (nothing moves without ``root="free-flyer"``),
 ``icub.urdf`` (its head is a point mass on the neck_yaw axis) and
 ``romeo_laas_small`` (a negative principal moment of -0.021 kg m^2).
@@ -210,6 +213,19 @@ def check_urdf(root: ET.Element, source: str) -> None:
                 raise InvalidInputError(f"{where}: its limits must have lower <= upper, got [{low:g}, {high:g}]; "
                                         f"{_OPT_OUT}")
     _check_inertias(links, source)
+    mimics = [(j.get("name"), j.find("mimic").get("joint")) for j in joints  # type: ignore[union-attr]
+              if j.find("mimic") is not None and j.get("type") not in ("fixed", "floating", "planar")]
+    if mimics:  # one warning per file: grippers repeat it on every finger
+        shown = ", ".join(f"{a!r} (of {b!r})" for a, b in mimics[:4]) + (f", ... ({len(mimics)} joints)"
+                                                                         if len(mimics) > 4 else "")
+        warnings.warn(
+            f"{source}: mimic joint{'s' if len(mimics) > 1 else ''} {shown} loaded as "
+            f"{'independent joints' if len(mimics) > 1 else 'an independent joint'}, as "
+            "pinocchio's URDF parser does by default: the coupling is not modelled (each has its own coordinate, "
+            "velocity, limits and symmetry verdict)",
+            ModelWarning,
+            stacklevel=5,
+        )
 
 
 def _check_tree(links: list[ET.Element], joints: list[ET.Element], source: str) -> None:

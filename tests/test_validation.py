@@ -387,7 +387,8 @@ def test_catalog_robots_load_validated(name):
     assert robot.validated
     quirks = [str(w.message) for w in caught if issubclass(w.category, bi.ModelWarning)]
     # only these catalog robots ship quirks: anymal_c's cameras and hatch (triangle inequality), romeo's fingers
-    assert bool(quirks) == (name in ("anymal_c", "romeo")), quirks
+    # (massless: locked; mimic joints), panda's fingers and talos_full's grippers (mimic joints, loaded independent)
+    assert bool(quirks) == (name in ("anymal_c", "romeo", "panda", "talos_full")), quirks
 
 
 def _rotated(moments, rng) -> str:
@@ -499,3 +500,19 @@ def test_masses_beyond_float64s_scale_are_refused(tmp_path, mass, moment):
     assert "other units" in message and "validate=False" in message
     bi.load(write(tmp_path, one_link(mass="1e-9", inertia=ROD.replace('"0.1"', '"1e-12"')), "nano.urdf"))
     bi.load(write(tmp_path, one_link(mass="1e9", inertia=ROD.replace('"0.1"', '"1e12"')), "ship.urdf"))
+
+
+def test_mimic_joints_are_reported_as_loaded_independent(tmp_path):
+    """pinocchio's URDF parser ignores <mimic> by default: the user is told the coupling is not modelled."""
+    finger = ('<link name="finger"><inertial><mass value="0.1"/><inertia ' + ROD + '/></inertial></link>'
+              '<joint name="k" type="revolute"><parent link="arm"/><child link="finger"/><axis xyz="0 1 0"/>'
+              + LIMIT + '{mimic}</joint>')
+    path = write(tmp_path, one_link(extra=finger.format(mimic='<mimic joint="j" multiplier="-1"/>')))
+    with pytest.warns(bi.ModelWarning, match=r"mimic joint 'k' \(of 'j'\) loaded as an independent joint"):
+        robot = bi.load(path)
+    assert robot.model.nv == 2  # as pinocchio reads it
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", bi.ModelWarning)
+        bi.load(write(tmp_path, one_link(extra=finger.format(mimic="")), "plain.urdf"))
+        fixed = finger.replace('type="revolute"', 'type="fixed"').format(mimic='<mimic joint="j"/>')
+        bi.load(write(tmp_path, one_link(extra=fixed), "fixed.urdf"))  # talos_reduced's grippers: nothing moves
