@@ -38,9 +38,14 @@ def plot_touchdowns(report: TouchdownReport, path: PathLike) -> Path:
     for f in feet:
         t = [r.time for r in strikes if f in r.impulses]
         axes[0].plot(t, [r.impulses[f][2] for r in strikes if f in r.impulses], "o", ms=4, label=f)
+    normal = [r.impulses[f][2] for r in strikes for f in r.impulses]
+    if normal and min(normal) >= 0.0:  # from 0: four equal feet are not spread over the axis by their rounding
+        axes[0].set_ylim(0.0, 1.1 * max(max(normal), 1e-300))
     axes[0].set_ylabel("normal impulse [N s]")
     t = np.array([r.time for r in strikes])
-    axes[1].bar(t, [r.energy_lost for r in strikes], width=max(1e-3, 0.004 * (np.ptp(t) if len(t) else 1.0)))
+    energy = [r.energy_lost for r in strikes]
+    axes[1].vlines(t, 0.0, energy, lw=2)  # stems at the instants (a bar's width would read as a duration)
+    axes[1].plot(t, energy, "o", ms=4, color="C0")
     axes[1].set_ylabel("kinetic energy lost [J]")
     for k, name in enumerate(report.group):
         line = axes[2].plot(t, [r.momentum_jump[k] for r in strikes], "o", ms=4, label=f"dJ {name}")[0]
@@ -51,11 +56,16 @@ def plot_touchdowns(report: TouchdownReport, path: PathLike) -> Path:
     axes[3].semilogy(t, [max(r.prediction_residual, 1e-17) for r in strikes], "x", ms=6, label="residual vs verdict")
     axes[3].set_ylabel("connection jump")
     axes[3].set_xlabel("t [s]")
+    times = [r.time for r in report.rows]
+    lo, hi = (min(times), max(times)) if times else (0.0, 1.0)
+    pad = max(0.05 * (hi - lo), 0.005)
     for ax in axes:
+        ax.set_xlim(lo - pad, hi + pad)  # one time axis for the four panels
         for r in report.rows:
             ax.axvline(r.time, color="0.6", lw=0.5, ls="-" if r.kind == "strike" else "--", zorder=0)
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    axes[0].set_title(f"{report.robot}: {len(strikes)} strikes, group ({', '.join(report.group)})")
+    plural = "" if len(strikes) == 1 else "s"
+    axes[0].set_title(f"{report.robot}: {len(strikes)} strike{plural}, group ({', '.join(report.group)})")
     return _save(fig, path)
