@@ -137,7 +137,8 @@ ATLAS_PANELS = ("period", "step_length", "max_multiplier")
 
 def plot_study(ds: Any, path: Any) -> Any:
     """The picture of a study by its kind, written atomically as a PNG: a basin panel per slope, the atlas's
-    period, step length and largest multiplier side by side, or a drop's stood map and energy lost.
+    period, step length and largest multiplier side by side, or a drop's stood map and energy lost. A store
+    whose run was interrupted is drawn with what it holds, titled in red with the chunks computed.
 
     Args:
         ds: A study's dataset (`bundleimpact.studies.open_result`).
@@ -167,6 +168,10 @@ def plot_study(ds: Any, path: Any) -> Any:
                 plot_drop(ds, ax=ax, output=("stood", "energy_lost")[i])
             else:
                 plot_atlas(ds, ax=ax, output=ATLAS_PANELS[i])
+        done = np.asarray(ds["chunk_done"].values) if "chunk_done" in ds else None
+        if done is not None and not done.all():  # an interrupted run: its blank cells are not results
+            fig.suptitle(f"incomplete study: {int(np.count_nonzero(done))} of {done.size} chunks computed (blank "
+                         "cells: not computed yet); rerun the study to finish it", color="tab:red", fontsize=11)
         fig.tight_layout()
         return write_atomically(target, lambda fh: fig.savefig(fh, format="png", dpi=120))
     finally:

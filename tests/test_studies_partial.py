@@ -1,0 +1,38 @@
+"""A study whose run was interrupted is drawn as what it is: a picture that says it is incomplete."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("zarr", reason="study stores need the 'study' extra (zarr)")
+pytest.importorskip("xarray", reason="study results load with the 'study' extra (xarray)")
+pytest.importorskip("matplotlib")
+
+from bundleimpact.studies import Store, Study, open_result, run_study  # noqa: E402
+from bundleimpact.studies import plots as study_plots  # noqa: E402
+
+TINY = {  # 2 x 2 cells in 2 chunks of 1 x 2, one stride each
+    "study": {"name": "tiny_basin", "kind": "basin", "robot": "compass_gait"},
+    "fixed": {"slope": 0.05236, "swing_rate": -0.37737},
+    "axes": {"stance_angle": {"start": 0.2, "stop": 0.25, "num": 2, "chunk": 1},
+             "stance_rate": {"start": -1.2, "stop": -1.0, "num": 2, "chunk": 2}},
+    "compute": {"strides": 1},
+}
+
+
+def _titles(ds, tmp_path, monkeypatch) -> str:
+    shown = []
+    close = study_plots._pyplot().close
+    monkeypatch.setattr(study_plots._pyplot(), "close", lambda fig: shown.append(fig) or close(fig))
+    study_plots.plot_study(ds, tmp_path / "study.png")
+    fig = shown[0]
+    return fig._suptitle.get_text() if fig._suptitle is not None else ""
+
+
+def test_an_unfinished_store_is_titled_incomplete_and_a_finished_one_is_not(tmp_path, monkeypatch):
+    study = Study.from_dict(TINY)
+    Store(study, tmp_path / "empty.zarr")  # what a run killed before its first chunk leaves
+    title = _titles(open_result(tmp_path / "empty.zarr"), tmp_path, monkeypatch)
+    assert "incomplete study: 0 of 2 chunks computed" in title and "rerun" in title
+    run_study(study, tmp_path / "full.zarr", scheduler="serial")
+    assert _titles(open_result(tmp_path / "full.zarr"), tmp_path, monkeypatch) == ""
