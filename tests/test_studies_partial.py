@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 pytest.importorskip("zarr", reason="study stores need the 'study' extra (zarr)")
@@ -36,3 +37,31 @@ def test_an_unfinished_store_is_titled_incomplete_and_a_finished_one_is_not(tmp_
     assert "incomplete study: 0 of 2 chunks computed" in title and "rerun" in title
     run_study(study, tmp_path / "full.zarr", scheduler="serial")
     assert _titles(open_result(tmp_path / "full.zarr"), tmp_path, monkeypatch) == ""
+
+
+DROP = {  # solo12 at rest (lands: one strike) and at 1 m/s (its first strike leaves the cone: none applied)
+    "study": {"name": "tiny_drop", "kind": "drop", "robot": "solo12"},
+    "fixed": {"height": 0.05},
+    "axes": {"tilt": {"start": 0.0, "stop": 0.0, "num": 1, "chunk": 1},
+             "velocity": {"start": 0.0, "stop": 1.0, "num": 2, "chunk": 2}},
+    "compute": {"t_final": 0.15},
+}
+
+
+def test_a_drop_stopped_at_its_first_strike_has_no_energy_number(tmp_path, monkeypatch):
+    """0 J would read as a free landing: the run applied no strike, so its energy cell is blank and marked."""
+    study = Study.from_dict(DROP)
+    run_study(study, tmp_path / "drop.zarr", scheduler="serial")
+    ds = open_result(tmp_path / "drop.zarr")
+    assert ds["strikes"].values.tolist() == [[1, 0]] and ds["energy_lost"].values[0, 1] == 0.0
+    figures = []
+    close = study_plots._pyplot().close
+    monkeypatch.setattr(study_plots._pyplot(), "close", lambda fig: figures.append(fig) or close(fig))
+    study_plots.plot_study(ds, tmp_path / "drop.png")
+    energy = figures[0].axes[1]  # stood, energy_lost, then their colorbars
+    from matplotlib.collections import QuadMesh
+
+    shown = np.ma.masked_invalid(next(c for c in energy.collections if isinstance(c, QuadMesh)).get_array())
+    assert np.ma.getmaskarray(shown).tolist() == [[False], [True]]  # (velocity, tilt): the 1 m/s cell is blank
+    assert float(shown[0, 0]) == pytest.approx(float(ds["energy_lost"].values[0, 0])) and shown[0, 0] > 0
+    assert [t.get_text() for t in energy.texts] == ["-"] and "none applied" in energy.get_title()
