@@ -35,9 +35,12 @@ def load_robot(args: argparse.Namespace) -> Robot:
 
     Raises:
         FileNotFoundError, IsADirectoryError: ROBOT looks like a path and is not a file.
+        InvalidInputError: ROBOT is empty.
         BundleImpactError: what `bundleimpact.load` refuses.
     """
     text = args.robot
+    if not text.strip():
+        raise InvalidInputError("ROBOT is empty: give a name from 'bundleimpact robots' or the path of a URDF file")
     path = Path(text).expanduser()
     looks_like_path = text.endswith((".urdf", ".xml")) or os.sep in text
     if text not in available_robots() and looks_like_path and not path.is_file():
@@ -106,7 +109,7 @@ def parse_slope(text: str) -> float:
     """A downhill slope in [rad], in (0, pi/2), from ``3deg``, ``3°`` or ``0.05`` (radians).
 
     Raises:
-        InvalidInputError: not a number, not finite, or not in (0, 90) deg.
+        InvalidInputError: not a number, not finite, or not in (0, 45) deg (`bundleimpact.gait.Walker`'s range).
     """
     t = text.strip().lower().replace("°", "deg")
     try:
@@ -114,9 +117,9 @@ def parse_slope(text: str) -> float:
     except ValueError:
         raise InvalidInputError(f"cannot read --slope {text!r}: write 3deg or 0.05 (radians)") from None
     inputs.real(slope, "--slope")
-    if not 0.0 < slope < math.pi / 2:
-        raise InvalidInputError(f"--slope must be downhill, in (0, 90) deg (a passive walker's energy comes from the "
-                                f"descent), got {math.degrees(slope):g} deg")
+    if not 0.0 < slope < math.pi / 4:
+        raise InvalidInputError(f"--slope must be downhill and below 45 deg, in (0, 45) deg (a passive walker's energy "
+                                f"comes from the descent), got {math.degrees(slope):g} deg")
     return slope
 
 
@@ -125,7 +128,7 @@ MAX_SWEEP = 1000
 
 
 def parse_sweep(text: str) -> np.ndarray:
-    """Slopes [rad] from ``FROM:TO:STEP`` in degrees, both ends included (FROM <= TO, STEP > 0, in (0, 90)).
+    """Slopes [rad] from ``FROM:TO:STEP`` in degrees, both ends included (FROM <= TO, STEP > 0, in (0, 45)).
 
     Raises:
         InvalidInputError: not three numbers, not finite, an empty or reversed range, or too many slopes.
@@ -140,8 +143,8 @@ def parse_sweep(text: str) -> np.ndarray:
     inputs.positive(step, "--sweep STEP")
     if hi < lo:
         raise InvalidInputError(f"--sweep {text!r}: TO = {hi:g} is below FROM = {lo:g}")
-    if not (0.0 < lo and hi < 90.0):
-        raise InvalidInputError(f"--sweep {text!r}: slopes must be downhill, in (0, 90) deg")
+    if not (0.0 < lo and hi < 45.0):
+        raise InvalidInputError(f"--sweep {text!r}: slopes must be downhill and below 45 deg, in (0, 45) deg")
     n = math.floor((hi - lo) / step + 0.5) + 1
     if n > MAX_SWEEP:
         raise InvalidInputError(f"--sweep {text!r} visits {n} slopes, more than {MAX_SWEEP}: take a larger STEP")

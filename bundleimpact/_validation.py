@@ -213,19 +213,6 @@ def check_urdf(root: ET.Element, source: str) -> None:
                 raise InvalidInputError(f"{where}: its limits must have lower <= upper, got [{low:g}, {high:g}]; "
                                         f"{_OPT_OUT}")
     _check_inertias(links, source)
-    mimics = [(j.get("name"), j.find("mimic").get("joint")) for j in joints  # type: ignore[union-attr]
-              if j.find("mimic") is not None and j.get("type") not in ("fixed", "floating", "planar")]
-    if mimics:  # one warning per file: grippers repeat it on every finger
-        shown = ", ".join(f"{a!r} (of {b!r})" for a, b in mimics[:4]) + (f", ... ({len(mimics)} joints)"
-                                                                         if len(mimics) > 4 else "")
-        warnings.warn(
-            f"{source}: mimic joint{'s' if len(mimics) > 1 else ''} {shown} loaded as "
-            f"{'independent joints' if len(mimics) > 1 else 'an independent joint'}, as "
-            "pinocchio's URDF parser does by default: the coupling is not modelled (each has its own coordinate, "
-            "velocity, limits and symmetry verdict)",
-            ModelWarning,
-            stacklevel=5,
-        )
 
 
 def _check_tree(links: list[ET.Element], joints: list[ET.Element], source: str) -> None:
@@ -328,6 +315,29 @@ def _check_inertias(links: list[ET.Element], source: str) -> None:
 def _links(names: list[str]) -> str:
     shown = ", ".join(repr(n) for n in names[:4]) + (f", ... ({len(names)} links)" if len(names) > 4 else "")
     return f"link{'s' if len(names) > 1 else ''} {shown}"
+
+
+def report_mimic(root: ET.Element, model: pin.Model, source: str) -> None:
+    """Warn about the ``<mimic>`` joints ``model`` keeps: pinocchio's URDF parser loads them as independent joints.
+
+    Joints locked or merged away (romeo's massless fingers) are not reported.
+
+    Warns:
+        ModelWarning: one per file, naming the joints and the joint each mimics.
+    """
+    mimics = [(j.get("name"), j.find("mimic").get("joint")) for j in root.findall("joint")  # type: ignore[union-attr]
+              if j.find("mimic") is not None and model.existJointName(str(j.get("name")))]
+    if not mimics:
+        return
+    shown = ", ".join(f"{a!r} (of {b!r})" for a, b in mimics[:4]) + (f", ... ({len(mimics)} joints)"
+                                                                     if len(mimics) > 4 else "")
+    warnings.warn(
+        f"{source}: mimic joint{'s' if len(mimics) > 1 else ''} {shown} loaded as "
+        f"{'independent joints' if len(mimics) > 1 else 'an independent joint'}, as pinocchio's URDF parser does by "
+        "default: the coupling is not modelled (each has its own coordinate, velocity, limits and symmetry verdict)",
+        ModelWarning,
+        stacklevel=4,
+    )
 
 
 def check_model(model: pin.Model, source: str) -> None:

@@ -534,6 +534,8 @@ def _from_urdf(
         singular_mass=singular_mass,
     )
     robot.locked_joints = tuple(full.names[j] for j in locked) if locked else ()
+    if validate:
+        validation.report_mimic(tree, model, source)
     return robot
 
 
