@@ -617,6 +617,59 @@ GARBAGE.update({
 })
 
 
+# every argument of the robot-facing calls has its slot: robots, flags, seeds, paths, callbacks
+_NOT_A_ROBOT = st.sampled_from([None, 1, "pendulum_cart", 1.5, object(), np.zeros(3)])
+_NOT_A_FLAG = st.sampled_from([None, 1, 0, "yes", 1.5, np.zeros(2), []])
+GARBAGE.update({
+    "load.package_dirs": (lambda: st.sampled_from([1, 2.5, [1], "/no/such/dir", ["/no/such/dir"], object()]),
+                          lambda x: bi.load("pendulum_cart", package_dirs=x)),
+    "load.srdf": (lambda: st.sampled_from([1, "/no/such.srdf", "/etc/passwd", object(), ""]),
+                  lambda x: bi.load("pendulum_cart", srdf=x)),
+    "load.pose": (lambda: st.sampled_from([1, "nosuch", object(), ""]), lambda x: bi.load("talos", pose=x)),
+    "load.validate": (lambda: _NOT_A_FLAG, lambda x: bi.load("pendulum_cart", validate=x)),
+    "Bundle.robot": (lambda: _NOT_A_ROBOT, lambda x: bi.Bundle(x, env().cart_bundle.group)),
+    "Bundle.allow_broken": (lambda: _NOT_A_FLAG, lambda x: bi.Bundle(env().cart, env().cart_bundle.group,
+                                                                      allow_broken=x)),
+    "analyse.max_frames": (lambda: S.bad_counts(0), lambda x: bi.analyse(env().cart, max_joints=0, max_frames=x)),
+    "analyse.seed": (lambda: S.bad_counts(0), lambda x: bi.analyse(env().cart, max_joints=0, max_frames=0, seed=x)),
+    "classify.seed": (lambda: S.bad_counts(0), lambda x: bi.classify(env().cart_bundle, env().cart_guard, samples=1,
+                                                                     seed=x)),
+    "load_result.check_model": (lambda: _NOT_A_FLAG, lambda x: bi.io.load_result(env().saved, env().cart,
+                                                                                 check_model=x)),
+    "load_result.check_arrays": (lambda: _NOT_A_FLAG, lambda x: bi.io.load_result(env().saved, env().cart,
+                                                                                  check_arrays=x)),
+    "save_html.loop": (lambda: _NOT_A_FLAG, lambda x: bi.view.save_html(env().run, env().tmp / "loop.html", loop=x)),
+    "save_html.title": (lambda: st.sampled_from([1, object(), b"x", ["t"]]),
+                        lambda x: bi.view.save_html(env().run, env().tmp / "title.html", title=x)),
+    "save_html.planes": (lambda: st.sampled_from([1, "x", [1], [object()], [(np.zeros(3), np.zeros(3))],
+                                                  [(np.full(3, np.nan), np.array([0.0, 0.0, 1.0]))]]),
+                         lambda x: bi.view.save_html(env().run, env().tmp / "planes.html", planes=x)),
+    "study.store": (lambda: st.sampled_from([None, 1, object(), ""]),
+                    lambda x: bi.study("solo12_drop", x, scheduler="serial")),
+    "study.n_workers": (lambda: S.bad_counts(1), lambda x: bi.study("solo12_drop", env().tmp / "w.zarr", n_workers=x)),
+    "study.progress": (lambda: st.sampled_from([1, "x", object()]),
+                       lambda x: bi.study("solo12_drop", env().tmp / "p.zarr", scheduler="serial", progress=x)),
+    **{f"{name}.robot": (lambda: _NOT_A_ROBOT, call) for name, call in {
+        "JointGuard": lambda x: bi.JointGuard(x, "theta", 0.1),
+        "FrameGuard": lambda x: bi.FrameGuard(x, "cart", [1.0, 0.0, 0.0], 0.1),
+        "ComGuard": lambda x: bi.ComGuard(x, [1.0, 0.0, 0.0], 0.1),
+        "FunctionGuard": lambda x: bi.FunctionGuard(x, lambda q: q[0]),
+        "JointGroup": lambda x: bi.JointGroup(x, ["x"]),
+        "FreeFlyerGroup": lambda x: bi.FreeFlyerGroup(x, "se3"),
+        "Contact": lambda x: bi.Contact(x, "cart"),
+        "ContactImpact": lambda x: bi.ContactImpact(x, ["cart"]),
+        "simulate": lambda x: bi.simulate(x, env().q_cart, env().v_cart, t_final=0.01),
+    }.items()},
+    "FunctionGuard.name": (lambda: st.sampled_from([1, object(), b"x"]),
+                           lambda x: bi.FunctionGuard(env().cart, lambda q: q[0], name=x)),
+    "simulate.progress": (lambda: st.sampled_from([1, "x", object(), lambda: None]), lambda x: _sim(progress=x)),
+    "Reset.add": (lambda: st.sampled_from([1, 1.5, object(), [1], "cart"]),
+                  lambda x: bi.Reset(env().cart_guard, add=x)),
+    "Reset.remove": (lambda: st.sampled_from([1, 1.5, object(), [1], "x"]),
+                     lambda x: bi.Reset(env().cart_guard, remove=x)),
+})
+
+
 _DEFAULT = object()
 
 
@@ -636,7 +689,14 @@ def _sim(**kw: Any) -> bi.SimulationResult:
     return bi.simulate(e.cart, q0, v0, **args)
 
 
+_NO_ROBOT_CHECK = "a non-Robot is not checked: AttributeError ('NoneType' object has no attribute 'model')"
 KNOWN: dict[str, str] = {
+    **{f"{name}.robot": _NO_ROBOT_CHECK for name in ("JointGuard", "FrameGuard", "ComGuard", "FunctionGuard",
+                                                      "Contact", "ContactImpact", "simulate")},
+    "FunctionGuard.name": "a name that is not a string (1, b'x', an object) is accepted and str()-ed",
+    "simulate.progress": "progress is not checked: 1 gives TypeError 'int' object is not callable mid-run",
+    "Reset.add": "add=1 gives TypeError 'int' object is not iterable; add='cart' iterates the string",
+    "Reset.remove": "remove=1 gives TypeError 'int' object is not iterable; remove='x' iterates the string",
 }
 """Slot id -> the defect it shows today (one line)."""
 

@@ -69,7 +69,8 @@ def run_study(
         progress: Called with (chunks in the store, chunks in all) after every chunk written.
 
     Raises:
-        StudyError: ``store`` holds another study; a bad ``scheduler`` or ``n_workers``; no scheduler at the
+        StudyError: ``store`` is not a path or holds another study; a bad ``scheduler``, ``n_workers`` or
+            ``progress``; no scheduler at the
             address; a Dask worker with other versions of the packages that make the numbers; a chunk whose task
             killed its worker again and again.
     """
@@ -81,6 +82,10 @@ def run_study(
         n_workers = inputs.count(n_workers, "n_workers")
     except InvalidInputError as exc:
         raise StudyError(str(exc)) from None
+    if not isinstance(store, str | os.PathLike) or not os.fspath(store):
+        raise StudyError(f"store must be the path of the study's Zarr folder, got {store!r}")
+    if progress is not None and not callable(progress):
+        raise StudyError(f"progress must be None or a callable progress(done, total), got {type(progress).__name__}")
     start = time.perf_counter()
     with writer_lock(store):
         target = Store(study, store)
