@@ -407,7 +407,8 @@ def plot_gait_family(family: Any, path: PathLike) -> Path:
         xb = math.degrees(b.parameter) if deg else b.parameter
         for ax in (top, bottom):
             ax.axvline(xb, color="C3", lw=0.8, ls="--")
-        top.annotate(f"{b.kind} {xb:.6g}", (xb, top.get_ylim()[1]), fontsize=7, rotation=90, va="top", ha="right")
+        top.annotate(f"{b.kind} of period {b.branch}, {xb:.6g}{' deg' if deg else ''}", (xb, top.get_ylim()[1]),
+                     fontsize=7, rotation=90, va="top", ha="right")  # which family: a period-2 one doubles too
     bottom.axhline(1.0, color="0.5", lw=0.8)
     label = f"{family.parameter} [deg]" if deg else family.parameter
     top.set(ylabel="step period [s]", title=f"{family.robot}: gait family against {family.parameter}")
