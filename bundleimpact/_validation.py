@@ -396,11 +396,14 @@ def check_mass_matrix(model: pin.Model, data: pin.Data, q: np.ndarray, source: s
     direction = np.abs(vectors[:, 0])
     owner = {model.joints[j].idx_v + k: model.names[j] for j in range(1, model.njoints)
              for k in range(model.joints[j].nv)}
-    top = [owner[i] for i in np.argsort(-direction)[:3].tolist() if direction[i] > 0.1]
+    top = list(dict.fromkeys(owner[i] for i in np.argsort(-direction)[:3].tolist() if direction[i] > 0.1))
+    why = ("moving it moves no mass (a zero axis, a point mass on its axis, a massless body?)" if len(top) == 1 else
+           "moving them together this way moves no mass: two of them make the same motion (a root joint added over "
+           "the URDF's own base joints, such as a rail or a planar base: keep the URDF's root) or a point mass sits "
+           "on their axis")
     raise InvalidInputError(
         f"{source}: the mass matrix is singular at q0 (smallest eigenvalue {values[0]:.3g}, largest {values[-1]:.3g}) "
-        f"along joint(s) {', '.join(dict.fromkeys(top))}: moving them moves no mass (a zero axis, a point mass on "
-        f"its axis, a massless body?); {_OPT_OUT}"
+        f"along joint(s) {', '.join(top)}: {why}; {_OPT_OUT}"
     )
 
 

@@ -156,8 +156,10 @@ def classify(
         try:
             n = np.linalg.solve(M, dh)
         except np.linalg.LinAlgError as exc:
+            why = ("by design (a textbook point-mass limit)" if getattr(robot, "singular_mass", False)
+                   else "(massless joints?)")
             raise InvalidInputError(
-                f"{robot.name}'s mass matrix is singular (massless joints?): the metric normal M^-1 dh is undefined"
+                f"{robot.name}'s mass matrix is singular {why}: the metric normal M^-1 dh is undefined"
             ) from exc
         n_norm = math.sqrt(float(dh @ n))
         ver_n = bundle.vertical(q, n)

@@ -149,7 +149,7 @@ def test_a_robot_without_mass_or_motion_is_refused(tmp_path):
 
 def test_point_mass_on_its_own_axis_is_a_singular_mass_matrix(tmp_path):
     path = write(tmp_path, one_link(inertia=ROD.replace("0.1", "0"), xyz="0 0 0"))
-    message = refused(path, r"mass matrix is singular at q0 .* along joint\(s\) j: moving them moves no mass")
+    message = refused(path, r"mass matrix is singular at q0 .* along joint\(s\) j: moving it moves no mass")
     assert message.startswith(f"{path}: ") and "validate=False" in message
 
 
@@ -516,3 +516,10 @@ def test_mimic_joints_are_reported_as_loaded_independent(tmp_path):
         bi.load(write(tmp_path, one_link(extra=finger.format(mimic="")), "plain.urdf"))
         fixed = finger.replace('type="revolute"', 'type="fixed"').format(mimic='<mimic joint="j"/>')
         bi.load(write(tmp_path, one_link(extra=fixed), "fixed.urdf"))  # talos_reduced's grippers: nothing moves
+
+
+def test_a_root_over_the_urdfs_own_base_is_named_as_a_redundant_motion():
+    """compass_gait has its x, z rails: a free-flyer on top moves the same way twice, which is not 'no mass'."""
+    path = catalog.robots_dir() / "compass_gait.urdf"
+    message = refused(path, r"two of them make the same motion", root="free-flyer")
+    assert "root_joint" in message and "keep the URDF's root" in message and "a zero axis" not in message
