@@ -90,6 +90,9 @@ def floating_base_note(robot: Robot) -> str | None:
     root_link = robot.model.frames[1].name  # the root link's BODY frame, on the universe joint
     if root_link.lower() in WORLD_LINKS:
         return None
+    if entry is not None:  # a catalog robot whose root is free, loaded fixed on purpose
+        return (f"the root is fixed as asked (root='fixed', --root fixed): {robot.name}'s base link {root_link!r} is "
+                f"welded to the world; its catalog root is {entry.root}")
     return (f"the root link {root_link!r} is not attached to a world link, yet the root is fixed (welded to the "
             "world; the default for URDF paths): if the base is free (legged robot, humanoid, drone), try "
             "--root free-flyer (load(..., root='free-flyer'))")

@@ -433,3 +433,11 @@ def test_a_small_locked_inertia_is_printed_as_its_value(capsys, tmp_path):
     robot = bi.load(path)
     izz = pin.crba(robot.model, robot.model.createData(), robot.q0)[0, 0]  # the disc about its axis
     assert "locked inertia" in out and f"[{izz:.6g}]" in out and izz == pytest.approx(2e-6)
+
+
+def test_a_catalog_robot_fixed_on_purpose_is_not_told_about_urdf_paths(capsys):
+    """--root fixed on a legged robot of the catalog was asked for: the note says so, not 'the default for paths'."""
+    assert main(["analyse", "anymal", "--root", "fixed", "--joints", "0", "--frames", "0", "--json"]) == 0
+    notes = json.loads(capsys.readouterr().out)["notes"]
+    assert len(notes) == 1 and "fixed as asked" in notes[0] and "catalog root is free-flyer" in notes[0]
+    assert "URDF paths" not in notes[0]
