@@ -38,6 +38,9 @@ _FRAME_ROUND = 1e-6
 _SAME_PLANE = 1e-9
 """Two guard planes whose unit normals and offsets [m] agree to this are drawn once."""
 
+_STRIPES = 5
+"""A moving plane carries 2 x 5 + 1 stripes each way, so that its motion along itself (a belt) shows."""
+
 _VIEW = np.array([0.55, -1.0, 0.45]) / np.linalg.norm([0.55, -1.0, 0.45])  # camera direction from the target
 _FOV = math.radians(75.0)  # vertical field of view of meshcat's default camera
 
@@ -120,7 +123,8 @@ def save_html(
     per `FrameGuard` (n . p = offset), one per entry of ``planes``, and the
     ground z = 0 whenever a FrameGuard's normal is vertical; meshcat's grid is
     hidden when planes are drawn (they are the ground), and each plane is
-    drawn once. A marker appears at the first frame at or after its impact
+    drawn once. A `MovingPlane` (a table, a belt) follows its motion, striped both
+    ways so that a belt's slide along itself shows. A marker appears at the first frame at or after its impact
     and stays visible to the end (until the animation restarts). Markers need
     the impact's guard in ``guards``, found by the event's ``guard_index`` when it
     has one (so ``guards`` must be the simulation's, in its order), else by its
@@ -190,8 +194,15 @@ def save_html(
     if drawn or moving:  # the planes are the ground: meshcat's grid (z = 0, 20 m) would cross a slope, or float past
         vis["/Grid"].set_property("visible", False)
     for k in range(len(moving)):
-        vis["planes"][f"moving_{k}"].set_object(mg.Box([side, side, side / 500]),
-                                                mg.MeshLambertMaterial(color=0xAA8855, opacity=0.5))
+        belt = vis["planes"][f"moving_{k}"]
+        belt.set_object(mg.Box([side, side, side / 500]), mg.MeshLambertMaterial(color=0xAA8855, opacity=0.5))
+        for j in range(-_STRIPES, _STRIPES + 1):  # stripes both ways: a uniform box would slide invisibly
+            for axis, size in (("u", [side / 120, side, side / 250]), ("w", [side, side / 120, side / 250])):
+                stripe = belt[f"stripe_{axis}{j + _STRIPES}"]
+                stripe.set_object(mg.Box(size), mg.MeshLambertMaterial(color=0x664422, opacity=0.8))
+                offset = np.eye(4)
+                offset[0 if axis == "u" else 1, 3] = j * side / (2 * _STRIPES + 1)
+                stripe.set_transform(offset)
     for i, (normal, offset) in enumerate(drawn):
         node = vis["planes"][f"plane_{i}"]
         node.set_object(mg.Box([side, side, side / 500]), mg.MeshLambertMaterial(color=0x8899AA, opacity=0.35))
