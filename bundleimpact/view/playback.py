@@ -200,9 +200,9 @@ def save_html(
             for axis, size in (("u", [side / 120, side, side / 250]), ("w", [side, side / 120, side / 250])):
                 stripe = belt[f"stripe_{axis}{j + _STRIPES}"]
                 stripe.set_object(mg.Box(size), mg.MeshLambertMaterial(color=0x664422, opacity=0.8))
-                offset = np.eye(4)
-                offset[0 if axis == "u" else 1, 3] = j * side / (2 * _STRIPES + 1)
-                stripe.set_transform(offset)
+                shift = np.eye(4)
+                shift[0 if axis == "u" else 1, 3] = j * side / (2 * _STRIPES + 1)
+                stripe.set_transform(shift)
     for i, (normal, offset) in enumerate(drawn):
         node = vis["planes"][f"plane_{i}"]
         node.set_object(mg.Box([side, side, side / 500]), mg.MeshLambertMaterial(color=0x8899AA, opacity=0.35))
