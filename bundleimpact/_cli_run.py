@@ -30,6 +30,26 @@ _GUARD = re.compile(r"^\s*(?P<lhs>[^<>=\s]+?)(?:\.(?P<axis>-?[xyz]))?\s*(?P<op>>
 _AXES = {"x": 0, "y": 1, "z": 2}
 
 
+def to_json(data: object, indent: int = 2) -> str:
+    """``data`` as standard JSON (RFC 8259, which has no NaN or Infinity: a non-finite number is null), so that
+    jq, JavaScript and every strict parser read the output."""
+
+    def clean(x: object) -> object:
+        if isinstance(x, float | np.floating):
+            return float(x) if math.isfinite(x) else None
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, list | tuple):
+            return [clean(v) for v in x]
+        if isinstance(x, np.ndarray):
+            return clean(x.tolist())
+        if isinstance(x, np.integer | np.bool_):
+            return x.item()
+        return x
+
+    return json.dumps(clean(data), indent=indent, allow_nan=False, default=lambda v: None)
+
+
 def load_robot(args: argparse.Namespace) -> Robot:
     """ROBOT with --root and --zero-gravity; a path that does not exist is named as such.
 
@@ -372,7 +392,7 @@ def simulate_command(args: argparse.Namespace) -> int:
             html = save_html(result, html, fps=fps, guards=guards)
         args.written.append(html)
     if args.json:
-        print(json.dumps(dict(summary(result), output=str(saved), html=str(html) if html else None), indent=2))
+        print(to_json(dict(summary(result), output=str(saved), html=str(html) if html else None)))
     else:
         print(format_run(result, saved, html))
     return 0 if result.status not in ("failure",) else 1
@@ -434,7 +454,7 @@ def walk_command(args: argparse.Namespace) -> int:
             with writing(paths["plot_sweep"]):
                 out["plot_sweep"] = str(plot_bifurcation(sweep, paths["plot_sweep"]))
             args.written.append(out["plot_sweep"])
-    print(json.dumps(out, indent=2) if args.json else format_walk(cycle, out))
+    print(to_json(out) if args.json else format_walk(cycle, out))
     return 0
 
 
@@ -520,7 +540,7 @@ def continue_command(args: argparse.Namespace) -> int:
             out["plot_family"] = str(plot_gait_family(family, paths["plot_family"]))
         args.written.append(out["plot_family"])
     if args.json:
-        print(json.dumps(out, indent=1, default=lambda v: None))
+        print(to_json(out, indent=1))
         return 0
     deg = family.parameter == "slope"
     unit = " deg" if deg else ""

@@ -18,7 +18,7 @@ import numpy as np
 
 from bundleimpact import __version__
 from bundleimpact import _inputs as inputs
-from bundleimpact._cli_run import load_robot
+from bundleimpact._cli_run import load_robot, to_json
 from bundleimpact.analysis import Analysis, analyse
 from bundleimpact.classify import Classification
 from bundleimpact.errors import BundleImpactError
@@ -263,7 +263,7 @@ def _analyse(args: argparse.Namespace) -> int:
     seed = inputs.count(args.seed, "--seed", minimum=0)
     robot = load_robot(args)
     res = analyse(robot, max_joints=joints, max_frames=frames, samples=samples, seed=seed)
-    print(json.dumps(res.as_dict(), indent=2) if args.json else format_analysis(res))
+    print(to_json(res.as_dict()) if args.json else format_analysis(res))
     return 0
 
 

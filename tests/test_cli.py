@@ -441,3 +441,21 @@ def test_a_catalog_robot_fixed_on_purpose_is_not_told_about_urdf_paths(capsys):
     notes = json.loads(capsys.readouterr().out)["notes"]
     assert len(notes) == 1 and "fixed as asked" in notes[0] and "catalog root is free-flyer" in notes[0]
     assert "URDF paths" not in notes[0]
+
+
+def _strict_json(text: str):  # noqa: ANN202
+    """JSON as RFC 8259 has it (no NaN, no Infinity), as jq and JavaScript read it."""
+    def refuse(token: str) -> None:
+        raise AssertionError(f"not JSON: {token}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_json_output_is_standard_json(capsys, tmp_path):
+    """A connection factor that is not defined (the connection changed) is null, not the NaN strict parsers refuse."""
+    assert main(["analyse", "ur5", "--json", "--frames", "0", "--samples", "2"]) == 0
+    guards = _strict_json(capsys.readouterr().out)["guards"]
+    changed = [g for g in guards if g["connection"] == "changed"]
+    assert changed and all(g["connection_factor"] is None for g in changed)
+    assert main(["simulate", "pendulum_cart", "--t-final", "0.05", "--json", "-o", str(tmp_path / "r.npz")]) == 0
+    assert _strict_json(capsys.readouterr().out)["zeno_time"] is None
