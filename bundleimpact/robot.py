@@ -31,7 +31,7 @@ class Robot:
     robot loaded for analysis costs the model alone (milliseconds).
 
     Attributes:
-        name: The robot's name (catalog name, or the URDF's robot name).
+        name: The robot's name (its catalog name, or for a URDF path the ``<robot name=...>`` of the file).
         model: The pinocchio ``Model``.
         data: A pinocchio ``Data`` owned by this robot, for one-off calls.
         root: "fixed", "free-flyer" or "planar".
@@ -405,8 +405,9 @@ def load(
         path = catalog.find_file(key, "robot")
         if params:
             raise InvalidInputError(f"parameters {sorted(params)} apply to shipped robots only")
-        name, source, urdf_path = path.stem, key, path.resolve()
+        source, urdf_path = key, path.resolve()
         text = catalog.read_text(urdf_path, key)
+        name = ""  # the URDF's <robot name=...> (icub-models names every file model.urdf), set by _from_urdf
         dirs = catalog.package_dirs(urdf_path, text, dirs)
     elif entry.shipped:
         name = source = entry.name
@@ -475,6 +476,7 @@ def _from_urdf(
     singular_mass: bool = False,
 ) -> Robot:
     tree = validation.parse_urdf(text, source)
+    name = name or str(tree.get("name"))  # parse_urdf refuses a <robot> without a name
     if validate:
         validation.check_urdf(tree, source)
     joint = _ROOT_JOINTS[root]() if root in _ROOT_JOINTS else None

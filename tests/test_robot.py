@@ -460,3 +460,13 @@ def test_source_reloads_the_same_template():
                     pose=src["pose"], srdf=src["srdf"], **src["params"])
     assert again.frame_names == robot.frame_names and "spoke4" in again.frame_names
     assert_close(again.mass_matrix(np.array(again.q0)), robot.mass_matrix(np.array(robot.q0)), atol=0.0)
+
+
+def test_a_urdf_path_is_named_by_its_robot_element(tmp_path):
+    """icub-models names every file model.urdf: the robot is the <robot name=...>, as the docstring says."""
+    folder = tmp_path / "iCubSomewhere01"
+    folder.mkdir()
+    path = folder / "model.urdf"
+    path.write_text(CART_URDF.read_text().replace('<robot name="pendulum_cart"', '<robot name="my cart"', 1))
+    robot = bi.load(path)
+    assert robot.name == "my cart" and robot.urdf_path == path.resolve()
