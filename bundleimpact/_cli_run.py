@@ -379,7 +379,8 @@ def simulate_command(args: argparse.Namespace) -> int:
     resets = resets_for(robot, guards, args)
     q0, v0 = initial_state(robot, args, guards)
     bundle = bundle_for(robot, args.group)
-    output = output_path(args.output or Path("out") / f"{robot.name}.npz", "--output")
+    safe = re.sub(r"[^\w.-]+", "_", robot.name).strip("._") or "robot"  # a URDF's name is no path: "../x" stays here
+    output = output_path(args.output or Path("out") / f"{safe}.npz", "--output")
     html = output_path(args.html, "--html") if args.html else None
     control = hold_control(robot, q0, args.hold) if getattr(args, "hold", None) is not None else None
     result = simulate(robot, q0, v0, t_final=t_final, guards=resets, bundle=bundle, options=options,

@@ -459,3 +459,15 @@ def test_json_output_is_standard_json(capsys, tmp_path):
     assert changed and all(g["connection_factor"] is None for g in changed)
     assert main(["simulate", "pendulum_cart", "--t-final", "0.05", "--json", "-o", str(tmp_path / "r.npz")]) == 0
     assert _strict_json(capsys.readouterr().out)["zeno_time"] is None
+
+
+def test_the_default_result_path_stays_in_out_whatever_the_urdfs_name(capsys, tmp_path, monkeypatch):
+    """A robot named '../../escape' by its URDF writes out/escape.npz, not two folders up."""
+    path = tmp_path / "cart.urdf"
+    path.write_text(CART_POLE.replace('<robot name="cart_pole">', '<robot name="../../escape me">'))
+    work = tmp_path / "a" / "b"
+    work.mkdir(parents=True)
+    monkeypatch.chdir(work)
+    assert main(["simulate", str(path), "--t-final", "0.01", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["output"] == str(Path("out") / "escape_me.npz")
+    assert (work / "out" / "escape_me.npz").is_file() and not list(tmp_path.glob("*.npz"))
