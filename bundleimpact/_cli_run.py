@@ -284,7 +284,8 @@ def format_run(result: SimulationResult, saved: Path | None, html: Path | None) 
     for e in result.events[:40]:
         dj = f"{np.linalg.norm(e.momentum_jump):.3e}" if e.momentum_jump.size else "-"
         da = f"{np.linalg.norm(e.connection_jump):.3e}" if e.connection_jump.size else "-"
-        lines.append(f"  {e.time:12.6f}  {e.kind:<8} {e.name[:34]:<34} {dj:>10} {da:>10}")
+        name = e.name if len(e.name) <= 34 else e.name[:31] + "..."  # four feet struck together: see --json
+        lines.append(f"  {e.time:12.6f}  {e.kind:<8} {name:<34} {dj:>10} {da:>10}")
     if len(result.events) > 40:
         lines.append(f"  ... {len(result.events) - 40} more events (see --json)")
     if saved:

@@ -471,3 +471,12 @@ def test_the_default_result_path_stays_in_out_whatever_the_urdfs_name(capsys, tm
     assert main(["simulate", str(path), "--t-final", "0.01", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["output"] == str(Path("out") / "escape_me.npz")
     assert (work / "out" / "escape_me.npz").is_file() and not list(tmp_path.glob("*.npz"))
+
+
+def test_a_long_event_name_is_cut_with_an_ellipsis(capsys, tmp_path):
+    """anymal's four feet strike together: the table cuts the event's name visibly, not mid-'+'."""
+    feet = [a for f in ("LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT") for a in ("--guard", f"{f}.z>=0")]
+    assert main(["simulate", "anymal", *feet, "--strike", "point", "--drop", "0.02", "--t-final", "0.08",
+                 "--group", "none", "-o", str(tmp_path / "a.npz")]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if " impact " in line]
+    assert rows and all("..." in row and not row.split("...")[0].rstrip().endswith("+") for row in rows), rows
