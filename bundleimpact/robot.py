@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import numbers
 import os
+import re
 import warnings
 from collections.abc import Iterable
 from pathlib import Path
@@ -505,7 +506,12 @@ def _from_urdf(
                 problem = None
         if problem is not None:
             raise InvalidInputError(f"SRDF {str(srdf_path)!r} cannot be read: {problem}")
-        if err and err[0].strip():
+        unread = sorted(set(re.findall(r"Could not read joint config \((\S+?)\s*,", err[0]))) if err else []
+        if unread:  # the SRDF's root_joint is a free-flyer's 7 numbers: they do not fit a planar root
+            warnings.warn(f"SRDF {str(srdf_path)!r}: its reference poses give joint(s) {', '.join(unread)} values "
+                          f"that do not fit this model's (root={root!r}, not the SRDF's root): left at neutral",
+                          ModelWarning, stacklevel=3)
+        elif err and err[0].strip():
             warnings.warn(f"SRDF {str(srdf_path)!r}: {' '.join(err[0].split())}", ModelWarning, stacklevel=3)
         validation.check_srdf_poses(srdf_path, model)
         reference = {e.key(): pin.normalize(model, np.array(e.data())) for e in model.referenceConfigurations}

@@ -470,3 +470,13 @@ def test_a_urdf_path_is_named_by_its_robot_element(tmp_path):
     path.write_text(CART_URDF.read_text().replace('<robot name="pendulum_cart"', '<robot name="my cart"', 1))
     robot = bi.load(path)
     assert robot.name == "my cart" and robot.urdf_path == path.resolve()
+
+
+def test_an_srdf_root_pose_that_does_not_fit_the_root_asked_for_is_said_in_our_words():
+    """anymal's SRDF poses a free-flyer's 7 numbers: with root='planar' the root stays neutral, the legs stand."""
+    with pytest.warns(bi.ModelWarning, match=r"joint\(s\) root_joint values that do not fit this model's "
+                                             r"\(root='planar'") as caught:
+        planar = bi.load("anymal", root="planar")
+    assert not any("Could not read" in str(w.message) for w in caught)  # pinocchio's own words stay out
+    standing = bi.load("anymal")
+    assert planar.q0[:4].tolist() == [0.0, 0.0, 1.0, 0.0] and np.allclose(planar.q0[4:], standing.q0[7:])
