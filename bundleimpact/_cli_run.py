@@ -383,6 +383,8 @@ def simulate_command(args: argparse.Namespace) -> int:
     safe = re.sub(r"[^\w.-]+", "_", robot.name).strip("._") or "robot"  # a URDF's name is no path: "../x" stays here
     output = output_path(args.output or Path("out") / f"{safe}.npz", "--output")
     html = output_path(args.html, "--html") if args.html else None
+    if html is not None:
+        robot.visual_model  # noqa: B018 - its meshes are found (or refused in one line) before the run, not after
     control = hold_control(robot, q0, args.hold) if getattr(args, "hold", None) is not None else None
     result = simulate(robot, q0, v0, t_final=t_final, guards=resets, bundle=bundle, options=options,
                       control=control, progress=progress_bar("simulating"))
@@ -417,6 +419,8 @@ def walk_command(args: argparse.Namespace) -> int:
     paths = {key: output_path(getattr(args, key), f"--{key.replace('_', '-')}")
              for key in ("html", "plot", "plot_sweep") if getattr(args, key)}
     robot = load(args.robot)
+    if "html" in paths:
+        robot.visual_model  # noqa: B018 - meshes found (or refused in one line) before the search, not after it
     cycle = find_limit_cycle(robot, slope=slope)
     out = {
         "robot": robot.name, "slope_deg": math.degrees(slope), "period": cycle.period,

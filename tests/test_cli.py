@@ -480,3 +480,15 @@ def test_a_long_event_name_is_cut_with_an_ellipsis(capsys, tmp_path):
                  "--group", "none", "-o", str(tmp_path / "a.npz")]) == 0
     rows = [line for line in capsys.readouterr().out.splitlines() if " impact " in line]
     assert rows and all("..." in row and not row.split("...")[0].rstrip().endswith("+") for row in rows), rows
+
+
+def test_missing_meshes_are_refused_before_the_run(capsys, tmp_path):
+    """--html with a mesh that cannot be found: refused at once, and no result file left behind as if it worked."""
+    path = tmp_path / "meshless.urdf"
+    visual = '<visual><geometry><mesh filename="package://nopkg/meshes/x.stl"/></geometry></visual>'
+    path.write_text(CART_POLE.replace('<link name="cart">', f'<link name="cart">{visual}', 1))
+    out = tmp_path / "r.npz"
+    assert main(["simulate", str(path), "--t-final", "0.05", "-o", str(out), "--html", str(tmp_path / "r.html")]) == 1
+    err = capsys.readouterr().err
+    assert "mesh 'package://nopkg/meshes/x.stl' not found" in err and err.count("\n") == 1
+    assert not out.exists() and not (tmp_path / "r.html").exists()
