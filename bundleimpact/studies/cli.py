@@ -15,14 +15,22 @@ from bundleimpact._cli_run import progress_bar
 from bundleimpact.errors import BundleImpactError
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with usage errors in one line (as the other subcommands)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def parser(prog: str = "bundleimpact study") -> argparse.ArgumentParser:
     """The subcommand's arguments."""
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog=prog,
         description="Run the study described by SPEC (a TOML file, e.g. one of bundleimpact/studies/specs) on Dask "
         "and write it to a Zarr store chunk by chunk; a rerun resumes, computing only the missing chunks.",
     )
-    p.add_argument("spec", metavar="SPEC", help="the study's TOML file")
+    p.add_argument("spec", metavar="SPEC", help="a shipped study's name (compass_gait_basin, compass_gait_atlas, "
+                   "solo12_drop) or the study's TOML file")
     p.add_argument("--store", metavar="DIR", help="the Zarr store (default: SPEC's name with .zarr, here)")
     p.add_argument("--scheduler", default="local", metavar="ADDRESS",
                    help="'local' (a LocalCluster, the default), 'serial', or a running Dask scheduler's address")
@@ -53,7 +61,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             plot_study(open_result(store), args.plot)
     except BundleImpactError as exc:
-        print(f"bundleimpact: error: {exc}", file=sys.stderr)
+        print(f"bundleimpact: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # a store or picture the system refuses (full disk, read-only, permission)
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"bundleimpact: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print(f"bundleimpact: interrupted; the chunks written are kept in {str(store)!r}: rerun to resume",
