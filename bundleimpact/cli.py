@@ -142,11 +142,13 @@ def _parser() -> argparse.ArgumentParser:
     w = sub.add_parser(
         "walk",
         help="the passive gait of a walker on a slope: limit cycle, stability, --html, --plot",
-        description="Find the limit cycle of a sagittal walker (compass_gait, rimless_wheel) on a slope by "
+        description="Find the limit cycle of a sagittal walker (compass_gait, rimless_wheel, simplest_walker, "
+        "kneed_walker, five_link_biped, or a URDF whose joints 1 and 2 slide along x then z) on a slope by "
         "Newton's method on the Poincare return map (slope translation and leg swap quotiented out), and print "
         "its period, step length, speed, Floquet multipliers and the energy lost per strike.",
     )
-    w.add_argument("robot", metavar="ROBOT", help="compass_gait or rimless_wheel")
+    w.add_argument("robot", metavar="ROBOT", help="a walker: compass_gait, rimless_wheel, simplest_walker, "
+                   "kneed_walker, five_link_biped, or a sagittal walker's URDF path")
     w.add_argument("--slope", default="3deg", help="downhill slope: 3deg or 0.05 (radians) (3deg)")
     w.add_argument("--steps", type=int, default=6, metavar="N", help="steps walked for --html, 1 to 10000 (6)")
     w.add_argument("--html", type=Path, metavar="PATH", help="write the playback of --steps steps as one HTML file")

@@ -61,7 +61,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             plot_study(open_result(store), args.plot)
     except BundleImpactError as exc:
-        print(f"bundleimpact: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        text = " ".join(str(exc).split()).replace("n_workers must", "--workers must")  # the option's name here
+        print(f"bundleimpact: error: {text}", file=sys.stderr)
         return 1
     except OSError as exc:  # a store or picture the system refuses (full disk, read-only, permission)
         where = f": {exc.filename}" if exc.filename else ""
