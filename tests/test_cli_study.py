@@ -30,3 +30,8 @@ def test_a_full_disk_is_one_line_naming_the_store(capsys, monkeypatch, tmp_path)
     assert main(["study", "solo12_drop", "--store", str(tmp_path / "s.zarr"), "--scheduler", "serial"]) == 1
     err = capsys.readouterr().err
     assert err == f"bundleimpact: error: No space left on device: {tmp_path / 's.zarr'}\n"
+
+
+def test_a_bad_worker_count_names_the_option(capsys, tmp_path):
+    assert main(["study", "solo12_drop", "--store", str(tmp_path / "w.zarr"), "--workers", "0"]) == 1
+    assert capsys.readouterr().err == "bundleimpact: error: --workers must be an integer >= 1, got 0\n"
