@@ -98,6 +98,20 @@ def floating_base_note(robot: Robot) -> str | None:
             "--root free-flyer (load(..., root='free-flyer'))")
 
 
+def inner_joints_note(robot: Robot) -> str | None:
+    """A hint when joints of several DoFs sit inside the tree (a floating or planar joint below the root, a
+    spherical joint): `find_symmetries` searches base twists and 1-DoF joint shifts only, so their symmetries
+    (a free body's translations) are not in the algebra."""
+    model = robot.model
+    first = 1 if robot.root == "fixed" else 2
+    inner = [model.names[j] for j in range(first, model.njoints) if model.joints[j].nv > 1]
+    if not inner:
+        return None
+    shown = ", ".join(inner[:4]) + (f", ... ({len(inner)} joints)" if len(inner) > 4 else "")
+    return (f"joint(s) {shown} move several DoFs inside the tree: their own symmetries are not searched (only the "
+            "root's twists and 1-DoF joint shifts are), so the algebra may miss some")
+
+
 def _moving_columns(robot: Robot, massless: tuple[str, ...]) -> np.ndarray:
     """Velocity indices of the joints that move mass, the free root excluded."""
     model, cols = robot.model, list[int]()
@@ -205,7 +219,7 @@ def analyse(robot: Robot, *, max_joints: int = 3, max_frames: int = 4, samples: 
     seed = inputs.count(seed, "seed", minimum=0)
     algebra = find_symmetries(robot, seed=seed)
     guards = natural_guards(robot, algebra, max_joints=max_joints, max_frames=max_frames)
-    notes = tuple(n for n in (floating_base_note(robot),) if n)
+    notes = tuple(n for n in (floating_base_note(robot), inner_joints_note(robot)) if n)
     if algebra.group is None:
         return Analysis(robot, algebra, None, guards, [NO_SYMMETRY] * len(guards), notes)
     try:

@@ -492,3 +492,15 @@ def test_missing_meshes_are_refused_before_the_run(capsys, tmp_path):
     err = capsys.readouterr().err
     assert "mesh 'package://nopkg/meshes/x.stl' not found" in err and err.count("\n") == 1
     assert not out.exists() and not (tmp_path / "r.html").exists()
+
+
+def test_a_floating_joint_inside_the_tree_is_said_to_be_outside_the_search(capsys, tmp_path):
+    """find_symmetries searches root twists and 1-DoF shifts: a free body below the root is named, not ignored."""
+    body = ('<link name="ball"><inertial><mass value="0.3"/><inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" '
+            'ixz="0" iyz="0"/></inertial></link><joint name="loose" type="floating"><parent link="pole"/>'
+            '<child link="ball"/><origin xyz="0 0 1"/></joint></robot>')
+    path = tmp_path / "loose.urdf"
+    path.write_text(CART_POLE.replace("</robot>", body))
+    assert main(["analyse", str(path), "--joints", "0", "--frames", "0", "--json"]) == 0
+    notes = json.loads(capsys.readouterr().out)["notes"]
+    assert any("joint(s) loose move several DoFs inside the tree" in n for n in notes), notes
