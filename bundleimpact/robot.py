@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import numbers
 import os
+import re
 import warnings
 from collections.abc import Iterable
 from pathlib import Path
@@ -31,7 +32,7 @@ class Robot:
     robot loaded for analysis costs the model alone (milliseconds).
 
     Attributes:
-        name: The robot's name (catalog name, or the URDF's robot name).
+        name: The robot's name (its catalog name, or for a URDF path the ``<robot name=...>`` of the file).
         model: The pinocchio ``Model``.
         data: A pinocchio ``Data`` owned by this robot, for one-off calls.
         root: "fixed", "free-flyer" or "planar".
@@ -405,8 +406,9 @@ def load(
         path = catalog.find_file(key, "robot")
         if params:
             raise InvalidInputError(f"parameters {sorted(params)} apply to shipped robots only")
-        name, source, urdf_path = path.stem, key, path.resolve()
+        source, urdf_path = key, path.resolve()
         text = catalog.read_text(urdf_path, key)
+        name = ""  # the URDF's <robot name=...> (icub-models names every file model.urdf), set by _from_urdf
         dirs = catalog.package_dirs(urdf_path, text, dirs)
     elif entry.shipped:
         name = source = entry.name
@@ -475,6 +477,7 @@ def _from_urdf(
     singular_mass: bool = False,
 ) -> Robot:
     tree = validation.parse_urdf(text, source)
+    name = name or str(tree.get("name"))  # parse_urdf refuses a <robot> without a name
     if validate:
         validation.check_urdf(tree, source)
     joint = _ROOT_JOINTS[root]() if root in _ROOT_JOINTS else None
@@ -503,7 +506,12 @@ def _from_urdf(
                 problem = None
         if problem is not None:
             raise InvalidInputError(f"SRDF {str(srdf_path)!r} cannot be read: {problem}")
-        if err and err[0].strip():
+        unread = sorted(set(re.findall(r"Could not read joint config \((\S+?)\s*,", err[0]))) if err else []
+        if unread:  # the SRDF's root_joint is a free-flyer's 7 numbers: they do not fit a planar root
+            warnings.warn(f"SRDF {str(srdf_path)!r}: its reference poses give joint(s) {', '.join(unread)} values "
+                          f"that do not fit this model's (root={root!r}, not the SRDF's root): left at neutral",
+                          ModelWarning, stacklevel=3)
+        elif err and err[0].strip():
             warnings.warn(f"SRDF {str(srdf_path)!r}: {' '.join(err[0].split())}", ModelWarning, stacklevel=3)
         validation.check_srdf_poses(srdf_path, model)
         reference = {e.key(): pin.normalize(model, np.array(e.data())) for e in model.referenceConfigurations}
@@ -534,6 +542,8 @@ def _from_urdf(
         singular_mass=singular_mass,
     )
     robot.locked_joints = tuple(full.names[j] for j in locked) if locked else ()
+    if validate:
+        validation.report_mimic(tree, model, source)
     return robot
 
 

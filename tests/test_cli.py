@@ -211,6 +211,10 @@ def test_negative_numbers_are_option_values(capsys, argv, says):
     (["walk", "compass_gait", "--sweep", "4:5:1e-6"], "more than 1000"),
     (["walk", "compass_gait", "--sweep", "4:5"], "cannot read --sweep '4:5'"),
     (["walk", "compass_gait", "--slope", "nan"], "--slope must be a finite number"),
+    (["walk", "compass_gait", "--slope", "89deg"], "--slope must be downhill and below 45 deg, in (0, 45) deg"),
+    (["walk", "compass_gait", "--sweep", "40:50:1"], "slopes must be downhill and below 45 deg"),
+    (["analyse", ""], "ROBOT is empty: give a name from 'bundleimpact robots' or the path of a URDF file"),
+    (["analyse", "  "], "ROBOT is empty"),
     (["walk", "compass_gait", "--steps", "0"], "--steps must be an integer >= 1"),
     (["walk", "compass_gait", "--steps", "100000000"], "--steps must be <= 10000"),
     (["walk", "compass_gait", "--plot-sweep", "x.png"], "--plot-sweep needs --sweep"),
@@ -402,3 +406,101 @@ def test_a_full_disk_names_the_file(capsys, monkeypatch, tmp_path):
     assert main(["robots"]) == 1
     assert capsys.readouterr().err == f"bundleimpact: error: no space left on device: {target}\n"
     assert not os.path.exists(target)
+
+
+def test_analyse_a_one_dof_robot(capsys):
+    """pinocchio returns a 1-DoF robot's 6 x 1 frame Jacobian as a (6,) array: the guards are still found."""
+    assert main(["analyse", "bouncing_ball", "--zero-gravity", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["symmetry_algebra"]["names"] == ["z"]
+    stops = {g["guard"]: g for g in data["guards"]}
+    assert set(stops) == {"z >= -1000", "ball_bottom.z >= -0.05"}
+    for guard in stops.values():  # h = z - c on the rail: horizontal and exterior, the connection reversed
+        assert guard["horizontal"] and guard["exterior"] and guard["connection"] == "reversed"
+    assert main(["analyse", "bouncing_ball"]) == 0
+    assert "no symmetry: nothing to classify" in capsys.readouterr().out
+
+
+def test_a_small_locked_inertia_is_printed_as_its_value(capsys, tmp_path):
+    """A 2e-6 kg m^2 rotor is not rounded to 0 in the table (numpy's fixed-point printing would)."""
+    rotor = ('<robot name="rotor"><link name="base"/><link name="disc"><inertial><mass value="0.01"/><inertia '
+             'ixx="1e-6" iyy="1e-6" izz="2e-6" ixy="0" ixz="0" iyz="0"/></inertial></link><joint name="spin" '
+             'type="continuous"><parent link="base"/><child link="disc"/><axis xyz="0 0 1"/></joint></robot>')
+    path = tmp_path / "rotor.urdf"
+    path.write_text(rotor)
+    assert main(["analyse", str(path)]) == 0
+    out = capsys.readouterr().out
+    robot = bi.load(path)
+    izz = pin.crba(robot.model, robot.model.createData(), robot.q0)[0, 0]  # the disc about its axis
+    assert "locked inertia" in out and f"[{izz:.6g}]" in out and izz == pytest.approx(2e-6)
+
+
+def test_a_catalog_robot_fixed_on_purpose_is_not_told_about_urdf_paths(capsys):
+    """--root fixed on a legged robot of the catalog was asked for: the note says so, not 'the default for paths'."""
+    assert main(["analyse", "anymal", "--root", "fixed", "--joints", "0", "--frames", "0", "--json"]) == 0
+    notes = json.loads(capsys.readouterr().out)["notes"]
+    assert len(notes) == 1 and "fixed as asked" in notes[0] and "catalog root is free-flyer" in notes[0]
+    assert "URDF paths" not in notes[0]
+
+
+def _strict_json(text: str):  # noqa: ANN202
+    """JSON as RFC 8259 has it (no NaN, no Infinity), as jq and JavaScript read it."""
+    def refuse(token: str) -> None:
+        raise AssertionError(f"not JSON: {token}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_json_output_is_standard_json(capsys, tmp_path):
+    """A connection factor that is not defined (the connection changed) is null, not the NaN strict parsers refuse."""
+    assert main(["analyse", "ur5", "--json", "--frames", "0", "--samples", "2"]) == 0
+    guards = _strict_json(capsys.readouterr().out)["guards"]
+    changed = [g for g in guards if g["connection"] == "changed"]
+    assert changed and all(g["connection_factor"] is None for g in changed)
+    assert main(["simulate", "pendulum_cart", "--t-final", "0.05", "--json", "-o", str(tmp_path / "r.npz")]) == 0
+    assert _strict_json(capsys.readouterr().out)["zeno_time"] is None
+
+
+def test_the_default_result_path_stays_in_out_whatever_the_urdfs_name(capsys, tmp_path, monkeypatch):
+    """A robot named '../../escape' by its URDF writes out/escape.npz, not two folders up."""
+    path = tmp_path / "cart.urdf"
+    path.write_text(CART_POLE.replace('<robot name="cart_pole">', '<robot name="../../escape me">'))
+    work = tmp_path / "a" / "b"
+    work.mkdir(parents=True)
+    monkeypatch.chdir(work)
+    assert main(["simulate", str(path), "--t-final", "0.01", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["output"] == str(Path("out") / "escape_me.npz")
+    assert (work / "out" / "escape_me.npz").is_file() and not list(tmp_path.glob("*.npz"))
+
+
+def test_a_long_event_name_is_cut_with_an_ellipsis(capsys, tmp_path):
+    """anymal's four feet strike together: the table cuts the event's name visibly, not mid-'+'."""
+    feet = [a for f in ("LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT") for a in ("--guard", f"{f}.z>=0")]
+    assert main(["simulate", "anymal", *feet, "--strike", "point", "--drop", "0.02", "--t-final", "0.08",
+                 "--group", "none", "-o", str(tmp_path / "a.npz")]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if " impact " in line]
+    assert rows and all("..." in row and not row.split("...")[0].rstrip().endswith("+") for row in rows), rows
+
+
+def test_missing_meshes_are_refused_before_the_run(capsys, tmp_path):
+    """--html with a mesh that cannot be found: refused at once, and no result file left behind as if it worked."""
+    path = tmp_path / "meshless.urdf"
+    visual = '<visual><geometry><mesh filename="package://nopkg/meshes/x.stl"/></geometry></visual>'
+    path.write_text(CART_POLE.replace('<link name="cart">', f'<link name="cart">{visual}', 1))
+    out = tmp_path / "r.npz"
+    assert main(["simulate", str(path), "--t-final", "0.05", "-o", str(out), "--html", str(tmp_path / "r.html")]) == 1
+    err = capsys.readouterr().err
+    assert "mesh 'package://nopkg/meshes/x.stl' not found" in err and err.count("\n") == 1
+    assert not out.exists() and not (tmp_path / "r.html").exists()
+
+
+def test_a_floating_joint_inside_the_tree_is_said_to_be_outside_the_search(capsys, tmp_path):
+    """find_symmetries searches root twists and 1-DoF shifts: a free body below the root is named, not ignored."""
+    body = ('<link name="ball"><inertial><mass value="0.3"/><inertia ixx="1e-3" iyy="1e-3" izz="1e-3" ixy="0" '
+            'ixz="0" iyz="0"/></inertial></link><joint name="loose" type="floating"><parent link="pole"/>'
+            '<child link="ball"/><origin xyz="0 0 1"/></joint></robot>')
+    path = tmp_path / "loose.urdf"
+    path.write_text(CART_POLE.replace("</robot>", body))
+    assert main(["analyse", str(path), "--joints", "0", "--frames", "0", "--json"]) == 0
+    notes = json.loads(capsys.readouterr().out)["notes"]
+    assert any("joint(s) loose move several DoFs inside the tree" in n for n in notes), notes

@@ -149,7 +149,7 @@ def test_a_robot_without_mass_or_motion_is_refused(tmp_path):
 
 def test_point_mass_on_its_own_axis_is_a_singular_mass_matrix(tmp_path):
     path = write(tmp_path, one_link(inertia=ROD.replace("0.1", "0"), xyz="0 0 0"))
-    message = refused(path, r"mass matrix is singular at q0 .* along joint\(s\) j: moving them moves no mass")
+    message = refused(path, r"mass matrix is singular at q0 .* along joint\(s\) j: moving it moves no mass")
     assert message.startswith(f"{path}: ") and "validate=False" in message
 
 
@@ -387,7 +387,8 @@ def test_catalog_robots_load_validated(name):
     assert robot.validated
     quirks = [str(w.message) for w in caught if issubclass(w.category, bi.ModelWarning)]
     # only these catalog robots ship quirks: anymal_c's cameras and hatch (triangle inequality), romeo's fingers
-    assert bool(quirks) == (name in ("anymal_c", "romeo")), quirks
+    # (massless: locked; mimic joints), panda's fingers and talos_full's grippers (mimic joints, loaded independent)
+    assert bool(quirks) == (name in ("anymal_c", "romeo", "panda", "talos_full")), quirks
 
 
 def _rotated(moments, rng) -> str:
@@ -488,3 +489,37 @@ def test_load_arguments_give_a_robot_or_one_line(root, gravity, package_dirs, po
         assert "\n" not in str(exc) and str(exc)
     else:
         assert robot.model.nv >= 2 and np.isfinite(robot.model.gravity.linear).all()
+
+
+@pytest.mark.parametrize(("mass", "moment"), [("1e300", "1e300"), ("1e-300", "1e-300"), ("1e70", "1e70")],
+                         ids=["huge", "tiny", "astronomical"])
+def test_masses_beyond_float64s_scale_are_refused(tmp_path, mass, moment):
+    """A 1e300 kg link overflows every norm, a 1e-300 one underflows to 0: refused in one line, not analysed."""
+    inertia = ROD.replace('"0.1"', f'"{moment}"')
+    message = refused(write(tmp_path, one_link(mass=mass, inertia=inertia)), r"mass matrix's largest entry at q0 is")
+    assert "other units" in message and "validate=False" in message
+    bi.load(write(tmp_path, one_link(mass="1e-9", inertia=ROD.replace('"0.1"', '"1e-12"')), "nano.urdf"))
+    bi.load(write(tmp_path, one_link(mass="1e9", inertia=ROD.replace('"0.1"', '"1e12"')), "ship.urdf"))
+
+
+def test_mimic_joints_are_reported_as_loaded_independent(tmp_path):
+    """pinocchio's URDF parser ignores <mimic> by default: the user is told the coupling is not modelled."""
+    finger = ('<link name="finger"><inertial><mass value="0.1"/><inertia ' + ROD + '/></inertial></link>'
+              '<joint name="k" type="revolute"><parent link="arm"/><child link="finger"/><axis xyz="0 1 0"/>'
+              + LIMIT + '{mimic}</joint>')
+    path = write(tmp_path, one_link(extra=finger.format(mimic='<mimic joint="j" multiplier="-1"/>')))
+    with pytest.warns(bi.ModelWarning, match=r"mimic joint 'k' \(of 'j'\) loaded as an independent joint"):
+        robot = bi.load(path)
+    assert robot.model.nv == 2  # as pinocchio reads it
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", bi.ModelWarning)
+        bi.load(write(tmp_path, one_link(extra=finger.format(mimic="")), "plain.urdf"))
+        fixed = finger.replace('type="revolute"', 'type="fixed"').format(mimic='<mimic joint="j"/>')
+        bi.load(write(tmp_path, one_link(extra=fixed), "fixed.urdf"))  # talos_reduced's grippers: nothing moves
+
+
+def test_a_root_over_the_urdfs_own_base_is_named_as_a_redundant_motion():
+    """compass_gait has its x, z rails: a free-flyer on top moves the same way twice, which is not 'no mass'."""
+    path = catalog.robots_dir() / "compass_gait.urdf"
+    message = refused(path, r"two of them make the same motion", root="free-flyer")
+    assert "root_joint" in message and "keep the URDF's root" in message and "a zero axis" not in message
