@@ -177,3 +177,12 @@ ORBIT_STEP = 1e-5
 """Default central-difference step (section coordinates) of the return map's Jacobian in
 `bundleimpact.find_periodic_orbit`: truncation error ~ step^2 |P'''|, noise ~ (event and integration error,
 ~1e-12) / step; on the vibrating-table ball 1e-5 gives the multipliers to 1e-9 (1e-6: 7e-7, 1e-4: 2e-7)."""
+
+BALANCE_QP_REG = 1e-8
+"""Diagonal added to the Hessian of `bi.legged.BalanceQP`'s quadratic program (accelerations [1/s^2] and forces
+[N]) so it is strictly convex where the tasks leave directions free (quadprog needs it); small against the
+weakest task weight (1e-4 on the forces)."""
+
+BALANCE_UNLOAD_TOL = 1e-4
+"""Force bound [N] below which `bi.legged.BalanceQP` fixes an unloading foot's force to (0, 0, bound) instead of
+bounding it inside its cone (a cone squeezed to a point is a degenerate feasible set for quadprog)."""

@@ -7,10 +7,12 @@ one pair always in the air). In the base frame of the standing pose, with stride
 a swing foot comes forward along
 
 .. math::
-    x(s) = L\,(s - \tfrac12), \qquad z(s) = H \sin(\pi s) - d\,s, \qquad s \in [0, 1),
+    x(s) = L\,(s - \tfrac12) - \frac{u T}{2\pi} \sin 2\pi s, \qquad z(s) = H \sin^2(\pi s) - d\,s,
+    \qquad s \in [0, 1),
 
 (H the step height, d the depth a swinging foot aims below the ground, so it strikes with a downward
-speed); stance feet aim at :math:`z = -d`. One period of the reference is solved once, at
+speed :math:`d / ((1 - \beta) T)`; the sine term makes the foot's speed relative to the ground zero
+where it lifts and where it lands, so it strikes straight down); stance feet aim at :math:`z = -d`. One period of the reference is solved once, at
 construction, by pinocchio's inverse kinematics (Newton steps on the stacked foot Jacobians with the
 base held at the standing pose) on ``samples`` phases; at run time the joint reference and its rate are
 interpolated in phase and tracked by a `JointPD` with gravity feed-forward. The stride and height ramp
@@ -43,6 +45,7 @@ import pinocchio as pin
 
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import InvalidInputError
+from bundleimpact.legged.balance import BalanceQP, Target
 from bundleimpact.legged.control import JointPD, actuated_dofs
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import IK_TOL
@@ -72,6 +75,9 @@ class Trot:
         pull: The upward pull [N] the unloading ends at (> 0, so the normal force crosses zero).
         duty: Fraction of the period each foot is in stance, in [0.5, 1): above 0.5 both pairs stand
             together between the swings (a walking trot).
+        balance: A `BalanceQP` on the same robot and feet: the trot then runs on it (the CoM moves forward at
+            ``speed``, swing feet track their targets in the world, held swing feet are unloaded by the QP's
+            force bound) instead of on the joint PD of the inverse kinematics.
 
     Raises:
         InvalidInputError: not four feet, a robot without a free-flyer, a non-positive period or count,
@@ -82,7 +88,8 @@ class Trot:
     def __init__(self, robot: Robot, feet: Sequence[str], *, speed: float = 0.2, period: float = 0.4,
                  step_height: float = 0.04, depth: float = 0.01, start: float = 0.5, kp: Any = 10.0,
                  kd: Any = 0.5, torque_limit: Any = None, samples: int = 64, q_stand: Any = None,
-                 unload: float = 0.15, pull: float = 1.0, duty: float = 0.5) -> None:
+                 unload: float = 0.15, pull: float = 1.0, duty: float = 0.5,
+                 balance: BalanceQP | None = None) -> None:
         if not isinstance(robot, Robot) or not len(actuated_dofs(robot)) < robot.model.nv:
             raise InvalidInputError(f"Trot needs a legged Robot with a free-flyer root, got {robot!r}")
         if isinstance(feet, str) or not isinstance(feet, Sequence) or len(feet) != 4:
@@ -97,10 +104,11 @@ class Trot:
         n = inputs.count(samples, "samples", minimum=8)
         self.unload = inputs.real(unload, "unload", low=0.0, high=1.0, low_open=True)
         self.pull = inputs.positive(pull, "pull")
-        self.duty = inputs.real(duty, "duty", low=0.5, high=1.0, high_open=True)
+        self.duty = inputs.real(duty, "duty", low=0.0, high=1.0, low_open=True, high_open=True)
         q_stand = robot.q0 if q_stand is None else q_stand
         self.pd = JointPD(robot, q_stand, kp, kd, torque_limit=torque_limit, gravity=True)
         self.q_stand = self.pd.q_ref
+        self._sway = self.speed * self.period / (2.0 * np.pi)  # a swing foot's world speed is zero at both ends
         self._phases = np.arange(n + 1) / n
         self._offsets = self._solve(n)  # (n + 1, n_actuated): q_ref(phase) - q_stand on the actuated dofs
         self._rates = np.gradient(self._offsets, self._phases, axis=0) / self.period  # d/dt at full amplitude
@@ -108,6 +116,12 @@ class Trot:
         self._v = np.zeros(robot.model.nv)
         self._data = robot.model.createData()
         self._legs = self._leg_columns()
+        if balance is not None and (not isinstance(balance, BalanceQP) or balance.robot is not robot
+                                    or balance.feet != self.feet):
+            raise InvalidInputError(f"balance must be a BalanceQP on this robot with the feet {list(self.feet)}, "
+                                    f"got {balance!r}")
+        self.balance = balance
+        self._weight = pin.computeTotalMass(robot.model) * float(np.linalg.norm(robot.model.gravity.linear))
 
     def __repr__(self) -> str:
         return (f"Trot({self.robot.name}, feet={list(self.feet)}, speed={self.speed}, period={self.period}, "
@@ -136,8 +150,8 @@ class Trot:
             p = self._phase(k, phase, is_phase=True)
             if p < 1.0 - self.duty:  # swing: forward, up and down to the depth
                 s = p / (1.0 - self.duty)
-                out[k, 0] += stride * (s - 0.5)
-                out[k, 2] += self.step_height * np.sin(np.pi * s) - self.depth * s
+                out[k, 0] += stride * (s - 0.5) - self._sway * np.sin(2.0 * np.pi * s)
+                out[k, 2] += self.step_height * np.sin(np.pi * s) ** 2 - self.depth * s
             else:  # stance: back at the speed, pressed to the depth
                 s = (p - (1.0 - self.duty)) / self.duty
                 out[k, 0] += stride * (0.5 - s)
@@ -229,6 +243,8 @@ class Trot:
     def __call__(self, t: float, q: np.ndarray, v: np.ndarray, contacts: Sequence[str] | None = None) -> np.ndarray:
         """The torques (nv,) at (t, q, v) with the active contact frames (the weight's feed-forward rides on them,
         and feet in swing still in contact are unloaded)."""
+        if self.balance is not None:
+            return self._balanced(t, q, v, () if contacts is None else contacts)
         q_ref, v_ref = self.reference(t)
         tau = self.pd.torque(q, v, q_ref, v_ref, contacts)
         if not contacts:
@@ -237,3 +253,83 @@ class Trot:
         if not unloading or len(unloading) == len(contacts):
             return tau
         return self._unloaded(t, q, v, tau, contacts, unloading)
+
+    def progress(self, t: float) -> tuple[float, float, float]:
+        """The reference's forward travel X [m], speed [m/s] and acceleration [m/s^2] at t (ramped over a period)."""
+        u, T, s = self.speed, self.period, t - self.start
+        if s <= 0.0:
+            return 0.0, 0.0, 0.0
+        if s < T:
+            return u * s * s / (2.0 * T), u * s / T, u / T
+        return u * (s - T / 2.0), u, 0.0
+
+    def foot_reference(self, t: float, k: int) -> Target:
+        r"""Foot k's world reference (position, velocity, acceleration) at t, the ground at z = 0.
+
+        In stance the foothold :math:`X(t) + p_k + r L (\tfrac12 - s)` (X, r the ramped `progress` and
+        amplitude, :math:`p_k` the standing foot, s the stance fraction), fixed in the world once the ramp is
+        done, at :math:`z = -d`. In swing the foot rests at its old foothold :math:`x_0` while it is unloaded
+        (until the unloading bound of `_balanced` crosses zero, at :math:`s_0 = s_u / (1 + \sqrt{\epsilon / W})`,
+        W the weight, :math:`s_u` the foot's unloading window) and then, with :math:`\sigma = (s - s_0) / (1 - s_0)`, moves to the next foothold
+        :math:`x_1` along
+
+        .. math::
+            x = x_0 + (x_1 - x_0)\,(\sigma - \tfrac{1}{2\pi}\sin 2\pi\sigma), \qquad
+            z = H \sin^3(\pi\sigma) + d\,\sigma (1 - \sigma),
+
+        so it leaves and lands with no speed along the ground, reaching it at :math:`\sigma = 1` with the
+        downward speed :math:`d\,\dot\sigma` and a downward acceleration (the cube: no upward
+        deceleration at the end, so a foot that has just struck is pressed down, not pulled up; one still
+        in the air then aims at :math:`z = -d`).
+        """
+        X, _, _ = self.progress(t)
+        stand = self._stand_feet[k] - np.array([0.0, 0.0, float(self._stand_feet[:, 2].min())])
+        zero = np.zeros(3)
+        if t <= self.start:
+            return stand, zero, zero
+        L, T, swing = self.speed * self.period * self.duty, self.period, 1.0 - self.duty
+
+        def foothold(t: float, s: float) -> float:  # world x of the stance foot at t, stance fraction s
+            return self.progress(t)[0] + stand[0] + min(1.0, max(0.0, t - self.start) / T) * L * (0.5 - s)
+
+        p = self._phase(k, t)
+        if p >= swing:
+            return np.array([foothold(t, (p - swing) / self.duty), stand[1], -self.depth]), zero, zero
+        s = p / swing
+        t0 = t - p * T
+        x0, x1 = foothold(t0, 1.0), foothold(t0 + swing * T, 0.0)
+        root = np.sqrt(self.pull / self._weight)
+        s0 = self._unload_window(self.feet[k]) / (1.0 + root)  # where the unloading bound crosses zero
+        sigma = max(0.0, (s - s0) / (1.0 - s0))
+        rate = 1.0 / ((1.0 - s0) * swing * T)  # also before s0: a foot released early is sent up at d rate
+        H, d, w, D = self.step_height, self.depth, 2.0 * np.pi, x1 - x0
+        sn, cs = np.sin(np.pi * sigma), np.cos(np.pi * sigma)
+        pos = np.array([x0 + D * (sigma - np.sin(w * sigma) / w), stand[1],
+                        stand[2] + H * sn**3 + d * sigma * (1.0 - sigma)])
+        vel = rate * np.array([D * (1.0 - np.cos(w * sigma)), 0.0, 3.0 * np.pi * H * sn * sn * cs + d * (1.0 - 2.0 * sigma)])
+        acc = rate**2 * np.array([D * w * np.sin(w * sigma), 0.0,
+                                  3.0 * np.pi**2 * H * sn * (2.0 * cs * cs - sn * sn) - 2.0 * d])
+        return pos, vel, acc
+
+    def _unload_window(self, foot: str) -> float:
+        """The swing fraction over which a held ``foot`` is unloaded: ``unload`` for the front feet, 1.25 times it
+        for the hind ones (so the two feet of a diagonal pair reach zero force at distinct instants: one lift-off
+        at a time, each decided by the force complementarity)."""
+        return self.unload * (1.0 if self.feet.index(foot) < 2 else 1.25)
+
+    def _balanced(self, t: float, q: np.ndarray, v: np.ndarray, contacts: Sequence[str]) -> np.ndarray:
+        """The torques of the balance QP: CoM carried forward, free feet on their references, held swing feet
+        unloaded (the bound on f_n falls from the weight to -pull over the ``unload`` fraction of the swing)."""
+        qp = self.balance
+        assert qp is not None
+        X, V, A = self.progress(t)
+        com = (qp.com_ref + np.array([X, 0.0, 0.0]), np.array([V, 0.0, 0.0]), np.array([A, 0.0, 0.0]))
+        swing = {f: self.foot_reference(t, k) for k, f in enumerate(self.feet)
+                 if f not in contacts and t > self.start}  # before the trot (the drop) the legs hold their posture
+        unload = {}
+        for f in self.swinging(t):
+            s = self.swing_fraction(t, f)
+            if f in contacts and s < 0.5:  # one that strikes in the second half has landed early and stays
+                w = min(1.0, s / self._unload_window(f))
+                unload[f] = (1.0 - w) ** 2 * self._weight - w * w * self.pull
+        return qp.solve(q, v, contacts, com=com, swing=swing, unload=unload)

@@ -1,0 +1,257 @@
+r"""A whole-body balance controller: one quadratic program a call, over accelerations and contact forces.
+
+At each call ``BalanceQP(robot, feet)(t, q, v, contacts)`` (the 4-argument control protocol) solves,
+over the joint accelerations :math:`a` (nv,) and the forces :math:`f` (3 per active foot, world axes),
+
+.. math::
+    \min_{a, f}\; \sum_k w_k \lVert A_k a + \dot A_k v - \ddot x_k^{des} \rVert^2 + w_f \lVert f \rVert^2
+    \quad\text{s.t.}\quad
+    \begin{cases}
+    M_{u} a + b_{u} = J_{u}^T f & \text{(the root's rows: no torque on the free-flyer)}\\
+    J_c a + \gamma_c = 0 & \text{(held contacts do not move)}\\
+    f_n \ge f_{min},\; |f_x|, |f_y| \le \mu (1 - m)\, f_n & \text{(inside the friction pyramid, margin } m)\\
+    |M_a a + b_a - J_a^T f| \le \tau_{max} & \text{(URDF torque limits)}
+    \end{cases}
+
+and returns :math:`\tau_a = M_a a + b_a - J_a^T f` (zero on the root). The tasks k are the centre of
+mass (PD towards a reference), the base orientation (PD towards level), the swing feet (PD on a
+reference trajectory, when one is given) and the posture (PD towards ``q_ref``, weak); in flight (no
+contact held) only the last two (the CoM falls, and the base's attitude follows the angular momentum). The rows u /
+a are the root's and the actuated ones, :math:`\gamma_c` the contacts' drift (their classical
+acceleration at a = 0), all from pinocchio (``computeAllTerms``, ``centerOfMass``, frame Jacobians).
+
+**Planned forces are the simulator's.** The two equalities are the constrained dynamics the
+simulator integrates (pinocchio's ``forwardDynamics(tau, J, gamma)`` on the held contacts, no
+stabilisation term): for a full-rank :math:`J_c` its forces are unique given :math:`\tau`, so they are
+the QP's :math:`f` (to the solver's rounding) and the friction cone is kept with the margin.
+
+**Unloading.** A foot still held but about to swing gets an upper bound :math:`f_n \le u` instead of
+:math:`f_{min}` (``unload={foot: u}``); below `BALANCE_UNLOAD_TOL` (and for u < 0) its force is fixed to
+:math:`(0, 0, u)`: the tangential
+force is gone before the normal force crosses zero, so the foot lifts off inside its cone.
+
+The QP is solved by quadprog's dense Goldfarb-Idnani method (``pip install bundleimpact[legged]``).
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from bundleimpact import _inputs as inputs
+from bundleimpact.errors import InvalidInputError
+from bundleimpact.hybrid.contacts import DEFAULT_FRICTION, Contact
+from bundleimpact.legged.control import actuated_dofs
+from bundleimpact.robot import Robot
+from bundleimpact.tolerances import BALANCE_QP_REG, BALANCE_UNLOAD_TOL
+
+__all__ = ["BalanceQP", "Target"]
+
+Target = tuple[np.ndarray, np.ndarray, np.ndarray]
+"""A task-space reference: position [m], velocity [m/s], acceleration [m/s^2], each (3,) in world axes."""
+
+
+def _quadprog() -> Any:
+    try:
+        return importlib.import_module("quadprog")
+    except ImportError:
+        raise InvalidInputError("BalanceQP needs the QP solver quadprog: pip install bundleimpact[legged]") from None
+
+
+class BalanceQP:
+    r"""Whole-body balance QP on point feet: stance forces in the friction cone, torques within limits.
+
+    Args:
+        robot: A legged robot with a free-flyer root.
+        feet: Its foot frames (point contacts).
+        q_ref: The posture (nq,) whose centre of mass, with the lowest foot on the ground (z = 0), is the
+            CoM reference, and whose joints the posture task holds; the robot's reference pose by default.
+        friction: Coulomb coefficient mu of the feet (the simulator's, `Contact`'s default 1).
+        margin: Fraction of the cone kept free, in [0, 1): the pyramid's half-width is mu (1 - margin).
+        min_force: Smallest normal force [N] of a foot in stance (>= 0).
+        kp_com, kd_com: CoM PD gains [1/s^2], [1/s].
+        kp_base, kd_base: Base orientation PD gains [1/s^2], [1/s].
+        kp_foot, kd_foot: Swing-foot PD gains [1/s^2], [1/s].
+        kp_posture, kd_posture: Posture PD gains [1/s^2], [1/s].
+        weights: Task weights {"com", "base", "foot", "posture", "force"} (> 0), merged over the defaults.
+        torque_limit: |tau| bound [N m] per actuated dof (a number or an array); None: the URDF's ``effort``.
+
+    Raises:
+        InvalidInputError: no free-flyer, no feet, a negative gain, a margin out of [0, 1), an unknown
+            weight name, or quadprog missing (naming ``pip install bundleimpact[legged]``).
+        UnknownNameError: an unknown foot frame.
+    """
+
+    WEIGHTS = {"com": 100.0, "base": 10.0, "foot": 10.0, "posture": 0.1, "force": 1e-4}
+    """Default task weights."""
+
+    def __init__(self, robot: Robot, feet: Sequence[str], *, q_ref: Any = None, friction: float = DEFAULT_FRICTION,
+                 margin: float = 0.3, min_force: float = 0.5, kp_com: float = 100.0, kd_com: float = 20.0,
+                 kp_base: float = 100.0, kd_base: float = 20.0, kp_foot: float = 900.0, kd_foot: float = 60.0,
+                 kp_posture: float = 25.0, kd_posture: float = 10.0, weights: Mapping[str, float] | None = None,
+                 torque_limit: Any = None) -> None:
+        self._qp = _quadprog()
+        if not isinstance(robot, Robot) or not len(actuated_dofs(robot)) < robot.model.nv:
+            raise InvalidInputError(f"BalanceQP needs a legged Robot with a free-flyer root, got {robot!r}")
+        if isinstance(feet, str) or not isinstance(feet, Sequence) or not len(feet):
+            raise InvalidInputError(f"feet must be a non-empty sequence of foot frame names, got {feet!r}")
+        self.robot, self.feet = robot, tuple(feet)
+        self._contacts = {f: Contact(robot, f, "point", friction=friction) for f in self.feet}
+        self.friction = inputs.real(friction, "friction", low=0.0, low_open=True)
+        self.margin = inputs.real(margin, "margin", low=0.0, high=1.0, high_open=True)
+        self.min_force = inputs.real(min_force, "min_force", low=0.0)
+        self.gains = {k: inputs.real(x, k, low=0.0) for k, x in (
+            ("kp_com", kp_com), ("kd_com", kd_com), ("kp_base", kp_base), ("kd_base", kd_base),
+            ("kp_foot", kp_foot), ("kd_foot", kd_foot), ("kp_posture", kp_posture), ("kd_posture", kd_posture))}
+        if weights is not None and not isinstance(weights, Mapping):
+            raise InvalidInputError(f"weights must be a mapping {{task: weight}}, got {type(weights).__name__}")
+        unknown = sorted(set(weights or {}) - set(self.WEIGHTS))
+        if unknown:
+            raise InvalidInputError(f"unknown task weight(s) {unknown}; valid: {sorted(self.WEIGHTS)}")
+        self.weights = {k: inputs.positive(x, f"weights[{k!r}]") for k, x in {**self.WEIGHTS, **(weights or {})}.items()}
+        model = robot.model
+        self.dofs = actuated_dofs(robot)
+        if torque_limit is None:
+            urdf = np.array(model.effortLimit)[self.dofs]
+            self.torque_limit = np.where((urdf > 0) & np.isfinite(urdf), urdf, np.inf)
+        else:
+            lim = torque_limit if isinstance(torque_limit, np.ndarray | list | tuple) else [torque_limit] * len(self.dofs)
+            self.torque_limit = inputs.vector(np.where(np.isposinf(np.asarray(lim, dtype=float)), 1e300, lim),
+                                              len(self.dofs), "torque_limit")
+            if (self.torque_limit <= 0).any():
+                raise InvalidInputError("torque_limit must be > 0 on every actuated dof")
+        self.q_ref = robot.check_q(robot.q0 if q_ref is None else q_ref).copy()
+        self.q_ref.setflags(write=False)
+        self._data = model.createData()
+        pin.framesForwardKinematics(model, self._data, self.q_ref)
+        ground = min(self._data.oMf[robot.frame_id(f)].translation[2] for f in self.feet)
+        self.com_ref = pin.centerOfMass(model, self._data, self.q_ref) - np.array([0.0, 0.0, ground])
+        self.com_ref.setflags(write=False)
+        self.planned: dict[str, np.ndarray] = {}
+        """The forces (3,) [N] of the last solve, per held foot."""
+
+    def __repr__(self) -> str:
+        return (f"BalanceQP({self.robot.name}, feet={list(self.feet)}, friction={self.friction:g}, "
+                f"margin={self.margin:g}, min_force={self.min_force:g})")
+
+    def __call__(self, t: float, q: np.ndarray, v: np.ndarray, contacts: Sequence[str] | None = None) -> np.ndarray:
+        """The torques (nv,) that hold the CoM at its reference on the held ``contacts`` (the control protocol)."""
+        return self.solve(q, v, () if contacts is None else contacts)
+
+    def solve(self, q: np.ndarray, v: np.ndarray, contacts: Sequence[str], *, com: Target | None = None,
+              swing: Mapping[str, Target] | None = None, unload: Mapping[str, float] | None = None) -> np.ndarray:
+        """The torques (nv,) at (q, v) with ``contacts`` held.
+
+        Args:
+            q, v: The state.
+            contacts: The held foot frames (the simulator's active contacts; others of ``feet`` are free).
+            com: The CoM reference (position, velocity, acceleration); None: ``com_ref`` at rest.
+            swing: References of free feet (frame: Target); a free foot without one is left to the posture.
+            unload: Upper bounds u [N] on the normal force of held feet that are to lift (u < 0: f = (0, 0, u)).
+
+        Raises:
+            InvalidInputError: a held contact that is not one of ``feet``, or an infeasible QP (the message
+                names the held feet).
+        """
+        model, data, g = self.robot.model, self._data, self.gains
+        nv, dofs = model.nv, self.dofs
+        held = [self._contact(f) for f in contacts]
+        nf = 3 * len(held)
+        pin.computeAllTerms(model, data, q, v)
+        M = np.triu(data.M) + np.triu(data.M, 1).T
+        b = data.nle.copy()
+        pin.centerOfMass(model, data, q, v, np.zeros(nv))  # the drift of the CoM and (FK at a = 0) of the frames
+        pin.updateFramePlacements(model, data)
+        rows, rhs, weights = [], [], []
+
+        def task(A: np.ndarray, drift: np.ndarray, acc: np.ndarray, w: float) -> None:
+            rows.append(A)
+            rhs.append(acc - drift)
+            weights.append(np.full(len(acc), w))
+
+        if held:  # in flight the CoM falls and the base turns with the momentum: no task on them
+            c_pos, c_vel, c_acc = (self.com_ref, np.zeros(3), np.zeros(3)) if com is None else com
+            task(data.Jcom, data.acom[0], g["kp_com"] * (c_pos - data.com[0]) + g["kd_com"] * (c_vel - data.vcom[0])
+                 + c_acc, self.weights["com"])
+            R = data.oMi[1].rotation
+            Jb = pin.getJointJacobian(model, data, 1, pin.LOCAL_WORLD_ALIGNED)[3:]
+            task(Jb, np.zeros(3), g["kp_base"] * pin.log3(self.q_ref_rotation() @ R.T) - g["kd_base"] * (R @ v[3:6]),
+                 self.weights["base"])
+        for foot, (p, pv, pa) in (swing or {}).items():
+            if foot in contacts:
+                continue
+            fid = self._contact(foot).frame_id
+            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+            drift = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
+            x = data.oMf[fid].translation
+            task(J, drift, g["kp_foot"] * (p - x) + g["kd_foot"] * (pv - J @ v) + pa, self.weights["foot"])
+        S = np.zeros((len(dofs), nv))
+        S[np.arange(len(dofs)), dofs] = 1.0
+        task(S, np.zeros(len(dofs)), g["kp_posture"] * pin.difference(model, q, self.q_ref)[dofs]
+             - g["kd_posture"] * v[dofs], self.weights["posture"])
+        A = np.vstack(rows)
+        w = np.concatenate(weights)
+        n = nv + nf
+        H = np.full(n, BALANCE_QP_REG)
+        H[nv:] += self.weights["force"]
+        G = np.diag(H)
+        G[:nv, :nv] += A.T @ (w[:, None] * A)
+        c = np.zeros(n)
+        c[:nv] = A.T @ (w * np.concatenate(rhs))
+        Jc = np.vstack([h.jacobian(data) for h in held]) if held else np.zeros((0, nv))
+        gamma = np.concatenate([h.drift(data) for h in held]) if held else np.zeros(0)
+        u = slice(0, dofs[0])
+        eq = [np.hstack([M[u], -Jc[:, u].T]), np.hstack([Jc, np.zeros((nf, nf))])]
+        eq_b = [-b[u], -gamma]
+        ineq, ineq_b = [], []
+        mu = self.friction * (1.0 - self.margin)
+        for i, h in enumerate(held):
+            k = nv + 3 * i
+            bound = (unload or {}).get(h.frame)
+            if bound is not None and bound < BALANCE_UNLOAD_TOL:
+                row = np.zeros((3, n))
+                row[:, k : k + 3] = np.eye(3)
+                eq.append(row)
+                eq_b.append(np.array([0.0, 0.0, bound]))
+                continue
+            cone = np.zeros((5, n))
+            cone[0, k + 2] = 1.0  # f_n >= f_min
+            for j, (axis, sign) in enumerate(((0, 1), (0, -1), (1, 1), (1, -1))):
+                cone[1 + j, k + 2], cone[1 + j, k + axis] = mu, -sign  # mu f_n -+ f_t >= 0
+            ineq.append(cone)
+            ineq_b.append(np.r_[0.0 if bound is not None else self.min_force, np.zeros(4)])
+            if bound is not None:
+                cap = np.zeros((1, n))
+                cap[0, k + 2] = -1.0
+                ineq.append(cap)
+                ineq_b.append(np.array([-bound]))
+        torque = np.hstack([M[dofs], -Jc[:, dofs].T])
+        lim = np.isfinite(self.torque_limit) & (self.torque_limit < 1e299)
+        ineq += [-torque[lim], torque[lim]]
+        ineq_b += [b[dofs][lim] - self.torque_limit[lim], -b[dofs][lim] - self.torque_limit[lim]]
+        C = np.vstack(eq + ineq)
+        lo = np.concatenate(eq_b + ineq_b)
+        try:
+            x = self._qp.solve_qp(G, c, C.T, lo, sum(len(e) for e in eq))[0]
+        except ValueError as err:
+            raise InvalidInputError(f"BalanceQP: no torques keep {sorted(contacts)} in their friction cones within "
+                                    f"the torque limits ({err})") from None
+        self.planned = {h.frame: x[nv + 3 * i : nv + 3 * i + 3] for i, h in enumerate(held)}
+        tau = np.zeros(nv)
+        tau[dofs] = torque @ x + b[dofs]
+        return tau
+
+    def q_ref_rotation(self) -> np.ndarray:
+        """The base orientation (3, 3) of ``q_ref`` in the world: the base task's reference."""
+        return pin.Quaternion(self.q_ref[6], self.q_ref[3], self.q_ref[4], self.q_ref[5]).toRotationMatrix()
+
+    def _contact(self, frame: str) -> Contact:
+        try:
+            return self._contacts[frame]
+        except KeyError:
+            raise InvalidInputError(f"contact {frame!r} is not one of the controller's feet {list(self.feet)}") \
+                from None
