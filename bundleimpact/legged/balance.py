@@ -68,8 +68,9 @@ class BalanceQP:
     Args:
         robot: A legged robot with a free-flyer root.
         feet: Its foot frames (point contacts).
-        q_ref: The posture (nq,) whose centre of mass, with the lowest foot on the ground (z = 0), is the
-            CoM reference, and whose joints the posture task holds; the robot's reference pose by default.
+        q_ref: The posture (nq,) the posture task holds (the robot's reference pose by default); the CoM
+            reference ``com_ref`` is above the centroid of its feet, at the height of its CoM over its lowest
+            foot (the ground, z = 0).
         friction: Coulomb coefficient mu of the feet (the simulator's, `Contact`'s default 1).
         margin: Fraction of the cone kept free, in [0, 1): the pyramid's half-width is mu (1 - margin).
         min_force: Smallest normal force [N] of a foot in stance (>= 0).
@@ -86,14 +87,14 @@ class BalanceQP:
         UnknownNameError: an unknown foot frame.
     """
 
-    WEIGHTS = {"com": 100.0, "base": 10.0, "foot": 10.0, "posture": 0.1, "force": 1e-4}
+    WEIGHTS = {"com": 100.0, "base": 10.0, "foot": 1000.0, "posture": 0.1, "force": 1e-4}
     """Default task weights."""
 
     def __init__(self, robot: Robot, feet: Sequence[str], *, q_ref: Any = None, friction: float = DEFAULT_FRICTION,
                  margin: float = 0.3, min_force: float = 0.5, kp_com: float = 100.0, kd_com: float = 20.0,
                  kp_base: float = 100.0, kd_base: float = 20.0, kp_foot: float = 900.0, kd_foot: float = 60.0,
                  kp_posture: float = 25.0, kd_posture: float = 10.0, weights: Mapping[str, float] | None = None,
-                 torque_limit: Any = None) -> None:
+                 torque_limit: Any = None, momentum_gain: float = 0.0, attitude_gain: float = 0.0) -> None:
         self._qp = _quadprog()
         if not isinstance(robot, Robot) or not len(actuated_dofs(robot)) < robot.model.nv:
             raise InvalidInputError(f"BalanceQP needs a legged Robot with a free-flyer root, got {robot!r}")
@@ -128,9 +129,13 @@ class BalanceQP:
         self.q_ref.setflags(write=False)
         self._data = model.createData()
         pin.framesForwardKinematics(model, self._data, self.q_ref)
-        ground = min(self._data.oMf[robot.frame_id(f)].translation[2] for f in self.feet)
-        self.com_ref = pin.centerOfMass(model, self._data, self.q_ref) - np.array([0.0, 0.0, ground])
+        feet_at = np.array([self._data.oMf[robot.frame_id(f)].translation for f in self.feet])
+        self.com_ref = np.r_[feet_at[:, :2].mean(axis=0), pin.centerOfMass(model, self._data, self.q_ref)[2]
+                             - feet_at[:, 2].min()]
         self.com_ref.setflags(write=False)
+        self.momentum_gain = inputs.real(momentum_gain, "momentum_gain", low=0.0)
+        self.attitude_gain = inputs.real(attitude_gain, "attitude_gain", low=0.0)
+        self._gravity = float(np.linalg.norm(model.gravity.linear))
         self.planned: dict[str, np.ndarray] = {}
         """The forces (3,) [N] of the last solve, per held foot."""
 
@@ -175,9 +180,11 @@ class BalanceQP:
 
         if held:  # in flight the CoM falls and the base turns with the momentum: no task on them
             c_pos, c_vel, c_acc = (self.com_ref, np.zeros(3), np.zeros(3)) if com is None else com
+            R = data.oMi[1].rotation
+            if self.momentum_gain:
+                c_pos = c_pos + self._momentum_shift(q, v, data, held, R)
             task(data.Jcom, data.acom[0], g["kp_com"] * (c_pos - data.com[0]) + g["kd_com"] * (c_vel - data.vcom[0])
                  + c_acc, self.weights["com"])
-            R = data.oMi[1].rotation
             Jb = pin.getJointJacobian(model, data, 1, pin.LOCAL_WORLD_ALIGNED)[3:]
             task(Jb, np.zeros(3), g["kp_base"] * pin.log3(self.q_ref_rotation() @ R.T) - g["kd_base"] * (R @ v[3:6]),
                  self.weights["base"])
@@ -244,6 +251,20 @@ class BalanceQP:
         tau = np.zeros(nv)
         tau[dofs] = torque @ x + b[dofs]
         return tau
+
+    def _momentum_shift(self, q: np.ndarray, v: np.ndarray, data: pin.Data, held: list[Contact],
+                        R: np.ndarray) -> np.ndarray:
+        r"""The CoM reference's shift :math:`k_L\,(-\Delta L_y, \Delta L_x, 0) / (m g)`, with
+        :math:`\Delta L = L_p - I_G\,k_\theta \log(R_{ref} R^T)`: the angular momentum about the held feet's
+        centroid p (:math:`L_G + m (c - p) \times \dot c`) is brought by gravity's moment to the one that turns
+        the base back level (``ccrba``: :math:`L_G`, :math:`I_G`)."""
+        model = self.robot.model
+        pin.ccrba(model, data, q, v)
+        mass = data.mass[0]
+        p = np.mean([data.oMf[h.frame_id].translation for h in held], axis=0)
+        L = data.hg.angular + mass * np.cross(data.com[0] - p, data.vcom[0])
+        L = L - data.Ig.inertia @ (self.attitude_gain * pin.log3(self.q_ref_rotation() @ R.T))
+        return self.momentum_gain * np.array([-L[1], L[0], 0.0]) / (mass * self._gravity)
 
     def q_ref_rotation(self) -> np.ndarray:
         """The base orientation (3, 3) of ``q_ref`` in the world: the base task's reference."""

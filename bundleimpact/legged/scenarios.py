@@ -32,6 +32,7 @@ from bundleimpact.hybrid.guards import FrameGuard
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import SimulationResult
 from bundleimpact.hybrid.simulate import simulate
+from bundleimpact.legged.balance import BalanceQP
 from bundleimpact.legged.control import JointPD
 from bundleimpact.legged.touchdown import TouchdownReport, touchdown_report
 from bundleimpact.legged.trot import Trot
@@ -41,6 +42,13 @@ __all__ = ["SCENARIOS", "Scenario", "ScenarioRun", "run_scenario"]
 
 _MAX_STEP = 0.01
 """Largest integrator step of the scenarios [s] (keeps the PD's fastest mode resolved)."""
+
+_IK_STEPS = 8
+"""Newton steps of `_balanced_pose` (the offset is smooth in the angle; 8 steps reach rounding)."""
+
+_TALL = 0.75
+"""Joint-angle scale of solo12's trotting stance (see the module docstring: the impulse a strike sends to the
+diagonal foot already down stays in its cone with straighter legs)."""
 
 
 @dataclass(frozen=True)
@@ -57,6 +65,7 @@ class Scenario:
         description: One line.
         controller: Makes the control from (robot, feet).
         friction: The feet's Coulomb coefficient (`Contact`'s ``friction``); None: they stick.
+        pose: Makes the pose (nq,) the robot is dropped in from (robot, feet); None: the robot's reference pose.
     """
 
     name: str
@@ -68,11 +77,50 @@ class Scenario:
     description: str
     controller: Callable[[Robot, tuple[str, ...]], Callable]
     friction: float | None = DEFAULT_FRICTION
+    pose: Callable[[Robot, tuple[str, ...]], np.ndarray] | None = None
 
 
 def _stand(kp: float, kd: float, kind: str = "point") -> Callable[[Robot, tuple[str, ...]], Callable]:
     """A `JointPD` around the robot's reference pose with the contact-consistent gravity feed-forward."""
     return lambda robot, feet: JointPD(robot, robot.q0, kp, kd, gravity=True, contact_kind=kind)
+
+
+def _tall_stance(robot: Robot, scale: float = _TALL) -> np.ndarray:
+    """The reference pose with every joint angle times ``scale`` (< 1: straighter legs, a taller stance)."""
+    q = np.array(robot.q0)
+    q[7:] *= scale
+    return q
+
+
+def _balanced_pose(robot: Robot, feet: tuple[str, ...]) -> np.ndarray:
+    r"""The reference pose with its hip pitch joints (``*_HFE``) turned by one angle :math:`\delta` so the CoM is
+    above the centroid of ``feet`` (Newton on :math:`\delta`, the base level): bolt's reference pose has its CoM
+    1.9 cm behind its feet, where two point feet cannot hold it."""
+    model, data = robot.model, robot.model.createData()
+    hfe = [model.idx_qs[j] for j in range(1, model.njoints) if model.names[j].endswith("_HFE")]
+
+    def offset(delta: float) -> float:
+        q = np.array(robot.q0)
+        q[hfe] += delta
+        pin.framesForwardKinematics(model, data, q)
+        return float(pin.centerOfMass(model, data, q)[0] - np.mean([data.oMf[robot.frame_id(f)].translation[0]
+                                                                     for f in feet]))
+
+    delta = 0.0
+    for _ in range(_IK_STEPS):
+        step = 1e-6
+        slope = (offset(delta + step) - offset(delta - step)) / (2.0 * step)
+        delta -= offset(delta) / slope
+    q = np.array(robot.q0)
+    q[hfe] += delta
+    return q
+
+
+def _trot(robot: Robot, feet: tuple[str, ...]) -> Trot:
+    """solo12's trot on the balance QP: a tall stance, duty 0.45 (both pairs in the air between the swings)."""
+    q = _tall_stance(robot)
+    return Trot(robot, feet, speed=0.1, duty=0.45, unload=0.05, pull=1e-3, q_stand=q, balance=BalanceQP(
+        robot, feet, q_ref=q))
 
 
 SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
@@ -84,9 +132,13 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
              "solo12 dropped from 5 cm lands, settles and stands under joint PD", _stand(100.0, 3.0)),
     Scenario("talos_stand", "talos", ("left_sole_link", "right_sole_link"), "flat", 2.0, 0.05,
              "talos dropped from 5 cm lands on its flat soles and stands under joint PD", _stand(300.0, 10.0, "flat")),
+    Scenario("bolt_stand", "bolt", ("FL_FOOT", "FR_FOOT"), "point", 2.0, 0.05,
+             "bolt dropped from 5 cm lands on its two point feet and balances on the balance QP",
+             lambda robot, feet: BalanceQP(robot, feet, q_ref=_balanced_pose(robot, feet), momentum_gain=3.0),
+             pose=_balanced_pose),
     Scenario("solo12_trot", "solo12", ("FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT"), "point", 4.0, 0.05,
-             "solo12 dropped from 5 cm lands, then trots forward (diagonal pairs, joint PD on the feet's IK)",
-             lambda robot, feet: Trot(robot, feet, kp=10.0, kd=0.5)),
+             "solo12 dropped from 5 cm lands, then trots forward on the balance QP (diagonal pairs, short flights)",
+             lambda robot, feet: _trot(robot, feet)),
 )}
 """The scenarios by name."""
 
@@ -148,7 +200,7 @@ def run_scenario(name: str, *, t_final: float | None = None, group: str = "se2",
     elif not isinstance(robot, Robot) or robot.name != s.robot:
         raise InvalidInputError(f"robot must be the scenario's {s.robot!r} (bi.load({s.robot!r})), got {robot!r}")
     guards = [FrameGuard(robot, f, normal=[0, 0, 1], offset=0.0) for f in s.feet]
-    q = np.array(robot.q0)
+    q = np.array(robot.q0 if s.pose is None else s.pose(robot, s.feet))
     if tilt:
         base = pin.XYZQUATToSE3(q[:7])
         base.rotation = pin.rpy.rpyToMatrix(tilt, 0.0, 0.0) @ base.rotation

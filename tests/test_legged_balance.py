@@ -1,0 +1,179 @@
+"""The balance QP (bi.legged.BalanceQP) and the trot it carries: forces, torques, lift-offs, energy."""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import bundleimpact as bi
+from bundleimpact.hybrid._flow import Flow
+from bundleimpact.tolerances import ARM_TOL
+
+SOLO_FEET = ("FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT")
+HOLDS = [SOLO_FEET, ("FR_FOOT", "HL_FOOT"), ("FL_FOOT", "HR_FOOT"), ("FL_FOOT", "FR_FOOT", "HL_FOOT")]
+
+
+@pytest.fixture(scope="module")
+def solo():
+    return bi.load("solo12")
+
+
+@pytest.fixture(scope="module")
+def trot_run():
+    """1.5 s of the trot: the landing, the stand, two swings of each diagonal pair."""
+    return bi.legged.run_scenario("solo12_trot", t_final=1.5)
+
+
+def _random_state(robot, rng):
+    q = pin.integrate(robot.model, np.array(robot.q0), np.r_[rng.normal(0, 0.02, 6), rng.normal(0, 0.1, 12)])
+    return q, rng.normal(0, 0.3, robot.model.nv)
+
+
+def test_planned_forces_are_the_simulators_and_stay_inside_the_cone_with_the_margin(solo):
+    """At random states and held sets, pinocchio's constrained dynamics under the QP's torques give the QP's forces."""
+    qp = bi.legged.BalanceQP(solo, SOLO_FEET)
+    rng = np.random.default_rng(1)
+    mu = qp.friction * (1.0 - qp.margin)
+    for k in range(40):
+        q, v = _random_state(solo, rng)
+        held = HOLDS[k % len(HOLDS)]
+        flow = Flow(solo, qp)
+        flow.set_contacts([bi.Contact(solo, f) for f in held], q)
+        flow.acceleration(0.0, q, v)
+        measured = np.array(flow.contact_forces).reshape(-1, 3)
+        planned = np.array([qp.planned[f] for f in held])
+        assert np.abs(measured - planned).max() < 1e-9 * max(1.0, np.abs(planned).max())
+        assert (planned[:, 2] >= qp.min_force - 1e-9).all()
+        assert (np.abs(planned[:, :2]) <= mu * planned[:, 2:] + 1e-9).all()  # the pyramid
+        contact = bi.Contact(solo, held[0])
+        assert max(contact.cone_ratio(f) for f in planned) <= np.sqrt(2.0) * (1.0 - qp.margin) + 1e-9 < 1.0
+
+
+def test_torques_stay_within_their_limits_and_the_root_carries_none(solo):
+    limit = 1.5  # N m: tight enough that the bound is active at some of the states
+    qp = bi.legged.BalanceQP(solo, SOLO_FEET, torque_limit=limit)
+    rng = np.random.default_rng(2)
+    worst, solved = 0.0, 0
+    for k in range(40):
+        q, v = _random_state(solo, rng)
+        try:
+            tau = qp(0.0, q, v, HOLDS[k % len(HOLDS)])
+        except bi.InvalidInputError as err:  # no torques within the limit: said in one line
+            assert "friction cones within the torque limits" in str(err) and "\n" not in str(err)
+            continue
+        solved += 1
+        assert not tau[:6].any()
+        worst = max(worst, float(np.abs(tau[6:]).max()))
+    assert solved >= 30 and limit - 1e-9 <= worst <= limit + 1e-9  # reached, never passed
+
+
+def test_without_quadprog_the_controller_names_the_extra(solo, monkeypatch):
+    real = importlib.import_module
+
+    def missing(name, *args):
+        if name == "quadprog":
+            raise ImportError("No module named 'quadprog'")
+        return real(name, *args)
+
+    monkeypatch.setattr(importlib, "import_module", missing)
+    with pytest.raises(bi.InvalidInputError, match=r"pip install bundleimpact\[legged\]"):
+        bi.legged.BalanceQP(solo, SOLO_FEET)
+
+
+def test_a_held_foot_that_is_not_the_controllers_is_refused(solo):
+    qp = bi.legged.BalanceQP(solo, SOLO_FEET[:2])
+    with pytest.raises(bi.InvalidInputError, match="not one of the controller's feet"):
+        qp(0.0, np.array(solo.q0), np.zeros(18), ("HL_FOOT",))
+
+
+def _contact_sets(result):
+    """[(t_start, frames)]: the active contacts from each event on (none at the start of a drop)."""
+    out, held = [(float(result.t[0]), ())], set()
+    for e in result.events:
+        if e.kind == "impact":
+            held = set(e.contact_frames) - set(e.released)
+        else:
+            held -= set(e.released)
+        out.append((e.time, tuple(sorted(held))))
+    return out
+
+
+def _held_at(sets, t):
+    return [frames for start, frames in sets if start <= t][-1]
+
+
+def test_trot_finishes_with_every_foot_restruck_and_moves_forward(trot_run):
+    result, report = trot_run.result, trot_run.report()
+    assert result.status == "finished" and result.t_final == pytest.approx(1.5)
+    for f in SOLO_FEET:
+        assert report.touchdowns(f) >= 3 and report.lift_offs(f) >= 2, (f, report.touchdowns(f))
+    assert trot_run.deepest() > -ARM_TOL
+    assert result.q[-1][0] - result.q[0][0] > 0.04  # the reference travels 0.1 m/s x (1.5 - 0.5 - 0.2) s = 8 cm
+
+
+def test_trot_forces_in_the_cone_at_every_stored_sample_and_complementary_at_every_lift_off(trot_run):
+    result, robot = trot_run.result, trot_run.result.robot
+    control = trot_run.scenario.controller(robot, trot_run.scenario.feet)
+    sets, events = _contact_sets(result), [e.time for e in result.events]
+    flow = Flow(robot, control)
+    checked = 0
+    for t, q, v in zip(result.t, result.q, result.v, strict=True):
+        held = _held_at(sets, t)
+        if not held or min(abs(t - te) for te in events) < 1e-9:  # at an event the set changes
+            continue
+        flow.set_contacts([bi.Contact(robot, f) for f in held], q)
+        flow.acceleration(t, q, v)
+        forces = np.array(flow.contact_forces).reshape(-1, 3)
+        assert (forces[:, 2] > 0).all() and np.hypot(forces[:, 0], forces[:, 1]).max() <= 1.0 * forces[:, 2].max()
+        assert max(bi.Contact(robot, f).cone_ratio(x) for f, x in zip(held, forces, strict=True)) < 1.0
+        checked += 1
+    assert checked > 500
+    lifts = [e for e in result.events if e.kind == "lift-off"]
+    assert len(lifts) >= 8
+    for e in lifts:
+        before = _held_at(sets, e.time - 1e-12)
+        after = [f for f in before if f not in e.released]
+        flow.set_contacts([bi.Contact(robot, f) for f in before], e.q)
+        flow.acceleration(e.time, e.q, e.v_plus)
+        forces = dict(zip(before, np.array(flow.contact_forces).reshape(-1, 3), strict=True))
+        for f in e.released:  # force complementarity: the normal force is zero, and so the whole force
+            assert np.abs(forces[f]).max() < 1e-6
+        if after:
+            flow.set_contacts([bi.Contact(robot, f) for f in after], e.q)
+        a = flow.acceleration(e.time, e.q, e.v_plus) if after else pin.aba(
+            robot.model, robot.model.createData(), e.q, e.v_plus, control(e.time, e.q, e.v_plus, ()))
+        data = robot.model.createData()
+        pin.forwardKinematics(robot.model, data, e.q, e.v_plus, a)
+        for f in e.released:  # ... and the released foot does not accelerate into the ground
+            acc = pin.getFrameClassicalAcceleration(robot.model, data, robot.frame_id(f), pin.LOCAL_WORLD_ALIGNED)
+            assert acc.linear[2] > -1e-6
+
+
+def test_trot_energy_bookkeeping_work_of_the_controller_minus_strike_losses(trot_run):
+    """E(t) - E(0) = int tau . v dt - sum of the strikes' kinetic energy losses, over strikes and lift-offs.
+
+    Held contacts do no work (they do not move); each strike removes its kinetic energy loss. The work is
+    integrated step by step with 5-point Gauss-Legendre quadrature on the dense output with the contacts held
+    on each step, so the balance holds to the integrator's accuracy (rtol = atol = 1e-10).
+    """
+    result, robot = trot_run.result, trot_run.result.robot
+    control = trot_run.scenario.controller(robot, trot_run.scenario.feet)
+    sets = _contact_sets(result)
+    nodes, weights = np.polynomial.legendre.leggauss(5)
+    work = 0.0
+    for step in result.steps:
+        h = step.t1 - step.t0
+        held = _held_at(sets, step.t0 + 0.5 * h)
+        for x, w in zip(nodes, weights, strict=True):
+            t = step.t0 + 0.5 * h * (x + 1.0)
+            q, v = step.state(t, robot.model)
+            work += 0.5 * h * w * float(control(t, q, v, held) @ v)
+    data = robot.model.createData()
+    energy = [pin.computeMechanicalEnergy(robot.model, data, q, v) for q, v in ((result.q[0], result.v[0]),
+                                                                               (result.q[-1], result.v[-1]))]
+    lost = sum(e.energy_lost for e in result.events if e.kind == "impact")
+    assert lost > 0.01 and abs(work) > 0.1  # both terms matter
+    assert energy[1] - energy[0] == pytest.approx(work - lost, abs=1e-7 * max(1.0, abs(work)))
