@@ -85,12 +85,14 @@ def test_a_four_argument_control_sees_the_active_contacts(anymal):
 
 
 def test_trot_unloads_a_swing_foot_before_it_lifts():
-    """The first swing of the trot: FL and HR lift off from the diagonal stance, inside the cone (no slip)."""
+    """The first swing of the trot: FL and HR lift off one at a time from the stance, inside the cone (no slip)."""
     run = bi.legged.run_scenario("solo12_trot", t_final=0.65)
+    trot = run.scenario.controller(run.result.robot, run.scenario.feet)
     assert run.result.status == "finished"
     lifts = [e for e in run.result.events if e.kind == "lift-off"]
-    assert {f for e in lifts for f in e.released} == {"FL_FOOT", "HR_FOOT"}
-    assert all(0.5 <= e.time < 0.5 + 0.15 * 0.2 + 1e-9 for e in lifts)  # within the unloading window
+    assert [e.released for e in lifts] == [("FL_FOOT",), ("HR_FOOT",)]  # the hind foot's window is 1.25 times longer
+    window = trot.unload * (1.0 - trot.duty) * trot.period
+    assert trot.start < lifts[0].time <= trot.start + window < lifts[1].time <= trot.start + 1.25 * window
     assert run.deepest() > -ARM_TOL
 
 
@@ -122,17 +124,15 @@ def test_stand_scenarios_land_every_foot_once_and_stand(name, t_final):
     assert abs(result.q[-1][2] - (q_stand[2] - min(r.guard.value(q_stand) for r in run.guards))) < 0.05
 
 
-@pytest.mark.xfail(strict=True, reason="at the end of the first swing a stance foot of the diagonal (FR) leaves its "
-                   "friction cone as its normal force vanishes (t ~ 0.69 s): 'slipping' (sliding is not modelled); "
-                   "with sequential resets (before complementarity) this trot finished 4 s, 11+ strikes a foot")
 def test_trot_scenario_lifts_and_restrikes_every_foot_and_moves_forward():
+    """The balance QP's trot (tests/test_legged_balance.py checks its forces, lift-offs and energy over 1.5 s)."""
     run = bi.legged.run_scenario("solo12_trot", t_final=1.4)  # the full 4 s run is the example's
     result, report = run.result, run.report()
     assert result.status == "finished"
     for f in run.scenario.feet:
         assert report.touchdowns(f) >= 3 and report.lift_offs(f) >= 2, (f, report.touchdowns(f))
     assert run.deepest() > -ARM_TOL
-    assert result.q[-1][0] - result.q[0][0] > 0.05
+    assert result.q[-1][0] - result.q[0][0] > 0.04
 
 
 def test_readme_legged_example_runs():

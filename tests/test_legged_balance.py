@@ -10,7 +10,7 @@ import pytest
 
 import bundleimpact as bi
 from bundleimpact.hybrid._flow import Flow
-from bundleimpact.tolerances import ARM_TOL
+from bundleimpact.tolerances import ARM_TOL, COMPLEMENTARITY_TOL
 
 SOLO_FEET = ("FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT")
 HOLDS = [SOLO_FEET, ("FR_FOOT", "HL_FOOT"), ("FL_FOOT", "HR_FOOT"), ("FL_FOOT", "FR_FOOT", "HL_FOOT")]
@@ -127,8 +127,10 @@ def test_trot_forces_in_the_cone_at_every_stored_sample_and_complementary_at_eve
         flow.set_contacts([bi.Contact(robot, f) for f in held], q)
         flow.acceleration(t, q, v)
         forces = np.array(flow.contact_forces).reshape(-1, 3)
-        assert (forces[:, 2] > 0).all() and np.hypot(forces[:, 0], forces[:, 1]).max() <= 1.0 * forces[:, 2].max()
-        assert max(bi.Contact(robot, f).cone_ratio(x) for f, x in zip(held, forces, strict=True)) < 1.0
+        slack = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(forces).max()))  # the simulator's own
+        for f, x in zip(held, forces, strict=True):  # pushing, inside the cone (a foot unloaded to zero: both 0)
+            contact = bi.Contact(robot, f)
+            assert contact.normal_force(x) >= -slack and contact.cone_margin(x) >= -slack, (t, f, x)
         checked += 1
     assert checked > 500
     lifts = [e for e in result.events if e.kind == "lift-off"]
