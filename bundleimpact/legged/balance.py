@@ -45,7 +45,7 @@ import pinocchio as pin
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid.contacts import DEFAULT_FRICTION, Contact
-from bundleimpact.legged.control import actuated_dofs
+from bundleimpact.legged.control import _per_joint, actuated_dofs
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import BALANCE_QP_REG, BALANCE_UNLOAD_TOL
 
@@ -79,7 +79,10 @@ class BalanceQP:
         kp_foot, kd_foot: Swing-foot PD gains [1/s^2], [1/s].
         kp_posture, kd_posture: Posture PD gains [1/s^2], [1/s].
         weights: Task weights {"com", "base", "foot", "posture", "force"} (> 0), merged over the defaults.
-        torque_limit: |tau| bound [N m] per actuated dof (a number or an array); None: the URDF's ``effort``.
+        torque_limit: |tau| bound [N m] per actuated dof (a number, an array, {joint: value}; ``math.inf`` for
+            none); None: the URDF's ``effort`` limits.
+        line_balance: On two held feet (a line of support, about which they make no moment) replace the CoM's
+            PD across the line by the LQR of the linear model below (needs gravity).
 
     Raises:
         InvalidInputError: no free-flyer, no feet, a negative gain, a margin out of [0, 1), an unknown
@@ -94,15 +97,17 @@ class BalanceQP:
                  margin: float = 0.3, min_force: float = 0.5, kp_com: float = 100.0, kd_com: float = 20.0,
                  kp_base: float = 100.0, kd_base: float = 20.0, kp_foot: float = 900.0, kd_foot: float = 60.0,
                  kp_posture: float = 25.0, kd_posture: float = 10.0, weights: Mapping[str, float] | None = None,
-                 torque_limit: Any = None, momentum_gain: float = 0.0, attitude_gain: float = 0.0) -> None:
+                 torque_limit: Any = None, line_balance: bool = False) -> None:
         self._qp = _quadprog()
         if not isinstance(robot, Robot) or not len(actuated_dofs(robot)) < robot.model.nv:
             raise InvalidInputError(f"BalanceQP needs a legged Robot with a free-flyer root, got {robot!r}")
         if isinstance(feet, str) or not isinstance(feet, Sequence) or not len(feet):
             raise InvalidInputError(f"feet must be a non-empty sequence of foot frame names, got {feet!r}")
+        if len(set(feet)) != len(feet):
+            raise InvalidInputError(f"feet must be distinct frames, got {list(feet)!r}")
         self.robot, self.feet = robot, tuple(feet)
-        self._contacts = {f: Contact(robot, f, "point", friction=friction) for f in self.feet}
         self.friction = inputs.real(friction, "friction", low=0.0, low_open=True)
+        self._contacts = {f: Contact(robot, f, "point", friction=self.friction) for f in self.feet}
         self.margin = inputs.real(margin, "margin", low=0.0, high=1.0, high_open=True)
         self.min_force = inputs.real(min_force, "min_force", low=0.0)
         self.gains = {k: inputs.real(x, k, low=0.0) for k, x in (
@@ -120,11 +125,9 @@ class BalanceQP:
             urdf = np.array(model.effortLimit)[self.dofs]
             self.torque_limit = np.where((urdf > 0) & np.isfinite(urdf), urdf, np.inf)
         else:
-            lim = torque_limit if isinstance(torque_limit, np.ndarray | list | tuple) else [torque_limit] * len(self.dofs)
-            self.torque_limit = inputs.vector(np.where(np.isposinf(np.asarray(lim, dtype=float)), 1e300, lim),
-                                              len(self.dofs), "torque_limit")
-            if (self.torque_limit <= 0).any():
-                raise InvalidInputError("torque_limit must be > 0 on every actuated dof")
+            self.torque_limit = _per_joint(torque_limit, robot, self.dofs, "torque_limit", allow_inf=True)
+            if (self.torque_limit == 0).any():
+                raise InvalidInputError("torque_limit must be > 0 (math.inf for no limit)")
         self.q_ref = robot.check_q(robot.q0 if q_ref is None else q_ref).copy()
         self.q_ref.setflags(write=False)
         self._data = model.createData()
@@ -132,10 +135,14 @@ class BalanceQP:
         feet_at = np.array([self._data.oMf[robot.frame_id(f)].translation for f in self.feet])
         self.com_ref = np.r_[feet_at[:, :2].mean(axis=0), pin.centerOfMass(model, self._data, self.q_ref)[2]
                              - feet_at[:, 2].min()]
+        self._feet_ref_centroid = np.r_[feet_at[:, :2].mean(axis=0), 0.0]
         self.com_ref.setflags(write=False)
-        self.momentum_gain = inputs.real(momentum_gain, "momentum_gain", low=0.0)
-        self.attitude_gain = inputs.real(attitude_gain, "attitude_gain", low=0.0)
+        self.line_balance = inputs.flag(line_balance, "line_balance")
         self._gravity = float(np.linalg.norm(model.gravity.linear))
+        if self.line_balance and not self._gravity:
+            raise InvalidInputError("line_balance balances the CoM against gravity's moment: the robot has no "
+                                    "gravity (load it with gravity on, or line_balance=False)")
+        self._lqr = self._line_gain() if self.line_balance else np.zeros(4)
         self.planned: dict[str, np.ndarray] = {}
         """The forces (3,) [N] of the last solve, per held foot."""
 
@@ -181,10 +188,10 @@ class BalanceQP:
         if held:  # in flight the CoM falls and the base turns with the momentum: no task on them
             c_pos, c_vel, c_acc = (self.com_ref, np.zeros(3), np.zeros(3)) if com is None else com
             R = data.oMi[1].rotation
-            if self.momentum_gain:
-                c_pos = c_pos + self._momentum_shift(q, v, data, held, R)
-            task(data.Jcom, data.acom[0], g["kp_com"] * (c_pos - data.com[0]) + g["kd_com"] * (c_vel - data.vcom[0])
-                 + c_acc, self.weights["com"])
+            acc = g["kp_com"] * (c_pos - data.com[0]) + g["kd_com"] * (c_vel - data.vcom[0]) + c_acc
+            if self.line_balance and len(held) == 2:
+                acc = self._across_the_line(acc, data, held, R, v)
+            task(data.Jcom, data.acom[0], acc, self.weights["com"])
             Jb = pin.getJointJacobian(model, data, 1, pin.LOCAL_WORLD_ALIGNED)[3:]
             task(Jb, np.zeros(3), g["kp_base"] * pin.log3(self.q_ref_rotation() @ R.T) - g["kd_base"] * (R @ v[3:6]),
                  self.weights["base"])
@@ -237,7 +244,7 @@ class BalanceQP:
                 ineq.append(cap)
                 ineq_b.append(np.array([-bound]))
         torque = np.hstack([M[dofs], -Jc[:, dofs].T])
-        lim = np.isfinite(self.torque_limit) & (self.torque_limit < 1e299)
+        lim = np.isfinite(self.torque_limit)
         ineq += [-torque[lim], torque[lim]]
         ineq_b += [b[dofs][lim] - self.torque_limit[lim], -b[dofs][lim] - self.torque_limit[lim]]
         C = np.vstack(eq + ineq)
@@ -252,19 +259,43 @@ class BalanceQP:
         tau[dofs] = torque @ x + b[dofs]
         return tau
 
-    def _momentum_shift(self, q: np.ndarray, v: np.ndarray, data: pin.Data, held: list[Contact],
-                        R: np.ndarray) -> np.ndarray:
-        r"""The CoM reference's shift :math:`k_L\,(-\Delta L_y, \Delta L_x, 0) / (m g)`, with
-        :math:`\Delta L = L_p - I_G\,k_\theta \log(R_{ref} R^T)`: the angular momentum about the held feet's
-        centroid p (:math:`L_G + m (c - p) \times \dot c`) is brought by gravity's moment to the one that turns
-        the base back level (``ccrba``: :math:`L_G`, :math:`I_G`)."""
-        model = self.robot.model
-        pin.ccrba(model, data, q, v)
-        mass = data.mass[0]
-        p = np.mean([data.oMf[h.frame_id].translation for h in held], axis=0)
-        L = data.hg.angular + mass * np.cross(data.com[0] - p, data.vcom[0])
-        L = L - data.Ig.inertia @ (self.attitude_gain * pin.log3(self.q_ref_rotation() @ R.T))
-        return self.momentum_gain * np.array([-L[1], L[0], 0.0]) / (mass * self._gravity)
+    def _line_gain(self) -> np.ndarray:
+        r"""The LQR gain K (4,) of :math:`\ddot x = u,\; I \ddot\theta = m g x - m h u` at ``q_ref`` (Q = diag(100,
+        1, 10, 1), R = 1): x the CoM across the line of the feet [m], :math:`\theta` the base's turn about it
+        [rad], h the CoM's height, I the centroidal inertia about the line (``ccrba``), u = -K (x, x', theta,
+        theta') the CoM's acceleration across the line. Gravity's moment :math:`m g x` is the only one about
+        the line, and the centroidal angular momentum takes up what the CoM's acceleration does not."""
+        from scipy.linalg import solve_continuous_are
+
+        model, data = self.robot.model, self._data
+        pin.framesForwardKinematics(model, data, self.q_ref)
+        feet = np.array([data.oMf[self._contacts[f].frame_id].translation for f in self.feet[:2]])
+        line = feet[1] - feet[0]
+        line[2] = 0.0
+        line /= np.linalg.norm(line)
+        pin.ccrba(model, data, self.q_ref, np.zeros(model.nv))
+        mass, h = data.mass[0], data.com[0][2] - feet[:, 2].mean()
+        inertia = float(line @ data.Ig.inertia @ line)
+        A = np.array([[0, 1, 0, 0], [0, 0, 0, 0], [0, 0, 0, 1], [mass * self._gravity / inertia, 0, 0, 0]])
+        B = np.array([[0.0], [1.0], [0.0], [-mass * h / inertia]])
+        Q, R = np.diag([100.0, 1.0, 10.0, 1.0]), np.eye(1)
+        return (np.linalg.solve(R, B.T @ solve_continuous_are(A, B, Q, R))).ravel()
+
+    def _across_the_line(self, acc: np.ndarray, data: pin.Data, held: list[Contact], R: np.ndarray,
+                         v: np.ndarray) -> np.ndarray:
+        """``acc`` (the CoM's PD) with its component across the held feet's line replaced by the LQR law."""
+        p = np.array([data.oMf[h.frame_id].translation for h in held])
+        line = p[1] - p[0]
+        line[2] = 0.0
+        line /= np.linalg.norm(line)
+        across = np.cross(line, [0.0, 0.0, 1.0])  # x > 0 along it: gravity turns the robot about +line
+        x = float(across @ (data.com[0] - p.mean(axis=0)))
+        dx = float(across @ data.vcom[0])
+        theta = -float(line @ pin.log3(self.q_ref_rotation() @ R.T))
+        omega = float(line @ (R @ v[3:6]))
+        x_ref = float(across @ (self.com_ref - self._feet_ref_centroid))
+        u = -float(self._lqr @ [x - x_ref, dx, theta, omega])
+        return acc - (across @ acc) * across + u * across
 
     def q_ref_rotation(self) -> np.ndarray:
         """The base orientation (3, 3) of ``q_ref`` in the world: the base task's reference."""
