@@ -1,7 +1,8 @@
 """The catalog's legged robots through their contact changes: drop, land, stand, trot, and the touchdown report.
 
 Runs one scenario of `bundleimpact.legged.SCENARIOS` (anymal, go2 and solo12 dropped from 5 cm
-stand for 3 s under joint PD; talos lands on its flat soles and stands; solo12 trots forward), then
+stand for 3 s under joint PD; talos lands on its flat soles and stands; bolt balances on two point
+feet and solo12 trots forward 4 s on the balance QP), then
 prints what every strike and lift-off did to the SE(2) momentum map and connection, beside the
 paper's verdicts of that foot's guard. Writes the summary and the report as JSON, and optionally the
 playback (HTML) and the report over time (PNG).
@@ -38,12 +39,14 @@ def main(output: Path, name: str, t_final: float | None, group: str, html: Path 
         "final_speed": float(np.abs(result.v[-1]).max()), "wall_seconds": seconds,
         "dynamics_calls": result.aba_calls,
         "worst_momentum_residual": max((r.momentum_residual for r in report.rows), default=0.0),
+        "worst_impulse_ratio": worst_impulse_ratio(result),
         "report": report.as_dict(),
     }
     print(f"{name}: {result.status} at t = {result.t_final:g} s in {seconds:.1f} s ({result.aba_calls} dynamics "
           f"calls); touchdowns {summary['touchdowns']}")
     print(f"  base moved {summary['base_travel']:+.3f} m, ends at height {summary['base_height']:.3f} m, "
           f"deepest foot {summary['deepest_foot']:.1e} m, |dJ - B^T W| <= {summary['worst_momentum_residual']:.1e}")
+    print(f"  worst strike impulse |p_t| / (mu p_n) = {summary['worst_impulse_ratio']:.3f} (1: the cone's edge)")
     print(report)
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(json.dumps(summary, indent=1))
@@ -54,6 +57,16 @@ def main(output: Path, name: str, t_final: float | None, group: str, html: Path 
         bi.view.plot_touchdowns(report, plot)
         print(f"wrote {plot}")
     return summary
+
+
+def worst_impulse_ratio(result: bi.SimulationResult) -> float:
+    """The largest |p_t| / (mu p_n) over the held contacts of every strike (mu = 1, the scenarios' feet)."""
+    worst = 0.0
+    for e in result.impacts:
+        for p in e.contact_impulses.reshape(-1, 6)[:, :3]:
+            if p[2] > 0.0:
+                worst = max(worst, float(np.hypot(p[0], p[1]) / p[2]))
+    return worst
 
 
 if __name__ == "__main__":

@@ -117,7 +117,7 @@ def test_connection_pictures(tmp_path):
 def test_legged_scenarios_stand_and_trot(tmp_path):
     """Each scenario of bi.legged, shortened (the full runs: the example's default durations)."""
     for name, t_final in (("anymal_stand", "0.5"), ("go2_stand", "0.4"), ("solo12_stand", "0.4"),
-                          ("talos_stand", "0.3"), ("solo12_trot", "0.65")):
+                          ("talos_stand", "0.3"), ("bolt_stand", "0.5"), ("solo12_trot", "0.65")):
         out = tmp_path / f"{name}.json"
         stdout = run("legged_scenarios.py", str(out), "--scenario", name, "--t-final", t_final)
         data = json.loads(out.read_text())

@@ -112,7 +112,7 @@ def test_trot_reference_follows_its_foot_targets():
 
 
 @pytest.mark.parametrize(("name", "t_final"), [("anymal_stand", 1.0), ("go2_stand", 0.6), ("solo12_stand", 0.6),
-                                               ("talos_stand", 0.4)])
+                                               ("talos_stand", 0.4), ("bolt_stand", 0.6)])
 def test_stand_scenarios_land_every_foot_once_and_stand(name, t_final):
     run = bi.legged.run_scenario(name, t_final=t_final)
     result, feet = run.result, run.scenario.feet

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 
 import numpy as np
@@ -179,3 +180,36 @@ def test_trot_energy_bookkeeping_work_of_the_controller_minus_strike_losses(trot
     lost = sum(e.energy_lost for e in result.events if e.kind == "impact")
     assert lost > 0.01 and abs(work) > 0.1  # both terms matter
     assert energy[1] - energy[0] == pytest.approx(work - lost, abs=1e-7 * max(1.0, abs(work)))
+
+
+@pytest.mark.parametrize("velocity", [0.0, 0.05])
+def test_bolt_balances_on_two_point_feet(velocity):
+    """Its feet make no moment about their line: the LQR across it holds the CoM above them, after a push too."""
+    run = bi.legged.run_scenario("bolt_stand", t_final=2.0, velocity=velocity)
+    result, robot = run.result, run.result.robot
+    assert result.status == "finished" and run.deepest() > -ARM_TOL
+    report = run.report()
+    assert all(report.touchdowns(f) == 1 and report.lift_offs(f) == 0 for f in run.scenario.feet)
+    data = robot.model.createData()
+
+    def state(q):
+        pin.framesForwardKinematics(robot.model, data, q)
+        feet = np.mean([data.oMf[robot.frame_id(f)].translation for f in run.scenario.feet], axis=0)
+        pitch = pin.rpy.matrixToRpy(pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix())[1]
+        return pin.centerOfMass(robot.model, data, q)[0] - feet[0], pitch
+
+    across, pitch = state(result.q[-1])
+    assert abs(across) < 2e-3 and abs(pitch) < 0.1  # 0.2 mm and 0.003 rad (at rest), 0.043 rad after the push
+    worst = max(abs(state(q)[1]) for q in result.q)
+    assert worst < 0.6 and (velocity == 0.0 or abs(pitch) < 0.25 * worst)  # the push tilts it 0.47 rad; it comes back
+
+
+def test_bolt_falls_without_the_line_balance(monkeypatch):
+    """The same QP with the CoM's PD alone (line_balance off) does not hold bolt after the same push: it tips over
+    the line of its feet until no torques keep them in their cones (the controller says so in one line)."""
+    scenario = bi.legged.SCENARIOS["bolt_stand"]
+    plain = dataclasses.replace(scenario, controller=lambda robot, feet: bi.legged.BalanceQP(
+        robot, feet, q_ref=scenario.pose(robot, feet), weights={"base": 0.01}))
+    monkeypatch.setitem(bi.legged.SCENARIOS, "bolt_stand", plain)
+    with pytest.raises(bi.InvalidInputError, match="no torques keep"):
+        bi.legged.run_scenario("bolt_stand", t_final=2.0, velocity=0.05)

@@ -417,6 +417,30 @@ GARBAGE: dict[str, Slot] = {
        for arg, strategy in (("period", S.bad_positives), ("speed", S.bad_reals), ("start", S.bad_reals),
                              ("samples", lambda: S.bad_counts(8)),
                              ("step_height", lambda: st.one_of(S.bad_reals(), st.just(-0.01))))},
+    "Trot.balance": (lambda: st.sampled_from([1, "qp", object(), "other feet"]),
+                     lambda x: bi.legged.Trot(env().ff, ["FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT"], balance=(
+                         bi.legged.BalanceQP(env().ff, ["FL_FOOT", "FR_FOOT"]) if x == "other feet" else x))),
+    "BalanceQP.robot": (lambda: st.one_of(_JUNK_OBJECTS, st.just("cart")),
+                        lambda x: bi.legged.BalanceQP(env().cart if isinstance(x, str) and x == "cart" else x,
+                                                      ["FL_FOOT"])),
+    "BalanceQP.feet": (lambda: st.one_of(S.bad_names([]), st.sampled_from([[], ["FL_FOOT"] * 2, [1], "FL_FOOT"])),
+                       lambda x: bi.legged.BalanceQP(env().ff, x)),
+    "BalanceQP.q_ref": (lambda: S.bad_configurations(env().ff).filter(lambda x: x is not None),  # None: robot.q0
+                        lambda x: bi.legged.BalanceQP(env().ff, ["FL_FOOT"], q_ref=x)),
+    **{f"BalanceQP.{arg}": (strategy, lambda x, arg=arg: bi.legged.BalanceQP(env().ff, ["FL_FOOT"], **{arg: x}))
+       for arg, strategy in (
+           ("friction", S.bad_positives), ("min_force", lambda: st.one_of(S.bad_reals(), st.just(-1.0))),
+           ("margin", lambda: st.one_of(S.bad_reals(), st.sampled_from([-0.1, 1.0, 2.0]))),
+           *((gain, lambda: st.one_of(S.bad_reals(), st.just(-1.0))) for gain in (
+               "kp_com", "kd_com", "kp_base", "kd_base", "kp_foot", "kd_foot", "kp_posture", "kd_posture")),
+           ("weights", lambda: st.sampled_from([1, "x", [1.0], {"nope": 1.0}, {"com": 0.0}, {"com": -1.0},
+                                                {"com": math.nan}, {"foot": "x"}])),
+           ("torque_limit", lambda: S.bad_positives().filter(lambda x: x is not None and not (
+               isinstance(x, float) and x == math.inf))),
+           ("line_balance", lambda: st.sampled_from([None, 1, 0.0, "yes", [True], True])))},  # True: no gravity
+    "BalanceQP.contacts": (lambda: st.sampled_from([("HR_FOOT",), ("nope",), (1,)]),
+                           lambda x: bi.legged.BalanceQP(env().ff, ["FL_FOOT"])(0.0, env().q_ff,
+                                                                               np.zeros(18), x)),
     "touchdown_report.result": (lambda: _JUNK_OBJECTS, lambda x: bi.touchdown_report(x, env().cart_bundle)),
     "touchdown_report.bundle": (lambda: st.one_of(_JUNK_OBJECTS, st.just("ff")),
                                 lambda x: bi.touchdown_report(

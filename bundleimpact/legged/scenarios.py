@@ -1,17 +1,23 @@
-"""Scenarios on the catalog's real robots: drop, land, stand under PD; a trotting quadruped.
+"""Scenarios on the catalog's real robots: drop, land, stand under PD or the balance QP; a trotting quadruped.
 
 Each scenario drops its robot from ``drop`` above the ground (its lowest foot), with every foot
 guarded by ``<foot>.z >= 0`` and a plastic strike that pins it (``"point"`` feet, ``"flat"`` soles), and
 runs its controller to ``t_final``: `JointPD` around the SRDF "standing" (or "half_sitting") pose with
-gravity feed-forward for the stands, `Trot` for the trot. ``run_scenario(name)`` returns the run with
-its guards and bundle, from which `touchdown_report` follows.
+gravity feed-forward for the stands of anymal, go2, solo12 and talos; `BalanceQP` for bolt, whose two
+point feet make no moment about their line (its LQR across the line balances it, from a pose with the
+CoM above the feet: the SRDF's has it 1.9 cm behind); `Trot` on `BalanceQP` for solo12's trot.
+``run_scenario(name)`` returns the run with its guards and bundle, from which `touchdown_report` follows.
 
 Every foot carries Coulomb friction (mu = 1: a force or impulse outside the cone stops the run,
-"slipping", since sliding is not modelled). The trot's swing feet are unloaded before they lift, so
-they leave inside the cone; but at the end of the first swing a stance foot of the diagonal loses its
-normal force with a tangential force left (at t ~ 0.69 s), and the trot stops "slipping" there: a
-trot on point feet needs a balance controller on the diagonal (a whole-body QP), which this one
-is not.
+"slipping", since sliding is not modelled). The balance QP keeps every stance force inside the cone
+with a margin and unloads a foot to zero force (tangential first) before it lifts, one foot at a time.
+The strikes' impulses are mechanics, not control: a foot landing while its diagonal partner is down
+sends that partner a small impulse (0.6 % of its own) whose direction is set by the legs' posture. At
+solo12's reference pose it leaves the cone (|p_t| / p_n = 1.3 for the diagonal pair; in the trot at the
+reference pose the runs stop "slipping" at the second strike of a pair); with the joint angles times
+0.75 (straighter legs) it is 0.5 to 0.65, so the trot stands tall. Its duty factor 0.45 lifts the
+stance pair before the swing pair lands (a short flight), so a strike never meets the other pair's
+feet down.
 """
 
 from __future__ import annotations
