@@ -118,7 +118,8 @@ class BalanceQP:
         unknown = sorted(set(weights or {}) - set(self.WEIGHTS))
         if unknown:
             raise InvalidInputError(f"unknown task weight(s) {unknown}; valid: {sorted(self.WEIGHTS)}")
-        self.weights = {k: inputs.positive(x, f"weights[{k!r}]") for k, x in {**self.WEIGHTS, **(weights or {})}.items()}
+        merged = {**self.WEIGHTS, **(weights or {})}
+        self.weights = {k: inputs.positive(x, f"weights[{k!r}]") for k, x in merged.items()}
         model = robot.model
         self.dofs = actuated_dofs(robot)
         if torque_limit is None:

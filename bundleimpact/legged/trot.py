@@ -1,4 +1,4 @@
-r"""A quadruped trot: periodic foot trajectories in the base frame, joint PD on their inverse kinematics.
+r"""A quadruped trot: periodic foot trajectories, tracked by joint PD on their inverse kinematics or by `BalanceQP`.
 
 The diagonal pairs (front-left with hind-right, front-right with hind-left) swing in turn, the second
 half a ``period`` after the first, each foot in stance for the fraction ``duty`` of the period (0.5:
@@ -12,11 +12,12 @@ a swing foot comes forward along
 
 (H the step height, d the depth a swinging foot aims below the ground, so it strikes with a downward
 speed :math:`d / ((1 - \beta) T)`; the sine term makes the foot's speed relative to the ground zero
-where it lifts and where it lands, so it strikes straight down); stance feet aim at :math:`z = -d`. One period of the reference is solved once, at
-construction, by pinocchio's inverse kinematics (Newton steps on the stacked foot Jacobians with the
-base held at the standing pose) on ``samples`` phases; at run time the joint reference and its rate are
-interpolated in phase and tracked by a `JointPD` with gravity feed-forward. The stride and height ramp
-up linearly over the first period after ``start``, from the standing pose.
+where it lifts and where it lands, so it strikes straight down); stance feet aim at :math:`z = -d`.
+One period of the reference is solved once, at construction, by pinocchio's inverse kinematics
+(Newton steps on the stacked foot Jacobians with the base held at the standing pose) on ``samples``
+phases; at run time the joint reference and its rate are interpolated in phase and tracked by a
+`JointPD` with gravity feed-forward. The stride and height ramp up linearly over the first period
+after ``start``, from the standing pose.
 
 **Unloading.** A foot in the first half of its swing but still among the active contacts (the
 4-argument control protocol tells) is unloaded before it lifts (one that strikes in the second half
@@ -33,6 +34,17 @@ from the force :math:`f^0` the PD torques would give (s the swing fraction, :mat
 solve on the leg's joints (pinocchio's ``computeAllTerms`` and ``computeMinverse``). The tangential
 force is gone before the normal force reaches zero: the foot lifts off inside its friction cone
 instead of being torn off sideways.
+
+**On the balance QP** (``balance=BalanceQP(robot, feet)``) the joint PD is not used: the CoM
+reference moves forward at the ramped speed (`progress`), free feet track world references
+(`foot_reference`: from foothold to foothold, with no speed along the ground at either end), and a
+held foot in the first half of its swing gets the upper bound
+:math:`u(w) = (1 - w)^2 W - w^2 \epsilon` on its normal force (W the weight, :math:`w` its progress
+through the unloading window), which the QP meets inside the cone down to zero and with
+:math:`f = (0, 0, u)` below: it crosses zero slowly (:math:`2\sqrt{\epsilon W}` per window), so the
+lift-off is located well apart from the cone margin's own crossing. The hind feet's windows are 1.25
+times the front's, so the feet of a pair lift one at a time. A duty below 0.5 lifts a pair before
+the other lands (a short flight).
 """
 
 from __future__ import annotations
@@ -73,8 +85,8 @@ class Trot:
         q_stand: The standing pose (nq,) the feet are placed from; the robot's reference pose by default.
         unload: Fraction of the swing over which a foot still in contact is unloaded (0, 1].
         pull: The upward pull [N] the unloading ends at (> 0, so the normal force crosses zero).
-        duty: Fraction of the period each foot is in stance, in [0.5, 1): above 0.5 both pairs stand
-            together between the swings (a walking trot).
+        duty: Fraction of the period each foot is in stance, in (0, 1): above 0.5 both pairs stand
+            together between the swings (a walking trot), below it both are in the air (a flying trot).
         balance: A `BalanceQP` on the same robot and feet: the trot then runs on it (the CoM moves forward at
             ``speed``, swing feet track their targets in the world, held swing feet are unloaded by the QP's
             force bound) instead of on the joint PD of the inverse kinematics.
@@ -269,9 +281,9 @@ class Trot:
         In stance the foothold :math:`X(t) + p_k + r L (\tfrac12 - s)` (X, r the ramped `progress` and
         amplitude, :math:`p_k` the standing foot, s the stance fraction), fixed in the world once the ramp is
         done, at :math:`z = -d`. In swing the foot rests at its old foothold :math:`x_0` while it is unloaded
-        (until the unloading bound of `_balanced` crosses zero, at :math:`s_0 = s_u / (1 + \sqrt{\epsilon / W})`,
-        W the weight, :math:`s_u` the foot's unloading window) and then, with :math:`\sigma = (s - s_0) / (1 - s_0)`, moves to the next foothold
-        :math:`x_1` along
+        (until the unloading bound of `_balanced` crosses zero, at
+        :math:`s_0 = s_u / (1 + \sqrt{\epsilon / W})`, W the weight, :math:`s_u` the foot's unloading window)
+        and then, with :math:`\sigma = (s - s_0) / (1 - s_0)`, moves to the next foothold :math:`x_1` along
 
         .. math::
             x = x_0 + (x_1 - x_0)\,(\sigma - \tfrac{1}{2\pi}\sin 2\pi\sigma), \qquad
@@ -306,7 +318,8 @@ class Trot:
         sn, cs = np.sin(np.pi * sigma), np.cos(np.pi * sigma)
         pos = np.array([x0 + D * (sigma - np.sin(w * sigma) / w), stand[1],
                         stand[2] + H * sn**3 + d * sigma * (1.0 - sigma)])
-        vel = rate * np.array([D * (1.0 - np.cos(w * sigma)), 0.0, 3.0 * np.pi * H * sn * sn * cs + d * (1.0 - 2.0 * sigma)])
+        vel = rate * np.array([D * (1.0 - np.cos(w * sigma)), 0.0,
+                               3.0 * np.pi * H * sn * sn * cs + d * (1.0 - 2.0 * sigma)])
         acc = rate**2 * np.array([D * w * np.sin(w * sigma), 0.0,
                                   3.0 * np.pi**2 * H * sn * (2.0 * cs * cs - sn * sn) - 2.0 * d])
         return pos, vel, acc
