@@ -144,6 +144,11 @@ class BalanceQP:
             raise InvalidInputError("line_balance balances the CoM against gravity's moment: the robot has no "
                                     "gravity (load it with gravity on, or line_balance=False)")
         self._lqr = self._line_gain() if self.line_balance else np.zeros(4)
+        self._zero, self._zero3 = np.zeros(model.nv), np.zeros(3)
+        self._R_ref = self.q_ref_rotation()
+        mu = self.friction * (1.0 - self.margin)
+        self._cone = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, mu], [1.0, 0.0, mu], [0.0, -1.0, mu],
+                               [0.0, 1.0, mu]]).T  # columns: f_n >= f_min, mu f_n -+ f_x >= 0, mu f_n -+ f_y >= 0
         self.planned: dict[str, np.ndarray] = {}
         """The forces (3,) [N] of the last solve, per held foot."""
 
@@ -170,95 +175,101 @@ class BalanceQP:
             InvalidInputError: a held contact that is not one of ``feet``, or an infeasible QP (the message
                 names the held feet).
         """
-        model, data, g = self.robot.model, self._data, self.gains
+        model, data, g, w = self.robot.model, self._data, self.gains, self.weights
         nv, dofs = model.nv, self.dofs
         held = [self._contact(f) for f in contacts]
         nf = 3 * len(held)
+        n = nv + nf
         pin.computeAllTerms(model, data, q, v)
-        M = np.triu(data.M) + np.triu(data.M, 1).T
-        b = data.nle.copy()
-        pin.centerOfMass(model, data, q, v, np.zeros(nv))  # the drift of the CoM and (FK at a = 0) of the frames
+        M = np.triu(data.M)
+        M += np.triu(M, 1).T  # computeAllTerms fills the upper triangle
+        b = data.nle
+        pin.centerOfMass(model, data, q, v, self._zero)  # the drift of the CoM and (FK at a = 0) of the frames
         pin.updateFramePlacements(model, data)
-        rows, rhs, weights = [], [], []
+        G = np.zeros((n, n))
+        c = np.zeros(n)
+        Gaa = G[:nv, :nv]
+        ca = c[:nv]
 
-        def task(A: np.ndarray, drift: np.ndarray, acc: np.ndarray, w: float) -> None:
-            rows.append(A)
-            rhs.append(acc - drift)
-            weights.append(np.full(len(acc), w))
+        def task(A: np.ndarray, rhs: np.ndarray, weight: float) -> None:  # weight |A a - rhs|^2
+            Gaa[...] += weight * A.T.dot(A)
+            ca[...] += weight * A.T.dot(rhs)
 
         if held:  # in flight the CoM falls and the base turns with the momentum: no task on them
-            c_pos, c_vel, c_acc = (self.com_ref, np.zeros(3), np.zeros(3)) if com is None else com
+            c_pos, c_vel, c_acc = (self.com_ref, self._zero3, self._zero3) if com is None else com
             R = data.oMi[1].rotation
             acc = g["kp_com"] * (c_pos - data.com[0]) + g["kd_com"] * (c_vel - data.vcom[0]) + c_acc
             if self.line_balance and len(held) == 2:
                 acc = self._across_the_line(acc, data, held, R, v)
-            task(data.Jcom, data.acom[0], acc, self.weights["com"])
+            task(data.Jcom, acc - data.acom[0], w["com"])
             Jb = pin.getJointJacobian(model, data, 1, pin.LOCAL_WORLD_ALIGNED)[3:]
-            task(Jb, np.zeros(3), g["kp_base"] * pin.log3(self.q_ref_rotation() @ R.T) - g["kd_base"] * (R @ v[3:6]),
-                 self.weights["base"])
+            task(Jb, g["kp_base"] * pin.log3(self._R_ref.dot(R.T)) - g["kd_base"] * R.dot(v[3:6]), w["base"])
         for foot, (p, pv, pa) in (swing or {}).items():
             if foot in contacts:
                 continue
             fid = self._contact(foot).frame_id
             J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
             drift = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).linear
-            x = data.oMf[fid].translation
-            task(J, drift, g["kp_foot"] * (p - x) + g["kd_foot"] * (pv - J @ v) + pa, self.weights["foot"])
-        S = np.zeros((len(dofs), nv))
-        S[np.arange(len(dofs)), dofs] = 1.0
-        task(S, np.zeros(len(dofs)), g["kp_posture"] * pin.difference(model, q, self.q_ref)[dofs]
-             - g["kd_posture"] * v[dofs], self.weights["posture"])
-        A = np.vstack(rows)
-        w = np.concatenate(weights)
-        n = nv + nf
-        H = np.full(n, BALANCE_QP_REG)
-        H[nv:] += self.weights["force"]
-        G = np.diag(H)
-        G[:nv, :nv] += A.T @ (w[:, None] * A)
-        c = np.zeros(n)
-        c[:nv] = A.T @ (w * np.concatenate(rhs))
+            acc = g["kp_foot"] * (p - data.oMf[fid].translation) + g["kd_foot"] * (pv - J.dot(v)) + pa
+            task(J, acc - drift, w["foot"])
+        Gaa[dofs, dofs] += w["posture"]  # the posture task: A = the actuated rows of the identity
+        ca[dofs] += w["posture"] * (g["kp_posture"] * pin.difference(model, q, self.q_ref)[dofs]
+                                    - g["kd_posture"] * v[dofs])
+        G[np.arange(n), np.arange(n)] += BALANCE_QP_REG
+        G[np.arange(nv, n), np.arange(nv, n)] += w["force"]
         Jc = np.vstack([h.jacobian(data) for h in held]) if held else np.zeros((0, nv))
         gamma = np.concatenate([h.drift(data) for h in held]) if held else np.zeros(0)
-        u = slice(0, dofs[0])
-        eq = [np.hstack([M[u], -Jc[:, u].T]), np.hstack([Jc, np.zeros((nf, nf))])]
-        eq_b = [-b[u], -gamma]
-        ineq, ineq_b = [], []
-        mu = self.friction * (1.0 - self.margin)
-        for i, h in enumerate(held):
-            k = nv + 3 * i
-            bound = (unload or {}).get(h.frame)
-            if bound is not None and bound < BALANCE_UNLOAD_TOL:
-                row = np.zeros((3, n))
-                row[:, k : k + 3] = np.eye(3)
-                eq.append(row)
-                eq_b.append(np.array([0.0, 0.0, bound]))
+        fixed = {i: bound for i, h in enumerate(held) if (bound := (unload or {}).get(h.frame)) is not None
+                 and bound < BALANCE_UNLOAD_TOL}
+        capped = {i: bound for i, h in enumerate(held) if (bound := (unload or {}).get(h.frame)) is not None
+                  and i not in fixed}
+        u = dofs[0]
+        n_eq = u + nf + 3 * len(fixed)
+        n_in = 5 * (len(held) - len(fixed)) + len(capped)
+        C = np.zeros((n, n_eq + n_in))
+        lo = np.zeros(n_eq + n_in)
+        C[:nv, :u] = M[:u].T  # root rows: M_u a - J_u^T f = -b_u
+        C[nv:, :u] = -Jc[:, :u]
+        lo[:u] = -b[:u]
+        C[:nv, u : u + nf] = Jc.T  # held contacts: J a = -gamma
+        lo[u : u + nf] = -gamma
+        col = u + nf
+        for i, bound in fixed.items():  # f = (0, 0, bound)
+            C[nv + 3 * i : nv + 3 * i + 3, col : col + 3] = np.eye(3)
+            lo[col + 2] = bound
+            col += 3
+        for i in range(len(held)):
+            if i in fixed:
                 continue
-            cone = np.zeros((5, n))
-            cone[0, k + 2] = 1.0  # f_n >= f_min
-            for j, (axis, sign) in enumerate(((0, 1), (0, -1), (1, 1), (1, -1))):
-                cone[1 + j, k + 2], cone[1 + j, k + axis] = mu, -sign  # mu f_n -+ f_t >= 0
-            ineq.append(cone)
-            ineq_b.append(np.r_[0.0 if bound is not None else self.min_force, np.zeros(4)])
-            if bound is not None:
-                cap = np.zeros((1, n))
-                cap[0, k + 2] = -1.0
-                ineq.append(cap)
-                ineq_b.append(np.array([-bound]))
+            C[nv + 3 * i : nv + 3 * i + 3, col : col + 5] = self._cone
+            lo[col] = 0.0 if i in capped else self.min_force
+            col += 5
+            if i in capped:  # -f_n >= -bound
+                C[nv + 3 * i + 2, col] = -1.0
+                lo[col] = -capped[i]
+                col += 1
         torque = np.hstack([M[dofs], -Jc[:, dofs].T])
-        lim = np.isfinite(self.torque_limit)
-        ineq += [-torque[lim], torque[lim]]
-        ineq_b += [b[dofs][lim] - self.torque_limit[lim], -b[dofs][lim] - self.torque_limit[lim]]
-        C = np.vstack(eq + ineq)
-        lo = np.concatenate(eq_b + ineq_b)
+        x = self._qp_solve(G, c, C, lo, n_eq, contacts)
+        tau_a = torque.dot(x) + b[dofs]
+        if (np.abs(tau_a) > self.torque_limit).any():  # the torque limits bind: solve again with them
+            lim = np.isfinite(self.torque_limit)
+            C = np.hstack([C, -torque[lim].T, torque[lim].T])
+            lo = np.r_[lo, b[dofs][lim] - self.torque_limit[lim], -b[dofs][lim] - self.torque_limit[lim]]
+            x = self._qp_solve(G, c, C, lo, n_eq, contacts)
+            tau_a = torque.dot(x) + b[dofs]
+        self.planned = {h.frame: x[nv + 3 * i : nv + 3 * i + 3] for i, h in enumerate(held)}
+        tau = np.zeros(nv)
+        tau[dofs] = tau_a
+        return tau
+
+    def _qp_solve(self, G: np.ndarray, c: np.ndarray, C: np.ndarray, lo: np.ndarray, n_eq: int,
+                  contacts: Sequence[str]) -> np.ndarray:
+        """quadprog's minimiser of x^T G x / 2 - c^T x with C^T x = lo on the first n_eq columns, >= on the rest."""
         try:
-            x = self._qp.solve_qp(G, c, C.T, lo, sum(len(e) for e in eq))[0]
+            return self._qp.solve_qp(G, c, C, lo, n_eq)[0]
         except ValueError as err:
             raise InvalidInputError(f"BalanceQP: no torques keep {sorted(contacts)} in their friction cones within "
                                     f"the torque limits ({err})") from None
-        self.planned = {h.frame: x[nv + 3 * i : nv + 3 * i + 3] for i, h in enumerate(held)}
-        tau = np.zeros(nv)
-        tau[dofs] = torque @ x + b[dofs]
-        return tau
 
     def _line_gain(self) -> np.ndarray:
         r"""The LQR gain K (4,) of :math:`\ddot x = u,\; I \ddot\theta = m g x - m h u` at ``q_ref`` (Q = diag(100,
@@ -292,7 +303,7 @@ class BalanceQP:
         across = np.cross(line, [0.0, 0.0, 1.0])  # x > 0 along it: gravity turns the robot about +line
         x = float(across @ (data.com[0] - p.mean(axis=0)))
         dx = float(across @ data.vcom[0])
-        theta = -float(line @ pin.log3(self.q_ref_rotation() @ R.T))
+        theta = -float(line @ pin.log3(self._R_ref @ R.T))
         omega = float(line @ (R @ v[3:6]))
         x_ref = float(across @ (self.com_ref - self._feet_ref_centroid))
         u = -float(self._lqr @ [x - x_ref, dx, theta, omega])
