@@ -125,8 +125,8 @@ def _balanced_pose(robot: Robot, feet: tuple[str, ...]) -> np.ndarray:
 def _trot(robot: Robot, feet: tuple[str, ...]) -> Trot:
     """solo12's trot on the balance QP: a tall stance, duty 0.45 (both pairs in the air between the swings)."""
     q = _tall_stance(robot)
-    return Trot(robot, feet, speed=0.1, duty=0.45, unload=0.05, pull=1e-3, q_stand=q, balance=BalanceQP(
-        robot, feet, q_ref=q))
+    return Trot(robot, feet, speed=0.1, duty=0.45, unload=0.05, pull=1e-3, q_stand=q, retraction=0.2,
+                balance=BalanceQP(robot, feet, q_ref=q))
 
 
 SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
@@ -145,7 +145,7 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
              pose=_balanced_pose),
     Scenario("solo12_trot", "solo12", ("FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT"), "point", 4.0, 0.05,
              "solo12 dropped from 5 cm lands, then trots forward on the balance QP (diagonal pairs, short flights)",
-             lambda robot, feet: _trot(robot, feet)),
+             lambda robot, feet: _trot(robot, feet), pose=lambda robot, feet: _tall_stance(robot)),
 )}
 """The scenarios by name."""
 

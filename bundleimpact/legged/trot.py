@@ -90,6 +90,9 @@ class Trot:
         balance: A `BalanceQP` on the same robot and feet: the trot then runs on it (the CoM moves forward at
             ``speed``, swing feet track their targets in the world, held swing feet are unloaded by the QP's
             force bound) instead of on the joint PD of the inverse kinematics.
+        retraction: On the balance QP, a swing foot lands moving back along the ground at this fraction of its
+            downward speed (>= 0; `foot_reference`): it turns the impulse the strike sends to the diagonal
+            foot already down towards the normal.
 
     Raises:
         InvalidInputError: not four feet, a robot without a free-flyer, a non-positive period or count,
@@ -101,7 +104,7 @@ class Trot:
                  step_height: float = 0.04, depth: float = 0.01, start: float = 0.5, kp: Any = 10.0,
                  kd: Any = 0.5, torque_limit: Any = None, samples: int = 64, q_stand: Any = None,
                  unload: float = 0.15, pull: float = 1.0, duty: float = 0.5,
-                 balance: BalanceQP | None = None) -> None:
+                 balance: BalanceQP | None = None, retraction: float = 0.0) -> None:
         if not isinstance(robot, Robot) or not len(actuated_dofs(robot)) < robot.model.nv:
             raise InvalidInputError(f"Trot needs a legged Robot with a free-flyer root, got {robot!r}")
         if isinstance(feet, str) or not isinstance(feet, Sequence) or len(feet) != 4:
@@ -133,6 +136,7 @@ class Trot:
             raise InvalidInputError(f"balance must be a BalanceQP on this robot with the feet {list(self.feet)}, "
                                     f"got {balance!r}")
         self.balance = balance
+        self.retraction = inputs.real(retraction, "retraction", low=0.0)
         self._weight = pin.computeTotalMass(robot.model) * float(np.linalg.norm(robot.model.gravity.linear))
 
     def __repr__(self) -> str:
@@ -286,10 +290,11 @@ class Trot:
         and then, with :math:`\sigma = (s - s_0) / (1 - s_0)`, moves to the next foothold :math:`x_1` along
 
         .. math::
-            x = x_0 + (x_1 - x_0)\,(\sigma - \tfrac{1}{2\pi}\sin 2\pi\sigma), \qquad
-            z = H \sin^3(\pi\sigma) + d\,\sigma (1 - \sigma),
+            x = x_0 + (x_1 - x_0)\,(\sigma - \tfrac{1}{2\pi}\sin 2\pi\sigma) - \rho\,d\,\sigma^2 (\sigma - 1),
+            \qquad z = H \sin^3(\pi\sigma) + d\,\sigma (1 - \sigma),
 
-        so it leaves and lands with no speed along the ground, reaching it at :math:`\sigma = 1` with the
+        so it leaves with no speed along the ground and lands moving back at :math:`\rho` times its downward
+        speed (``retraction``; 0: straight down), reaching the ground at :math:`\sigma = 1` with the
         downward speed :math:`d\,\dot\sigma` and a downward acceleration (the cube: no upward
         deceleration at the end, so a foot that has just struck is pressed down, not pulled up; one still
         in the air then aims at :math:`z = -d`).
@@ -316,11 +321,12 @@ class Trot:
         rate = 1.0 / ((1.0 - s0) * swing * T)  # also before s0: a foot released early is sent up at d rate
         H, d, w, D = self.step_height, self.depth, 2.0 * np.pi, x1 - x0
         sn, cs = np.sin(np.pi * sigma), np.cos(np.pi * sigma)
-        pos = np.array([x0 + D * (sigma - np.sin(w * sigma) / w), stand[1],
+        back = self.retraction * d  # x += -back sigma^2 (sigma - 1): the foot lands moving back at back rate
+        pos = np.array([x0 + D * (sigma - np.sin(w * sigma) / w) - back * sigma**2 * (sigma - 1.0), stand[1],
                         stand[2] + H * sn**3 + d * sigma * (1.0 - sigma)])
-        vel = rate * np.array([D * (1.0 - np.cos(w * sigma)), 0.0,
+        vel = rate * np.array([D * (1.0 - np.cos(w * sigma)) - back * (3.0 * sigma - 2.0) * sigma, 0.0,
                                3.0 * np.pi * H * sn * sn * cs + d * (1.0 - 2.0 * sigma)])
-        acc = rate**2 * np.array([D * w * np.sin(w * sigma), 0.0,
+        acc = rate**2 * np.array([D * w * np.sin(w * sigma) - back * (6.0 * sigma - 2.0), 0.0,
                                   3.0 * np.pi**2 * H * sn * (2.0 * cs * cs - sn * sn) - 2.0 * d])
         return pos, vel, acc
 
