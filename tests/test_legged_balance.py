@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import json
 
 import numpy as np
 import pinocchio as pin
@@ -213,3 +214,30 @@ def test_bolt_falls_without_the_line_balance(monkeypatch):
     monkeypatch.setitem(bi.legged.SCENARIOS, "bolt_stand", plain)
     with pytest.raises(bi.InvalidInputError, match="no torques keep"):
         bi.legged.run_scenario("bolt_stand", t_final=2.0, velocity=0.05)
+
+
+def test_the_same_trot_at_the_reference_pose_stops_at_a_strike_onto_the_diagonal_partner(monkeypatch):
+    """Why the trot stands tall: at solo12's reference pose (bent legs) the impulse a landing foot sends to its
+    diagonal partner, already down, leaves the friction cone, and the run stops "slipping" there (no sliding)."""
+    scenario = bi.legged.SCENARIOS["solo12_trot"]
+    tall = scenario.controller(bi.load("solo12"), scenario.feet)
+
+    def bent(robot, feet):
+        return bi.legged.Trot(robot, feet, speed=tall.speed, duty=tall.duty, unload=tall.unload, pull=tall.pull,
+                              retraction=tall.retraction, balance=bi.legged.BalanceQP(robot, feet))
+
+    monkeypatch.setitem(bi.legged.SCENARIOS, "solo12_trot", dataclasses.replace(scenario, controller=bent, pose=None))
+    run = bi.legged.run_scenario("solo12_trot", t_final=1.2)
+    result = run.result
+    assert result.status == "slipping" and "impulse" in result.message
+    last = result.impacts[-1]  # the last strike applied: the first foot of a pair, alone on the ground
+    assert len(last.contact_frames) == 1 and result.message.split("'")[1] == last.contact_frames[0]
+    assert result.t_final - last.time < 1e-3  # its partner lands a fraction of a millisecond later
+
+
+def test_cli_runs_the_bolt_stand(capsys):
+    from bundleimpact import cli
+
+    assert cli.main(["scenario", "bolt_stand", "--t-final", "0.3", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "finished" and out["touchdowns"] == {"FL_FOOT": 1, "FR_FOOT": 1}

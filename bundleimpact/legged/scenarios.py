@@ -12,12 +12,14 @@ Every foot carries Coulomb friction (mu = 1: a force or impulse outside the cone
 "slipping", since sliding is not modelled). The balance QP keeps every stance force inside the cone
 with a margin and unloads a foot to zero force (tangential first) before it lifts, one foot at a time.
 The strikes' impulses are mechanics, not control: a foot landing while its diagonal partner is down
-sends that partner a small impulse (0.6 % of its own) whose direction is set by the legs' posture. At
-solo12's reference pose it leaves the cone (|p_t| / p_n = 1.3 for the diagonal pair; in the trot at the
-reference pose the runs stop "slipping" at the second strike of a pair); with the joint angles times
-0.75 (straighter legs) it is 0.5 to 0.65, so the trot stands tall. Its duty factor 0.45 lifts the
-stance pair before the swing pair lands (a short flight), so a strike never meets the other pair's
-feet down.
+sends that partner a small impulse (a few tenths of a percent of its own) whose direction is set by
+the legs' posture and by the striking foot's approach. solo12's trot therefore stands tall (the joint
+angles times 0.75, straighter legs), is dropped in that stance (its four feet strike in one impact
+problem), lands each swing foot moving back along the ground at 0.2 times its downward speed (swing-leg
+retraction), and runs at duty 0.45, which lifts the stance pair before the swing pair lands (a short
+flight), so no strike meets the other pair's feet down: the partner's impulse stays at |p_t| / p_n of
+0.70 to 0.84 (`examples/legged_scenarios.py` prints the worst). At the reference pose it leaves the cone:
+when the second foot of a pair lands, the first one's impulse does, and the run stops "slipping".
 """
 
 from __future__ import annotations
