@@ -172,3 +172,28 @@ def test_energy_bookkeeping_of_a_stand_work_of_the_controller_minus_strike_losse
     lost = sum(e.energy_lost for e in strikes)
     assert lost > 0.1 and abs(work) > 0.1  # both terms matter
     assert energy[1] - energy[0] == pytest.approx(work - lost, abs=1e-8 * max(1.0, abs(work)))  # 1.2e-9 J of 12 J
+
+
+def test_trot_world_references_are_consistent_with_their_derivatives_and_land_as_documented():
+    """foot_reference's velocity and acceleration against central differences of its position (step 1e-5 s:
+    truncation ~1e-10 relative; rounding ~4e-17 m / h^2 = 4e-7 m/s^2 on the acceleration); the swing leaves and lands
+    as its docstring says."""
+    robot = bi.load("solo12")
+    scenario = bi.legged.SCENARIOS["solo12_trot"]
+    trot = scenario.controller(robot, scenario.feet)
+    swing, h = (1.0 - trot.duty) * trot.period, 1e-5
+    for k in range(4):
+        for t in np.linspace(trot.start + 1.05 * trot.period, trot.start + 3 * trot.period, 157):
+            s = trot._phase(k, t)
+            if s / (1.0 - trot.duty) < 0.08 or min(abs(s - b) for b in (1.0 - trot.duty, 1.0)) < 0.02:
+                continue  # held until s0 (~0.05 of the swing; its velocity is then the lift's start), the landing
+            (p0, _, _), (p, v, a), (p1, _, _) = (trot.foot_reference(t + d, k) for d in (-h, 0.0, h))
+            np.testing.assert_allclose(v, (p1 - p0) / (2 * h), atol=1e-6)
+            np.testing.assert_allclose(a, (p1 - 2 * p + p0) / h**2, atol=1e-5 * max(1.0, np.abs(a).max()))
+    t_land = trot.start + 2 * trot.period + swing  # FL's swing (phase 0 at start + n T) ends here
+    p, v, a = trot.foot_reference(t_land - 1e-12, 0)
+    rate = 1.0 / ((1.0 - 0.05 / (1.0 + np.sqrt(trot.pull / trot._weight))) * swing)
+    np.testing.assert_allclose(v, [-trot.retraction * trot.depth * rate, 0.0, -trot.depth * rate], rtol=1e-6)
+    assert abs(p[2]) < 1e-9 and a[2] < 0  # on the ground, pressing down
+    stance, _, _ = trot.foot_reference(t_land + 1e-12, 0)
+    assert abs(stance[0] - p[0]) < 1e-9 and stance[2] == pytest.approx(-trot.depth)  # the foothold it landed on
