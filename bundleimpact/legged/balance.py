@@ -16,9 +16,17 @@ over the joint accelerations :math:`a` (nv,) and the forces :math:`f` (3 per act
 and returns :math:`\tau_a = M_a a + b_a - J_a^T f` (zero on the root). The tasks k are the centre of
 mass (PD towards a reference), the base orientation (PD towards level), the swing feet (PD on a
 reference trajectory, when one is given) and the posture (PD towards ``q_ref``, weak); in flight (no
-contact held) only the last two (the CoM falls, and the base's attitude follows the angular momentum). The rows u /
-a are the root's and the actuated ones, :math:`\gamma_c` the contacts' drift (their classical
-acceleration at a = 0), all from pinocchio (``computeAllTerms``, ``centerOfMass``, frame Jacobians).
+contact held) only the last two (the CoM falls, and the base's attitude follows the angular momentum).
+The rows u / a are the root's and the actuated ones, :math:`\gamma_c` the contacts' drift (their
+classical acceleration at a = 0), all from pinocchio (``computeAllTerms``, ``centerOfMass``, frame
+Jacobians). The pyramid's half-width :math:`\mu (1 - m)` with the default m = 0.3 puts even its corners
+(:math:`\sqrt 2\,\mu (1 - m) < \mu`) inside the round cone the simulator checks.
+
+**Two point feet** make no moment about the line through them: with ``line_balance`` the CoM's PD
+across that line is replaced by the LQR of :math:`\ddot x = u,\; I \ddot\theta = m g x - m h u` (x
+the CoM across the line, :math:`\theta` the base's turn about it; gravity's moment is the only one
+about the line and the centroidal angular momentum takes up the rest), which balances the CoM by
+turning the body, as a reaction wheel does.
 
 **Planned forces are the simulator's.** The two equalities are the constrained dynamics the
 simulator integrates (pinocchio's ``forwardDynamics(tau, J, gamma)`` on the held contacts, no
@@ -27,8 +35,8 @@ the QP's :math:`f` (to the solver's rounding) and the friction cone is kept with
 
 **Unloading.** A foot still held but about to swing gets an upper bound :math:`f_n \le u` instead of
 :math:`f_{min}` (``unload={foot: u}``); below `BALANCE_UNLOAD_TOL` (and for u < 0) its force is fixed to
-:math:`(0, 0, u)`: the tangential
-force is gone before the normal force crosses zero, so the foot lifts off inside its cone.
+:math:`(0, 0, u)`: the tangential force is gone before the normal force crosses zero, so the foot lifts
+off inside its cone.
 
 The QP is solved by quadprog's dense Goldfarb-Idnani method (``pip install bundleimpact[legged]``).
 """
