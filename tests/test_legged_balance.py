@@ -180,7 +180,7 @@ def test_trot_energy_bookkeeping_work_of_the_controller_minus_strike_losses(trot
                                                                                (result.q[-1], result.v[-1]))]
     lost = sum(e.energy_lost for e in result.events if e.kind == "impact")
     assert lost > 0.01 and abs(work) > 0.1  # both terms matter
-    assert energy[1] - energy[0] == pytest.approx(work - lost, abs=1e-7 * max(1.0, abs(work)))
+    assert energy[1] - energy[0] == pytest.approx(work - lost, abs=1e-8 * max(1.0, abs(work)))  # 4.6e-10 J of 1.3 J
 
 
 @pytest.mark.parametrize("velocity", [0.0, 0.05])
