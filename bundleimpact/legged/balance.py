@@ -73,6 +73,9 @@ def _quadprog() -> Any:
 class BalanceQP:
     r"""Whole-body balance QP on point feet: stance forces in the friction cone, torques within limits.
 
+    The ground is horizontal (the feet's normal is the world's z axis, the simulator's ``FrameGuard`` feet
+    of `run_scenario`).
+
     Args:
         robot: A legged robot with a free-flyer root.
         feet: Its foot frames (point contacts).
@@ -89,8 +92,9 @@ class BalanceQP:
         weights: Task weights {"com", "base", "foot", "posture", "force"} (> 0), merged over the defaults.
         torque_limit: |tau| bound [N m] per actuated dof (a number, an array, {joint: value}; ``math.inf`` for
             none); None: the URDF's ``effort`` limits.
-        line_balance: On two held feet (a line of support, about which they make no moment) replace the CoM's
-            PD across the line by the LQR of the linear model below (needs gravity).
+        line_balance: For a robot on two point feet (``feet`` of length 2: a line of support, about which they
+            make no moment): replace the CoM's PD across the line by the LQR of the module's linear model
+            (needs gravity).
 
     Raises:
         InvalidInputError: no free-flyer, no feet, a negative gain, a margin out of [0, 1), an unknown
@@ -148,6 +152,8 @@ class BalanceQP:
         self.com_ref.setflags(write=False)
         self.line_balance = inputs.flag(line_balance, "line_balance")
         self._gravity = float(np.linalg.norm(model.gravity.linear))
+        if self.line_balance and len(self.feet) != 2:
+            raise InvalidInputError(f"line_balance is for a robot on two point feet, got {len(self.feet)} feet")
         if self.line_balance and not self._gravity:
             raise InvalidInputError("line_balance balances the CoM against gravity's moment: the robot has no "
                                     "gravity (load it with gravity on, or line_balance=False)")
