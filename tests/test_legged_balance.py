@@ -241,3 +241,32 @@ def test_cli_runs_the_bolt_stand(capsys):
     assert cli.main(["scenario", "bolt_stand", "--t-final", "0.3", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["status"] == "finished" and out["touchdowns"] == {"FL_FOOT": 1, "FR_FOOT": 1}
+
+
+def test_flat_soles_planned_wrenches_are_the_simulators_with_the_pressure_centre_in_the_sole():
+    robot = bi.load("talos")
+    feet = ("left_sole_link", "right_sole_link")
+    qp = bi.legged.BalanceQP(robot, feet, kind="flat", sole=(0.08, 0.05))
+    rng = np.random.default_rng(3)
+    model, data = robot.model, robot.model.createData()
+    for k in range(12):
+        q = pin.integrate(model, np.array(robot.q0), np.r_[rng.normal(0, 0.01, 6), rng.normal(0, 0.05, model.nv - 6)])
+        v = rng.normal(0, 0.2, model.nv)
+        held = feet if k % 3 else feet[:1]
+        flow = Flow(robot, qp)
+        flow.set_contacts([bi.Contact(robot, f, "flat") for f in held], q)
+        flow.acceleration(0.0, q, v)
+        measured = np.array(flow.contact_forces).reshape(-1, 6)
+        planned = np.array([qp.planned[f] for f in held])
+        assert np.abs(measured - planned).max() < 1e-9 * max(1.0, np.abs(planned).max())
+        pin.framesForwardKinematics(model, data, q)
+        for f, w in zip(held, planned, strict=True):
+            torque = data.oMf[robot.frame_id(f)].rotation.T @ w[3:]  # in the sole's axes
+            assert w[2] >= qp.min_force - 1e-9
+            assert abs(torque[0]) <= 0.05 * w[2] + 1e-9 and abs(torque[1]) <= 0.08 * w[2] + 1e-9
+
+
+def test_talos_comes_to_rest_on_its_soles():
+    run = bi.legged.run_scenario("talos_stand")
+    assert run.result.status == "finished" and run.result.t_final == pytest.approx(2.0)
+    assert np.abs(run.result.v[-1]).max() < 1e-3  # 4e-4 m/s (rad/s) measured

@@ -438,6 +438,11 @@ GARBAGE: dict[str, Slot] = {
            ("torque_limit", lambda: S.bad_positives().filter(lambda x: x is not None and not (
                isinstance(x, float) and x == math.inf))),
            ("line_balance", lambda: st.sampled_from([None, 1, 0.0, "yes", [True], True])))},  # True: no gravity
+    "BalanceQP.kind": (lambda: S.bad_names(["point", "flat"]),
+                       lambda x: bi.legged.BalanceQP(env().ff, ["FL_FOOT"], kind=x)),
+    "BalanceQP.sole": (lambda: st.sampled_from([None, 1, "x", [0.1], [0.0, 0.1], [-1.0, 0.1], [math.nan, 0.1],
+                                                [0.1, "y"], [0.1, 0.1, 0.1]]),
+                       lambda x: bi.legged.BalanceQP(env().ff, ["FL_FOOT"], kind="flat", sole=x)),
     "BalanceQP.contacts": (lambda: st.sampled_from([("HR_FOOT",), ("nope",), (1,)]),
                            lambda x: bi.legged.BalanceQP(env().ff, ["FL_FOOT"])(0.0, env().q_ff,
                                                                                np.zeros(18), x)),

@@ -95,6 +95,9 @@ class BalanceQP:
         line_balance: For a robot on two point feet (``feet`` of length 2: a line of support, about which they
             make no moment): replace the CoM's PD across the line by the LQR of the module's linear model
             (needs gravity).
+        kind: "point" feet (3 force rows each) or "flat" soles (6 rows: the force and the torque at the sole
+            frame, world axes), whose centre of pressure stays in the sole's rectangle.
+        sole: For flat feet, the sole's half length and half width [m] about its frame (x, y axes).
 
     Raises:
         InvalidInputError: no free-flyer, no feet, a negative gain, a margin out of [0, 1), an unknown
@@ -109,7 +112,8 @@ class BalanceQP:
                  margin: float = 0.3, min_force: float = 0.5, kp_com: float = 100.0, kd_com: float = 20.0,
                  kp_base: float = 100.0, kd_base: float = 20.0, kp_foot: float = 900.0, kd_foot: float = 60.0,
                  kp_posture: float = 25.0, kd_posture: float = 10.0, weights: Mapping[str, float] | None = None,
-                 torque_limit: Any = None, line_balance: bool = False) -> None:
+                 torque_limit: Any = None, line_balance: bool = False, kind: str = "point",
+                 sole: Sequence[float] | None = None) -> None:
         self._qp = _quadprog()
         if not isinstance(robot, Robot) or not len(actuated_dofs(robot)) < robot.model.nv:
             raise InvalidInputError(f"BalanceQP needs a legged Robot with a free-flyer root, got {robot!r}")
@@ -119,7 +123,13 @@ class BalanceQP:
             raise InvalidInputError(f"feet must be distinct frames, got {list(feet)!r}")
         self.robot, self.feet = robot, tuple(feet)
         self.friction = inputs.real(friction, "friction", low=0.0, low_open=True)
-        self._contacts = {f: Contact(robot, f, "point", friction=self.friction) for f in self.feet}
+        self.kind = inputs.choice(kind, ("point", "flat"), "contact kind")
+        self._dim = 3 if self.kind == "point" else 6
+        if self.kind == "flat":
+            if sole is None or isinstance(sole, str) or not isinstance(sole, Sequence) or len(sole) != 2:
+                raise InvalidInputError(f"flat feet need sole=(half length, half width) [m], got {sole!r}")
+            self.sole = (inputs.positive(sole[0], "sole half length"), inputs.positive(sole[1], "sole half width"))
+        self._contacts = {f: Contact(robot, f, self.kind, friction=self.friction) for f in self.feet}
         self.margin = inputs.real(margin, "margin", low=0.0, high=1.0, high_open=True)
         self.min_force = inputs.real(min_force, "min_force", low=0.0)
         self.gains = {k: inputs.real(x, k, low=0.0) for k, x in (
@@ -192,7 +202,8 @@ class BalanceQP:
         model, data, g, w = self.robot.model, self._data, self.gains, self.weights
         nv, dofs = model.nv, self.dofs
         held = [self._contact(f) for f in contacts]
-        nf = 3 * len(held)
+        dim = self._dim
+        nf = dim * len(held)
         n = nv + nf
         pin.computeAllTerms(model, data, q, v)
         M = np.triu(data.M)
@@ -238,8 +249,8 @@ class BalanceQP:
         capped = {i: bound for i, h in enumerate(held) if (bound := (unload or {}).get(h.frame)) is not None
                   and i not in fixed}
         u = dofs[0]
-        n_eq = u + nf + 3 * len(fixed)
-        n_in = 5 * (len(held) - len(fixed)) + len(capped)
+        n_eq = u + nf + dim * len(fixed)
+        n_in = (5 + 4 * (dim == 6)) * (len(held) - len(fixed)) + len(capped)
         C = np.zeros((n, n_eq + n_in))
         lo = np.zeros(n_eq + n_in)
         C[:nv, :u] = M[:u].T  # root rows: M_u a - J_u^T f = -b_u
@@ -248,18 +259,26 @@ class BalanceQP:
         C[:nv, u : u + nf] = Jc.T  # held contacts: J a = -gamma
         lo[u : u + nf] = -gamma
         col = u + nf
-        for i, bound in fixed.items():  # f = (0, 0, bound)
-            C[nv + 3 * i : nv + 3 * i + 3, col : col + 3] = np.eye(3)
+        for i, bound in fixed.items():  # f = (0, 0, bound) (and no torque)
+            C[nv + dim * i : nv + dim * (i + 1), col : col + dim] = np.eye(dim)
             lo[col + 2] = bound
-            col += 3
+            col += dim
         for i in range(len(held)):
             if i in fixed:
                 continue
-            C[nv + 3 * i : nv + 3 * i + 3, col : col + 5] = self._cone
+            o = nv + dim * i
+            C[o : o + 3, col : col + 5] = self._cone
             lo[col] = 0.0 if i in capped else self.min_force
             col += 5
+            if dim == 6:  # the centre of pressure in the sole: |tau_x| <= ly f_n, |tau_y| <= lx f_n (sole axes)
+                axes = data.oMf[held[i].frame_id].rotation
+                for half, axis in ((self.sole[1], 0), (self.sole[0], 1)):
+                    for sign in (1.0, -1.0):
+                        C[o + 2, col] = half
+                        C[o + 3 : o + 6, col] = -sign * axes[:, axis]
+                        col += 1
             if i in capped:  # -f_n >= -bound
-                C[nv + 3 * i + 2, col] = -1.0
+                C[o + 2, col] = -1.0
                 lo[col] = -capped[i]
                 col += 1
         torque = np.hstack([M[dofs], -Jc[:, dofs].T])
@@ -271,7 +290,7 @@ class BalanceQP:
             lo = np.r_[lo, b[dofs][lim] - self.torque_limit[lim], -b[dofs][lim] - self.torque_limit[lim]]
             x = self._qp_solve(G, c, C, lo, n_eq, contacts)
             tau_a = torque.dot(x) + b[dofs]
-        self.planned = {h.frame: x[nv + 3 * i : nv + 3 * i + 3] for i, h in enumerate(held)}
+        self.planned = {h.frame: x[nv + dim * i : nv + dim * (i + 1)] for i, h in enumerate(held)}
         tau = np.zeros(nv)
         tau[dofs] = tau_a
         return tau

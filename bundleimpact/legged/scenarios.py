@@ -2,8 +2,9 @@
 
 Each scenario drops its robot from ``drop`` above the ground (its lowest foot), with every foot
 guarded by ``<foot>.z >= 0`` and a plastic strike that pins it (``"point"`` feet, ``"flat"`` soles), and
-runs its controller to ``t_final``: `JointPD` around the SRDF "standing" (or "half_sitting") pose with
-gravity feed-forward for the stands of anymal, go2, solo12 and talos; `BalanceQP` for bolt, whose two
+runs its controller to ``t_final``: `JointPD` around the SRDF "standing" pose with gravity feed-forward
+for the stands of anymal, go2 and solo12; `BalanceQP` on flat soles for talos (around "half_sitting": it
+is at rest to 1e-3 m/s after 2 s); `BalanceQP` for bolt, whose two
 point feet make no moment about their line (its LQR across the line balances it, from a pose with the
 CoM above the feet: the SRDF's has it 1.9 cm behind); `Trot` on `BalanceQP` for solo12's trot.
 ``run_scenario(name)`` returns the run with its guards and bundle, from which `touchdown_report` follows.
@@ -50,6 +51,10 @@ __all__ = ["SCENARIOS", "Scenario", "ScenarioRun", "run_scenario"]
 
 _MAX_STEP = 0.01
 """Largest integrator step of the scenarios [s] (keeps the PD's fastest mode resolved)."""
+
+_TALOS_SOLE = (0.08, 0.05)
+"""Half length and half width [m] of the rectangle talos' centre of pressure is kept in: inside its sole
+(TSID's talos model: 0.10 m forward, 0.05 m back, 0.065 m to each side of the sole frame)."""
 
 _IK_STEPS = 8
 """Newton steps of `_balanced_pose` (the offset is smooth in the angle; 8 steps reach rounding)."""
@@ -139,7 +144,8 @@ SCENARIOS: dict[str, Scenario] = {s.name: s for s in (
     Scenario("solo12_stand", "solo12", ("FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT"), "point", 3.0, 0.05,
              "solo12 dropped from 5 cm lands, settles and stands under joint PD", _stand(100.0, 3.0)),
     Scenario("talos_stand", "talos", ("left_sole_link", "right_sole_link"), "flat", 2.0, 0.05,
-             "talos dropped from 5 cm lands on its flat soles and stands under joint PD", _stand(300.0, 10.0, "flat")),
+             "talos dropped from 5 cm lands on its flat soles and stands on the balance QP",
+             lambda robot, feet: BalanceQP(robot, feet, kind="flat", sole=_TALOS_SOLE)),
     Scenario("bolt_stand", "bolt", ("FL_FOOT", "FR_FOOT"), "point", 2.0, 0.05,
              "bolt dropped from 5 cm lands on its two point feet and balances on the balance QP",
              lambda robot, feet: BalanceQP(robot, feet, q_ref=_balanced_pose(robot, feet), line_balance=True,
