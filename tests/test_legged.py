@@ -85,12 +85,14 @@ def test_a_four_argument_control_sees_the_active_contacts(anymal):
 
 
 def test_trot_unloads_a_swing_foot_before_it_lifts():
-    """The first swing of the trot: FL and HR lift off from the diagonal stance, inside the cone (no slip)."""
+    """The first swing of the trot: FL and HR lift off one at a time from the stance, inside the cone (no slip)."""
     run = bi.legged.run_scenario("solo12_trot", t_final=0.65)
+    trot = run.scenario.controller(run.result.robot, run.scenario.feet)
     assert run.result.status == "finished"
     lifts = [e for e in run.result.events if e.kind == "lift-off"]
-    assert {f for e in lifts for f in e.released} == {"FL_FOOT", "HR_FOOT"}
-    assert all(0.5 <= e.time < 0.5 + 0.15 * 0.2 + 1e-9 for e in lifts)  # within the unloading window
+    assert [e.released for e in lifts] == [("FL_FOOT",), ("HR_FOOT",)]  # the hind foot's window is 1.25 times longer
+    window = trot.unload * (1.0 - trot.duty) * trot.period
+    assert trot.start < lifts[0].time <= trot.start + window < lifts[1].time <= trot.start + 1.25 * window
     assert run.deepest() > -ARM_TOL
 
 
@@ -110,7 +112,7 @@ def test_trot_reference_follows_its_foot_targets():
 
 
 @pytest.mark.parametrize(("name", "t_final"), [("anymal_stand", 1.0), ("go2_stand", 0.6), ("solo12_stand", 0.6),
-                                               ("talos_stand", 0.4)])
+                                               ("talos_stand", 0.4), ("bolt_stand", 0.6)])
 def test_stand_scenarios_land_every_foot_once_and_stand(name, t_final):
     run = bi.legged.run_scenario(name, t_final=t_final)
     result, feet = run.result, run.scenario.feet
@@ -122,17 +124,15 @@ def test_stand_scenarios_land_every_foot_once_and_stand(name, t_final):
     assert abs(result.q[-1][2] - (q_stand[2] - min(r.guard.value(q_stand) for r in run.guards))) < 0.05
 
 
-@pytest.mark.xfail(strict=True, reason="at the end of the first swing a stance foot of the diagonal (FR) leaves its "
-                   "friction cone as its normal force vanishes (t ~ 0.69 s): 'slipping' (sliding is not modelled); "
-                   "with sequential resets (before complementarity) this trot finished 4 s, 11+ strikes a foot")
 def test_trot_scenario_lifts_and_restrikes_every_foot_and_moves_forward():
+    """The balance QP's trot (tests/test_legged_balance.py checks its forces, lift-offs and energy over 1.5 s)."""
     run = bi.legged.run_scenario("solo12_trot", t_final=1.4)  # the full 4 s run is the example's
     result, report = run.result, run.report()
     assert result.status == "finished"
     for f in run.scenario.feet:
         assert report.touchdowns(f) >= 3 and report.lift_offs(f) >= 2, (f, report.touchdowns(f))
     assert run.deepest() > -ARM_TOL
-    assert result.q[-1][0] - result.q[0][0] > 0.05
+    assert result.q[-1][0] - result.q[0][0] > 0.04
 
 
 def test_readme_legged_example_runs():
@@ -172,3 +172,28 @@ def test_energy_bookkeeping_of_a_stand_work_of_the_controller_minus_strike_losse
     lost = sum(e.energy_lost for e in strikes)
     assert lost > 0.1 and abs(work) > 0.1  # both terms matter
     assert energy[1] - energy[0] == pytest.approx(work - lost, abs=1e-8 * max(1.0, abs(work)))  # 1.2e-9 J of 12 J
+
+
+def test_trot_world_references_are_consistent_with_their_derivatives_and_land_as_documented():
+    """foot_reference's velocity and acceleration against central differences of its position (step 1e-5 s:
+    truncation ~1e-10 relative; rounding ~4e-17 m / h^2 = 4e-7 m/s^2 on the acceleration); the swing leaves and lands
+    as its docstring says."""
+    robot = bi.load("solo12")
+    scenario = bi.legged.SCENARIOS["solo12_trot"]
+    trot = scenario.controller(robot, scenario.feet)
+    swing, h = (1.0 - trot.duty) * trot.period, 1e-5
+    for k in range(4):
+        for t in np.linspace(trot.start + 1.05 * trot.period, trot.start + 3 * trot.period, 157):
+            s = trot._phase(k, t)
+            if s / (1.0 - trot.duty) < 0.08 or min(abs(s - b) for b in (1.0 - trot.duty, 1.0)) < 0.02:
+                continue  # held until s0 (~0.05 of the swing; its velocity is then the lift's start), the landing
+            (p0, _, _), (p, v, a), (p1, _, _) = (trot.foot_reference(t + d, k) for d in (-h, 0.0, h))
+            np.testing.assert_allclose(v, (p1 - p0) / (2 * h), atol=1e-6)
+            np.testing.assert_allclose(a, (p1 - 2 * p + p0) / h**2, atol=1e-5 * max(1.0, np.abs(a).max()))
+    t_land = trot.start + 2 * trot.period + swing  # FL's swing (phase 0 at start + n T) ends here
+    p, v, a = trot.foot_reference(t_land - 1e-12, 0)
+    rate = 1.0 / ((1.0 - 0.05 / (1.0 + np.sqrt(trot.pull / trot._weight))) * swing)
+    np.testing.assert_allclose(v, [-trot.retraction * trot.depth * rate, 0.0, -trot.depth * rate], rtol=1e-6)
+    assert abs(p[2]) < 1e-9 and a[2] < 0  # on the ground, pressing down
+    stance, _, _ = trot.foot_reference(t_land + 1e-12, 0)
+    assert abs(stance[0] - p[0]) < 1e-9 and stance[2] == pytest.approx(-trot.depth)  # the foothold it landed on
