@@ -551,8 +551,11 @@ def continue_command(args: argparse.Namespace) -> int:
     deg = family.parameter == "slope"
     unit = " deg" if deg else ""
     show = (lambda v: f"{math.degrees(v):.9g}") if deg else (lambda v: f"{v:.9g}")
+    message = family.message
+    if deg:  # the library speaks radians; the command line was given degrees
+        message = re.sub(r"slope = (-?[0-9.]+(?:e[-+]?[0-9]+)?)", lambda m: f"slope = {show(float(m[1]))} deg", message)
     lines = [f"{family.robot}: {len(table)} gaits continued over {family.parameter} "
-             f"from {show(family.values[0])}{unit}; {family.message}"]
+             f"from {show(family.values[0])}{unit}; {message}"]
     for b in family.bifurcations:
         lines.append(f"  {b.kind:16s} at {family.parameter} = {show(b.parameter)}{unit} (period-{b.branch} family)")
     lines += [f"wrote {out[key]}" for key in ("table", "plot_family") if key in out]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -103,6 +104,13 @@ def test_cli_walk_continue(tmp_path, capsys):
     kinds = [b["kind"] for b in out["bifurcations"]]
     assert kinds[0] == "period-doubling" and 4.3 < math.degrees(out["bifurcations"][0]["parameter"]) < 4.45
     assert json.loads(table.read_text())["rows"] == out["rows"]
+
+
+def test_cli_walk_continue_speaks_degrees_where_it_was_given_degrees(capsys):
+    assert main(["walk", "compass_gait", "--continue", "slope=2:2.2deg"]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    stop = re.search(r"passed slope = ([0-9.]+) deg", first)
+    assert stop and 2.2 <= float(stop[1]) < 2.5, first  # the end in degrees, not 0.038 (radians)
 
 
 @pytest.mark.parametrize(("argv", "message"), [

@@ -148,3 +148,11 @@ def test_cli_touchdown_json_and_scenario(capsys):
     assert "anymal_stand: finished" in capsys.readouterr().out
     assert cli.main(["scenario", "no_such"]) == 1
     assert "valid scenario names" in capsys.readouterr().err
+
+
+def test_the_printed_report_names_every_foot_of_a_four_foot_strike():
+    run = bi.legged.run_scenario("solo12_stand", t_final=0.2)  # the landing: four feet in one strike
+    report = run.report()
+    strike = next(r for r in report.rows if r.kind == "strike")
+    assert len(strike.feet) == 4
+    assert ",".join(strike.feet) in str(report)  # whole, not cut to the column's width

@@ -121,13 +121,14 @@ class TouchdownReport:
                 "rows": [r.as_dict() for r in self.rows]}
 
     def __str__(self) -> str:
-        head = (f"{'t [s]':>9}  {'event':<8} {'feet':<24} {'|impulse| [N s]':>15} {'dE [J]':>9} "
+        width = max([24] + [len(",".join(r.feet)) for r in self.rows])  # every foot named, none cut
+        head = (f"{'t [s]':>9}  {'event':<8} {'feet':<{width}} {'|impulse| [N s]':>15} {'dE [J]':>9} "
                 f"{'|dJ|':>9} {'|dJ-BtW|':>9} {'|dA|':>9}  {'predicted':<10} {'residual':>9}")
         lines = [f"{self.robot}: {len(self.rows)} events, group ({', '.join(self.group)}), run {self.status}",
                  head, "-" * len(head)]
         for r in self.rows:
             total = float(np.linalg.norm(r.wrench[:3]))
-            lines.append(f"{r.time:9.5f}  {r.kind:<8} {','.join(r.feet)[:24]:<24} {total:15.4g} {r.energy_lost:9.3g} "
+            lines.append(f"{r.time:9.5f}  {r.kind:<8} {','.join(r.feet):<{width}} {total:15.4g} {r.energy_lost:9.3g} "
                          f"{np.linalg.norm(r.momentum_jump):9.3g} {r.momentum_residual:9.2g} "
                          f"{np.linalg.norm(r.connection_jump):9.3g}  {r.predicted:<10} {r.prediction_residual:9.2g}")
         return "\n".join(lines)
