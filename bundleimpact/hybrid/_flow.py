@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import functools
 import math
+import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -32,11 +33,12 @@ import pinocchio as pin
 from scipy.integrate import DOP853, RK45
 
 from bundleimpact.errors import GuardError, InvalidInputError
+from bundleimpact.hybrid import _kernels
 from bundleimpact.hybrid._control import adapt
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import CONTACT_TOL, PROJECT_TOL, RANK_TOL, SURFACE_TOL
+from bundleimpact.tolerances import COMPLEMENTARITY_TOL, CONTACT_TOL, PROJECT_TOL, RANK_TOL, SURFACE_TOL
 
 Control = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
@@ -56,11 +58,6 @@ _A_MAT = np.array([list(row) + [0.0] * (7 - len(row)) for row in _A])  # (7, 7),
 _DENSE = np.asarray(RK45.P)  # Dormand-Prince dense-output coefficients (7, 4), as scipy publishes them
 _E_ARR = np.array(_E)
 _EMPTY = np.zeros(0)
-# Hermite interpolation on [0, 1] in monomials theta, theta^2, ...: the quintic's coefficients from
-# (p'(0), p''(0), p(1), p'(1), p''(1)) with p(0) = 0, the cubic's from (p'(0), p(1), p'(1))
-_QUINTIC = np.array([[1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.5, 0.0, 0.0, 0.0], [-6.0, -1.5, 10.0, -4.0, 0.5],
-                     [8.0, 1.5, -15.0, 7.0, -1.0], [-3.0, -0.5, 6.0, -3.0, 0.5]])
-_CUBIC = np.array([[1.0, 0.0, 0.0], [-2.0, 3.0, -1.0], [1.0, -2.0, 1.0]])
 
 METHODS = ("RK45", "DOP853")
 """The embedded Runge-Kutta pairs of the flow (`SimulationOptions.method`)."""
@@ -161,25 +158,6 @@ class Step:
         return pin.integrate(model, self.q0, incr[:nv]), self.v0 + incr[nv:]
 
 
-def _hermite(h: float, v0: np.ndarray, a0: np.ndarray, delta1: np.ndarray, rate1: np.ndarray,
-             v1: np.ndarray, a1: np.ndarray) -> np.ndarray:
-    r"""The (7, 2 nv) monomial coefficients of `Step.state`'s order-8 interpolant.
-
-    :math:`\delta(\theta)` is the quintic with :math:`\delta(0) = 0`, :math:`\delta'(0) = h v_0`,
-    :math:`\delta''(0) = h^2 a_0` (the chart's second derivative at its origin), :math:`\delta(1) =
-    \delta_1`, :math:`\delta'(1) = h\,\dot\delta_1`, :math:`\delta''(1) = h^2 a_1` (exact on
-    vector-space joints, :math:`O(|\delta|\,|v|^2)` off on Lie groups); :math:`v(\theta) - v_0` the cubic
-    with rates :math:`h a_0`, :math:`h a_1` and end value :math:`v_1 - v_0`. Both are constant matrices
-    (`_QUINTIC`, `_CUBIC`) applied to the end conditions.
-    """
-    nv = len(v0)
-    out = np.zeros((7, 2 * nv))
-    hh = h * h
-    out[:5, :nv] = _QUINTIC.dot(np.array((h * v0, hh * a0, delta1, h * rate1, hh * a1)))
-    out[:3, nv:] = _CUBIC.dot(np.array((h * a0, v1 - v0, h * a1)))
-    return out
-
-
 def _min_norm(J: np.ndarray, r: np.ndarray) -> np.ndarray:
     r"""The minimum-norm solution of :math:`J\,x = r`: :math:`J^T (J J^T)^{-1} r` where J has full row rank
     (the contacts passed `_check_rank`), else least squares (a guard row dependent on the contacts' rows)."""
@@ -189,13 +167,23 @@ def _min_norm(J: np.ndarray, r: np.ndarray) -> np.ndarray:
         return np.linalg.lstsq(J, r, rcond=None)[0]
 
 
+_FULL_RANK: weakref.WeakKeyDictionary[Robot, set[tuple]] = weakref.WeakKeyDictionary()
+"""Per robot, the contact sets (type, frame, rows of each) whose stacked Jacobian was found of full row rank."""
+
+
 def _check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray) -> None:
     """Refuse a redundant contact set (its stacked Jacobian not of full row rank) with a clear error.
+
+    A set is redundant by structure, so each set of a robot is checked once (`_FULL_RANK`).
 
     Raises:
         InvalidInputError: rank below the number of pinned rows (e.g. a "point" contact on a robot that
             only moves in a plane: use "planar"; or several points of one rigid foot).
     """
+    key = tuple((type(c).__name__, c.frame, c.rows) for c in contacts)
+    checked = _FULL_RANK.setdefault(robot, set())
+    if key in checked:
+        return
     data = robot.model.createData()
     pin.computeJointJacobians(robot.model, data, q)
     pin.updateFramePlacements(robot.model, data)
@@ -206,6 +194,7 @@ def _check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray) -> None:
             f"the contacts {[c.frame for c in contacts]} pin {J.shape[0]} rows of rank {rank}: redundant "
             "(a 'point' contact on a planar robot needs kind='planar'; several points of one foot need 'flat')"
         )
+    checked.add(key)
 
 
 class Flow:
@@ -216,6 +205,8 @@ class Flow:
         control: Torques tau(t, q, v) or tau(t, q, v, contacts) (nv,) in [N m] / [N] (`bundleimpact.hybrid._control`),
             or None for none.
         method: The Runge-Kutta pair, one of `METHODS`.
+        backend: The arithmetic around the dynamics calls, one of `bundleimpact.hybrid._kernels.BACKENDS`
+            ("python": numpy, the reference; "numba": compiled; "auto": numba where installed).
 
     Attributes:
         aba_calls: Number of dynamics evaluations so far (ABA or constrained).
@@ -223,35 +214,37 @@ class Flow:
             with contacts; ``stage_nodes`` are their times as fractions of the step.
     """
 
-    def __init__(self, robot: Robot, control: Control | None = None, method: str = "RK45") -> None:
+    def __init__(self, robot: Robot, control: Control | None = None, method: str = "RK45",
+                 backend: str = "python") -> None:
         self.robot, self.model = robot, robot.model
         self.data = robot.model.createData()
         self.contact_frames: tuple[str, ...] = ()  # the active contacts' frames, for a 4-argument control
         self.control = None if control is None else adapt(control, lambda: self.contact_frames)
         self.pair = _PAIRS[method]
+        self.backend = _kernels.resolve_backend(backend)
+        self._rk45_error, self._dop853_finish = _kernels.kernels(self.backend)
         self.contacts: list[Contact] = []
         self.anchors: list[pin.SE3] = []
         self.aba_calls = 0
         self._zero = np.zeros(robot.model.nv)
         self._shape = (robot.model.nv,)
         self._flat = robot.model.nq == robot.model.nv
-        self._full_rank: set[tuple[str, ...]] = set()  # contact sets whose Jacobian was of full row rank
         self._at: np.ndarray | None = None  # the q at which ``data`` holds kinematics and Jacobians (identity)
         self._normals = np.zeros((0, 0))
         self._single: tuple[int, slice] | None = None
         self._nodes = tuple(float(x) for x in self.pair.c)
         self.stage_nodes = self.pair.c
         self.stage_forces = np.zeros((len(self.pair.c), 0))
+        self._fast: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+        self._watch_plan: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     # ------------------------------------------------------------ contacts
     def set_contacts(self, contacts: Sequence[Contact], q: np.ndarray) -> None:
         """Make ``contacts`` the active set: contacts already active keep their anchors, new ones are
         anchored where their frames are at q."""
         old = {c.frame: a for c, a in zip(self.contacts, self.anchors, strict=True)}
-        frames = tuple(c.frame for c in contacts)
-        if contacts and frames not in self._full_rank:  # a set is redundant by structure: checked once
+        if contacts:
             _check_rank(self.robot, list(contacts), q)
-            self._full_rank.add(frames)
         self.contacts = list(contacts)
         self.contact_frames = tuple(c.frame for c in self.contacts)
         self._at = None
@@ -273,6 +266,12 @@ class Flow:
             step = r[1] - r[0] if len(r) > 1 else 1
             if tuple(range(r[0], r[-1] + 1, step)) == r:
                 self._single = (self.contacts[0].frame_id, slice(r[0], r[-1] + 1, step))
+        self._fast = self._passive_single_contact()
+        self._watch_plan = self._plan_watch()
+        rows_of = [c.dim for c in self.contacts]
+        self._J = np.zeros((rows, self.model.nv))  # the stacked Jacobian and drift, filled in place
+        self._gamma = np.zeros(rows)
+        self._blocks = [slice(sum(rows_of[:k]), sum(rows_of[: k + 1])) for k in range(len(rows_of))]
 
     def contact_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Stacked Jacobian of the active contacts at q (frame placements updated on the way).
@@ -315,9 +314,11 @@ class Flow:
         elif len(self.contacts) == 1:
             gamma = self.contacts[0].drift(data)
             J = self.contacts[0].jacobian(data)
-        else:
-            gamma = np.concatenate([c.drift(data) for c in self.contacts])
-            J = np.vstack([c.jacobian(data) for c in self.contacts])
+        else:  # the stacked rows, filled in place
+            J, gamma = self._J, self._gamma
+            for c, rows in zip(self.contacts, self._blocks, strict=True):
+                J[rows] = c.jacobian(data)
+                gamma[rows] = c.drift(data)
         a = pin.forwardDynamics(model, data, tau, J, gamma, 0.0)
         self.contact_forces = data.lambda_c  # the last evaluation's: read before the next one
         return a.copy() if copy else a
@@ -369,6 +370,52 @@ class Flow:
     def stage_normal_forces(self) -> np.ndarray:
         """The normal forces (S + 1, contacts) at the stages of the last `step` (row 0 unset)."""
         return self.stage_forces.dot(self._normals)
+
+    def _plan_watch(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r"""(T, G, mu) for `watch`: :math:`|f_t|^2` of every contact is :math:`((F T)^{\circ 2}) G`.
+
+        T (rows, k) maps the stacked force rows to the tangential parts :math:`(I - n n^T) f` of the force
+        rows of each contact with a cone, G (k, contacts) sums each contact's columns, mu holds the
+        Coulomb coefficients (nan for a contact without a normal or a cone).
+        """
+        rows = sum(c.dim for c in self.contacts)
+        blocks, mu, start = [], np.full(len(self.contacts), math.nan), 0
+        for j, c in enumerate(self.contacts):
+            row, friction = getattr(c, "normal_row", None), getattr(c, "friction", None)
+            if row is not None and friction is not None:
+                force = [i for i, r in enumerate(c.rows) if r < 3]  # the force rows (Contact.tangential_force)
+                n = row[force]
+                block = np.zeros((rows, len(force)))
+                block[[start + i for i in force], :] = np.eye(len(force)) - np.outer(n, n)
+                blocks.append((j, block))
+                mu[j] = friction
+            start += c.dim
+        k = sum(b.shape[1] for _, b in blocks)
+        T, G, col = np.zeros((rows, k)), np.zeros((k, len(self.contacts))), 0
+        for j, block in blocks:
+            T[:, col : col + block.shape[1]] = block
+            G[col : col + block.shape[1], j] = 1.0
+            col += block.shape[1]
+        return T, G, mu
+
+    def watch(self, forces: np.ndarray) -> np.ndarray:
+        r"""The contact event functions of force rows ``forces`` (m, rows): (m, 2 contacts).
+
+        Each contact's normal force, then its cone margin :math:`\mu f_n - |f_t|` shifted by
+        COMPLEMENTARITY_TOL max(1, |f|) (the largest force row of that state), nan where a contact has no
+        normal (or no cone): `bundleimpact.hybrid.complementarity.watched` of every row at once.
+        """
+        assert self._watch_plan is not None
+        T, G, mu = self._watch_plan
+        normals = forces.dot(self._normals)
+        slack = COMPLEMENTARITY_TOL * np.maximum(1.0, np.abs(forces).max(axis=1, keepdims=True)) \
+            if forces.shape[1] else 0.0
+        tangent = np.sqrt((forces.dot(T) ** 2).dot(G))
+        return np.hstack([normals, mu * normals - tangent + slack])
+
+    def stage_watch(self) -> np.ndarray:
+        """`watch` of the forces at the stages of the last `step` (S + 1, 2 contacts; row 0 unset)."""
+        return self.watch(self.stage_forces)
 
     def project(self, q: np.ndarray, v: np.ndarray, guard: Guard | None = None) -> tuple[np.ndarray, np.ndarray]:
         r"""Put (q, v) back on the contact constraints (and on ``guard``'s surface, if given).
@@ -432,57 +479,52 @@ class Flow:
         pair, model, nv = self.pair, self.model, len(v)
         c, n = self._nodes, len(self._nodes)
         K = np.empty((n, 2 * nv))  # rows: stage derivatives [d delta/dt, dv/dt]
-        K[0, :nv], K[0, nv:] = v, a
-        hA = h * pair.A
-        contacts, F = bool(self.contacts), self.stage_forces
-        fast = self._passive_single_contact()
+        contacts, F, fast = bool(self.contacts), self.stage_forces, self._fast
         if fast is not None and self._flat:  # the walkers' stance phase: see `_Pair.second_order`
             P0, P1, P2 = pair.second_order
             coef = P0 + h * P1 + (h * h) * P2
-            acc = np.zeros((n + 2, nv))  # rows: q0, v0, the stage accelerations
+            acc = np.empty((n + 2, nv))  # rows: q0, v0, the stage accelerations
             acc[0], acc[1], acc[2] = q, v, a
             data = self.data
             for i in range(1, n):
-                y = coef[i].dot(acc)  # (2, nv): the stage's q and v in one product
-                qi, vi = y[0], y[1]
+                qi, vi = coef[i].dot(acc)  # the stage's q and v in one product
                 acc[i + 2] = fast(qi, vi)
                 F[i] = data.lambda_c
             self.aba_calls += n - 1
             self._at, self.contact_forces = qi, data.lambda_c
             q1, v1 = qi, vi
             delta1 = q1 - q
-            K[:, nv:] = acc[2:]
-            K[:, :nv] = hA.dot(acc[2:]) + v  # the stage velocities
-        elif self._flat:  # (q, v) as one vector: a stage is one product, one sum and one dynamics call
-            y0 = np.concatenate((q, v))
-            for i in range(1, n):
-                yi = y0 + hA[i, :i].dot(K[:i])
-                qi, vi = yi[:nv], yi[nv:]
-                K[i, nv:] = self.acceleration(t + c[i] * h, qi, vi, copy=False)
-                K[i, :nv] = vi
-                if contacts:
-                    F[i] = self.contact_forces
-            q1, v1 = qi, vi
-            delta1 = q1 - q
+            stages = acc[2:]
+            K[:, nv:] = stages
+            K[:, :nv] = (h * pair.A).dot(stages)
+            K[:, :nv] += v  # the stage velocities
         else:
-            for i in range(1, n):
-                incr = hA[i, :i].dot(K[:i])
-                dd, vi = incr[:nv], v + incr[nv:]
-                qi = pin.integrate(model, q, dd)
-                K[i, nv:] = self.acceleration(t + c[i] * h, qi, vi, copy=False)
-                K[i, :nv] = pin.dDifference(model, q, qi, pin.ARG1).dot(vi)
-                if contacts:
-                    F[i] = self.contact_forces
-            delta1, q1, v1 = dd, qi, vi
-        scale = np.empty(2 * nv)
-        scale[:nv] = atol + rtol * np.abs(delta1)
-        scale[nv:] = atol + rtol * np.maximum(np.abs(v), np.abs(v1))
+            K[0, :nv], K[0, nv:] = v, a
+            hA = h * pair.A
+            if self._flat:  # (q, v) as one vector: a stage is one product, one sum and one dynamics call
+                y0 = np.concatenate((q, v))
+                for i in range(1, n):
+                    yi = y0 + hA[i, :i].dot(K[:i])
+                    qi, vi = yi[:nv], yi[nv:]
+                    K[i, nv:] = self.acceleration(t + c[i] * h, qi, vi, copy=False)
+                    K[i, :nv] = vi
+                    if contacts:
+                        F[i] = self.contact_forces
+                q1, v1 = qi, vi
+                delta1 = q1 - q
+            else:
+                for i in range(1, n):
+                    incr = hA[i, :i].dot(K[:i])
+                    dd, vi = incr[:nv], v + incr[nv:]
+                    qi = pin.integrate(model, q, dd)
+                    K[i, nv:] = self.acceleration(t + c[i] * h, qi, vi, copy=False)
+                    K[i, :nv] = pin.dDifference(model, q, qi, pin.ARG1).dot(vi)
+                    if contacts:
+                        F[i] = self.contact_forces
+                delta1, q1, v1 = dd, qi, vi
         a1 = K[n - 1, nv:].copy()
         if pair.name == "RK45":
-            e = (h * _E_ARR).dot(K) / scale
-            return Step(t, t + h, q, v, a, q1, v1, a1, K), math.sqrt(e.dot(e) / (2 * nv))
-        e5, e3 = _E5.dot(K) / scale, _E3.dot(K) / scale
-        n5, n3 = e5.dot(e5), e3.dot(e3)
-        err = 0.0 if n5 == 0.0 and n3 == 0.0 else abs(h) * n5 / math.sqrt((n5 + 0.01 * n3) * 2 * nv)
-        dense = _hermite(h, v, a, delta1, K[n - 1, :nv], v1, a1)
+            return Step(t, t + h, q, v, a, q1, v1, a1, K), self._rk45_error(h, K, _E_ARR, delta1, v, v1, rtol, atol)
+        dense = np.empty((7, 2 * nv))
+        err = self._dop853_finish(h, K, _E5, _E3, delta1, v, a, K[n - 1, :nv], v1, a1, rtol, atol, dense)
         return Step(t, t + h, q, v, a, q1, v1, a1, dense, 8), err

@@ -17,6 +17,7 @@ from typing import Any
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid._flow import METHODS
+from bundleimpact.hybrid._kernels import BACKENDS, resolve_backend
 from bundleimpact.tolerances import (
     EVENT_TOL,
     EVENT_TOL_MAX,
@@ -52,6 +53,9 @@ class SimulationOptions:
         method: The embedded Runge-Kutta pair: "RK45" (Dormand-Prince 5(4), 6 dynamics calls a
             step) or "DOP853" (Dormand-Prince 8(5,3), 12 a step, far longer steps at tight
             tolerances: the better choice below rtol ~ 1e-9).
+        backend: The arithmetic of each step around its dynamics calls (error norm, dense output):
+            "python" (numpy, the reference), "numba" (compiled; the ``fast`` extra,
+            ``pip install 'bundleimpact[fast]'``) or "auto" (numba where installed). Both agree to rounding.
     """
 
     rtol: float = INTEGRATOR_TOL
@@ -63,6 +67,7 @@ class SimulationOptions:
     grazing_tol: float = GRAZING_TOL
     zeno_window: int = 6
     method: str = "RK45"
+    backend: str = "auto"
 
     def __post_init__(self) -> None:
         checked = {
@@ -75,7 +80,9 @@ class SimulationOptions:
             "grazing_tol": inputs.real(self.grazing_tol, "grazing_tol", low=0.0, high=1.0, high_open=True),
             "zeno_window": inputs.count(self.zeno_window, "zeno_window", minimum=3),
             "method": inputs.choice(self.method, METHODS, "integration method"),
+            "backend": inputs.choice(self.backend, BACKENDS, "arithmetic backend"),
         }
+        resolve_backend(str(checked["backend"]))  # "numba" without numba: refused here, naming the extra
         for name, value in checked.items():
             object.__setattr__(self, name, value)
 

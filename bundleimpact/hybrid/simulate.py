@@ -167,7 +167,7 @@ def simulate(
         if r.enabled(q, frames) and r.guard.at(t0).value(q) < -ARM_TOL:
             raise InvalidInputError(f"initial state is inside guard {r.guard.name!r}: "
                                     f"h(q0) = {r.guard.at(t0).value(q):.3e}")
-    flow = Flow(robot, control, opts.method)
+    flow = Flow(robot, control, opts.method, opts.backend)
     flow.set_contacts(contacts, q)
     q, v = flow.project(q, v)
     run = _Run(robot, flow, resets, bundle, opts)
@@ -410,23 +410,7 @@ class _Run:
     def _stage_watch(self) -> np.ndarray | None:
         """The event functions (`_watch`) at the stages of the last step (S + 1, 2 n; row 0 unset), or None
         without contacts: `complementarity.watched` of each stage's forces, for all stages at once."""
-        flow = self.flow
-        if not flow.contacts:
-            return None
-        F = flow.stage_forces
-        normals = flow.stage_normal_forces()
-        margins = np.full(normals.shape, math.nan)
-        slack = COMPLEMENTARITY_TOL * np.maximum(1.0, np.abs(F).max(axis=1)) if F.shape[1] else 0.0
-        i = 0
-        for j, c in enumerate(flow.contacts):
-            row = getattr(c, "normal_row", None)
-            if row is not None and getattr(c, "friction", None) is not None:
-                rows = [k for k, r in enumerate(c.rows) if r < 3]  # the force rows (Contact.tangential_force)
-                f, n = F[:, i : i + c.dim][:, rows], row[rows]
-                tangent = np.linalg.norm(f - np.outer(f.dot(n), n), axis=1)
-                margins[:, j] = c.friction * normals[:, j] - tangent + slack
-            i += c.dim
-        return np.hstack([normals, margins])
+        return self.flow.stage_watch() if self.flow.contacts else None
 
     def _reintegrated(self, step: Step, tau: float) -> Step:
         """The step of size tau from ``step``'s start (kept: location, the `when` check and the event
@@ -464,6 +448,8 @@ class _Run:
         flow, opts = self.flow, self.options
         h = step.t1 - step.t0
         n = len(flow.contacts)
+        if (forces0 > 0.0).all() and (stage_forces[1:] > 0.0).all():  # no sample at or below zero (nor nan)
+            return best
         order = np.argsort(nodes[1:], kind="stable") + 1
         for j, f0 in enumerate(forces0):
             samples = stage_forces[order, j]

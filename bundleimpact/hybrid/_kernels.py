@@ -1,0 +1,165 @@
+r"""The arithmetic of one Runge-Kutta step around its dynamics calls, in numpy and compiled by numba.
+
+After the stages of a step (`bundleimpact.hybrid._flow.Flow.step`) the flow needs the
+error norm of the embedded pair and, for DOP853, the coefficients of the Hermite
+interpolant (`bundleimpact.hybrid._flow.Step.state`). In numpy these are some twenty
+calls on vectors of 2 nv numbers, each dominated by Python's call overhead; compiled
+by numba (the ``fast`` extra: ``pip install 'bundleimpact[fast]'``) they are one call.
+
+Two backends, selected by `SimulationOptions.backend`:
+
+- ``"python"``: numpy, the reference;
+- ``"numba"``: the same formulas compiled (``numba.njit``, cached on disk), agreeing
+  with the reference to rounding (tests/test_flow_backends.py: 1e-13 on a stride and
+  on a talos drop);
+- ``"auto"``: numba where it is installed, else numpy.
+
+Error norms (``scale = atol + rtol max(|y_0|, |y_1|)`` per component, :math:`\delta_0 = 0`):
+
+.. math::
+    \text{RK45: } \Big\|\frac{h\,E^T K}{\text{scale}}\Big\|_{\mathrm{rms}}, \qquad
+    \text{DOP853: } |h|\,\frac{n_5}{\sqrt{(n_5 + 0.01\,n_3)\,2 n_v}},\;
+    n_k = \Big\|\frac{E_k^T K}{\text{scale}}\Big\|^2.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from bundleimpact.errors import InvalidInputError
+
+BACKENDS = ("auto", "python", "numba")
+"""The arithmetic backends of the flow (`SimulationOptions.backend`)."""
+
+# Hermite interpolation on [0, 1] in monomials theta, theta^2, ...: the quintic's coefficients from
+# (p'(0), p''(0), p(1), p'(1), p''(1)) with p(0) = 0, the cubic's from (p'(0), p(1), p'(1))
+QUINTIC = np.array([[1.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.5, 0.0, 0.0, 0.0], [-6.0, -1.5, 10.0, -4.0, 0.5],
+                    [8.0, 1.5, -15.0, 7.0, -1.0], [-3.0, -0.5, 6.0, -3.0, 0.5]])
+CUBIC = np.array([[1.0, 0.0, 0.0], [-2.0, 3.0, -1.0], [1.0, -2.0, 1.0]])
+
+
+def numba_available() -> bool:
+    """Whether numba can be imported (the ``fast`` extra is installed)."""
+    return importlib.util.find_spec("numba") is not None
+
+
+def resolve_backend(backend: str) -> str:
+    """"python" or "numba" for a validated `BACKENDS` choice ("auto": numba where installed).
+
+    Raises:
+        InvalidInputError: "numba" without numba installed (names the extra).
+    """
+    if backend == "auto":
+        return "numba" if numba_available() else "python"
+    if backend == "numba" and not numba_available():
+        raise InvalidInputError("backend='numba' needs numba: pip install 'bundleimpact[fast]' "
+                                "(or backend='python' / 'auto')")
+    return backend
+
+
+# ------------------------------------------------------------------ numpy (the reference)
+def _scale(delta1: np.ndarray, v0: np.ndarray, v1: np.ndarray, rtol: float, atol: float) -> np.ndarray:
+    nv = len(v0)
+    scale = np.empty(2 * nv)
+    scale[:nv] = atol + rtol * np.abs(delta1)
+    scale[nv:] = atol + rtol * np.maximum(np.abs(v0), np.abs(v1))
+    return scale
+
+
+def rk45_error(h: float, K: np.ndarray, E: np.ndarray, delta1: np.ndarray, v0: np.ndarray, v1: np.ndarray,
+               rtol: float, atol: float) -> float:
+    """The RMS error norm of a Dormand-Prince 5(4) step (K: the 7 stage derivatives, (7, 2 nv))."""
+    e = (h * E).dot(K) / _scale(delta1, v0, v1, rtol, atol)
+    return math.sqrt(e.dot(e) / len(e))
+
+
+def dop853_finish(h: float, K: np.ndarray, E5: np.ndarray, E3: np.ndarray, delta1: np.ndarray, v0: np.ndarray,
+                  a0: np.ndarray, rate1: np.ndarray, v1: np.ndarray, a1: np.ndarray, rtol: float, atol: float,
+                  dense: np.ndarray) -> float:
+    r"""DOP853's error norm; fills ``dense`` (7, 2 nv) with the Hermite coefficients of `Step.state`.
+
+    :math:`\delta(\theta)`: the quintic with :math:`\delta(0) = 0`, :math:`\delta'(0) = h v_0`,
+    :math:`\delta''(0) = h^2 a_0`, :math:`\delta(1) = \delta_1`, :math:`\delta'(1) = h\,\dot\delta_1`,
+    :math:`\delta''(1) = h^2 a_1`; :math:`v(\theta) - v_0` the cubic with rates :math:`h a_0`,
+    :math:`h a_1` and end value :math:`v_1 - v_0`.
+    """
+    scale = _scale(delta1, v0, v1, rtol, atol)
+    e5, e3 = E5.dot(K) / scale, E3.dot(K) / scale
+    n5, n3 = e5.dot(e5), e3.dot(e3)
+    err = 0.0 if n5 == 0.0 and n3 == 0.0 else abs(h) * n5 / math.sqrt((n5 + 0.01 * n3) * len(scale))
+    nv, hh = len(v0), h * h
+    dense[:] = 0.0
+    dense[:5, :nv] = QUINTIC.dot(np.array((h * v0, hh * a0, delta1, h * rate1, hh * a1)))
+    dense[:3, nv:] = CUBIC.dot(np.array((h * a0, v1 - v0, h * a1)))
+    return float(err)
+
+
+# ------------------------------------------------------------------ numba
+_COMPILED: dict[str, Callable] = {}
+
+
+def compiled() -> tuple[Callable, Callable]:
+    """(rk45_error, dop853_finish) compiled by numba (compiled once per process, cached on disk)."""
+    if not _COMPILED:
+        import numba
+
+        jit = numba.njit(cache=True, fastmath=False, nogil=True)
+
+        @jit
+        def scale_at(j, nv, delta1, v0, v1, rtol, atol):  # noqa: ANN001, ANN202
+            if j < nv:
+                return atol + rtol * abs(delta1[j])
+            return atol + rtol * max(abs(v0[j - nv]), abs(v1[j - nv]))
+
+        @jit
+        def rk45(h, K, E, delta1, v0, v1, rtol, atol):  # noqa: ANN001, ANN202
+            nv = v0.shape[0]
+            total = 0.0
+            for j in range(2 * nv):
+                e = 0.0
+                for i in range(K.shape[0]):
+                    e += (h * E[i]) * K[i, j]
+                e /= scale_at(j, nv, delta1, v0, v1, rtol, atol)
+                total += e * e
+            return math.sqrt(total / (2 * nv))
+
+        @jit
+        def dop853(h, K, E5, E3, delta1, v0, a0, rate1, v1, a1, rtol, atol, dense):  # noqa: ANN001, ANN202
+            nv = v0.shape[0]
+            n5 = 0.0
+            n3 = 0.0
+            for j in range(2 * nv):
+                e5 = 0.0
+                e3 = 0.0
+                for i in range(K.shape[0]):
+                    e5 += E5[i] * K[i, j]
+                    e3 += E3[i] * K[i, j]
+                s = scale_at(j, nv, delta1, v0, v1, rtol, atol)
+                e5 /= s
+                e3 /= s
+                n5 += e5 * e5
+                n3 += e3 * e3
+            err = 0.0 if n5 == 0.0 and n3 == 0.0 else abs(h) * n5 / math.sqrt((n5 + 0.01 * n3) * (2 * nv))
+            hh = h * h
+            dense[:, :] = 0.0
+            for j in range(nv):
+                c0, c1, c2, c3, c4 = h * v0[j], hh * a0[j], delta1[j], h * rate1[j], hh * a1[j]
+                for k in range(5):
+                    dense[k, j] = (QUINTIC[k, 0] * c0 + QUINTIC[k, 1] * c1 + QUINTIC[k, 2] * c2
+                                   + QUINTIC[k, 3] * c3 + QUINTIC[k, 4] * c4)
+                d0, d1, d2 = h * a0[j], v1[j] - v0[j], h * a1[j]
+                for k in range(3):
+                    dense[k, nv + j] = CUBIC[k, 0] * d0 + CUBIC[k, 1] * d1 + CUBIC[k, 2] * d2
+            return err
+
+        _COMPILED["rk45"], _COMPILED["dop853"] = rk45, dop853
+    return _COMPILED["rk45"], _COMPILED["dop853"]
+
+
+def kernels(backend: str) -> tuple[Callable, Callable]:
+    """(rk45_error, dop853_finish) of a resolved backend ("python" or "numba")."""
+    return compiled() if backend == "numba" else (rk45_error, dop853_finish)
