@@ -330,13 +330,12 @@ class Flow:
             return None  # a subclass with its own dynamics (gait._pinned.PinnedFlow) keeps them
         model, data, zero = self.model, self.data, self._zero
         fid, take = self._single
-        all_terms, frame_acc, frame_jac = pin.computeAllTerms, pin.getFrameClassicalAcceleration, pin.getFrameJacobian
-        forward, lwa = pin.forwardDynamics, pin.LOCAL_WORLD_ALIGNED
+        lwa = pin.LOCAL_WORLD_ALIGNED
 
-        def accel(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-            all_terms(model, data, q, v)
-            return forward(model, data, zero, frame_jac(model, data, fid, lwa)[take],
-                           frame_acc(model, data, fid, lwa).vector[take], 0.0)
+        def accel(q: np.ndarray, v: np.ndarray) -> np.ndarray:  # pin's functions looked up at each call
+            pin.computeAllTerms(model, data, q, v)  # (benchmarks/bench_drake.py's Recorder replaces them)
+            return pin.forwardDynamics(model, data, zero, pin.getFrameJacobian(model, data, fid, lwa)[take],
+                                       pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take], 0.0)
 
         return accel
 
@@ -487,7 +486,8 @@ class Flow:
             acc[0], acc[1], acc[2] = q, v, a
             data = self.data
             for i in range(1, n):
-                qi, vi = coef[i].dot(acc)  # the stage's q and v in one product
+                y = coef[i].dot(acc)  # (2, nv): the stage's q and v in one product (indexed: unpacking costs more)
+                qi, vi = y[0], y[1]
                 acc[i + 2] = fast(qi, vi)
                 F[i] = data.lambda_c
             self.aba_calls += n - 1

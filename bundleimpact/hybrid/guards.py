@@ -9,12 +9,16 @@ through `Guard.at`, which a fixed guard answers with itself.
 ``value``, ``gradient`` and ``rate`` run at every integrator step: they accept a
 float64 array of the right shape, finite and on the manifold after a few float
 operations (`Guard._q`, `Guard._v`) and run the full checks of
-`bundleimpact._inputs` only when that test fails.
+`bundleimpact._inputs` only when that test fails. The frame guards of one robot
+share one kinematics pass per configuration (`Kinematics`): the placements at a q
+(and the joint Jacobians there) are computed once for all of them.
 """
 
 from __future__ import annotations
 
 import math
+import threading
+import weakref
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 
@@ -29,6 +33,49 @@ from bundleimpact.robot import Robot
 from bundleimpact.tolerances import GRADIENT_TOL, NORM_TOL, PROJECT_TOL, SURFACE_TOL
 
 _F64 = np.dtype(np.float64)
+
+
+class Kinematics:
+    """One pinocchio Data of a robot shared by its frame guards: one kinematics pass per configuration.
+
+    The pass is redone only when q's values change (its bytes are compared), so every guard sampled at
+    one state of a step reads the same placements and Jacobians. One per robot and thread (`shared`).
+    """
+
+    def __init__(self, model: pin.Model) -> None:
+        self.model, self.data = model, model.createData()
+        self._placed = b""  # the bytes of the q of the last forward kinematics ("" none)
+        self._jacobians = b""  # ... of the last computeJointJacobians
+
+    def placements(self, q: np.ndarray) -> pin.Data:
+        """``data`` with the joint placements at q (``forwardKinematics``, unless already there)."""
+        raw = q.tobytes()
+        if raw != self._placed:
+            pin.forwardKinematics(self.model, self.data, q)
+            self._placed = raw
+        return self.data
+
+    def jacobians(self, q: np.ndarray) -> pin.Data:
+        """``data`` with the joint placements and Jacobians at q (``computeJointJacobians``, unless there)."""
+        raw = q.tobytes()
+        if raw != self._jacobians:
+            pin.computeJointJacobians(self.model, self.data, q)
+            self._jacobians = self._placed = raw
+        return self.data
+
+
+_LOCAL = threading.local()
+
+
+def shared(robot: Robot) -> Kinematics:
+    """The `Kinematics` of ``robot`` in this thread (made at the first call)."""
+    cache = getattr(_LOCAL, "cache", None)
+    if cache is None:
+        cache = _LOCAL.cache = weakref.WeakKeyDictionary()
+    kin = cache.get(robot)
+    if kin is None:
+        kin = cache[robot] = Kinematics(robot.model)
+    return kin
 
 
 class Guard(ABC):
@@ -229,7 +276,6 @@ class FrameGuard(Guard):
         self.offset, self.point = offset, p
         self._has_point = bool(p.any())
         self._normal_list = self.normal.tolist()
-        self._data = robot.model.createData()
         self._memo: list[tuple[np.ndarray, bytes, float]] = []  # the last two (q, its bytes, h(q))
 
     def position(self, q: np.ndarray) -> np.ndarray:
@@ -238,9 +284,8 @@ class FrameGuard(Guard):
         Raises:
             InvalidInputError: a bad q.
         """
-        pin.forwardKinematics(self.robot.model, self._data, self._q(q))
-        oMf = pin.updateFramePlacement(self.robot.model, self._data, self.frame_index)
-        return oMf.act(self.point)
+        data = shared(self.robot).placements(self._q(q))
+        return pin.updateFramePlacement(self.robot.model, data, self.frame_index).act(self.point)
 
     def value(self, q: np.ndarray) -> float:
         """h(q); the last two values are kept, so the end of one integrator step is not evaluated again at the
@@ -254,8 +299,10 @@ class FrameGuard(Guard):
         return h
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
-        model, data = self.robot.model, self._data
-        J = pin.computeFrameJacobian(model, data, self._q(q), self.frame_index, pin.LOCAL_WORLD_ALIGNED)
+        model = self.robot.model
+        data = shared(self.robot).jacobians(self._q(q))
+        pin.updateFramePlacement(model, data, self.frame_index)
+        J = pin.getFrameJacobian(model, data, self.frame_index, pin.LOCAL_WORLD_ALIGNED)
         J = J.reshape(6, model.nv)  # pinocchio hands a 6 x 1 Jacobian back as a (6,) array (a 1-DoF robot)
         # velocity of the point: v_origin + w x r  =>  n.(J_lin - [r]x J_ang) = n.J_lin + (r x n).J_ang
         grad = self.normal.dot(J[:3])
