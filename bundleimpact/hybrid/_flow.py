@@ -237,6 +237,7 @@ class Flow:
         self.stage_forces = np.zeros((len(self.pair.c), 0))
         self._fast: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
         self._watch_plan: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._frames: list[tuple[int, slice, slice]] | None = None
 
     # ------------------------------------------------------------ contacts
     def set_contacts(self, contacts: Sequence[Contact], q: np.ndarray) -> None:
@@ -272,6 +273,9 @@ class Flow:
         self._J = np.zeros((rows, self.model.nv))  # the stacked Jacobian and drift, filled in place
         self._gamma = np.zeros(rows)
         self._blocks = [slice(sum(rows_of[:k]), sum(rows_of[: k + 1])) for k in range(len(rows_of))]
+        plain = all(type(c) is Contact for c in self.contacts)  # a subclass (JointLock) keeps its own rows
+        self._frames = [(c.frame_id, c._take, rows) for c, rows in zip(self.contacts, self._blocks, strict=True)] \
+            if plain else None
 
     def contact_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Stacked Jacobian of the active contacts at q (frame placements updated on the way).
@@ -314,7 +318,12 @@ class Flow:
         elif len(self.contacts) == 1:
             gamma = self.contacts[0].drift(data)
             J = self.contacts[0].jacobian(data)
-        else:  # the stacked rows, filled in place
+        elif self._frames is not None:  # frames' rows, stacked in place (Contact.jacobian and drift, inlined)
+            J, gamma, lwa = self._J, self._gamma, pin.LOCAL_WORLD_ALIGNED
+            for fid, take, rows in self._frames:
+                J[rows] = pin.getFrameJacobian(model, data, fid, lwa)[take]
+                gamma[rows] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take]
+        else:
             J, gamma = self._J, self._gamma
             for c, rows in zip(self.contacts, self._blocks, strict=True):
                 J[rows] = c.jacobian(data)

@@ -46,7 +46,7 @@ from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid._events import crossing_bracket, locate, next_step, zeno_time
 from bundleimpact.hybrid._flow import Control, Flow, Step
-from bundleimpact.hybrid.complementarity import solve_forces, solve_impulses, watched, worst_cone
+from bundleimpact.hybrid.complementarity import solve_forces, solve_impulses, worst_cone
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
 from bundleimpact.hybrid.options import SimulationOptions, resolve
@@ -224,7 +224,7 @@ class _Run:
         """The event functions of the active contacts at the last dynamics call: normal forces, cone margins."""
         if not self.flow.contacts:
             return _NO_FORCES
-        return watched(self.flow.contacts, np.array(self.flow.contact_forces))
+        return self.flow.watch(np.array(self.flow.contact_forces)[None])[0]  # complementarity.watched, in one pass
 
     def _tau(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         if self.flow.control is None:
