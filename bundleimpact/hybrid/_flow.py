@@ -150,10 +150,13 @@ class Step:
         if h <= 0 or t >= self.t1:
             return self.q1.copy(), self.v1.copy()
         theta = (t - self.t0) / h
+        powers = [theta]  # theta, theta^2, ... by successive products (as np.cumprod forms them)
+        for _ in range(3 if self.order == 5 else 6):
+            powers.append(powers[-1] * theta)
         if self.order == 5:
-            incr = (h * _DENSE.dot(np.array([theta, theta**2, theta**3, theta**4]))).dot(self.K)
+            incr = (h * _DENSE.dot(np.array(powers))).dot(self.K)
         else:
-            incr = np.cumprod(np.full(7, theta)).dot(self.K)
+            incr = np.array(powers).dot(self.K)
         nv = len(self.v0)
         return pin.integrate(model, self.q0, incr[:nv]), self.v0 + incr[nv:]
 
@@ -235,7 +238,7 @@ class Flow:
         self._nodes = tuple(float(x) for x in self.pair.c)
         self.stage_nodes = self.pair.c
         self.stage_forces = np.zeros((len(self.pair.c), 0))
-        self._fast: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+        self._fast = False  # `_passive_single_contact`, decided when the contacts are set
         self._watch_plan: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._frames: list[tuple[int, slice, slice]] | None = None
 
@@ -332,21 +335,11 @@ class Flow:
         self.contact_forces = data.lambda_c  # the last evaluation's: read before the next one
         return a.copy() if copy else a
 
-    def _passive_single_contact(self) -> Callable[[np.ndarray, np.ndarray], np.ndarray] | None:
-        """`acceleration` without a control and with one contact, as a closure over its pinocchio calls
-        (the same calls; the caller counts them and keeps ``_at`` and ``contact_forces``), or None."""
-        if self.control is not None or self._single is None or type(self).acceleration is not Flow.acceleration:
-            return None  # a subclass with its own dynamics (gait._pinned.PinnedFlow) keeps them
-        model, data, zero = self.model, self.data, self._zero
-        fid, take = self._single
-        lwa = pin.LOCAL_WORLD_ALIGNED
-
-        def accel(q: np.ndarray, v: np.ndarray) -> np.ndarray:  # pin's functions looked up at each call
-            pin.computeAllTerms(model, data, q, v)  # (benchmarks/bench_drake.py's Recorder replaces them)
-            return pin.forwardDynamics(model, data, zero, pin.getFrameJacobian(model, data, fid, lwa)[take],
-                                       pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take], 0.0)
-
-        return accel
+    def _passive_single_contact(self) -> bool:
+        """Whether `step` may take the walkers' stance path: no control, one `Contact` of a frame's rows, and
+        `acceleration` not overridden (a subclass with its own dynamics, gait._pinned.PinnedFlow, keeps them).
+        Its stages make `acceleration`'s pinocchio calls inline (the caller counts them)."""
+        return self.control is None and self._single is not None and type(self).acceleration is Flow.acceleration
 
     def _checked_control(self, tau: object, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The control's output as a float (nv,) array (the slow path of `acceleration`).
@@ -488,16 +481,20 @@ class Flow:
         c, n = self._nodes, len(self._nodes)
         K = np.empty((n, 2 * nv))  # rows: stage derivatives [d delta/dt, dv/dt]
         contacts, F, fast = bool(self.contacts), self.stage_forces, self._fast
-        if fast is not None and self._flat:  # the walkers' stance phase: see `_Pair.second_order`
+        if fast and self._flat:  # the walkers' stance phase: see `_Pair.second_order`
             P0, P1, P2 = pair.second_order
             coef = P0 + h * P1 + (h * h) * P2
             acc = np.empty((n + 2, nv))  # rows: q0, v0, the stage accelerations
             acc[0], acc[1], acc[2] = q, v, a
-            data = self.data
-            for i in range(1, n):
+            model, data, zero, lwa = self.model, self.data, self._zero, pin.LOCAL_WORLD_ALIGNED
+            fid, take = self._single  # type: ignore[misc]  # set with _fast
+            for i in range(1, n):  # `_passive_single_contact`'s calls, inlined
                 y = coef[i].dot(acc)  # (2, nv): the stage's q and v in one product (indexed: unpacking costs more)
                 qi, vi = y[0], y[1]
-                acc[i + 2] = fast(qi, vi)
+                pin.computeAllTerms(model, data, qi, vi)
+                acc[i + 2] = pin.forwardDynamics(model, data, zero, pin.getFrameJacobian(model, data, fid, lwa)[take],
+                                                 pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take],
+                                                 0.0)
                 F[i] = data.lambda_c
             self.aba_calls += n - 1
             self._at, self.contact_forces = qi, data.lambda_c

@@ -285,7 +285,8 @@ class FrameGuard(Guard):
             InvalidInputError: a bad q.
         """
         data = shared(self.robot).placements(self._q(q))
-        return pin.updateFramePlacement(self.robot.model, data, self.frame_index).act(self.point)
+        oMf = pin.updateFramePlacement(self.robot.model, data, self.frame_index)
+        return oMf.act(self.point) if self._has_point else oMf.translation
 
     def value(self, q: np.ndarray) -> float:
         """h(q); the last two values are kept, so the end of one integrator step is not evaluated again at the
