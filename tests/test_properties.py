@@ -244,6 +244,8 @@ GARBAGE: dict[str, Slot] = {
        for k in ("max_steps", "zeno_window")},
     "SimulationOptions.max_impacts": (lambda: S.bad_counts(0), lambda x: bi.SimulationOptions(max_impacts=x)),
     "SimulationOptions.method": (lambda: S.bad_names(["RK45", "DOP853"]), lambda x: bi.SimulationOptions(method=x)),
+    "SimulationOptions.backend": (lambda: S.bad_names(["auto", "python", "numba"]),
+                                  lambda x: bi.SimulationOptions(backend=x)),
     "simulate.guards": (lambda: st.sampled_from([[1], ["x"], [None], 5, "theta>=0"]), lambda x: _sim(guards=x)),
     "simulate.contacts": (lambda: st.sampled_from([[1], ["x"], [None], 5]), lambda x: _sim(contacts=x)),
     "simulate.control": (lambda: st.sampled_from([1, "x", [1.0, 2.0]]), lambda x: _sim(control=x)),
