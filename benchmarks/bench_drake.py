@@ -11,7 +11,8 @@ accuracy). Times are CPU times of the process (``time.process_time``), so that o
 shared machine inflates them less than wall time would. Then the cost of a simulation against the
 bare pinocchio calls it made: every pinocchio function call of one run is recorded and replayed in
 a bare Python loop, for the two walkers (one stride) and a 1 s drop of talos onto its feet
-(flat contacts at the strikes).
+(flat contacts at the strikes). ``--backend`` picks the step arithmetic (`SimulationOptions.backend`:
+"auto" is numba where installed); the compass gait's stride is also timed on the numpy reference.
 
     python benchmarks/bench_drake.py --drake-python /work/drake-venv/bin/python
     (or BUNDLEIMPACT_DRAKE_PYTHON=/work/drake-venv/bin/python python benchmarks/bench_drake.py)
@@ -36,6 +37,7 @@ import pinocchio as pin
 
 import bundleimpact as bi
 from bundleimpact.gait.walker import Walker
+from bundleimpact.hybrid._kernels import BACKENDS, resolve_backend
 from bundleimpact.hybrid.options import GAIT_OPTIONS
 
 SLOPES = {"compass_gait": math.radians(3.0), "rimless_wheel": 0.08}
@@ -47,13 +49,17 @@ REFERENCE_TOL = 1e-13
 
 
 # ------------------------------------------------------------------ ours
-def walker_for(name: str, method: str, tol: float) -> tuple[Walker, np.ndarray]:
+def walker_for(name: str, method: str, tol: float, backend: str | None = None) -> tuple[Walker, np.ndarray]:
     """The walker at (method, tol) and its fixed point (found once per walker at the gait tolerance)."""
     robot = bi.load(name)
     if name not in _FIXED:
         _FIXED[name] = bi.gait.find_limit_cycle(robot, slope=SLOPES[name]).fixed_point
-    options = GAIT_OPTIONS.replace(rtol=tol, atol=tol, method=method)
+    options = GAIT_OPTIONS.replace(rtol=tol, atol=tol, method=method, backend=backend or BACKEND[0])
     return Walker(robot, SLOPES[name], options=options), _FIXED[name]
+
+
+BACKEND = ["auto"]
+"""The step arithmetic of every run (``--backend``)."""
 
 
 _FIXED: dict[str, np.ndarray] = {}
@@ -148,7 +154,7 @@ def _timed(f) -> float:  # noqa: ANN001
     return time.process_time() - start
 
 
-def talos_drop(method: str, tol: float):  # noqa: ANN201
+def talos_drop(method: str, tol: float, backend: str | None = None):  # noqa: ANN201
     """A 1 s drop of talos from 2 cm onto its soles (flat contacts made at the strikes), joints held by PD."""
     robot = bi.load("talos")
     feet = ["left_sole_link", "right_sole_link"]
@@ -163,7 +169,7 @@ def talos_drop(method: str, tol: float):  # noqa: ANN201
         tau[6:] = 400.0 * (posture[7:] - q[7:]) - 40.0 * v[6:]
         return tau
 
-    options = bi.SimulationOptions(rtol=tol, atol=tol, method=method, max_step=0.01)
+    options = bi.SimulationOptions(rtol=tol, atol=tol, method=method, max_step=0.01, backend=backend or BACKEND[0])
     return lambda: bi.simulate(robot, q, np.zeros(robot.model.nv), t_final=1.0, guards=resets, control=hold,
                                options=options)
 
@@ -178,6 +184,7 @@ def main(strides: int, repeats: int, python: str | None, integrators: list[str])
     print(f"machine : {platform.platform()} | {platform.machine()} | Python {platform.python_version()} | "
           f"{os.cpu_count()} cores | load {os.getloadavg()[0]:.2f}")
     print(f"versions: numpy {np.__version__} | pinocchio {pin.__version__} | bundleimpact {bi.__version__}")
+    print(f"backend : {BACKEND[0]} -> {resolve_backend(BACKEND[0])} (SimulationOptions.backend)")
     walkers = list(SLOPES)
     best: dict[tuple, dict] = {}
     drake_best: dict[tuple, dict] = {}
@@ -237,11 +244,13 @@ def main(strides: int, repeats: int, python: str | None, integrators: list[str])
         cases.append((f"{name} stride, DOP853 1e-10", lambda w=walker, x=x: w.return_map(x), 1.5))
         walker, x = walker_for(name, "RK45", 1e-10)
         cases.append((f"{name} stride, RK45 1e-10", lambda w=walker, x=x: w.return_map(x), 1.5))
+    walker, x = walker_for("compass_gait", "DOP853", 1e-10, "python")
+    cases.append(("compass_gait stride, DOP853 1e-10, numpy", lambda w=walker, x=x: w.return_map(x), 1.5))
     cases.append(("talos 1 s drop, RK45 1e-8", talos_drop("RK45", 1e-8), 1.3))
     for label, sim, aim in cases:
         total, bare, n = pinocchio_ratio(sim, repeats)
         ratio = total / bare
-        print(f"  {label:<32} {total * 1e3:9.2f} ms  pinocchio {bare * 1e3:8.2f} ms ({n} calls)  {ratio:5.2f}x  "
+        print(f"  {label:<40} {total * 1e3:9.2f} ms  pinocchio {bare * 1e3:8.2f} ms ({n} calls)  {ratio:5.2f}x  "
               f"{'PASS' if ratio <= aim else 'MISS'} (aim <= {aim:g})")
 
 
@@ -251,6 +260,8 @@ if __name__ == "__main__":
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--drake-python", default=None, help="Python of an environment with Drake (>= 3.12)")
     parser.add_argument("--integrators", nargs="+", default=["RK5", "RK3"])
+    parser.add_argument("--backend", default="auto", choices=list(BACKENDS))
     args = parser.parse_args()
+    BACKEND[0] = args.backend
     main(args.strides, args.repeats, drake_python(args.drake_python), args.integrators)
     sys.exit(0)

@@ -13,11 +13,14 @@ for tight tolerances, DOP853 (coefficients as scipy.integrate publishes them,
 `SimulationOptions.method`). The acceleration is ``pin.aba`` without contacts;
 with them one ``pin.computeAllTerms`` pass (its forward pass at zero joint
 acceleration also gives the contacts' drift) and ``pin.forwardDynamics`` with the
-active contacts' Jacobian and drift. On a vector space (nq = nv) without a control
-and with one contact (the walkers' stance) a stage is one product in second-order
-form and one closure over those pinocchio calls; the contact forces of every
-stage are kept (`Flow.stage_forces`), so lift-offs are bracketed without extra
-dynamics calls.
+active contacts' Jacobian and drift (stacked in preallocated arrays). On a vector
+space (nq = nv) without a control and with one contact (the walkers' stance) a
+stage is one product in second-order form and those pinocchio calls made inline;
+the contact forces of every stage are kept (`Flow.stage_forces`), so lift-offs are
+bracketed without extra dynamics calls, and their event functions (normal forces,
+friction-cone margins) are formed for all stages in one pass (`Flow.watch`). The
+error norm and the dense output of a step are one call of
+`bundleimpact.hybrid._kernels` (numpy, or compiled by numba: `SimulationOptions.backend`).
 """
 
 from __future__ import annotations
@@ -218,7 +221,7 @@ class Flow:
     """
 
     def __init__(self, robot: Robot, control: Control | None = None, method: str = "RK45",
-                 backend: str = "python") -> None:
+                 backend: str = "auto") -> None:
         self.robot, self.model = robot, robot.model
         self.data = robot.model.createData()
         self.contact_frames: tuple[str, ...] = ()  # the active contacts' frames, for a 4-argument control
@@ -483,11 +486,14 @@ class Flow:
         contacts, F, fast = bool(self.contacts), self.stage_forces, self._fast
         if fast and self._flat:  # the walkers' stance phase: see `_Pair.second_order`
             P0, P1, P2 = pair.second_order
-            coef = P0 + h * P1 + (h * h) * P2
+            coef = h * P1
+            coef += (h * h) * P2
+            coef += P0
             acc = np.empty((n + 2, nv))  # rows: q0, v0, the stage accelerations
             acc[0], acc[1], acc[2] = q, v, a
             model, data, zero, lwa = self.model, self.data, self._zero, pin.LOCAL_WORLD_ALIGNED
             fid, take = self._single  # type: ignore[misc]  # set with _fast
+            lam = _EMPTY
             for i in range(1, n):  # `_passive_single_contact`'s calls, inlined
                 y = coef[i].dot(acc)  # (2, nv): the stage's q and v in one product (indexed: unpacking costs more)
                 qi, vi = y[0], y[1]
@@ -495,7 +501,9 @@ class Flow:
                 acc[i + 2] = pin.forwardDynamics(model, data, zero, pin.getFrameJacobian(model, data, fid, lwa)[take],
                                                  pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take],
                                                  0.0)
-                F[i] = data.lambda_c
+                if i == 1:  # a view of pinocchio's multipliers, updated in place by each call of the step
+                    lam = data.lambda_c  # (same contacts: never reallocated within it)
+                F[i] = lam
             self.aba_calls += n - 1
             self._at, self.contact_forces = qi, data.lambda_c
             q1, v1 = qi, vi
