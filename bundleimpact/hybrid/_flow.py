@@ -244,6 +244,9 @@ class Flow:
         self._fast = False  # `_passive_single_contact`, decided when the contacts are set
         self._watch_plan: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._frames: list[tuple[int, slice, slice]] | None = None
+        self._layouts: dict[tuple[Contact, ...], tuple] = {}  # `_layout` of each contact set seen
+        self._J, self._gamma = np.zeros((0, robot.model.nv)), np.zeros(0)
+        self._blocks: list[slice] = []
 
     # ------------------------------------------------------------ contacts
     def set_contacts(self, contacts: Sequence[Contact], q: np.ndarray) -> None:
@@ -257,31 +260,40 @@ class Flow:
         self._at = None
         pin.framesForwardKinematics(self.model, self.data, q)
         self.anchors = [old.get(c.frame, self.data.oMf[c.frame_id]).copy() for c in self.contacts]
+        layout = self._layouts.get(tuple(self.contacts))
+        if layout is None:
+            if len(self._layouts) >= 32:
+                self._layouts.clear()
+            layout = self._layouts[tuple(self.contacts)] = self._layout()
+        (self._normals, self.stage_forces, self._single, self._fast, self._watch_plan, self._J, self._gamma,
+         self._blocks, self._frames) = layout
+
+    def _layout(self) -> tuple:
+        """What the active set fixes (kept per set: a walker's stance alternates between two): the normal-force
+        matrix, the stage forces, the single frame's rows of the fast path, the event functions' plan, the
+        stacked Jacobian and drift, each contact's rows."""
         rows = sum(c.dim for c in self.contacts)
-        self._normals = np.full((rows, len(self.contacts)), math.nan)  # force rows -> normal forces
+        normals = np.full((rows, len(self.contacts)), math.nan)  # force rows -> normal forces
         i = 0
         for j, c in enumerate(self.contacts):
             row = getattr(c, "normal_row", None)  # a subclass (gait._pinned.JointLock) may have none
             if row is not None:
-                self._normals[:, j] = 0.0
-                self._normals[i : i + c.dim, j] = row
+                normals[:, j] = 0.0
+                normals[i : i + c.dim, j] = row
             i += c.dim
-        self.stage_forces = np.zeros((len(self.pair.c), rows))
+        self._normals = normals
         self._single = None  # one contact: (frame id, its rows of the 6D frame motion) for the fast path
         if len(self.contacts) == 1 and type(self.contacts[0]) is Contact:  # a frame's rows: the inlined calls
             r = self.contacts[0].rows
             step = r[1] - r[0] if len(r) > 1 else 1
             if tuple(range(r[0], r[-1] + 1, step)) == r:
                 self._single = (self.contacts[0].frame_id, slice(r[0], r[-1] + 1, step))
-        self._fast = self._passive_single_contact()
-        self._watch_plan = self._plan_watch()
         rows_of = [c.dim for c in self.contacts]
-        self._J = np.zeros((rows, self.model.nv))  # the stacked Jacobian and drift, filled in place
-        self._gamma = np.zeros(rows)
-        self._blocks = [slice(sum(rows_of[:k]), sum(rows_of[: k + 1])) for k in range(len(rows_of))]
+        blocks = [slice(sum(rows_of[:k]), sum(rows_of[: k + 1])) for k in range(len(rows_of))]
         plain = all(type(c) is Contact for c in self.contacts)  # a subclass (JointLock) keeps its own rows
-        self._frames = [(c.frame_id, c._take, rows) for c, rows in zip(self.contacts, self._blocks, strict=True)] \
-            if plain else None
+        frames = [(c.frame_id, c._take, b) for c, b in zip(self.contacts, blocks, strict=True)] if plain else None
+        return (normals, np.zeros((len(self.pair.c), rows)), self._single, self._passive_single_contact(),
+                self._plan_watch(), np.zeros((rows, self.model.nv)), np.zeros(rows), blocks, frames)
 
     def contact_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Stacked Jacobian of the active contacts at q (frame placements updated on the way).
