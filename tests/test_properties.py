@@ -500,7 +500,9 @@ def _bad_tables() -> st.SearchStrategy:
 
 
 def _bad_directions() -> st.SearchStrategy:
-    return st.sampled_from([None, -1, 12, 10**9, 1.5, True, "nope", "root_joint", [0], env().ff.joint_names[0]])
+    return st.sampled_from([None, -1, 12, 10**9, 1.5, True, "nope", "root_joint", [0], env().ff.joint_names[0],
+                            ("nope", 0), ("root_joint", 0), (env().ff.joint_names[1], 1),
+                            (env().ff.joint_names[1], 1.5), (env().ff.joint_names[1], True)])
 
 
 def _bad_paths_of_shape() -> st.SearchStrategy:
@@ -540,6 +542,13 @@ def _orbit(**kw: Any) -> bi.PeriodicOrbit:
                                   **args)
 
 
+def _family(**kw: Any) -> bi.OrbitFamily:
+    m = moving_env()
+    args = {"robot": m.ball, "system": lambda p: m.resets, "guess": m.guess, "start": 1.0, "stop": 1.1,
+            "period": 1.0, **kw}
+    return bi.continue_periodic_orbit(args.pop("robot"), args.pop("system"), args.pop("guess"), **args)
+
+
 _NO_INF = S.bad_positives().filter(lambda x: not (type(x) is float and x == math.inf))  # inf: a surface at rest
 GARBAGE.update({
     "MovingPlane.frame": (lambda: S.bad_names(moving_env().ball.frame_names),
@@ -564,6 +573,14 @@ GARBAGE.update({
         moving_env().ball, "ball", amplitude=0.1, frequency=1.0, **{k: x})) for k in ("offset", "phase")},
     "VibratingTable.point": (lambda: S.bad_vectors(3), lambda x: bi.VibratingTable(
         moving_env().ball, "ball", amplitude=0.1, frequency=1.0, point=x)),
+    "MovingContact.surface": (lambda: _JUNK_OBJECTS, lambda x: bi.MovingContact(x)),
+    "MovingContact.kind": (lambda: S.bad_names(["point", "planar", "flat", "normal"]),
+                           lambda x: bi.MovingContact(moving_env().table, x)),
+    "MovingContact.frame": (lambda: S.bad_names(moving_env().ball.frame_names).filter(lambda x: x is not None),
+                            lambda x: bi.MovingContact(moving_env().table, "normal", frame=x)),
+    "MovingContact.friction": (lambda: st.one_of(S.bad_reals().filter(lambda x: x is not None and not (
+        isinstance(x, float) and x == math.inf)), st.sampled_from([-0.1, -1e-300, -math.inf])),
+                               lambda x: bi.MovingContact(moving_env().table, friction=x)),
     "MovingGuard.at.t": (lambda: S.bad_reals(), lambda x: moving_env().table.at(x)),
     "MovingGuard.rate_at.t": (lambda: S.bad_reals(), lambda x: moving_env().table.rate_at(moving_env().q, [1.0], x)),
     "MovingGuard.rate_at.v": (lambda: S.bad_vectors(1), lambda x: moving_env().table.rate_at(moving_env().q, x, 0.3)),
@@ -616,6 +633,41 @@ GARBAGE.update({
        for k in ("tol", "step", "t_max")},
     "find_periodic_orbit.max_iter": (lambda: S.bad_counts(1), lambda x: _orbit(max_iter=x)),
     "find_periodic_orbit.options": (lambda: st.sampled_from([1, "x", object()]), lambda x: _orbit(options=x)),
+    "find_periodic_orbit.symmetry_jacobian": (lambda: st.sampled_from([1, "x", [1.0]]),
+                                              lambda x: _orbit(symmetry_jacobian=x)),
+    "find_periodic_orbit.symmetry_jacobian_output": (lambda: st.sampled_from([None, "x", np.zeros((3, 3)),
+                                                                             np.full((2, 2), math.nan)]),
+                                                     lambda x: _orbit(symmetry=lambda q, v: (q, v),
+                                                                      symmetry_jacobian=lambda q, v: x)),
+    "find_periodic_orbit.jacobian": (lambda: S.bad_names(["auto", "exact", "central"]), lambda x: _orbit(jacobian=x)),
+    "find_periodic_orbit.jacobian_unsupported": (lambda: st.just("exact"), lambda x: bi.find_periodic_orbit(
+        moving_env().ball, moving_env().resets, 0, moving_env().guess, period=1.0, jacobian=x,
+        symmetry=lambda q, v: (q, v))),
+    "continue_periodic_orbit.robot": (lambda: _JUNK_OBJECTS, lambda x: _family(robot=x)),
+    "continue_periodic_orbit.system": (lambda: st.one_of(_JUNK_OBJECTS, st.just(lambda p: 1), st.just(lambda p: [])),
+                                       lambda x: _family(system=x)),
+    "continue_periodic_orbit.guess": (lambda: st.one_of(_JUNK_OBJECTS, st.just((0.3, [math.nan], [1.0]))),
+                                      lambda x: _family(guess=x)),
+    **{f"continue_periodic_orbit.{k}": (lambda: S.bad_reals(), lambda x, k=k: _family(**{k: x}))
+       for k in ("start", "stop")},
+    "continue_periodic_orbit.stop_equal": (lambda: st.just(1.0), lambda x: _family(start=x, stop=x)),
+    "continue_periodic_orbit.period": (lambda: S.bad_positives().filter(lambda x: x is not None),
+                                       lambda x: _family(period=x)),
+    "continue_periodic_orbit.section": (lambda: st.one_of(S.bad_counts(0), st.just(1)), lambda x: _family(section=x)),
+    "continue_periodic_orbit.returns": (lambda: S.bad_counts(1), lambda x: _family(returns=x)),
+    "continue_periodic_orbit.arrival": (lambda: st.one_of(S.bad_counts(0).filter(lambda x: x is not None),
+                                                          st.just(1)), lambda x: _family(arrival=x)),
+    "continue_periodic_orbit.contacts": (lambda: st.sampled_from([1, "x", [None], [1.0]]),
+                                         lambda x: _family(contacts=x)),
+    "continue_periodic_orbit.symmetry": (lambda: st.sampled_from([1, "x", [1.0]]), lambda x: _family(symmetry=x)),
+    "continue_periodic_orbit.symmetry_jacobian": (lambda: st.sampled_from([1, "x", [1.0]]),
+                                                  lambda x: _family(symmetry_jacobian=x)),
+    "continue_periodic_orbit.steps": (lambda: S.bad_counts(1), lambda x: _family(steps=x)),
+    **{f"continue_periodic_orbit.{k}": (lambda: S.bad_positives(), lambda x, k=k: _family(**{k: x}))
+       for k in ("min_step", "tol", "t_max")},
+    "continue_periodic_orbit.jacobian": (lambda: S.bad_names(["auto", "exact", "central"]),
+                                         lambda x: _family(jacobian=x)),
+    "continue_periodic_orbit.options": (lambda: st.sampled_from([1, "x", object()]), lambda x: _family(options=x)),
 })
 
 
@@ -693,7 +745,7 @@ def test_every_public_function_has_a_garbage_slot():
                "Control",  # a type alias: Callable[[t, q, v], tau]
                "Scenario", "ScenarioRun", "Touchdown", "TouchdownReport",  # records of bi.legged
                "Bifurcation", "GaitFamily", "GaitTable", "PoincareJacobian",  # results of continue_gait and co.
-               "MovingGuard", "SurfaceOutcome", "PeriodicOrbit"}  # a base class and plain records
+               "MovingGuard", "SurfaceOutcome", "PeriodicOrbit", "OrbitFamily"}  # a base class and plain records
     exercised |= {"Robot", "SimulationResult", "SymmetryGroup"}
     def is_error(x: Any) -> bool:
         return isinstance(x, type) and issubclass(x, Exception | Warning)
