@@ -30,14 +30,37 @@ _GUARD = re.compile(r"^\s*(?P<lhs>[^<>=\s]+?)(?:\.(?P<axis>-?[xyz]))?\s*(?P<op>>
 _AXES = {"x": 0, "y": 1, "z": 2}
 
 
+def to_json(data: object, indent: int = 2) -> str:
+    """``data`` as standard JSON (RFC 8259, which has no NaN or Infinity: a non-finite number is null), so that
+    jq, JavaScript and every strict parser read the output."""
+
+    def clean(x: object) -> object:
+        if isinstance(x, float | np.floating):
+            return float(x) if math.isfinite(x) else None
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, list | tuple):
+            return [clean(v) for v in x]
+        if isinstance(x, np.ndarray):
+            return clean(x.tolist())
+        if isinstance(x, np.integer | np.bool_):
+            return x.item()
+        return x
+
+    return json.dumps(clean(data), indent=indent, allow_nan=False, default=lambda v: None)
+
+
 def load_robot(args: argparse.Namespace) -> Robot:
     """ROBOT with --root and --zero-gravity; a path that does not exist is named as such.
 
     Raises:
         FileNotFoundError, IsADirectoryError: ROBOT looks like a path and is not a file.
+        InvalidInputError: ROBOT is empty.
         BundleImpactError: what `bundleimpact.load` refuses.
     """
     text = args.robot
+    if not text.strip():
+        raise InvalidInputError("ROBOT is empty: give a name from 'bundleimpact robots' or the path of a URDF file")
     path = Path(text).expanduser()
     looks_like_path = text.endswith((".urdf", ".xml")) or os.sep in text
     if text not in available_robots() and looks_like_path and not path.is_file():
@@ -106,7 +129,7 @@ def parse_slope(text: str) -> float:
     """A downhill slope in [rad], in (0, pi/2), from ``3deg``, ``3°`` or ``0.05`` (radians).
 
     Raises:
-        InvalidInputError: not a number, not finite, or not in (0, 90) deg.
+        InvalidInputError: not a number, not finite, or not in (0, 45) deg (`bundleimpact.gait.Walker`'s range).
     """
     t = text.strip().lower().replace("°", "deg")
     try:
@@ -114,9 +137,9 @@ def parse_slope(text: str) -> float:
     except ValueError:
         raise InvalidInputError(f"cannot read --slope {text!r}: write 3deg or 0.05 (radians)") from None
     inputs.real(slope, "--slope")
-    if not 0.0 < slope < math.pi / 2:
-        raise InvalidInputError(f"--slope must be downhill, in (0, 90) deg (a passive walker's energy comes from the "
-                                f"descent), got {math.degrees(slope):g} deg")
+    if not 0.0 < slope < math.pi / 4:
+        raise InvalidInputError(f"--slope must be downhill and below 45 deg, in (0, 45) deg (a passive walker's energy "
+                                f"comes from the descent), got {math.degrees(slope):g} deg")
     return slope
 
 
@@ -125,7 +148,7 @@ MAX_SWEEP = 1000
 
 
 def parse_sweep(text: str) -> np.ndarray:
-    """Slopes [rad] from ``FROM:TO:STEP`` in degrees, both ends included (FROM <= TO, STEP > 0, in (0, 90)).
+    """Slopes [rad] from ``FROM:TO:STEP`` in degrees, both ends included (FROM <= TO, STEP > 0, in (0, 45)).
 
     Raises:
         InvalidInputError: not three numbers, not finite, an empty or reversed range, or too many slopes.
@@ -140,8 +163,8 @@ def parse_sweep(text: str) -> np.ndarray:
     inputs.positive(step, "--sweep STEP")
     if hi < lo:
         raise InvalidInputError(f"--sweep {text!r}: TO = {hi:g} is below FROM = {lo:g}")
-    if not (0.0 < lo and hi < 90.0):
-        raise InvalidInputError(f"--sweep {text!r}: slopes must be downhill, in (0, 90) deg")
+    if not (0.0 < lo and hi < 45.0):
+        raise InvalidInputError(f"--sweep {text!r}: slopes must be downhill and below 45 deg, in (0, 45) deg")
     n = math.floor((hi - lo) / step + 0.5) + 1
     if n > MAX_SWEEP:
         raise InvalidInputError(f"--sweep {text!r} visits {n} slopes, more than {MAX_SWEEP}: take a larger STEP")
@@ -261,7 +284,8 @@ def format_run(result: SimulationResult, saved: Path | None, html: Path | None) 
     for e in result.events[:40]:
         dj = f"{np.linalg.norm(e.momentum_jump):.3e}" if e.momentum_jump.size else "-"
         da = f"{np.linalg.norm(e.connection_jump):.3e}" if e.connection_jump.size else "-"
-        lines.append(f"  {e.time:12.6f}  {e.kind:<8} {e.name[:34]:<34} {dj:>10} {da:>10}")
+        name = e.name if len(e.name) <= 34 else e.name[:31] + "..."  # four feet struck together: see --json
+        lines.append(f"  {e.time:12.6f}  {e.kind:<8} {name:<34} {dj:>10} {da:>10}")
     if len(result.events) > 40:
         lines.append(f"  ... {len(result.events) - 40} more events (see --json)")
     if saved:
@@ -356,8 +380,11 @@ def simulate_command(args: argparse.Namespace) -> int:
     resets = resets_for(robot, guards, args)
     q0, v0 = initial_state(robot, args, guards)
     bundle = bundle_for(robot, args.group)
-    output = output_path(args.output or Path("out") / f"{robot.name}.npz", "--output")
+    safe = re.sub(r"[^\w.-]+", "_", robot.name).strip("._") or "robot"  # a URDF's name is no path: "../x" stays here
+    output = output_path(args.output or Path("out") / f"{safe}.npz", "--output")
     html = output_path(args.html, "--html") if args.html else None
+    if html is not None:
+        robot.visual_model  # noqa: B018 - its meshes are found (or refused in one line) before the run, not after
     control = hold_control(robot, q0, args.hold) if getattr(args, "hold", None) is not None else None
     result = simulate(robot, q0, v0, t_final=t_final, guards=resets, bundle=bundle, options=options,
                       control=control, progress=progress_bar("simulating"))
@@ -369,7 +396,7 @@ def simulate_command(args: argparse.Namespace) -> int:
             html = save_html(result, html, fps=fps, guards=guards)
         args.written.append(html)
     if args.json:
-        print(json.dumps(dict(summary(result), output=str(saved), html=str(html) if html else None), indent=2))
+        print(to_json(dict(summary(result), output=str(saved), html=str(html) if html else None)))
     else:
         print(format_run(result, saved, html))
     return 0 if result.status not in ("failure",) else 1
@@ -392,6 +419,8 @@ def walk_command(args: argparse.Namespace) -> int:
     paths = {key: output_path(getattr(args, key), f"--{key.replace('_', '-')}")
              for key in ("html", "plot", "plot_sweep") if getattr(args, key)}
     robot = load(args.robot)
+    if "html" in paths:
+        robot.visual_model  # noqa: B018 - meshes found (or refused in one line) before the search, not after it
     cycle = find_limit_cycle(robot, slope=slope)
     out = {
         "robot": robot.name, "slope_deg": math.degrees(slope), "period": cycle.period,
@@ -431,7 +460,7 @@ def walk_command(args: argparse.Namespace) -> int:
             with writing(paths["plot_sweep"]):
                 out["plot_sweep"] = str(plot_bifurcation(sweep, paths["plot_sweep"]))
             args.written.append(out["plot_sweep"])
-    print(json.dumps(out, indent=2) if args.json else format_walk(cycle, out))
+    print(to_json(out) if args.json else format_walk(cycle, out))
     return 0
 
 
@@ -517,7 +546,7 @@ def continue_command(args: argparse.Namespace) -> int:
             out["plot_family"] = str(plot_gait_family(family, paths["plot_family"]))
         args.written.append(out["plot_family"])
     if args.json:
-        print(json.dumps(out, indent=1, default=lambda v: None))
+        print(to_json(out, indent=1))
         return 0
     deg = family.parameter == "slope"
     unit = " deg" if deg else ""

@@ -28,6 +28,8 @@ Each refusal is one `InvalidInputError` line naming the file, the link or joint 
   per link, one root link, no loop.
 - *A robot that can move*: nv > 0 (a fixed-root model of a floating robot needs
   ``root="free-flyer"``).
+- *A mass matrix of float64's scale*: the largest entry of M(q0) is in [1e-60, 1e60]
+  (``MASS_SCALE``), so that no norm or kinetic energy overflows or underflows.
 - *A regular mass matrix*: M(q0) is positive definite (Cholesky pivot^2 >=
   ``DEFINITE_TOL`` times its largest diagonal entry); otherwise the joints along the
   singular direction are named (a point mass on its own axis, a zero axis, ...).
@@ -41,7 +43,9 @@ the body is not realisable; real CAD exports do this):
   than ``INERTIA_TOL`` times the robot's largest principal moment (so thin rods, the
   equality case, and rounding pass);
 - a massless link with a rotational inertia above that size;
-- what urdfdom printed while still building a model (with ``validate=False``).
+- what urdfdom printed while still building a model (with ``validate=False``);
+- ``<mimic>`` joints: pinocchio's URDF parser loads them as independent joints (the
+  coupling is not modelled), as panda's and baxter's fingers and talos_full's grippers.
 
 **Repaired** with a `ModelWarning`: a moving joint whose whole subtree is massless
 (no mass, no rotational inertia: e.g. the unmodelled fingers of romeo) makes M
@@ -53,9 +57,10 @@ massive one need nothing: pinocchio merges fixed joints.
 (`UnknownNameError`); a catalog robot whose SRDF lacks its default pose, or a pose
 that sets none of the model's joints, gets a `ModelWarning` (q0 is then neutral).
 
-Of example-robot-data's 69 URDF files (fixed root), 64 load, 7 of them with a
-warning (triangle inequality: alex, allegro, anymal_c, pr2, romeo_small; romeo's 24
-finger joints locked); 5 are refused: ``ur3.urdf`` (a xacro macro file),
+Of example-robot-data's 69 URDF files (fixed root), 64 load, 13 of them with a
+warning (triangle inequality: alex, allegro, anymal_c, pr2, romeo_small; mimic joints
+loaded as independent: alex, baxter, panda, pr2, romeo, talos_full_v2, tiago_pro;
+romeo's 24 finger joints locked); 5 are refused: ``ur3.urdf`` (a xacro macro file),
 ``quadrotor_base`` and ``iris_simple`` (nothing moves without ``root="free-flyer"``),
 ``icub.urdf`` (its head is a point mass on the neck_yaw axis) and
 ``romeo_laas_small`` (a negative principal moment of -0.021 kg m^2).
@@ -80,7 +85,7 @@ import pinocchio as pin
 from scipy.linalg.lapack import dpotrf
 
 from bundleimpact.errors import InvalidInputError, ModelWarning
-from bundleimpact.tolerances import DEFINITE_TOL, INERTIA_TOL, MEMORY_SAFETY
+from bundleimpact.tolerances import DEFINITE_TOL, INERTIA_TOL, MASS_SCALE, MEMORY_SAFETY
 
 _OPT_OUT = "load(..., validate=False) skips this check"
 _JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
@@ -312,6 +317,29 @@ def _links(names: list[str]) -> str:
     return f"link{'s' if len(names) > 1 else ''} {shown}"
 
 
+def report_mimic(root: ET.Element, model: pin.Model, source: str) -> None:
+    """Warn about the ``<mimic>`` joints ``model`` keeps: pinocchio's URDF parser loads them as independent joints.
+
+    Joints locked or merged away (romeo's massless fingers) are not reported.
+
+    Warns:
+        ModelWarning: one per file, naming the joints and the joint each mimics.
+    """
+    mimics = [(j.get("name"), j.find("mimic").get("joint")) for j in root.findall("joint")  # type: ignore[union-attr]
+              if j.find("mimic") is not None and model.existJointName(str(j.get("name")))]
+    if not mimics:
+        return
+    shown = ", ".join(f"{a!r} (of {b!r})" for a, b in mimics[:4]) + (f", ... ({len(mimics)} joints)"
+                                                                     if len(mimics) > 4 else "")
+    warnings.warn(
+        f"{source}: mimic joint{'s' if len(mimics) > 1 else ''} {shown} loaded as "
+        f"{'independent joints' if len(mimics) > 1 else 'an independent joint'}, as pinocchio's URDF parser does by "
+        "default: the coupling is not modelled (each has its own coordinate, velocity, limits and symmetry verdict)",
+        ModelWarning,
+        stacklevel=4,
+    )
+
+
 def check_model(model: pin.Model, source: str) -> None:
     """Validate a pinocchio model per joint body: finite, masses >= 0, PSD inertias, nv > 0.
 
@@ -354,6 +382,13 @@ def check_mass_matrix(model: pin.Model, data: pin.Data, q: np.ndarray, source: s
     """
     M = pin.crba(model, data, q)
     M = np.triu(M) + np.triu(M, 1).T
+    size = float(np.abs(M).max())
+    if size != 0.0 and not 1.0 / MASS_SCALE <= size <= MASS_SCALE:  # (NaN too; M = 0 is singular, below)
+        raise InvalidInputError(
+            f"{source}: the mass matrix's largest entry at q0 is {size:.3g} (kg, kg m, kg m^2): outside "
+            f"[{1 / MASS_SCALE:g}, {MASS_SCALE:g}], where float64 arithmetic on it (its square, v^T M v) overflows "
+            f"or underflows; write the model in other units (g, mm, t, km); {_OPT_OUT}"
+        )
     factor, info = dpotrf(M, lower=1)
     if info == 0 and min(factor.diagonal().tolist()) ** 2 > DEFINITE_TOL * max(M.diagonal().tolist()):
         return
@@ -361,11 +396,14 @@ def check_mass_matrix(model: pin.Model, data: pin.Data, q: np.ndarray, source: s
     direction = np.abs(vectors[:, 0])
     owner = {model.joints[j].idx_v + k: model.names[j] for j in range(1, model.njoints)
              for k in range(model.joints[j].nv)}
-    top = [owner[i] for i in np.argsort(-direction)[:3].tolist() if direction[i] > 0.1]
+    top = list(dict.fromkeys(owner[i] for i in np.argsort(-direction)[:3].tolist() if direction[i] > 0.1))
+    why = ("moving it moves no mass (a zero axis, a point mass on its axis, a massless body?)" if len(top) == 1 else
+           "moving them together this way moves no mass: two of them make the same motion (a root joint added over "
+           "the URDF's own base joints, such as a rail or a planar base: keep the URDF's root) or a point mass sits "
+           "on their axis")
     raise InvalidInputError(
         f"{source}: the mass matrix is singular at q0 (smallest eigenvalue {values[0]:.3g}, largest {values[-1]:.3g}) "
-        f"along joint(s) {', '.join(dict.fromkeys(top))}: moving them moves no mass (a zero axis, a point mass on "
-        f"its axis, a massless body?); {_OPT_OUT}"
+        f"along joint(s) {', '.join(top)}: {why}; {_OPT_OUT}"
     )
 
 

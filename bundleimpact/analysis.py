@@ -90,9 +90,26 @@ def floating_base_note(robot: Robot) -> str | None:
     root_link = robot.model.frames[1].name  # the root link's BODY frame, on the universe joint
     if root_link.lower() in WORLD_LINKS:
         return None
+    if entry is not None:  # a catalog robot whose root is free, loaded fixed on purpose
+        return (f"the root is fixed as asked (root='fixed', --root fixed): {robot.name}'s base link {root_link!r} is "
+                f"welded to the world; its catalog root is {entry.root}")
     return (f"the root link {root_link!r} is not attached to a world link, yet the root is fixed (welded to the "
             "world; the default for URDF paths): if the base is free (legged robot, humanoid, drone), try "
             "--root free-flyer (load(..., root='free-flyer'))")
+
+
+def inner_joints_note(robot: Robot) -> str | None:
+    """A hint when joints of several DoFs sit inside the tree (a floating or planar joint below the root, a
+    spherical joint): `find_symmetries` searches base twists and 1-DoF joint shifts only, so their symmetries
+    (a free body's translations) are not in the algebra."""
+    model = robot.model
+    first = 1 if robot.root == "fixed" else 2
+    inner = [model.names[j] for j in range(first, model.njoints) if model.joints[j].nv > 1]
+    if not inner:
+        return None
+    shown = ", ".join(inner[:4]) + (f", ... ({len(inner)} joints)" if len(inner) > 4 else "")
+    return (f"joint(s) {shown} move several DoFs inside the tree: their own symmetries are not searched (only the "
+            "root's twists and 1-DoF joint shifts are), so the algebra may miss some")
 
 
 def _moving_columns(robot: Robot, massless: tuple[str, ...]) -> np.ndarray:
@@ -128,7 +145,7 @@ def end_frames(robot: Robot, massless: tuple[str, ...] = ()) -> list[int]:
 
     def moves(fid: int) -> bool:
         for q in configurations:
-            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+            J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, model.nv)
             if np.linalg.norm(J[:3, cols]) > GRADIENT_TOL:
                 return True
         return False
@@ -202,7 +219,7 @@ def analyse(robot: Robot, *, max_joints: int = 3, max_frames: int = 4, samples: 
     seed = inputs.count(seed, "seed", minimum=0)
     algebra = find_symmetries(robot, seed=seed)
     guards = natural_guards(robot, algebra, max_joints=max_joints, max_frames=max_frames)
-    notes = tuple(n for n in (floating_base_note(robot),) if n)
+    notes = tuple(n for n in (floating_base_note(robot), inner_joints_note(robot)) if n)
     if algebra.group is None:
         return Analysis(robot, algebra, None, guards, [NO_SYMMETRY] * len(guards), notes)
     try:

@@ -18,7 +18,7 @@ import numpy as np
 
 from bundleimpact import __version__
 from bundleimpact import _inputs as inputs
-from bundleimpact._cli_run import load_robot
+from bundleimpact._cli_run import load_robot, to_json
 from bundleimpact.analysis import Analysis, analyse
 from bundleimpact.classify import Classification
 from bundleimpact.errors import BundleImpactError
@@ -142,11 +142,13 @@ def _parser() -> argparse.ArgumentParser:
     w = sub.add_parser(
         "walk",
         help="the passive gait of a walker on a slope: limit cycle, stability, --html, --plot",
-        description="Find the limit cycle of a sagittal walker (compass_gait, rimless_wheel) on a slope by "
+        description="Find the limit cycle of a sagittal walker (compass_gait, rimless_wheel, simplest_walker, "
+        "kneed_walker, five_link_biped, or a URDF whose joints 1 and 2 slide along x then z) on a slope by "
         "Newton's method on the Poincare return map (slope translation and leg swap quotiented out), and print "
         "its period, step length, speed, Floquet multipliers and the energy lost per strike.",
     )
-    w.add_argument("robot", metavar="ROBOT", help="compass_gait or rimless_wheel")
+    w.add_argument("robot", metavar="ROBOT", help="a walker: compass_gait, rimless_wheel, simplest_walker, "
+                   "kneed_walker, five_link_biped, or a sagittal walker's URDF path")
     w.add_argument("--slope", default="3deg", help="downhill slope: 3deg or 0.05 (radians) (3deg)")
     w.add_argument("--steps", type=int, default=6, metavar="N", help="steps walked for --html, 1 to 10000 (6)")
     w.add_argument("--html", type=Path, metavar="PATH", help="write the playback of --steps steps as one HTML file")
@@ -226,9 +228,17 @@ def format_analysis(res: Analysis) -> str:
     if res.locked_inertia is not None:
         pose = r.default_pose or "neutral"
         lines.append(f"\nlocked inertia at {pose} ([kg], [kg m], [kg m^2]; basis {', '.join(alg.names)}):")
-        with np.printoptions(precision=4, suppress=True, linewidth=120):
-            lines += ["  " + row for row in str(res.locked_inertia).splitlines()]
+        lines += _matrix_rows(res.locked_inertia)
     return "\n".join(lines + _guard_table(res))
+
+
+def _matrix_rows(a: np.ndarray, digits: int = 6) -> list[str]:
+    """A matrix as aligned rows of ``digits`` significant figures, whatever its scale (a 2e-5 kg m^2 inertia
+    is not printed as 0); entries below 1e-12 of the largest are rounding and print as 0."""
+    scale = float(np.abs(a).max()) if a.size else 0.0
+    cells = [[("0" if abs(x) <= 1e-12 * scale else f"{x:.{digits}g}") for x in row] for row in a.tolist()]
+    width = max((len(c) for row in cells for c in row), default=1)
+    return ["  [" + "  ".join(c.rjust(width) for c in row) + "]" for row in cells]
 
 
 def _robots(args: argparse.Namespace) -> int:
@@ -255,7 +265,7 @@ def _analyse(args: argparse.Namespace) -> int:
     seed = inputs.count(args.seed, "--seed", minimum=0)
     robot = load_robot(args)
     res = analyse(robot, max_joints=joints, max_frames=frames, samples=samples, seed=seed)
-    print(json.dumps(res.as_dict(), indent=2) if args.json else format_analysis(res))
+    print(to_json(res.as_dict()) if args.json else format_analysis(res))
     return 0
 
 

@@ -40,6 +40,11 @@ INERTIA_TOL = 1e-4
 principal moment, a triangle-inequality excess, the inertia of a massless link) is negligible (CAD rounding, 1 mg
 dummy links)."""
 
+MASS_SCALE = 1e60
+"""Widest range, [1 / MASS_SCALE, MASS_SCALE], of the largest entry of M(q0) in SI units that `bundleimpact.load`
+accepts: its square and the kinetic energy v^T M v stay inside float64's 1e+-308 with room for any velocity, where a
+1e300 kg link overflows every norm (and a 1e-300 one underflows to zero) and each relative test becomes noise."""
+
 MEMORY_SAFETY = 1.5
 """Factor on the estimated memory of pinocchio's Data before it is compared with the available memory (other Data
 objects, allocator overhead)."""
@@ -184,3 +189,17 @@ the exact Jacobian of a periodic orbit (the robot stays in the x-z plane)."""
 
 REAL_TOL = 1e-12
 """Largest |imaginary part| of a multiplier that counts as real (a continued family's Neimark-Sacker test)."""
+
+REST_MOMENTUM_TOL = 1e-9
+"""Momentum of the infinitesimal bodies along their free directions, relative to |M_l| |v|, below which a
+post-strike shape counts as having them at rest there (a planted infinitesimal foot: one more section row,
+`bundleimpact.gait.sensitivity.section_basis`)."""
+
+BALANCE_QP_REG = 1e-8
+"""Diagonal added to the Hessian of `bi.legged.BalanceQP`'s quadratic program (accelerations [1/s^2] and forces
+[N]) so it is strictly convex where the tasks leave directions free (quadprog needs it); small against the
+weakest task weight (1e-4 on the forces)."""
+
+BALANCE_UNLOAD_TOL = 1e-4
+"""Force bound [N] below which `bi.legged.BalanceQP` fixes an unloading foot's force to (0, 0, bound) instead of
+bounding it inside its cone (a cone squeezed to a point is a degenerate feasible set for quadprog)."""
