@@ -124,7 +124,7 @@ def test_both_backends_drop_talos_the_same(talos):
 
 def test_the_backend_option_choices(monkeypatch):
     """"auto" is numba where installed, else numpy; "numba" without numba is refused in one line naming the extra."""
-    assert bi.SimulationOptions().backend == "auto"
+    assert bi.SimulationOptions().backend == "python" and Flow(bi.load("pendulum_cart")).backend == "python"
     assert _kernels.resolve_backend("auto") == "numba" and _kernels.resolve_backend("python") == "python"
     assert Flow(bi.load("pendulum_cart"), backend="auto").backend == "numba"
     monkeypatch.setattr(_kernels, "numba_available", lambda: False)

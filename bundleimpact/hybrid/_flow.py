@@ -212,7 +212,7 @@ class Flow:
             or None for none.
         method: The Runge-Kutta pair, one of `METHODS`.
         backend: The arithmetic around the dynamics calls, one of `bundleimpact.hybrid._kernels.BACKENDS`
-            ("python": numpy, the reference; "numba": compiled; "auto": numba where installed).
+            ("python": numpy, the reference and the default; "numba": compiled; "auto": numba where installed).
 
     Attributes:
         aba_calls: Number of dynamics evaluations so far (ABA or constrained).
@@ -221,7 +221,7 @@ class Flow:
     """
 
     def __init__(self, robot: Robot, control: Control | None = None, method: str = "RK45",
-                 backend: str = "auto") -> None:
+                 backend: str = "python") -> None:
         self.robot, self.model = robot, robot.model
         self.data = robot.model.createData()
         self.contact_frames: tuple[str, ...] = ()  # the active contacts' frames, for a 4-argument control

@@ -8,7 +8,7 @@ by numba (the ``fast`` extra: ``pip install 'bundleimpact[fast]'``) they are one
 
 Two backends, selected by `SimulationOptions.backend`:
 
-- ``"python"``: numpy, the reference;
+- ``"python"``: numpy, the reference (the default);
 - ``"numba"``: the same formulas compiled (``numba.njit``, cached on disk), agreeing
   with the reference to rounding (tests/test_flow_backends.py: 1e-13 on a stride and
   on a talos drop);

@@ -54,8 +54,11 @@ class SimulationOptions:
             step) or "DOP853" (Dormand-Prince 8(5,3), 12 a step, far longer steps at tight
             tolerances: the better choice below rtol ~ 1e-9).
         backend: The arithmetic of each step around its dynamics calls (error norm, dense output):
-            "python" (numpy, the reference), "numba" (compiled; the ``fast`` extra,
-            ``pip install 'bundleimpact[fast]'``) or "auto" (numba where installed). Both agree to rounding.
+            "python" (numpy, the reference and the default), "numba" (compiled; the ``fast`` extra,
+            ``pip install 'bundleimpact[fast]'``) or "auto" (numba where installed). Both agree to rounding,
+            so the step sizes differ at ~1e-8 relative (the error estimate is a difference of stages) and a
+            decision taken at an exact zero can fall either way: a contact a controller unloads to 0 +- 1e-15 N
+            lifts off at the first sample or at a later one.
     """
 
     rtol: float = INTEGRATOR_TOL
@@ -67,7 +70,7 @@ class SimulationOptions:
     grazing_tol: float = GRAZING_TOL
     zeno_window: int = 6
     method: str = "RK45"
-    backend: str = "auto"
+    backend: str = "python"
 
     def __post_init__(self) -> None:
         checked = {
