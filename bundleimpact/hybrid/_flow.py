@@ -32,6 +32,7 @@ import pinocchio as pin
 from scipy.integrate import DOP853, RK45
 
 from bundleimpact.errors import GuardError, InvalidInputError
+from bundleimpact.hybrid import _sliding
 from bundleimpact.hybrid._control import adapt
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
@@ -239,6 +240,7 @@ class Flow:
         self._at: np.ndarray | None = None  # the q at which ``data`` holds kinematics and Jacobians (identity)
         self._normals = np.zeros((0, 0))
         self._single: tuple[int, slice] | None = None
+        self._sliding = False  # a Coulomb-sliding contact is active (bundleimpact.hybrid._sliding)
         self._nodes = tuple(float(x) for x in self.pair.c)
         self.stage_nodes = self.pair.c
         self.stage_forces = np.zeros((len(self.pair.c), 0))
@@ -253,6 +255,7 @@ class Flow:
             _check_rank(self.robot, list(contacts), q)
             self._full_rank.add(frames)
         self.contacts = list(contacts)
+        self._sliding = any(getattr(c, "slides", False) for c in self.contacts)  # hybrid._sliding
         self.contact_frames = tuple(c.frame for c in self.contacts)
         self._at = None
         pin.framesForwardKinematics(self.model, self.data, q)
@@ -308,6 +311,9 @@ class Flow:
         model, data = self.model, self.data
         pin.computeAllTerms(model, data, q, v)
         self._at = q
+        if self._sliding:  # --- sliding contacts: the non-symmetric system of bundleimpact.hybrid._sliding ---
+            a, self.contact_forces, _ = _sliding.acceleration(model, data, self.contacts, tau, v)
+            return a
         if self._single is not None:  # Contact.drift and Contact.jacobian, inlined (tests/test_flow.py)
             fid, take = self._single
             gamma = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector[take]

@@ -37,6 +37,8 @@ import numpy as np
 import pinocchio as pin
 
 from bundleimpact.errors import InvalidInputError
+from bundleimpact.hybrid import _sliding
+from bundleimpact.hybrid._sliding import Sliding
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import COMPLEMENTARITY_TOL, RANK_TOL
@@ -200,6 +202,7 @@ def solve_forces(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, tau
     gammas = [c.drift(data) for c in candidates]
     blocks = [c.jacobian(data) for c in candidates]
     pin.computeAllTerms(model, data, q, v)
+    sliding = any(isinstance(c, Sliding) for c in candidates)
     always = set(forced_in) | {i for i, c in enumerate(candidates) if c.normal_row is None}
     scale_a = None
     for mask in _subsets(len(candidates), sorted(always - set(forced_out)), forced_out):
@@ -208,8 +211,12 @@ def solve_forces(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, tau
             J = np.vstack([blocks[i] for i in idx])
             if not _full_rank(J):
                 continue
-            a = np.array(pin.forwardDynamics(model, data, tau, J, np.concatenate([gammas[i] for i in idx]), 0.0))
-            lam = np.array(data.lambda_c)
+            if sliding:  # Coulomb sliding rows: the non-symmetric system (`bundleimpact.hybrid._sliding`)
+                a, lam, _ = _sliding.acceleration(model, data, [candidates[i] for i in idx], tau, v)
+            else:
+                a = np.array(pin.forwardDynamics(model, data, tau, J, np.concatenate([gammas[i] for i in idx]),
+                                                 0.0))
+                lam = np.array(data.lambda_c)
         else:
             a, lam = np.array(pin.aba(model, data, q, v, tau)), np.zeros(0)
             pin.computeAllTerms(model, data, q, v)  # aba leaves data.M incomplete for the next forwardDynamics

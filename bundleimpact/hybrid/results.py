@@ -33,8 +33,10 @@ class Status(str, Enum):
     FAILURE = "failure"
     """A non-finite state, a step size underflow, or impacts that do not settle."""
     SLIPPING = "slipping"
-    """A sticking contact's force or impulse left its friction cone, |f_t| > mu f_n (the message names the
-    contact and the ratio |f_t| / (mu f_n)): the run stops there rather than stick outside the cone."""
+    """A contact's friction cannot be continued (the message names the contact and |f_t| / (mu f_n)): a flat
+    contact (a sole) whose force or impulse leaves its cone (sliding soles are not modelled), Painlevé's case (no
+    stick, slide or release mode is consistent), or friction modes that do not settle at one instant. Point and
+    planar contacts slide (`EventKind.SLIP`, `EventKind.STICK`)."""
 
     def __str__(self) -> str:
         return self.value
@@ -47,6 +49,11 @@ class EventKind(str, Enum):
     """A reset on a guard (an impact map applied)."""
     LIFT_OFF = "lift-off"
     """A unilateral contact released where its normal force reached zero."""
+    SLIP = "slip"
+    """A held contact starts to slide (its force reached the friction cone's edge), or slides on in a new
+    direction after its slip stopped with the sticking force outside the cone; ``contact_frames`` names it."""
+    STICK = "stick"
+    """A sliding contact sticks (its slip speed reached zero with the sticking force inside the cone)."""
 
     def __str__(self) -> str:
         return self.value
@@ -66,7 +73,8 @@ class ImpactEvent:
 
     Attributes:
         time: Event time [s].
-        kind: `EventKind.IMPACT` or `EventKind.LIFT_OFF` (equal to "impact" / "lift-off").
+        kind: `EventKind.IMPACT`, `EventKind.LIFT_OFF`, `EventKind.SLIP` or `EventKind.STICK` (equal to
+            "impact" / "lift-off" / "slip" / "stick").
         name: The guard's (or the released contact's frame) name, for reports: names round
             numbers and can collide, so find the guard by ``guard_index``.
         q: Configuration at the event.

@@ -46,6 +46,7 @@ from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid._events import crossing_bracket, locate, next_step, zeno_time
 from bundleimpact.hybrid._flow import Control, Flow, Step
+from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
 from bundleimpact.hybrid.complementarity import solve_forces, solve_impulses, watched, worst_cone
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
@@ -58,6 +59,7 @@ from bundleimpact.tolerances import (
     COMPLEMENTARITY_TOL,
     DENSE_ROOT_TOL,
     PENETRATION_STEP,
+    SLIP_SPEED_TOL,
     STEP_UNDERFLOW_TOL,
     SURFACE_TOL,
     TIME_TOL,
@@ -78,7 +80,13 @@ _DENSE_SAMPLES = 17
 """Samples of a guard along a step where h turns from falling to rising within it."""
 
 _SLIP = "slip"
-"""The event of a contact force leaving its friction cone (the run stops there)."""
+"""The event of a sticking contact's force leaving its friction cone (it starts to slide)."""
+
+_STOP = "stop"
+"""The event of a sliding contact's slip speed reaching zero (it sticks, or slides on in a new direction)."""
+
+_MAX_MODE_CHANGES = 8
+"""Friction mode changes (stick, slide) allowed at one instant before the run stops."""
 
 _MOVING_SAMPLES = 16
 """Samples of a moving guard per ``time_scale`` of its motion (a fast table is not stepped over)."""
@@ -168,11 +176,27 @@ def simulate(
             raise InvalidInputError(f"initial state is inside guard {r.guard.name!r}: "
                                     f"h(q0) = {r.guard.at(t0).value(q):.3e}")
     flow = Flow(robot, control, opts.method)
-    flow.set_contacts(contacts, q)
+    flow.set_contacts(_initial_modes(robot, contacts, q, v), q)
     q, v = flow.project(q, v)
     run = _Run(robot, flow, resets, bundle, opts)
     run.progress = None if progress is None else (lambda t: progress((t - t0) / (t_final - t0)))
     return run.run(t0, q, v, t_final)
+
+
+def _initial_modes(robot: Robot, contacts: list[Contact], q: np.ndarray, v: np.ndarray) -> list[Contact]:
+    """The contacts at t0: one that can slide (`_sliding.can_slide`) with a tangential velocity above
+    SLIP_SPEED_TOL x max(1, |v|) at (q0, v0) starts sliding along it; the others stick (their velocity rows are
+    projected to zero)."""
+    if not contacts:
+        return contacts
+    data = robot.model.createData()
+    pin.computeJointJacobians(robot.model, data, q)
+    out: list[Contact] = []
+    for c in contacts:
+        ut = tangential(c, c.jacobian(data).dot(v)) if can_slide(c) else np.zeros(0)
+        slips = len(ut) and float(np.linalg.norm(ut)) > SLIP_SPEED_TOL * max(1.0, float(np.abs(v).max()))
+        out.append(Sliding(c, ut) if slips else c)
+    return out
 
 
 def _items(x: object, kind: type | UnionType, what: str, valid: str) -> list:
@@ -285,14 +309,19 @@ class _Run:
                     forces0 = self._watch()
                 self._record(t, q, v)
                 self._rearm(t, q, v)
+                self._steer(q, v)
                 if t >= end:
                     return self._result(Status.FINISHED, f"reached t_final = {t_final:g} s")
                 h = next_step(h, err, flow.pair.exponent)
                 continue
-            if kind == _SLIP:
+            if kind == _SLIP or kind == _STOP:
                 self._record(t, q, v)
-                return self._slipping(index, t, q, v)
-            if kind is EventKind.LIFT_OFF:
+                stop = (self._slide if kind == _SLIP else self._stop)(index, t, q, v)
+                if stop is not None:
+                    return stop
+                q, v = self.qs[-1], self.vs[-1]
+                self._steer(q, v)
+            elif kind is EventKind.LIFT_OFF:
                 self._record(t, q, v)
                 stop = self._lift_off(index, t, q, v)
                 if stop is not None:
@@ -405,6 +434,61 @@ class _Run:
                 stage_forces = np.vstack([forces0, mid, forces1] if stage_forces is None else [stage_forces, mid])
                 nodes = np.array([0.0, 0.5, 1.0]) if len(stage_forces) == 3 else np.append(nodes, 0.5)
             best = self._first_lift_off(step, forces0, stage_forces, nodes, best)
+        if any(isinstance(c, Sliding) for c in flow.contacts):
+            best = self._first_stop(step, best)
+        return best
+
+    def _slips(self, q: np.ndarray, v: np.ndarray) -> list[float]:
+        """`Sliding.slip` of each active contact at (q, v) (nan for a sticking one)."""
+        model, data = self.robot.model, self._work
+        pin.computeJointJacobians(model, data, q)
+        return [c.slip(c.full_jacobian(data).dot(v)) if isinstance(c, Sliding) else math.nan
+                for c in self.flow.contacts]
+
+    def _steer(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Hold each sliding contact's slip direction at (q, v): v_t / |v_t| where |v_t| > SLIP_SPEED_TOL (the
+        direction the stop event of the next step is measured along)."""
+        contacts = [c for c in self.flow.contacts if isinstance(c, Sliding)]
+        if not contacts:
+            return
+        pin.computeJointJacobians(self.robot.model, self._work, q)
+        for c in contacts:
+            ut = tangential(c.base, c.full_jacobian(self._work).dot(v))
+            speed = float(np.linalg.norm(ut))
+            if speed > SLIP_SPEED_TOL:
+                c.reference = ut / speed
+
+    def _first_stop(self, step: Step, best: tuple[float, EventKind | str, int] | None):
+        """``best``, or an earlier stop of a sliding contact: its slip v_t . s (s its direction at the step's
+        start) reaching zero, sampled at the step's start, quarter points and end on the dense output and
+        located on re-integrated steps. A contact that has not moved at all within the step (the slip never
+        above zero: its onset was on the cone's edge) stops at once."""
+        flow, opts = self.flow, self.options
+        h = step.t1 - step.t0
+        fractions = (0.0, 0.25, 0.5, 0.75, 1.0)
+        samples = np.array([self._slips(*step.state(step.t0 + f * h, flow.model)) for f in fractions])
+        for j, c in enumerate(flow.contacts):
+            if not isinstance(c, Sliding):
+                continue
+            g = samples[:, j]
+            if g.min() > 0.0:
+                continue
+            if g.max() <= 0.0:
+                tau: float | None = 0.0
+            else:
+                first = int(np.argmax(g > 0.0))
+                below = [i for i in range(first + 1, len(g)) if g[i] <= 0.0]
+                if not below:
+                    continue
+                k = below[0]
+
+                def slip(tau: float, j: int = j) -> float:
+                    s = self._reintegrated(step, tau)
+                    return self._slips(s.q1, s.v1)[j]
+
+                tau = locate(slip, fractions[k - 1] * h, fractions[k] * h, float(max(g[0], 0.0)), h, opts.event_tol)
+            if tau is not None and (best is None or tau < best[0]):
+                best = (tau, _STOP, j)
         return best
 
     def _stage_watch(self) -> np.ndarray | None:
@@ -420,7 +504,7 @@ class _Run:
         i = 0
         for j, c in enumerate(flow.contacts):
             row = getattr(c, "normal_row", None)
-            if row is not None and getattr(c, "friction", None) is not None:
+            if row is not None and getattr(c, "friction", None) is not None and not isinstance(c, Sliding):
                 rows = [k for k, r in enumerate(c.rows) if r < 3]  # the force rows (Contact.tangential_force)
                 f, n = F[:, i : i + c.dim][:, rows], row[rows]
                 tangent = np.linalg.norm(f - np.outer(f.dot(n), n), axis=1)
@@ -486,17 +570,97 @@ class _Run:
                 best = (tau, kind, j)
         return best
 
-    def _slipping(self, index: int, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult:
-        """Stop: the force of contact ``index - n`` leaves its friction cone at (t, q, v)."""
+    def _forces_of(self, t: float, q: np.ndarray, v: np.ndarray) -> list[np.ndarray]:
+        """Each active contact's force rows at (t, q, v) (a sliding contact's one row: f_n)."""
         contacts = self.flow.contacts
-        c = contacts[index - len(contacts)]
         self.flow.acceleration(t, q, v)
-        rows = np.array(self.flow.contact_forces)
-        start = sum(k.dim for k in contacts[: contacts.index(c)])
-        ratio = c.cone_ratio(rows[start : start + c.dim])
-        return self._result(Status.SLIPPING, f"the force of contact {c.frame!r} leaves its friction cone at "
-                            f"t = {t:.9g} s: |f_t| / (mu f_n) = {ratio:.6g} with mu = {c.friction:g} "
-                            "(sliding is not modelled: raise friction=, or None to stick)")
+        rows, out, i = np.array(self.flow.contact_forces), [], 0
+        for c in contacts:
+            out.append(rows[i : i + c.dim])
+            i += c.dim
+        return out
+
+    def _mode_change(self, t: float) -> bool:
+        """Count a friction mode change at t; False once more than `_MAX_MODE_CHANGES` happened at this instant."""
+        at, count = getattr(self, "_modes_at", (math.nan, 0))
+        count = count + 1 if at == t else 1
+        self._modes_at = (t, count)
+        return count <= _MAX_MODE_CHANGES
+
+    def _slide(self, index: int, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult | None:
+        """Contact ``index - n``'s force reaches the edge of its friction cone at (t, q, v): it starts to slide.
+
+        The slip direction is the sliding-consistent one (`_sliding.onset_direction`: the contact point
+        accelerates along s, friction opposes it), from the sticking force's tangential direction. A contact
+        that cannot slide (a flat sole), a sliding solution whose normal force pulls while releasing the contact
+        is no solution either (Painlevé's case), or modes that do not settle at this instant stop the run with
+        `Status.SLIPPING`, naming the contact and |f_t| / (mu f_n).
+        """
+        flow = self.flow
+        contacts = list(flow.contacts)
+        k = index - len(contacts)
+        c = contacts[k]
+        f = self._forces_of(t, q, v)[k]
+        ratio = c.cone_ratio(f)
+        what = (f"the force of contact {c.frame!r} leaves its friction cone at t = {t:.9g} s: |f_t| / (mu f_n) = "
+                f"{ratio:.6g} with mu = {c.friction:g}")
+        if not can_slide(c):
+            return self._result(Status.SLIPPING, f"{what}; a {c.kind} contact does not slide (the friction torque of "
+                                "a sliding sole over its area is not modelled): raise friction=, or None to stick")
+        if not self._mode_change(t):
+            return self._result(Status.SLIPPING, f"{what}; its friction mode (stick or slide) does not settle at "
+                                f"this instant after {_MAX_MODE_CHANGES} changes")
+        ft = tangential(c, f[: c.dim])
+        norm = float(np.linalg.norm(ft))
+        if norm == 0.0:
+            return self._result(Status.SLIPPING, f"{what} with no tangential force: no slip direction")
+        tau = self._tau(t, q, v)
+        s, fk, along = onset_direction(self.robot.model, self._work, contacts, k, tau, q, v, -ft / norm)
+        slack = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(f).max()))
+        if c.normal_force(fk) < -slack:  # held sliding it would pull: released (if that is complementary)
+            trial = contacts[:k] + [Sliding(c, s)] + contacts[k + 1 :]
+            sol = solve_forces(self.robot, self._work, q, v, tau, trial, forced_out=[k])
+            if sol is None:
+                return self._result(Status.SLIPPING, f"{what}; sliding, its normal force would pull "
+                                    f"({c.normal_force(fk):.6g} N), and released it would sink: no contact mode is "
+                                    "consistent (Painlevé's case)")
+            flow.set_contacts(trial, q)
+            return self._lift_off(k, t, q, v)
+        flow.set_contacts(contacts[:k] + [Sliding(c, s)] + contacts[k + 1 :], q)
+        self._log(EventKind.SLIP, c.frame, -1, t, q, v, v, np.zeros(0), frames=(c.frame,))
+        return None
+
+    def _stop(self, k: int, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult | None:
+        """Sliding contact k's slip speed reaches zero at (t, q, v): it sticks where its sticking force lies in
+        the cone (a new anchor where it stopped, the residual slip projected out), else it slides on in the
+        sliding-consistent direction (logged as a new slip)."""
+        flow = self.flow
+        contacts = list(flow.contacts)
+        c = contacts[k]
+        assert isinstance(c, Sliding)
+        if not self._mode_change(t):
+            return self._result(Status.SLIPPING, f"the friction mode of contact {c.frame!r} (stick or slide) does "
+                                f"not settle at t = {t:.9g} s after {_MAX_MODE_CHANGES} changes")
+        base = c.base
+        sticking = contacts[:k] + [base] + contacts[k + 1 :]
+        tau = self._tau(t, q, v)
+        sol = solve_forces(self.robot, self._work, q, v, tau, sticking, forced_in=[k])
+        f = None if sol is None else sol.forces[k]
+        scale = 1.0 if sol is None else max(1.0, float(np.abs(np.concatenate(sol.forces)).max()))
+        if f is not None and sol is not None and sol.held[k] and \
+                base.cone_margin(f) >= -COMPLEMENTARITY_TOL * scale:
+            flow.set_contacts(contacts[:k] + contacts[k + 1 :], q)  # a new anchor where the contact stopped
+            flow.set_contacts(sticking, q)
+            q2, v2 = flow.project(q, v)
+            self._log(EventKind.STICK, c.frame, -1, t, q, v, v2, np.zeros(0), frames=(c.frame,))
+            self._record(t, q2, v2)
+            return None
+        ft = tangential(base, f) if f is not None else c.reference
+        guess = -ft / float(np.linalg.norm(ft)) if float(np.linalg.norm(ft)) > 0.0 else c.reference
+        s, fk, _ = onset_direction(self.robot.model, self._work, sticking, k, tau, q, v, guess)
+        flow.set_contacts(contacts[:k] + [Sliding(base, s)] + contacts[k + 1 :], q)
+        self._log(EventKind.SLIP, c.frame, -1, t, q, v, v, np.zeros(0), frames=(c.frame,))
+        return None
 
     def _release(self, frames: Sequence[str], leaving: Sequence[str] = ()) -> None:
         """Disarm the guards that would make the contacts of ``frames`` until they separate (h > 0, dh v > 0).

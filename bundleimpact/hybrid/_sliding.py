@@ -1,0 +1,330 @@
+r"""Coulomb sliding of a held contact: its normal row pinned, its tangential force on the cone's edge.
+
+A held ``"point"`` or ``"planar"`` contact with normal n and Coulomb coefficient :math:`\mu` sticks (all
+its rows pinned, its force inside the cone) or slides: then only its normal row is pinned,
+:math:`n \cdot (J a + \gamma) = 0` with :math:`f_n \ge 0`, and the world's force on it is
+
+.. math::
+    f = f_n\,(n - \mu\,s), \qquad s = v_t / |v_t|,
+
+s the unit slip direction (of the tangential velocity :math:`v_t = J v - (n \cdot J v)\,n`). With a
+held set of sticking contacts S (rows :math:`J_S`, drift :math:`\gamma_S`) and sliding ones L,
+
+.. math::
+    M a = \tau - b + W \lambda, \qquad C a + c = 0, \qquad
+    W = [J_S^T,\; J_i^T (n_i - \mu_i s_i)], \quad C = [J_S;\; n_i^T J_i], \quad c = [\gamma_S;\; n_i \cdot \gamma_i],
+
+so :math:`\lambda = -(C M^{-1} W)^{-1} (C a_0 + c)` and :math:`a = a_0 + M^{-1} W \lambda` with
+:math:`a_0 = M^{-1} (\tau - b)`. The force is not along the constraint (:math:`W \ne C^T`): the
+Delassus matrix :math:`C M^{-1} W` is not symmetric, and where it is singular or gives a pulling
+normal force whatever the mode (Painlevé's paradox) no sliding solution exists. Every rigid-body
+quantity is pinocchio's: M, b, J and :math:`\gamma` from one ``pin.computeAllTerms`` pass,
+:math:`M^{-1}` applied by its sparse Cholesky factor (``pin.cholesky.decompose`` / ``solve``).
+
+At an impact the same rows hold for the impulse (Moreau's plastic impact law with Coulomb
+friction on the post-impact velocity): a sticking contact ends with :math:`J v^+` = its target
+(zero but for Newton's normal rebound), a sliding one with its normal row at the target and its
+impulse :math:`p_n (n - \mu s)`, s the direction of its post-impact tangential velocity,
+:math:`p_n \ge 0`. `impact_modes` finds the modes by an active-set iteration (a sticking impulse
+outside the cone slides; a sliding contact whose tangential velocity would reverse sticks; s the
+fixed point of the direction) and the caller checks every condition of the result.
+
+Flat contacts (soles: 6 rows, a wrench) do not slide here: a sliding sole's friction is a
+distributed force over its area, with a torque about the normal that depends on the pressure
+distribution, which a rigid 6D contact does not model. They keep stopping the run ("slipping").
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from bundleimpact.hybrid.contacts import Contact
+from bundleimpact.tolerances import COMPLEMENTARITY_TOL, NORM_TOL, SLIP_SPEED_TOL
+
+SLIDING_KINDS = ("point", "planar")
+"""The contact kinds that can slide (a flat sole's friction torque is not modelled)."""
+
+_MODE_ITERATIONS = 60
+"""Most iterations of the impact's active set on the friction modes and slip directions."""
+
+
+def can_slide(c: Contact) -> bool:
+    """Whether contact c can slide: a point or planar contact with a unit normal in its rows and a finite mu."""
+    return (c.kind in SLIDING_KINDS and c.normal_row is not None and c.friction is not None
+            and abs(float(np.linalg.norm(c.normal_row)) - 1.0) <= NORM_TOL)
+
+
+def tangential(c: Contact, u: np.ndarray) -> np.ndarray:
+    """The part of rows u (c.dim,) of contact c tangent to its normal."""
+    n = c.normal_row
+    return u - float(n @ u) * n
+
+
+class Sliding(Contact):
+    """Contact ``base`` held sliding: its normal row pinned, the force f_n (n - mu s) on its rows.
+
+    To the flow it is a one-row contact (`jacobian`, `drift`, `residual` are the normal row's, its
+    "force" the normal force f_n); `full_jacobian` and `force_rows` give the base contact's rows.
+
+    Args:
+        base: The contact (``can_slide``).
+        direction: The slip direction (base.dim,) in the base's rows, tangent to the normal (normalised here).
+    """
+
+    slides = True
+
+    def __init__(self, base: Contact, direction: np.ndarray) -> None:  # noqa: D107 - documented on the class
+        base = base.base if isinstance(base, Sliding) else base
+        self.base = base
+        self.robot, self.frame, self.kind, self.frame_id = base.robot, base.frame, base.kind, base.frame_id
+        self.friction, self.normal = base.friction, base.normal
+        self.rows = base.rows
+        self.dim = 1
+        self.normal_row = np.ones(1)
+        self._force_rows = [0]
+        s = tangential(base, np.asarray(direction, dtype=float))
+        self.reference = s / float(np.linalg.norm(s))
+        """The slip direction held where the slip speed is below SLIP_SPEED_TOL (the onset's, then each step's)."""
+
+    def __repr__(self) -> str:
+        return f"Sliding({self.frame!r}, direction={np.round(self.reference, 6).tolist()})"
+
+    @property
+    def mu(self) -> float:
+        """The Coulomb coefficient."""
+        assert self.friction is not None
+        return self.friction
+
+    def direction(self, u: np.ndarray) -> np.ndarray:
+        """The slip direction s (dim,) at the contact's rows velocity u = J v: v_t / |v_t|, or `reference` where
+        |v_t| <= SLIP_SPEED_TOL or v_t turns against `reference` (a slip stopping within a step keeps its force
+        direction until the stop is located)."""
+        ut = tangential(self.base, u)
+        speed = float(np.linalg.norm(ut))
+        if speed > SLIP_SPEED_TOL and float(ut @ self.reference) > 0.0:
+            return ut / speed
+        return self.reference
+
+    def force_direction(self, u: np.ndarray) -> np.ndarray:
+        """n - mu s (dim,): the base rows of the force per unit normal force."""
+        return self.base.normal_row - self.mu * self.direction(u)
+
+    def slip(self, u: np.ndarray) -> float:
+        """v_t . reference [m/s]: the stop event's function (> 0 while sliding on)."""
+        return float(tangential(self.base, u) @ self.reference)
+
+    def normal_force(self, force: np.ndarray) -> float:
+        """f_n [N] (the one row)."""
+        return float(force[0])
+
+    def tangential_force(self, force: np.ndarray) -> float:
+        """mu |f_n| [N]: on the cone's edge."""
+        return self.mu * abs(float(force[0]))
+
+    def cone_margin(self, force: np.ndarray) -> float:
+        """nan: a sliding contact is on its cone's edge by construction (its events are lift-off and stop)."""
+        return math.nan
+
+    def cone_ratio(self, force: np.ndarray) -> float:
+        """nan (see `cone_margin`)."""
+        return math.nan
+
+    def world_wrench(self, force: np.ndarray) -> np.ndarray:
+        """The world's force f_n (n - mu s) at the held reference direction, as [linear; angular] (6,)."""
+        return self.base.world_wrench(float(force[0]) * (self.base.normal_row - self.mu * self.reference))
+
+    def full_jacobian(self, data: pin.Data) -> np.ndarray:
+        """The base contact's rows of the frame Jacobian (base.dim, nv)."""
+        return self.base.jacobian(data)
+
+    def jacobian(self, data: pin.Data) -> np.ndarray:
+        """The normal row n^T J (1, nv)."""
+        return self.base.normal_row.dot(self.base.jacobian(data))[None, :]
+
+    def drift(self, data: pin.Data) -> np.ndarray:
+        """n . (dJ v) (1,)."""
+        return np.array([float(self.base.normal_row @ self.base.drift(data))])
+
+    def residual(self, data: pin.Data, anchor: pin.SE3) -> np.ndarray:
+        """The normal distance from the anchor's plane (1,) [m]."""
+        return np.array([float(self.base.normal_row @ self.base.residual(data, anchor))])
+
+
+def is_sliding(c: object) -> bool:
+    """Whether c is a `Sliding` contact."""
+    return isinstance(c, Sliding)
+
+
+def _rows(contacts: Sequence[Contact], blocks: Sequence[np.ndarray], v: np.ndarray,
+          directions: Sequence[np.ndarray | None] | None = None) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """(C, W, d): the constraint rows (m, nv), the force columns (nv, m) and each sliding contact's n - mu s.
+
+    ``blocks`` are the base rows J_i of each contact; a contact slides with direction ``directions[i]`` (or
+    its own for a `Sliding` when ``directions`` is None) and sticks where it is None.
+    """
+    C, W, d = [], [], []
+    for i, (c, J) in enumerate(zip(contacts, blocks, strict=True)):
+        s = directions[i] if directions is not None else None
+        if directions is None and isinstance(c, Sliding):
+            s = c.direction(J.dot(v))
+        if s is None:
+            C.append(J)
+            W.append(J)
+            d.append(np.zeros(0))
+        else:
+            base = c.base if isinstance(c, Sliding) else c
+            di = base.normal_row - base.friction * s
+            C.append(base.normal_row.dot(J)[None, :])
+            W.append(di.dot(J)[None, :])
+            d.append(di)
+    return np.vstack(C), np.vstack(W).T, d
+
+
+def expand(contacts: Sequence[Contact], lam: np.ndarray, d: Sequence[np.ndarray],
+           directions: Sequence[np.ndarray | None] | None = None) -> list[np.ndarray]:
+    """Each contact's force (or impulse) in its base rows from the solved multipliers: a sticking contact's rows,
+    a sliding one's f_n (n - mu s)."""
+    out, i = [], 0
+    for k, c in enumerate(contacts):
+        slides = isinstance(c, Sliding) if directions is None else directions[k] is not None
+        if slides:
+            out.append(float(lam[i]) * d[k])
+            i += 1
+        else:
+            out.append(np.array(lam[i : i + c.dim]))
+            i += c.dim
+    return out
+
+
+def base_jacobians(contacts: Sequence[Contact], data: pin.Data) -> list[np.ndarray]:
+    """The base rows J_i of each contact (a `Sliding`'s full rows); needs its Jacobians on ``data``."""
+    return [c.full_jacobian(data) if isinstance(c, Sliding) else c.jacobian(data) for c in contacts]
+
+
+def base_drifts(contacts: Sequence[Contact], data: pin.Data) -> list[np.ndarray]:
+    """The base rows of dJ v of each contact; needs ``forwardKinematics(q, v, 0)`` on ``data``."""
+    return [c.base.drift(data) if isinstance(c, Sliding) else c.drift(data) for c in contacts]
+
+
+def acceleration(model: pin.Model, data: pin.Data, contacts: Sequence[Contact], tau: np.ndarray,
+                 v: np.ndarray, directions: Sequence[np.ndarray | None] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """(a, lambda, forces) of the held set ``contacts`` (sticking `Contact` and `Sliding`); ``data`` holds
+    ``pin.computeAllTerms`` at (q, v). lambda are the flow's rows (a sliding contact's one row: f_n), ``forces``
+    each contact's base rows. A singular Delassus matrix (Painlevé) gives nan.
+
+    ``directions`` overrides the modes: None entries stick, vectors slide in that direction.
+    """
+    blocks = base_jacobians(contacts, data)
+    drifts = base_drifts(contacts, data)
+    C, W, d = _rows(contacts, blocks, v, directions)
+    c = np.concatenate([g if (directions is None and not isinstance(k, Sliding)) or
+                        (directions is not None and directions[i] is None)
+                        else np.array([float((k.base if isinstance(k, Sliding) else k).normal_row @ g)])
+                        for i, (k, g) in enumerate(zip(contacts, drifts, strict=True))])
+    pin.cholesky.decompose(model, data)
+    a0 = pin.cholesky.solve(model, data, tau - data.nle)
+    MW = np.column_stack([pin.cholesky.solve(model, data, w) for w in W.T])
+    try:
+        lam = np.linalg.solve(C.dot(MW), -(C.dot(a0) + c))
+    except np.linalg.LinAlgError:
+        lam = np.full(C.shape[0], math.nan)
+    return a0 + MW.dot(lam), lam, expand(contacts, lam, d, directions)
+
+
+def painleve(model: pin.Model, data: pin.Data, contacts: Sequence[Contact], v: np.ndarray) -> float:
+    """The smallest real part of the eigenvalues of the sliding Delassus matrix C M^-1 W [1/kg] of the held set
+    (``data`` after ``computeAllTerms``): <= 0 is Painlevé's case (no unique sliding motion)."""
+    blocks = base_jacobians(contacts, data)
+    C, W, _ = _rows(contacts, blocks, v)
+    pin.cholesky.decompose(model, data)
+    MW = np.column_stack([pin.cholesky.solve(model, data, w) for w in W.T])
+    return float(np.linalg.eigvals(C.dot(MW)).real.min())
+
+
+def onset_direction(model: pin.Model, data: pin.Data, contacts: Sequence[Contact], k: int, tau: np.ndarray,
+                    q: np.ndarray, v: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """The sliding-consistent slip direction of held contact k starting to slide at (q, v) (slip speed 0).
+
+    The point starts to move along its tangential acceleration a_t, and friction opposes that motion: s with
+    a_t = alpha s, alpha >= 0, found as the fixed point of s <- a_t / |a_t| from ``guess`` (the sticking force's
+    tangential direction, negated), kept where |a_t| is at rounding level (the onset's instant itself).
+
+    Returns:
+        (s, forces of each contact in its base rows, a_t . s [m/s^2] of the last solve).
+    """
+    s = np.asarray(guess, dtype=float)
+    mode = list(contacts)
+    along, forces = 0.0, []
+    for _ in range(_MODE_ITERATIONS):
+        mode[k] = Sliding(contacts[k], s)
+        pin.computeAllTerms(model, data, q, v)
+        a, _lam, forces = acceleration(model, data, mode, tau, v)
+        c = mode[k]
+        assert isinstance(c, Sliding)
+        at = tangential(c.base, c.full_jacobian(data).dot(a) + c.base.drift(data))
+        norm = float(np.linalg.norm(at))
+        along = float(at @ c.reference)
+        scale = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(a).max()))
+        if not math.isfinite(norm) or norm <= scale:
+            break
+        new = at / norm
+        if float(np.linalg.norm(new - c.reference)) <= NORM_TOL:
+            break
+        s = new if float(new @ c.reference) > 0.0 else c.reference  # reversal: keep the onset's, checked after
+    return mode[k].reference, forces[k], along  # type: ignore[union-attr]
+
+
+def impact_modes(Minv: np.ndarray, contacts: Sequence[Contact], blocks: Sequence[np.ndarray], v: np.ndarray,
+                 targets: Sequence[np.ndarray], stick: Sequence[np.ndarray],
+                 slack: Callable[[np.ndarray], float]) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray | None]] \
+        | None:
+    r"""Moreau's plastic impact with Coulomb friction over a held set: (v+, impulses in base rows, directions).
+
+    Starts from the sticking impulses ``stick``; a contact that can slide with a sticking impulse outside its
+    cone (margin below ``-slack(p)``) slides, opposing its post-impact tangential velocity; a sliding one whose
+    tangential velocity vanishes or turns against its direction sticks again; the direction is iterated to its
+    fixed point s = v_t+ / |v_t+|. Each pass solves :math:`(C M^{-1} W) \Lambda = r - C v^-` with ``Minv``
+    (M^-1, nv x nv). Returns None when the modes do not settle within `_MODE_ITERATIONS` passes, or the
+    Delassus matrix is singular.
+    """
+    n = len(contacts)
+    directions: list[np.ndarray | None] = [None] * n
+    impulses = [np.asarray(p, dtype=float) for p in stick]
+    for i, c in enumerate(contacts):
+        if can_slide(c) and c.cone_margin(impulses[i]) < -slack(impulses[i]):
+            pt = tangential(c, impulses[i])
+            directions[i] = -pt / float(np.linalg.norm(pt))
+    if all(d is None for d in directions):
+        return None
+    for _ in range(_MODE_ITERATIONS):
+        C, W, d = _rows(contacts, blocks, v, directions)
+        r = np.concatenate([t if directions[i] is None else np.array([float(c.normal_row @ t)])
+                            for i, (c, t) in enumerate(zip(contacts, targets, strict=True))])
+        try:
+            lam = np.linalg.solve(C.dot(Minv).dot(W), r - C.dot(v))
+        except np.linalg.LinAlgError:
+            return None
+        v_plus = v + Minv.dot(W.dot(lam))
+        impulses = expand(contacts, lam, d, directions)
+        changed = False
+        for i, c in enumerate(contacts):
+            s = directions[i]
+            if s is None:
+                if can_slide(c) and c.cone_margin(impulses[i]) < -slack(impulses[i]):
+                    pt = tangential(c, impulses[i])
+                    directions[i], changed = -pt / float(np.linalg.norm(pt)), True
+                continue
+            ut = tangential(c, blocks[i].dot(v_plus))
+            speed = float(np.linalg.norm(ut))
+            if float(ut @ s) <= SLIP_SPEED_TOL:  # stopped (or would reverse): sticks
+                directions[i], changed = None, True
+            elif float(np.linalg.norm(ut / speed - s)) > NORM_TOL:
+                directions[i], changed = ut / speed, True
+        if not changed:
+            return v_plus, impulses, directions
+    return None
