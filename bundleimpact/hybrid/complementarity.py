@@ -56,12 +56,21 @@ class ImpulseSolution:
         v_plus: Velocity after the impact (nv,).
         impulses: Impulse rows (dim,) [N s] of each candidate (zeros for a released one), world-aligned.
         normal_velocity: n . J v+ [m/s] of each candidate with a normal (nan for the others).
+        directions: Per candidate, the slip direction (its rows, unit, tangent) of a held contact that slides
+            through the impact (its impulse on the cone's edge, p_n (n - mu s)), None for one that sticks or is
+            released; () where every held contact sticks.
     """
 
     held: tuple[bool, ...]
     v_plus: np.ndarray
     impulses: tuple[np.ndarray, ...]
     normal_velocity: np.ndarray
+    directions: tuple[np.ndarray | None, ...] = ()
+
+    @property
+    def sliding(self) -> tuple[bool, ...]:
+        """Whether each candidate slides through the impact."""
+        return tuple(d is not None for d in self.directions) if self.directions else (False,) * len(self.held)
 
 
 def _subsets(n: int, forced_in: Sequence[int] = (), forced_out: Sequence[int] = ()) -> list[tuple[bool, ...]]:
@@ -115,6 +124,7 @@ def solve_impulses(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, c
         InvalidInputError: more than `MAX_CANDIDATES` candidates.
     """
     model = robot.model
+    candidates = [c.base if isinstance(c, Sliding) else c for c in candidates]  # the impact decides the modes
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
     blocks = [c.jacobian(data) for c in candidates]
@@ -149,11 +159,28 @@ def solve_impulses(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, c
         held = [candidates[i] for i in idx]
         own = dict(zip(idx, _split(held, lam), strict=True))
         scale_l = COMPLEMENTARITY_TOL * max(1e-3, float(np.abs(lam).max()) if len(lam) else 0.0)
+        directions: tuple[np.ndarray | None, ...] = ()
+        cone_slack = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(lam).max()) if len(lam) else 0.0)
+        if any(_sliding.can_slide(candidates[i]) and candidates[i].cone_margin(own[i]) < -cone_slack for i in idx):
+            if Minv is None:
+                Minv = pin.computeMinverse(model, data, q)
+                Minv = np.triu(Minv) + np.triu(Minv, 1).T
+            slid = _sliding.impact_modes(Minv, held, [blocks[i] for i in idx], v, [targets[i] for i in idx],
+                                         [own[i] for i in idx], lambda p: COMPLEMENTARITY_TOL * max(
+                                             1.0, float(np.abs(p).max())))
+            if slid is None:
+                continue
+            v_plus, impulses_h, dirs = slid
+            own = dict(zip(idx, impulses_h, strict=True))
+            lam = np.concatenate(impulses_h)
+            scale_l = COMPLEMENTARITY_TOL * max(1e-3, float(np.abs(lam).max()))
+            by_index = dict(zip(idx, dirs, strict=True))
+            directions = tuple(by_index.get(i) for i in range(len(candidates)))
         vn_plus = np.array([np.nan if c.normal_row is None else float(c.normal_row @ (b @ v_plus))
                             for c, b in zip(candidates, blocks, strict=True)])
         if _complementary(candidates, mask, always, own, scale_l, vn_plus, floor - COMPLEMENTARITY_TOL * scale_v):
             impulses = tuple(own.get(i, np.zeros(c.dim)) for i, c in enumerate(candidates))
-            return ImpulseSolution(mask, v_plus, impulses, vn_plus)
+            return ImpulseSolution(mask, v_plus, impulses, vn_plus, directions)
     return None
 
 

@@ -580,6 +580,14 @@ class _Run:
             i += c.dim
         return out
 
+    def _make(self, contacts: list[Contact], q: np.ndarray) -> None:
+        """Make ``contacts`` the active set; a contact that slid and now sticks is anchored anew where it is."""
+        sticking = {c.frame for c in contacts if not isinstance(c, Sliding)}
+        stale = [c for c in self.flow.contacts if isinstance(c, Sliding) and c.frame in sticking]
+        if stale:
+            self.flow.set_contacts([c for c in self.flow.contacts if c not in stale], q)
+        self.flow.set_contacts(contacts, q)
+
     def _mode_change(self, t: float) -> bool:
         """Count a friction mode change at t; False once more than `_MAX_MODE_CHANGES` happened at this instant."""
         at, count = getattr(self, "_modes_at", (math.nan, 0))
@@ -649,8 +657,7 @@ class _Run:
         scale = 1.0 if sol is None else max(1.0, float(np.abs(np.concatenate(sol.forces)).max()))
         if f is not None and sol is not None and sol.held[k] and \
                 base.cone_margin(f) >= -COMPLEMENTARITY_TOL * scale:
-            flow.set_contacts(contacts[:k] + contacts[k + 1 :], q)  # a new anchor where the contact stopped
-            flow.set_contacts(sticking, q)
+            self._make(sticking, q)  # a new anchor where the contact stopped
             q2, v2 = flow.project(q, v)
             self._log(EventKind.STICK, c.frame, -1, t, q, v, v2, np.zeros(0), frames=(c.frame,))
             self._record(t, q2, v2)
@@ -781,7 +788,8 @@ class _Run:
                 if c.frame not in frames and c.frame not in {x.frame for x in new}:
                     new.append(c)
                     restitution.append(self.resets[k].restitution)
-        held_old = [c for c in active if c.frame not in removed and c.frame not in {x.frame for x in new}]
+        held_old = [c.base if isinstance(c, Sliding) else c for c in active  # the impact decides their modes
+                    if c.frame not in removed and c.frame not in {x.frame for x in new}]
         candidates = new + held_old
         sol = solve_impulses(robot, self._work, q, v, candidates, restitution + [0.0] * len(held_old))
         if sol is None:
@@ -793,13 +801,17 @@ class _Run:
             c = candidates[worst]
             return self._result(Status.SLIPPING, f"the impulse of contact {c.frame!r} at t = {t:.9g} s leaves its "
                                 f"friction cone: |p_t| / (mu p_n) = {ratio:.6g} with mu = {c.friction:g} (the "
-                                "strike is not applied; sliding is not modelled: raise friction=, or None to stick)")
+                                f"strike is not applied; a {c.kind} contact does not slide: raise friction=, or None "
+                                "to stick)")
         v_plus = sol.v_plus
         made = [c for c, h, e in zip(candidates, sol.held, restitution + [0.0] * len(held_old), strict=True)
                 if h and e == 0.0]
         resting = self._resting(t, q, v_plus, made, [c for c, h, vn in zip(candidates, sol.held, sol.normal_velocity,
                                                                           strict=True) if not h and vn >= 0.0])
         after = [c for c in held_old if c in made or c in resting] + [c for c in new if c in made or c in resting]
+        slide = {c.frame: d for c, d in zip(candidates, sol.directions, strict=True) if d is not None} \
+            if sol.directions else {}
+        after = [Sliding(c, slide[c.frame]) if c.frame in slide and c in made else c for c in after]
         if after:
             forces = solve_forces(robot, self._work, q, v_plus, self._tau(t, q, v_plus), after)
             if forces is None:
@@ -819,7 +831,11 @@ class _Run:
         wrenches = np.concatenate([c.world_wrench(p) for c, p in zip(candidates, sol.impulses, strict=True)])
         self._log(EventKind.IMPACT, name, i, t, q, v, v_plus, np.concatenate(sol.impulses), guards=tuple(struck),
                   frames=tuple(c.frame for c in candidates), wrenches=wrenches, released=released)
-        flow.set_contacts(after, q)
+        was = {c.frame for c in active if isinstance(c, Sliding)}
+        for c in after:  # contacts the impact leaves sliding (Moreau's law: their impulse on the cone's edge)
+            if isinstance(c, Sliding) and c.frame not in was:
+                self._log(EventKind.SLIP, c.frame, -1, t, q, v_plus, v_plus, np.zeros(0), frames=(c.frame,))
+        self._make(after, q)
         q2, v2 = flow.project(q, v_plus)
         self._record(t, q2, v2)  # the row before holds the state just before the impact
         self.last_fired = i
