@@ -107,9 +107,11 @@ COMPLEMENTARITY_TOL = 1e-9
 velocity or acceleration of the problem): a normal force (impulse) above -COMPLEMENTARITY_TOL x scale counts as
 >= 0, and so does a separation acceleration (post-impact normal velocity); also the slack of the friction cone."""
 
-SLIP_SPEED_TOL = 1e-9
+SLIP_SPEED_TOL = 1e-6
 """Slip speed [m/s] of a sliding contact below which its slip direction is the one held (the onset's, or the last
-step's), not v_t / |v_t|; a sliding strike's post-impact slip below it sticks."""
+step's), not v_t / |v_t| (which rounding and the projections' residues dominate there); a sliding contact that has
+not yet slipped this fast stops where its slip falls below -SLIP_SPEED_TOL, one that has where it reaches 0; a
+contact given (or left by a strike) with a slower slip sticks."""
 
 PROJECT_TOL = 1e-12
 """|h(q)| (the guard's unit) to which `Guard.project` puts a located event onto its surface."""

@@ -41,6 +41,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
+from scipy.optimize import brentq
 
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.tolerances import COMPLEMENTARITY_TOL, NORM_TOL, SLIP_SPEED_TOL
@@ -89,6 +90,8 @@ class Sliding(Contact):
         s = tangential(base, np.asarray(direction, dtype=float))
         self.reference = s / float(np.linalg.norm(s))
         """The slip direction held where the slip speed is below SLIP_SPEED_TOL (the onset's, then each step's)."""
+        self.moving = False
+        """Whether the slip speed exceeded SLIP_SPEED_TOL at a step's start since the contact started to slide."""
 
     def __repr__(self) -> str:
         return f"Sliding({self.frame!r}, direction={np.round(self.reference, 6).tolist()})"
@@ -114,8 +117,9 @@ class Sliding(Contact):
         return self.base.normal_row - self.mu * self.direction(u)
 
     def slip(self, u: np.ndarray) -> float:
-        """v_t . reference [m/s]: the stop event's function (> 0 while sliding on)."""
-        return float(tangential(self.base, u) @ self.reference)
+        """The stop event's function [m/s] (> 0 while sliding on): v_t . reference, plus SLIP_SPEED_TOL until the
+        contact is `moving` (below that its slip is at rounding level)."""
+        return float(tangential(self.base, u) @ self.reference) + (0.0 if self.moving else SLIP_SPEED_TOL)
 
     def normal_force(self, force: np.ndarray) -> float:
         """f_n [N] (the one row)."""
@@ -246,37 +250,82 @@ def painleve(model: pin.Model, data: pin.Data, contacts: Sequence[Contact], v: n
     return float(np.linalg.eigvals(C.dot(MW)).real.min())
 
 
+_ONSET_ANGLES = 48
+"""Trial slip directions around a point contact's tangent plane when its onset direction is searched."""
+
+
 def onset_direction(model: pin.Model, data: pin.Data, contacts: Sequence[Contact], k: int, tau: np.ndarray,
                     q: np.ndarray, v: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
-    """The sliding-consistent slip direction of held contact k starting to slide at (q, v) (slip speed 0).
+    r"""The sliding-consistent slip direction of held contact k starting to slide at (q, v) (slip speed 0).
 
-    The point starts to move along its tangential acceleration a_t, and friction opposes that motion: s with
-    a_t = alpha s, alpha >= 0, found as the fixed point of s <- a_t / |a_t| from ``guess`` (the sticking force's
-    tangential direction, negated), kept where |a_t| is at rounding level (the onset's instant itself).
+    The point starts to move along its tangential acceleration :math:`a_t(s)` (with contact k sliding in
+    direction s), and friction opposes that motion: s must satisfy :math:`a_t(s) = lpha s`, :math:`lpha
+    \ge 0`. Where :math:`a_t(	ext{guess})` is at rounding level (the onset's instant itself, the sticking
+    force on the cone's edge) the guess is kept. Otherwise, on a planar contact's line the two directions are
+    tried; on a point contact's plane, s = (cos phi, sin phi) and the roots of :math:`a_t(s) \cdot s_\perp` are
+    bracketed on `_ONSET_ANGLES` angles and refined by Brent's method; the root with :math:`lpha \ge 0`
+    nearest the guess is taken.
 
     Returns:
-        (s, forces of each contact in its base rows, a_t . s [m/s^2] of the last solve).
+        (s, the forces of contact k in its base rows, alpha = a_t . s [m/s^2]; alpha < 0: no direction is
+        consistent).
     """
-    s = np.asarray(guess, dtype=float)
+    base = contacts[k].base if isinstance(contacts[k], Sliding) else contacts[k]
     mode = list(contacts)
-    along, forces = 0.0, []
-    for _ in range(_MODE_ITERATIONS):
-        mode[k] = Sliding(contacts[k], s)
-        pin.computeAllTerms(model, data, q, v)
+    pin.computeAllTerms(model, data, q, v)
+    J, gamma = base.jacobian(data), base.drift(data)
+
+    def at_of(s: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        mode[k] = Sliding(base, s)
         a, _lam, forces = acceleration(model, data, mode, tau, v)
-        c = mode[k]
-        assert isinstance(c, Sliding)
-        at = tangential(c.base, c.full_jacobian(data).dot(a) + c.base.drift(data))
-        norm = float(np.linalg.norm(at))
-        along = float(at @ c.reference)
-        scale = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(a).max()))
-        if not math.isfinite(norm) or norm <= scale:
-            break
-        new = at / norm
-        if float(np.linalg.norm(new - c.reference)) <= NORM_TOL:
-            break
-        s = new if float(new @ c.reference) > 0.0 else c.reference  # reversal: keep the onset's, checked after
-    return mode[k].reference, forces[k], along  # type: ignore[union-attr]
+        return tangential(base, J.dot(a) + gamma), forces[k], max(1.0, float(np.abs(a).max()))
+
+    guess = tangential(base, np.asarray(guess, dtype=float))
+    guess = guess / float(np.linalg.norm(guess))
+    at, f, scale = at_of(guess)
+    if not np.isfinite(at).all() or float(np.linalg.norm(at)) <= COMPLEMENTARITY_TOL * scale:
+        return guess, f, 0.0 if np.isfinite(at).all() else math.nan
+    n = base.normal_row
+    w, U = np.linalg.eigh(np.eye(len(n)) - np.outer(n, n))
+    basis = U[:, w > 0.5].T  # an orthonormal basis of the tangent space (rows)
+    found: list[tuple[float, np.ndarray]] = []  # (closeness to the guess, s)
+    if len(basis) == 1:
+        for s in (basis[0], -basis[0]):
+            found.append((float(s @ guess), s))
+    else:
+        def direction(phi: float) -> np.ndarray:
+            return math.cos(phi) * basis[0] + math.sin(phi) * basis[1]
+
+        def perp(phi: float) -> float:
+            return float(at_of(direction(phi))[0] @ (-math.sin(phi) * basis[0] + math.cos(phi) * basis[1]))
+
+        phis = np.linspace(0.0, 2.0 * math.pi, _ONSET_ANGLES + 1)
+        values = [perp(float(x)) for x in phis]
+        for lo, hi, g_lo, g_hi in zip(phis[:-1], phis[1:], values[:-1], values[1:], strict=True):
+            if g_lo == 0.0 or g_lo * g_hi < 0.0:
+                phi = float(lo) if g_lo == 0.0 else brentq(perp, float(lo), float(hi), xtol=1e-14, maxiter=100)
+                s = direction(phi)
+                found.append((float(s @ guess), s))
+    best: tuple[np.ndarray, np.ndarray, float] | None = None
+    for _, s in sorted(found, key=lambda x: -x[0]):
+        at, f, scale = at_of(s)
+        alpha = float(at @ s)
+        if alpha >= -COMPLEMENTARITY_TOL * scale:
+            return s, f, alpha
+        if best is None or alpha > best[2]:
+            best = (s, f, alpha)
+    return best if best is not None else (guess, f, -math.inf)
+
+
+def _disk(z: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The projection of z onto the disk |x| <= radius of its plane (radius clipped at 0), with its derivatives
+    in z (a matrix) and in the radius (a vector)."""
+    r = max(radius, 0.0)
+    norm = float(np.linalg.norm(z))
+    if norm <= r:
+        return z, np.eye(len(z)), np.zeros(len(z))
+    u = z / norm
+    return r * u, (r / norm) * (np.eye(len(z)) - np.outer(u, u)), u if radius > 0.0 else np.zeros(len(z))
 
 
 def impact_modes(Minv: np.ndarray, contacts: Sequence[Contact], blocks: Sequence[np.ndarray], v: np.ndarray,
@@ -285,46 +334,84 @@ def impact_modes(Minv: np.ndarray, contacts: Sequence[Contact], blocks: Sequence
         | None:
     r"""Moreau's plastic impact with Coulomb friction over a held set: (v+, impulses in base rows, directions).
 
-    Starts from the sticking impulses ``stick``; a contact that can slide with a sticking impulse outside its
-    cone (margin below ``-slack(p)``) slides, opposing its post-impact tangential velocity; a sliding one whose
-    tangential velocity vanishes or turns against its direction sticks again; the direction is iterated to its
-    fixed point s = v_t+ / |v_t+|. Each pass solves :math:`(C M^{-1} W) \Lambda = r - C v^-` with ``Minv``
-    (M^-1, nv x nv). Returns None when the modes do not settle within `_MODE_ITERATIONS` passes, or the
-    Delassus matrix is singular.
+    The exact nonlinear complementarity problem in Alart and Curnier's form, solved by a semismooth
+    Newton method with a backtracking line search from the sticking impulses ``stick``. With
+    :math:`V = J v^- + G p` (:math:`G = J M^{-1} J^T`, ``Minv`` = M^-1) each contact that can slide has
+
+    .. math::
+        n \cdot V = n \cdot r, \qquad p_t = \Pi_{|x| \le \mu p_n}(p_t - 
+ho\, V_t),
+
+    (r its target: zero but for Newton's normal rebound; :math:`
+ho` = 1 / its Delassus diagonal), which
+    holds exactly when :math:`V_t = 0, |p_t| \le \mu p_n` (stick) or :math:`|p_t| = \mu p_n`,
+    :math:`p_t = -\mu p_n V_t / |V_t|` (slide); the others keep all rows at their target. The normal
+    impulses' signs are the caller's complementarity. Returns None where Newton's method does not converge.
+
+    Returns:
+        (v+, each contact's impulse in its rows, each one's slip direction after the impact: v_t+ / |v_t+| for a
+        contact sliding at more than SLIP_SPEED_TOL, else None).
     """
-    n = len(contacts)
-    directions: list[np.ndarray | None] = [None] * n
-    impulses = [np.asarray(p, dtype=float) for p in stick]
-    for i, c in enumerate(contacts):
-        if can_slide(c) and c.cone_margin(impulses[i]) < -slack(impulses[i]):
-            pt = tangential(c, impulses[i])
-            directions[i] = -pt / float(np.linalg.norm(pt))
-    if all(d is None for d in directions):
-        return None
-    for _ in range(_MODE_ITERATIONS):
-        C, W, d = _rows(contacts, blocks, v, directions)
-        r = np.concatenate([t if directions[i] is None else np.array([float(c.normal_row @ t)])
-                            for i, (c, t) in enumerate(zip(contacts, targets, strict=True))])
-        try:
-            lam = np.linalg.solve(C.dot(Minv).dot(W), r - C.dot(v))
-        except np.linalg.LinAlgError:
-            return None
-        v_plus = v + Minv.dot(W.dot(lam))
-        impulses = expand(contacts, lam, d, directions)
-        changed = False
+    sizes = [c.dim for c in contacts]
+    starts = np.cumsum([0] + sizes)
+    J = np.vstack(list(blocks))
+    MJ = Minv.dot(J.T)
+    G = J.dot(MJ)
+    V0 = J.dot(v)
+    r = np.concatenate(list(targets))
+    p = np.concatenate([np.asarray(x, dtype=float) for x in stick])
+    m = len(p)
+    frictional = [can_slide(c) for c in contacts]
+    rho = [1.0 / max(float(np.trace(G[a:b, a:b])) / (b - a), 1e-300) for a, b in zip(starts[:-1], starts[1:],
+                                                                                   strict=True)]
+
+    def residual(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        V = V0 + G.dot(p)
+        F, D = np.empty(m), np.zeros((m, m))
         for i, c in enumerate(contacts):
-            s = directions[i]
-            if s is None:
-                if can_slide(c) and c.cone_margin(impulses[i]) < -slack(impulses[i]):
-                    pt = tangential(c, impulses[i])
-                    directions[i], changed = -pt / float(np.linalg.norm(pt)), True
+            a, b = starts[i], starts[i + 1]
+            if not frictional[i]:
+                F[a:b] = V[a:b] - r[a:b]
+                D[a:b] = G[a:b]
                 continue
-            ut = tangential(c, blocks[i].dot(v_plus))
-            speed = float(np.linalg.norm(ut))
-            if float(ut @ s) <= SLIP_SPEED_TOL:  # stopped (or would reverse): sticks
-                directions[i], changed = None, True
-            elif float(np.linalg.norm(ut / speed - s)) > NORM_TOL:
-                directions[i], changed = ut / speed, True
-        if not changed:
-            return v_plus, impulses, directions
-    return None
+            n = c.normal_row
+            P = np.eye(b - a) - np.outer(n, n)
+            pn, pt = float(n @ p[a:b]), P.dot(p[a:b])
+            z = pt - rho[i] * P.dot(V[a:b])
+            proj, dz, dr = _disk(z, c.mu * pn if isinstance(c, Sliding) else c.friction * pn)  # type: ignore[operator]
+            F[a:b] = n * float(n @ (V[a:b] - r[a:b])) + pt - proj
+            D[a:b] = np.outer(n, n.dot(G[a:b]))  # d(n . V)/dp
+            D[a:b, a:b] += P - dz.dot(P) - c.friction * np.outer(dr, n)  # type: ignore[operator]
+            D[a:b] += rho[i] * dz.dot(P).dot(G[a:b])
+        return F, D
+
+    scale = max(1.0, float(np.abs(p).max()), float(np.abs(V0).max()))
+    F, D = residual(p)
+    for _ in range(_MODE_ITERATIONS):
+        norm = float(np.linalg.norm(F))
+        if norm <= COMPLEMENTARITY_TOL * 1e-3 * scale:
+            break
+        try:
+            dp = np.linalg.solve(D, -F)
+        except np.linalg.LinAlgError:
+            dp = np.linalg.lstsq(D, -F, rcond=None)[0]
+        step = 1.0
+        while step > 1e-10:
+            F_new, D_new = residual(p + step * dp)
+            if float(np.linalg.norm(F_new)) < (1.0 - 1e-4 * step) * norm:
+                break
+            step *= 0.5
+        else:
+            return None
+        p, F, D = p + step * dp, F_new, D_new
+    else:
+        if float(np.linalg.norm(F)) > COMPLEMENTARITY_TOL * scale:
+            return None
+    v_plus = v + MJ.dot(p)
+    impulses = [p[a:b].copy() for a, b in zip(starts[:-1], starts[1:], strict=True)]
+    directions: list[np.ndarray | None] = []
+    for i, c in enumerate(contacts):
+        ut = tangential(c, blocks[i].dot(v_plus)) if frictional[i] else np.zeros(0)
+        speed = float(np.linalg.norm(ut)) if len(ut) else 0.0
+        directions.append(ut / speed if speed > SLIP_SPEED_TOL else None)
+    return v_plus, impulses, directions

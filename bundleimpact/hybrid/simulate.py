@@ -456,7 +456,7 @@ class _Run:
             ut = tangential(c.base, c.full_jacobian(self._work).dot(v))
             speed = float(np.linalg.norm(ut))
             if speed > SLIP_SPEED_TOL:
-                c.reference = ut / speed
+                c.reference, c.moving = ut / speed, True
 
     def _first_stop(self, step: Step, best: tuple[float, EventKind | str, int] | None):
         """``best``, or an earlier stop of a sliding contact: its slip v_t . s (s its direction at the step's
@@ -625,6 +625,9 @@ class _Run:
         tau = self._tau(t, q, v)
         s, fk, along = onset_direction(self.robot.model, self._work, contacts, k, tau, q, v, -ft / norm)
         slack = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(f).max()))
+        if not along >= -COMPLEMENTARITY_TOL * max(1.0, float(np.abs(self.flow.acceleration(t, q, v)).max())):
+            return self._result(Status.SLIPPING, f"{what}; no slip direction is consistent (sliding in any "
+                                "direction, the contact would accelerate against its friction)")
         if c.normal_force(fk) < -slack:  # held sliding it would pull: released (if that is complementary)
             trial = contacts[:k] + [Sliding(c, s)] + contacts[k + 1 :]
             sol = solve_forces(self.robot, self._work, q, v, tau, trial, forced_out=[k])
