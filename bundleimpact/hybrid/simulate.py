@@ -47,7 +47,7 @@ from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid._events import crossing_bracket, locate, next_step, zeno_time
 from bundleimpact.hybrid._flow import Control, Flow, Step
 from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
-from bundleimpact.hybrid.complementarity import solve_forces, solve_impulses, watched, worst_cone
+from bundleimpact.hybrid.complementarity import ForceSolution, solve_forces, solve_impulses, watched, worst_cone
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
 from bundleimpact.hybrid.options import SimulationOptions, resolve
@@ -278,6 +278,14 @@ class _Run:
             if not err <= 1.0:  # rejected (or non-finite): retry smaller, or give up
                 h = next_step(h, err, flow.pair.exponent)
                 if h < STEP_UNDERFLOW_TOL * max(1.0, abs(t)):
+                    jam = self._jam(t, q, v)  # sliding dynamics singular (Painlevé): a tangential impact
+                    if jam is not False:
+                        if jam is not None:
+                            return jam
+                        q, v = self.qs[-1], self.vs[-1]
+                        a, forces0 = flow.acceleration(t, q, v), self._watch()
+                        h = min(opts.max_step, _FIRST_STEP, t_final - t)
+                        continue
                     if not math.isfinite(err) and flow.control is not None:
                         _refuse_overflowing(flow.control, t, q, v)
                     what = "non-finite state" if not math.isfinite(err) else "step size underflow"
@@ -321,11 +329,13 @@ class _Run:
                     return stop
                 q, v = self.qs[-1], self.vs[-1]
                 self._steer(q, v)
+                self._rearm_resting(t, q, v)
             elif kind is EventKind.LIFT_OFF:
                 self._record(t, q, v)
                 stop = self._lift_off(index, t, q, v)
                 if stop is not None:
                     return stop
+                q, v = self.qs[-1], self.vs[-1]  # a jam (a tangential impact) may have changed v
             else:
                 stop = self._impact(index, t, q, v)
                 if stop is not None:
@@ -403,6 +413,10 @@ class _Run:
                 values = dense(fr, values)
                 bracket, seen = crossing_bracket(values[1:], False, guard.max_jump)  # from where it is up
                 bracket = None if bracket is None else (bracket[0] + 1, bracket[1] + 1)
+                if bracket is None and values[1] < 0.0:  # up and back before the first sample: look closer
+                    found = self._brief_rise(guard, step, fr[1])
+                    if found is not None:
+                        fr, values, bracket = [0.0, found[0], 2.0 * found[0]], [values[0], found[1], found[2]], (1, 2)
             else:
                 bracket, seen = crossing_bracket(values, self.armed[i], guard.max_jump)
             if bracket is None:
@@ -437,6 +451,20 @@ class _Run:
         if any(isinstance(c, Sliding) for c in flow.contacts):
             best = self._first_stop(step, best)
         return best
+
+    def _brief_rise(self, guard: Guard, step: Step, first: float) -> tuple[float, float, float] | None:
+        """A foot released rising that is below its surface again at fraction ``first`` of the step: the
+        fraction f (halving from ``first``) where it is still up on the dense output, with h there and at 2 f."""
+        h, model = step.t1 - step.t0, self.flow.model
+        f = first
+        below = guard.at(step.t0 + f * h).value(step.state(step.t0 + f * h, model)[0])
+        for _ in range(40):
+            f *= 0.5
+            value = guard.at(step.t0 + f * h).value(step.state(step.t0 + f * h, model)[0])
+            if value > 0.0:
+                return f, value, below
+            below = value
+        return None
 
     def _slips(self, q: np.ndarray, v: np.ndarray) -> list[float]:
         """`Sliding.slip` of each active contact at (q, v) (nan for a sticking one)."""
@@ -580,6 +608,55 @@ class _Run:
             i += c.dim
         return out
 
+    def _jam(self, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult | None | bool:
+        """A tangential impact of the held contacts at (t, q, v) where their sliding dynamics have no solution.
+
+        Painlevé's paradox: with sliding contacts the Delassus matrix C M^-1 W can lose its invertibility
+        (the normal force grows without bound, or no mode is consistent). The resolution of Génot and
+        Brogliato (1999) is an impulsive stop of the slip ("dynamic jam"): here Moreau's plastic impact with
+        Coulomb friction (`complementarity.solve_impulses`) over the held contacts at the present velocity,
+        logged as an `EventKind.STICK` event with the impulses and the energy lost; the force complementarity
+        then decides the new modes. False where no contact slides or the impact has no solution (the caller
+        stops), None after the jam was applied (the run goes on from the last record), a result to stop.
+        """
+        flow = self.flow
+        active = list(flow.contacts)
+        if not any(isinstance(c, Sliding) for c in active) or not self._mode_change(t):
+            return False
+        bases = [c.base if isinstance(c, Sliding) else c for c in active]
+        sol = solve_impulses(self.robot, self._work, q, v, bases, [0.0] * len(bases))
+        if sol is None:
+            return False
+        slide = dict(zip([c.frame for c in bases], sol.directions, strict=True)) if sol.directions else {}
+        made = [Sliding(c, slide[c.frame]) if slide.get(c.frame) is not None else c
+                for c, h in zip(bases, sol.held, strict=True) if h]
+        settled = self._settle(t, q, sol.v_plus, made) if made else ([], None)
+        if settled is None:
+            return False
+        after = [c for c, h in zip(settled[0], settled[1].held, strict=True) if h] if settled[1] else []
+        released = tuple(c.frame for c in bases if c.frame not in {x.frame for x in after})
+        wrenches = np.concatenate([c.world_wrench(p) for c, p in zip(bases, sol.impulses, strict=True)])
+        self._log(EventKind.STICK, "+".join(c.frame for c in active if isinstance(c, Sliding)), -1, t, q, v,
+                  sol.v_plus, np.concatenate(sol.impulses), frames=tuple(c.frame for c in bases), wrenches=wrenches,
+                  released=released)
+        self._release(released)
+        self._make(after, q)
+        q2, v2 = flow.project(q, sol.v_plus)
+        self._record(t, q2, v2)
+        self._rearm_resting(t, q2, v2)
+        return None
+
+    def _rearm_resting(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Re-arm the guards of released feet still on their surface (|h| <= SURFACE_TOL) and not rising: a
+        friction mode change alters the accelerations their release was decided with, so one that now sinks is
+        a new strike rather than a penetration."""
+        for k, r in enumerate(self.resets):
+            if self.armed[k] or not self.separating[k] or not self._is_strike(r):
+                continue
+            guard = r.guard.at(t)
+            if abs(guard.value(q)) <= SURFACE_TOL and guard.rate(q, v) <= 0.0:
+                self.armed[k], self.separating[k] = True, False
+
     def _make(self, contacts: list[Contact], q: np.ndarray) -> None:
         """Make ``contacts`` the active set; a contact that slid and now sticks is anchored anew where it is."""
         sticking = {c.frame for c in contacts if not isinstance(c, Sliding)}
@@ -692,23 +769,28 @@ class _Run:
         acceleration >= 0). One lift-off event names all the released contacts; their guards re-arm once
         separated.
         """
-        active = list(self.flow.contacts)
-        sol = solve_forces(self.robot, self._work, q, v, self._tau(t, q, v), active, forced_out=[index])
-        if sol is None:
-            return self._inconsistent(t, active, "forces")
+        settled = self._settle(t, q, v, list(self.flow.contacts), forced_out=[index])
+        if settled is None:
+            jam = self._jam(t, q, v)
+            return self._inconsistent(t, list(self.flow.contacts), "forces") if jam is False else jam
+        active, sol = settled
         c = active[index]
         if c.normal_row is not None and sol.separation[index] < -COMPLEMENTARITY_TOL * max(1.0, float(
                 np.abs(sol.separation[np.isfinite(sol.separation)]).max())):
+            jam = self._jam(t, q, v)
+            if jam is not False:
+                return jam
             self.flow.acceleration(t, q, v)
             start = sum(k.dim for k in active[:index])
             f_t = c.tangential_force(np.array(self.flow.contact_forces)[start : start + c.dim])
             return self._result(Status.SLIPPING, f"the normal force of contact {c.frame!r} reaches zero at "
                                 f"t = {t:.9g} s with a tangential force of {f_t:.6g} N (|f_t| / (mu f_n) is "
-                                f"unbounded): released, it would sink at {-sol.separation[index]:.3g} m/s^2, so it "
-                                "can only slide, and sliding is not modelled")
+                                f"unbounded): released, it would sink at {-sol.separation[index]:.3g} m/s^2, and "
+                                "held it pulls: no contact mode is consistent")
         released = tuple(c.frame for c, held in zip(active, sol.held, strict=True) if not held)
         self._log(EventKind.LIFT_OFF, "+".join(released), -1, t, q, v, v, np.zeros(0), released=released)
-        self.flow.set_contacts([c for c, held in zip(active, sol.held, strict=True) if held], q)
+        self._log_slips(t, q, v, list(self.flow.contacts), [c for c, h in zip(active, sol.held, strict=True) if h])
+        self._make([c for c, held in zip(active, sol.held, strict=True) if held], q)
         self._release(released)
         return None
 
@@ -739,11 +821,51 @@ class _Run:
         return resting
 
     def _inconsistent(self, t: float, contacts: Sequence[Contact], what: str) -> SimulationResult:
-        """Stop: no set of sticking ``contacts`` satisfies the complementarity of their ``what``."""
-        return self._result(Status.SLIPPING, f"no set of the sticking contacts {[c.frame for c in contacts]} "
-                            f"satisfies the complementarity of their {what} at t = {t:.9g} s (held, a normal "
-                            "force would pull; released, a foot would sink): they would have to slide, and sliding "
-                            "is not modelled")
+        """Stop: no set of ``contacts`` in any mode satisfies the complementarity of their ``what``."""
+        return self._result(Status.SLIPPING, f"no set of the contacts {[c.frame for c in contacts]} satisfies the "
+                            f"complementarity of their {what} at t = {t:.9g} s in any mode (held sticking or sliding, "
+                            "a normal force would pull; released, a foot would sink: Painlevé's case, or a flat "
+                            "contact that would have to slide, which is not modelled)")
+
+    def _log_slips(self, t: float, q: np.ndarray, v: np.ndarray, before: Sequence[Contact],
+                   after: Sequence[Contact]) -> None:
+        """Log a slip event for each contact of ``after`` that slides and did not before."""
+        was = {c.frame for c in before if isinstance(c, Sliding)}
+        for c in after:
+            if isinstance(c, Sliding) and c.frame not in was:
+                self._log(EventKind.SLIP, c.frame, -1, t, q, v, v, np.zeros(0), frames=(c.frame,))
+
+    def _settle(self, t: float, q: np.ndarray, v: np.ndarray, contacts: list[Contact],
+                forced_out: Sequence[int] = ()) -> tuple[list[Contact], ForceSolution] | None:
+        """The force complementarity over the contacts' modes: (the contacts in their modes, the solution).
+
+        `complementarity.solve_forces` decides which contacts are held in their present modes; a held
+        sticking contact that can slide with its force outside the cone (or, where no held set is
+        complementary, with the force it would need held) starts to slide in its sliding-consistent
+        direction, and the held set is decided again; None where no set is complementary in any mode.
+        """
+        tau, robot, work = self._tau(t, q, v), self.robot, self._work
+        current = list(contacts)
+        for _ in range(len(current) + 1):
+            sol = solve_forces(robot, work, q, v, tau, current, forced_out=forced_out)
+            trial = sol if sol is not None else solve_forces(
+                robot, work, q, v, tau, current, forced_in=[i for i in range(len(current)) if i not in forced_out],
+                forced_out=forced_out)
+            if trial is None:
+                return None
+            scale = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(np.concatenate(trial.forces)).max()))
+            bad = [i for i, (c, h) in enumerate(zip(current, trial.held, strict=True))
+                   if h and not isinstance(c, Sliding) and can_slide(c) and c.cone_margin(trial.forces[i]) < -scale]
+            if not bad:
+                return None if sol is None else (current, sol)
+            for i in bad:
+                ft = tangential(current[i], trial.forces[i])
+                norm = float(np.linalg.norm(ft))
+                if norm == 0.0:
+                    return None
+                s, _, along = onset_direction(robot.model, work, current, i, tau, q, v, -ft / norm)
+                current[i] = Sliding(current[i], s)
+        return None
 
     @staticmethod
     def _is_strike(r: Reset) -> bool:
@@ -809,17 +931,22 @@ class _Run:
         v_plus = sol.v_plus
         made = [c for c, h, e in zip(candidates, sol.held, restitution + [0.0] * len(held_old), strict=True)
                 if h and e == 0.0]
-        resting = self._resting(t, q, v_plus, made, [c for c, h, vn in zip(candidates, sol.held, sol.normal_velocity,
-                                                                          strict=True) if not h and vn >= 0.0])
-        after = [c for c in held_old if c in made or c in resting] + [c for c in new if c in made or c in resting]
         slide = {c.frame: d for c, d in zip(candidates, sol.directions, strict=True) if d is not None} \
             if sol.directions else {}
-        after = [Sliding(c, slide[c.frame]) if c.frame in slide and c in made else c for c in after]
+
+        def moded(c: Contact) -> Contact:  # a made contact in the mode the impact leaves it in
+            return Sliding(c, slide[c.frame]) if c.frame in slide and c in made else c
+
+        resting = self._resting(t, q, v_plus, [moded(c) for c in made],
+                                [c for c, h, vn in zip(candidates, sol.held, sol.normal_velocity, strict=True)
+                                 if not h and vn >= 0.0])
+        after = [moded(c) for c in held_old if c in made or c in resting] \
+            + [moded(c) for c in new if c in made or c in resting]
         if after:
-            forces = solve_forces(robot, self._work, q, v_plus, self._tau(t, q, v_plus), after)
-            if forces is None:
+            settled = self._settle(t, q, v_plus, after)
+            if settled is None:
                 return self._inconsistent(t, after, "forces")
-            after = [c for c, h in zip(after, forces.held, strict=True) if h]
+            after = [c for c, h in zip(settled[0], settled[1].held, strict=True) if h]
         after_frames = {c.frame for c in after}
         released = tuple(c.frame for c in active if c.frame not in after_frames) \
             + tuple(c.frame for c in new if c in made and c.frame not in after_frames)
@@ -834,10 +961,7 @@ class _Run:
         wrenches = np.concatenate([c.world_wrench(p) for c, p in zip(candidates, sol.impulses, strict=True)])
         self._log(EventKind.IMPACT, name, i, t, q, v, v_plus, np.concatenate(sol.impulses), guards=tuple(struck),
                   frames=tuple(c.frame for c in candidates), wrenches=wrenches, released=released)
-        was = {c.frame for c in active if isinstance(c, Sliding)}
-        for c in after:  # contacts the impact leaves sliding (Moreau's law: their impulse on the cone's edge)
-            if isinstance(c, Sliding) and c.frame not in was:
-                self._log(EventKind.SLIP, c.frame, -1, t, q, v_plus, v_plus, np.zeros(0), frames=(c.frame,))
+        self._log_slips(t, q, v_plus, active, after)  # the impact's (Moreau's law) and the forces' new slides
         self._make(after, q)
         q2, v2 = flow.project(q, v_plus)
         self._record(t, q2, v2)  # the row before holds the state just before the impact
@@ -926,7 +1050,7 @@ class _Run:
             jm, jp = b.momentum(q, v_minus), b.momentum(q, v_plus)
             am, ap = b.connection(q, v_minus), b.connection(q, v_plus)
         lost = 0.0
-        if kind is EventKind.IMPACT:
+        if kind is EventKind.IMPACT or v_plus is not v_minus:  # a strike, or a jam's impulse
             lost = float(pin.computeKineticEnergy(model, data, q, v_minus)
                          - pin.computeKineticEnergy(model, data, q, np.asarray(v_plus)))
         self.events.append(ImpactEvent(t, kind, name, q.copy(), v_minus.copy(), np.array(v_plus), impulse,
