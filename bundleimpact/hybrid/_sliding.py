@@ -328,6 +328,34 @@ def _disk(z: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndar
     return r * u, (r / norm) * (np.eye(len(z)) - np.outer(u, u)), u if radius > 0.0 else np.zeros(len(z))
 
 
+_SWEEPS = 2000
+"""Most projected Gauss-Seidel sweeps of a frictional impact where Newton's method alone does not converge."""
+
+
+def _newton(residual: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]], p: np.ndarray,
+            tol: float) -> np.ndarray | None:
+    """Semismooth Newton with a backtracking line search on |F| from p: the root (|F| <= tol), or None."""
+    F, D = residual(p)
+    for _ in range(_MODE_ITERATIONS):
+        norm = float(np.linalg.norm(F))
+        if norm <= tol:
+            return p
+        try:
+            dp = np.linalg.solve(D, -F)
+        except np.linalg.LinAlgError:
+            dp = np.linalg.lstsq(D, -F, rcond=None)[0]
+        step = 1.0
+        while step > 1e-10:
+            F_new, D_new = residual(p + step * dp)
+            if float(np.linalg.norm(F_new)) < (1.0 - 1e-4 * step) * norm:
+                break
+            step *= 0.5
+        else:
+            return None
+        p, F, D = p + step * dp, F_new, D_new
+    return p if float(np.linalg.norm(F)) <= tol else None
+
+
 def impact_modes(Minv: np.ndarray, contacts: Sequence[Contact], blocks: Sequence[np.ndarray], v: np.ndarray,
                  targets: Sequence[np.ndarray], stick: Sequence[np.ndarray],
                  slack: Callable[[np.ndarray], float]) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray | None]] \
@@ -386,27 +414,29 @@ ho` = 1 / its Delassus diagonal), which
         return F, D
 
     scale = max(1.0, float(np.abs(p).max()), float(np.abs(V0).max()))
-    F, D = residual(p)
-    for _ in range(_MODE_ITERATIONS):
-        norm = float(np.linalg.norm(F))
-        if norm <= COMPLEMENTARITY_TOL * 1e-3 * scale:
-            break
-        try:
-            dp = np.linalg.solve(D, -F)
-        except np.linalg.LinAlgError:
-            dp = np.linalg.lstsq(D, -F, rcond=None)[0]
-        step = 1.0
-        while step > 1e-10:
-            F_new, D_new = residual(p + step * dp)
-            if float(np.linalg.norm(F_new)) < (1.0 - 1e-4 * step) * norm:
+    solved = _newton(residual, p, COMPLEMENTARITY_TOL * 1e-3 * scale)
+    if solved is None:  # from where projected Gauss-Seidel sweeps lead (robust, linear), then Newton again
+        for _ in range(_SWEEPS):
+            previous = p.copy()
+            for i, c in enumerate(contacts):
+                a, b = starts[i], starts[i + 1]
+                Gi = G[a:b, a:b]
+                Vi = V0[a:b] + G[a:b].dot(p)
+                if not frictional[i]:
+                    p[a:b] -= np.linalg.solve(Gi, Vi - r[a:b])
+                    continue
+                n = c.normal_row
+                P = np.eye(b - a) - np.outer(n, n)
+                p[a:b] -= n * float(n @ (Vi - r[a:b])) / float(n @ Gi @ n)
+                Vi = V0[a:b] + G[a:b].dot(p)
+                z = P.dot(p[a:b]) - P.dot(Vi) / float(np.linalg.eigvalsh(P @ Gi @ P).max())
+                p[a:b] = n * float(n @ p[a:b]) + _disk(z, c.friction * float(n @ p[a:b]))[0]  # type: ignore[operator]
+            if float(np.abs(p - previous).max()) <= COMPLEMENTARITY_TOL * 1e-3 * scale:
                 break
-            step *= 0.5
-        else:
+        solved = _newton(residual, p, COMPLEMENTARITY_TOL * 1e-3 * scale)
+        if solved is None:
             return None
-        p, F, D = p + step * dp, F_new, D_new
-    else:
-        if float(np.linalg.norm(F)) > COMPLEMENTARITY_TOL * scale:
-            return None
+    p = solved
     v_plus = v + MJ.dot(p)
     impulses = [p[a:b].copy() for a, b in zip(starts[:-1], starts[1:], strict=True)]
     directions: list[np.ndarray | None] = []

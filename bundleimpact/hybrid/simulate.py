@@ -294,6 +294,11 @@ class _Run:
             forces1 = self._watch()  # the step's end (its last stage)
             event = self._first_event(step, forces0, forces1, self._stage_watch())
             if isinstance(event, str):  # "penetration"
+                k = self.penetrated
+                if self._is_strike(self.resets[k]) and self.separating[k] and \
+                        abs(self.resets[k].guard.at(t).value(q)) <= SURFACE_TOL:
+                    self.armed[k], self.separating[k] = True, False  # a released foot pushed back: a new strike
+                    continue
                 if h > PENETRATION_STEP:
                     h *= 0.25
                     continue
