@@ -176,7 +176,7 @@ def test_energy_bookkeeping_work_of_the_controller():
 def _random_impact_problems(name: str, count: int, seed: int):  # noqa: ANN202
     robot = bi.load(name)
     rng = np.random.default_rng(seed)
-    contacts = [bi.Contact(robot, f, "point") for f in FEET[name]]
+    contacts = [bi.Contact(robot, f, "point", friction=None) for f in FEET[name]]  # sticking rows: the LCP
     for _ in range(count):
         q = pin.integrate(robot.model, np.array(robot.q0), 0.2 * rng.standard_normal(robot.model.nv))
         v = rng.standard_normal(robot.model.nv)

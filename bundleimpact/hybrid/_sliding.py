@@ -286,26 +286,31 @@ def onset_direction(model: pin.Model, data: pin.Data, contacts: Sequence[Contact
     if not np.isfinite(at).all() or float(np.linalg.norm(at)) <= COMPLEMENTARITY_TOL * scale:
         return guess, f, 0.0 if np.isfinite(at).all() else math.nan
     n = base.normal_row
-    w, U = np.linalg.eigh(np.eye(len(n)) - np.outer(n, n))
-    basis = U[:, w > 0.5].T  # an orthonormal basis of the tangent space (rows)
     found: list[tuple[float, np.ndarray]] = []  # (closeness to the guess, s)
-    if len(basis) == 1:
-        for s in (basis[0], -basis[0]):
+    if len(n) == 2:  # a planar contact: its tangent is a line
+        for s in (guess, -guess):
             found.append((float(s @ guess), s))
     else:
+        other = np.cross(n, guess)  # s(phi) = cos phi guess + sin phi (n x guess): phi = 0 is the guess
+
         def direction(phi: float) -> np.ndarray:
-            return math.cos(phi) * basis[0] + math.sin(phi) * basis[1]
+            return math.cos(phi) * guess + math.sin(phi) * other
 
         def perp(phi: float) -> float:
-            return float(at_of(direction(phi))[0] @ (-math.sin(phi) * basis[0] + math.cos(phi) * basis[1]))
+            return float(at_of(direction(phi))[0] @ (-math.sin(phi) * guess + math.cos(phi) * other))
 
+        tol = COMPLEMENTARITY_TOL * scale
+        g0 = perp(0.0)
+        if abs(g0) <= tol:
+            found.append((1.0, guess))
         phis = np.linspace(0.0, 2.0 * math.pi, _ONSET_ANGLES + 1)
-        values = [perp(float(x)) for x in phis]
+        values = [g0] + [perp(float(x)) for x in phis[1:-1]] + [g0]  # the circle closes on the guess
         for lo, hi, g_lo, g_hi in zip(phis[:-1], phis[1:], values[:-1], values[1:], strict=True):
-            if g_lo == 0.0 or g_lo * g_hi < 0.0:
-                phi = float(lo) if g_lo == 0.0 else brentq(perp, float(lo), float(hi), xtol=1e-14, maxiter=100)
-                s = direction(phi)
+            if abs(g_lo) > tol and abs(g_hi) > tol and g_lo * g_hi < 0.0:
+                s = direction(brentq(perp, float(lo), float(hi), xtol=1e-14, maxiter=100))
                 found.append((float(s @ guess), s))
+            elif abs(g_hi) <= tol and hi < phis[-1]:
+                found.append((float(direction(float(hi)) @ guess), direction(float(hi))))
     best: tuple[np.ndarray, np.ndarray, float] | None = None
     for _, s in sorted(found, key=lambda x: -x[0]):
         at, f, scale = at_of(s)

@@ -184,7 +184,7 @@ class _Builder:
         self.verdicts: dict[str, Classification] = {}
 
     def report(self) -> TouchdownReport:
-        rows, events = [], self.result.events
+        rows, events = [], [e for e in self.result.events if e.kind in (EventKind.IMPACT, EventKind.LIFT_OFF)]
         i = 0
         while i < len(events):
             j = i + 1

@@ -1,0 +1,207 @@
+"""Coulomb sliding as a contact mode: closed forms of a block on planes, a frictional strike, quadruped drops.
+
+The block is a free-flying rigid body with its contact frame at its centre of mass, so a contact force has
+no moment about it and the block moves as a point mass m (its rotation is not excited): every number below
+is Newtonian mechanics of a point mass with Coulomb friction, not the package's own output.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.integrate import quad
+
+import bundleimpact as bi
+from bundleimpact.hybrid import _sliding
+
+MASS, G = 2.0, 9.81
+_BLOCK = f"""<?xml version="1.0"?>
+<robot name="block">
+  <link name="block"><inertial><origin xyz="0 0 0"/><mass value="{MASS}"/>
+    <inertia ixx="0.01" iyy="0.02" izz="0.03" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="foot"/>
+  <joint name="foot_joint" type="fixed"><parent link="block"/><child link="foot"/><origin xyz="0 0 0"/></joint>
+</robot>
+"""
+TIGHT = dict(rtol=1e-11, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def block(tmp_path_factory: pytest.TempPathFactory) -> bi.Robot:
+    path = tmp_path_factory.mktemp("block") / "block.urdf"
+    path.write_text(_BLOCK)
+    return bi.load(str(path), root="free-flyer")
+
+
+def _incline(theta: float) -> tuple[np.ndarray, np.ndarray]:
+    """(normal, downhill unit vector) of a plane tilted by theta about the world y axis."""
+    return np.array([-math.sin(theta), 0.0, math.cos(theta)]), np.array([-math.cos(theta), 0.0, -math.sin(theta)])
+
+
+def test_a_block_on_an_incline_sticks_below_the_friction_angle(block: bi.Robot) -> None:
+    """tan(theta) < mu: the block stays put (no slip event, no motion)."""
+    theta, mu = 0.3, 0.5
+    assert math.tan(theta) < mu
+    n, _ = _incline(theta)
+    run = bi.simulate(block, pin.neutral(block.model), np.zeros(6), t_final=1.0,
+                      contacts=[bi.Contact(block, "foot", normal=n, friction=mu)], **TIGHT)
+    assert run.status == "finished" and run.events == []
+    assert np.abs(run.q[-1][:3]).max() < 1e-12 and np.abs(run.v[-1]).max() < 1e-12
+
+
+@pytest.mark.parametrize("theta, mu", [(0.5, 0.3), (0.7, 0.1), (0.4, 0.0)])
+def test_a_block_on_an_incline_slides_with_the_closed_form_acceleration(block: bi.Robot, theta: float,
+                                                                        mu: float) -> None:
+    """tan(theta) > mu: it slides at once (a slip event at t = 0) with a = g (sin theta - mu cos theta)."""
+    n, down = _incline(theta)
+    run = bi.simulate(block, pin.neutral(block.model), np.zeros(6), t_final=1.0,
+                      contacts=[bi.Contact(block, "foot", normal=n, friction=mu)], **TIGHT)
+    assert run.status == "finished", run.message
+    assert [(e.kind, e.time, e.contact_frames) for e in run.events] == [(bi.EventKind.SLIP, 0.0, ("foot",))]
+    a = G * (math.sin(theta) - mu * math.cos(theta))
+    for t, q, v in zip(run.t, run.q, run.v, strict=True):
+        assert q[:3] @ down == pytest.approx(0.5 * a * t * t, rel=1e-9, abs=1e-12)
+        assert abs(q[:3] @ n) < 1e-12  # on the plane
+        world_v = pin.XYZQUATToSE3(q[:7]).rotation @ v[:3]
+        assert world_v @ down == pytest.approx(a * t, rel=1e-9, abs=1e-12)
+
+
+def test_the_sliding_force_is_on_the_cone_edge_and_opposes_the_slip(block: bi.Robot) -> None:
+    """The sliding contact's force is f_n (n - mu s) with f_n = m g cos(theta) and s the slip direction."""
+    theta, mu = 0.5, 0.3
+    n, down = _incline(theta)
+    c = bi.Contact(block, "foot", normal=n, friction=mu)
+    model, data = block.model, block.model.createData()
+    q, v = pin.neutral(model), np.zeros(6)
+    v[:3] = 0.7 * down
+    pin.computeAllTerms(model, data, q, v)
+    sliding = _sliding.Sliding(c, down)
+    _, lam, forces = _sliding.acceleration(model, data, [sliding], np.zeros(6), v)
+    f_n = MASS * G * math.cos(theta)
+    assert lam[0] == pytest.approx(f_n, rel=1e-12)
+    np.testing.assert_allclose(forces[0], f_n * (n - mu * down), rtol=1e-12, atol=1e-12)
+    assert c.cone_margin(forces[0]) == pytest.approx(0.0, abs=1e-12)
+
+
+@pytest.mark.parametrize("vx, vy, mu", [(2.0, 0.0, 0.4), (2.0, 0.5, 0.4), (-0.3, 1.1, 0.9)])
+def test_a_sliding_block_stops_at_the_closed_form_time_and_distance_then_sticks(block: bi.Robot, vx: float,
+                                                                               vy: float, mu: float) -> None:
+    """On flat ground a block launched at speed v0 decelerates at mu g, stops at t = v0 / (mu g) after
+    v0^2 / (2 mu g) along its initial direction, and sticks there."""
+    v0 = math.hypot(vx, vy)
+    v = np.zeros(6)
+    v[:2] = vx, vy
+    run = bi.simulate(block, pin.neutral(block.model), v, t_final=1.5 * v0 / (mu * G),
+                      contacts=[bi.Contact(block, "foot", friction=mu)], **TIGHT)
+    assert run.status == "finished", run.message
+    (stick,) = run.events
+    assert stick.kind == bi.EventKind.STICK and stick.contact_frames == ("foot",)
+    assert stick.time == pytest.approx(v0 / (mu * G), rel=1e-9)
+    d = v0 * v0 / (2.0 * mu * G)
+    np.testing.assert_allclose(run.q[-1][:3], [d * vx / v0, d * vy / v0, 0.0], rtol=1e-9, atol=1e-12)
+    assert np.abs(run.v[-1]).max() < 1e-12
+    assert stick.energy_lost == pytest.approx(0.0, abs=1e-12)  # the slip has already stopped
+
+
+def test_energy_bookkeeping_includes_the_friction_work(block: bi.Robot) -> None:
+    """Sliding down an incline and along: T + V at t equals T + V at 0 minus the friction work
+    int mu f_n |v_t| dt, with f_n = m g cos(theta) and |v_t| read from the run's dense output."""
+    theta, mu = 0.6, 0.35
+    n, down = _incline(theta)
+    v = np.zeros(6)
+    v[1] = 0.4  # across the slope: the slip direction turns as the block speeds up downhill
+    run = bi.simulate(block, pin.neutral(block.model), v, t_final=0.8,
+                      contacts=[bi.Contact(block, "foot", normal=n, friction=mu)], **TIGHT)
+    assert run.status == "finished", run.message
+
+    def speed(t: float, step) -> float:  # noqa: ANN001 - a Step
+        q, v = step.state(t, block.model)
+        w = pin.XYZQUATToSE3(q[:7]).rotation @ v[:3]
+        return float(np.linalg.norm(w - (w @ n) * n))
+
+    def energy(q: np.ndarray, v: np.ndarray) -> float:
+        return float(pin.computeKineticEnergy(block.model, block.model.createData(), q, v)) + MASS * G * q[2]
+
+    work = sum(quad(speed, s.t0, s.t1, args=(s,), epsabs=1e-13, epsrel=1e-12)[0] for s in run.steps) * mu * MASS * G \
+        * math.cos(theta)
+    assert energy(run.q[0], run.v[0]) - energy(run.q[-1], run.v[-1]) == pytest.approx(work, rel=1e-8)
+
+
+def _ball_drop(block: bi.Robot, vt: float, mu: float, restitution: float = 0.0) -> bi.SimulationResult:
+    guard = bi.FrameGuard(block, "foot", normal=[0, 0, 1], offset=0.0)
+    q = pin.neutral(block.model)
+    q[2] = 0.1
+    v = np.zeros(6)
+    v[0], v[2] = vt, -1.0
+    reset = bi.Reset(guard, add=[bi.Contact(block, "foot", friction=mu)], restitution=restitution)
+    return bi.simulate(block, q, v, t_final=0.12, guards=[reset], **TIGHT)
+
+
+@pytest.mark.parametrize("vt, mu", [(2.0, 0.3), (1.0, 0.8), (0.5, 0.05), (1.2, 0.0)])
+def test_an_oblique_drop_follows_the_plastic_coulomb_impact(block: bi.Robot, vt: float, mu: float) -> None:
+    """Plastic Coulomb impact of a point mass: v_n+ = 0, v_t+ = v_t- - mu |v_n-| if that stays positive, else 0;
+    the impulse lies in the cone (on its edge while sliding), and the energy lost is T(v-) - T(v+) >= 0."""
+    run = _ball_drop(block, vt, mu)
+    assert run.status == "finished", run.message
+    strike = run.impacts[0]
+    vn = strike.v_minus[2]
+    expected = max(vt - mu * abs(vn), 0.0)
+    assert strike.v_plus[0] == pytest.approx(expected, abs=1e-12)
+    assert abs(strike.v_plus[2]) < 1e-12 and abs(strike.v_plus[1]) < 1e-12
+    p = strike.impulse_of("foot")[:3]
+    assert p[2] == pytest.approx(MASS * abs(vn), rel=1e-12)
+    assert math.hypot(p[0], p[1]) <= mu * p[2] * (1 + 1e-12) + 1e-12
+    if expected > 0.0:
+        assert p[0] == pytest.approx(-mu * p[2], rel=1e-12)  # on the edge, against the slip
+        assert [e.kind for e in run.events][:2] == [bi.EventKind.IMPACT, bi.EventKind.SLIP]
+    assert strike.energy_lost == pytest.approx(0.5 * MASS * (vn**2 + vt**2 - expected**2), rel=1e-10)
+    assert strike.energy_lost >= 0.0
+
+
+def test_a_bouncing_oblique_strike_keeps_newtons_normal_rebound_with_friction(block: bi.Robot) -> None:
+    """With restitution e the normal velocity is reversed to -e v_n-, the normal impulse is (1 + e) m |v_n-| and
+    the tangential velocity loses mu (1 + e) |v_n-| (the impulse on the cone's edge); no energy is gained."""
+    e, mu, vt = 0.5, 0.2, 2.0
+    run = _ball_drop(block, vt, mu, restitution=e)
+    strike = run.impacts[0]
+    vn = strike.v_minus[2]
+    assert strike.v_plus[2] == pytest.approx(-e * vn, rel=1e-12)
+    assert strike.v_plus[0] == pytest.approx(vt - mu * (1 + e) * abs(vn), rel=1e-12)
+    assert strike.energy_lost > 0.0
+
+
+def test_a_sliding_block_lifted_off_is_released_when_its_normal_force_reaches_zero(block: bi.Robot) -> None:
+    """A sliding block pulled up by F(t) = k t is released at f_n = m g - k t = 0, t = m g / k (then it flies)."""
+    k = 40.0
+
+    def pull(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        tau = np.zeros(6)
+        tau[:3] = pin.XYZQUATToSE3(q[:7]).rotation.T @ np.array([0.0, 0.0, k * t])  # the base frame's force
+        return tau
+
+    v = np.zeros(6)
+    v[0] = 3.0
+    run = bi.simulate(block, pin.neutral(block.model), v, t_final=0.7, contacts=[bi.Contact(block, "foot",
+                                                                                            friction=0.3)],
+                      control=pull, **TIGHT)
+    assert run.status == "finished", run.message
+    (lift,) = run.events
+    assert lift.kind == bi.EventKind.LIFT_OFF and lift.released == ("foot",)
+    assert lift.time == pytest.approx(MASS * G / k, rel=1e-9)
+    t = lift.time  # sliding until then: x = 3 t - mu/2 (g t^2 - k t^3 / (3 m))
+    assert lift.q[0] == pytest.approx(3.0 * t - 0.15 * (G * t * t - k * t**3 / (3 * MASS)), rel=1e-9)
+
+
+def test_a_flat_contact_outside_its_cone_still_stops_naming_the_contact_and_the_ratio(block: bi.Robot) -> None:
+    """A flat contact (a sole) does not slide: leaving its cone stops the run with "slipping"."""
+    theta, mu = 0.5, 0.3
+    n, _ = _incline(theta)
+    run = bi.simulate(block, pin.neutral(block.model), np.zeros(6), t_final=0.5,
+                      contacts=[bi.Contact(block, "foot", "flat", normal=n, friction=mu)])
+    assert run.status == bi.Status.SLIPPING
+    assert "'foot'" in run.message and "flat contact does not slide" in run.message
+    ratio = math.tan(theta) / mu
+    assert f"{ratio:.6g}" in run.message
