@@ -205,3 +205,81 @@ def test_a_flat_contact_outside_its_cone_still_stops_naming_the_contact_and_the_
     assert "'foot'" in run.message and "flat contact does not slide" in run.message
     ratio = math.tan(theta) / mu
     assert f"{ratio:.6g}" in run.message
+
+
+def test_random_frictional_strikes_satisfy_every_condition_of_the_coulomb_impact() -> None:
+    """solo12, random states and approaches, mu = 0.5: each solution (checked here without the solver) has
+    held feet at their normal target with lambda_n >= 0 and the impulse in the cone; a sticking foot stops
+    (v_t+ = 0), a sliding one has its impulse on the edge opposite its slip (p_t = -mu p_n v_t+ / |v_t+|);
+    released feet leave with zero impulse; and the plastic strike does not gain kinetic energy."""
+    from bundleimpact.hybrid.complementarity import solve_impulses
+
+    robot = bi.load("solo12")
+    feet = ("FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT")
+    contacts = [bi.Contact(robot, f, friction=0.5) for f in feet]
+    rng = np.random.default_rng(7)
+    model, data = robot.model, robot.model.createData()
+    slid = 0
+    for _ in range(12):
+        q = pin.integrate(model, np.array(robot.q0), 0.2 * rng.standard_normal(model.nv))
+        v = rng.standard_normal(model.nv)
+        sol = solve_impulses(robot, model.createData(), q, v, contacts, [0.0] * 4)
+        if sol is None:
+            continue
+        pin.computeJointJacobians(model, data, q)
+        scale = 1e-9 * max(1.0, float(np.abs(np.concatenate(sol.impulses)).max()), float(np.abs(v).max()))
+        for c, p, held, slides in zip(contacts, sol.impulses, sol.held, sol.sliding, strict=True):
+            u = c.jacobian(data) @ sol.v_plus
+            if not held:
+                assert np.abs(p).max() == 0.0 and u[2] >= -scale
+                continue
+            assert abs(u[2]) <= scale and p[2] >= -scale
+            pt, ut = p[:2], u[:2]
+            assert np.linalg.norm(pt) <= 0.5 * p[2] + scale
+            if slides:
+                slid += 1
+                assert np.linalg.norm(pt) == pytest.approx(0.5 * p[2], rel=1e-9)
+                np.testing.assert_allclose(pt, -0.5 * p[2] * ut / np.linalg.norm(ut), atol=scale)
+            else:
+                assert np.abs(ut).max() <= scale
+        T = [float(pin.computeKineticEnergy(model, data, q, x)) for x in (v, sol.v_plus)]
+        assert T[1] <= T[0] * (1 + 1e-12)
+    assert slid >= 3  # the frictional branch is exercised
+
+
+DROPS = [("solo12_stand", dict(tilt=0.2)), ("solo12_stand", dict(velocity=0.3)),
+         ("anymal_stand", dict(tilt=0.2)), ("anymal_stand", dict(velocity=0.3))]
+
+
+@pytest.fixture(scope="module", params=DROPS, ids=[f"{n}-{k}" for n, kw in DROPS for k in kw])
+def drop(request: pytest.FixtureRequest):  # noqa: ANN201
+    name, kw = request.param
+    return bi.legged.run_scenario(name, t_final=1.0, **kw)
+
+
+def test_tilted_and_moving_quadruped_drops_finish_with_their_feet_sliding_then_sticking(drop) -> None:  # noqa: ANN001
+    """The drops that used to stop "slipping" run to the end: feet slide (slip events) and stick again (a stick
+    event after each foot's last slip, or it is released), and nothing penetrates the ground."""
+    run = drop.result
+    assert run.status == "finished", run.message
+    kinds = [e.kind for e in run.events]
+    assert bi.EventKind.SLIP in kinds and bi.EventKind.STICK in kinds
+    for foot in drop.scenario.feet:
+        mine = [e for e in run.events if foot in e.contact_frames or foot in e.released]
+        slips = [i for i, e in enumerate(mine) if e.kind == bi.EventKind.SLIP]
+        if slips:
+            assert any(e.kind in (bi.EventKind.STICK, bi.EventKind.LIFT_OFF) or (
+                e.kind == bi.EventKind.IMPACT and foot in e.released) for e in mine[slips[-1] + 1:]), foot
+    assert drop.deepest() >= -1e-9
+
+
+def test_every_strike_of_the_drops_is_in_the_cone_and_loses_energy(drop) -> None:  # noqa: ANN001
+    """Each strike's impulse of each held foot: lambda_n >= 0, |lambda_t| <= mu lambda_n; T(v+) <= T(v-)."""
+    run = drop.result
+    for e in run.impacts:
+        for frame in e.contact_frames:
+            p = e.impulse_of(frame)[:3]
+            slack = 1e-9 * max(1.0, float(np.abs(e.contact_impulses).max()))
+            assert p[2] >= -slack
+            assert math.hypot(p[0], p[1]) <= 1.0 * p[2] + slack
+        assert e.energy_lost >= -1e-12
