@@ -272,29 +272,35 @@ def test_force_lcp_releases_exactly_the_feet_that_would_pull():
     assert released > 0
 
 
-def test_a_passive_collapse_stops_with_slipping_at_the_cone_and_names_the_contact():
+def test_a_passive_collapse_starts_to_slide_on_the_cone_edge_and_names_the_contact():
+    """The passive anymal lands on four feet; its first slip event is where a foot's sticking force reaches the
+    edge of the mu = 0.8 cone (|f_t| / (mu f_n) = 1 by pinocchio's constrained dynamics there), and the run goes
+    on sliding past where it used to stop (0.207 s); if it stops, "slipping" names a contact."""
     robot = bi.load("anymal")
     guards = [bi.FrameGuard(robot, f, normal=[0, 0, 1], offset=0.0) for f in FEET["anymal"]]
     q = np.array(robot.q0)
     q[2] += 0.05 - min(g.value(q) for g in guards)
     resets = [bi.Reset(g, add=[bi.Contact(robot, g.frame, "point", friction=0.8)]) for g in guards]
     run = bi.simulate(robot, q, np.zeros(robot.model.nv), t_final=0.6, guards=resets)
-    assert run.status == bi.Status.SLIPPING == "slipping"
-    m = re.search(r"contact '(\w+)' leaves its friction cone .* = ([0-9.]+) with mu = 0.8", run.message)
-    assert m, run.message
-    frame = m[1]
-    # the cone is left where the run stops: |f_t| / (mu f_n) = 1 there, from pinocchio's constrained dynamics
-    held = [c.frame for c in bi.ContactImpact(robot, FEET["anymal"]).contacts]
-    J = np.vstack([j[:3] for j in _jacobians(robot, run.q[-1], held)])
+    (strike,) = [e for e in run.events if e.time < 0.15]
+    assert strike.kind == "impact" and set(strike.contact_frames) == set(FEET["anymal"]) and not strike.released
+    slip = run.events[1]
+    assert slip.kind == bi.EventKind.SLIP == "slip"
+    (frame,) = slip.contact_frames
+    held = list(FEET["anymal"])
+    J = np.vstack([j[:3] for j in _jacobians(robot, slip.q, held)])
     data = robot.model.createData()
-    pin.forwardKinematics(robot.model, data, run.q[-1], run.v[-1], np.zeros(robot.model.nv))
+    pin.forwardKinematics(robot.model, data, slip.q, slip.v_minus, np.zeros(robot.model.nv))
     gamma = np.concatenate([pin.getFrameClassicalAcceleration(robot.model, data, robot.frame_id(f),
                                                               pin.LOCAL_WORLD_ALIGNED).linear for f in held])
-    pin.computeAllTerms(robot.model, data, run.q[-1], run.v[-1])
+    pin.computeAllTerms(robot.model, data, slip.q, slip.v_minus)
     pin.forwardDynamics(robot.model, data, np.zeros(robot.model.nv), J, gamma, 0.0)
     f = np.array(data.lambda_c)[3 * held.index(frame): 3 * held.index(frame) + 3]
     assert math.hypot(f[0], f[1]) / (0.8 * f[2]) == pytest.approx(1.0, abs=1e-6)
-    assert float(m[2]) == pytest.approx(1.0, abs=1e-6)
+    assert run.t_final > 0.4
+    assert run.status in (bi.Status.FINISHED, bi.Status.SLIPPING)
+    if run.status == bi.Status.SLIPPING:
+        assert re.search(r"contact '(\w+)'", run.message), run.message
 
 
 def test_contact_friction_is_validated_and_documented():
@@ -403,5 +409,6 @@ def test_a_foot_that_comes_back_is_a_new_strike():
     for f in back[0].contact_frames:  # complementary: the planted feet are pushed (or released), never pulled
         assert back[0].impulse_of(f)[2] >= -COMPLEMENTARITY_TOL * float(np.abs(back[0].contact_impulses).max())
     assert back[0].energy_lost > 0.0
-    # FL comes down next; with three feet planted no sticking set is complementary: it would slide
+    # FL comes down next; with three feet planted no sticking set is complementary: it would slide, and these
+    # feet stick whatever their force (friction=None)
     assert run.status == "slipping" and "would have to slide" in run.message, run.message

@@ -618,35 +618,42 @@ class _Run:
 
         Painlevé's paradox: with sliding contacts the Delassus matrix C M^-1 W can lose its invertibility
         (the normal force grows without bound, or no mode is consistent). The resolution of Génot and
-        Brogliato (1999) is an impulsive stop of the slip ("dynamic jam"): here Moreau's plastic impact with
-        Coulomb friction (`complementarity.solve_impulses`) over the held contacts at the present velocity,
-        logged as an `EventKind.STICK` event with the impulses and the energy lost; the force complementarity
-        then decides the new modes. False where no contact slides or the impact has no solution (the caller
-        stops), None after the jam was applied (the run goes on from the last record), a result to stop.
+        Brogliato (1999) is an impulsive stop of the slip ("dynamic jam", an impact without collision): here
+        the plastic impulse that stops every held row (``pin.impulseDynamics``), accepted only where each
+        impulse pushes and lies in its friction cone, logged as an `EventKind.STICK` event with the impulses
+        and the energy lost; the force complementarity then decides the new modes. False where no contact
+        slides or the stop leaves a cone (the caller stops), None after the jam was applied (the run goes on
+        from the last record).
         """
         flow = self.flow
         active = list(flow.contacts)
         if not any(isinstance(c, Sliding) for c in active) or not self._mode_change(t):
             return False
         bases = [c.base if isinstance(c, Sliding) else c for c in active]
-        sol = solve_impulses(self.robot, self._work, q, v, bases, [0.0] * len(bases))
-        if sol is None:
-            return False
-        slide = dict(zip([c.frame for c in bases], sol.directions, strict=True)) if sol.directions else {}
-        made = [Sliding(c, slide[c.frame]) if slide.get(c.frame) is not None else c
-                for c, h in zip(bases, sol.held, strict=True) if h]
-        settled = self._settle(t, q, sol.v_plus, made) if made else ([], None)
+        model, data = self.robot.model, self._work
+        pin.computeJointJacobians(model, data, q)
+        J = np.vstack([c.jacobian(data) for c in bases])
+        v_plus = np.array(pin.impulseDynamics(model, data, q, v, J, 0.0, 0.0))  # every held row stops
+        impulses, i = [], 0
+        for c in bases:
+            impulses.append(np.array(data.impulse_c[i : i + c.dim]))
+            i += c.dim
+        slack = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(np.concatenate(impulses)).max()))
+        if any(c.normal_row is not None and (c.normal_force(p) < -slack or (
+                c.friction is not None and c.cone_margin(p) < -slack)) for c, p in zip(bases, impulses, strict=True)):
+            return False  # the slip cannot be stopped inside the cones
+        settled = self._settle(t, q, v_plus, bases)
         if settled is None:
             return False
-        after = [c for c, h in zip(settled[0], settled[1].held, strict=True) if h] if settled[1] else []
+        after = [c for c, h in zip(settled[0], settled[1].held, strict=True) if h]
         released = tuple(c.frame for c in bases if c.frame not in {x.frame for x in after})
-        wrenches = np.concatenate([c.world_wrench(p) for c, p in zip(bases, sol.impulses, strict=True)])
+        wrenches = np.concatenate([c.world_wrench(p) for c, p in zip(bases, impulses, strict=True)])
         self._log(EventKind.STICK, "+".join(c.frame for c in active if isinstance(c, Sliding)), -1, t, q, v,
-                  sol.v_plus, np.concatenate(sol.impulses), frames=tuple(c.frame for c in bases), wrenches=wrenches,
+                  v_plus, np.concatenate(impulses), frames=tuple(c.frame for c in bases), wrenches=wrenches,
                   released=released)
         self._release(released)
         self._make(after, q)
-        q2, v2 = flow.project(q, sol.v_plus)
+        q2, v2 = flow.project(q, v_plus)
         self._record(t, q2, v2)
         self._rearm_resting(t, q2, v2)
         return None
@@ -782,6 +789,8 @@ class _Run:
         c = active[index]
         if c.normal_row is not None and sol.separation[index] < -COMPLEMENTARITY_TOL * max(1.0, float(
                 np.abs(sol.separation[np.isfinite(sol.separation)]).max())):
+            if can_slide(c) and not isinstance(c, Sliding) and c in self.flow.contacts:  # released it sinks: slide
+                return self._slide(self.flow.contacts.index(c) + len(self.flow.contacts), t, q, v)
             jam = self._jam(t, q, v)
             if jam is not False:
                 return jam
@@ -827,10 +836,12 @@ class _Run:
 
     def _inconsistent(self, t: float, contacts: Sequence[Contact], what: str) -> SimulationResult:
         """Stop: no set of ``contacts`` in any mode satisfies the complementarity of their ``what``."""
+        rigid = [c.frame for c in contacts if c.normal_row is not None and not can_slide(c)]
+        why = (f"they would have to slide, and {rigid} cannot (friction=None sticks whatever the force; a flat "
+               "contact does not slide)" if rigid else "no mode (stick, slide, release) is consistent: Painlevé's case")
         return self._result(Status.SLIPPING, f"no set of the contacts {[c.frame for c in contacts]} satisfies the "
-                            f"complementarity of their {what} at t = {t:.9g} s in any mode (held sticking or sliding, "
-                            "a normal force would pull; released, a foot would sink: Painlevé's case, or a flat "
-                            "contact that would have to slide, which is not modelled)")
+                            f"complementarity of their {what} at t = {t:.9g} s (held, a normal force would pull; "
+                            f"released, a foot would sink): {why}")
 
     def _log_slips(self, t: float, q: np.ndarray, v: np.ndarray, before: Sequence[Contact],
                    after: Sequence[Contact]) -> None:
