@@ -118,7 +118,7 @@ def _parser() -> argparse.ArgumentParser:
                     "KP in [N m / rad] per kg of the robot's mass (none: no torques)")
     sm.add_argument("--friction", default=None, metavar="MU",
                     help="Coulomb coefficient of --strike contacts, >= 0, or 'none' to stick whatever the force "
-                    "(1; a force or impulse outside the cone stops the run with status slipping)")
+                    "(1; point feet slide where their force reaches the cone's edge)")
     sm.add_argument("--pose", choices=("reference", "neutral"), default="reference", help="initial configuration")
     sm.add_argument("--set", action="append", default=[], metavar="JOINT=VALUE", help="initial joint position")
     sm.add_argument("--vel", action="append", default=[], metavar="NAME=VALUE",

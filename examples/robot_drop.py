@@ -36,7 +36,7 @@ def main(output: Path, robot_name: str, height: float, t_final: float, fps: floa
     v = np.zeros(robot.model.nv)
     v[0] = 0.4  # forward [m/s], in the base frame: the feet land together, one impact problem (with a yaw
     # rate they land in turn, and the first foot alone would have to stop the turning body: outside its
-    # friction cone, mu = 1, the run stops with status "slipping")
+    # friction cone, mu = 1, it slides: Moreau's plastic impact with Coulomb friction)
     bundle = bi.Bundle(robot, bi.FreeFlyerGroup(robot, "se2"))
     resets = [bi.Reset(g, add=[bi.Contact(robot, g.frame, "point")]) for g in guards]
     posture = np.array(robot.q0)

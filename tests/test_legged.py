@@ -122,9 +122,6 @@ def test_stand_scenarios_land_every_foot_once_and_stand(name, t_final):
     assert abs(result.q[-1][2] - (q_stand[2] - min(r.guard.value(q_stand) for r in run.guards))) < 0.05
 
 
-@pytest.mark.xfail(strict=True, reason="at the end of the first swing a stance foot of the diagonal (FR) leaves its "
-                   "friction cone as its normal force vanishes (t ~ 0.69 s): 'slipping' (sliding is not modelled); "
-                   "with sequential resets (before complementarity) this trot finished 4 s, 11+ strikes a foot")
 def test_trot_scenario_lifts_and_restrikes_every_foot_and_moves_forward():
     run = bi.legged.run_scenario("solo12_trot", t_final=1.4)  # the full 4 s run is the example's
     result, report = run.result, run.report()

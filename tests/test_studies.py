@@ -421,12 +421,11 @@ def test_bad_drop_specs_are_one_line(edit, words):
 
 
 def test_the_readme_drop_result_holds_at_its_corners():
-    """README: only the level drop at rest stands; a tilted or a moving drop stops "slipping" (no sliding)."""
+    """README: with Coulomb sliding the tilted and moving drops run to their end (their feet slide and stick):
+    the level drop at rest, a tilted one and a moving one all finish and stand."""
     from bundleimpact.studies.cells import drop_cell
 
     robot = load_robot("solo12", ())
-    level = drop_cell(robot, {"height": 0.05, "tilt": 0.0, "velocity": 0.0}, t_final=1.0)
-    assert level[:2] == (list(bi.Status).index(bi.Status.FINISHED), 1)
-    for tilt, speed in ((0.1, 0.0), (0.0, 0.2)):
+    for tilt, speed in ((0.0, 0.0), (0.1, 0.0), (0.0, 0.2)):
         cell = drop_cell(robot, {"height": 0.05, "tilt": tilt, "velocity": speed}, t_final=1.0)
-        assert cell[:2] == (list(bi.Status).index(bi.Status.SLIPPING), 0)
+        assert cell[:2] == (list(bi.Status).index(bi.Status.FINISHED), 1), (tilt, speed, cell)

@@ -59,9 +59,17 @@ def can_slide(c: Contact) -> bool:
             and abs(float(np.linalg.norm(c.normal_row)) - 1.0) <= NORM_TOL)
 
 
+def normal_of(c: Contact) -> np.ndarray:
+    """The normal row (dim,) of a contact with a normal (of a `Sliding`'s base contact)."""
+    n = c.base.normal_row if isinstance(c, Sliding) else c.normal_row
+    if n is None:
+        raise ValueError(f"contact {c.frame!r} has no normal")
+    return n
+
+
 def tangential(c: Contact, u: np.ndarray) -> np.ndarray:
     """The part of rows u (c.dim,) of contact c tangent to its normal."""
-    n = c.normal_row
+    n = normal_of(c)
     return u - float(n @ u) * n
 
 
@@ -80,7 +88,8 @@ class Sliding(Contact):
 
     def __init__(self, base: Contact, direction: np.ndarray) -> None:  # noqa: D107 - documented on the class
         base = base.base if isinstance(base, Sliding) else base
-        self.base = base
+        self.base: Contact = base
+        self._n = normal_of(base)
         self.robot, self.frame, self.kind, self.frame_id = base.robot, base.frame, base.kind, base.frame_id
         self.friction, self.normal = base.friction, base.normal
         self.rows = base.rows
@@ -114,7 +123,7 @@ class Sliding(Contact):
 
     def force_direction(self, u: np.ndarray) -> np.ndarray:
         """n - mu s (dim,): the base rows of the force per unit normal force."""
-        return self.base.normal_row - self.mu * self.direction(u)
+        return self._n - self.mu * self.direction(u)
 
     def slip(self, u: np.ndarray) -> float:
         """The stop event's function [m/s] (> 0 while sliding on): v_t . reference, plus SLIP_SPEED_TOL until the
@@ -139,7 +148,7 @@ class Sliding(Contact):
 
     def world_wrench(self, force: np.ndarray) -> np.ndarray:
         """The world's force f_n (n - mu s) at the held reference direction, as [linear; angular] (6,)."""
-        return self.base.world_wrench(float(force[0]) * (self.base.normal_row - self.mu * self.reference))
+        return self.base.world_wrench(float(force[0]) * (self._n - self.mu * self.reference))
 
     def full_jacobian(self, data: pin.Data) -> np.ndarray:
         """The base contact's rows of the frame Jacobian (base.dim, nv)."""
@@ -147,7 +156,7 @@ class Sliding(Contact):
 
     def jacobian(self, data: pin.Data) -> np.ndarray:
         """The normal row n^T J (1, nv)."""
-        return self.base.normal_row.dot(self.base.jacobian(data))[None, :]
+        return self._n.dot(self.base.jacobian(data))[None, :]
 
     def drift(self, data: pin.Data) -> np.ndarray:
         """n . (dJ v) (1,)."""
@@ -181,8 +190,8 @@ def _rows(contacts: Sequence[Contact], blocks: Sequence[np.ndarray], v: np.ndarr
             d.append(np.zeros(0))
         else:
             base = c.base if isinstance(c, Sliding) else c
-            di = base.normal_row - base.friction * s
-            C.append(base.normal_row.dot(J)[None, :])
+            di = normal_of(base) - float(base.friction or 0.0) * s
+            C.append(normal_of(base).dot(J)[None, :])
             W.append(di.dot(J)[None, :])
             d.append(di)
     return np.vstack(C), np.vstack(W).T, d
@@ -259,18 +268,19 @@ def onset_direction(model: pin.Model, data: pin.Data, contacts: Sequence[Contact
     r"""The sliding-consistent slip direction of held contact k starting to slide at (q, v) (slip speed 0).
 
     The point starts to move along its tangential acceleration :math:`a_t(s)` (with contact k sliding in
-    direction s), and friction opposes that motion: s must satisfy :math:`a_t(s) = lpha s`, :math:`lpha
-    \ge 0`. Where :math:`a_t(	ext{guess})` is at rounding level (the onset's instant itself, the sticking
+    direction s), and friction opposes that motion: s must satisfy :math:`a_t(s) = \alpha s`, :math:`\alpha
+    \ge 0`. Where :math:`a_t(\text{guess})` is at rounding level (the onset's instant itself, the sticking
     force on the cone's edge) the guess is kept. Otherwise, on a planar contact's line the two directions are
     tried; on a point contact's plane, s = (cos phi, sin phi) and the roots of :math:`a_t(s) \cdot s_\perp` are
-    bracketed on `_ONSET_ANGLES` angles and refined by Brent's method; the root with :math:`lpha \ge 0`
+    bracketed on `_ONSET_ANGLES` angles and refined by Brent's method; the root with :math:`\alpha \ge 0`
     nearest the guess is taken.
 
     Returns:
         (s, the forces of contact k in its base rows, alpha = a_t . s [m/s^2]; alpha < 0: no direction is
         consistent).
     """
-    base = contacts[k].base if isinstance(contacts[k], Sliding) else contacts[k]
+    ck = contacts[k]
+    base = ck.base if isinstance(ck, Sliding) else ck
     mode = list(contacts)
     pin.computeAllTerms(model, data, q, v)
     J, gamma = base.jacobian(data), base.drift(data)
@@ -285,7 +295,7 @@ def onset_direction(model: pin.Model, data: pin.Data, contacts: Sequence[Contact
     at, f, scale = at_of(guess)
     if not np.isfinite(at).all() or float(np.linalg.norm(at)) <= COMPLEMENTARITY_TOL * scale:
         return guess, f, 0.0 if np.isfinite(at).all() else math.nan
-    n = base.normal_row
+    n = np.asarray(base.normal_row, dtype=float)
     found: list[tuple[float, np.ndarray]] = []  # (closeness to the guess, s)
     if len(n) == 2:  # a planar contact: its tangent is a line
         for s in (guess, -guess):
@@ -372,11 +382,9 @@ def impact_modes(Minv: np.ndarray, contacts: Sequence[Contact], blocks: Sequence
     :math:`V = J v^- + G p` (:math:`G = J M^{-1} J^T`, ``Minv`` = M^-1) each contact that can slide has
 
     .. math::
-        n \cdot V = n \cdot r, \qquad p_t = \Pi_{|x| \le \mu p_n}(p_t - 
-ho\, V_t),
+        n \cdot V = n \cdot r, \qquad p_t = \Pi_{|x| \le \mu p_n}(p_t - \rho\, V_t),
 
-    (r its target: zero but for Newton's normal rebound; :math:`
-ho` = 1 / its Delassus diagonal), which
+    (r its target: zero but for Newton's normal rebound; :math:`\rho` = 1 / its Delassus diagonal), which
     holds exactly when :math:`V_t = 0, |p_t| \le \mu p_n` (stick) or :math:`|p_t| = \mu p_n`,
     :math:`p_t = -\mu p_n V_t / |V_t|` (slide); the others keep all rows at their target. The normal
     impulses' signs are the caller's complementarity. Returns None where Newton's method does not converge.
@@ -395,26 +403,30 @@ ho` = 1 / its Delassus diagonal), which
     p = np.concatenate([np.asarray(x, dtype=float) for x in stick])
     m = len(p)
     frictional = [can_slide(c) for c in contacts]
+    normals = [np.asarray(c.normal_row, dtype=float) if f else np.zeros(0) for c, f in zip(contacts, frictional,
+                                                                                           strict=True)]
+    mus = [float(c.friction) if f and c.friction is not None else 0.0 for c, f in zip(contacts, frictional,
+                                                                                      strict=True)]
     rho = [1.0 / max(float(np.trace(G[a:b, a:b])) / (b - a), 1e-300) for a, b in zip(starts[:-1], starts[1:],
                                                                                    strict=True)]
 
     def residual(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         V = V0 + G.dot(p)
         F, D = np.empty(m), np.zeros((m, m))
-        for i, c in enumerate(contacts):
+        for i in range(len(contacts)):
             a, b = starts[i], starts[i + 1]
             if not frictional[i]:
                 F[a:b] = V[a:b] - r[a:b]
                 D[a:b] = G[a:b]
                 continue
-            n = c.normal_row
+            n = normals[i]
             P = np.eye(b - a) - np.outer(n, n)
             pn, pt = float(n @ p[a:b]), P.dot(p[a:b])
             z = pt - rho[i] * P.dot(V[a:b])
-            proj, dz, dr = _disk(z, c.mu * pn if isinstance(c, Sliding) else c.friction * pn)  # type: ignore[operator]
+            proj, dz, dr = _disk(z, mus[i] * pn)
             F[a:b] = n * float(n @ (V[a:b] - r[a:b])) + pt - proj
             D[a:b] = np.outer(n, n.dot(G[a:b]))  # d(n . V)/dp
-            D[a:b, a:b] += P - dz.dot(P) - c.friction * np.outer(dr, n)  # type: ignore[operator]
+            D[a:b, a:b] += P - dz.dot(P) - mus[i] * np.outer(dr, n)
             D[a:b] += rho[i] * dz.dot(P).dot(G[a:b])
         return F, D
 
@@ -423,19 +435,19 @@ ho` = 1 / its Delassus diagonal), which
     if solved is None:  # from where projected Gauss-Seidel sweeps lead (robust, linear), then Newton again
         for _ in range(_SWEEPS):
             previous = p.copy()
-            for i, c in enumerate(contacts):
+            for i in range(len(contacts)):
                 a, b = starts[i], starts[i + 1]
                 Gi = G[a:b, a:b]
                 Vi = V0[a:b] + G[a:b].dot(p)
                 if not frictional[i]:
                     p[a:b] -= np.linalg.solve(Gi, Vi - r[a:b])
                     continue
-                n = c.normal_row
+                n = normals[i]
                 P = np.eye(b - a) - np.outer(n, n)
                 p[a:b] -= n * float(n @ (Vi - r[a:b])) / float(n @ Gi @ n)
                 Vi = V0[a:b] + G[a:b].dot(p)
                 z = P.dot(p[a:b]) - P.dot(Vi) / float(np.linalg.eigvalsh(P @ Gi @ P).max())
-                p[a:b] = n * float(n @ p[a:b]) + _disk(z, c.friction * float(n @ p[a:b]))[0]  # type: ignore[operator]
+                p[a:b] = n * float(n @ p[a:b]) + _disk(z, mus[i] * float(n @ p[a:b]))[0]
             if float(np.abs(p - previous).max()) <= COMPLEMENTARITY_TOL * 1e-3 * scale:
                 break
         solved = _newton(residual, p, COMPLEMENTARITY_TOL * 1e-3 * scale)

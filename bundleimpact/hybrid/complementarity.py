@@ -23,6 +23,13 @@ and their Python API is marked as changing upstream, so they are not used.
 
 Restitution is Newton's on the normal row only: a held contact with coefficient e ends
 with normal velocity :math:`-e\,\min(n \cdot J v^-, 0)` and its tangential rows stopped.
+
+Friction: held sliding contacts (`bundleimpact.hybrid._sliding.Sliding`) enter the force problem
+with their normal row and their Coulomb force (a non-symmetric system, `_sliding.acceleration`).
+At an impact, a held set whose sticking impulses leave a friction cone is solved as Moreau's
+plastic impact with Coulomb friction (`_sliding.impact_modes`: Alart and Curnier's equations by a
+semismooth Newton method): sticking contacts stop, sliding ones keep a tangential velocity
+against which their impulse lies on the cone's edge (`ImpulseSolution.directions`).
 """
 
 from __future__ import annotations

@@ -18,7 +18,10 @@ Friction is Coulomb's: a contact with a normal carries a coefficient :math:`\mu`
 (``friction=``, `DEFAULT_FRICTION` unless given; None for a contact that sticks
 whatever its force), and its force must stay in the cone
 :math:`|f_t| \le \mu f_n`, :math:`f_t = f - (n \cdot f) n` over the force
-(linear) rows it pins; `cone_ratio` is :math:`|f_t| / (\mu f_n)`.
+(linear) rows it pins; `cone_ratio` is :math:`|f_t| / (\mu f_n)`. A held point or planar contact
+whose force reaches the cone's edge slides (`bundleimpact.hybrid._sliding`: its normal row held,
+its force :math:`f_n (n - \mu s)` against the slip direction s) until its slip stops; a flat
+contact does not slide (the run stops "slipping" there).
 """
 
 from __future__ import annotations

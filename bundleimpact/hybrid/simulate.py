@@ -21,14 +21,26 @@ active unilateral contact is released (lift-off) where its normal force reaches 
 with any other contact the force complementarity releases (normal force >= 0 or
 separation acceleration >= 0); a released foot's guard re-arms once it separates (h > 0,
 dh v > 0), so a foot that comes back is a new strike, and one released rising by less
-than the event resolution is located as a new strike too. Contacts carry a Coulomb
-coefficient: a force or impulse leaving its friction cone stops the run ("slipping").
+than the event resolution is located as a new strike too.
+
+Contacts carry a Coulomb coefficient, and a held point or planar contact sticks or slides
+(`bundleimpact.hybrid._sliding`): a sticking force reaching the edge of its cone (mu f_n - |f_t| = 0,
+located like a lift-off) starts a slide in the sliding-consistent direction (`EventKind.SLIP`); a
+sliding contact's slip reaching zero (v_t . s = 0, located on re-integrated steps) sticks where the
+sticking force is inside the cone (`EventKind.STICK`, a new anchor there), else slides on in a new
+direction; its normal force reaching zero releases it. At every release and after every strike the
+force complementarity is decided over the modes (a held sticking contact whose force would leave
+the cone slides). A strike whose sticking impulse leaves a cone is Moreau's plastic impact with
+Coulomb friction (`complementarity.solve_impulses`). Where the sliding dynamics have no solution
+(Painlevé's case) the slip is stopped by an impulse inside the cones if one exists (a "jam", logged
+as a stick event with its impulses), else the run stops "slipping". Flat contacts do not slide.
 
 Options (tolerances and caps) come in one `SimulationOptions`; stops are a `Status`:
 "finished", "impact_cap", "step_cap", "zeno" (impact times accumulating; the
 accumulation time is estimated), "grazing" (an impact with :math:`dh\,v \approx 0`),
-"slipping" (a contact outside its friction cone, or no sticking contact set that is
-complementary: sliding is not modelled), "failure" (non-finite state or a step size underflow).
+"slipping" (a flat contact outside its friction cone, a contact with friction=None that would
+have to slide, or Painlevé's case: no mode is consistent), "failure" (non-finite state or a step
+size underflow).
 """
 
 from __future__ import annotations
@@ -36,6 +48,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Sequence
 from types import UnionType
+from typing import Literal
 
 import numpy as np
 import pinocchio as pin
@@ -278,10 +291,7 @@ class _Run:
             if not err <= 1.0:  # rejected (or non-finite): retry smaller, or give up
                 h = next_step(h, err, flow.pair.exponent)
                 if h < STEP_UNDERFLOW_TOL * max(1.0, abs(t)):
-                    jam = self._jam(t, q, v)  # sliding dynamics singular (Painlevé): a tangential impact
-                    if jam is not False:
-                        if jam is not None:
-                            return jam
+                    if self._jam(t, q, v) is None:  # sliding dynamics singular (Painlevé): a tangential impact
                         q, v = self.qs[-1], self.vs[-1]
                         a, forces0 = flow.acceleration(t, q, v), self._watch()
                         h = min(opts.max_step, _FIRST_STEP, t_final - t)
@@ -613,7 +623,7 @@ class _Run:
             i += c.dim
         return out
 
-    def _jam(self, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult | None | bool:
+    def _jam(self, t: float, q: np.ndarray, v: np.ndarray) -> Literal[False] | None:
         """A tangential impact of the held contacts at (t, q, v) where their sliding dynamics have no solution.
 
         Painlevé's paradox: with sliding contacts the Delassus matrix C M^-1 W can lose its invertibility
@@ -624,6 +634,9 @@ class _Run:
         and the energy lost; the force complementarity then decides the new modes. False where no contact
         slides or the stop leaves a cone (the caller stops), None after the jam was applied (the run goes on
         from the last record).
+
+        Returns:
+            False (not applied) or None (applied).
         """
         flow = self.flow
         active = list(flow.contacts)
@@ -783,17 +796,15 @@ class _Run:
         """
         settled = self._settle(t, q, v, list(self.flow.contacts), forced_out=[index])
         if settled is None:
-            jam = self._jam(t, q, v)
-            return self._inconsistent(t, list(self.flow.contacts), "forces") if jam is False else jam
+            return self._inconsistent(t, list(self.flow.contacts), "forces") if self._jam(t, q, v) is False else None
         active, sol = settled
         c = active[index]
         if c.normal_row is not None and sol.separation[index] < -COMPLEMENTARITY_TOL * max(1.0, float(
                 np.abs(sol.separation[np.isfinite(sol.separation)]).max())):
             if can_slide(c) and not isinstance(c, Sliding) and c in self.flow.contacts:  # released it sinks: slide
                 return self._slide(self.flow.contacts.index(c) + len(self.flow.contacts), t, q, v)
-            jam = self._jam(t, q, v)
-            if jam is not False:
-                return jam
+            if self._jam(t, q, v) is None:
+                return None
             self.flow.acceleration(t, q, v)
             start = sum(k.dim for k in active[:index])
             f_t = c.tangential_force(np.array(self.flow.contact_forces)[start : start + c.dim])
