@@ -111,7 +111,7 @@ SLIP_SPEED_TOL = 1e-6
 """Slip speed [m/s] of a sliding contact below which its slip direction is the one held (the onset's, or the last
 step's), not v_t / |v_t| (which rounding and the projections' residues dominate there); a sliding contact that has
 not yet slipped this fast stops where its slip falls below -SLIP_SPEED_TOL, one that has where it reaches 0; a
-contact given (or left by a strike) with a slower slip sticks."""
+contact left by a strike with a slower slip sticks."""
 
 PROJECT_TOL = 1e-12
 """|h(q)| (the guard's unit) to which `Guard.project` puts a located event onto its surface."""

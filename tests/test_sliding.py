@@ -86,36 +86,53 @@ def test_the_sliding_force_is_on_the_cone_edge_and_opposes_the_slip(block: bi.Ro
     assert c.cone_margin(forces[0]) == pytest.approx(0.0, abs=1e-12)
 
 
+def _launch(block: bi.Robot, n: np.ndarray, height: float, v: np.ndarray, mu: float, t_final: float,
+            control=None) -> bi.SimulationResult:  # noqa: ANN001
+    """The block from ``height`` above the plane through the origin of normal n, velocity v (world = base axes
+    at the identity orientation), struck plastically onto the plane with friction mu."""
+    guard = bi.FrameGuard(block, "foot", normal=n, offset=0.0)
+    q = pin.neutral(block.model)
+    q[:3] = height * n
+    reset = bi.Reset(guard, add=[bi.Contact(block, "foot", normal=n, friction=mu)])
+    return bi.simulate(block, q, v, t_final=t_final, guards=[reset], control=control, **TIGHT)
+
+
 @pytest.mark.parametrize("vx, vy, mu", [(2.0, 0.0, 0.4), (2.0, 0.5, 0.4), (-0.3, 1.1, 0.9)])
 def test_a_sliding_block_stops_at_the_closed_form_time_and_distance_then_sticks(block: bi.Robot, vx: float,
                                                                                vy: float, mu: float) -> None:
-    """On flat ground a block launched at speed v0 decelerates at mu g, stops at t = v0 / (mu g) after
-    v0^2 / (2 mu g) along its initial direction, and sticks there."""
-    v0 = math.hypot(vx, vy)
+    """Launched at speed v0 from height h onto flat ground, the block strikes at t_s = sqrt(2 h / g) with
+    v_n = g t_s, leaves the plastic Coulomb strike at v0 - mu v_n, decelerates at mu g and stops at
+    t_s + (v0 - mu v_n) / (mu g) = v0 / (mu g), after v0 t_s + (v0 - mu v_n)^2 / (2 mu g) along its initial
+    direction; it sticks there."""
+    v0, h = math.hypot(vx, vy), 0.002
     v = np.zeros(6)
     v[:2] = vx, vy
-    run = bi.simulate(block, pin.neutral(block.model), v, t_final=1.5 * v0 / (mu * G),
-                      contacts=[bi.Contact(block, "foot", friction=mu)], **TIGHT)
+    run = _launch(block, np.array([0.0, 0.0, 1.0]), h, v, mu, 1.5 * v0 / (mu * G))
     assert run.status == "finished", run.message
-    (stick,) = run.events
-    assert stick.kind == bi.EventKind.STICK and stick.contact_frames == ("foot",)
+    assert [e.kind for e in run.events] == [bi.EventKind.IMPACT, bi.EventKind.SLIP, bi.EventKind.STICK]
+    stick = run.events[-1]
+    assert stick.contact_frames == ("foot",)
+    t_s = math.sqrt(2 * h / G)
+    assert run.events[0].time == pytest.approx(t_s, rel=1e-9)
     assert stick.time == pytest.approx(v0 / (mu * G), rel=1e-9)
-    d = v0 * v0 / (2.0 * mu * G)
+    d = v0 * t_s + (v0 - mu * G * t_s) ** 2 / (2.0 * mu * G)
     np.testing.assert_allclose(run.q[-1][:3], [d * vx / v0, d * vy / v0, 0.0], rtol=1e-9, atol=1e-12)
     assert np.abs(run.v[-1]).max() < 1e-12
     assert stick.energy_lost == pytest.approx(0.0, abs=1e-12)  # the slip has already stopped
 
 
 def test_energy_bookkeeping_includes_the_friction_work(block: bi.Robot) -> None:
-    """Sliding down an incline and along: T + V at t equals T + V at 0 minus the friction work
-    int mu f_n |v_t| dt, with f_n = m g cos(theta) and |v_t| read from the run's dense output."""
+    """Struck onto an incline moving across it, the block slides down and along: from the strike on, T + V
+    falls by the friction work int mu f_n |v_t| dt, f_n = m g cos(theta), |v_t| read from the run's dense output
+    (the slip direction turns as the block speeds up downhill)."""
     theta, mu = 0.6, 0.35
-    n, down = _incline(theta)
+    n, _ = _incline(theta)
     v = np.zeros(6)
-    v[1] = 0.4  # across the slope: the slip direction turns as the block speeds up downhill
-    run = bi.simulate(block, pin.neutral(block.model), v, t_final=0.8,
-                      contacts=[bi.Contact(block, "foot", normal=n, friction=mu)], **TIGHT)
+    v[1] = 0.4
+    run = _launch(block, n, 1e-3, v, mu, 0.8)
     assert run.status == "finished", run.message
+    strike = run.events[0]
+    assert strike.kind == bi.EventKind.IMPACT and run.events[1].kind == bi.EventKind.SLIP
 
     def speed(t: float, step) -> float:  # noqa: ANN001 - a Step
         q, v = step.state(t, block.model)
@@ -125,9 +142,12 @@ def test_energy_bookkeeping_includes_the_friction_work(block: bi.Robot) -> None:
     def energy(q: np.ndarray, v: np.ndarray) -> float:
         return float(pin.computeKineticEnergy(block.model, block.model.createData(), q, v)) + MASS * G * q[2]
 
-    work = sum(quad(speed, s.t0, s.t1, args=(s,), epsabs=1e-13, epsrel=1e-12)[0] for s in run.steps) * mu * MASS * G \
+    after = [s for s in run.steps if s.t0 >= strike.time]
+    work = sum(quad(speed, s.t0, s.t1, args=(s,), epsabs=1e-13, epsrel=1e-12)[0] for s in after) * mu * MASS * G \
         * math.cos(theta)
-    assert energy(run.q[0], run.v[0]) - energy(run.q[-1], run.v[-1]) == pytest.approx(work, rel=1e-8)
+    assert energy(strike.q, strike.v_plus) - energy(run.q[-1], run.v[-1]) == pytest.approx(work, rel=1e-8)
+    assert energy(strike.q, strike.v_minus) - energy(strike.q, strike.v_plus) == pytest.approx(
+        strike.energy_lost, rel=1e-12)
 
 
 def _ball_drop(block: bi.Robot, vt: float, mu: float, restitution: float = 0.0) -> bi.SimulationResult:
@@ -174,8 +194,10 @@ def test_a_bouncing_oblique_strike_keeps_newtons_normal_rebound_with_friction(bl
 
 
 def test_a_sliding_block_lifted_off_is_released_when_its_normal_force_reaches_zero(block: bi.Robot) -> None:
-    """A sliding block pulled up by F(t) = k t is released at f_n = m g - k t = 0, t = m g / k (then it flies)."""
-    k = 40.0
+    """A block struck at t ~ 0 (v_n = -0.5, v_x = 3: it leaves the plastic Coulomb strike at 3 - mu 0.5) and
+    pulled up by F(t) = k t slides until f_n = m g - k t = 0, t = m g / k, where it is released; until then
+    x = v1 t - mu/2 (g t^2 - k t^3 / (3 m))."""
+    k, mu = 40.0, 0.3
 
     def pull(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         tau = np.zeros(6)
@@ -183,16 +205,17 @@ def test_a_sliding_block_lifted_off_is_released_when_its_normal_force_reaches_ze
         return tau
 
     v = np.zeros(6)
-    v[0] = 3.0
-    run = bi.simulate(block, pin.neutral(block.model), v, t_final=0.7, contacts=[bi.Contact(block, "foot",
-                                                                                            friction=0.3)],
-                      control=pull, **TIGHT)
+    v[0], v[2] = 3.0, -0.5
+    run = _launch(block, np.array([0.0, 0.0, 1.0]), 0.0, v, mu, 0.7, control=pull)
     assert run.status == "finished", run.message
-    (lift,) = run.events
+    strike, slip, lift = run.events
+    assert strike.time < 1e-11 and slip.kind == bi.EventKind.SLIP
     assert lift.kind == bi.EventKind.LIFT_OFF and lift.released == ("foot",)
     assert lift.time == pytest.approx(MASS * G / k, rel=1e-9)
-    t = lift.time  # sliding until then: x = 3 t - mu/2 (g t^2 - k t^3 / (3 m))
-    assert lift.q[0] == pytest.approx(3.0 * t - 0.15 * (G * t * t - k * t**3 / (3 * MASS)), rel=1e-9)
+    t, v1 = lift.time, 3.0 - mu * 0.5
+    assert lift.q[0] == pytest.approx(v1 * t - 0.5 * mu * (G * t * t - k * t**3 / (3 * MASS)), rel=1e-9)
+    after = run.q[run.t > t + 0.05]
+    assert len(after) and (after[:, 2] > 0).all()  # released: it flies
 
 
 def test_a_flat_contact_outside_its_cone_still_stops_naming_the_contact_and_the_ratio(block: bi.Robot) -> None:

@@ -189,27 +189,11 @@ def simulate(
             raise InvalidInputError(f"initial state is inside guard {r.guard.name!r}: "
                                     f"h(q0) = {r.guard.at(t0).value(q):.3e}")
     flow = Flow(robot, control, opts.method)
-    flow.set_contacts(_initial_modes(robot, contacts, q, v), q)
+    flow.set_contacts(contacts, q)
     q, v = flow.project(q, v)
     run = _Run(robot, flow, resets, bundle, opts)
     run.progress = None if progress is None else (lambda t: progress((t - t0) / (t_final - t0)))
     return run.run(t0, q, v, t_final)
-
-
-def _initial_modes(robot: Robot, contacts: list[Contact], q: np.ndarray, v: np.ndarray) -> list[Contact]:
-    """The contacts at t0: one that can slide (`_sliding.can_slide`) with a tangential velocity above
-    SLIP_SPEED_TOL x max(1, |v|) at (q0, v0) starts sliding along it; the others stick (their velocity rows are
-    projected to zero)."""
-    if not contacts:
-        return contacts
-    data = robot.model.createData()
-    pin.computeJointJacobians(robot.model, data, q)
-    out: list[Contact] = []
-    for c in contacts:
-        ut = tangential(c, c.jacobian(data).dot(v)) if can_slide(c) else np.zeros(0)
-        slips = len(ut) and float(np.linalg.norm(ut)) > SLIP_SPEED_TOL * max(1.0, float(np.abs(v).max()))
-        out.append(Sliding(c, ut) if slips else c)
-    return out
 
 
 def _items(x: object, kind: type | UnionType, what: str, valid: str) -> list:
