@@ -613,11 +613,13 @@ class _Run:
         Painlevé's paradox: with sliding contacts the Delassus matrix C M^-1 W can lose its invertibility
         (the normal force grows without bound, or no mode is consistent). The resolution of Génot and
         Brogliato (1999) is an impulsive stop of the slip ("dynamic jam", an impact without collision): here
-        the plastic impulse that stops every held row (``pin.impulseDynamics``), accepted only where each
-        impulse pushes and lies in its friction cone, logged as an `EventKind.STICK` event with the impulses
+        the plastic impulse that stops every held row (``pin.impulseDynamics``) where each impulse pushes and
+        lies in its friction cone, else Moreau's impact with Coulomb friction at this velocity
+        (`complementarity.solve_impulses`: no impulse where nothing approaches, the sliding contacts then
+        taking fresh sliding-consistent directions), logged as an `EventKind.STICK` event with the impulses
         and the energy lost; the force complementarity then decides the new modes. False where no contact
-        slides or the stop leaves a cone (the caller stops), None after the jam was applied (the run goes on
-        from the last record).
+        slides or no mode is consistent after it (the caller stops), None after the jam was applied (the run
+        goes on from the last record).
 
         Returns:
             False (not applied) or None (applied).
@@ -636,10 +638,19 @@ class _Run:
             impulses.append(np.array(data.impulse_c[i : i + c.dim]))
             i += c.dim
         slack = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(np.concatenate(impulses)).max()))
+        modes: list[Contact] = bases
         if any(c.normal_row is not None and (c.normal_force(p) < -slack or (
                 c.friction is not None and c.cone_margin(p) < -slack)) for c, p in zip(bases, impulses, strict=True)):
-            return False  # the slip cannot be stopped inside the cones
-        settled = self._settle(t, q, v_plus, bases)
+            # the slip cannot be stopped inside the cones: Moreau's impact with friction at this velocity, and
+            # the modes decided anew (sliding ones in fresh sliding-consistent directions)
+            sol = solve_impulses(self.robot, self._work, q, v, bases, [0.0] * len(bases))
+            if sol is None:
+                return False
+            v_plus, impulses = sol.v_plus, list(sol.impulses)
+            slide = dict(zip([c.frame for c in bases], sol.directions, strict=True)) if sol.directions else {}
+            modes = [Sliding(c, d) if (d := slide.get(c.frame)) is not None else c
+                     for c, h in zip(bases, sol.held, strict=True) if h]
+        settled = self._settle(t, q, v_plus, modes)
         if settled is None:
             return False
         after = [c for c, h in zip(settled[0], settled[1].held, strict=True) if h]
