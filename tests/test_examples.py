@@ -171,3 +171,15 @@ def test_treadmill_walker(tmp_path):
     assert abs(data["period"] - data["period_find_limit_cycle"]) < 1e-9
     assert abs(data["drift_per_step"] - (data["step_length"] - 0.4 * data["period"])) < 1e-12
     assert data["holding_speed"] > 0.4 and page.stat().st_size > 100_000
+
+
+def test_sliding_block(tmp_path):
+    """The tossed block's strike, slip and stick times and its stopping point equal their closed forms."""
+    import re
+
+    stdout = run("sliding_block.py", str(tmp_path), "--mu", "0.3", "--speed", "1.5")
+    pairs = re.findall(r"t = ([0-9.]+) s \(closed form ([0-9.]+) s\)", stdout)
+    assert [k for k in re.findall(r"^\s*(\w+) at t", stdout, re.M)] == ["impact", "slip", "stick"]
+    assert len(pairs) == 3 and all(a == b for a, b in pairs), stdout
+    x = re.search(r"stopped at x = ([0-9.]+) m \(closed form ([0-9.]+) m\)", stdout)
+    assert x and x[1] == x[2], stdout
