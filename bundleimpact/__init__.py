@@ -36,6 +36,7 @@ from bundleimpact.hybrid import (
     ImpactMap,
     ImpactOutcome,
     JointGuard,
+    MovingContact,
     MovingFunctionGuard,
     MovingGuard,
     MovingPlane,
@@ -51,6 +52,7 @@ from bundleimpact.hybrid import (
 )
 from bundleimpact.legged.control import JointPD
 from bundleimpact.legged.touchdown import touchdown_report
+from bundleimpact.orbit_continuation import OrbitFamily, continue_periodic_orbit
 from bundleimpact.orbits import PeriodicOrbit, find_periodic_orbit
 from bundleimpact.prescribed import PrescribedMotion, simulate_prescribed
 from bundleimpact.reconstruction import Reconstruction, holonomy, reconstruct
@@ -84,11 +86,13 @@ __all__ = [
     "JointGuard",
     "JointPD",
     "ModelWarning",
+    "MovingContact",
     "MovingFunctionGuard",
     "MovingGuard",
     "MovingPlane",
     "NotASymmetryError",
     "NotASymmetryWarning",
+    "OrbitFamily",
     "PeriodicOrbit",
     "PrescribedMotion",
     "Reconstruction",
@@ -109,6 +113,7 @@ __all__ = [
     "available_robots",
     "classify",
     "connection_curvature",
+    "continue_periodic_orbit",
     "curvature",
     "find_periodic_orbit",
     "find_symmetries",

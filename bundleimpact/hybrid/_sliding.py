@@ -31,7 +31,9 @@ fixed point of the direction) and the caller checks every condition of the resul
 
 Flat contacts (soles: 6 rows, a wrench) do not slide here: a sliding sole's friction is a
 distributed force over its area, with a torque about the normal that depends on the pressure
-distribution, which a rigid 6D contact does not model. They keep stopping the run ("slipping").
+distribution, which a rigid 6D contact does not model. They keep stopping the run ("slipping"), and so
+do contacts on moving surfaces (`bundleimpact.hybrid.moving_contacts`): their slip relative to the
+surface is not modelled.
 """
 
 from __future__ import annotations
@@ -54,8 +56,9 @@ _MODE_ITERATIONS = 60
 
 
 def can_slide(c: Contact) -> bool:
-    """Whether contact c can slide: a point or planar contact with a unit normal in its rows and a finite mu."""
-    return (c.kind in SLIDING_KINDS and c.normal_row is not None and c.friction is not None
+    """Whether contact c can slide: a point or planar `Contact` with the world (not one on a moving surface, whose
+    slip relative to the surface is not modelled) with a unit normal in its rows and a finite mu."""
+    return (type(c) is Contact and c.kind in SLIDING_KINDS and c.normal_row is not None and c.friction is not None
             and abs(float(np.linalg.norm(c.normal_row)) - 1.0) <= NORM_TOL)
 
 

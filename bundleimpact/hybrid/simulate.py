@@ -63,6 +63,7 @@ from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, ta
 from bundleimpact.hybrid.complementarity import ForceSolution, solve_forces, solve_impulses, watched, worst_cone
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
+from bundleimpact.hybrid.moving_contacts import relative_offset, velocities
 from bundleimpact.hybrid.options import SimulationOptions, resolve
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import EventKind, ImpactEvent, SimulationResult, Status
@@ -189,6 +190,7 @@ def simulate(
             raise InvalidInputError(f"initial state is inside guard {r.guard.name!r}: "
                                     f"h(q0) = {r.guard.at(t0).value(q):.3e}")
     flow = Flow(robot, control, opts.method)
+    flow.set_time(t0)  # moving contacts are anchored at t0 (hybrid/moving_contacts.py)
     flow.set_contacts(contacts, q)
     q, v = flow.project(q, v)
     run = _Run(robot, flow, resets, bundle, opts)
@@ -307,6 +309,7 @@ class _Run:
             if self.progress is not None:
                 self.progress(t)
             if event is None:
+                flow.set_time(t)  # moving contacts: projected at the step's end (hybrid/moving_contacts.py)
                 qp, vp = flow.project(q, v)
                 if qp is q and vp is v:  # projection changed nothing: the last stage is a(t, q, v)
                     a, forces0 = step.a1, forces1
@@ -710,8 +713,10 @@ class _Run:
         what = (f"the force of contact {c.frame!r} leaves its friction cone at t = {t:.9g} s: |f_t| / (mu f_n) = "
                 f"{ratio:.6g} with mu = {c.friction:g}")
         if not can_slide(c):
-            return self._result(Status.SLIPPING, f"{what}; a {c.kind} contact does not slide (the friction torque of "
-                                "a sliding sole over its area is not modelled): raise friction=, or None to stick")
+            why = ("a contact on a moving surface does not slide (its slip relative to the surface is not modelled)"
+                   if type(c) is not Contact else f"a {c.kind} contact does not slide (the friction torque of a "
+                   "sliding sole over its area is not modelled)")
+            return self._result(Status.SLIPPING, f"{what}; {why}: raise friction=, or None to stick")
         if not self._mode_change(t):
             return self._result(Status.SLIPPING, f"{what}; its friction mode (stick or slide) does not settle at "
                                 f"this instant after {_MAX_MODE_CHANGES} changes")
@@ -789,6 +794,7 @@ class _Run:
         acceleration >= 0). One lift-off event names all the released contacts; their guards re-arm once
         separated.
         """
+        self.flow.set_time(t)  # moving contacts at t (hybrid/moving_contacts.py)
         settled = self._settle(t, q, v, list(self.flow.contacts), forced_out=[index])
         if settled is None:
             return self._inconsistent(t, list(self.flow.contacts), "forces") if self._jam(t, q, v) is False else None
@@ -834,7 +840,7 @@ class _Run:
         pin.computeJointJacobians(self.robot.model, self._work, q)
         resting = []
         for c, k in zip(released, out, strict=True):
-            u = float(c.normal_row @ (c.jacobian(self._work) @ v))
+            u = float(c.normal_row @ (c.jacobian(self._work) @ v - velocities([c])))  # moving: relative (marked)
             s = float(sol.separation[k])
             if s < 0.0 and u * u <= 2.0 * SURFACE_TOL * -s:
                 resting.append(c)
@@ -905,13 +911,15 @@ class _Run:
         """
         opts, flow, robot = self.options, self.flow, self.robot
         r = self.resets[i]
-        rate = float(r.guard.gradient(q) @ v)
+        flow.set_time(t)  # moving surfaces: their guards and contacts at t (hybrid/moving_contacts.py)
+        surface = r.guard.at(t)
+        rate = surface.rate(q, v)
         bound = SURFACE_TOL + 4.0 * opts.event_tol * abs(rate)
-        if abs(r.guard.value(q)) > max(bound, ARM_TOL):
+        if abs(surface.value(q)) > max(bound, ARM_TOL):
             self._record(t, q, v)
             return self._result(Status.FAILURE, f"the event on {r.guard.name!r} at t = {t:.9g} s was located "
-                                f"{abs(r.guard.value(q)):.2e} off its surface (allowed {bound:.1e})")
-        q, v = flow.project(q, v, guard=r.guard)
+                                f"{abs(surface.value(q)):.2e} off its surface (allowed {bound:.1e})")
+        q, v = flow.project(q, v, guard=surface)
         self._record(t, q, v)  # the state just before the impact, on the surface
         if self.n_impacts >= opts.max_impacts:
             return self._result(Status.IMPACT_CAP, f"impact cap of {opts.max_impacts} reached at t = {t:.6g} s "
@@ -922,9 +930,10 @@ class _Run:
         for k, other in enumerate(self.resets):  # simultaneous strikes: on their surface and approaching
             if k == i or not self._is_strike(other) or not self.armed[k] or not other.enabled(q, frames):
                 continue
-            dh_k = other.guard.gradient(q)
-            rate_k = float(dh_k @ v)
-            if abs(other.guard.value(q)) <= max(SURFACE_TOL + 4.0 * opts.event_tol * abs(rate_k), ARM_TOL) \
+            other_surface = other.guard.at(t)  # moving surfaces: at t, the rate relative to them
+            dh_k = other_surface.gradient(q)
+            rate_k = other_surface.rate(q, v)
+            if abs(other_surface.value(q)) <= max(SURFACE_TOL + 4.0 * opts.event_tol * abs(rate_k), ARM_TOL) \
                     and rate_k < -opts.grazing_tol * float(np.linalg.norm(dh_k)) * float(np.linalg.norm(v)):
                 struck.append(k)
         removed = {f for k in struck for f in self.resets[k].remove}
@@ -938,7 +947,8 @@ class _Run:
         held_old = [c.base if isinstance(c, Sliding) else c for c in active  # the impact decides their modes
                     if c.frame not in removed and c.frame not in {x.frame for x in new}]
         candidates = new + held_old
-        sol = solve_impulses(robot, self._work, q, v, candidates, restitution + [0.0] * len(held_old))
+        v_s = relative_offset(robot, self._work, q, candidates, t)  # moving contacts: plastic relative to them
+        sol = solve_impulses(robot, self._work, q, v - v_s, candidates, restitution + [0.0] * len(held_old))
         if sol is None:
             return self._inconsistent(t, candidates, "impulses")
         worst, ratio = worst_cone(candidates, [p if h else np.zeros(c.dim)
@@ -950,7 +960,7 @@ class _Run:
                                 f"friction cone: |p_t| / (mu p_n) = {ratio:.6g} with mu = {c.friction:g} (the "
                                 f"strike is not applied; a {c.kind} contact does not slide: raise friction=, or None "
                                 "to stick)")
-        v_plus = sol.v_plus
+        v_plus = sol.v_plus + v_s
         made = [c for c, h, e in zip(candidates, sol.held, restitution + [0.0] * len(held_old), strict=True)
                 if h and e == 0.0]
         slide = {c.frame: d for c, d in zip(candidates, sol.directions, strict=True) if d is not None} \
@@ -1003,6 +1013,7 @@ class _Run:
         if self._is_strike(self.resets[i]):
             return self._strike(i, t, q, v)
         opts, flow = self.options, self.flow
+        flow.set_time(t)  # moving contacts at t (hybrid/moving_contacts.py)
         pending, v_now, applied = [i], v, 0
 
         def stop(status: Status, message: str) -> SimulationResult:
