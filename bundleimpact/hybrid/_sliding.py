@@ -102,7 +102,7 @@ class Sliding(Contact):
         s = tangential(base, np.asarray(direction, dtype=float))
         self.reference = s / float(np.linalg.norm(s))
         """The slip direction held where the slip speed is below SLIP_SPEED_TOL (the onset's, then each step's)."""
-        self.moving = False
+        self.underway = False
         """Whether the slip speed exceeded SLIP_SPEED_TOL at a step's start since the contact started to slide."""
 
     def __repr__(self) -> str:
@@ -130,8 +130,8 @@ class Sliding(Contact):
 
     def slip(self, u: np.ndarray) -> float:
         """The stop event's function [m/s] (> 0 while sliding on): v_t . reference, plus SLIP_SPEED_TOL until the
-        contact is `moving` (below that its slip is at rounding level)."""
-        return float(tangential(self.base, u) @ self.reference) + (0.0 if self.moving else SLIP_SPEED_TOL)
+        contact is `underway` (below that its slip is at rounding level)."""
+        return float(tangential(self.base, u) @ self.reference) + (0.0 if self.underway else SLIP_SPEED_TOL)
 
     def normal_force(self, force: np.ndarray) -> float:
         """f_n [N] (the one row)."""

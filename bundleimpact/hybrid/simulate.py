@@ -486,7 +486,7 @@ class _Run:
             ut = tangential(c.base, c.full_jacobian(self._work).dot(v))
             speed = float(np.linalg.norm(ut))
             if speed > SLIP_SPEED_TOL:
-                c.reference, c.moving = ut / speed, True
+                c.reference, c.underway = ut / speed, True
 
     def _first_stop(self, step: Step, best: tuple[float, EventKind | str, int] | None):
         """``best``, or an earlier stop of a sliding contact: its slip v_t . s (s its direction at the step's
