@@ -541,13 +541,15 @@ class Walker:
         """P(shape) and the step's run.
 
         Raises:
-            BundleImpactError: the step did not end with a foot strike (fall, lift-off, timeout).
+            BundleImpactError: the step did not end with a foot strike (fall, lift-off or slip of the stance foot,
+                timeout).
         """
         q, v = self.lift(shape)
         run = self.step(q, v, self.spec.feet[0])
         strikes = run.impacts
         n = len(self.spec.feet)
         if (run.status != "finished" or not strikes or not 0 <= strikes[-1].guard_index < n
-                or any(e.kind == "lift-off" and e.name in self.contacts for e in run.events)):
+                or any(e.kind in ("lift-off", "slip") and e.name in self.contacts for e in run.events)):  # the map
+            # is the pinned stance's: a stance foot that lifts or slides (Coulomb sliding, hybrid._sliding) left it
             raise BundleImpactError(f"the step did not end in a foot strike: {run.status}: {run.message}")
         return self.reduce(run.q[-1], run.v[-1], self.strike_foot(strikes[-1])), run
