@@ -23,6 +23,13 @@ and their Python API is marked as changing upstream, so they are not used.
 
 Restitution is Newton's on the normal row only: a held contact with coefficient e ends
 with normal velocity :math:`-e\,\min(n \cdot J v^-, 0)` and its tangential rows stopped.
+
+Friction: held sliding contacts (`bundleimpact.hybrid._sliding.Sliding`) enter the force problem
+with their normal row and their Coulomb force (a non-symmetric system, `_sliding.acceleration`).
+At an impact, a held set whose sticking impulses leave a friction cone is solved as Moreau's
+plastic impact with Coulomb friction (`_sliding.impact_modes`: Alart and Curnier's equations by a
+semismooth Newton method): sticking contacts stop, sliding ones keep a tangential velocity
+against which their impulse lies on the cone's edge (`ImpulseSolution.directions`).
 """
 
 from __future__ import annotations
@@ -37,6 +44,8 @@ import numpy as np
 import pinocchio as pin
 
 from bundleimpact.errors import InvalidInputError
+from bundleimpact.hybrid import _sliding
+from bundleimpact.hybrid._sliding import Sliding
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import COMPLEMENTARITY_TOL, RANK_TOL
@@ -54,12 +63,21 @@ class ImpulseSolution:
         v_plus: Velocity after the impact (nv,).
         impulses: Impulse rows (dim,) [N s] of each candidate (zeros for a released one), world-aligned.
         normal_velocity: n . J v+ [m/s] of each candidate with a normal (nan for the others).
+        directions: Per candidate, the slip direction (its rows, unit, tangent) of a held contact that slides
+            through the impact (its impulse on the cone's edge, p_n (n - mu s)), None for one that sticks or is
+            released; () where every held contact sticks.
     """
 
     held: tuple[bool, ...]
     v_plus: np.ndarray
     impulses: tuple[np.ndarray, ...]
     normal_velocity: np.ndarray
+    directions: tuple[np.ndarray | None, ...] = ()
+
+    @property
+    def sliding(self) -> tuple[bool, ...]:
+        """Whether each candidate slides through the impact."""
+        return tuple(d is not None for d in self.directions) if self.directions else (False,) * len(self.held)
 
 
 def _subsets(n: int, forced_in: Sequence[int] = (), forced_out: Sequence[int] = ()) -> list[tuple[bool, ...]]:
@@ -113,6 +131,7 @@ def solve_impulses(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, c
         InvalidInputError: more than `MAX_CANDIDATES` candidates.
     """
     model = robot.model
+    candidates = [c.base if isinstance(c, Sliding) else c for c in candidates]  # the impact decides the modes
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
     blocks = [c.jacobian(data) for c in candidates]
@@ -147,11 +166,28 @@ def solve_impulses(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, c
         held = [candidates[i] for i in idx]
         own = dict(zip(idx, _split(held, lam), strict=True))
         scale_l = COMPLEMENTARITY_TOL * max(1e-3, float(np.abs(lam).max()) if len(lam) else 0.0)
+        directions: tuple[np.ndarray | None, ...] = ()
+        cone_slack = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(lam).max()) if len(lam) else 0.0)
+        if any(_sliding.can_slide(candidates[i]) and candidates[i].cone_margin(own[i]) < -cone_slack for i in idx):
+            if Minv is None:
+                Minv = pin.computeMinverse(model, data, q)
+                Minv = np.triu(Minv) + np.triu(Minv, 1).T
+            slid = _sliding.impact_modes(Minv, held, [blocks[i] for i in idx], v, [targets[i] for i in idx],
+                                         [own[i] for i in idx], lambda p: COMPLEMENTARITY_TOL * max(
+                                             1.0, float(np.abs(p).max())))
+            if slid is None:
+                continue
+            v_plus, impulses_h, dirs = slid
+            own = dict(zip(idx, impulses_h, strict=True))
+            lam = np.concatenate(impulses_h)
+            scale_l = COMPLEMENTARITY_TOL * max(1e-3, float(np.abs(lam).max()))
+            by_index = dict(zip(idx, dirs, strict=True))
+            directions = tuple(by_index.get(i) for i in range(len(candidates)))
         vn_plus = np.array([np.nan if c.normal_row is None else float(c.normal_row @ (b @ v_plus))
                             for c, b in zip(candidates, blocks, strict=True)])
         if _complementary(candidates, mask, always, own, scale_l, vn_plus, floor - COMPLEMENTARITY_TOL * scale_v):
             impulses = tuple(own.get(i, np.zeros(c.dim)) for i, c in enumerate(candidates))
-            return ImpulseSolution(mask, v_plus, impulses, vn_plus)
+            return ImpulseSolution(mask, v_plus, impulses, vn_plus, directions)
     return None
 
 
@@ -200,6 +236,7 @@ def solve_forces(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, tau
     gammas = [c.drift(data) for c in candidates]
     blocks = [c.jacobian(data) for c in candidates]
     pin.computeAllTerms(model, data, q, v)
+    sliding = any(isinstance(c, Sliding) for c in candidates)
     always = set(forced_in) | {i for i, c in enumerate(candidates) if c.normal_row is None}
     scale_a = None
     for mask in _subsets(len(candidates), sorted(always - set(forced_out)), forced_out):
@@ -208,8 +245,12 @@ def solve_forces(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, tau
             J = np.vstack([blocks[i] for i in idx])
             if not _full_rank(J):
                 continue
-            a = np.array(pin.forwardDynamics(model, data, tau, J, np.concatenate([gammas[i] for i in idx]), 0.0))
-            lam = np.array(data.lambda_c)
+            if sliding:  # Coulomb sliding rows: the non-symmetric system (`bundleimpact.hybrid._sliding`)
+                a, lam, _ = _sliding.acceleration(model, data, [candidates[i] for i in idx], tau, v)
+            else:
+                a = np.array(pin.forwardDynamics(model, data, tau, J, np.concatenate([gammas[i] for i in idx]),
+                                                 0.0))
+                lam = np.array(data.lambda_c)
         else:
             a, lam = np.array(pin.aba(model, data, q, v, tau)), np.zeros(0)
             pin.computeAllTerms(model, data, q, v)  # aba leaves data.M incomplete for the next forwardDynamics

@@ -21,14 +21,26 @@ active unilateral contact is released (lift-off) where its normal force reaches 
 with any other contact the force complementarity releases (normal force >= 0 or
 separation acceleration >= 0); a released foot's guard re-arms once it separates (h > 0,
 dh v > 0), so a foot that comes back is a new strike, and one released rising by less
-than the event resolution is located as a new strike too. Contacts carry a Coulomb
-coefficient: a force or impulse leaving its friction cone stops the run ("slipping").
+than the event resolution is located as a new strike too.
+
+Contacts carry a Coulomb coefficient, and a held point or planar contact sticks or slides
+(`bundleimpact.hybrid._sliding`): a sticking force reaching the edge of its cone (mu f_n - |f_t| = 0,
+located like a lift-off) starts a slide in the sliding-consistent direction (`EventKind.SLIP`); a
+sliding contact's slip reaching zero (v_t . s = 0, located on re-integrated steps) sticks where the
+sticking force is inside the cone (`EventKind.STICK`, a new anchor there), else slides on in a new
+direction; its normal force reaching zero releases it. At every release and after every strike the
+force complementarity is decided over the modes (a held sticking contact whose force would leave
+the cone slides). A strike whose sticking impulse leaves a cone is Moreau's plastic impact with
+Coulomb friction (`complementarity.solve_impulses`). Where the sliding dynamics have no solution
+(Painlevé's case) the slip is stopped by an impulse inside the cones if one exists (a "jam", logged
+as a stick event with its impulses), else the run stops "slipping". Flat contacts do not slide.
 
 Options (tolerances and caps) come in one `SimulationOptions`; stops are a `Status`:
 "finished", "impact_cap", "step_cap", "zeno" (impact times accumulating; the
 accumulation time is estimated), "grazing" (an impact with :math:`dh\,v \approx 0`),
-"slipping" (a contact outside its friction cone, or no sticking contact set that is
-complementary: sliding is not modelled), "failure" (non-finite state or a step size underflow).
+"slipping" (a flat contact outside its friction cone, a contact with friction=None that would
+have to slide, or Painlevé's case: no mode is consistent), "failure" (non-finite state or a step
+size underflow).
 """
 
 from __future__ import annotations
@@ -36,6 +48,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Sequence
 from types import UnionType
+from typing import Literal
 
 import numpy as np
 import pinocchio as pin
@@ -46,7 +59,8 @@ from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid._events import crossing_bracket, locate, next_step, zeno_time
 from bundleimpact.hybrid._flow import Control, Flow, Step
-from bundleimpact.hybrid.complementarity import solve_forces, solve_impulses, worst_cone
+from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
+from bundleimpact.hybrid.complementarity import ForceSolution, solve_forces, solve_impulses, worst_cone
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
 from bundleimpact.hybrid.moving_contacts import relative_offset, velocities
@@ -59,6 +73,7 @@ from bundleimpact.tolerances import (
     COMPLEMENTARITY_TOL,
     DENSE_ROOT_TOL,
     PENETRATION_STEP,
+    SLIP_SPEED_TOL,
     STEP_UNDERFLOW_TOL,
     SURFACE_TOL,
     TIME_TOL,
@@ -79,7 +94,13 @@ _DENSE_SAMPLES = 17
 """Samples of a guard along a step where h turns from falling to rising within it."""
 
 _SLIP = "slip"
-"""The event of a contact force leaving its friction cone (the run stops there)."""
+"""The event of a sticking contact's force leaving its friction cone (it starts to slide)."""
+
+_STOP = "stop"
+"""The event of a sliding contact's slip speed reaching zero (it sticks, or slides on in a new direction)."""
+
+_MAX_MODE_CHANGES = 8
+"""Friction mode changes (stick, slide) allowed at one instant before the run stops."""
 
 _MOVING_SAMPLES = 16
 """Samples of a moving guard per ``time_scale`` of its motion (a fast table is not stepped over)."""
@@ -256,6 +277,11 @@ class _Run:
             if not err <= 1.0:  # rejected (or non-finite): retry smaller, or give up
                 h = next_step(h, err, flow.pair.exponent)
                 if h < STEP_UNDERFLOW_TOL * max(1.0, abs(t)):
+                    if self._jam(t, q, v) is None:  # sliding dynamics singular (Painlevé): a tangential impact
+                        q, v = self.qs[-1], self.vs[-1]
+                        a, forces0 = flow.acceleration(t, q, v), self._watch()
+                        h = min(opts.max_step, _FIRST_STEP, t_final - t)
+                        continue
                     if not math.isfinite(err) and flow.control is not None:
                         _refuse_overflowing(flow.control, t, q, v)
                     what = "non-finite state" if not math.isfinite(err) else "step size underflow"
@@ -264,6 +290,11 @@ class _Run:
             forces1 = self._watch()  # the step's end (its last stage)
             event = self._first_event(step, forces0, forces1, self._stage_watch())
             if isinstance(event, str):  # "penetration"
+                k = self.penetrated
+                if self._is_strike(self.resets[k]) and self.separating[k] and \
+                        abs(self.resets[k].guard.at(t).value(q)) <= SURFACE_TOL:
+                    self.armed[k], self.separating[k] = True, False  # a released foot pushed back: a new strike
+                    continue
                 if h > PENETRATION_STEP:
                     h *= 0.25
                     continue
@@ -288,18 +319,25 @@ class _Run:
                     forces0 = self._watch()
                 self._record(t, q, v)
                 self._rearm(t, q, v)
+                self._steer(q, v)
                 if t >= end:
                     return self._result(Status.FINISHED, f"reached t_final = {t_final:g} s")
                 h = next_step(h, err, flow.pair.exponent)
                 continue
-            if kind == _SLIP:
+            if kind == _SLIP or kind == _STOP:
                 self._record(t, q, v)
-                return self._slipping(index, t, q, v)
-            if kind is EventKind.LIFT_OFF:
+                stop = (self._slide if kind == _SLIP else self._stop)(index, t, q, v)
+                if stop is not None:
+                    return stop
+                q, v = self.qs[-1], self.vs[-1]
+                self._steer(q, v)
+                self._rearm_resting(t, q, v)
+            elif kind is EventKind.LIFT_OFF:
                 self._record(t, q, v)
                 stop = self._lift_off(index, t, q, v)
                 if stop is not None:
                     return stop
+                q, v = self.qs[-1], self.vs[-1]  # a jam (a tangential impact) may have changed v
             else:
                 stop = self._impact(index, t, q, v)
                 if stop is not None:
@@ -377,6 +415,10 @@ class _Run:
                 values = dense(fr, values)
                 bracket, seen = crossing_bracket(values[1:], False, guard.max_jump)  # from where it is up
                 bracket = None if bracket is None else (bracket[0] + 1, bracket[1] + 1)
+                if bracket is None and values[1] < 0.0:  # up and back before the first sample: look closer
+                    found = self._brief_rise(guard, step, fr[1])
+                    if found is not None:
+                        fr, values, bracket = [0.0, found[0], 2.0 * found[0]], [values[0], found[1], found[2]], (1, 2)
             else:
                 bracket, seen = crossing_bracket(values, self.armed[i], guard.max_jump)
             if bracket is None:
@@ -408,6 +450,75 @@ class _Run:
                 stage_forces = np.vstack([forces0, mid, forces1] if stage_forces is None else [stage_forces, mid])
                 nodes = np.array([0.0, 0.5, 1.0]) if len(stage_forces) == 3 else np.append(nodes, 0.5)
             best = self._first_lift_off(step, forces0, stage_forces, nodes, best)
+        if any(isinstance(c, Sliding) for c in flow.contacts):
+            best = self._first_stop(step, best)
+        return best
+
+    def _brief_rise(self, guard: Guard, step: Step, first: float) -> tuple[float, float, float] | None:
+        """A foot released rising that is below its surface again at fraction ``first`` of the step: the
+        fraction f (halving from ``first``) where it is still up on the dense output, with h there and at 2 f."""
+        h, model = step.t1 - step.t0, self.flow.model
+        f = first
+        below = guard.at(step.t0 + f * h).value(step.state(step.t0 + f * h, model)[0])
+        for _ in range(40):
+            f *= 0.5
+            value = guard.at(step.t0 + f * h).value(step.state(step.t0 + f * h, model)[0])
+            if value > 0.0:
+                return f, value, below
+            below = value
+        return None
+
+    def _slips(self, q: np.ndarray, v: np.ndarray) -> list[float]:
+        """`Sliding.slip` of each active contact at (q, v) (nan for a sticking one)."""
+        model, data = self.robot.model, self._work
+        pin.computeJointJacobians(model, data, q)
+        return [c.slip(c.full_jacobian(data).dot(v)) if isinstance(c, Sliding) else math.nan
+                for c in self.flow.contacts]
+
+    def _steer(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Hold each sliding contact's slip direction at (q, v): v_t / |v_t| where |v_t| > SLIP_SPEED_TOL (the
+        direction the stop event of the next step is measured along)."""
+        contacts = [c for c in self.flow.contacts if isinstance(c, Sliding)]
+        if not contacts:
+            return
+        pin.computeJointJacobians(self.robot.model, self._work, q)
+        for c in contacts:
+            ut = tangential(c.base, c.full_jacobian(self._work).dot(v))
+            speed = float(np.linalg.norm(ut))
+            if speed > SLIP_SPEED_TOL:
+                c.reference, c.underway = ut / speed, True
+
+    def _first_stop(self, step: Step, best: tuple[float, EventKind | str, int] | None):
+        """``best``, or an earlier stop of a sliding contact: its slip v_t . s (s its direction at the step's
+        start) reaching zero, sampled at the step's start, quarter points and end on the dense output and
+        located on re-integrated steps. A contact that has not moved at all within the step (the slip never
+        above zero: its onset was on the cone's edge) stops at once."""
+        flow, opts = self.flow, self.options
+        h = step.t1 - step.t0
+        fractions = (0.0, 0.25, 0.5, 0.75, 1.0)
+        samples = np.array([self._slips(*step.state(step.t0 + f * h, flow.model)) for f in fractions])
+        for j, c in enumerate(flow.contacts):
+            if not isinstance(c, Sliding):
+                continue
+            g = samples[:, j]
+            if g.min() > 0.0:
+                continue
+            if g.max() <= 0.0:
+                tau: float | None = 0.0
+            else:
+                first = int(np.argmax(g > 0.0))
+                below = [i for i in range(first + 1, len(g)) if g[i] <= 0.0]
+                if not below:
+                    continue
+                k = below[0]
+
+                def slip(tau: float, j: int = j) -> float:
+                    s = self._reintegrated(step, tau)
+                    return self._slips(s.q1, s.v1)[j]
+
+                tau = locate(slip, fractions[k - 1] * h, fractions[k] * h, float(max(g[0], 0.0)), h, opts.event_tol)
+            if tau is not None and (best is None or tau < best[0]):
+                best = (tau, _STOP, j)
         return best
 
     def _stage_watch(self) -> np.ndarray | None:
@@ -475,17 +586,179 @@ class _Run:
                 best = (tau, kind, j)
         return best
 
-    def _slipping(self, index: int, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult:
-        """Stop: the force of contact ``index - n`` leaves its friction cone at (t, q, v)."""
+    def _forces_of(self, t: float, q: np.ndarray, v: np.ndarray) -> list[np.ndarray]:
+        """Each active contact's force rows at (t, q, v) (a sliding contact's one row: f_n)."""
         contacts = self.flow.contacts
-        c = contacts[index - len(contacts)]
         self.flow.acceleration(t, q, v)
-        rows = np.array(self.flow.contact_forces)
-        start = sum(k.dim for k in contacts[: contacts.index(c)])
-        ratio = c.cone_ratio(rows[start : start + c.dim])
-        return self._result(Status.SLIPPING, f"the force of contact {c.frame!r} leaves its friction cone at "
-                            f"t = {t:.9g} s: |f_t| / (mu f_n) = {ratio:.6g} with mu = {c.friction:g} "
-                            "(sliding is not modelled: raise friction=, or None to stick)")
+        rows, out, i = np.array(self.flow.contact_forces), [], 0
+        for c in contacts:
+            out.append(rows[i : i + c.dim])
+            i += c.dim
+        return out
+
+    def _jam(self, t: float, q: np.ndarray, v: np.ndarray) -> Literal[False] | None:
+        """A tangential impact of the held contacts at (t, q, v) where their sliding dynamics have no solution.
+
+        Painlevé's paradox: with sliding contacts the Delassus matrix C M^-1 W can lose its invertibility
+        (the normal force grows without bound, or no mode is consistent). The resolution of Génot and
+        Brogliato (1999) is an impulsive stop of the slip ("dynamic jam", an impact without collision): here
+        the plastic impulse that stops every held row (``pin.impulseDynamics``) where each impulse pushes and
+        lies in its friction cone, else Moreau's impact with Coulomb friction at this velocity
+        (`complementarity.solve_impulses`: no impulse where nothing approaches, the sliding contacts then
+        taking fresh sliding-consistent directions), logged as an `EventKind.STICK` event with the impulses
+        and the energy lost; the force complementarity then decides the new modes. False where no contact
+        slides or no mode is consistent after it (the caller stops), None after the jam was applied (the run
+        goes on from the last record).
+
+        Returns:
+            False (not applied) or None (applied).
+        """
+        flow = self.flow
+        active = list(flow.contacts)
+        if not any(isinstance(c, Sliding) for c in active) or not self._mode_change(t):
+            return False
+        bases = [c.base if isinstance(c, Sliding) else c for c in active]
+        model, data = self.robot.model, self._work
+        pin.computeJointJacobians(model, data, q)
+        J = np.vstack([c.jacobian(data) for c in bases])
+        v_plus = np.array(pin.impulseDynamics(model, data, q, v, J, 0.0, 0.0))  # every held row stops
+        impulses, i = [], 0
+        for c in bases:
+            impulses.append(np.array(data.impulse_c[i : i + c.dim]))
+            i += c.dim
+        slack = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(np.concatenate(impulses)).max()))
+        modes: list[Contact] = bases
+        if any(c.normal_row is not None and (c.normal_force(p) < -slack or (
+                c.friction is not None and c.cone_margin(p) < -slack)) for c, p in zip(bases, impulses, strict=True)):
+            # the slip cannot be stopped inside the cones: Moreau's impact with friction at this velocity, and
+            # the modes decided anew (sliding ones in fresh sliding-consistent directions)
+            sol = solve_impulses(self.robot, self._work, q, v, bases, [0.0] * len(bases))
+            if sol is None:
+                return False
+            v_plus, impulses = sol.v_plus, list(sol.impulses)
+            slide = dict(zip([c.frame for c in bases], sol.directions, strict=True)) if sol.directions else {}
+            modes = [Sliding(c, d) if (d := slide.get(c.frame)) is not None else c
+                     for c, h in zip(bases, sol.held, strict=True) if h]
+        settled = self._settle(t, q, v_plus, modes)
+        if settled is None:
+            return False
+        after = [c for c, h in zip(settled[0], settled[1].held, strict=True) if h]
+        released = tuple(c.frame for c in bases if c.frame not in {x.frame for x in after})
+        wrenches = np.concatenate([c.world_wrench(p) for c, p in zip(bases, impulses, strict=True)])
+        self._log(EventKind.STICK, "+".join(c.frame for c in active if isinstance(c, Sliding)), -1, t, q, v,
+                  v_plus, np.concatenate(impulses), frames=tuple(c.frame for c in bases), wrenches=wrenches,
+                  released=released)
+        self._release(released)
+        self._make(after, q)
+        q2, v2 = flow.project(q, v_plus)
+        self._record(t, q2, v2)
+        self._rearm_resting(t, q2, v2)
+        return None
+
+    def _rearm_resting(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """Re-arm the guards of released feet still on their surface (|h| <= SURFACE_TOL) and not rising: a
+        friction mode change alters the accelerations their release was decided with, so one that now sinks is
+        a new strike rather than a penetration."""
+        for k, r in enumerate(self.resets):
+            if self.armed[k] or not self.separating[k] or not self._is_strike(r):
+                continue
+            guard = r.guard.at(t)
+            if abs(guard.value(q)) <= SURFACE_TOL and guard.rate(q, v) <= 0.0:
+                self.armed[k], self.separating[k] = True, False
+
+    def _make(self, contacts: list[Contact], q: np.ndarray) -> None:
+        """Make ``contacts`` the active set; a contact that slid and now sticks is anchored anew where it is."""
+        sticking = {c.frame for c in contacts if not isinstance(c, Sliding)}
+        stale = [c for c in self.flow.contacts if isinstance(c, Sliding) and c.frame in sticking]
+        if stale:
+            self.flow.set_contacts([c for c in self.flow.contacts if c not in stale], q)
+        self.flow.set_contacts(contacts, q)
+
+    def _mode_change(self, t: float) -> bool:
+        """Count a friction mode change at t; False once more than `_MAX_MODE_CHANGES` happened at this instant."""
+        at, count = getattr(self, "_modes_at", (math.nan, 0))
+        count = count + 1 if at == t else 1
+        self._modes_at = (t, count)
+        return count <= _MAX_MODE_CHANGES
+
+    def _slide(self, index: int, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult | None:
+        """Contact ``index - n``'s force reaches the edge of its friction cone at (t, q, v): it starts to slide.
+
+        The slip direction is the sliding-consistent one (`_sliding.onset_direction`: the contact point
+        accelerates along s, friction opposes it), from the sticking force's tangential direction. A contact
+        that cannot slide (a flat sole), a sliding solution whose normal force pulls while releasing the contact
+        is no solution either (Painlevé's case), or modes that do not settle at this instant stop the run with
+        `Status.SLIPPING`, naming the contact and |f_t| / (mu f_n).
+        """
+        flow = self.flow
+        contacts = list(flow.contacts)
+        k = index - len(contacts)
+        c = contacts[k]
+        f = self._forces_of(t, q, v)[k]
+        ratio = c.cone_ratio(f)
+        what = (f"the force of contact {c.frame!r} leaves its friction cone at t = {t:.9g} s: |f_t| / (mu f_n) = "
+                f"{ratio:.6g} with mu = {c.friction:g}")
+        if not can_slide(c):
+            why = ("a contact on a moving surface does not slide (its slip relative to the surface is not modelled)"
+                   if type(c) is not Contact else f"a {c.kind} contact does not slide (the friction torque of a "
+                   "sliding sole over its area is not modelled)")
+            return self._result(Status.SLIPPING, f"{what}; {why}: raise friction=, or None to stick")
+        if not self._mode_change(t):
+            return self._result(Status.SLIPPING, f"{what}; its friction mode (stick or slide) does not settle at "
+                                f"this instant after {_MAX_MODE_CHANGES} changes")
+        ft = tangential(c, f[: c.dim])
+        norm = float(np.linalg.norm(ft))
+        if norm == 0.0:
+            return self._result(Status.SLIPPING, f"{what} with no tangential force: no slip direction")
+        tau = self._tau(t, q, v)
+        s, fk, along = onset_direction(self.robot.model, self._work, contacts, k, tau, q, v, -ft / norm)
+        slack = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(f).max()))
+        if not along >= -COMPLEMENTARITY_TOL * max(1.0, float(np.abs(self.flow.acceleration(t, q, v)).max())):
+            return self._result(Status.SLIPPING, f"{what}; no slip direction is consistent (sliding in any "
+                                "direction, the contact would accelerate against its friction)")
+        if c.normal_force(fk) < -slack:  # held sliding it would pull: released (if that is complementary)
+            trial = contacts[:k] + [Sliding(c, s)] + contacts[k + 1 :]
+            sol = solve_forces(self.robot, self._work, q, v, tau, trial, forced_out=[k])
+            if sol is None:
+                return self._result(Status.SLIPPING, f"{what}; sliding, its normal force would pull "
+                                    f"({c.normal_force(fk):.6g} N), and released it would sink: no contact mode is "
+                                    "consistent (Painlevé's case)")
+            flow.set_contacts(trial, q)
+            return self._lift_off(k, t, q, v)
+        flow.set_contacts(contacts[:k] + [Sliding(c, s)] + contacts[k + 1 :], q)
+        self._log(EventKind.SLIP, c.frame, -1, t, q, v, v, np.zeros(0), frames=(c.frame,))
+        return None
+
+    def _stop(self, k: int, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult | None:
+        """Sliding contact k's slip speed reaches zero at (t, q, v): it sticks where its sticking force lies in
+        the cone (a new anchor where it stopped, the residual slip projected out), else it slides on in the
+        sliding-consistent direction (logged as a new slip)."""
+        flow = self.flow
+        contacts = list(flow.contacts)
+        c = contacts[k]
+        assert isinstance(c, Sliding)
+        if not self._mode_change(t):
+            return self._result(Status.SLIPPING, f"the friction mode of contact {c.frame!r} (stick or slide) does "
+                                f"not settle at t = {t:.9g} s after {_MAX_MODE_CHANGES} changes")
+        base = c.base
+        sticking = contacts[:k] + [base] + contacts[k + 1 :]
+        tau = self._tau(t, q, v)
+        sol = solve_forces(self.robot, self._work, q, v, tau, sticking, forced_in=[k])
+        f = None if sol is None else sol.forces[k]
+        scale = 1.0 if sol is None else max(1.0, float(np.abs(np.concatenate(sol.forces)).max()))
+        if f is not None and sol is not None and sol.held[k] and \
+                base.cone_margin(f) >= -COMPLEMENTARITY_TOL * scale:
+            self._make(sticking, q)  # a new anchor where the contact stopped
+            q2, v2 = flow.project(q, v)
+            self._log(EventKind.STICK, c.frame, -1, t, q, v, v2, np.zeros(0), frames=(c.frame,))
+            self._record(t, q2, v2)
+            return None
+        ft = tangential(base, f) if f is not None else c.reference
+        guess = -ft / float(np.linalg.norm(ft)) if float(np.linalg.norm(ft)) > 0.0 else c.reference
+        s, fk, _ = onset_direction(self.robot.model, self._work, sticking, k, tau, q, v, guess)
+        flow.set_contacts(contacts[:k] + [Sliding(base, s)] + contacts[k + 1 :], q)
+        self._log(EventKind.SLIP, c.frame, -1, t, q, v, v, np.zeros(0), frames=(c.frame,))
+        return None
 
     def _release(self, frames: Sequence[str], leaving: Sequence[str] = ()) -> None:
         """Disarm the guards that would make the contacts of ``frames`` until they separate (h > 0, dh v > 0).
@@ -507,24 +780,29 @@ class _Run:
         acceleration >= 0). One lift-off event names all the released contacts; their guards re-arm once
         separated.
         """
-        active = list(self.flow.contacts)
         self.flow.set_time(t)  # moving contacts at t (hybrid/moving_contacts.py)
-        sol = solve_forces(self.robot, self._work, q, v, self._tau(t, q, v), active, forced_out=[index])
-        if sol is None:
-            return self._inconsistent(t, active, "forces")
+        settled = self._settle(t, q, v, list(self.flow.contacts), forced_out=[index])
+        if settled is None:
+            return self._inconsistent(t, list(self.flow.contacts), "forces") if self._jam(t, q, v) is False else None
+        active, sol = settled
         c = active[index]
         if c.normal_row is not None and sol.separation[index] < -COMPLEMENTARITY_TOL * max(1.0, float(
                 np.abs(sol.separation[np.isfinite(sol.separation)]).max())):
+            if can_slide(c) and not isinstance(c, Sliding) and c in self.flow.contacts:  # released it sinks: slide
+                return self._slide(self.flow.contacts.index(c) + len(self.flow.contacts), t, q, v)
+            if self._jam(t, q, v) is None:
+                return None
             self.flow.acceleration(t, q, v)
             start = sum(k.dim for k in active[:index])
             f_t = c.tangential_force(np.array(self.flow.contact_forces)[start : start + c.dim])
             return self._result(Status.SLIPPING, f"the normal force of contact {c.frame!r} reaches zero at "
                                 f"t = {t:.9g} s with a tangential force of {f_t:.6g} N (|f_t| / (mu f_n) is "
-                                f"unbounded): released, it would sink at {-sol.separation[index]:.3g} m/s^2, so it "
-                                "can only slide, and sliding is not modelled")
+                                f"unbounded): released, it would sink at {-sol.separation[index]:.3g} m/s^2, and "
+                                "held it pulls: no contact mode is consistent")
         released = tuple(c.frame for c, held in zip(active, sol.held, strict=True) if not held)
         self._log(EventKind.LIFT_OFF, "+".join(released), -1, t, q, v, v, np.zeros(0), released=released)
-        self.flow.set_contacts([c for c, held in zip(active, sol.held, strict=True) if held], q)
+        self._log_slips(t, q, v, list(self.flow.contacts), [c for c, h in zip(active, sol.held, strict=True) if h])
+        self._make([c for c, held in zip(active, sol.held, strict=True) if held], q)
         self._release(released)
         return None
 
@@ -555,11 +833,53 @@ class _Run:
         return resting
 
     def _inconsistent(self, t: float, contacts: Sequence[Contact], what: str) -> SimulationResult:
-        """Stop: no set of sticking ``contacts`` satisfies the complementarity of their ``what``."""
-        return self._result(Status.SLIPPING, f"no set of the sticking contacts {[c.frame for c in contacts]} "
-                            f"satisfies the complementarity of their {what} at t = {t:.9g} s (held, a normal "
-                            "force would pull; released, a foot would sink): they would have to slide, and sliding "
-                            "is not modelled")
+        """Stop: no set of ``contacts`` in any mode satisfies the complementarity of their ``what``."""
+        rigid = [c.frame for c in contacts if c.normal_row is not None and not can_slide(c)]
+        why = (f"they would have to slide, and {rigid} cannot (friction=None sticks whatever the force; a flat "
+               "contact does not slide)" if rigid else "no mode (stick, slide, release) is consistent: Painlevé's case")
+        return self._result(Status.SLIPPING, f"no set of the contacts {[c.frame for c in contacts]} satisfies the "
+                            f"complementarity of their {what} at t = {t:.9g} s (held, a normal force would pull; "
+                            f"released, a foot would sink): {why}")
+
+    def _log_slips(self, t: float, q: np.ndarray, v: np.ndarray, before: Sequence[Contact],
+                   after: Sequence[Contact]) -> None:
+        """Log a slip event for each contact of ``after`` that slides and did not before."""
+        was = {c.frame for c in before if isinstance(c, Sliding)}
+        for c in after:
+            if isinstance(c, Sliding) and c.frame not in was:
+                self._log(EventKind.SLIP, c.frame, -1, t, q, v, v, np.zeros(0), frames=(c.frame,))
+
+    def _settle(self, t: float, q: np.ndarray, v: np.ndarray, contacts: list[Contact],
+                forced_out: Sequence[int] = ()) -> tuple[list[Contact], ForceSolution] | None:
+        """The force complementarity over the contacts' modes: (the contacts in their modes, the solution).
+
+        `complementarity.solve_forces` decides which contacts are held in their present modes; a held
+        sticking contact that can slide with its force outside the cone (or, where no held set is
+        complementary, with the force it would need held) starts to slide in its sliding-consistent
+        direction, and the held set is decided again; None where no set is complementary in any mode.
+        """
+        tau, robot, work = self._tau(t, q, v), self.robot, self._work
+        current = list(contacts)
+        for _ in range(len(current) + 1):
+            sol = solve_forces(robot, work, q, v, tau, current, forced_out=forced_out)
+            trial = sol if sol is not None else solve_forces(
+                robot, work, q, v, tau, current, forced_in=[i for i in range(len(current)) if i not in forced_out],
+                forced_out=forced_out)
+            if trial is None:
+                return None
+            scale = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(np.concatenate(trial.forces)).max()))
+            bad = [i for i, (c, h) in enumerate(zip(current, trial.held, strict=True))
+                   if h and not isinstance(c, Sliding) and can_slide(c) and c.cone_margin(trial.forces[i]) < -scale]
+            if not bad:
+                return None if sol is None else (current, sol)
+            for i in bad:
+                ft = tangential(current[i], trial.forces[i])
+                norm = float(np.linalg.norm(ft))
+                if norm == 0.0:
+                    return None
+                s, _, along = onset_direction(robot.model, work, current, i, tau, q, v, -ft / norm)
+                current[i] = Sliding(current[i], s)
+        return None
 
     @staticmethod
     def _is_strike(r: Reset) -> bool:
@@ -610,7 +930,8 @@ class _Run:
                 if c.frame not in frames and c.frame not in {x.frame for x in new}:
                     new.append(c)
                     restitution.append(self.resets[k].restitution)
-        held_old = [c for c in active if c.frame not in removed and c.frame not in {x.frame for x in new}]
+        held_old = [c.base if isinstance(c, Sliding) else c for c in active  # the impact decides their modes
+                    if c.frame not in removed and c.frame not in {x.frame for x in new}]
         candidates = new + held_old
         v_s = relative_offset(robot, self._work, q, candidates, t)  # moving contacts: plastic relative to them
         sol = solve_impulses(robot, self._work, q, v - v_s, candidates, restitution + [0.0] * len(held_old))
@@ -623,18 +944,27 @@ class _Run:
             c = candidates[worst]
             return self._result(Status.SLIPPING, f"the impulse of contact {c.frame!r} at t = {t:.9g} s leaves its "
                                 f"friction cone: |p_t| / (mu p_n) = {ratio:.6g} with mu = {c.friction:g} (the "
-                                "strike is not applied; sliding is not modelled: raise friction=, or None to stick)")
+                                f"strike is not applied; a {c.kind} contact does not slide: raise friction=, or None "
+                                "to stick)")
         v_plus = sol.v_plus + v_s
         made = [c for c, h, e in zip(candidates, sol.held, restitution + [0.0] * len(held_old), strict=True)
                 if h and e == 0.0]
-        resting = self._resting(t, q, v_plus, made, [c for c, h, vn in zip(candidates, sol.held, sol.normal_velocity,
-                                                                          strict=True) if not h and vn >= 0.0])
-        after = [c for c in held_old if c in made or c in resting] + [c for c in new if c in made or c in resting]
+        slide = {c.frame: d for c, d in zip(candidates, sol.directions, strict=True) if d is not None} \
+            if sol.directions else {}
+
+        def moded(c: Contact) -> Contact:  # a made contact in the mode the impact leaves it in
+            return Sliding(c, slide[c.frame]) if c.frame in slide and c in made else c
+
+        resting = self._resting(t, q, v_plus, [moded(c) for c in made],
+                                [c for c, h, vn in zip(candidates, sol.held, sol.normal_velocity, strict=True)
+                                 if not h and vn >= 0.0])
+        after = [moded(c) for c in held_old if c in made or c in resting] \
+            + [moded(c) for c in new if c in made or c in resting]
         if after:
-            forces = solve_forces(robot, self._work, q, v_plus, self._tau(t, q, v_plus), after)
-            if forces is None:
+            settled = self._settle(t, q, v_plus, after)
+            if settled is None:
                 return self._inconsistent(t, after, "forces")
-            after = [c for c, h in zip(after, forces.held, strict=True) if h]
+            after = [c for c, h in zip(settled[0], settled[1].held, strict=True) if h]
         after_frames = {c.frame for c in after}
         released = tuple(c.frame for c in active if c.frame not in after_frames) \
             + tuple(c.frame for c in new if c in made and c.frame not in after_frames)
@@ -649,7 +979,8 @@ class _Run:
         wrenches = np.concatenate([c.world_wrench(p) for c, p in zip(candidates, sol.impulses, strict=True)])
         self._log(EventKind.IMPACT, name, i, t, q, v, v_plus, np.concatenate(sol.impulses), guards=tuple(struck),
                   frames=tuple(c.frame for c in candidates), wrenches=wrenches, released=released)
-        flow.set_contacts(after, q)
+        self._log_slips(t, q, v_plus, active, after)  # the impact's (Moreau's law) and the forces' new slides
+        self._make(after, q)
         q2, v2 = flow.project(q, v_plus)
         self._record(t, q2, v2)  # the row before holds the state just before the impact
         self.last_fired = i
@@ -738,7 +1069,7 @@ class _Run:
             jm, jp = b.momentum(q, v_minus), b.momentum(q, v_plus)
             am, ap = b.connection(q, v_minus), b.connection(q, v_plus)
         lost = 0.0
-        if kind is EventKind.IMPACT:
+        if kind is EventKind.IMPACT or v_plus is not v_minus:  # a strike, or a jam's impulse
             lost = float(pin.computeKineticEnergy(model, data, q, v_minus)
                          - pin.computeKineticEnergy(model, data, q, np.asarray(v_plus)))
         self.events.append(ImpactEvent(t, kind, name, q.copy(), v_minus.copy(), np.array(v_plus), impulse,
