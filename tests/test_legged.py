@@ -133,6 +133,7 @@ def test_trot_scenario_lifts_and_restrikes_every_foot_and_moves_forward():
         assert report.touchdowns(f) >= 3 and report.lift_offs(f) >= 2, (f, report.touchdowns(f))
     assert run.deepest() > -ARM_TOL
     assert result.q[-1][0] - result.q[0][0] > 0.04
+    assert not [e for e in result.events if e.kind in ("slip", "stick")]  # every strike inside the cones
 
 
 def test_readme_legged_example_runs():

@@ -216,9 +216,10 @@ def test_bolt_falls_without_the_line_balance(monkeypatch):
         bi.legged.run_scenario("bolt_stand", t_final=2.0, velocity=0.05)
 
 
-def test_the_same_trot_at_the_reference_pose_stops_at_a_strike_onto_the_diagonal_partner(monkeypatch):
-    """Why the trot stands tall: at solo12's reference pose (bent legs) the impulse a landing foot sends to its
-    diagonal partner, already down, leaves the friction cone, and the run stops "slipping" there (no sliding)."""
+def test_the_same_trot_at_the_reference_pose_slips_at_a_strike_onto_the_diagonal_partner(monkeypatch):
+    """Why the trot stands tall: at solo12's reference pose (bent legs) the impulse a landing foot sends to the
+    feet already down leaves their friction cones: they slip at the strike (Coulomb sliding) and stick again
+    within a millisecond; the tall stance keeps every strike inside the cones (no slip at all)."""
     scenario = bi.legged.SCENARIOS["solo12_trot"]
     tall = scenario.controller(bi.load("solo12"), scenario.feet)
 
@@ -227,12 +228,17 @@ def test_the_same_trot_at_the_reference_pose_stops_at_a_strike_onto_the_diagonal
                               retraction=tall.retraction, balance=bi.legged.BalanceQP(robot, feet))
 
     monkeypatch.setitem(bi.legged.SCENARIOS, "solo12_trot", dataclasses.replace(scenario, controller=bent, pose=None))
-    run = bi.legged.run_scenario("solo12_trot", t_final=1.2)
-    result = run.result
-    assert result.status == "slipping" and "impulse" in result.message
-    last = result.impacts[-1]  # the last strike applied: the first foot of a pair, alone on the ground
-    assert len(last.contact_frames) == 1 and result.message.split("'")[1] == last.contact_frames[0]
-    assert result.t_final - last.time < 1e-3  # its partner lands a fraction of a millisecond later
+    result = bi.legged.run_scenario("solo12_trot", t_final=1.2).result
+    assert result.status == "finished"
+    slips = [e for e in result.events if e.kind == "slip"]
+    sticks = [e for e in result.events if e.kind == "stick"]
+    strikes = [e.time for e in result.impacts]
+    assert slips, "the bent stance's strikes leave the cones"
+    for e in slips:
+        assert min(abs(e.time - t) for t in strikes) < 1e-3  # at a strike
+        again = [k.time for k in sticks if k.contact_frames == e.contact_frames and k.time >= e.time]
+        assert again and again[0] - e.time < 1e-3  # and sticks again at once
+
 
 
 def test_cli_runs_the_bolt_stand(capsys):
