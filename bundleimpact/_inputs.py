@@ -157,3 +157,13 @@ def unit_vector(x: Any, n: int, what: str) -> np.ndarray:
     if not norm > 0.0:
         raise InvalidInputError(f"{what} must be a non-zero vector, got {a.tolist()}")
     return a / norm
+
+
+def robot(x: Any, what: str = "robot") -> Any:
+    """``x`` if it is a `bundleimpact.Robot`, else one `InvalidInputError` naming how to make one."""
+    from bundleimpact.robot import Robot  # robot.py imports this module
+
+    if not isinstance(x, Robot):
+        raise InvalidInputError(f"{what} must be a bundleimpact Robot (bundleimpact.load(name_or_path)), "
+                                f"got {_describe(x)}")
+    return x

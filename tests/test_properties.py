@@ -748,7 +748,7 @@ GARBAGE.update({
     "simulate.progress": (lambda: st.sampled_from([1, "x", object(), lambda: None]), lambda x: _sim(progress=x)),
     "Reset.add": (lambda: st.sampled_from([1, 1.5, object(), [1], "cart"]),
                   lambda x: bi.Reset(env().cart_guard, add=x)),
-    "Reset.remove": (lambda: st.sampled_from([1, 1.5, object(), [1], "x"]),
+    "Reset.remove": (lambda: st.sampled_from([1, 1.5, object(), [1], "no_such_frame", b"cart"]),
                      lambda x: bi.Reset(env().cart_guard, remove=x)),
 })
 
@@ -772,14 +772,7 @@ def _sim(**kw: Any) -> bi.SimulationResult:
     return bi.simulate(e.cart, q0, v0, **args)
 
 
-_NO_ROBOT_CHECK = "a non-Robot is not checked: AttributeError ('NoneType' object has no attribute 'model')"
 KNOWN: dict[str, str] = {
-    **{f"{name}.robot": _NO_ROBOT_CHECK for name in ("JointGuard", "FrameGuard", "ComGuard", "FunctionGuard",
-                                                      "Contact", "ContactImpact", "simulate")},
-    "FunctionGuard.name": "a name that is not a string (1, b'x', an object) is accepted and str()-ed",
-    "simulate.progress": "progress is not checked: 1 gives TypeError 'int' object is not callable mid-run",
-    "Reset.add": "add=1 gives TypeError 'int' object is not iterable; add='cart' iterates the string",
-    "Reset.remove": "remove=1 gives TypeError 'int' object is not iterable; remove='x' iterates the string",
 }
 """Slot id -> the defect it shows today (one line)."""
 

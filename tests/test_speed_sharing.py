@@ -1,6 +1,6 @@
 """What the hybrid layer shares to save pinocchio passes, checked never to go stale: the frame guards' one
 kinematics pass per configuration (bundleimpact.hybrid.guards.Kinematics) and the contact sets' rank check
-kept per robot (bundleimpact.hybrid._flow._check_rank)."""
+kept per robot (bundleimpact.hybrid._flow.check_rank)."""
 
 from __future__ import annotations
 

@@ -166,7 +166,7 @@ class Step:
 
 def _min_norm(J: np.ndarray, r: np.ndarray) -> np.ndarray:
     r"""The minimum-norm solution of :math:`J\,x = r`: :math:`J^T (J J^T)^{-1} r` where J has full row rank
-    (the contacts passed `_check_rank`), else least squares (a guard row dependent on the contacts' rows)."""
+    (the contacts passed `check_rank`), else least squares (a guard row dependent on the contacts' rows)."""
     try:
         return J.T.dot(np.linalg.solve(J.dot(J.T), r))
     except np.linalg.LinAlgError:
@@ -177,7 +177,7 @@ _FULL_RANK: weakref.WeakKeyDictionary[Robot, set[tuple]] = weakref.WeakKeyDictio
 """Per robot, the contact sets (type, frame, rows of each) whose stacked Jacobian was found of full row rank."""
 
 
-def _check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray) -> None:
+def check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray) -> None:
     """Refuse a redundant contact set (its stacked Jacobian not of full row rank) with a clear error.
 
     A set is redundant by structure, so each set of a robot is checked once (`_FULL_RANK`).
@@ -257,7 +257,7 @@ class Flow:
         anchored where their frames are at q."""
         old = {c.frame: a for c, a in zip(self.contacts, self.anchors, strict=True)}
         if contacts:
-            _check_rank(self.robot, list(contacts), q)
+            check_rank(self.robot, list(contacts), q)
         self.contacts = list(contacts)
         self._sliding = any(getattr(c, "slides", False) for c in self.contacts)  # hybrid._sliding
         self.contact_frames = tuple(c.frame for c in self.contacts)
@@ -350,14 +350,14 @@ class Flow:
         if self._single is not None:  # Contact.drift and Contact.jacobian, inlined (tests/test_flow.py)
             fid, take = self._single
             gamma = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector[take]
-            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[take]
+            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, -1)[take]  # (6,): nv 1
         elif len(self.contacts) == 1:
             gamma = self.contacts[0].drift(data)
             J = self.contacts[0].jacobian(data)
         elif self._frames is not None:  # frames' rows, stacked in place (Contact.jacobian and drift, inlined)
             J, gamma, lwa = self._J, self._gamma, pin.LOCAL_WORLD_ALIGNED
             for fid, take, rows in self._frames:
-                J[rows] = pin.getFrameJacobian(model, data, fid, lwa)[take]
+                J[rows] = pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)[take]
                 gamma[rows] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take]
         else:
             J, gamma = self._J, self._gamma
@@ -534,7 +534,8 @@ class Flow:
                 y = coef[i].dot(acc)  # (2, nv): the stage's q and v in one product (indexed: unpacking costs more)
                 qi, vi = y[0], y[1]
                 pin.computeAllTerms(model, data, qi, vi)
-                acc[i + 2] = pin.forwardDynamics(model, data, zero, pin.getFrameJacobian(model, data, fid, lwa)[take],
+                acc[i + 2] = pin.forwardDynamics(model, data, zero,
+                                                 pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)[take],
                                                  pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take],
                                                  0.0)
                 if i == 1:  # a view of pinocchio's multipliers, updated in place by each call of the step

@@ -67,6 +67,7 @@ class Contact:
         self, robot: Robot, frame: str, kind: str = "point", *, normal: ArrayLike | None = (0.0, 0.0, 1.0),
         friction: float | None = DEFAULT_FRICTION,
     ) -> None:
+        robot = inputs.robot(robot)
         kind = inputs.choice(kind, KINDS, "contact kind")
         mu = None if friction is None else inputs.real(friction, "friction (mu >= 0, or None)", low=0.0, finite=False)
         self.friction = None if mu is None or math.isinf(mu) else mu
@@ -127,7 +128,8 @@ class Contact:
 
     def jacobian(self, data: pin.Data) -> np.ndarray:
         """Contact rows of the frame Jacobian (dim, nv); needs ``computeJointJacobians`` on ``data``."""
-        return pin.getFrameJacobian(self.robot.model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)[self._take]
+        J = pin.getFrameJacobian(self.robot.model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        return J.reshape(6, -1)[self._take]  # pinocchio hands a 6 x 1 Jacobian back as a (6,) array (nv = 1)
 
     def drift(self, data: pin.Data) -> np.ndarray:
         r""":math:`\dot J v` (dim,); needs ``forwardKinematics(q, v, 0)`` on ``data``."""

@@ -205,6 +205,7 @@ class JointGuard(Guard):
     """
 
     def __init__(self, robot: Robot, joint: str, value: float, *, limit: str = "lower") -> None:
+        robot = inputs.robot(robot)
         joint = inputs.choice(joint, one_dof_joints(robot), "1-DoF joint")
         if limit not in ("lower", "upper"):
             raise InvalidInputError(f"limit must be 'lower' or 'upper', got {limit!r}")
@@ -263,7 +264,7 @@ class FrameGuard(Guard):
         *,
         point: ArrayLike = (0.0, 0.0, 0.0),
     ) -> None:
-        fid = robot.frame_id(frame)
+        fid = inputs.robot(robot).frame_id(frame)
         unit = inputs.unit_vector(normal, 3, "normal")
         offset = inputs.real(offset, "offset")
         p = inputs.vector(point, 3, "point").copy()
@@ -332,6 +333,7 @@ class ComGuard(Guard):
     """
 
     def __init__(self, robot: Robot, normal: ArrayLike = (0.0, 0.0, 1.0), offset: float = 0.0) -> None:
+        robot = inputs.robot(robot)
         self.normal, self.offset = inputs.unit_vector(normal, 3, "normal"), inputs.real(offset, "offset")
         super().__init__(robot, f"{np.round(self.normal, 3).tolist()} . com >= {offset:.4g}")
         self._data = robot.model.createData()
@@ -340,7 +342,8 @@ class ComGuard(Guard):
         return float(self.normal.dot(pin.centerOfMass(self.robot.model, self._data, self._q(q)))) - self.offset
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
-        return self.normal.dot(pin.jacobianCenterOfMass(self.robot.model, self._data, self._q(q)))
+        J = pin.jacobianCenterOfMass(self.robot.model, self._data, self._q(q))
+        return self.normal.dot(np.reshape(J, (3, self.robot.model.nv)))  # pinocchio gives (3,) for nv = 1
 
 
 class FunctionGuard(Guard):
@@ -369,9 +372,12 @@ class FunctionGuard(Guard):
         name: str | None = None,
         step: float = 1e-6,
     ) -> None:
+        robot = inputs.robot(robot)
         if not callable(h) or (gradient is not None and not callable(gradient)):
             raise InvalidInputError("h and gradient must be callables of q")
-        super().__init__(robot, str(name or getattr(h, "__name__", "h")))
+        if name is not None and not isinstance(name, str):
+            raise InvalidInputError(f"name must be a string (or None: h's own name), got {type(name).__name__}")
+        super().__init__(robot, name or str(getattr(h, "__name__", "h")))
         self._h, self._dh, self.step = h, gradient, inputs.positive(step, "step")
 
     def value(self, q: np.ndarray) -> float:

@@ -208,6 +208,7 @@ class ContactImpact(ImpactMap):
     def __init__(
         self, robot: Robot, frames: Sequence[str | Contact], *, restitution: float = 0.0, kind: str = "point"
     ) -> None:
+        robot = inputs.robot(robot)
         kind = inputs.choice(kind, KINDS, "contact kind")
         if isinstance(frames, str | Contact):
             frames = [frames]

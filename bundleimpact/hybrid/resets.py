@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,9 +59,15 @@ class Reset:
         robot = self.guard.robot
         if self.impact is not None and not (isinstance(self.impact, ImpactMap) and self.impact.robot is robot):
             raise InvalidInputError(f"impact must be an ImpactMap of {robot.name}, got {self.impact!r}")
+        if isinstance(self.add, Contact):
+            self.add = (self.add,)
+        if isinstance(self.add, str | bytes) or not isinstance(self.add, Iterable):
+            raise InvalidInputError(f"add must be a list of Contacts of {robot.name}, got {type(self.add).__name__}")
         self.add = tuple(self.add)
         if any(not isinstance(c, Contact) or c.robot is not robot for c in self.add):
             raise InvalidInputError(f"add must be Contacts of {robot.name}, got {list(self.add)!r}")
+        if isinstance(self.remove, bytes) or not isinstance(self.remove, str | Iterable):
+            raise InvalidInputError(f"remove must be a frame name or a list of them, got {type(self.remove).__name__}")
         self.remove = (self.remove,) if isinstance(self.remove, str) else tuple(self.remove)
         for f in self.remove:
             if not isinstance(f, str):

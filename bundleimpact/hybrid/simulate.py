@@ -45,6 +45,7 @@ size underflow).
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Callable, Iterable, Sequence
 from types import UnionType
@@ -58,7 +59,7 @@ from bundleimpact import _inputs as inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid._events import crossing_bracket, locate, next_step, zeno_time
-from bundleimpact.hybrid._flow import Control, Flow, Step
+from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank
 from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
 from bundleimpact.hybrid.complementarity import ForceSolution, solve_forces, solve_impulses, worst_cone
 from bundleimpact.hybrid.contacts import Contact
@@ -154,10 +155,11 @@ def simulate(
             textbook point-mass walkers: `bundleimpact.gait.Walker` solves them), an initial state on the wrong
             side of a guard, or a control returning non-finite torques or the wrong shape (the message gives the time).
     """
+    robot = inputs.robot(robot)
     opts = resolve(options, SimulationOptions(), rtol=rtol, atol=atol, max_step=max_step, max_steps=max_steps,
                    max_impacts=max_impacts, event_tol=event_tol, grazing_tol=grazing_tol, zeno_window=zeno_window)
     q, v = robot.check_q(q0), robot.check_v(v0)
-    if getattr(robot, "singular_mass", False):
+    if robot.singular_mass:
         raise InvalidInputError(
             f"{robot.name}'s mass matrix is singular by design (a textbook point-mass limit): simulate needs it "
             f"positive definite; walk it with bi.gait.Walker, or load it with a positive inertia (e.g. "
@@ -168,8 +170,10 @@ def simulate(
         raise InvalidInputError(f"t_final must be after t0 = {t0}, got {t_final}")
     if control is not None and not callable(control):
         raise InvalidInputError(f"control must be a callable tau(t, q, v), got {type(control).__name__}")
-    if progress is not None and not callable(progress):
-        raise InvalidInputError(f"progress must be a callable of the fraction done, got {type(progress).__name__}")
+    if progress is not None and not _takes_one(progress):
+        raise InvalidInputError("progress must be a callable of one argument (the fraction done), got "
+                                + (f"one that cannot take it: {progress!r}" if callable(progress) else
+                                   type(progress).__name__))
     if bundle is not None and not (isinstance(bundle, Bundle) and bundle.robot is robot):
         raise InvalidInputError(f"bundle must be a Bundle of this robot ({robot.name}), got {bundle!r}"
                                 + (" of another robot" if isinstance(bundle, Bundle) else ""))
@@ -186,6 +190,8 @@ def simulate(
     for r in resets:
         if r.guard.robot is not robot:
             raise InvalidInputError(f"guard {r.guard.name!r} belongs to another robot")
+        for c in r.add:  # a contact that pins more rows than its frame can move (a point on a 1-DoF slider)
+            check_rank(robot, [c], q)
         if r.enabled(q, frames) and r.guard.at(t0).value(q) < -ARM_TOL:
             raise InvalidInputError(f"initial state is inside guard {r.guard.name!r}: "
                                     f"h(q0) = {r.guard.at(t0).value(q):.3e}")
@@ -196,6 +202,19 @@ def simulate(
     run = _Run(robot, flow, resets, bundle, opts)
     run.progress = None if progress is None else (lambda t: progress((t - t0) / (t_final - t0)))
     return run.run(t0, q, v, t_final)
+
+
+def _takes_one(f: object) -> bool:
+    """Whether ``f`` is a callable that accepts one positional argument (a builtin without a signature: yes)."""
+    if not callable(f):
+        return False
+    try:
+        inspect.signature(f).bind(0.0)
+    except TypeError:
+        return False
+    except ValueError:  # no signature to read
+        return True
+    return True
 
 
 def _items(x: object, kind: type | UnionType, what: str, valid: str) -> list:
