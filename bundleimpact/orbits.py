@@ -157,16 +157,27 @@ class _ReturnMap:
             q1, v1 = self.robot.check_q(q1), self.robot.check_v(v1)
         d = np.concatenate([[t1 - self.period - self.t0] if self.period is not None else [],
                             pin.difference(self.robot.model, self.q0, q1), v1 - self.v0])
-        return self.basis @ d, t1 - t, run
+        self.last = (self.basis @ d, t1 - t, run)
+        return self.last
 
-    def exact_jacobian(self) -> np.ndarray:
-        """DP at x = 0 from the runs of the last evaluation of P at x = 0: B D B^T (see the module)."""
+    def state_jacobian(self) -> np.ndarray:
+        """D: the derivative of the compared returned state ([t,] q, v), symmetry included, with respect to the
+        lifted one, from the runs of the last evaluation of P (see the module)."""
         D = return_derivative(self.robot, self.resets, self.runs, self.contacts, self.lifted)
         if self.symmetry_jacobian is not None:
             n = 2 * self.nv
             DS = inputs.array(self.symmetry_jacobian(*self.returned), (n, n), "symmetry_jacobian(q, v)")
             D[1:] = DS @ D[1:]
-        return self.basis @ (D if self.timed else D[1:, 1:]) @ self.basis.T
+        return D if self.timed else D[1:, 1:]
+
+    def exact_jacobian(self) -> np.ndarray:
+        """DP at x = 0 from the runs of the last evaluation of P at x = 0: B D B^T (see the module)."""
+        return self.basis @ self.state_jacobian() @ self.basis.T
+
+    def coordinates(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The unprojected section coordinates ([t - t0,] q - q0, v - v0) of a state (``basis`` @ them: x)."""
+        return np.concatenate([[t - self.t0] if self.timed else [], pin.difference(self.robot.model, self.q0, q),
+                               v - self.v0])
 
     def jacobian(self, x: np.ndarray, eps: float) -> np.ndarray:
         """DP at x by central differences of step eps."""
@@ -246,6 +257,53 @@ def find_periodic_orbit(
         GuardError: no return to the section from an iterate.
         BundleImpactError: Newton did not converge within ``max_iter`` (the last residual is given).
     """
+    P, method, guess = _setup(robot, resets, section, guess, period=period, returns=returns, symmetry=symmetry,
+                              symmetry_jacobian=symmetry_jacobian, contacts=contacts, arrival=arrival, t_max=t_max,
+                              options=options, jacobian=jacobian)
+    tol, step = inputs.positive(tol, "tol"), inputs.positive(step, "step")
+    max_iter = inputs.count(max_iter, "max_iter")
+    t, q, v = guess
+    residual, iterations, history = math.inf, 0, []
+    for iterations in range(1, max_iter + 1):  # noqa: B007 - the count is reported
+        P.rebase(t, q, v)
+        x = np.zeros(P.basis.shape[0])
+        F, _, _ = P(x)
+        residual = float(np.linalg.norm(F))
+        history.append(residual)
+        if residual <= tol:
+            break
+        J, method = _jacobian(P, x, step, method, jacobian)
+        dx = np.linalg.lstsq(J - np.eye(len(x)), -F, rcond=None)[0]
+        t, q, v = P.lift(dx)
+    else:
+        raise BundleImpactError(f"no periodic orbit found from this guess: |P(x) - x| = {residual:.2e} after "
+                                f"{max_iter} Newton steps (tolerance {tol:.0e})")
+    return _orbit(P, step, method, jacobian, iterations, history)
+
+
+def _orbit(P: _ReturnMap, step: float, method: str, asked: str, iterations: int, history: list[float]) -> PeriodicOrbit:
+    """The `PeriodicOrbit` at P's base point, P having just been evaluated at x = 0 there."""
+    x = np.zeros(P.basis.shape[0])
+    F, time, run = P.last
+    J, method = _jacobian(P, x, step, method, asked)
+    if method == "central":
+        F, time, run = P(x)
+    mult = np.linalg.eigvals(J)
+    mult = mult[np.argsort(-np.abs(mult))]
+    return PeriodicOrbit(P.t0, P.q0.copy(), P.v0.copy(), time, mult, J, P.basis.copy(), float(np.linalg.norm(F)),
+                         iterations, step, run, method, tuple(history))
+
+
+def _setup(robot: Robot, resets: Sequence[Guard | Reset], section: int, guess: tuple, *, period: float | None,
+           returns: int, symmetry: Symmetry | None, symmetry_jacobian: Callable | None, contacts: Sequence[Contact],
+           arrival: int | None, t_max: float, options: SimulationOptions | None,
+           jacobian: str) -> tuple[_ReturnMap, str, tuple[float, np.ndarray, np.ndarray]]:
+    """The checked return map of find_periodic_orbit's arguments, the Jacobian method it takes ("exact" or
+    "central") and the guess (t, q, v) with q projected onto the section.
+
+    Raises:
+        InvalidInputError: bad arguments (see `find_periodic_orbit`).
+    """
     if not isinstance(robot, Robot):
         raise InvalidInputError(f"robot must be a Robot, got {type(robot).__name__}")
     items = [resets] if isinstance(resets, Guard | Reset) else resets
@@ -278,8 +336,7 @@ def find_periodic_orbit(
                                 "is not carried over)")
     if symmetry is not None and not callable(symmetry):
         raise InvalidInputError(f"symmetry must be a callable (q, v) -> (q, v), got {type(symmetry).__name__}")
-    tol, step = inputs.positive(tol, "tol"), inputs.positive(step, "step")
-    max_iter, t_max = inputs.count(max_iter, "max_iter"), inputs.positive(t_max, "t_max")
+    t_max = inputs.positive(t_max, "t_max")
     opts = resolve(options, SimulationOptions(rtol=1e-12, atol=1e-12, event_tol=1e-14))
     jacobian = inputs.choice(jacobian, ("auto", "exact", "central"), "jacobian")
     if symmetry_jacobian is not None and not callable(symmetry_jacobian):
@@ -291,29 +348,6 @@ def find_periodic_orbit(
     method = "exact" if jacobian == "exact" or (jacobian == "auto" and why is None) else "central"
     if rs[section].guard.moving and period is None:
         raise InvalidInputError("a section on a moving guard needs the orbit's period (a multiple of the forcing's)")
-
     P = _ReturnMap(robot, rs, section, arrival, period, returns, symmetry, list(contacts), t_max, opts,
                    symmetry_jacobian)
-    t, q, v = t0, rs[section].guard.at(t0).project(q0), v0
-    residual, iterations, history = math.inf, 0, []
-    for iterations in range(1, max_iter + 1):  # noqa: B007 - the count is reported
-        P.rebase(t, q, v)
-        x = np.zeros(P.basis.shape[0])
-        F, time, run = P(x)
-        residual = float(np.linalg.norm(F))
-        history.append(residual)
-        if residual <= tol:
-            break
-        J, method = _jacobian(P, x, step, method, jacobian)
-        dx = np.linalg.lstsq(J - np.eye(len(x)), -F, rcond=None)[0]
-        t, q, v = P.lift(dx)
-    else:
-        raise BundleImpactError(f"no periodic orbit found from this guess: |P(x) - x| = {residual:.2e} after "
-                                f"{max_iter} Newton steps (tolerance {tol:.0e})")
-    J, method = _jacobian(P, np.zeros(P.basis.shape[0]), step, method, jacobian)
-    if method == "central":
-        _, time, run = P(np.zeros(P.basis.shape[0]))
-    mult = np.linalg.eigvals(J)
-    mult = mult[np.argsort(-np.abs(mult))]
-    return PeriodicOrbit(t, q.copy(), v.copy(), time, mult, J, P.basis.copy(), residual, iterations, step, run,
-                         method, tuple(history))
+    return P, method, (t0, rs[section].guard.at(t0).project(q0), v0)

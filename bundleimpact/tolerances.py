@@ -203,3 +203,8 @@ weakest task weight (1e-4 on the forces)."""
 BALANCE_UNLOAD_TOL = 1e-4
 """Force bound [N] below which `bi.legged.BalanceQP` fixes an unloading foot's force to (0, 0, bound) instead of
 bounding it inside its cone (a cone squeezed to a point is a degenerate feasible set for quadprog)."""
+
+LIFT_STEP = 1e-7
+"""Central-difference step (section coordinates) of the derivative of a chart's lift x -> (t, q, v) on the section
+(`bundleimpact.orbit_continuation`): geometry only, no simulation, so truncation ~ step^2 and rounding ~ 1e-16 / step
+give it to ~1e-9, enough for the corrector's Newton matrix (the orbits themselves are exact to ORBIT_TOL)."""
