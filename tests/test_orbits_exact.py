@@ -138,15 +138,36 @@ def test_the_table_family_through_its_period_doubling(ball):
         assert o.stable == (gamma < doubling)
 
 
-def test_continuation_stops_where_the_family_ends(ball):
-    """Below the threshold Gamma = pi / 3 (e = 0.5) no period-1 orbit exists: continued downwards, the family
-    stops with the last orbit above the threshold, which its phase reaches (sin(phi) -> 0)."""
+def test_continuation_turns_at_the_fold_onto_the_unstable_branch(ball):
+    """Continued downwards from Gamma = 1.3, the period-1 family turns at the saddle-node Gamma = pi (1 - e) / (1 + e)
+    (no orbit exists below it) and comes back up on its unstable half: every orbit on the closed form of its branch
+    (phase +acos(threshold / Gamma) stable, -acos(...) unstable: trace 1 + e^2 - (1 + e)^2 Gamma sin(phi)), speed
+    g T / 2, the exact multipliers; the fold located as the extremum of Gamma along the arclength, one multiplier
+    1 there (the other e^2)."""
     e = 0.5
     threshold = math.pi * (1 - e) / (1 + e)
     family = bi.continue_periodic_orbit(ball, _system(ball, e), _guess(1.3, e), start=1.3, stop=1.0, period=1.0,
-                                        steps=6, min_step=1e-4)
-    assert family.message.startswith("stopped") and family.parameters[-1] > threshold
-    assert family.parameters[-1] - threshold < 1e-3
+                                        steps=6)
+    assert family.message.startswith("came back to start")
+    assert family.parameters[0] == family.parameters[-1] == 1.3
+    assert np.all(np.diff(family.arclength) > 0.0) and np.all(family.parameters > threshold)
+    turn = int(np.argmin(family.parameters))
+    assert np.all(np.diff(family.parameters[:turn + 1]) < 0.0) and np.all(np.diff(family.parameters[turn:]) > 0.0)
+    halves = set()
+    for gamma, o in zip(family.parameters, family.orbits, strict=True):
+        phase = math.remainder(W * o.t, 2 * math.pi)
+        phi = math.copysign(math.acos(threshold / gamma), phase)  # the branch: the sign of the phase
+        trace = 1 + e * e - (1 + e) ** 2 * gamma * math.sin(phi)
+        closed = np.sort_complex(np.roots([1.0, -trace, e * e]))
+        assert abs(phase - phi) < 1e-9 and abs(o.v[0] - G / 2) < 1e-9 and o.residual <= ORBIT_TOL
+        assert o.method == "exact" and np.abs(np.sort_complex(o.multipliers) - closed).max() < 1e-9
+        assert o.stable == (phi > 0.0)
+        halves.add(phi > 0.0)
+    assert halves == {True, False}
+    assert [b.kind for b in family.bifurcations] == ["fold"]
+    fold = family.bifurcations[0]
+    assert abs(fold.parameter - threshold) < 1e-9  # asked: 1e-6
+    assert np.sort(np.abs(fold.multipliers)) == pytest.approx([e * e, 1.0], abs=1e-6)
 
 
 def test_two_returns_square_the_multipliers(ball):
