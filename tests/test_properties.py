@@ -690,8 +690,9 @@ GARBAGE.update({
     "continue_periodic_orbit.symmetry_jacobian": (lambda: st.sampled_from([1, "x", [1.0]]),
                                                   lambda x: _family(symmetry_jacobian=x)),
     "continue_periodic_orbit.steps": (lambda: S.bad_counts(1), lambda x: _family(steps=x)),
+    "continue_periodic_orbit.max_points": (lambda: S.bad_counts(1), lambda x: _family(max_points=x)),
     **{f"continue_periodic_orbit.{k}": (lambda: S.bad_positives(), lambda x, k=k: _family(**{k: x}))
-       for k in ("min_step", "tol", "t_max")},
+       for k in ("min_step", "tol", "step", "t_max")},
     "continue_periodic_orbit.jacobian": (lambda: S.bad_names(["auto", "exact", "central"]),
                                          lambda x: _family(jacobian=x)),
     "continue_periodic_orbit.options": (lambda: st.sampled_from([1, "x", object()]), lambda x: _family(options=x)),
