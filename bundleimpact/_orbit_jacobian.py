@@ -32,8 +32,12 @@ at rest under the torque ``pin.rnea(q, 0, v)``, so :math:`\partial_q v^+ = \part
 a_c\,\partial_q \mathrm{RNEA}` and :math:`\partial_v v^+ = \partial_\tau a_c\,M`. A symmetry S applied to the
 returned state enters through its Jacobian DS, given by the caller.
 
-Supported: vector-space joints (nq = nv), no control, resets that are impacts on those guards (without
-contacts held through them) or plastic strikes making such contacts; no lift-off within a return.
+An `ElasticImpact` on a fixed guard with world contacts held through it is one impulse problem on the rows
+:math:`R = [dh; J_c]` (`held_impact_derivative`): its derivative carries :math:`\partial_q J_c` from pinocchio's
+frame velocity derivatives, and the flow on both sides of it is the constrained one.
+
+Supported: vector-space joints (nq = nv), no control, resets that are impacts on those guards (with or without
+world contacts held through them) or plastic strikes making such contacts; no lift-off within a return.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ import pinocchio as pin
 from scipy.integrate import solve_ivp
 
 from bundleimpact.errors import InvalidInputError
+from bundleimpact.hybrid.contacts import KINDS as _KINDS
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import FrameGuard, Guard, JointGuard
 from bundleimpact.hybrid.impacts import ElasticImpact
@@ -223,6 +228,80 @@ def impact_derivative(reset: Reset, t: float, q: np.ndarray, v: np.ndarray) -> t
     return v_plus, D
 
 
+def _rows_derivative(robot: Robot, q: np.ndarray, held: Sequence[Contact]) -> tuple[np.ndarray, np.ndarray]:
+    r"""(J_c (m, nv), T (nv, m, nv)): the held contacts' stacked LOCAL_WORLD_ALIGNED Jacobian and its derivative
+    :math:`T_k = \partial_k J_c`, column j of which is :math:`\partial_k (J_c e_j)`: the frame origin's velocity
+    :math:`v_O - [x]_\times\omega` differentiated at v = e_j from pinocchio's WORLD frame velocity derivatives
+    (``pin.getFrameVelocityDerivatives``), as in `_hessian` (its LOCAL_WORLD_ALIGNED derivative is not that of
+    the LOCAL_WORLD_ALIGNED Jacobian: measured off by O(1) on a translated base); the angular rows are the WORLD ones."""
+    model, nv = robot.model, robot.model.nv
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    J = np.vstack([c.jacobian(data) for c in held])
+    T = np.zeros((nv, J.shape[0], nv))
+    zero = np.zeros(nv)
+    for j in range(nv):
+        e = np.zeros(nv)
+        e[j] = 1.0
+        pin.computeForwardKinematicsDerivatives(model, data, q, e, zero)
+        pin.updateFramePlacements(model, data)
+        rows = []
+        for c in held:  # the origin's velocity x' = v_O - [x] w in WORLD, differentiated as in `_hessian`
+            x = data.oMf[c.frame_id].translation
+            dV = np.asarray(pin.getFrameVelocityDerivatives(model, data, c.frame_id, pin.WORLD)[0]).reshape(6, nv)
+            Jw = pin.getFrameJacobian(model, data, c.frame_id, pin.WORLD).reshape(6, nv)
+            omega = pin.getFrameVelocity(model, data, c.frame_id, pin.WORLD).angular
+            d = np.vstack([dV[:3] - pin.skew(x) @ dV[3:] + pin.skew(omega) @ (Jw[:3] - pin.skew(x) @ Jw[3:]), dV[3:]])
+            rows.append(d[list(_KINDS[c.kind])])
+        T[:, :, j] = np.vstack(rows).T
+    return J, T
+
+
+def held_impact_derivative(reset: Reset, q: np.ndarray, v: np.ndarray,
+                           held: Sequence[Contact]) -> tuple[np.ndarray, np.ndarray]:
+    r"""(v+, D Delta (2 nv + 1, 2 nv + 1)) of an `ElasticImpact` on a fixed guard with ``held`` contacts pinned
+    through it (`ElasticImpact.apply`): rows :math:`R = [dh; J_c]`, :math:`v^+ = v - (1+e)\,W C^{-1} u`,
+    :math:`W = M^{-1}R^T`, :math:`C = R W`, :math:`u = R v`, so
+
+    .. math::
+        \partial_v v^+ = I - (1+e)\,W C^{-1} R, \quad
+        \partial_k v^+ = -(1+e)\big(\partial_k W\,C^{-1}u - W C^{-1}\partial_k C\,C^{-1}u
+            + W C^{-1}\partial_k R\,v\big),
+
+    :math:`\partial_k W = M^{-1}(\partial_k R^T - \partial_k M\,W)`, :math:`\partial_k C = \partial_k R\,W +
+    R\,\partial_k W`, :math:`\partial_k R = [H_{:k}^T; \partial_k J_c]` (H the guard's Hessian).
+    """
+    robot, guard = reset.guard.robot, reset.guard
+    model, nv = robot.model, robot.model.nv
+    e = float(reset.impact.restitution)  # type: ignore[union-attr]
+    dh = guard.at(0.0).gradient(q)
+    Jc, Tc = _rows_derivative(robot, q, held)
+    R = np.vstack([dh, Jc])
+    H = _hessian(guard, q)
+    M = robot.mass_matrix(q)
+    W = np.linalg.solve(M, R.T)
+    C = R @ W
+    u = R @ v
+    lam = np.linalg.solve(C, u)
+    v_plus = v - (1 + e) * W @ lam
+    data = model.createData()
+    dvq = np.zeros((nv, nv))
+    for k in range(nv):
+        ek = np.zeros(nv)
+        ek[k] = 1.0
+        Cor = pin.computeCoriolisMatrix(model, data, q, ek)
+        dM = Cor + Cor.T
+        dR = np.vstack([H[:, k], Tc[k]])
+        dW = np.linalg.solve(M, dR.T - dM @ W)
+        dC = dR @ W + R @ dW
+        dvq[:, k] = -(1 + e) * (dW @ lam - W @ np.linalg.solve(C, dC @ lam) + W @ np.linalg.solve(C, dR @ v))
+    D = np.eye(2 * nv + 1)
+    D[1 + nv:, 1:1 + nv] = dvq
+    D[1 + nv:, 1 + nv:] = np.eye(nv) - (1 + e) * W @ np.linalg.solve(C, R)
+    return v_plus, D
+
+
 def _vector_field(flow: _Pinned, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """F = (1, v, a) (2 nv + 1,) of a phase's flow."""
     return np.concatenate([[1.0], v, flow.acceleration(q, v)])
@@ -295,9 +374,13 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
                 v_plus, dvq, dvv = pinned(after, ev.q).strike(ev.q, ev.v_minus)
                 DDelta = np.eye(2 * nv + 1)
                 DDelta[1 + nv:, 1:1 + nv], DDelta[1 + nv:, 1 + nv:] = dvq, dvv
-            elif active:
-                raise NotDifferentiable(f"the impact on {r.guard.name!r} at t = {ev.time:.9g} s holds contacts "
-                                        "through it: not differentiated exactly")
+            elif active:  # an impact with contacts held through it: one impulse problem on [dh; J_c]
+                after = [pool[f] for f in ev.contact_frames if f not in ev.released] if ev.contact_frames else active
+                if [c.frame for c in after] != [c.frame for c in active] or not isinstance(r.impact, ElasticImpact) \
+                        or r.guard.moving or r.remove:
+                    raise NotDifferentiable(f"the impact on {r.guard.name!r} at t = {ev.time:.9g} s changes the "
+                                            "contacts it holds, or is on a moving guard: not differentiated exactly")
+                v_plus, DDelta = held_impact_derivative(r, ev.q, ev.v_minus, active)
             else:
                 after = []
                 v_plus, DDelta = impact_derivative(r, ev.time, ev.q, ev.v_minus)
