@@ -232,8 +232,9 @@ def _rows_derivative(robot: Robot, q: np.ndarray, held: Sequence[Contact]) -> tu
     r"""(J_c (m, nv), T (nv, m, nv)): the held contacts' stacked LOCAL_WORLD_ALIGNED Jacobian and its derivative
     :math:`T_k = \partial_k J_c`, column j of which is :math:`\partial_k (J_c e_j)`: the frame origin's velocity
     :math:`v_O - [x]_\times\omega` differentiated at v = e_j from pinocchio's WORLD frame velocity derivatives
-    (``pin.getFrameVelocityDerivatives``), as in `_hessian` (its LOCAL_WORLD_ALIGNED derivative is not that of
-    the LOCAL_WORLD_ALIGNED Jacobian: measured off by O(1) on a translated base); the angular rows are the WORLD ones."""
+    (``pin.getFrameVelocityDerivatives``), as in `_hessian`; the angular rows are the WORLD ones. (Its
+    LOCAL_WORLD_ALIGNED output is not d(J e_j)/dq: on a base translated along x it gave O(1) terms that central
+    differences of the impact map do not have.)"""
     model, nv = robot.model, robot.model.nv
     data = model.createData()
     pin.computeJointJacobians(model, data, q)
