@@ -22,8 +22,10 @@ Gamma sin(phi) = 2 (1 + e^2) / (1 + e)^2, i.e. Gamma_pd^2 = (n pi (1 - e) / (1 +
 The package continues the period-1 family over Gamma (bi.continue_periodic_orbit: each orbit found by
 bi.find_periodic_orbit's Newton on the section at the table, its multipliers from the exact Jacobian,
 variational equations and saltation matrices), which locates the doubling point (Brent's method on
-det(I + DP) = 0); --plot draws the bifurcation diagram (impact phases after a transient; the continued
-branch, unstable dashed).
+det(I + DP) = 0). Continued downwards (pseudo-arclength), the family turns at the saddle-node
+Gamma = n pi (1 - e) / (1 + e), where the unstable orbit of phase -phi is born with the stable one, and
+comes back up on it; --plot draws the bifurcation diagram (impact phases after a transient; the continued
+branches, unstable dashed).
 
     python examples/vibrating_table.py out/vibrating_table.json --plot out/vibrating_table.png
 """
@@ -58,11 +60,11 @@ def family(ball: bi.Robot, e: float, n: int, start: float, stop: float) -> bi.Or
 
 
 def phases(ball: bi.Robot, gamma: float, e: float, bounces: int, keep: int) -> list[float]:
-    """Impact phases w t mod 2 pi of the last ``keep`` of ``bounces`` bounces, thrown up from the table at t = 0."""
+    """Impact phases w t in (-pi, pi] of the last ``keep`` of ``bounces`` bounces, thrown up from the table at t = 0."""
     table = bi.VibratingTable(ball, "ball_bottom", amplitude=gamma * G / W**2, frequency=W)
     run = bi.simulate(ball, [0.051], [G * math.pi / W], t_final=10.0 * bounces, max_impacts=bounces,
                       guards=[bi.Reset(table, impact=table.impact(e))])
-    return [float(ev.time * W % (2 * math.pi)) for ev in run.impacts[-keep:]]
+    return [math.remainder(ev.time * W, 2 * math.pi) for ev in run.impacts[-keep:]]
 
 
 def main(output: Path, e: float, n: int, plot: Path | None) -> dict:
@@ -85,7 +87,11 @@ def main(output: Path, e: float, n: int, plot: Path | None) -> dict:
               f"error {error:.1e}")
     found = next(b.parameter for b in branch.bifurcations if b.kind == "period-doubling")
     print(f"  period doubling at Gamma = {found:.12f} (closed form {doubling:.12f}, {found - doubling:+.1e})")
-    result = {"threshold": threshold, "doubling_closed_form": doubling, "doubling_found": found, "orbits": rows}
+    turned = family(ball, e, n, threshold + 0.25, threshold - 0.1)  # down to the fold, back up on the unstable half
+    fold = turned.bifurcations[0].parameter
+    print(f"  fold at Gamma = {fold:.12f} (closed form {threshold:.12f}, {fold - threshold:+.1e}); {turned.message}")
+    result = {"threshold": threshold, "doubling_closed_form": doubling, "doubling_found": found, "fold_found": fold,
+              "orbits": rows}
     if plot is not None:
         import matplotlib
         matplotlib.use("Agg")
@@ -94,10 +100,14 @@ def main(output: Path, e: float, n: int, plot: Path | None) -> dict:
         for gamma in np.linspace(1.1, 1.9, 41):
             ys = phases(ball, gamma, e, 120, 40)
             ax.plot([gamma] * len(ys), ys, ".", color="k", ms=2)
-        phase = np.array([o.t * W % (2 * math.pi) for o in branch.orbits])
+        phase = np.array([math.remainder(o.t * W, 2 * math.pi) for o in branch.orbits])
         ax.plot(branch.parameters, phase, "--", color="C0", lw=1.2)  # unstable dashed, stable solid over it
         ax.plot(np.where(branch.stable, branch.parameters, np.nan), phase, "-", color="C0", lw=1.2,
                 label="period-1 branch (continued)")
+        back = np.array([math.remainder(o.t * W, 2 * math.pi) for o in turned.orbits])
+        ax.plot(np.where(turned.stable, turned.parameters, np.nan), back, "-", color="C2", lw=1.2,
+                label="round the fold (pseudo-arclength)")
+        ax.plot(np.where(turned.stable, np.nan, turned.parameters), back, "--", color="C2", lw=1.2)
         ax.axvline(doubling, color="C3", lw=0.8, label="closed-form doubling")
         ax.set(xlabel="Gamma = A w^2 / g", ylabel="impact phase [rad]", title=f"ball on a vibrating table, e = {e}")
         ax.legend(fontsize=8)
