@@ -36,7 +36,12 @@ An `ElasticImpact` on a fixed guard with world contacts held through it is one i
 :math:`R = [dh; J_c]` (`held_impact_derivative`): its derivative carries :math:`\partial_q J_c` from pinocchio's
 frame velocity derivatives, and the flow on both sides of it is the constrained one.
 
-Supported: vector-space joints (nq = nv), no control, resets that are impacts on those guards (with or without
+Joints with nq != nv (a free flyer, spherical, planar, unbounded revolute joints): variations are
+:math:`q \oplus \delta q` in pinocchio's tangent space, in which its derivatives are given; the flow's
+:math:`\dot{\delta q} = \delta v - \mathrm{ad}_v\,\delta q` (`_tangent_flow`), a phase integrated in the chart
+:math:`q_0 \oplus \xi` (:math:`\dot\xi` from ``pin.dIntegrate``), the guard's Hessian not symmetrised.
+
+Supported: vector-space joints and those, no control, resets that are impacts on those guards (with or without
 world contacts held through them) or plastic strikes making such contacts; no lift-off within a return.
 """
 
@@ -73,8 +78,10 @@ def _plain(c: object) -> bool:
 def unsupported(robot: Robot, resets: Sequence[Reset], contacts: Sequence[object], symmetry: object,
                 symmetry_jacobian: object = None) -> str | None:
     """Why the exact Jacobian cannot be computed for this system (None if it can)."""
-    if robot.model.nq != robot.model.nv:
-        return f"{robot.name} has joints with nq != nv (quaternions, (cos, sin)): the variational flow needs nq = nv"
+    odd = [j.shortname() for j in robot.model.joints[1:] if j.nq != j.nv and j.shortname() not in _LIE]
+    if odd:
+        return (f"{robot.name} has joints with nq != nv of kinds {sorted(set(odd))}: the variational flow handles "
+                f"{sorted(_LIE)} and unbounded revolute joints")
     if not all(_plain(c) for c in contacts) or not all(_plain(c) for r in resets for c in r.add):
         return "only world contacts (Contact of kind point, flat or planar) are differentiated exactly"
     if symmetry is not None and symmetry_jacobian is None:
@@ -91,6 +98,29 @@ def unsupported(robot: Robot, resets: Sequence[Reset], contacts: Sequence[object
             except InvalidInputError:
                 return f"the motion of {r.guard.name!r} gives no acceleration (the impact's d2h/dt2 needs it)"
     return None
+
+
+_LIE = {"JointModelFreeFlyer", "JointModelPlanar", "JointModelSpherical"}
+"""Joints with nq != nv whose tangent flow has an ad term (unbounded revolute joints, SO(2), have none)."""
+
+
+def _tangent_flow(model: pin.Model, v: np.ndarray) -> np.ndarray | None:
+    r"""K(v) (nv, nv) in :math:`\dot{\delta q} = K(v)\,\delta q + \delta v` for variations :math:`q \oplus \delta q`
+    (pinocchio's right-composed integrate :math:`q\exp(v)`): :math:`K = -\mathrm{ad}_v` per joint of `_LIE`
+    (``pin.Motion(v).action`` for a free flyer, :math:`[\omega]_\times` for a spherical joint, se(2)'s ad for a
+    planar one), zero elsewhere; None when every joint has nq = nv."""
+    if model.nq == model.nv:
+        return None
+    K = np.zeros((model.nv, model.nv))
+    for j in model.joints[1:]:
+        i, kind, w = j.idx_v, j.shortname(), v[j.idx_v:j.idx_v + j.nv]
+        if kind == "JointModelFreeFlyer":
+            K[i:i + 6, i:i + 6] = -pin.Motion(w).action
+        elif kind == "JointModelSpherical":
+            K[i:i + 3, i:i + 3] = -pin.skew(w)
+        elif kind == "JointModelPlanar":
+            K[i:i + 3, i:i + 3] = -np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [0.0, 0.0, 0.0]])
+    return K
 
 
 class _Pinned:
@@ -174,6 +204,8 @@ def _hessian(guard: Guard, q: np.ndarray) -> np.ndarray:
         Jx = Jw[:3] - pin.skew(x) @ Jw[3:]
         dV = np.asarray(dV).reshape(6, nv)
         H[j] = guard.normal @ (dV[:3] - pin.skew(x) @ dV[3:] + pin.skew(omega) @ Jx)
+    if model.nq != model.nv:  # on a Lie group d_k (dh e_j) - d_j (dh e_k) = dh [e_k, e_j]: not symmetric
+        return H
     return 0.5 * (H + H.T)  # H[j, k] = d/dq_k (dh e_j): symmetric up to rounding
 
 
@@ -212,7 +244,7 @@ def impact_derivative(reset: Reset, t: float, q: np.ndarray, v: np.ndarray) -> t
     H = _hessian(guard, q)
     data = model.createData()
     dvq = np.zeros((nv, nv))
-    Hv = H @ v
+    Hv = H.T @ v  # d_k (dh v) = sum_j H[j, k] v_j
     for k in range(nv):
         ek = np.zeros(nv)
         ek[k] = 1.0
@@ -322,6 +354,22 @@ def _phase(flow: _Pinned, t0: float, q: np.ndarray, v: np.ndarray, t1: float, to
         dP[1 + nv:] = da_dq @ P[1:1 + nv] + da_dv @ P[1 + nv:]
         return np.concatenate([vv, a, dP.ravel()])
 
+    model = flow.model
+    if model.nq != model.nv:  # q = q_start (+) xi: xi' = dIntegrate(q_start, xi)^-1 v, and the ad term of K(v)
+        start = q.copy()
+
+        def rhs(_t: float, y: np.ndarray) -> np.ndarray:  # noqa: F811 - the Lie-group flow
+            xi, vv = y[:nv], y[nv:2 * nv]
+            qq = pin.integrate(model, start, xi)
+            a, da_dq, da_dv = flow.derivatives(qq, vv)
+            P = y[2 * nv:].reshape(n, n)
+            dP = np.zeros((n, n))
+            dP[1:1 + nv] = _tangent_flow(model, vv) @ P[1:1 + nv] + P[1 + nv:]
+            dP[1 + nv:] = da_dq @ P[1:1 + nv] + da_dv @ P[1 + nv:]
+            dxi = np.linalg.solve(pin.dIntegrate(model, start, xi, pin.ARG1), vv)
+            return np.concatenate([dxi, a, dP.ravel()])
+
+        q = np.zeros(nv)
     if t1 <= t0:
         return np.eye(n)
     y0 = np.concatenate([q, v, np.eye(n).ravel()])

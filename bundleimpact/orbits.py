@@ -20,7 +20,7 @@ with the Jacobian :math:`DP = B\,D\,B^T`, re-centred at each iterate, where D is
 the returned state (`bundleimpact._orbit_jacobian`: the variational equations of each phase from
 pinocchio's ABA derivatives, the saltation matrix of each impact with the moving guard's
 :math:`\partial_t h` and the impact map's own derivative), so Newton converges quadratically; where
-that is not available (contacts, a symmetry, joints with nq != nv) ``jacobian="auto"`` falls back to
+that is not available (a symmetry without its Jacobian, a lift-off, a control) ``jacobian="auto"`` falls back to
 central differences of step ``step``, :math:`(P(x + \epsilon e_i) - P(x - \epsilon e_i)) / 2\epsilon`
 (``jacobian="central"`` asks for them, ``"exact"`` refuses the system instead, naming why).
 The **multipliers** are the eigenvalues of DP at the fixed point: the orbit is asymptotically stable when all
@@ -155,6 +155,7 @@ class _ReturnMap:
         if self.symmetry is not None:
             q1, v1 = self.symmetry(q1, v1)
             q1, v1 = self.robot.check_q(q1), self.robot.check_v(v1)
+        self.compared = q1
         d = np.concatenate([[t1 - self.period - self.t0] if self.period is not None else [],
                             pin.difference(self.robot.model, self.q0, q1), v1 - self.v0])
         self.last = (self.basis @ d, t1 - t, run)
@@ -168,6 +169,13 @@ class _ReturnMap:
             n = 2 * self.nv
             DS = inputs.array(self.symmetry_jacobian(*self.returned), (n, n), "symmetry_jacobian(q, v)")
             D[1:] = DS @ D[1:]
+        model = self.robot.model
+        if model.nq != model.nv:  # tangent at q -> the chart's q (-) q0: pin.dDifference on both sides
+            nv = self.nv
+            out = pin.dDifference(model, self.q0, self.compared, pin.ARG1)
+            into = pin.dDifference(model, self.q0, self.lifted[0], pin.ARG1)
+            D[1:1 + nv] = out @ D[1:1 + nv]
+            D[:, 1:1 + nv] = np.linalg.solve(into.T, D[:, 1:1 + nv].T).T
         return D if self.timed else D[1:, 1:]
 
     def exact_jacobian(self) -> np.ndarray:
