@@ -41,8 +41,12 @@ Joints with nq != nv (a free flyer, spherical, planar, unbounded revolute joints
 :math:`\dot{\delta q} = \delta v - \mathrm{ad}_v\,\delta q` (`_tangent_flow`), a phase integrated in the chart
 :math:`q_0 \oplus \xi` (:math:`\dot\xi` from ``pin.dIntegrate``), the guard's Hessian not symmetrised.
 
+A lift-off (one contact's normal force :math:`g = n\cdot\lambda` reaching zero, falling) has no jump: its saltation
+is :math:`I + (F^+ - F^-)\,\nabla g^T / (\nabla g^T F^-)`, :math:`\nabla g = (0, \partial_q g, \partial_v g)` from
+pinocchio's ``dlambda_dq``, ``dlambda_dv``, F^- the constrained flow with the contact, F^+ without it.
+
 Supported: vector-space joints and those, no control, resets that are impacts on those guards (with or without
-world contacts held through them) or plastic strikes making such contacts; no lift-off within a return.
+world contacts held through them) or plastic strikes making such contacts, single lift-offs crossing f_n = 0.
 """
 
 from __future__ import annotations
@@ -62,7 +66,7 @@ from bundleimpact.hybrid.moving import MovingPlane, SurfaceImpact
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import EventKind, SimulationResult
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import PROXIMAL_TOL, SAGITTAL_TOL, VARIATIONAL_TOL
+from bundleimpact.tolerances import FORCE_EVENT_TOL, PROXIMAL_TOL, SAGITTAL_TOL, VARIATIONAL_TOL
 
 
 class NotDifferentiable(InvalidInputError):
@@ -169,6 +173,20 @@ class _Pinned:
         a = self.acceleration(q, v)
         pin.computeConstraintDynamicsDerivatives(self.model, self.data, self.models, self.datas, self.prox)
         return a, np.array(self.data.ddq_dq), np.array(self.data.ddq_dv)
+
+    def normal_force(self, q: np.ndarray, v: np.ndarray, frame: str) -> tuple[float, np.ndarray, np.ndarray]:
+        """(f_n, df_n/dq, df_n/dv) of contact ``frame``: its normal n . lambda (the force on the robot, pinocchio's
+        ``lambda_c`` rows in LOCAL_WORLD_ALIGNED), and its derivatives (``dlambda_dq``, ``dlambda_dv``)."""
+        i = [c.frame for c in self.contacts].index(frame)
+        if self.contacts[i].normal is None:
+            raise NotDifferentiable(f"the contact {frame!r} has no normal: its release is no force event")
+        first = sum(6 if c.kind == "flat" else 3 for c in self.contacts[:i])
+        n = np.asarray(self.contacts[i].normal, dtype=float)
+        self.acceleration(q, v)
+        pin.computeConstraintDynamicsDerivatives(self.model, self.data, self.models, self.datas, self.prox)
+        rows = slice(first, first + 3)
+        return (float(n @ np.asarray(self.data.lambda_c)[rows]), n @ np.asarray(self.data.dlambda_dq)[rows],
+                n @ np.asarray(self.data.dlambda_dv)[rows])
 
     def strike(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(v+, dv+/dq, dv+/dv-) of the plastic impact that pins these contacts (see the module)."""
@@ -408,11 +426,25 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
     for run in runs:
         t, q, v = float(run.t[0]), run.q[0], run.v[0]
         for ev in run.events:
-            if ev.kind is not EventKind.IMPACT:
-                raise NotDifferentiable(f"the exact Jacobian handles impacts and strikes only, got a {ev.kind} at "
-                                        f"t = {ev.time:.9g} s")
+            if ev.kind is not EventKind.IMPACT and (ev.kind is not EventKind.LIFT_OFF or len(ev.released) != 1):
+                raise NotDifferentiable(f"the exact Jacobian handles impacts, strikes and single lift-offs only, got "
+                                        f"a {ev.kind} of {list(ev.released)} at t = {ev.time:.9g} s")
             flow = pinned(active, q)
             Psi = _phase(flow, t, q, v, ev.time, tol)
+            if ev.kind is EventKind.LIFT_OFF:  # no jump; the event f_n(q, v) = 0 switches the flow
+                after = [c for c in active if c.frame not in ev.released]
+                fn, dfq, dfv = flow.normal_force(ev.q, ev.v_minus, ev.released[0])
+                grad = np.concatenate([[0.0], dfq, dfv])
+                f_minus = _vector_field(flow, ev.q, ev.v_minus)
+                f_plus = _vector_field(pinned(after, ev.q), ev.q, ev.v_minus)
+                rate = float(grad @ f_minus)
+                weight = pin.computeTotalMass(robot.model) * float(np.linalg.norm(robot.model.gravity.linear))
+                if rate >= 0.0 or abs(fn) > FORCE_EVENT_TOL * max(weight, 1.0):
+                    raise NotDifferentiable(f"the lift-off of {ev.released[0]!r} at t = {ev.time:.9g} s is not a "
+                                            "transversal crossing of f_n = 0 (released at once, or grazing)")
+                D = (np.eye(2 * nv + 1) + np.outer(f_plus - f_minus, grad) / rate) @ Psi @ D
+                t, q, v, active = ev.time, ev.q, ev.v_plus, after
+                continue
             r = resets[ev.guard_index]
             if r.impact is None and r.add:  # a strike: plastic, pinning the contacts that stay made
                 made = {c.frame for c in r.add}

@@ -208,3 +208,7 @@ LIFT_STEP = 1e-7
 """Central-difference step (section coordinates) of the derivative of a chart's lift x -> (t, q, v) on the section
 (`bundleimpact.orbit_continuation`): geometry only, no simulation, so truncation ~ step^2 and rounding ~ 1e-16 / step
 give it to ~1e-9, enough for the corrector's Newton matrix (the orbits themselves are exact to ORBIT_TOL)."""
+
+FORCE_EVENT_TOL = 1e-6
+"""Largest normal force, relative to the robot's weight, at a lift-off that the exact Jacobian takes for a crossing of
+f_n = 0 (`bundleimpact._orbit_jacobian`); a contact released at once with a pulling force is refused by name."""

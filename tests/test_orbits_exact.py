@@ -258,9 +258,9 @@ def test_the_compass_gait_family_doubles_where_the_walkers_continuation_says(com
 
 
 def test_a_lift_off_within_a_return_is_not_differentiated():
-    """A body on three prismatic joints with a heavy spinning arm: the arm's pull lifts its foot off at once. The
-    exact Jacobian refuses the lift-off by name (not yet differentiated: the event function would be the normal
-    force)."""
+    """A body on three prismatic joints with a heavy spinning arm: the arm's pull lifts its foot off at once, with a
+    pulling force, not a crossing of f_n = 0. The exact Jacobian refuses that lift-off by name (a crossing is
+    differentiated: tests/test_orbit_liftoff.py)."""
     import pinocchio as pin
 
     from bundleimpact._orbit_jacobian import NotDifferentiable, return_derivative
