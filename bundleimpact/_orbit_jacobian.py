@@ -57,6 +57,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.integrate import solve_ivp
 
+from bundleimpact._control_jacobian import torque_law, why_not
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid.contacts import KINDS as _KINDS
 from bundleimpact.hybrid.contacts import Contact
@@ -80,8 +81,10 @@ def _plain(c: object) -> bool:
 
 
 def unsupported(robot: Robot, resets: Sequence[Reset], contacts: Sequence[object], symmetry: object,
-                symmetry_jacobian: object = None) -> str | None:
+                symmetry_jacobian: object = None, control: object = None) -> str | None:
     """Why the exact Jacobian cannot be computed for this system (None if it can)."""
+    if why_not(control) is not None:
+        return why_not(control)
     odd = [j.shortname() for j in robot.model.joints[1:] if j.nq != j.nv and j.shortname() not in _LIE]
     if odd:
         return (f"{robot.name} has joints with nq != nv of kinds {sorted(set(odd))}: the variational flow handles "
@@ -130,7 +133,7 @@ def _tangent_flow(model: pin.Model, v: np.ndarray) -> np.ndarray | None:
 class _Pinned:
     """Pinocchio's constrained dynamics of a contact set, with its derivatives (a proximal KKT solve)."""
 
-    def __init__(self, robot: Robot, contacts: Sequence[Contact]) -> None:
+    def __init__(self, robot: Robot, contacts: Sequence[Contact], control: object = None) -> None:
         model = robot.model
         self.model, self.robot = model, robot
         self.data, self.rnea_data = model.createData(), model.createData()
@@ -147,6 +150,19 @@ class _Pinned:
         pin.initConstraintDynamics(model, self.data, self.models, self.datas)
         self.prox = pin.ProximalSettings(PROXIMAL_TOL, PROXIMAL_TOL, 100)
         self.zero = np.zeros(model.nv)
+        self.law = None if control is None else torque_law(robot, control, tuple(c.frame for c in contacts))
+
+    def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """The control's torques (zero without one)."""
+        return self.zero if self.law is None else np.asarray(self.law[0](t, q, v), dtype=float)
+
+    def torque_derivative(self, t: float, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(dtau/dq, dtau/dv, dtau/dt) of the control (`bundleimpact._control_jacobian`)."""
+        assert self.law is not None
+        try:
+            return self.law[1](t, q, v)
+        except InvalidInputError as err:
+            raise NotDifferentiable(str(err)) from None
 
     def check(self, q: np.ndarray) -> None:
         """Refuse a planar contact on a robot that moves out of the x-z plane (its y row is not zero)."""
@@ -159,22 +175,32 @@ class _Pinned:
                 raise NotDifferentiable(f"the planar contact {c.frame!r} moves along y: the exact Jacobian pins it "
                                         "with pinocchio's 3D contact, which needs a robot in the x-z plane")
 
-    def acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def acceleration(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> np.ndarray:
+        tau = self.torque(t, q, v)
         if not self.contacts:
-            return np.array(pin.aba(self.model, self.data, q, v, self.zero))
-        return np.array(pin.constraintDynamics(self.model, self.data, q, v, self.zero, self.models, self.datas,
-                                               self.prox))
+            return np.array(pin.aba(self.model, self.data, q, v, tau))
+        return np.array(pin.constraintDynamics(self.model, self.data, q, v, tau, self.models, self.datas, self.prox))
 
-    def derivatives(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(a, da/dq, da/dv)."""
+    def derivatives(self, q: np.ndarray, v: np.ndarray,
+                    t: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(a, da/dq, da/dv, da/dt): with a control, da/dx + da/dtau dtau/dx."""
+        tau = self.torque(t, q, v)
         if not self.contacts:
-            da_dq, da_dv, _ = pin.computeABADerivatives(self.model, self.data, q, v, self.zero)
-            return np.array(self.data.ddq), np.array(da_dq), np.array(da_dv)
-        a = self.acceleration(q, v)
-        pin.computeConstraintDynamicsDerivatives(self.model, self.data, self.models, self.datas, self.prox)
-        return a, np.array(self.data.ddq_dq), np.array(self.data.ddq_dv)
+            da_dq, da_dv, minv = pin.computeABADerivatives(self.model, self.data, q, v, tau)
+            a, da_dq, da_dv = np.array(self.data.ddq), np.array(da_dq), np.array(da_dv)
+            da_dtau = np.triu(minv) + np.triu(minv, 1).T
+        else:
+            a = np.array(pin.constraintDynamics(self.model, self.data, q, v, tau, self.models, self.datas,
+                                                self.prox))
+            pin.computeConstraintDynamicsDerivatives(self.model, self.data, self.models, self.datas, self.prox)
+            da_dq, da_dv, da_dtau = np.array(self.data.ddq_dq), np.array(self.data.ddq_dv), np.array(self.data.ddq_dtau)
+        if self.law is None:
+            return a, da_dq, da_dv, np.zeros(self.model.nv)
+        dq, dv, dt = self.torque_derivative(t, q, v)
+        return a, da_dq + da_dtau @ dq, da_dv + da_dtau @ dv, da_dtau @ dt
 
-    def normal_force(self, q: np.ndarray, v: np.ndarray, frame: str) -> tuple[float, np.ndarray, np.ndarray]:
+    def normal_force(self, q: np.ndarray, v: np.ndarray, frame: str,
+                     t: float = 0.0) -> tuple[float, np.ndarray, np.ndarray, float]:
         """(f_n, df_n/dq, df_n/dv) of contact ``frame``: its normal n . lambda (the force on the robot, pinocchio's
         ``lambda_c`` rows in LOCAL_WORLD_ALIGNED), and its derivatives (``dlambda_dq``, ``dlambda_dv``)."""
         i = [c.frame for c in self.contacts].index(frame)
@@ -182,11 +208,16 @@ class _Pinned:
             raise NotDifferentiable(f"the contact {frame!r} has no normal: its release is no force event")
         first = sum(6 if c.kind == "flat" else 3 for c in self.contacts[:i])
         n = np.asarray(self.contacts[i].normal, dtype=float)
-        self.acceleration(q, v)
+        self.acceleration(q, v, t)
         pin.computeConstraintDynamicsDerivatives(self.model, self.data, self.models, self.datas, self.prox)
         rows = slice(first, first + 3)
-        return (float(n @ np.asarray(self.data.lambda_c)[rows]), n @ np.asarray(self.data.dlambda_dq)[rows],
-                n @ np.asarray(self.data.dlambda_dv)[rows])
+        dq, dv = n @ np.asarray(self.data.dlambda_dq)[rows], n @ np.asarray(self.data.dlambda_dv)[rows]
+        dt = 0.0
+        if self.law is not None:
+            dtau = n @ np.asarray(self.data.dlambda_dtau)[rows]
+            tq, tv, tt = self.torque_derivative(t, q, v)
+            dq, dv, dt = dq + dtau @ tq, dv + dtau @ tv, float(dtau @ tt)
+        return float(n @ np.asarray(self.data.lambda_c)[rows]), dq, dv, dt
 
     def strike(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(v+, dv+/dq, dv+/dv-) of the plastic impact that pins these contacts (see the module)."""
@@ -353,9 +384,9 @@ def held_impact_derivative(reset: Reset, q: np.ndarray, v: np.ndarray,
     return v_plus, D
 
 
-def _vector_field(flow: _Pinned, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """F = (1, v, a) (2 nv + 1,) of a phase's flow."""
-    return np.concatenate([[1.0], v, flow.acceleration(q, v)])
+def _vector_field(flow: _Pinned, q: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+    """F = (1, v, a) (2 nv + 1,) of a phase's flow at time t."""
+    return np.concatenate([[1.0], v, flow.acceleration(q, v, t)])
 
 
 def _phase(flow: _Pinned, t0: float, q: np.ndarray, v: np.ndarray, t1: float, tol: float) -> np.ndarray:
@@ -363,27 +394,27 @@ def _phase(flow: _Pinned, t0: float, q: np.ndarray, v: np.ndarray, t1: float, to
     nv = flow.model.nv
     n = 2 * nv + 1
 
-    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
         qq, vv = y[:nv], y[nv:2 * nv]
-        a, da_dq, da_dv = flow.derivatives(qq, vv)
+        a, da_dq, da_dv, da_dt = flow.derivatives(qq, vv, t)
         P = y[2 * nv:].reshape(n, n)
         dP = np.zeros((n, n))
         dP[1:1 + nv] = P[1 + nv:]
-        dP[1 + nv:] = da_dq @ P[1:1 + nv] + da_dv @ P[1 + nv:]
+        dP[1 + nv:] = da_dq @ P[1:1 + nv] + da_dv @ P[1 + nv:] + np.outer(da_dt, P[0])
         return np.concatenate([vv, a, dP.ravel()])
 
     model = flow.model
     if model.nq != model.nv:  # q = q_start (+) xi: xi' = dIntegrate(q_start, xi)^-1 v, and the ad term of K(v)
         start = q.copy()
 
-        def rhs(_t: float, y: np.ndarray) -> np.ndarray:  # noqa: F811 - the Lie-group flow
+        def rhs(t: float, y: np.ndarray) -> np.ndarray:  # noqa: F811 - the Lie-group flow
             xi, vv = y[:nv], y[nv:2 * nv]
             qq = pin.integrate(model, start, xi)
-            a, da_dq, da_dv = flow.derivatives(qq, vv)
+            a, da_dq, da_dv, da_dt = flow.derivatives(qq, vv, t)
             P = y[2 * nv:].reshape(n, n)
             dP = np.zeros((n, n))
             dP[1:1 + nv] = _tangent_flow(model, vv) @ P[1:1 + nv] + P[1 + nv:]
-            dP[1 + nv:] = da_dq @ P[1:1 + nv] + da_dv @ P[1 + nv:]
+            dP[1 + nv:] = da_dq @ P[1:1 + nv] + da_dv @ P[1 + nv:] + np.outer(da_dt, P[0])
             dxi = np.linalg.solve(pin.dIntegrate(model, start, xi, pin.ARG1), vv)
             return np.concatenate([dxi, a, dP.ravel()])
 
@@ -399,7 +430,7 @@ def _phase(flow: _Pinned, t0: float, q: np.ndarray, v: np.ndarray, t1: float, to
 
 def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[SimulationResult],
                       contacts: Sequence[Contact] = (), start: tuple[np.ndarray, np.ndarray] | None = None,
-                      tol: float = VARIATIONAL_TOL) -> np.ndarray:
+                      tol: float = VARIATIONAL_TOL, control: object = None) -> np.ndarray:
     """D (2 nv + 1, 2 nv + 1): the derivative of the state (t', q', v') just after the last impact of ``runs``
     (consecutive runs of one return, each from the state just after the previous one's last impact; the first
     with ``contacts`` active) with respect to the extended state at the first run's start, or, given ``start``
@@ -416,7 +447,7 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
     def pinned(active: Sequence[Contact], q: np.ndarray) -> _Pinned:
         key = tuple(c.frame for c in active)
         if key not in flows:
-            flows[key] = _Pinned(robot, active)
+            flows[key] = _Pinned(robot, active, control)
             flows[key].check(q)
         return flows[key]
 
@@ -433,10 +464,10 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
             Psi = _phase(flow, t, q, v, ev.time, tol)
             if ev.kind is EventKind.LIFT_OFF:  # no jump; the event f_n(q, v) = 0 switches the flow
                 after = [c for c in active if c.frame not in ev.released]
-                fn, dfq, dfv = flow.normal_force(ev.q, ev.v_minus, ev.released[0])
-                grad = np.concatenate([[0.0], dfq, dfv])
-                f_minus = _vector_field(flow, ev.q, ev.v_minus)
-                f_plus = _vector_field(pinned(after, ev.q), ev.q, ev.v_minus)
+                fn, dfq, dfv, dft = flow.normal_force(ev.q, ev.v_minus, ev.released[0], ev.time)
+                grad = np.concatenate([[dft], dfq, dfv])
+                f_minus = _vector_field(flow, ev.q, ev.v_minus, ev.time)
+                f_plus = _vector_field(pinned(after, ev.q), ev.q, ev.v_minus, ev.time)
                 rate = float(grad @ f_minus)
                 weight = pin.computeTotalMass(robot.model) * float(np.linalg.norm(robot.model.gravity.linear))
                 if rate >= 0.0 or abs(fn) > FORCE_EVENT_TOL * max(weight, 1.0):
@@ -465,8 +496,8 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
             else:
                 after = []
                 v_plus, DDelta = impact_derivative(r, ev.time, ev.q, ev.v_minus)
-            f_minus = _vector_field(flow, ev.q, ev.v_minus)
-            f_plus = _vector_field(pinned(after, ev.q), ev.q, v_plus)
+            f_minus = _vector_field(flow, ev.q, ev.v_minus, ev.time)
+            f_plus = _vector_field(pinned(after, ev.q), ev.q, v_plus, ev.time)
             ht, _ = _time_terms(r.guard, ev.q, ev.time)
             grad = np.concatenate([[ht], r.guard.at(ev.time).gradient(ev.q), np.zeros(nv)])
             rate = float(grad @ f_minus)

@@ -210,6 +210,7 @@ def continue_periodic_orbit(
     contacts: Sequence[Contact] = (),
     symmetry: Symmetry | None = None,
     symmetry_jacobian: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
+    control: Callable | None = None,
     steps: int = 20,
     min_step: float = 1e-6,
     max_points: int = 500,
@@ -234,6 +235,7 @@ def continue_periodic_orbit(
         contacts: Contacts active just after the section's impact, the same at every p (`find_periodic_orbit`).
         symmetry: A map (q, v) -> (q, v) applied to the returned state, the same at every p.
         symmetry_jacobian: Its Jacobian (q, v) -> (2 nv, 2 nv), for the exact Jacobian.
+        control: Torques tau(t, q, v), the same at every p (`find_periodic_orbit`), or None.
         steps: The largest arclength step is |stop - start| / steps (>= 1); a step is halved where the corrector
             fails.
         min_step: Smallest arclength step, as a fraction of |stop - start| (> 0): the continuation stops below it.
@@ -262,7 +264,7 @@ def continue_periodic_orbit(
     span = stop - start
     lo, hi = min(start, stop), max(start, stop)
     kw = dict(period=period, returns=returns, arrival=arrival, contacts=contacts, symmetry=symmetry,
-              symmetry_jacobian=symmetry_jacobian, t_max=t_max, options=options, jacobian=jacobian)
+              symmetry_jacobian=symmetry_jacobian, t_max=t_max, options=options, jacobian=jacobian, control=control)
 
     def orbit_at(p: float, g: tuple) -> PeriodicOrbit:
         return find_periodic_orbit(robot, system(p), section, g, tol=tol, step=step, **kw)  # type: ignore[arg-type]

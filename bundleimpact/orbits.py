@@ -20,7 +20,7 @@ with the Jacobian :math:`DP = B\,D\,B^T`, re-centred at each iterate, where D is
 the returned state (`bundleimpact._orbit_jacobian`: the variational equations of each phase from
 pinocchio's ABA derivatives, the saltation matrix of each impact with the moving guard's
 :math:`\partial_t h` and the impact map's own derivative), so Newton converges quadratically; where
-that is not available (a symmetry without its Jacobian, a lift-off, a control) ``jacobian="auto"`` falls back to
+that is not available (a symmetry without its Jacobian, a control without one) ``jacobian="auto"`` falls back to
 central differences of step ``step``, :math:`(P(x + \epsilon e_i) - P(x - \epsilon e_i)) / 2\epsilon`
 (``jacobian="central"`` asks for them, ``"exact"`` refuses the system instead, naming why).
 The **multipliers** are the eigenvalues of DP at the fixed point: the orbit is asymptotically stable when all
@@ -100,11 +100,13 @@ class _ReturnMap:
 
     def __init__(self, robot: Robot, resets: list[Reset], section: int, arrival: int, period: float | None,
                  returns: int, symmetry: Symmetry | None, contacts: list[Contact], t_max: float,
-                 options: SimulationOptions, symmetry_jacobian: Callable | None = None) -> None:
+                 options: SimulationOptions, symmetry_jacobian: Callable | None = None,
+                 control: Callable | None = None) -> None:
         self.robot, self.resets, self.section, self.arrival, self.period = robot, resets, section, arrival, period
         self.returns, self.symmetry, self.t_max, self.options = returns, symmetry, t_max, options
         self.contacts = contacts
         self.symmetry_jacobian = symmetry_jacobian
+        self.control = control
         self.guard = resets[section].guard
         stop = copy.copy(resets[arrival])
         stop.terminal = True
@@ -136,7 +138,7 @@ class _ReturnMap:
         self.runs: list[SimulationResult] = []
         for _ in range(self.returns):
             run = simulate(self.robot, q, v, t0=t, t_final=t + self.t_max, guards=self.stopping,
-                           contacts=self.contacts, options=self.options)
+                           contacts=self.contacts, options=self.options, control=self.control)
             last = run.events[-1] if run.events else None
             if last is None or last.kind is not EventKind.IMPACT or last.guard_index != self.arrival \
                     or run.status != "finished" or run.t[-1] >= t + self.t_max:
@@ -164,7 +166,7 @@ class _ReturnMap:
     def state_jacobian(self) -> np.ndarray:
         """D: the derivative of the compared returned state ([t,] q, v), symmetry included, with respect to the
         lifted one, from the runs of the last evaluation of P (see the module)."""
-        D = return_derivative(self.robot, self.resets, self.runs, self.contacts, self.lifted)
+        D = return_derivative(self.robot, self.resets, self.runs, self.contacts, self.lifted, control=self.control)
         if self.symmetry_jacobian is not None:
             n = 2 * self.nv
             DS = inputs.array(self.symmetry_jacobian(*self.returned), (n, n), "symmetry_jacobian(q, v)")
@@ -225,6 +227,7 @@ def find_periodic_orbit(
     symmetry_jacobian: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     contacts: Sequence[Contact] = (),
     arrival: int | None = None,
+    control: Callable | None = None,
     tol: float = ORBIT_TOL,
     max_iter: int = 30,
     step: float = ORBIT_STEP,
@@ -249,6 +252,9 @@ def find_periodic_orbit(
             with contacts, ``returns`` must be 1 (the contact set after an intermediate impact is not carried).
         arrival: Index of the reset whose impact ends a return (default ``section``); with a ``symmetry``
             that maps its guard onto the section's (a walker's other foot).
+        control: Torques tau(t, q, v) (or (t, q, v, contacts)) as for `simulate`, or None; differentiated
+            exactly for a `bundleimpact.legged.JointPD` or a control with a ``jacobian`` attribute returning
+            (dtau/dq, dtau/dv, dtau/dt) (`bundleimpact._control_jacobian`), else by central differences.
         tol: Newton stops when |P(x) - x| <= tol (> 0).
         max_iter: Newton iterations (>= 1).
         step: Central-difference step of the Jacobian (> 0), in the section's coordinates.
@@ -267,7 +273,7 @@ def find_periodic_orbit(
     """
     P, method, guess = _setup(robot, resets, section, guess, period=period, returns=returns, symmetry=symmetry,
                               symmetry_jacobian=symmetry_jacobian, contacts=contacts, arrival=arrival, t_max=t_max,
-                              options=options, jacobian=jacobian)
+                              options=options, jacobian=jacobian, control=control)
     tol, step = inputs.positive(tol, "tol"), inputs.positive(step, "step")
     max_iter = inputs.count(max_iter, "max_iter")
     t, q, v = guess
@@ -305,7 +311,8 @@ def _orbit(P: _ReturnMap, step: float, method: str, asked: str, iterations: int,
 def _setup(robot: Robot, resets: Sequence[Guard | Reset], section: int, guess: tuple, *, period: float | None,
            returns: int, symmetry: Symmetry | None, symmetry_jacobian: Callable | None, contacts: Sequence[Contact],
            arrival: int | None, t_max: float, options: SimulationOptions | None,
-           jacobian: str) -> tuple[_ReturnMap, str, tuple[float, np.ndarray, np.ndarray]]:
+           jacobian: str,
+           control: Callable | None = None) -> tuple[_ReturnMap, str, tuple[float, np.ndarray, np.ndarray]]:
     """The checked return map of find_periodic_orbit's arguments, the Jacobian method it takes ("exact" or
     "central") and the guess (t, q, v) with q projected onto the section.
 
@@ -350,12 +357,14 @@ def _setup(robot: Robot, resets: Sequence[Guard | Reset], section: int, guess: t
     if symmetry_jacobian is not None and not callable(symmetry_jacobian):
         raise InvalidInputError(f"symmetry_jacobian must be a callable (q, v) -> (2 nv, 2 nv) array, got "
                                 f"{type(symmetry_jacobian).__name__}")
-    why = unsupported(robot, rs, list(contacts), symmetry, symmetry_jacobian)
+    if control is not None and not callable(control):
+        raise InvalidInputError(f"control must be a callable tau(t, q, v), got {type(control).__name__}")
+    why = unsupported(robot, rs, list(contacts), symmetry, symmetry_jacobian, control)
     if jacobian == "exact" and why is not None:
         raise InvalidInputError(f"no exact Jacobian for this system: {why} (use jacobian='central')")
     method = "exact" if jacobian == "exact" or (jacobian == "auto" and why is None) else "central"
     if rs[section].guard.moving and period is None:
         raise InvalidInputError("a section on a moving guard needs the orbit's period (a multiple of the forcing's)")
     P = _ReturnMap(robot, rs, section, arrival, period, returns, symmetry, list(contacts), t_max, opts,
-                   symmetry_jacobian)
+                   symmetry_jacobian, control)
     return P, method, (t0, rs[section].guard.at(t0).project(q0), v0)

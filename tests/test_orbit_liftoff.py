@@ -56,8 +56,8 @@ def test_the_exact_jacobian_through_a_lift_off_against_central_differences(hoppe
     _, _, run = P(x)
     assert [e.kind for e in run.events] == [bi.EventKind.LIFT_OFF, bi.EventKind.IMPACT]
     lift = run.events[0]
-    jump = _vector_field(_Pinned(robot, []), lift.q, lift.v_minus) - _vector_field(_Pinned(robot, [foot]), lift.q,
-                                                                                    lift.v_minus)
+    state = (lift.q, lift.v_minus, lift.time)
+    jump = _vector_field(_Pinned(robot, []), *state) - _vector_field(_Pinned(robot, [foot]), *state)
     assert (np.abs(jump).max() < 1e-9) if off == 0.0 else (np.abs(jump).max() > 0.1)
     exact = P.exact_jacobian()
     central = P.jacobian(x, RETURN_STEP)
