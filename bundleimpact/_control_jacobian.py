@@ -18,6 +18,7 @@ dynamics). Where they come from:
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -47,7 +48,7 @@ def torque_law(robot: Robot, control: object, frames: tuple[str, ...]) -> tuple[
     """(tau(t, q, v), its derivative (t, q, v) -> (dq, dv, dt)) of ``control`` with the contacts ``frames`` active.
 
     Raises:
-        InvalidInputError: (its subclass NotDifferentiable, given as ``refuse``) for a control without one.
+        InvalidInputError: a control without a derivative (see `why_not`); its derivative's call, a bad return.
     """
     assert callable(control)
     tau = adapt(control, lambda: frames)
@@ -70,23 +71,23 @@ def torque_law(robot: Robot, control: object, frames: tuple[str, ...]) -> tuple[
     return tau, derivative
 
 
-def _joint_pd(pd: object, q: np.ndarray, v: np.ndarray,
+def _joint_pd(pd: Any, q: np.ndarray, v: np.ndarray,
               frames: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(dtau/dq, dtau/dv, dtau/dt) of a `JointPD` at (q, v) (see the module)."""
-    model = pd.robot.model  # type: ignore[attr-defined]
-    a, kp, kd = pd.dofs, pd.kp, pd.kd  # type: ignore[attr-defined]
+    model = pd.robot.model
+    a, kp, kd = pd.dofs, pd.kp, pd.kd
     nv = model.nv
-    err = pin.difference(model, q, pd.q_ref)[a]  # type: ignore[attr-defined]
+    err = pin.difference(model, q, pd.q_ref)[a]
     raw = kp * err - kd * v[a]
-    dq = kp[:, None] * pin.dDifference(model, q, pd.q_ref, pin.ARG0)[a]  # type: ignore[attr-defined]
+    dq = kp[:, None] * pin.dDifference(model, q, pd.q_ref, pin.ARG0)[a]
     floating = bool(a[0])  # unactuated root dofs first
-    if pd.gravity and not (floating and not frames):  # type: ignore[attr-defined]
+    if pd.gravity and not (floating and not frames):
         if floating:
             raise InvalidInputError("a JointPD's contact-consistent gravity feed-forward (a floating base on "
                                     "contacts) is not differentiated")
-        raw = raw + pd.feed_forward(q, frames)  # type: ignore[attr-defined]
+        raw = raw + pd.feed_forward(q, frames)
         dq = dq + np.asarray(pin.computeGeneralizedGravityDerivatives(model, model.createData(), q))[a]
-    free = np.abs(raw) < pd.torque_limit  # type: ignore[attr-defined]
+    free = np.abs(raw) < pd.torque_limit
     dtau_dq, dtau_dv = np.zeros((nv, nv)), np.zeros((nv, nv))
     dtau_dq[a] = np.where(free[:, None], dq, 0.0)
     dtau_dv[np.asarray(a)[free], np.asarray(a)[free]] = -kd[free]
