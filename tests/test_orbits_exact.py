@@ -170,6 +170,21 @@ def test_continuation_turns_at_the_fold_onto_the_unstable_branch(ball):
     assert np.sort(np.abs(fold.multipliers)) == pytest.approx([e * e, 1.0], abs=1e-6)
 
 
+def test_the_fold_with_central_differences_and_the_point_budget(ball):
+    """jacobian="central" takes the corrector's G_x by central differences (step ORBIT_STEP): the same fold, to 1e-8
+    (measured 3e-11: the differences' noise on the tangent's p component); max_points ends the family where it says."""
+    e = 0.5
+    threshold = math.pi * (1 - e) / (1 + e)
+    family = bi.continue_periodic_orbit(ball, _system(ball, e), _guess(1.2, e), start=1.2, stop=1.0, period=1.0,
+                                        steps=4, jacobian="central")
+    assert family.orbits[0].method == "central" and family.message.startswith("came back to start")
+    folds = [b.parameter for b in family.bifurcations if b.kind == "fold"]
+    assert len(folds) == 1 and abs(folds[0] - threshold) < 1e-8
+    short = bi.continue_periodic_orbit(ball, _system(ball, e), _guess(1.2, e), start=1.2, stop=1.0, period=1.0,
+                                       steps=4, max_points=3)
+    assert len(short.orbits) == 3 and short.message == "stopped after max_points = 3 orbits"
+
+
 def test_two_returns_square_the_multipliers(ball):
     """The period-1 orbit seen as a fixed point of P^2 (returns=2, period 2 T): its multipliers are mu^2, the exact
     Jacobian chained through the two bounces (and the two simulations)."""
