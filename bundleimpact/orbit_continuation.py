@@ -319,10 +319,14 @@ def continue_periodic_orbit(
         bound = hi if new.p > hi else lo if new.p < lo else None
         if bound is not None:  # leaving the window: the orbit at the bound, from the interpolated state
             w = (bound - a.p) / (new.p - a.p)
-            o = orbit_at(bound, (a.orbit.t + w * (new.orbit.t - a.orbit.t),
-                                 pin.interpolate(robot.model, a.orbit.q, new.orbit.q, w),
-                                 a.orbit.v + w * (new.orbit.v - a.orbit.v)))
-            new = _Point(o, bound, a.chart, a.tau, a.ambient)
+            try:
+                o = orbit_at(bound, (a.orbit.t + w * (new.orbit.t - a.orbit.t),
+                                     pin.interpolate(robot.model, a.orbit.q, new.orbit.q, w),
+                                     a.orbit.v + w * (new.orbit.v - a.orbit.v)))
+            except BundleImpactError as err:
+                message = f"left the window at p = {new.p:.9g}, with no orbit found at p = {bound:g} ({err})"
+                break
+            new, used = _Point(o, bound, a.chart, a.tau, a.ambient), w * used
         fold = a.tau[-1] * new.tau[-1] < 0.0 and bound is None
         if fold:
             bifs.append(_fold(a, used, tol, returns, point))
