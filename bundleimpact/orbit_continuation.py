@@ -26,8 +26,8 @@ Bifurcations, as `bundleimpact.gait.Bifurcation` records:
   multiplier there is 1;
 - a **period doubling** where :math:`\det(I + DP)` changes sign, located by Brent's method on p
   (`LOCATE_TOL`, each evaluation an orbit found by Newton at fixed p, regular there);
-- a **Neimark-Sacker** point where a complex pair crosses the unit circle, at the secant estimate of
-  :math:`|\mu| = 1`.
+- a **Neimark-Sacker** point where a complex pair crosses the unit circle, located by Brent's method on
+  :math:`|\mu| - 1` (`LOCATE_TOL` in p; the secant estimate where the pair turns real within the step).
 
 The continuation ends when the family leaves the window between ``start`` and ``stop`` (at ``stop``, or back
 at ``start`` after a fold), with an orbit at that bound, or after ``max_points`` orbits.
@@ -88,10 +88,11 @@ def _state(o: PeriodicOrbit) -> np.ndarray:
     return np.concatenate([[o.t], o.q, o.v])
 
 
-def _tests(o: PeriodicOrbit) -> tuple[float, float]:
-    """(det(I + DP), det(I - DP)) of an orbit."""
+def _tests(o: PeriodicOrbit) -> tuple[float, float, float]:
+    """(det(I + DP), det(I - DP), the largest modulus of a complex multiplier - 1 (-1 without one)) of an orbit."""
     eye = np.eye(len(o.jacobian))
-    return float(np.linalg.det(eye + o.jacobian)), float(np.linalg.det(eye - o.jacobian))
+    pair = max((abs(m) for m in o.multipliers if abs(m.imag) > REAL_TOL), default=0.0)
+    return float(np.linalg.det(eye + o.jacobian)), float(np.linalg.det(eye - o.jacobian)), float(pair - 1.0)
 
 
 def _outside(o: PeriodicOrbit) -> int:
@@ -353,10 +354,13 @@ def _watch(a: _Point, b: _Point, returns: int, orbit_at: Callable[[float, tuple]
     if _tests(oa)[0] * _tests(ob)[0] < 0.0:
         bifs.append(_locate(orbit_at, "period-doubling", a.p, b.p, oa, ob, returns, 0))
     if _outside(oa) != _outside(ob):
-        ra = max((abs(m) for m in oa.multipliers if abs(m.imag) > REAL_TOL), default=1.0)
-        rb = max((abs(m) for m in ob.multipliers if abs(m.imag) > REAL_TOL), default=1.0)
-        pns = a.p + (1.0 - ra) / (rb - ra) * (b.p - a.p) if rb != ra else b.p
-        bifs.append(Bifurcation("neimark-sacker", float(pns), returns, _state(ob), ob.multipliers))
+        if _tests(oa)[2] * _tests(ob)[2] < 0.0:  # a complex pair on both sides: Brent on |mu| - 1
+            bifs.append(_locate(orbit_at, "neimark-sacker", a.p, b.p, oa, ob, returns, 2))
+        else:  # the pair turns real in the step: the secant estimate of |mu| = 1
+            ra = max((abs(m) for m in oa.multipliers if abs(m.imag) > REAL_TOL), default=1.0)
+            rb = max((abs(m) for m in ob.multipliers if abs(m.imag) > REAL_TOL), default=1.0)
+            pns = a.p + (1.0 - ra) / (rb - ra) * (b.p - a.p) if rb != ra else b.p
+            bifs.append(Bifurcation("neimark-sacker", float(pns), returns, _state(ob), ob.multipliers))
 
 
 def _fold(a: _Point, ds: float, tol: float, returns: int,
@@ -382,7 +386,8 @@ def _fold(a: _Point, ds: float, tol: float, returns: int,
 
 def _locate(orbit_at: Callable[[float, tuple], PeriodicOrbit], kind: str, pa: float, pb: float, a: PeriodicOrbit,
             b: PeriodicOrbit, returns: int, which: int) -> Bifurcation:
-    """The parameter in [pa, pb] where test function ``which`` (0: det(I + DP), 1: det(I - DP)) vanishes."""
+    """The parameter in [pa, pb] where test function ``which`` of `_tests` (0: det(I + DP), 1: det(I - DP), 2: a
+    complex pair's |mu| - 1) vanishes."""
     found: dict[float, PeriodicOrbit] = {pa: a, pb: b}
 
     def phi(p: float) -> float:
