@@ -45,8 +45,13 @@ A lift-off (one contact's normal force :math:`g = n\cdot\lambda` reaching zero, 
 is :math:`I + (F^+ - F^-)\,\nabla g^T / (\nabla g^T F^-)`, :math:`\nabla g = (0, \partial_q g, \partial_v g)` from
 pinocchio's ``dlambda_dq``, ``dlambda_dv``, F^- the constrained flow with the contact, F^+ without it.
 
-Supported: vector-space joints and those, no control, resets that are impacts on those guards (with or without
-world contacts held through them) or plastic strikes making such contacts, single lift-offs crossing f_n = 0.
+A control :math:`\tau(t, q, v)` adds :math:`\partial a/\partial\tau\,(\partial_q\tau, \partial_v\tau, \partial_t\tau)`
+to the flow's derivative (and :math:`\partial\lambda/\partial\tau` to a normal force's), its derivative from
+`bundleimpact._control_jacobian`.
+
+Supported: vector-space joints and those, controls with a derivative, resets that are impacts on those guards
+(with or without world contacts held through them) or plastic strikes making such contacts, single lift-offs
+crossing f_n = 0.
 """
 
 from __future__ import annotations
