@@ -39,7 +39,7 @@ def test_an_unfinished_store_is_titled_incomplete_and_a_finished_one_is_not(tmp_
     assert _titles(open_result(tmp_path / "full.zarr"), tmp_path, monkeypatch) == ""
 
 
-DROP = {  # solo12 at rest (lands: one strike) and at 1 m/s (its first strike leaves the cone: none applied)
+DROP = {  # solo12 at rest and at 1 m/s, from 5 cm (each lands: its strike applied, slipping feet slide)
     "study": {"name": "tiny_drop", "kind": "drop", "robot": "solo12"},
     "fixed": {"height": 0.05},
     "axes": {"tilt": {"start": 0.0, "stop": 0.0, "num": 1, "chunk": 1},
@@ -48,12 +48,7 @@ DROP = {  # solo12 at rest (lands: one strike) and at 1 m/s (its first strike le
 }
 
 
-def test_a_drop_stopped_at_its_first_strike_has_no_energy_number(tmp_path, monkeypatch):
-    """0 J would read as a free landing: the run applied no strike, so its energy cell is blank and marked."""
-    study = Study.from_dict(DROP)
-    run_study(study, tmp_path / "drop.zarr", scheduler="serial")
-    ds = open_result(tmp_path / "drop.zarr")
-    assert ds["strikes"].values.tolist() == [[1, 0]] and ds["energy_lost"].values[0, 1] == 0.0
+def _energy_panel(ds, tmp_path, monkeypatch):
     figures = []
     close = study_plots._pyplot().close
     monkeypatch.setattr(study_plots._pyplot(), "close", lambda fig: figures.append(fig) or close(fig))
@@ -61,7 +56,25 @@ def test_a_drop_stopped_at_its_first_strike_has_no_energy_number(tmp_path, monke
     energy = figures[0].axes[1]  # stood, energy_lost, then their colorbars
     from matplotlib.collections import QuadMesh
 
-    shown = np.ma.masked_invalid(next(c for c in energy.collections if isinstance(c, QuadMesh)).get_array())
-    assert np.ma.getmaskarray(shown).tolist() == [[False], [True]]  # (velocity, tilt): the 1 m/s cell is blank
-    assert float(shown[0, 0]) == pytest.approx(float(ds["energy_lost"].values[0, 0])) and shown[0, 0] > 0
-    assert [t.get_text() for t in energy.texts] == ["-"] and "none applied" in energy.get_title()
+    return energy, np.ma.masked_invalid(next(c for c in energy.collections if isinstance(c, QuadMesh)).get_array())
+
+
+def test_a_drop_that_applied_no_strike_has_no_energy_number(tmp_path, monkeypatch):
+    """0 J would read as a free landing: a run that applied no strike (here: it ends before the feet land) has
+    its energy cell blank and marked; the runs that land show their losses."""
+    landing = Study.from_dict(DROP)
+    run_study(landing, tmp_path / "drop.zarr", scheduler="serial")
+    ds = open_result(tmp_path / "drop.zarr")
+    assert ds["strikes"].values.min() >= 1 and (ds["energy_lost"].values > 0).all()
+    energy, shown = _energy_panel(ds, tmp_path, monkeypatch)
+    assert not np.ma.getmaskarray(shown).any() and not energy.texts
+    np.testing.assert_allclose(np.asarray(shown).ravel(), ds["energy_lost"].values.T.ravel())
+
+    early = Study.from_dict({**DROP, "study": {**DROP["study"], "name": "early_drop"}, "fixed": {"height": 0.3},
+                             "compute": {"t_final": 0.1}})  # a 30 cm fall takes 0.25 s
+    run_study(early, tmp_path / "early.zarr", scheduler="serial")
+    ds = open_result(tmp_path / "early.zarr")
+    assert ds["strikes"].values.tolist() == [[0, 0]] and (ds["energy_lost"].values == 0.0).all()
+    energy, shown = _energy_panel(ds, tmp_path, monkeypatch)
+    assert np.ma.getmaskarray(shown).all()
+    assert [t.get_text() for t in energy.texts] == ["-", "-"] and "no strike applied" in energy.get_title()

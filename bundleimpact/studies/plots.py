@@ -111,7 +111,7 @@ def plot_drop(ds: Any, *, ax: Any = None, output: str = "stood") -> Any:
     values = np.asarray(sub[output].values, dtype=float)
     values[np.asarray(sub["status"].values) < 0] = np.nan  # not computed yet
     unstruck = (np.asarray(sub["strikes"].values) == 0) & (np.asarray(sub["status"].values) >= 0)
-    if output in ("energy_lost", "first_strike"):  # a run stopped at its first strike applied none: no number
+    if output in ("energy_lost", "first_strike"):  # a run that applied no strike: no number
         values[unstruck] = np.nan
     ax = ax or plt.subplots(figsize=(6, 4.5))[1]
     x, y = np.degrees(np.asarray(sub["tilt"])), np.asarray(sub["velocity"])
@@ -131,8 +131,8 @@ def plot_drop(ds: Any, *, ax: Any = None, output: str = "stood") -> Any:
         if output in ("energy_lost", "first_strike") and unstruck.any():
             for j, i in zip(*np.nonzero(unstruck), strict=True):
                 ax.text(x[i], y[j], "-", ha="center", va="center", fontsize=10)
-            ax.set_title(f"{g['study']['study']['robot']} drop: {output}\n-: stopped at its first strike, none "
-                         "applied", fontsize=10)
+            ax.set_title(f"{g['study']['study']['robot']} drop: {output}\n-: no strike applied (stopped at its "
+                         "first, or ended before landing)", fontsize=10)
     label = "stood at t_final (1) or not (0)" if output == "stood" else ds[output].attrs.get("description", output)
     ax.figure.colorbar(mesh, ax=ax, label=label)
     ax.set(xlabel="initial roll of the base [deg]", ylabel="initial forward speed [m/s]")
