@@ -9,8 +9,8 @@ point feet make no moment about their line (its LQR across the line balances it,
 CoM above the feet: the SRDF's has it 1.9 cm behind); `Trot` on `BalanceQP` for solo12's trot.
 ``run_scenario(name)`` returns the run with its guards and bundle, from which `touchdown_report` follows.
 
-Every foot carries Coulomb friction (mu = 1: a force or impulse outside the cone stops the run,
-"slipping", since sliding is not modelled). The balance QP keeps every stance force inside the cone
+Every foot carries Coulomb friction (mu = 1: a point foot whose force or impulse reaches the cone's edge
+slides and sticks again; a flat sole stops the run "slipping", its friction torque is not modelled). The balance QP keeps every stance force inside the cone
 with a margin and unloads a foot to zero force (tangential first) before it lifts, one foot at a time.
 The strikes' impulses are mechanics, not control: a foot landing while its diagonal partner is down
 sends that partner a small impulse (a few tenths of a percent of its own) whose direction is set by
@@ -20,7 +20,8 @@ problem), lands each swing foot moving back along the ground at 0.2 times its do
 retraction), and runs at duty 0.45, which lifts the stance pair before the swing pair lands (a short
 flight), so no strike meets the other pair's feet down: the partner's impulse stays at |p_t| / p_n of
 0.70 to 0.84 (`examples/legged_scenarios.py` prints the worst). At the reference pose it leaves the cone:
-when the second foot of a pair lands, the first one's impulse does, and the run stops "slipping".
+when the second foot of a pair lands, the first one's impulse does, and that foot slips and sticks again
+within a millisecond (Coulomb sliding); the tall trot never slips.
 """
 
 from __future__ import annotations
