@@ -19,13 +19,10 @@ of determinant e^2 and trace 1 + e^2 - (1 + e)^2 Gamma sin(phi). A multiplier re
 (the saddle-node at the threshold) and -1 where 1 + trace + e^2 = 0: period doubling at
 Gamma sin(phi) = 2 (1 + e^2) / (1 + e)^2, i.e. Gamma_pd^2 = (n pi (1 - e) / (1 + e))^2 + (2 (1 + e^2) / (1 + e)^2)^2.
 
-The package continues the period-1 family over Gamma (bi.continue_periodic_orbit: each orbit found by
-bi.find_periodic_orbit's Newton on the section at the table, its multipliers from the exact Jacobian,
-variational equations and saltation matrices), which locates the doubling point (Brent's method on
-det(I + DP) = 0). Continued downwards (pseudo-arclength), the family turns at the saddle-node
-Gamma = n pi (1 - e) / (1 + e), where the unstable orbit of phase -phi is born with the stable one, and
-comes back up on it; --plot draws the bifurcation diagram (impact phases after a transient; the continued
-branches, unstable dashed).
+bi.continue_periodic_orbit follows the period-1 family over Gamma (bi.find_periodic_orbit's Newton on the section
+at the table, multipliers from the exact Jacobian) and locates the doubling (Brent on det(I + DP)); continued down
+(pseudo-arclength), it turns at the saddle-node Gamma = n pi (1 - e) / (1 + e) onto the unstable orbit of phase -phi.
+--plot draws the bifurcation diagram (impact phases after a transient; the continued branches, unstable dashed).
 
     python examples/vibrating_table.py out/vibrating_table.json --plot out/vibrating_table.png
 """
@@ -82,9 +79,8 @@ def main(output: Path, e: float, n: int, plot: Path | None) -> dict:
         rows[f"{gamma:.6f}"] = {"phase": o.t * W % (2 * math.pi), "phase_closed_form": phi,
                                 "threshold_from_orbit": gamma * math.cos(o.t * W), "multiplier_error": error,
                                 "multipliers": [str(m) for m in o.multipliers], "stable": o.stable}
-        print(f"  Gamma {gamma:.6f}: phase {o.t * W % (2 * math.pi):.12f} (closed form {phi:.12f}), "
-              f"Gamma cos(phase) {gamma * math.cos(o.t * W):.12f}, |multipliers| {np.abs(o.multipliers)}, "
-              f"error {error:.1e}")
+        print(f"  Gamma {gamma:.6f}: phase {o.t * W % (2 * math.pi):.12f} (closed form {phi:.12f}), Gamma cos(phase) "
+              f"{gamma * math.cos(o.t * W):.12f}, |multipliers| {np.abs(o.multipliers)}, error {error:.1e}")
     found = next(b.parameter for b in branch.bifurcations if b.kind == "period-doubling")
     print(f"  period doubling at Gamma = {found:.12f} (closed form {doubling:.12f}, {found - doubling:+.1e})")
     turned = family(ball, e, n, threshold + 0.25, threshold - 0.1)  # down to the fold, back up on the unstable half
@@ -93,30 +89,25 @@ def main(output: Path, e: float, n: int, plot: Path | None) -> dict:
     result = {"threshold": threshold, "doubling_closed_form": doubling, "doubling_found": found, "fold_found": fold,
               "orbits": rows}
     if plot is not None:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(7, 4.5))
+        from matplotlib.figure import Figure  # no pyplot: no display needed
+        fig = Figure(figsize=(7, 4.5))
+        ax = fig.subplots()
         for gamma in np.linspace(1.1, 1.9, 41):
             ys = phases(ball, gamma, e, 120, 40)
             ax.plot([gamma] * len(ys), ys, ".", color="k", ms=2)
-        phase = np.array([math.remainder(o.t * W, 2 * math.pi) for o in branch.orbits])
-        ax.plot(branch.parameters, phase, "--", color="C0", lw=1.2)  # unstable dashed, stable solid over it
-        ax.plot(np.where(branch.stable, branch.parameters, np.nan), phase, "-", color="C0", lw=1.2,
-                label="period-1 branch (continued)")
-        back = np.array([math.remainder(o.t * W, 2 * math.pi) for o in turned.orbits])
-        ax.plot(np.where(turned.stable, turned.parameters, np.nan), back, "-", color="C2", lw=1.2,
-                label="round the fold (pseudo-arclength)")
-        ax.plot(np.where(turned.stable, np.nan, turned.parameters), back, "--", color="C2", lw=1.2)
+        for fam, color, label in ((branch, "C0", "period-1 branch (continued)"),
+                                  (turned, "C2", "round the fold (pseudo-arclength)")):
+            phase = np.array([math.remainder(o.t * W, 2 * math.pi) for o in fam.orbits])
+            ax.plot(fam.parameters, phase, "--", color=color, lw=1.2)  # unstable dashed, stable solid over it
+            ax.plot(np.where(fam.stable, fam.parameters, np.nan), phase, "-", color=color, lw=1.2, label=label)
         ax.axvline(doubling, color="C3", lw=0.8, label="closed-form doubling")
         ax.set(xlabel="Gamma = A w^2 / g", ylabel="impact phase [rad]", title=f"ball on a vibrating table, e = {e}")
         ax.legend(fontsize=8)
         plot.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(plot, dpi=110)
-        print(f"wrote {plot}")
     output.parent.mkdir(parents=True, exist_ok=True)
     output.write_text(json.dumps(result, indent=2))
-    print(f"wrote {output}")
+    print(f"wrote {output}" + ("" if plot is None else f" and {plot}"))
     return result
 
 
