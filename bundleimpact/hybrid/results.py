@@ -33,7 +33,7 @@ class Status(str, Enum):
     FAILURE = "failure"
     """A non-finite state, a step size underflow, or impacts that do not settle."""
     SLIPPING = "slipping"
-    """A contact's friction cannot be continued (the message names the contact and |f_t| / (mu f_n)): a flat
+    """A contact's friction cannot be continued (the message names the contact and ``|f_t| / (mu f_n)``): a flat
     contact (a sole) whose force or impulse leaves its cone (sliding soles are not modelled), Painlevé's case (no
     stick, slide or release mode is consistent), or friction modes that do not settle at one instant. Point and
     planar contacts slide (`EventKind.SLIP`, `EventKind.STICK`)."""
