@@ -10,8 +10,9 @@ CoM above the feet: the SRDF's has it 1.9 cm behind); `Trot` on `BalanceQP` for 
 ``run_scenario(name)`` returns the run with its guards and bundle, from which `touchdown_report` follows.
 
 Every foot carries Coulomb friction (mu = 1: a point foot whose force or impulse reaches the cone's edge
-slides and sticks again; a flat sole stops the run "slipping", its friction torque is not modelled). The balance QP keeps every stance force inside the cone
-with a margin and unloads a foot to zero force (tangential first) before it lifts, one foot at a time.
+slides and sticks again; a flat sole stops the run "slipping", its friction torque is not modelled). The
+balance QP keeps every stance force inside the cone with a margin and unloads a foot to zero force
+(tangential first) before it lifts, one foot at a time.
 The strikes' impulses are mechanics, not control: a foot landing while its diagonal partner is down
 sends that partner a small impulse (a few tenths of a percent of its own) whose direction is set by
 the legs' posture and by the striking foot's approach. solo12's trot therefore stands tall (the joint
