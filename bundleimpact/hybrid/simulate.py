@@ -900,6 +900,17 @@ class _Run:
                 current[i] = Sliding(current[i], s)
         return None
 
+    def _off_surface(self, r: Reset, surface: Guard, t: float, q: np.ndarray, v: np.ndarray,
+                     rate: float) -> SimulationResult | None:
+        """Stop (FAILURE) if the event of reset r was located farther from its surface than the event tolerance
+        allows: SURFACE_TOL + 4 event_tol |rate| (dh v, plus dh/dt on a moving surface), at least ARM_TOL."""
+        bound = SURFACE_TOL + 4.0 * self.options.event_tol * abs(rate)
+        if abs(surface.value(q)) <= max(bound, ARM_TOL):
+            return None
+        self._record(t, q, v)
+        return self._result(Status.FAILURE, f"the event on {r.guard.name!r} at t = {t:.9g} s was located "
+                            f"{abs(surface.value(q)):.2e} off its surface (allowed {bound:.1e})")
+
     @staticmethod
     def _is_strike(r: Reset) -> bool:
         """Whether reset r is a foot strike decided by complementarity (contacts made by its default impact)."""
@@ -918,12 +929,9 @@ class _Run:
         r = self.resets[i]
         flow.set_time(t)  # moving surfaces: their guards and contacts at t (hybrid/moving_contacts.py)
         surface = r.guard.at(t)
-        rate = surface.rate(q, v)
-        bound = SURFACE_TOL + 4.0 * opts.event_tol * abs(rate)
-        if abs(surface.value(q)) > max(bound, ARM_TOL):
-            self._record(t, q, v)
-            return self._result(Status.FAILURE, f"the event on {r.guard.name!r} at t = {t:.9g} s was located "
-                                f"{abs(surface.value(q)):.2e} off its surface (allowed {bound:.1e})")
+        off = self._off_surface(r, surface, t, q, v, surface.rate(q, v))
+        if off is not None:
+            return off
         q, v = flow.project(q, v, guard=surface)
         self._record(t, q, v)  # the state just before the impact, on the surface
         if self.n_impacts >= opts.max_impacts:
@@ -1035,11 +1043,9 @@ class _Run:
             surface = r.guard.at(t)  # the guard itself, or a moving guard's surface at t
             dh = surface.gradient(q)
             rate = surface.rate(q, v_now)  # dh v, plus dh/dt on a moving surface (the relative normal rate)
-            bound = SURFACE_TOL + 4.0 * opts.event_tol * abs(rate)
-            if abs(surface.value(q)) > max(bound, ARM_TOL):
-                self._record(t, q, v_now)
-                return self._result(Status.FAILURE, f"the event on {r.guard.name!r} at t = {t:.9g} s was located "
-                                    f"{abs(surface.value(q)):.2e} off its surface (allowed {bound:.1e})")
+            off = self._off_surface(r, surface, t, q, v_now, rate)
+            if off is not None:
+                return off
             q, v_now = flow.project(q, v_now, guard=surface)
             if applied == 0:
                 self._record(t, q, v_now)  # the state just before the impact(s), on the surface
