@@ -261,7 +261,13 @@ if __name__ == "__main__":
     parser.add_argument("--drake-python", default=None, help="Python of an environment with Drake (>= 3.12)")
     parser.add_argument("--integrators", nargs="+", default=["RK5", "RK3"])
     parser.add_argument("--backend", default="auto", choices=list(BACKENDS))
+    parser.add_argument("--only", choices=["talos"], help="only the talos drop against its pinocchio calls")
     args = parser.parse_args()
     BACKEND[0] = args.backend
+    if args.only == "talos":
+        total, bare, n = pinocchio_ratio(talos_drop("RK45", 1e-8), args.repeats)
+        print(f"talos 1 s drop, RK45 1e-8 ({args.backend}): {total * 1e3:.2f} ms, pinocchio {bare * 1e3:.2f} ms "
+              f"({n} calls): {total / bare:.2f}x (aim <= 1.3)")
+        sys.exit(0)
     main(args.strides, args.repeats, drake_python(args.drake_python), args.integrators)
     sys.exit(0)
