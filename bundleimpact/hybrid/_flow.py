@@ -298,7 +298,9 @@ class Flow:
         rows_of = [c.dim for c in self.contacts]
         blocks = [slice(sum(rows_of[:k]), sum(rows_of[: k + 1])) for k in range(len(rows_of))]
         plain = all(type(c) is Contact for c in self.contacts)  # a subclass (JointLock) keeps its own rows
-        frames = [(c.frame_id, c._take, b) for c, b in zip(self.contacts, blocks, strict=True)] if plain else None
+        # rows of the 6D frame motion each contact takes: None for all six (no slicing; nv = 1 always slices)
+        frames = [(c.frame_id, None if c.dim == 6 and self.model.nv > 1 else c._take, b)
+                  for c, b in zip(self.contacts, blocks, strict=True)] if plain else None
         return (normals, np.zeros((len(self.pair.c), rows)), self._single, self._passive_single_contact(),
                 self._plan_watch(), np.zeros((rows, self.model.nv)), np.zeros(rows), blocks, frames)
 
@@ -335,7 +337,7 @@ class Flow:
             tau = self._zero
         else:
             tau = self.control(t, q, v)
-            if not (isinstance(tau, np.ndarray) and tau.shape == self._shape and math.isfinite(tau.sum())):
+            if not (isinstance(tau, np.ndarray) and tau.shape == self._shape and math.isfinite(tau.dot(tau))):
                 tau = self._checked_control(tau, t, q, v)
         if not self.contacts:
             a = pin.aba(self.model, self.data, q, v, tau)
@@ -356,9 +358,14 @@ class Flow:
             J = self.contacts[0].jacobian(data)
         elif self._frames is not None:  # frames' rows, stacked in place (Contact.jacobian and drift, inlined)
             J, gamma, lwa = self._J, self._gamma, pin.LOCAL_WORLD_ALIGNED
+            jacobian, drift = pin.getFrameJacobian, pin.getFrameClassicalAcceleration
             for fid, take, rows in self._frames:
-                J[rows] = pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)[take]
-                gamma[rows] = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take]
+                if take is None:  # a flat contact: all six rows (a copy saved)
+                    J[rows] = jacobian(model, data, fid, lwa)
+                    gamma[rows] = drift(model, data, fid, lwa).vector
+                else:
+                    J[rows] = jacobian(model, data, fid, lwa).reshape(6, -1)[take]
+                    gamma[rows] = drift(model, data, fid, lwa).vector[take]
         else:
             J, gamma = self._J, self._gamma
             for c, rows in zip(self.contacts, self._blocks, strict=True):
@@ -442,11 +449,15 @@ class Flow:
         """
         assert self._watch_plan is not None
         T, G, mu = self._watch_plan
-        normals = forces.dot(self._normals)
-        slack = COMPLEMENTARITY_TOL * np.maximum(1.0, np.abs(forces).max(axis=1, keepdims=True)) \
-            if forces.shape[1] else 0.0
-        tangent = np.sqrt((forces.dot(T) ** 2).dot(G))
-        return np.hstack([normals, mu * normals - tangent + slack])
+        n = len(mu)
+        out = np.empty((len(forces), 2 * n))  # [normal forces, cone margins], filled in place
+        normals, margins = out[:, :n], out[:, n:]
+        normals[...] = forces.dot(self._normals)
+        np.multiply(mu, normals, out=margins)
+        margins -= np.sqrt((forces.dot(T) ** 2).dot(G))
+        if forces.shape[1]:
+            margins += COMPLEMENTARITY_TOL * np.maximum(1.0, np.maximum.reduce(np.abs(forces), axis=1, keepdims=True))
+        return out
 
     def stage_watch(self) -> np.ndarray:
         """`watch` of the forces at the stages of the last `step` (S + 1, 2 contacts; row 0 unset)."""

@@ -204,6 +204,17 @@ def simulate(
     return run.run(t0, q, v, t_final)
 
 
+def _may_dip(start: np.ndarray, stages: np.ndarray) -> bool:
+    """Whether the samples of the contact event functions over a step (at its start, ``start`` (k,), and its
+    stages, ``stages`` rows 1: (S, k)) leave room for one to dip to zero between them: some function's smallest
+    sample is at most its spread over the step (max - min). A smooth function resolved by the step's stages
+    reaching zero between them would leave their range by at least that smallest sample; a function whose samples
+    all lie far above zero compared with how much they vary within the step does not (nan columns: no event)."""
+    low = np.minimum(start, np.minimum.reduce(stages[1:], axis=0))
+    high = np.maximum(start, np.maximum.reduce(stages[1:], axis=0))
+    return bool((low <= high - low).any())
+
+
 def _takes_one(f: object) -> bool:
     """Whether ``f`` is a callable that accepts one positional argument (a builtin without a signature: yes)."""
     if not callable(f):
@@ -306,8 +317,9 @@ class _Run:
                     what = "non-finite state" if not math.isfinite(err) else "step size underflow"
                     return self._result(Status.FAILURE, f"{what} at t = {t:.6g} s")
                 continue
-            forces1 = self._watch()  # the step's end (its last stage)
-            event = self._first_event(step, forces0, forces1, self._stage_watch())
+            stages = self._stage_watch()
+            forces1 = _NO_FORCES if stages is None else stages[-1]  # the step's end: its last stage
+            event = self._first_event(step, forces0, forces1, stages)
             if isinstance(event, str):  # "penetration"
                 k = self.penetrated
                 if self._is_strike(self.resets[k]) and self.separating[k] and \
@@ -400,13 +412,16 @@ class _Run:
         self._located = {}
         h = step.t1 - step.t0
         fractions = [0.0, 0.5, 1.0]
-        q_mid, v_mid = step.state(step.t0 + 0.5 * h, flow.model)
-        states = [step.q0, q_mid, step.q1]
+        mid: list[np.ndarray] = []  # the dense output mid-step (q, v), formed where a sample needs it
+        states = [step.q0, step.q0, step.q1]
         frames = tuple(c.frame for c in flow.contacts)
         for i, r in enumerate(self.resets):
             guard = r.guard
             if r.made(frames):
                 continue
+            if not mid:
+                mid.extend(step.state(step.t0 + 0.5 * h, flow.model))
+                states[1] = mid[0]
             late = False  # enabled within the step: the crossing counts only where ``when`` holds
             if r.when is not None and not r.when(step.q0, frames):
                 if not (self.armed[i] and guard.at(step.t1).value(step.q1) < 0.0 and r.when(step.q1, frames)):
@@ -463,10 +478,13 @@ class _Run:
                 best = (tau, EventKind.IMPACT, i)
         if flow.contacts and len(forces1) and not np.isnan(forces1).all() and not np.isnan(forces0).all():
             nodes = flow.stage_nodes
-            if stage_forces is None or flow.control is not None:  # torques of t may pull between the stages
-                flow.acceleration(step.t0 + 0.5 * h, q_mid, v_mid)
-                mid = self._watch()
-                stage_forces = np.vstack([forces0, mid, forces1] if stage_forces is None else [stage_forces, mid])
+            if stage_forces is None or (flow.control is not None and _may_dip(forces0, stage_forces)):
+                if not mid:  # torques of t may pull between the stages
+                    mid.extend(step.state(step.t0 + 0.5 * h, flow.model))
+                flow.acceleration(step.t0 + 0.5 * h, mid[0], mid[1])
+                watched = self._watch()
+                stage_forces = np.vstack([forces0, watched, forces1] if stage_forces is None
+                                         else [stage_forces, watched])
                 nodes = np.array([0.0, 0.5, 1.0]) if len(stage_forces) == 3 else np.append(nodes, 0.5)
             best = self._first_lift_off(step, forces0, stage_forces, nodes, best)
         if any(isinstance(c, Sliding) for c in flow.contacts):
@@ -573,8 +591,9 @@ class _Run:
         margins mu f_n - |f_t|) are sampled at the step's start and at its stages (``nodes``,
         fractions of the step, whose dynamics were evaluated anyway: the 5 interior nodes of
         Dormand-Prince 5(4), 11 of DOP853), and mid-step on the dense output when a control acts
-        (its torques, a function of t, may pull between the stages), so that one dipping below zero
-        and back within one step is still found; the first sample at or below zero brackets the
+        (its torques, a function of t, may pull between the stages) and the samples leave room for a
+        dip between them (`_may_dip`), so that one dipping below zero and back within one step is
+        still found; the first sample at or below zero brackets the
         event, located on re-integrated steps. Index j < n is a lift-off of contact j, j >= n a slip
         of contact j - n.
         """
