@@ -233,6 +233,7 @@ class Flow:
         self.anchors: list[pin.SE3] = []
         self.aba_calls = 0
         self._zero = np.zeros(robot.model.nv)
+        self._ones = np.ones(robot.model.nv)  # tau.dot(ones): the finiteness test of the torques (a sum, cheaper)
         self._shape = (robot.model.nv,)
         self._flat = robot.model.nq == robot.model.nv
         self._at: np.ndarray | None = None  # the q at which ``data`` holds kinematics and Jacobians (identity)
@@ -250,6 +251,7 @@ class Flow:
         self._blocks: list[slice] = []
         self.time = 0.0  # moving contacts (hybrid/moving_contacts.py): the time their surfaces are read at
         self._moving: list[Contact] = []
+        self._torques: tuple[float, np.ndarray, np.ndarray] | None = None  # the last control call: (t, q, tau)
 
     # ------------------------------------------------------------ contacts
     def set_contacts(self, contacts: Sequence[Contact], q: np.ndarray) -> None:
@@ -337,8 +339,9 @@ class Flow:
             tau = self._zero
         else:
             tau = self.control(t, q, v)
-            if not (isinstance(tau, np.ndarray) and tau.shape == self._shape and math.isfinite(tau.dot(tau))):
+            if not (isinstance(tau, np.ndarray) and tau.shape == self._shape and math.isfinite(tau.dot(self._ones))):
                 tau = self._checked_control(tau, t, q, v)
+            self._torques = (t, q, tau)  # for `steady_control`
         if not self.contacts:
             a = pin.aba(self.model, self.data, q, v, tau)
             self._at = None
@@ -380,6 +383,22 @@ class Flow:
         `acceleration` not overridden (a subclass with its own dynamics, gait._pinned.PinnedFlow, keeps them).
         Its stages make `acceleration`'s pinocchio calls inline (the caller counts them)."""
         return self.control is None and self._single is not None and type(self).acceleration is Flow.acceleration
+
+    def steady_control(self, t_mid: float, t: float, q: np.ndarray, v: np.ndarray) -> bool:
+        """Whether the control's torques at (q, v) are the same (bitwise) at t_mid as at t: no explicit time
+        dependence shows between the two (where the last evaluation was at (t, q), one more control call).
+
+        A control that returns one array object for every call (a buffer it fills) cannot be compared: False.
+        """
+        assert self.control is not None
+        last_t, last_q, tau = self._torques if self._torques is not None else (math.nan, None, None)
+        if tau is None or last_t != t or last_q is not q:
+            tau = self._checked_control(self.control(t, q, v), t, q, v)
+        mid = self.control(t_mid, q, v)
+        if mid is tau:
+            return False
+        mid = self._checked_control(mid, t_mid, q, v)
+        return bool((mid == tau).all())
 
     def _checked_control(self, tau: object, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The control's output as a float (nv,) array (the slow path of `acceleration`).

@@ -204,17 +204,6 @@ def simulate(
     return run.run(t0, q, v, t_final)
 
 
-def _may_dip(start: np.ndarray, stages: np.ndarray) -> bool:
-    """Whether the samples of the contact event functions over a step (at its start, ``start`` (k,), and its
-    stages, ``stages`` rows 1: (S, k)) leave room for one to dip to zero between them: some function's smallest
-    sample is at most its spread over the step (max - min). A smooth function resolved by the step's stages
-    reaching zero between them would leave their range by at least that smallest sample; a function whose samples
-    all lie far above zero compared with how much they vary within the step does not (nan columns: no event)."""
-    low = np.minimum(start, np.minimum.reduce(stages[1:], axis=0))
-    high = np.maximum(start, np.maximum.reduce(stages[1:], axis=0))
-    return bool((low <= high - low).any())
-
-
 def _takes_one(f: object) -> bool:
     """Whether ``f`` is a callable that accepts one positional argument (a builtin without a signature: yes)."""
     if not callable(f):
@@ -478,7 +467,8 @@ class _Run:
                 best = (tau, EventKind.IMPACT, i)
         if flow.contacts and len(forces1) and not np.isnan(forces1).all() and not np.isnan(forces0).all():
             nodes = flow.stage_nodes
-            if stage_forces is None or (flow.control is not None and _may_dip(forces0, stage_forces)):
+            if stage_forces is None or (flow.control is not None
+                                        and not flow.steady_control(step.t0 + 0.5 * h, step.t1, step.q1, step.v1)):
                 if not mid:  # torques of t may pull between the stages
                     mid.extend(step.state(step.t0 + 0.5 * h, flow.model))
                 flow.acceleration(step.t0 + 0.5 * h, mid[0], mid[1])
@@ -591,9 +581,9 @@ class _Run:
         margins mu f_n - |f_t|) are sampled at the step's start and at its stages (``nodes``,
         fractions of the step, whose dynamics were evaluated anyway: the 5 interior nodes of
         Dormand-Prince 5(4), 11 of DOP853), and mid-step on the dense output when a control acts
-        (its torques, a function of t, may pull between the stages) and the samples leave room for a
-        dip between them (`_may_dip`), so that one dipping below zero and back within one step is
-        still found; the first sample at or below zero brackets the
+        whose torques depend on t explicitly (they may pull between the stages: `Flow.steady_control`,
+        the torques at the step's end state at mid-step and at its end differ), so that one dipping
+        below zero and back within one step is still found; the first sample at or below zero brackets the
         event, located on re-integrated steps. Index j < n is a lift-off of contact j, j >= n a slip
         of contact j - n.
         """
