@@ -252,6 +252,8 @@ class Flow:
         self.time = 0.0  # moving contacts (hybrid/moving_contacts.py): the time their surfaces are read at
         self._moving: list[Contact] = []
         self._torques: tuple[float, np.ndarray, np.ndarray] | None = None  # the last control call: (t, q, tau)
+        self._pinned: list[tuple] = []  # plain contacts' rows and anchors, for `_rows`
+        self._Jp, self._rp = np.zeros((0, robot.model.nv)), np.zeros(0)
 
     # ------------------------------------------------------------ contacts
     def set_contacts(self, contacts: Sequence[Contact], q: np.ndarray) -> None:
@@ -276,6 +278,10 @@ class Flow:
             layout = self._layouts[tuple(self.contacts)] = self._layout()
         (self._normals, self.stage_forces, self._single, self._fast, self._watch_plan, self._J, self._gamma,
          self._blocks, self._frames) = layout
+        if self._frames is not None:  # `_rows`: what each plain contact's residual reads of its anchor
+            self._pinned = [(fid, take, rows, c.kind == "flat", c._take, a.translation, a.rotation)
+                            for (fid, take, rows), c, a in zip(self._frames, self.contacts, self.anchors, strict=True)]
+            self._Jp, self._rp = np.zeros_like(self._J), np.zeros(len(self._gamma))
 
     def _layout(self) -> tuple:
         """What the active set fixes (kept per set: a walker's stance alternates between two): the normal-force
@@ -502,7 +508,9 @@ class Flow:
         model, data = self.model, self.data
         h, r = 0.0, _EMPTY
         for _ in range(8):
-            if self.contacts:
+            if self._frames is not None and self.contacts:
+                J, r = self._rows(q)
+            elif self.contacts:
                 J = self.contact_jacobian(q)  # its kinematics also place the frames for the residual
                 if len(self.contacts) == 1:
                     r = self.contacts[0].residual(data, self.anchors[0])
@@ -511,7 +519,7 @@ class Flow:
                                                                             strict=True)])
             if guard is not None:
                 h = guard.value(q)
-            if (not len(r) or float(np.abs(r).max()) <= CONTACT_TOL) and abs(h) <= PROJECT_TOL:
+            if (not len(r) or float(np.maximum.reduce(np.abs(r))) <= CONTACT_TOL) and abs(h) <= PROJECT_TOL:
                 break
             if guard is None:
                 q = pin.integrate(model, q, -_min_norm(J, r))
@@ -527,15 +535,43 @@ class Flow:
                 raise GuardError(f"could not put the state on guard {guard.name!r}"
                                  + (f" and the contacts {[c.frame for c in self.contacts]}" if self.contacts else "")
                                  + f": residual {worst:.2e} (a guard the contacts hold cannot be struck)")
-        w = np.concatenate([c.velocity() if c in self._moving else np.zeros(c.dim)  # type: ignore[attr-defined]
-                            for c in self.contacts]) if self._moving else 0.0
-        if not self.contacts or float(np.abs(J.dot(v) - w).max()) <= CONTACT_TOL * max(1.0, float(np.abs(v).max())):
+        if not self.contacts:
+            return q, v
+        if self._moving:
+            w = np.concatenate([c.velocity() if c in self._moving else np.zeros(c.dim)  # type: ignore[attr-defined]
+                                for c in self.contacts])
+            drift = np.abs(J.dot(v) - w)
+        else:
+            drift = np.abs(J.dot(v))
+        if float(np.maximum.reduce(drift)) <= CONTACT_TOL * max(1.0, float(np.maximum.reduce(np.abs(v)))):
             return q, v
         self._at = None  # impulseDynamics overwrites the Jacobians' kinematics
         if self._moving:  # J v = the surfaces' velocity: project v - v_s with J v_s = w (moving_contacts.py)
             v_s = _min_norm(J, w)  # type: ignore[arg-type]
             return q, v_s + np.array(pin.impulseDynamics(model, data, q, v - v_s, J, 0.0, 0.0))
         return q, np.array(pin.impulseDynamics(model, data, q, v, J, 0.0, 0.0))
+
+    def _rows(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(J, r) of plain contacts at q: `contact_jacobian` and the stacked `Contact.residual` in preallocated
+        arrays (overwritten by the next call), only the contact frames' placements updated."""
+        model, data, lwa = self.model, self.data, pin.LOCAL_WORLD_ALIGNED
+        if self._at is not q:
+            pin.computeJointJacobians(model, data, q)
+            self._at = q
+        J, r = self._Jp, self._rp
+        for fid, take, rows, flat, part, p, R in self._pinned:
+            oMf = pin.updateFramePlacement(model, data, fid)
+            if take is None:
+                J[rows] = pin.getFrameJacobian(model, data, fid, lwa)
+            else:
+                J[rows] = pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)[take]
+            if flat:  # as Contact.residual: position, then the rotation's log
+                i = rows.start
+                r[i : i + 3] = oMf.translation - p
+                r[i + 3 : i + 6] = pin.log3(oMf.rotation @ R.T)
+            else:
+                r[rows] = (oMf.translation - p)[part]
+        return J, r
 
     # ------------------------------------------------------------ stepping
     def step(
