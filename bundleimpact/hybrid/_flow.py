@@ -318,6 +318,11 @@ class Flow:
         for c in self._moving:
             c.set_time(t)  # type: ignore[attr-defined]
 
+    def placed(self, q: np.ndarray) -> pin.Data | None:
+        """``data`` where its joint placements are those at q (the last dynamics evaluation or projection was at
+        this very array), else None: a caller's kinematics at q without a pass of its own."""
+        return self.data if self._at is q else None
+
     def contact_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Stacked Jacobian of the active contacts at q (frame placements updated on the way).
 

@@ -300,6 +300,12 @@ class FrameGuard(Guard):
             self._memo = [(q, q.tobytes(), h), *self._memo[:1]]
         return h
 
+    def value_in(self, data: pin.Data) -> float:
+        """h at the configuration whose joint placements ``data`` holds (after ``forwardKinematics`` or a pass
+        that includes it, such as ``computeAllTerms``, on this robot's model): `value` without its own pass."""
+        oMf = pin.updateFramePlacement(self.robot.model, data, self.frame_index)
+        return float(self.normal.dot(oMf.act(self.point) if self._has_point else oMf.translation)) - self.offset
+
     def gradient(self, q: np.ndarray) -> np.ndarray:
         model = self.robot.model
         data = shared(self.robot).jacobians(self._q(q))

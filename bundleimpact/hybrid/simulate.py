@@ -63,7 +63,7 @@ from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank
 from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
 from bundleimpact.hybrid.complementarity import ForceSolution, solve_forces, solve_impulses, worst_cone
 from bundleimpact.hybrid.contacts import Contact
-from bundleimpact.hybrid.guards import Guard
+from bundleimpact.hybrid.guards import FrameGuard, Guard
 from bundleimpact.hybrid.moving_contacts import relative_offset, velocities
 from bundleimpact.hybrid.options import SimulationOptions, resolve
 from bundleimpact.hybrid.resets import Reset
@@ -378,9 +378,14 @@ class _Run:
 
     def _rearm(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Re-arm the guards that fired and are positive again (a released contact's: and separating)."""
+        data = self.flow.placed(q)  # the flow's kinematics at q, where it has them (no pass of the guards' own)
         for i, r in enumerate(self.resets):
+            if self.armed[i]:
+                continue
             guard = r.guard.at(t)
-            if not self.armed[i] and guard.value(q) > 0.0 and (not self.separating[i] or guard.rate(q, v) > 0.0):
+            h = guard.value_in(data) if data is not None and type(guard) is FrameGuard and guard.robot is self.robot \
+                else guard.value(q)
+            if h > 0.0 and (not self.separating[i] or guard.rate(q, v) > 0.0):
                 self.armed[i] = True
                 self.separating[i] = False
 
