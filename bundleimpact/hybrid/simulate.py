@@ -595,7 +595,8 @@ class _Run:
         flow, opts = self.flow, self.options
         h = step.t1 - step.t0
         n = len(flow.contacts)
-        if (forces0 > 0.0).all() and (stage_forces[1:] > 0.0).all():  # no sample at or below zero (nor nan)
+        if float(np.minimum.reduce(forces0)) > 0.0 and float(np.minimum.reduce(stage_forces[1:], axis=None)) > 0.0:
+            # no sample at or below zero (nor nan: the minimum propagates it)
             return best
         order = np.argsort(nodes[1:], kind="stable") + 1
         for j, f0 in enumerate(forces0):
