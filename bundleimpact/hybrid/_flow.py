@@ -552,7 +552,7 @@ class Flow:
             return q, v
         self._at = None  # impulseDynamics overwrites the Jacobians' kinematics
         if self._moving:  # J v = the surfaces' velocity: project v - v_s with J v_s = w (moving_contacts.py)
-            v_s = _min_norm(J, w)  # type: ignore[arg-type]
+            v_s = _min_norm(J, w)
             return q, v_s + np.array(pin.impulseDynamics(model, data, q, v - v_s, J, 0.0, 0.0))
         return q, np.array(pin.impulseDynamics(model, data, q, v, J, 0.0, 0.0))
 

@@ -300,7 +300,7 @@ class FrameGuard(Guard):
             self._memo = [(q, q.tobytes(), h), *self._memo[:1]]
         return h
 
-    def value_in(self, data: pin.Data) -> float:
+    def _value_in(self, data: pin.Data) -> float:
         """h at the configuration whose joint placements ``data`` holds (after ``forwardKinematics`` or a pass
         that includes it, such as ``computeAllTerms``, on this robot's model): `value` without its own pass."""
         oMf = pin.updateFramePlacement(self.robot.model, data, self.frame_index)

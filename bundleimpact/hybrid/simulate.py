@@ -383,7 +383,7 @@ class _Run:
             if self.armed[i]:
                 continue
             guard = r.guard.at(t)
-            h = guard.value_in(data) if data is not None and type(guard) is FrameGuard and guard.robot is self.robot \
+            h = guard._value_in(data) if data is not None and type(guard) is FrameGuard and guard.robot is self.robot \
                 else guard.value(q)
             if h > 0.0 and (not self.separating[i] or guard.rate(q, v) > 0.0):
                 self.armed[i] = True
