@@ -408,8 +408,9 @@ class Flow:
         mid = self.control(t_mid, q, v)
         if mid is tau:
             return False
-        mid = self._checked_control(mid, t_mid, q, v)
-        return bool((mid == tau).all())
+        if not (isinstance(mid, np.ndarray) and mid.shape == self._shape and math.isfinite(mid.dot(self._ones))):
+            mid = self._checked_control(mid, t_mid, q, v)
+        return mid.tobytes() == tau.tobytes()  # bitwise (a -0.0 against 0.0 counts as a change: the safe side)
 
     def _checked_control(self, tau: object, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The control's output as a float (nv,) array (the slow path of `acceleration`).

@@ -470,7 +470,8 @@ class _Run:
                 tau = tau if r.enabled(self._reintegrated(step, tau).q1, frames) else None
             if tau is not None and (best is None or tau < best[0]):
                 best = (tau, EventKind.IMPACT, i)
-        if flow.contacts and len(forces1) and not np.isnan(forces1).all() and not np.isnan(forces0).all():
+        if flow.contacts and len(forces1) and len(forces0) and not math.isnan(np.fmax.reduce(forces1)) \
+                and not math.isnan(np.fmax.reduce(forces0)):  # some function not nan (fmax skips nan)
             nodes = flow.stage_nodes
             if stage_forces is None or (flow.control is not None
                                         and not flow.steady_control(step.t0 + 0.5 * h, step.t1, step.q1, step.v1)):
