@@ -1,12 +1,14 @@
 """Speed of the legged scenarios: cost per simulated second against the pinocchio calls the run made.
 
-For each scenario (a 3 s anymal stand, the 4 s solo12 trot and bolt's 2 s stand by default) prints the wall time, the
+For each scenario (a 3 s anymal stand, the 4 s solo12 trot and bolt's 2 s stand by default) prints the CPU time, the
 cost per simulated second, the dynamics evaluations the run made (`SimulationResult.aba_calls`:
-one constrained-dynamics or ABA call each, with the control), and the ratio of the wall time to
+one constrained-dynamics or ABA call each, with the control), and the ratio of the CPU time to
 those calls priced at a bare pinocchio loop measured in the same run (the constrained dynamics on the
 four feet: forwardKinematics, computeAllTerms, four frame Jacobians and drifts, forwardDynamics).
 The ratio is the whole hybrid layer's overhead (integrator, events, control, projection) over the
-physics; a second ratio also prices the control (for the balance QP: one quadprog solve a call).
+physics; a second ratio also prices the control (for the balance QP: one quadprog solve a call). Times are
+CPU times of the process (``time.process_time``), so that other work on a shared machine inflates them less
+than wall time would.
 
     python benchmarks/bench_legged.py
     python benchmarks/bench_legged.py --scenario anymal_stand --t-final 3
@@ -40,7 +42,7 @@ def bare_constrained(robot: bi.Robot, feet: tuple[str, ...], kind: str) -> float
         J = np.vstack([pin.getFrameJacobian(model, data, i, pin.LOCAL_WORLD_ALIGNED)[rows] for i in ids])
         pin.forwardDynamics(model, data, zero, J, gamma, 0.0)
 
-    return 1e6 * statistics.median(timeit.repeat(call, number=200, repeat=7)) / 200
+    return 1e6 * statistics.median(timeit.repeat(call, number=200, repeat=7, timer=time.process_time)) / 200
 
 
 def controller_cost(robot: bi.Robot, scenario: bi.legged.Scenario) -> float:
@@ -48,16 +50,17 @@ def controller_cost(robot: bi.Robot, scenario: bi.legged.Scenario) -> float:
     control = scenario.controller(robot, scenario.feet)
     q = np.array(robot.q0 if scenario.pose is None else scenario.pose(robot, scenario.feet))
     v, feet = np.full(robot.model.nv, 0.1), tuple(scenario.feet)
-    return 1e6 * statistics.median(timeit.repeat(lambda: control(1.0, q, v, feet), number=100, repeat=7)) / 100
+    return 1e6 * statistics.median(timeit.repeat(lambda: control(1.0, q, v, feet), number=100, repeat=7,
+                                                 timer=time.process_time)) / 100
 
 
 def main(names: list[str], t_final: float | None) -> None:
     print(f"python {platform.python_version()}, pinocchio {pin.__version__}, {platform.machine()}")
     for name in names:
         scenario = bi.legged.SCENARIOS[name]
-        start = time.perf_counter()
+        start = time.process_time()
         run = bi.legged.run_scenario(name, t_final=t_final)
-        wall = time.perf_counter() - start
+        wall = time.process_time() - start
         result = run.result
         simulated = result.t_final - float(result.t[0])
         bare = bare_constrained(result.robot, scenario.feet, scenario.kind)
