@@ -483,7 +483,7 @@ class _Run:
                                          else [stage_forces, watched])
                 nodes = np.array([0.0, 0.5, 1.0]) if len(stage_forces) == 3 else np.append(nodes, 0.5)
             best = self._first_lift_off(step, forces0, stage_forces, nodes, best)
-        if any(isinstance(c, Sliding) for c in flow.contacts):
+        if flow._sliding:  # a Sliding contact is active
             best = self._first_stop(step, best)
         return best
 
@@ -511,6 +511,8 @@ class _Run:
     def _steer(self, q: np.ndarray, v: np.ndarray) -> None:
         """Hold each sliding contact's slip direction at (q, v): v_t / |v_t| where |v_t| > SLIP_SPEED_TOL (the
         direction the stop event of the next step is measured along)."""
+        if not self.flow._sliding:  # no Sliding contact active
+            return
         contacts = [c for c in self.flow.contacts if isinstance(c, Sliding)]
         if not contacts:
             return
