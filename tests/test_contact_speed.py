@@ -97,8 +97,15 @@ def test_steady_control_tells_a_control_of_t_and_a_reused_buffer():
         buffer[1] = -1.0
         return buffer
 
-    for control, steady in ((lambda t, q, v: np.array([0.0, -1.0]), True),
-                            (lambda t, q, v: np.array([0.0, -1.0 - t]), False), (in_place, False)):
+    calls = []
+
+    def timed(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        calls.append(t)
+        return np.array([0.0, -1.0 - t])
+
+    for control, steady in ((lambda t, q, v: np.array([0.0, -1.0]), True), (timed, False), (in_place, False)):
         flow = Flow(ball, control)
         flow.acceleration(1.0, q, v)
         assert flow.steady_control(0.5, 1.0, q, v) is steady
+        assert flow.steady_control(0.5, 1.0, q, v) is steady  # a control of t: told once, not called again
+    assert calls == [1.0, 0.5]

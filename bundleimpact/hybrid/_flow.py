@@ -252,6 +252,7 @@ class Flow:
         self.time = 0.0  # moving contacts (hybrid/moving_contacts.py): the time their surfaces are read at
         self._moving: list[Contact] = []
         self._torques: tuple[float, np.ndarray, np.ndarray] | None = None  # the last control call: (t, q, tau)
+        self._timed = False  # `steady_control` found the control depending on t (or cannot tell)
         self._pinned: list[tuple] = []  # plain contacts' rows and anchors, for `_rows`
         self._Jp, self._rp = np.zeros((0, robot.model.nv)), np.zeros(0)
 
@@ -400,17 +401,23 @@ class Flow:
         dependence shows between the two (where the last evaluation was at (t, q), one more control call).
 
         A control that returns one array object for every call (a buffer it fills) cannot be compared: False.
+        Once False, always False without a call (the flow is then no cheaper than one that always looks
+        mid-step, and a control of t is not called once more a step for nothing).
         """
         assert self.control is not None
+        if self._timed:
+            return False
         last_t, last_q, tau = self._torques if self._torques is not None else (math.nan, None, None)
         if tau is None or last_t != t or last_q is not q:
             tau = self._checked_control(self.control(t, q, v), t, q, v)
         mid = self.control(t_mid, q, v)
-        if mid is tau:
-            return False
-        if not (isinstance(mid, np.ndarray) and mid.shape == self._shape and math.isfinite(mid.dot(self._ones))):
-            mid = self._checked_control(mid, t_mid, q, v)
-        return mid.tobytes() == tau.tobytes()  # bitwise (a -0.0 against 0.0 counts as a change: the safe side)
+        if mid is not tau:
+            if not (isinstance(mid, np.ndarray) and mid.shape == self._shape and math.isfinite(mid.dot(self._ones))):
+                mid = self._checked_control(mid, t_mid, q, v)
+            if mid.tobytes() == tau.tobytes():  # bitwise (a -0.0 against 0.0 counts as a change: the safe side)
+                return True
+        self._timed = True
+        return False
 
     def _checked_control(self, tau: object, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The control's output as a float (nv,) array (the slow path of `acceleration`).
