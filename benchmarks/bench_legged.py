@@ -68,10 +68,10 @@ def main(names: list[str], t_final: float | None) -> None:
         control = controller_cost(result.robot, scenario)
         print(f"{name}: {result.status} at {result.t_final:g} s, {len(result.events)} events, {len(result.steps)} "
               f"steps, {result.aba_calls} dynamics calls")
-        print(f"  wall {wall:.2f} s = {wall / simulated:.2f} s per simulated second; bare pinocchio constrained "
-              f"dynamics {bare:.1f} us/call -> {physics:.2f} s for the run's calls; ratio wall / bare calls "
+        print(f"  CPU {wall:.2f} s = {wall / simulated:.2f} s per simulated second; bare pinocchio constrained "
+              f"dynamics {bare:.1f} us/call -> {physics:.2f} s for the run's calls; ratio CPU / bare calls "
               f"{wall / physics:.1f}")
-        print(f"  the control alone {control:.1f} us/call -> {result.aba_calls * control * 1e-6:.2f} s; ratio wall / "
+        print(f"  the control alone {control:.1f} us/call -> {result.aba_calls * control * 1e-6:.2f} s; ratio CPU / "
               f"(bare calls + control) {wall / (physics + result.aba_calls * control * 1e-6):.1f}")
 
 
