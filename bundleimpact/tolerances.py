@@ -218,3 +218,11 @@ give it to ~1e-9, enough for the corrector's Newton matrix (the orbits themselve
 FORCE_EVENT_TOL = 1e-6
 """Largest normal force, relative to the robot's weight, at a lift-off that the exact Jacobian takes for a crossing of
 f_n = 0 (`bundleimpact._orbit_jacobian`); a contact released at once with a pulling force is refused by name."""
+
+MOTION_CHECK_TOL = 1e-6
+"""Agreement, relative to 1 + the derivative's size + the differentiated quantity's size / time scale, that a
+`bundleimpact.hybrid.rigid_motion.RigidMotion`'s velocity and acceleration must have with central differences of
+its pose and velocity (step 1e-5 time scales: the differences' own error is ~1e-10 relative)."""
+
+ROTATION_TOL = 1e-9
+"""Largest entry of R^T R - I of a rotation matrix a moving body's pose may return (and det R > 0)."""

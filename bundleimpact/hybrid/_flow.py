@@ -36,7 +36,7 @@ import pinocchio as pin
 from scipy.integrate import DOP853, RK45
 
 from bundleimpact.errors import GuardError, InvalidInputError
-from bundleimpact.hybrid import _kernels, _sliding
+from bundleimpact.hybrid import _kernels, _sliding, moving_contacts
 from bundleimpact.hybrid._control import adapt
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
@@ -264,8 +264,8 @@ class Flow:
         self._at = None
         pin.framesForwardKinematics(self.model, self.data, q)
         self._moving = [c for c in self.contacts if getattr(c, "moving", False)]  # moving contacts: at the
-        self.set_time(self.time)  # flow's time, anchored in their surfaces' frames (hybrid/moving_contacts.py)
-        self.anchors = [old[c.frame].copy() if c.frame in old else c.anchor(self.data)  # type: ignore[attr-defined]
+        # flow's time, anchored in their surfaces' frames (hybrid/moving_contacts.py)
+        self.anchors = [old[c.frame].copy() if c.frame in old else c.anchor(self.data, t=self.time)  # type: ignore
                         if c in self._moving else self.data.oMf[c.frame_id].copy() for c in self.contacts]
         layout = self._layouts.get(tuple(self.contacts))
         if layout is None:
@@ -304,9 +304,7 @@ class Flow:
 
     def set_time(self, t: float) -> None:
         """The time [s] at which contacts on moving surfaces read them (`bundleimpact.hybrid.moving_contacts`)."""
-        self.time = t
-        for c in self._moving:
-            c.set_time(t)  # type: ignore[attr-defined]
+        self.time = t  # the flow's own clock: the contacts keep none (hybrid/moving_contacts.py)
 
     def contact_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Stacked Jacobian of the active contacts at q (frame placements updated on the way).
@@ -317,7 +315,7 @@ class Flow:
             pin.computeJointJacobians(self.model, self.data, q)
             self._at = q
         pin.updateFramePlacements(self.model, self.data)
-        if len(self.contacts) == 1:
+        if len(self.contacts) == 1:  # (a moving contact's rows do not depend on t: hybrid/moving_contacts.py)
             return self.contacts[0].jacobian(self.data)
         return np.vstack([c.jacobian(self.data) for c in self.contacts])
 
@@ -329,8 +327,8 @@ class Flow:
         the drift) and ``forwardDynamics(tau, J, gamma)`` for the KKT system.
         """
         self.aba_calls += 1
-        if self._moving:  # moving contacts read the time (hybrid/moving_contacts.py)
-            self.set_time(t)
+        if self._moving:  # moving contacts read their surfaces at t (hybrid/moving_contacts.py)
+            self.time = t
         if self.control is None:
             tau = self._zero
         else:
@@ -347,7 +345,9 @@ class Flow:
         if self._sliding:  # --- sliding contacts: the non-symmetric system of bundleimpact.hybrid._sliding ---
             a, self.contact_forces, _ = _sliding.acceleration(model, data, self.contacts, tau, v)
             return a
-        if self._single is not None:  # Contact.drift and Contact.jacobian, inlined (tests/test_flow.py)
+        if self._moving:  # contacts on moving surfaces: their rows and drift at t (hybrid/moving_contacts.py)
+            J, gamma = moving_contacts.rows(self.contacts, data, t)
+        elif self._single is not None:  # Contact.drift and Contact.jacobian, inlined (tests/test_flow.py)
             fid, take = self._single
             gamma = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector[take]
             J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, -1)[take]  # (6,): nv 1
@@ -474,7 +474,9 @@ class Flow:
         for _ in range(8):
             if self.contacts:
                 J = self.contact_jacobian(q)  # its kinematics also place the frames for the residual
-                if len(self.contacts) == 1:
+                if self._moving:  # anchors carried by their surfaces to t (hybrid/moving_contacts.py)
+                    r = moving_contacts.residuals(self.contacts, data, self.anchors, self.time)
+                elif len(self.contacts) == 1:
                     r = self.contacts[0].residual(data, self.anchors[0])
                 else:
                     r = np.concatenate([c.residual(data, a) for c, a in zip(self.contacts, self.anchors,
@@ -497,8 +499,7 @@ class Flow:
                 raise GuardError(f"could not put the state on guard {guard.name!r}"
                                  + (f" and the contacts {[c.frame for c in self.contacts]}" if self.contacts else "")
                                  + f": residual {worst:.2e} (a guard the contacts hold cannot be struck)")
-        w = np.concatenate([c.velocity() if c in self._moving else np.zeros(c.dim)  # type: ignore[attr-defined]
-                            for c in self.contacts]) if self._moving else 0.0
+        w = moving_contacts.velocities(self.contacts, data, self.time) if self._moving else 0.0  # moving_contacts.py
         if not self.contacts or float(np.abs(J.dot(v) - w).max()) <= CONTACT_TOL * max(1.0, float(np.abs(v).max())):
             return q, v
         self._at = None  # impulseDynamics overwrites the Jacobians' kinematics

@@ -208,7 +208,7 @@ class ForceSolution:
 
 def solve_forces(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
                  candidates: Sequence[Contact], forced_out: Sequence[int] = (),
-                 forced_in: Sequence[int] = ()) -> ForceSolution | None:
+                 forced_in: Sequence[int] = (), t: float | None = None) -> ForceSolution | None:
     r"""The contacts that stay made at (q, v) under torques tau: complementarity of force and acceleration.
 
     Held contacts: :math:`J a + \dot J v = 0` (pinocchio's ``forwardDynamics``) with
@@ -221,6 +221,7 @@ def solve_forces(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, tau
         candidates: The contacts (at most `MAX_CANDIDATES`), all at rest in their rows.
         forced_out: Candidates released whatever their acceleration (a force that just crossed zero).
         forced_in: Candidates held whatever their force.
+        t: The time [s] at which contacts on moving surfaces read them (`bundleimpact.hybrid.moving_contacts`).
 
     Returns:
         The solution, or None when no active set satisfies the conditions (a sticking contact that would
@@ -233,7 +234,8 @@ def solve_forces(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, tau
     pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
-    gammas = [c.drift(data) for c in candidates]
+    gammas = [c.drift(data, t=t) if getattr(c, "moving", False) else c.drift(data)  # type: ignore[call-arg]
+              for c in candidates]  # a contact on a moving surface reads it at t (hybrid/moving_contacts.py)
     blocks = [c.jacobian(data) for c in candidates]
     pin.computeAllTerms(model, data, q, v)
     sliding = any(isinstance(c, Sliding) for c in candidates)

@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 from abc import abstractmethod
 from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,9 +58,11 @@ from bundleimpact.hybrid.impacts import (
     _finite_or_singular,
     _held_jacobian,
 )
-from bundleimpact.hybrid.results import EventKind, SimulationResult
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import SURFACE_TOL
+
+if TYPE_CHECKING:
+    from bundleimpact.hybrid.results import SimulationResult
 
 Motion = Callable[[float], tuple[ArrayLike, ...]]
 """t [s] -> (position (3,) [m], velocity (3,) [m/s]) of a point carried by a moving plane, or with its
@@ -408,6 +411,8 @@ def impact_work(result: SimulationResult) -> np.ndarray:
     Raises:
         InvalidInputError: not a `SimulationResult`.
     """
+    from bundleimpact.hybrid.results import EventKind, SimulationResult  # results -> _flow -> moving_contacts -> here
+
     if not isinstance(result, SimulationResult):
         raise InvalidInputError(f"impact_work needs a SimulationResult, got {type(result).__name__}")
     out = []

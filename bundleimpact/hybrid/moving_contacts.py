@@ -1,25 +1,33 @@
-r"""Contacts made on a moving surface: a foot on a treadmill belt, a block resting on a vibrating table.
+r"""Contacts made on a moving surface: a foot on a treadmill belt, a block on a vibrating table or a rocking deck.
 
-A `MovingContact` pins a frame to a point of a `bundleimpact.hybrid.moving.MovingPlane`, which
-translates with o(t) (its normal fixed). The anchor rides the surface: made at time :math:`t_c` where
-the frame is at :math:`p_c`, it is at :math:`p_c + o(t) - o(t_c)` at t, so in the pinned rows
+A `MovingContact` pins a frame to a material point of a moving plane: a
+`bundleimpact.hybrid.moving.MovingPlane` (translating with o(t), its normal fixed) or a
+`bundleimpact.hybrid.rigid_motion.RigidMotionPlane` (carried by a rigid motion :math:`X(t) = (o, R)` with
+angular velocity :math:`\omega`). Made at time :math:`t_c` with the frame at :math:`X_c`, the anchor is the
+placement :math:`X(t_c)^{-1}X_c` in the surface's coordinates, carried to :math:`X(t)\,X(t_c)^{-1}X_c` at t. In
+the pinned (world-aligned) rows, with p the frame's origin and :math:`r = p - o`,
 
 .. math::
-    J v = w(t) := \dot o(t), \qquad J a + \dot J v = \ddot o(t),
+    J_{lin} v = v_s(p) = \dot o + \omega\times r, \qquad J_{ang} v = \omega, \qquad
+    J a + \dot J v = \tfrac{d}{dt}v_s(p) = \ddot o + \dot\omega\times r + \omega\times(\dot p - \dot o),
 
-i.e. the drift given to pinocchio's ``forwardDynamics`` (:math:`J a + \gamma = 0`) is
-:math:`\gamma = \dot J v - \ddot o`. The force complementarity sees the acceleration relative to the
-surface (a block leaves a table when the table falls faster than gravity), and a strike on the moving
-plane that makes such a contact is plastic in the **relative** velocity: `relative_offset` gives a
-velocity :math:`v_s` with :math:`J v_s = w` in every candidate's rows, and the impulse problem is solved
-on :math:`v - v_s` (impulses are unchanged by the shift, :math:`M(v^+ - v^-) = J^T\Lambda`).
+(on the constraint :math:`\dot p - \dot o = \omega\times r`: the Euler and centripetal terms) so the drift
+given to pinocchio's ``forwardDynamics`` (:math:`J a + \gamma = 0`) is :math:`\gamma = \dot J v -
+\tfrac{d}{dt}v_s`. The force complementarity sees the acceleration relative to the surface (a block leaves a
+table when the table falls faster than gravity), and a strike on the moving plane that makes such a contact
+is plastic in the **relative** velocity: `relative_offset` gives a velocity :math:`v_s` with :math:`J v_s = w`
+in every candidate's rows, and the impulse problem is solved on :math:`v - v_s` (impulses are unchanged by the
+shift, :math:`M(v^+ - v^-) = J^T\Lambda`).
 
-Besides the kinds of `Contact` ("point", "planar", "flat"; the angular rows of a "flat" contact are at
-rest, the plane does not turn), ``kind="normal"`` pins the normal row alone, :math:`n^T J_{lin}`: a
-frictionless contact, for a robot that only moves along the normal (a block on a vertical rail).
+Besides the kinds of `Contact` ("point", "planar", "flat"), ``kind="normal"`` pins the normal row alone,
+:math:`n^T J_{lin}`: a frictionless contact, for a robot that only moves along the normal (a block on a
+vertical rail), on a plane that does not turn.
 
-The contact reads the time from ``time`` (`set_time`), which the hybrid simulation sets at each
-dynamics evaluation and each event.
+The contact holds no clock: every method that depends on the surface's motion takes the time t [s] as an
+argument (``drift(data, t=...)``, ``velocity(data, t)``, ``anchor(data, t=...)``, ``residual(data, anchor,
+t=...)``), so one contact object serves any number of simulations at once. Its Jacobian rows do not depend on
+t. On a turning plane the contact is bilateral (no normal, no friction cone: ``friction=None``): the
+normal of its rows turns with the plane, which the fixed-normal complementarity of `Contact` does not model.
 """
 
 from __future__ import annotations
@@ -33,38 +41,51 @@ from bundleimpact import _inputs as inputs
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid.contacts import DEFAULT_FRICTION, KINDS, Contact
 from bundleimpact.hybrid.moving import MovingPlane
+from bundleimpact.hybrid.rigid_motion import RigidMotionPlane
 from bundleimpact.robot import Robot
 
 MOVING_KINDS = (*KINDS, "normal")
 """The kinds of a `MovingContact`: those of `Contact`, and "normal" (the normal row alone)."""
 
+_ZERO3 = np.zeros(3)
+_DEFAULT = object()  # friction not given: DEFAULT_FRICTION on a translating plane, None (bilateral) on a turning one
+
+
+def _time(t: object, what: str) -> float:
+    """t as a float: the moving contact's methods need the time at which the surface is read."""
+    if type(t) is float:
+        return t  # type: ignore[return-value]
+    if t is None:
+        raise InvalidInputError(f"MovingContact.{what} needs the time t [s] at which the surface is read "
+                                f"({what}(..., t=...)): the contact keeps no clock")
+    return inputs.real(t, "t")
+
 
 class MovingContact(Contact):
-    r"""A frame pinned to a point of a moving plane: :math:`J v = \dot o(t)` in its rows.
+    r"""A frame pinned to a material point of a moving plane: :math:`J v = (v_s(p), \omega)` in its rows.
 
     Args:
-        surface: The `MovingPlane` (its motion must give the acceleration: ``motion(t) -> (o, o', o'')``;
-            `VibratingTable` does). Its frame is the contact's unless ``frame`` is given.
-        kind: "point", "planar", "flat" or "normal" (``MOVING_KINDS``).
+        surface: The `MovingPlane` or `RigidMotionPlane`; its motion must give the acceleration
+            (``motion(t) -> (o, o', o'')``, `VibratingTable` does; a `RigidMotion` with ``acceleration``).
+            Its frame is the contact's unless ``frame`` is given.
+        kind: "point", "planar", "flat" or "normal" (``MOVING_KINDS``; "normal" on a translating plane only).
         frame: The frame pinned (default the plane's own frame); its origin is the contact point.
         friction: Coulomb coefficient mu >= 0, or None to stick (unused for "normal": it has no tangent rows).
-
-    Attributes:
-        time: The time [s] at which the surface is read (set by the simulation).
+            On a turning plane the contact is bilateral and sticks: None, the default there.
 
     Raises:
         UnknownNameError: no such frame, or an unknown kind; lists the valid ones.
-        InvalidInputError: not a `MovingPlane` (or one whose motion gives no acceleration), a plane whose guarded
-            point is not its frame's origin (the contact pins a frame origin: put a frame there), or a bad
-            friction coefficient.
+        InvalidInputError: not a moving plane (or one whose motion gives no acceleration), a plane whose guarded
+            point is not its frame's origin (the contact pins a frame origin: put a frame there), a bad friction
+            coefficient, or on a turning plane a friction coefficient or the kind "normal".
     """
 
     moving = True
 
-    def __init__(self, surface: MovingPlane, kind: str = "point", *, frame: str | None = None,
-                 friction: float | None = DEFAULT_FRICTION) -> None:
-        if not isinstance(surface, MovingPlane):
-            raise InvalidInputError(f"MovingContact needs a MovingPlane (or VibratingTable), got "
+    def __init__(self, surface: MovingPlane | RigidMotionPlane, kind: str = "point", *, frame: str | None = None,
+                 friction: float | None | object = _DEFAULT) -> None:
+        if not isinstance(surface, MovingPlane | RigidMotionPlane):
+            raise InvalidInputError(f"MovingContact needs a MovingPlane (or VibratingTable, RigidMotionPlane), got "
                                     f"{type(surface).__name__}")
         kind = inputs.choice(kind, MOVING_KINDS, "contact kind")
         frame = surface.frame if frame is None else frame
@@ -73,32 +94,60 @@ class MovingContact(Contact):
         if frame == surface.frame and np.any(surface.point != 0.0):
             raise InvalidInputError(f"the plane guards the point {surface.point} of frame {frame!r}, a contact pins a "
                                     "frame origin: add a frame at that point")
-        super().__init__(surface.robot, frame, "point" if kind == "normal" else kind, normal=surface.normal,
-                         friction=friction)
-        surface.acceleration(0.0)  # a plane without an acceleration is refused here, not mid-run
-        self.surface, self.time = surface, 0.0
+        self.turning = isinstance(surface, RigidMotionPlane)
+        if self.turning:
+            if kind == "normal":
+                raise InvalidInputError("kind 'normal' pins the normal row of a plane that does not turn: on a "
+                                        "RigidMotionPlane use 'point', 'planar' or 'flat'")
+            if friction is not _DEFAULT and friction is not None:
+                raise InvalidInputError(f"a contact on a turning plane is bilateral and sticks: friction=None (got "
+                                        f"{inputs._describe(friction)}); its normal turns with the plane")
+            if not surface.rigid_motion.has_acceleration:
+                raise InvalidInputError(f"guard {surface.name!r}: a contact on this plane needs its acceleration: "
+                                        "RigidMotion(pose, velocity, acceleration)")
+            super().__init__(surface.robot, frame, kind, normal=None, friction=None)
+        else:
+            mu = DEFAULT_FRICTION if friction is _DEFAULT else friction
+            super().__init__(surface.robot, frame, "point" if kind == "normal" else kind, normal=surface.normal,
+                             friction=mu)  # type: ignore[arg-type]
+            surface.acceleration(0.0)  # a plane without an acceleration is refused here, not mid-run
+            self._n = surface.normal
+        self.surface = surface
         if kind == "normal":  # one row, n . (linear velocity): a frictionless contact
             self.kind, self.rows, self.dim = "normal", (0,), 1
             self.normal_row, self.friction = np.ones(1), None  # no tangent rows: no cone
             self._force_rows = [0]
-        self._n = surface.normal
 
     def __repr__(self) -> str:
         return f"MovingContact({self.frame!r}, {self.kind!r}, on {self.surface.name!r})"
 
-    def set_time(self, t: float) -> None:
-        """Read the surface at time t [s] from now on."""
-        self.time = t
+    def _motion(self, t: float, order: int) -> tuple[np.ndarray, ...]:
+        """(o, R, o', omega) and, for order 2, (o'', omega') of the surface at t."""
+        s = self.surface
+        if isinstance(s, RigidMotionPlane):
+            m = s.rigid_motion
+            out = (*m.pose(t), *m.velocity(t))
+            return (*out, *m.acceleration(t)) if order == 2 else out
+        o, vo = s.motion(t)
+        out = (o, np.eye(3), vo, _ZERO3)
+        return (*out, s.acceleration(t), _ZERO3) if order == 2 else out
 
-    def _rows(self, linear: np.ndarray) -> np.ndarray:
-        """A world linear vector (3,) in this contact's rows (the angular ones zero)."""
+    def _rows(self, linear: np.ndarray, angular: np.ndarray) -> np.ndarray:
+        """A world (linear, angular) pair in this contact's rows."""
         if self.kind == "normal":
             return np.array([self._n.dot(linear)])
-        return np.concatenate([linear, np.zeros(3)])[self._take]
+        return np.concatenate([linear, angular])[self._take]
 
-    def velocity(self) -> np.ndarray:
-        r""":math:`J v` of a contact at rest on the surface at ``time`` (dim,): the plane's velocity in the rows."""
-        return self._rows(self.surface.motion(self.time)[1])
+    def _origin(self, data: pin.Data) -> np.ndarray:
+        return pin.updateFramePlacement(self.robot.model, data, self.frame_id).translation
+
+    def velocity(self, data: pin.Data, t: float | None = None) -> np.ndarray:
+        r""":math:`J v` (dim,) of the contact at rest on the surface at t: :math:`(v_s(p), \omega)` in its rows.
+
+        Needs the joint placements on ``data``.
+        """
+        o, _, vo, w = self._motion(_time(t, "velocity"), 1)
+        return self._rows(vo + np.cross(w, self._origin(data) - o), w)
 
     def jacobian(self, data: pin.Data) -> np.ndarray:
         if self.kind != "normal":
@@ -106,22 +155,27 @@ class MovingContact(Contact):
         J = pin.getFrameJacobian(self.robot.model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
         return self._n.dot(J.reshape(6, self.robot.model.nv)[:3])[None, :]  # a (6,) array when nv = 1
 
-    def drift(self, data: pin.Data) -> np.ndarray:
-        r""":math:`\dot J v - \ddot o(t)` (dim,); needs ``forwardKinematics(q, v, 0)`` on ``data``."""
-        a = pin.getFrameClassicalAcceleration(self.robot.model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
-        acc = self.surface.acceleration(self.time)
-        return self._rows(a.linear - acc) if self.kind == "normal" else a.vector[self._take] - self._rows(acc)
+    def drift(self, data: pin.Data, t: float | None = None) -> np.ndarray:
+        r""":math:`\dot J v - \tfrac{d}{dt}(v_s(p), \omega)` (dim,) at t; needs ``forwardKinematics(q, v, 0)``."""
+        o, _, vo, w, ao, al = self._motion(_time(t, "drift"), 2)
+        model, fid, lwa = self.robot.model, self.frame_id, pin.LOCAL_WORLD_ALIGNED
+        a = pin.getFrameClassicalAcceleration(model, data, fid, lwa)
+        target = ao if not w.any() and not al.any() else \
+            ao + np.cross(al, self._origin(data) - o) + np.cross(w, pin.getFrameVelocity(model, data, fid, lwa).linear
+                                                                 - vo)
+        if self.kind == "normal":
+            return self._rows(a.linear - target, _ZERO3)
+        return a.vector[self._take] - self._rows(target, al)
 
-    def anchor(self, data: pin.Data) -> pin.SE3:
-        """The anchor in the surface's coordinates: the frame's placement on ``data`` moved by -o(time)."""
-        oMf = data.oMf[self.frame_id].copy()
-        oMf.translation = oMf.translation - self.surface.motion(self.time)[0]
-        return oMf
+    def anchor(self, data: pin.Data, t: float | None = None) -> pin.SE3:
+        """The anchor in the surface's coordinates at t: :math:`X(t)^{-1}` times the frame's placement on ``data``."""
+        o, R, _, _ = self._motion(_time(t, "anchor"), 1)
+        return pin.SE3(R, o).actInv(data.oMf[self.frame_id])
 
-    def residual(self, data: pin.Data, anchor: pin.SE3) -> np.ndarray:
-        """How far the frame is from its anchor carried to ``time`` (``anchor`` as the method ``anchor`` gives it)."""
-        moved = anchor.copy()
-        moved.translation = anchor.translation + self.surface.motion(self.time)[0]
+    def residual(self, data: pin.Data, anchor: pin.SE3, t: float | None = None) -> np.ndarray:
+        """How far the frame is from its anchor carried to t (``anchor`` as the method ``anchor`` gives it)."""
+        o, R, _, _ = self._motion(_time(t, "residual"), 1)
+        moved = pin.SE3(R, o) * anchor
         if self.kind == "normal":
             return np.array([self._n.dot(data.oMf[self.frame_id].translation - moved.translation)])
         return super().residual(data, moved)
@@ -132,29 +186,35 @@ class MovingContact(Contact):
         return np.concatenate([float(np.asarray(force).reshape(-1)[0]) * self._n, np.zeros(3)])
 
 
-def set_time(contacts: Sequence[Contact], t: float) -> None:
-    """Set the time of every `MovingContact` among ``contacts``."""
-    for c in contacts:
-        if getattr(c, "moving", False):
-            c.set_time(t)  # type: ignore[attr-defined]
+def _moving(c: Contact) -> bool:
+    return getattr(c, "moving", False)
 
 
-def velocities(contacts: Sequence[Contact]) -> np.ndarray:
-    """The stacked :math:`J v` of contacts at rest on their surfaces (zeros for world contacts)."""
-    return np.concatenate([c.velocity() if getattr(c, "moving", False) else np.zeros(c.dim)  # type: ignore[attr-defined]
+def rows(contacts: Sequence[Contact], data: pin.Data, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """The stacked Jacobian and drift of ``contacts`` at t (moving ones read their surfaces there)."""
+    J = np.vstack([c.jacobian(data) for c in contacts])
+    gamma = np.concatenate([c.drift(data, t=t) if _moving(c) else c.drift(data) for c in contacts])  # type: ignore
+    return J, gamma
+
+
+def velocities(contacts: Sequence[Contact], data: pin.Data, t: float) -> np.ndarray:
+    """The stacked :math:`J v` of contacts at rest on their surfaces at t (zeros for world contacts)."""
+    return np.concatenate([c.velocity(data, t) if _moving(c) else np.zeros(c.dim)  # type: ignore[attr-defined]
                            for c in contacts]) if contacts else np.zeros(0)
+
+
+def residuals(contacts: Sequence[Contact], data: pin.Data, anchors: Sequence[pin.SE3], t: float) -> np.ndarray:
+    """The stacked residuals of ``contacts`` from their ``anchors``, the moving ones' carried to t."""
+    return np.concatenate([c.residual(data, a, t=t) if _moving(c) else c.residual(data, a)  # type: ignore[call-arg]
+                           for c, a in zip(contacts, anchors, strict=True)])
 
 
 def relative_offset(robot: Robot, data: pin.Data, q: np.ndarray, contacts: Sequence[Contact], t: float) -> np.ndarray:
     r"""A velocity :math:`v_s` (nv,) with :math:`J_c v_s = w_c(t)` for every contact (minimum norm; zeros without
-    moving ones): the impulse problem solved on :math:`v - v_s` is plastic relative to the surfaces.
-
-    Sets the time of the moving contacts among ``contacts`` to t.
-    """
-    if not any(getattr(c, "moving", False) for c in contacts):
+    moving ones): the impulse problem solved on :math:`v - v_s` is plastic relative to the surfaces."""
+    if not any(_moving(c) for c in contacts):
         return np.zeros(robot.model.nv)
-    set_time(contacts, t)
     pin.computeJointJacobians(robot.model, data, q)
     pin.updateFramePlacements(robot.model, data)
     J = np.vstack([c.jacobian(data) for c in contacts])
-    return np.linalg.lstsq(J, velocities(contacts), rcond=None)[0]
+    return np.linalg.lstsq(J, velocities(contacts, data, t), rcond=None)[0]

@@ -737,7 +737,7 @@ class _Run:
                                 "direction, the contact would accelerate against its friction)")
         if c.normal_force(fk) < -slack:  # held sliding it would pull: released (if that is complementary)
             trial = contacts[:k] + [Sliding(c, s)] + contacts[k + 1 :]
-            sol = solve_forces(self.robot, self._work, q, v, tau, trial, forced_out=[k])
+            sol = solve_forces(self.robot, self._work, q, v, tau, trial, forced_out=[k], t=t)  # t: moving contacts
             if sol is None:
                 return self._result(Status.SLIPPING, f"{what}; sliding, its normal force would pull "
                                     f"({c.normal_force(fk):.6g} N), and released it would sink: no contact mode is "
@@ -762,7 +762,7 @@ class _Run:
         base = c.base
         sticking = contacts[:k] + [base] + contacts[k + 1 :]
         tau = self._tau(t, q, v)
-        sol = solve_forces(self.robot, self._work, q, v, tau, sticking, forced_in=[k])
+        sol = solve_forces(self.robot, self._work, q, v, tau, sticking, forced_in=[k], t=t)  # t: moving contacts
         f = None if sol is None else sol.forces[k]
         scale = 1.0 if sol is None else max(1.0, float(np.abs(np.concatenate(sol.forces)).max()))
         if f is not None and sol is not None and sol.held[k] and \
@@ -839,13 +839,13 @@ class _Run:
             return []
         both = made + released
         out = list(range(len(made), len(both)))
-        sol = solve_forces(self.robot, self._work, q, v, self._tau(t, q, v), both, forced_out=out)
+        sol = solve_forces(self.robot, self._work, q, v, self._tau(t, q, v), both, forced_out=out, t=t)  # t: moving
         if sol is None:
             return []
         pin.computeJointJacobians(self.robot.model, self._work, q)
         resting = []
         for c, k in zip(released, out, strict=True):
-            u = float(c.normal_row @ (c.jacobian(self._work) @ v - velocities([c])))  # moving: relative (marked)
+            u = float(c.normal_row @ (c.jacobian(self._work) @ v - velocities([c], self._work, t)))  # moving: at t
             s = float(sol.separation[k])
             if s < 0.0 and u * u <= 2.0 * SURFACE_TOL * -s:
                 resting.append(c)
@@ -880,10 +880,10 @@ class _Run:
         tau, robot, work = self._tau(t, q, v), self.robot, self._work
         current = list(contacts)
         for _ in range(len(current) + 1):
-            sol = solve_forces(robot, work, q, v, tau, current, forced_out=forced_out)
+            sol = solve_forces(robot, work, q, v, tau, current, forced_out=forced_out, t=t)  # t: moving contacts
             trial = sol if sol is not None else solve_forces(
                 robot, work, q, v, tau, current, forced_in=[i for i in range(len(current)) if i not in forced_out],
-                forced_out=forced_out)
+                forced_out=forced_out, t=t)
             if trial is None:
                 return None
             scale = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(np.concatenate(trial.forces)).max()))
