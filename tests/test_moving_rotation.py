@@ -1,0 +1,265 @@
+"""Planes carried by a rigid motion (`bi.RigidMotion`, `bi.RigidMotionPlane`): a ball dropped on a plane turning
+at a constant rate meets it at the root of the closed-form gap, rebounds by e on the velocity relative to the
+plane's material point (omega x r included) and gains the work of the plane's impulse; a block riding a rocking
+platform (`bi.MovingContact`) stays on it with the closed-form force m (a_s - g); a deck rolling about the x axis is
+vertical for the x translations at every t (the momentum p_x is preserved by every impact) and not for y; and a
+contact keeps no clock: two interleaved simulations sharing one contact equal the two run apart, bit for bit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.optimize import brentq
+
+import bundleimpact as bi
+from bundleimpact.tolerances import CONTACT_TOL
+
+G, R_BALL = 9.81, 0.05
+
+AGREE = 1e-10
+"""Agreement [s] of a located event with the closed-form root (event location at EVENT_TOL = 1e-12 s)."""
+
+
+@pytest.fixture(scope="module")
+def ball():
+    """The shipped ball with a planar root: it moves in x, y (and yaws) and along z; q = (x, y, cos, sin, z)."""
+    return bi.load("bouncing_ball", root="planar")
+
+
+def _ry(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _world_velocity(v: np.ndarray) -> np.ndarray:
+    """The ball centre's world velocity from v = (vx, vy, yaw rate, vz) at yaw 0."""
+    return np.array([v[0], v[1], v[3]])
+
+
+def test_a_rotation_about_an_axis_is_its_closed_form_and_its_points_move_as_a_rigid_body():
+    """R = R_y(theta), o = c + R (o0 - c); v_s, a_s against central differences (step 1e-5 s, error ~1e-9) of the
+    carried point X(t) x_B."""
+    th = (lambda t: 0.3 * math.sin(2 * t)), (lambda t: 0.6 * math.cos(2 * t)), (lambda t: -1.2 * math.sin(2 * t))
+    c, o0 = np.array([0.1, 0.0, -0.4]), np.array([0.2, 0.3, 0.0])
+    m = bi.RigidMotion.rotation([0, 2, 0], lambda t: (th[0](t), th[1](t), th[2](t)), pivot=c, origin=o0)
+    x_body = np.array([0.5, -0.2, 0.1])
+
+    def point(t):
+        o, R = m.pose(t)
+        return o + R @ x_body
+
+    for t in (0.0, 0.4, 1.3):
+        o, R = m.pose(t)
+        assert np.abs(R - _ry(th[0](t))).max() < 1e-15 and np.abs(o - (c + R @ (o0 - c))).max() < 1e-15
+        assert m.velocity(t)[1] == pytest.approx([0.0, th[1](t), 0.0], abs=1e-15)
+        assert m.acceleration(t)[1] == pytest.approx([0.0, th[2](t), 0.0], abs=1e-15)
+        x, e = point(t), 1e-5
+        v_fd = (point(t + e) - point(t - e)) / (2 * e)
+        a_fd = (point(t + e) - 2 * x + point(t - e)) / (e * e)
+        assert np.abs(m.point_velocity(x, t) - v_fd).max() < 1e-9
+        assert np.abs(m.point_acceleration(x, t) - a_fd).max() < 1e-4  # second difference: error ~ 1e-16 / e^2
+
+
+def test_pinocchio_values_are_accepted_and_wrong_derivatives_refused():
+    w = 0.7
+    pose = lambda t: pin.SE3(pin.exp3(np.array([0.0, w * t, 0.0])), np.array([0.0, 0.0, 0.1 * t]))  # noqa: E731
+    good = bi.RigidMotion(pose, lambda t: pin.Motion(np.array([0, 0, 0.1]), np.array([0, w, 0])),
+                          lambda t: pin.Motion.Zero())
+    o, R = good.pose(0.5)
+    assert np.abs(R - _ry(w * 0.5)).max() < 1e-15 and o == pytest.approx([0, 0, 0.05])
+    with pytest.raises(bi.InvalidInputError, match="velocity at t = .* is not the derivative of its pose"):
+        bi.RigidMotion(pose, lambda t: pin.Motion(np.array([0, 0, 0.1]), np.array([0, -w, 0])))  # sign slip
+    with pytest.raises(bi.InvalidInputError, match="acceleration at t = .* is not the derivative of its velocity"):
+        bi.RigidMotion.rotation([1, 0, 0], lambda t: (math.sin(t), math.cos(t), math.sin(t)))  # theta'' = -sin
+    with pytest.raises(bi.InvalidInputError, match="not a rotation matrix"):
+        bi.RigidMotion(lambda t: (np.zeros(3), 2 * np.eye(3)), lambda t: (np.zeros(3), np.zeros(3)))
+    with pytest.raises(bi.InvalidInputError, match="pose must be a callable"):
+        bi.RigidMotion(3.0, lambda t: (np.zeros(3), np.zeros(3)))
+    with pytest.raises(bi.InvalidInputError, match="no acceleration"):
+        bi.RigidMotion(pose, lambda t: pin.Motion(np.array([0, 0, 0.1]), np.array([0, w, 0]))).acceleration(0.0)
+
+
+def _turning(ball, w=0.8, e=0.7):
+    """A plane through the origin turning at rate w about y: n(t) = (sin w t, 0, cos w t), met by the centre at r."""
+    plane = bi.RigidMotionPlane(ball, "ball", bi.RigidMotion.rotation([0, 1, 0], lambda t: (w * t, w, 0.0)),
+                                offset=R_BALL)
+    return plane, bi.Reset(plane, impact=plane.impact(e))
+
+
+def test_turning_plane_h_dh_and_dh_dt_against_closed_forms_and_differences(ball):
+    """h = n(t).(c - 0) - r; dh against differences on the manifold (step 1e-6), dh/dt against a central difference
+    in t (step 1e-6 s); dh v + dh/dt = n . (c' - omega x c), the velocity relative to the plane's material point."""
+    w = 0.8
+    plane, _ = _turning(ball, w)
+    rng = np.random.default_rng(3)
+    for t in (0.0, 0.5, 1.7):
+        n = np.array([math.sin(w * t), 0.0, math.cos(w * t)])
+        q = np.array([*rng.uniform(-1, 1, 2), 1.0, 0.0, rng.uniform(0.2, 1.0)])
+        v = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), 0.0, rng.uniform(-1, 1)])
+        c = q[[0, 1, 4]]
+        assert plane.value_at(q, t) == pytest.approx(n @ c - R_BALL, abs=1e-15)
+        assert np.abs(plane.normal_at(t) - n).max() < 1e-15
+        dh = plane.gradient_at(q, t)
+        fd = [(plane.value_at(pin.integrate(ball.model, q, 1e-6 * k), t)
+               - plane.value_at(pin.integrate(ball.model, q, -1e-6 * k), t)) / 2e-6 for k in np.eye(4)]
+        assert np.abs(dh - fd).max() < 1e-9
+        ht_fd = (plane.value_at(q, t + 1e-6) - plane.value_at(q, t - 1e-6)) / 2e-6
+        assert abs(plane.time_derivative(q, t) - ht_fd) < 1e-9
+        relative = n @ (_world_velocity(v) - np.cross([0.0, w, 0.0], c))
+        assert plane.rate_at(q, v, t) == pytest.approx(relative, abs=1e-14)
+        assert plane.surface_velocity(q, t) == pytest.approx(np.cross([0.0, w, 0.0], c - R_BALL * n), abs=1e-15)
+
+
+def test_a_ball_dropped_on_a_turning_plane_meets_it_at_the_closed_form_root_and_rebounds_relative_to_it(ball):
+    """Dropped from rest at (x0, 0, z0): h(t) = sin(w t) x0 + cos(w t)(z0 - g t^2 / 2) - r = 0 (Brent's method to
+    1e-15 s) is the first impact, to 1e-10 s; u+ = -e u- for u = n . (c' - omega x c) to 1e-12; the kinetic energy
+    jumps by the work of the plane's impulse, lambda ((1 - e) u- / 2 + n . v_s); flight conserves energy, so over
+    the run E_end - E_0 = the sum of the works."""
+    w, e, x0, z0 = 0.8, 0.7, 0.3, 0.6
+    plane, reset = _turning(ball, w, e)
+    run = bi.simulate(ball, [x0, 0.0, 1.0, 0.0, z0], np.zeros(4), t_final=1.5, guards=[reset], max_impacts=4,
+                      rtol=1e-12, atol=1e-12)
+    assert run.status == "finished", run.message
+    assert len(run.impacts) >= 2
+
+    def gap(t):
+        return math.sin(w * t) * x0 + math.cos(w * t) * (z0 - G * t * t / 2) - R_BALL
+
+    first = brentq(gap, 0.0, 1.0, xtol=1e-15)
+    assert abs(run.impacts[0].time - first) < AGREE
+    for ev in run.impacts:
+        n = np.array([math.sin(w * ev.time), 0.0, math.cos(w * ev.time)])
+        c = ev.q[[0, 1, 4]]
+        v_s = np.cross([0.0, w, 0.0], c)
+        u_minus = n @ (_world_velocity(ev.v_minus) - v_s)
+        u_plus = n @ (_world_velocity(ev.v_plus) - v_s)
+        assert u_minus < 0.0 and abs(u_plus + e * u_minus) < 1e-12
+        lam = -(1 + e) * u_minus  # the ball's mass is 1 kg: the impulse along n
+        assert np.abs(_world_velocity(ev.v_plus - ev.v_minus) - lam * n).max() < 1e-12
+        kinetic = 0.5 * (_world_velocity(ev.v_plus) @ _world_velocity(ev.v_plus)
+                         - _world_velocity(ev.v_minus) @ _world_velocity(ev.v_minus))
+        assert kinetic == pytest.approx(lam * ((1 - e) * u_minus / 2 + n @ v_s), abs=1e-12)
+    work = bi.impact_work(run)
+    assert abs(work).min() > 1e-3  # the turning plane does work (its material point moves along n)
+    energy = [0.5 * _world_velocity(v) @ _world_velocity(v) + G * q[4] for q, v in zip(run.q[[0, -1]], run.v[[0, -1]],
+                                                                                       strict=True)]
+    assert energy[1] - energy[0] == pytest.approx(work.sum(), abs=1e-8)
+    assert min(plane.value_at(q, t) for t, q in zip(run.t, run.q, strict=True)) > -1e-9  # no penetration
+
+
+def _rocking(ball, amplitude=0.2, frequency=math.pi):
+    """A deck rocking by theta = A sin(W t) about the y axis through the pivot (0, 0, -0.3), its surface through the
+    origin at theta = 0, and the ball's lowest point held on it."""
+    A, W = amplitude, frequency
+    motion = bi.RigidMotion.rotation([0, 1, 0], lambda t: (A * math.sin(W * t), A * W * math.cos(W * t),
+                                                           -A * W * W * math.sin(W * t)),
+                                     pivot=[0.0, 0.0, -0.3], origin=[0.0, 0.0, 0.0], time_scale=2 * math.pi / W)
+    deck = bi.RigidMotionPlane(ball, "ball_bottom", motion)
+    return motion, deck, bi.MovingContact(deck, "point")
+
+
+def _block_run(ball, rest, t0, t_final, control=None):
+    """The ball's lowest point on the deck at (0.4, 0, 0) at t0 = 0 (the deck level there), or carried to t0."""
+    motion = rest.surface.rigid_motion
+    o, R = motion.pose(t0)
+    p = o + R @ np.array([0.4, 0.0, 0.0])  # the deck point the block sits on, at t0
+    v = motion.point_velocity(p, t0)
+    return bi.simulate(ball, [p[0], p[1], 1.0, 0.0, p[2] + R_BALL], [v[0], v[1], 0.0, v[2]], t0=t0, t_final=t_final,
+                       contacts=[rest], control=control, rtol=1e-12, atol=1e-12)
+
+
+def test_a_block_rides_a_rocking_platform_with_the_closed_form_force(ball):
+    """Over 2 s the lowest point stays on the deck point it was put on, X(t) X(0)^-1 p0 (closed form), to
+    CONTACT_TOL; the contact force is m (a_s(p) - g), a_s = Euler + centripetal terms of the rocking, to 1e-9 N,
+    pressing on the deck (n . f > 0 throughout: held bilaterally, the block would not leave it)."""
+    motion, deck, rest = _rocking(ball)
+    run = _block_run(ball, rest, 0.0, 2.0)
+    assert run.status == "finished" and not run.events, run.message
+    model, data = ball.model, ball.model.createData()
+    p0, worst, forces = np.array([0.4, 0.0, 0.0]), 0.0, []
+    for t, q, v in zip(run.t, run.q, run.v, strict=True):
+        o, R = motion.pose(t)
+        p = deck.position(q)
+        worst = max(worst, float(np.abs(p - (o + R @ p0)).max()))
+        pin.computeAllTerms(model, data, q, v)
+        J, gamma = rest.jacobian(data), rest.drift(data, t=t)
+        pin.forwardDynamics(model, data, np.zeros(4), J, gamma, 0.0)
+        f = np.array(data.lambda_c)
+        expected = motion.point_acceleration(p, t) - np.array([0.0, 0.0, -G])  # m = 1 kg
+        assert np.abs(f - expected).max() < 1e-9
+        forces.append(deck.normal_at(t) @ f)
+    assert worst <= CONTACT_TOL
+    assert min(forces) > 0.5 * G
+    theta = [math.asin(deck.normal_at(t)[0]) for t in run.t]
+    assert max(theta) > 0.19 and min(theta) < -0.19  # the deck did rock by +-0.2 rad
+
+
+def test_a_contact_keeps_no_clock_two_interleaved_simulations_equal_the_two_apart(ball):
+    """One MovingContact in two runs: run B (from t0 = 0.37 s) inside the control of run A, every 100th dynamics
+    evaluation of A; both equal their solo runs bit for bit (a contact that kept its time would read B's in A)."""
+    _, _, rest = _rocking(ball)
+    zero = np.zeros(4)
+    solo_a = _block_run(ball, rest, 0.0, 0.6, control=lambda t, q, v: zero)
+    solo_b = _block_run(ball, rest, 0.37, 0.45)
+    inner = []
+    calls = [0]
+
+    def control(t, q, v):
+        calls[0] += 1
+        if calls[0] % 100 == 1:
+            inner.append(_block_run(ball, rest, 0.37, 0.45))
+        return zero
+
+    a = _block_run(ball, rest, 0.0, 0.6, control=control)
+    assert len(inner) >= 3
+    assert np.array_equal(a.t, solo_a.t) and np.array_equal(a.q, solo_a.q) and np.array_equal(a.v, solo_a.v)
+    for b in inner:
+        assert np.array_equal(b.t, solo_b.t) and np.array_equal(b.q, solo_b.q) and np.array_equal(b.v, solo_b.v)
+    with pytest.raises(bi.InvalidInputError, match="needs the time t"):
+        rest.drift(ball.model.createData())
+
+
+def _rolling_deck(ball):
+    """A ship's deck rolling about the x axis (its keel), theta = 0.3 sin(2 t), met by the ball's centre at r."""
+    roll = bi.RigidMotion.rotation([1, 0, 0], lambda t: (0.3 * math.sin(2 * t), 0.6 * math.cos(2 * t),
+                                                         -1.2 * math.sin(2 * t)), time_scale=math.pi)
+    return bi.RigidMotionPlane(ball, "ball", roll, offset=R_BALL)
+
+
+@pytest.mark.parametrize("t", [0.0, 0.7, 2.1])
+def test_a_deck_rolling_about_the_keel_is_vertical_for_the_keel_translations_at_every_t(ball, t):
+    """S_t is invariant under x translations at every t (its normal (0, -sin, cos) has no x part): vertical, the
+    connection preserved, however the deck rolls; for y translations it is so only where the deck is level."""
+    deck = _rolling_deck(ball)
+    along = bi.classify(bi.Bundle(ball, bi.FreeFlyerGroup(ball, "x")), deck, t=t, samples=4, orbit_samples=2)
+    assert along.vertical and along.connection == "preserved" and along.preserved_residual < 1e-12
+    across = bi.classify(bi.Bundle(ball, bi.FreeFlyerGroup(ball, "y")), deck, t=t, samples=4, orbit_samples=2)
+    level = t == 0.0  # theta(0) = 0: the deck is level, S_0 the plane z = r
+    assert across.vertical is level and (across.connection == "preserved") is level
+
+
+def test_on_the_rolling_deck_every_impact_keeps_p_x_and_changes_p_y(ball):
+    deck = _rolling_deck(ball)
+    bundle = bi.Bundle(ball, bi.FreeFlyerGroup(ball, "x"))
+    run = bi.simulate(ball, [0.0, 0.3, 1.0, 0.0, 0.5], [0.4, 0.0, 0.0, 0.0], t_final=2.0,
+                      guards=[bi.Reset(deck, impact=deck.impact(0.8))], bundle=bundle, max_impacts=6)
+    assert len(run.impacts) >= 3, run.message
+    assert max(abs(ev.momentum_plus[0] - ev.momentum_minus[0]) for ev in run.impacts) < 1e-12
+    assert min(abs(ev.v_plus[1] - ev.v_minus[1]) for ev in run.impacts) > 1e-3  # p_y jumps: the deck is tilted
+
+
+def test_moving_contacts_on_a_turning_plane_refuse_what_they_do_not_model(ball):
+    motion, deck, _ = _rocking(ball)
+    with pytest.raises(bi.InvalidInputError, match="bilateral and sticks"):
+        bi.MovingContact(deck, friction=0.5)
+    with pytest.raises(bi.InvalidInputError, match="does not turn"):
+        bi.MovingContact(deck, "normal")
+    bare = bi.RigidMotion(motion.pose, motion.velocity, time_scale=2.0)
+    with pytest.raises(bi.InvalidInputError, match="needs its acceleration"):
+        bi.MovingContact(bi.RigidMotionPlane(ball, "ball_bottom", bare))
+    with pytest.raises(bi.InvalidInputError, match="RigidMotion"):
+        bi.RigidMotionPlane(ball, "ball", lambda t: (np.zeros(3), np.eye(3)))
+    assert bi.MovingContact(deck).normal is None and "turning" in repr(bi.MovingContact(deck))
