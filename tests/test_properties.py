@@ -579,6 +579,15 @@ def _family(**kw: Any) -> bi.OrbitFamily:
 
 
 _NO_INF = S.bad_positives().filter(lambda x: not (type(x) is float and x == math.inf))  # inf: a surface at rest
+_RIGID = {"pose": lambda t: (np.zeros(3), pin.exp3(np.array([0.0, t, 0.0]))),  # turning at 1 rad/s about y
+          "velocity": lambda t: (np.zeros(3), np.array([0.0, 1.0, 0.0]))}
+_ANGLE = lambda t: (t, 1.0, 0.0)  # noqa: E731
+
+
+def _deck() -> bi.RigidMotion:
+    return bi.RigidMotion(**_RIGID, acceleration=lambda t: (np.zeros(3), np.zeros(3)))
+
+
 GARBAGE.update({
     "MovingPlane.frame": (lambda: S.bad_names(moving_env().ball.frame_names),
                           lambda x: bi.MovingPlane(moving_env().ball, x, lambda t: ([0, 0, 0], [0, 0, 0]))),
@@ -612,6 +621,46 @@ GARBAGE.update({
                                lambda x: bi.MovingContact(moving_env().table, friction=x)),
     "MovingGuard.at.t": (lambda: S.bad_reals(), lambda x: moving_env().table.at(x)),
     "MovingGuard.rate_at.t": (lambda: S.bad_reals(), lambda x: moving_env().table.rate_at(moving_env().q, [1.0], x)),
+    # planes carried by a rigid motion (hybrid/rigid_motion.py)
+    **{f"RigidMotion.{k}": (lambda: _JUNK_OBJECTS, lambda x, k=k: bi.RigidMotion(**{**_RIGID, k: x})) for k in ("pose", "velocity")},
+    "RigidMotion.acceleration": (lambda: _JUNK_OBJECTS.filter(lambda x: x is not None),
+                                 lambda x: bi.RigidMotion(**_RIGID, acceleration=x)),
+    "RigidMotion.pose_output": (lambda: st.one_of(_JUNK_OBJECTS, st.just((np.zeros(3), 2 * np.eye(3))),
+                                                  st.just((np.zeros(3), np.diag([1.0, 1.0, -1.0]))),
+                                                  st.just((np.zeros(3), np.full((3, 3), math.nan)))),
+                                lambda x: bi.RigidMotion(lambda t: x, _RIGID["velocity"])),
+    "RigidMotion.velocity_output": (lambda: st.one_of(_JUNK_OBJECTS, st.just((np.zeros(3), [0, math.inf, 0])),
+                                                      st.just((np.zeros(3), np.ones(3)))),  # not the pose's rate
+                                    lambda x: bi.RigidMotion(_RIGID["pose"], lambda t: x)),
+    "RigidMotion.time_scale": (lambda: _NO_INF, lambda x: bi.RigidMotion(**_RIGID, time_scale=x)),
+    "RigidMotion.check": (lambda: _NOT_A_FLAG, lambda x: bi.RigidMotion(**_RIGID, check=x)),
+    "RigidMotion.rotation.axis": (lambda: st.one_of(S.bad_vectors(3), st.just(np.zeros(3))),
+                                  lambda x: bi.RigidMotion.rotation(x, _ANGLE)),
+    "RigidMotion.rotation.angle": (lambda: st.one_of(_JUNK_OBJECTS, st.just(lambda t: (0.0, 1.0)),
+                                                     st.just(lambda t: (math.nan, 0.0, 0.0))),
+                                   lambda x: bi.RigidMotion.rotation([0, 1, 0], x)),
+    **{f"RigidMotion.rotation.{k}": (lambda: S.bad_vectors(3).filter(lambda x: x is not None),  # origin None: c
+                                     lambda x, k=k: bi.RigidMotion.rotation([0, 1, 0], _ANGLE, **{k: x}))
+       for k in ("pivot", "origin")},
+    "RigidMotion.rotation.time_scale": (lambda: _NO_INF, lambda x: bi.RigidMotion.rotation([0, 1, 0], _ANGLE,
+                                                                                           time_scale=x)),
+    "RigidMotionPlane.robot": (lambda: _JUNK_OBJECTS, lambda x: bi.RigidMotionPlane(x, "ball", _deck())),
+    "RigidMotionPlane.frame": (lambda: S.bad_names(moving_env().ball.frame_names),
+                               lambda x: bi.RigidMotionPlane(moving_env().ball, x, _deck())),
+    "RigidMotionPlane.motion": (lambda: _JUNK_OBJECTS, lambda x: bi.RigidMotionPlane(moving_env().ball, "ball", x)),
+    "RigidMotionPlane.normal": (lambda: st.one_of(S.bad_vectors(3), st.just(np.zeros(3))),
+                                lambda x: bi.RigidMotionPlane(moving_env().ball, "ball", _deck(), x)),
+    "RigidMotionPlane.point": (lambda: S.bad_vectors(3),
+                               lambda x: bi.RigidMotionPlane(moving_env().ball, "ball", _deck(), point=x)),
+    "RigidMotionPlane.offset": (lambda: S.bad_reals(),
+                                lambda x: bi.RigidMotionPlane(moving_env().ball, "ball", _deck(), offset=x)),
+    "RigidMotionPlane.at.t": (lambda: S.bad_reals(),
+                              lambda x: bi.RigidMotionPlane(moving_env().ball, "ball", _deck()).at(x)),
+    "MovingContact.turning_friction": (lambda: st.sampled_from([0.5, 0.0, math.inf, -1.0, "x"]),
+                                       lambda x: bi.MovingContact(bi.RigidMotionPlane(
+                                           moving_env().ball, "ball_bottom", _deck()), friction=x)),
+    "MovingContact.drift.t": (lambda: st.one_of(S.bad_reals(), st.just(None)), lambda x: bi.MovingContact(
+        moving_env().table, "normal").drift(moving_env().ball.model.createData(), t=x)),
     "MovingGuard.rate_at.v": (lambda: S.bad_vectors(1), lambda x: moving_env().table.rate_at(moving_env().q, x, 0.3)),
     "MovingGuard.at.value.q": (lambda: S.bad_configurations(moving_env().ball),
                                lambda x: moving_env().table.at(0.3).value(x)),

@@ -32,6 +32,7 @@ normal of its rows turns with the plane, which the fixed-normal complementarity 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -53,7 +54,7 @@ _DEFAULT = object()  # friction not given: DEFAULT_FRICTION on a translating pla
 
 def _time(t: object, what: str) -> float:
     """t as a float: the moving contact's methods need the time at which the surface is read."""
-    if type(t) is float:
+    if type(t) is float and math.isfinite(t):  # type: ignore[arg-type]
         return t  # type: ignore[return-value]
     if t is None:
         raise InvalidInputError(f"MovingContact.{what} needs the time t [s] at which the surface is read "
