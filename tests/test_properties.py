@@ -622,7 +622,8 @@ GARBAGE.update({
     "MovingGuard.at.t": (lambda: S.bad_reals(), lambda x: moving_env().table.at(x)),
     "MovingGuard.rate_at.t": (lambda: S.bad_reals(), lambda x: moving_env().table.rate_at(moving_env().q, [1.0], x)),
     # planes carried by a rigid motion (hybrid/rigid_motion.py)
-    **{f"RigidMotion.{k}": (lambda: _JUNK_OBJECTS, lambda x, k=k: bi.RigidMotion(**{**_RIGID, k: x})) for k in ("pose", "velocity")},
+    **{f"RigidMotion.{k}": (lambda: _JUNK_OBJECTS, lambda x, k=k: bi.RigidMotion(**{**_RIGID, k: x}))
+       for k in ("pose", "velocity")},
     "RigidMotion.acceleration": (lambda: _JUNK_OBJECTS.filter(lambda x: x is not None),
                                  lambda x: bi.RigidMotion(**_RIGID, acceleration=x)),
     "RigidMotion.pose_output": (lambda: st.one_of(_JUNK_OBJECTS, st.just((np.zeros(3), 2 * np.eye(3))),

@@ -21,8 +21,8 @@ from bundleimpact.hybrid.moving import (
 from bundleimpact.hybrid.moving_contacts import MovingContact
 from bundleimpact.hybrid.options import SimulationOptions
 from bundleimpact.hybrid.resets import Reset
-from bundleimpact.hybrid.rigid_motion import RigidMotion, RigidMotionPlane
 from bundleimpact.hybrid.results import EventKind, ImpactEvent, SimulationResult, Status
+from bundleimpact.hybrid.rigid_motion import RigidMotion, RigidMotionPlane
 from bundleimpact.hybrid.simulate import simulate
 
 __all__ = [

@@ -54,8 +54,8 @@ _DEFAULT = object()  # friction not given: DEFAULT_FRICTION on a translating pla
 
 def _time(t: object, what: str) -> float:
     """t as a float: the moving contact's methods need the time at which the surface is read."""
-    if type(t) is float and math.isfinite(t):  # type: ignore[arg-type]
-        return t  # type: ignore[return-value]
+    if type(t) is float and math.isfinite(t):
+        return t
     if t is None:
         raise InvalidInputError(f"MovingContact.{what} needs the time t [s] at which the surface is read "
                                 f"({what}(..., t=...)): the contact keeps no clock")
@@ -96,7 +96,7 @@ class MovingContact(Contact):
             raise InvalidInputError(f"the plane guards the point {surface.point} of frame {frame!r}, a contact pins a "
                                     "frame origin: add a frame at that point")
         self.turning = isinstance(surface, RigidMotionPlane)
-        if self.turning:
+        if isinstance(surface, RigidMotionPlane):
             if kind == "normal":
                 raise InvalidInputError("kind 'normal' pins the normal row of a plane that does not turn: on a "
                                         "RigidMotionPlane use 'point', 'planar' or 'flat'")
@@ -113,7 +113,7 @@ class MovingContact(Contact):
                              friction=mu)  # type: ignore[arg-type]
             surface.acceleration(0.0)  # a plane without an acceleration is refused here, not mid-run
             self._n = surface.normal
-        self.surface = surface
+        self.surface: MovingPlane | RigidMotionPlane = surface
         if kind == "normal":  # one row, n . (linear velocity): a frictionless contact
             self.kind, self.rows, self.dim = "normal", (0,), 1
             self.normal_row, self.friction = np.ones(1), None  # no tangent rows: no cone

@@ -96,7 +96,8 @@ class RigidMotion:
             if not callable(f):
                 raise InvalidInputError(f"{name} must be a callable of t, got {inputs._describe(f)}")
         if acceleration is not None and not callable(acceleration):
-            raise InvalidInputError(f"acceleration must be a callable of t or None, got {inputs._describe(acceleration)}")
+            raise InvalidInputError(f"acceleration must be a callable of t or None, got "
+                                    f"{inputs._describe(acceleration)}")
         self.time_scale = inputs.positive(time_scale, "time_scale", finite=False)
         self._pose, self._velocity, self._acceleration = pose, velocity, acceleration
         if inputs.flag(check, "check"):
@@ -221,7 +222,8 @@ class RigidMotion:
         err = float(np.abs(fd - given).max())
         if not err <= MOTION_CHECK_TOL * (1.0 + float(np.abs(given).max()) + size):
             raise InvalidInputError(f"the motion's {name} at t = {t:.6g} s is not the derivative of its {of}: given "
-                                    f"{np.round(given, 9).tolist()}, central differences give {np.round(fd, 9).tolist()}")
+                                    f"{np.round(given, 9).tolist()}, central differences give "
+                                    f"{np.round(fd, 9).tolist()}")
 
 
 class RigidMotionPlane(MovingGuard):
