@@ -203,9 +203,15 @@ def test_moving_guard_arguments_are_refused_in_one_line(ball):
         _table(ball, amplitude=-1.0)
     with pytest.raises(bi.InvalidInputError, match="motion"):
         bi.MovingPlane(ball, "ball", 3.0)
-    bad = bi.MovingPlane(ball, "ball", lambda t: (1.0, 2.0))
+    with pytest.raises(bi.InvalidInputError, match="motion position"):  # its motion is read at construction
+        bi.MovingPlane(ball, "ball", lambda t: (1.0, 2.0))
+    bad = bi.MovingPlane(ball, "ball", lambda t: (1.0, 2.0), check=False)
     with pytest.raises(bi.InvalidInputError, match="motion position"):
         bad.at(0.0).value(np.array([0.1]))
+    with pytest.raises(bi.InvalidInputError, match="velocity at t = 0 s is not the derivative of its position"):
+        bi.MovingPlane(ball, "ball", lambda t: ([0, 0, 0.1 * math.sin(5 * t)], [0, 0, 0.1 * math.cos(5 * t)]))
+    with pytest.raises(bi.InvalidInputError, match="acceleration at t = .* is not the derivative of its velocity"):
+        bi.MovingPlane(ball, "ball", lambda t: ([0, 0, 0.1 * t * t], [0, 0, 0.2 * t], [0, 0, 0.1]))
     with pytest.raises(bi.InvalidInputError, match="SurfaceImpact needs a MovingGuard"):
         bi.SurfaceImpact(bi.FrameGuard(ball, "ball"))
     with pytest.raises(bi.InvalidInputError, match="SimulationResult"):

@@ -599,6 +599,10 @@ GARBAGE.update({
                            lambda x: bi.MovingPlane(moving_env().ball, "ball", lambda t: ([0, 0, 0], [0, 0, 0]), x)),
     "MovingPlane.point": (lambda: S.bad_vectors(3), lambda x: bi.MovingPlane(
         moving_env().ball, "ball", lambda t: ([0, 0, 0], [0, 0, 0]), point=x)),
+    "MovingPlane.check": (lambda: _NOT_A_FLAG, lambda x: bi.MovingPlane(
+        moving_env().ball, "ball", lambda t: ([0, 0, 0], [0, 0, 0]), check=x)),
+    "MovingPlane.motion_rate": (lambda: st.sampled_from([-1.0, 0.0, 2.0, 1.1]),  # o' of o = (0, 0, t) is 1, not x
+                                lambda x: bi.MovingPlane(moving_env().ball, "ball", lambda t: ([0, 0, t], [0, 0, x]))),
     "MovingPlane.time_scale": (lambda: _NO_INF, lambda x: bi.MovingPlane(
         moving_env().ball, "ball", lambda t: ([0, 0, 0], [0, 0, 0]), time_scale=x)),
     "VibratingTable.frame": (lambda: S.bad_names(moving_env().ball.frame_names),

@@ -59,10 +59,31 @@ from bundleimpact.hybrid.impacts import (
     _held_jacobian,
 )
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import SURFACE_TOL
+from bundleimpact.tolerances import MOTION_CHECK_TOL, SURFACE_TOL
 
 if TYPE_CHECKING:
     from bundleimpact.hybrid.results import SimulationResult
+
+MOTION_CHECK_STEP = 1e-5
+"""Central-difference step of the construction check of a given motion, relative to its time scale (1 s if none)."""
+
+MOTION_CHECK_TIMES = (0.0, 0.29, 0.71)
+"""Times of the construction check of a given motion, relative to its time scale [s]."""
+
+
+def check_derivative(name: str, of: str, t: float, fd: np.ndarray, given: np.ndarray, size: float) -> None:
+    """Refuse a given derivative ``given`` of a motion that its central difference ``fd`` contradicts.
+
+    Raises:
+        InvalidInputError: |fd - given| > MOTION_CHECK_TOL (1 + |given| + ``size``), ``size`` the differentiated
+            quantity's magnitude over the time scale.
+    """
+    err = float(np.abs(fd - given).max())
+    if not err <= MOTION_CHECK_TOL * (1.0 + float(np.abs(given).max()) + size):
+        raise InvalidInputError(f"the motion's {name} at t = {t:.6g} s is not the derivative of its {of}: given "
+                                f"{np.round(given, 9).tolist()}, central differences give "
+                                f"{np.round(fd, 9).tolist()}")
+
 
 Motion = Callable[[float], tuple[ArrayLike, ...]]
 """t [s] -> (position (3,) [m], velocity (3,) [m/s]) of a point carried by a moving plane, or with its
@@ -163,15 +184,19 @@ class MovingPlane(MovingGuard):
         point: Point (3,) in the frame's coordinates [m] (default its origin).
         time_scale: Shortest time [s] over which the motion turns (its period); inf for none.
         name: A label for reports.
+        check: Compare o' (and o'') with central differences of o (and o') at ``MOTION_CHECK_TIMES`` x
+            time_scale, to MOTION_CHECK_TOL relative (`check_derivative`).
 
     Raises:
         UnknownNameError: no such frame; lists the valid ones.
         InvalidInputError: a motion that is not callable (or, when called, returns no pair of finite
-            3-vectors), a bad normal or point, or a time scale that is not a positive number.
+            3-vectors, or derivatives its differences contradict), a bad normal or point, or a time scale that
+            is not a positive number.
     """
 
     def __init__(self, robot: Robot, frame: str, motion: Motion, normal: ArrayLike = (0.0, 0.0, 1.0), *,
-                 point: ArrayLike = (0.0, 0.0, 0.0), time_scale: float = math.inf, name: str | None = None) -> None:
+                 point: ArrayLike = (0.0, 0.0, 0.0), time_scale: float = math.inf, name: str | None = None,
+                 check: bool = True) -> None:
         fid = robot.frame_id(frame)
         if not callable(motion):
             raise InvalidInputError(f"motion must be a callable t -> (position, velocity), got {type(motion).__name__}")
@@ -181,6 +206,19 @@ class MovingPlane(MovingGuard):
         super().__init__(robot, str(name or f"{frame} on a moving plane"))
         self.frame, self.frame_index, self._motion = frame, fid, motion
         self._data = robot.model.createData()
+        if inputs.flag(check, "check"):
+            self._check()
+
+    def _check(self) -> None:
+        s = self.time_scale if math.isfinite(self.time_scale) else 1.0
+        eps = MOTION_CHECK_STEP * s
+        for t in (k * s for k in MOTION_CHECK_TIMES):
+            (o1, v1), (o0, v0) = self.motion(t + eps), self.motion(t - eps)
+            check_derivative("velocity", "position", t, (o1 - o0) / (2 * eps), self.motion(t)[1],
+                             float(np.abs(np.concatenate([o0, o1])).max()) / s)
+            if len(self._motion(t)) == 3:
+                check_derivative("acceleration", "velocity", t, (v1 - v0) / (2 * eps), self.acceleration(t),
+                                 float(np.abs(np.concatenate([v0, v1])).max()) / s)
 
     def motion(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(o(t), o'(t)): a point of the plane and its velocity, checked.

@@ -38,15 +38,9 @@ from numpy.typing import ArrayLike
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid.guards import shared
-from bundleimpact.hybrid.moving import MovingGuard
+from bundleimpact.hybrid.moving import MOTION_CHECK_STEP, MOTION_CHECK_TIMES, MovingGuard, check_derivative
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import MOTION_CHECK_TOL, ROTATION_TOL
-
-MOTION_CHECK_STEP = 1e-5
-"""Central-difference step of the construction check, relative to the motion's time scale (1 s when it has none)."""
-
-MOTION_CHECK_TIMES = (0.0, 0.29, 0.71)
-"""Times of the construction check, relative to the motion's time scale [s]."""
+from bundleimpact.tolerances import ROTATION_TOL
 
 Pair = tuple[np.ndarray, np.ndarray]
 
@@ -209,21 +203,13 @@ class RigidMotion:
             (o1, R1), (o0, R0) = self.pose(t + eps), self.pose(t - eps)
             vo, w = self.velocity(t)
             fd = (np.concatenate([(o1 - o0), pin.log3(R1 @ R0.T)]) / (2 * eps), np.concatenate([vo, w]))
-            self._compare("velocity", "pose", t, *fd, float(np.abs(np.concatenate([o0, o1])).max()) / s)
+            check_derivative("velocity", "pose", t, *fd, float(np.abs(np.concatenate([o0, o1])).max()) / s)
             if self._acceleration is not None:
                 (v1, w1), (v0, w0) = self.velocity(t + eps), self.velocity(t - eps)
                 ao, al = self.acceleration(t)
                 diff = np.concatenate([v1 - v0, w1 - w0]) / (2 * eps)
-                self._compare("acceleration", "velocity", t, diff, np.concatenate([ao, al]),
+                check_derivative("acceleration", "velocity", t, diff, np.concatenate([ao, al]),
                               float(np.abs(np.concatenate([v0, v1, w0, w1])).max()) / s)
-
-    @staticmethod
-    def _compare(name: str, of: str, t: float, fd: np.ndarray, given: np.ndarray, size: float) -> None:
-        err = float(np.abs(fd - given).max())
-        if not err <= MOTION_CHECK_TOL * (1.0 + float(np.abs(given).max()) + size):
-            raise InvalidInputError(f"the motion's {name} at t = {t:.6g} s is not the derivative of its {of}: given "
-                                    f"{np.round(given, 9).tolist()}, central differences give "
-                                    f"{np.round(fd, 9).tolist()}")
 
 
 class RigidMotionPlane(MovingGuard):
