@@ -129,3 +129,30 @@ def test_the_readme_moving_surfaces_example_runs_and_says_what_the_readme_says()
     lift = [ev for ev in run.events if ev.kind == "lift-off"]
     assert run.status == "finished" and lift and [ev.kind for ev in run.events][1] == "impact"
     assert abs((W * lift[0].time) % (2 * math.pi) - math.asin(1 / gamma)) < AGREE
+
+
+def test_the_table_contact_keeps_no_clock_interleaved_runs_equal_the_runs_apart(ball):
+    """The block on the table (Gamma = 0.8) run inside another run's control, every 100th dynamics evaluation,
+    with the same MovingContact: both equal their solo runs bit for bit. (With the contact's old clock, set by
+    each simulation, the outer run read the inner run's time and drifted off: 126 states instead of the solo's.)"""
+    table = bi.VibratingTable(ball, "ball_bottom", amplitude=0.8 * G / W**2, frequency=W)
+    rest = bi.MovingContact(table, "normal")
+    zero = np.zeros(1)
+
+    def ride(t0, t1, control=None):
+        return bi.simulate(ball, [table.height(t0) + 0.05], [table.amplitude * W * math.cos(W * t0)], t0=t0,
+                           t_final=t1, contacts=[rest], control=control, rtol=1e-12, atol=1e-12)
+
+    solo_outer, solo_inner = ride(0.0, 0.6, lambda t, q, v: zero), ride(0.37, 0.45)
+    inner, calls = [], [0]
+
+    def control(t, q, v):
+        calls[0] += 1
+        if calls[0] % 100 == 1:
+            inner.append(ride(0.37, 0.45))
+        return zero
+
+    outer = ride(0.0, 0.6, control)
+    assert len(inner) >= 3
+    for run, solo in [(outer, solo_outer)] + [(b, solo_inner) for b in inner]:
+        assert np.array_equal(run.t, solo.t) and np.array_equal(run.q, solo.q) and np.array_equal(run.v, solo.v)

@@ -263,3 +263,42 @@ def test_moving_contacts_on_a_turning_plane_refuse_what_they_do_not_model(ball):
     with pytest.raises(bi.InvalidInputError, match="RigidMotion"):
         bi.RigidMotionPlane(ball, "ball", lambda t: (np.zeros(3), np.eye(3)))
     assert bi.MovingContact(deck).normal is None and "turning" in repr(bi.MovingContact(deck))
+
+
+_BOX = """<?xml version="1.0"?>
+<robot name="box"><link name="box"><inertial><origin xyz="0 0 0"/><mass value="2.0"/>
+<inertia ixx="0.02" ixy="0" ixz="0" iyy="0.03" iyz="0" izz="0.04"/></inertial></link></robot>
+"""
+
+
+def test_a_box_held_flat_on_the_rocking_deck_turns_with_it_under_the_newton_euler_wrench(tmp_path):
+    """A free box (2 kg, diagonal inertia) held by a "flat" MovingContact at its centre c: its placement is the
+    deck's X(t) times its initial one (closed form, to 1e-10), and the contact wrench at c is Newton-Euler's,
+    f = m (a_s(c) - g), tau = I_w omega' + omega x I_w omega, I_w = R I R^T (to 1e-8)."""
+    path = tmp_path / "box.urdf"
+    path.write_text(_BOX)
+    box = bi.load(str(path), root="free-flyer")
+    A, W = 0.2, math.pi
+    motion = bi.RigidMotion.rotation([0, 1, 0], lambda t: (A * math.sin(W * t), A * W * math.cos(W * t),
+                                                           -A * W * W * math.sin(W * t)),
+                                     pivot=[0.0, 0.0, -0.3], origin=[0.0, 0.0, 0.0], time_scale=2.0)
+    deck = bi.RigidMotionPlane(box, "box", motion, offset=0.05)
+    held = bi.MovingContact(deck, "flat")
+    c0 = np.array([0.4, 0.0, 0.05])
+    v_c = motion.point_velocity(c0, 0.0)
+    run = bi.simulate(box, [*c0, 0.0, 0.0, 0.0, 1.0], [*v_c, 0.0, A * W, 0.0], t_final=1.0, contacts=[held],
+                      rtol=1e-12, atol=1e-12)
+    assert run.status == "finished" and not run.events, run.message
+    model, data = box.model, box.model.createData()
+    inertia = np.diag([0.02, 0.03, 0.04])
+    for t, q, v in zip(run.t, run.q, run.v, strict=True):
+        o, R = motion.pose(t)
+        placed = pin.XYZQUATToSE3(q)
+        assert np.abs(placed.translation - (o + R @ c0)).max() < 1e-10 and np.abs(placed.rotation - R).max() < 1e-10
+        pin.computeAllTerms(model, data, q, v)
+        pin.forwardDynamics(model, data, np.zeros(6), held.jacobian(data), held.drift(data, t=t), 0.0)
+        _, w = motion.velocity(t)
+        _, alpha = motion.acceleration(t)
+        I_w = R @ inertia @ R.T
+        f = 2.0 * (motion.point_acceleration(placed.translation, t) - np.array([0.0, 0.0, -G]))
+        assert np.abs(np.array(data.lambda_c) - np.concatenate([f, I_w @ alpha + np.cross(w, I_w @ w)])).max() < 1e-8
