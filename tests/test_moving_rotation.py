@@ -63,6 +63,25 @@ def test_a_rotation_about_an_axis_is_its_closed_form_and_its_points_move_as_a_ri
         assert np.abs(m.point_acceleration(x, t) - a_fd).max() < 1e-4  # second difference: error ~ 1e-16 / e^2
 
 
+def test_a_ship_deck_heaving_and_rolling_is_the_composed_closed_form():
+    """Roll theta = 0.1 sin(t) about the keel x through a pivot heaving by d = (0, 0, 0.4 sin(1.3 t)): o = c + d + R (o0
+    - c), o' = d' + omega x R (o0 - c) (checked against differences at construction); a wrong heave rate is refused."""
+    roll = lambda t: (0.1 * math.sin(t), 0.1 * math.cos(t), -0.1 * math.sin(t))  # noqa: E731
+    heave = lambda t: ([0, 0, 0.4 * math.sin(1.3 * t)], [0, 0, 0.52 * math.cos(1.3 * t)],  # noqa: E731
+                       [0, 0, -0.676 * math.sin(1.3 * t)])
+    c, o0 = np.array([0.0, 0.0, -2.0]), np.zeros(3)
+    deck = bi.RigidMotion.rotation([1, 0, 0], roll, pivot=c, origin=o0, translation=heave)
+    for t in (0.2, 1.1):
+        o, R = deck.pose(t)
+        assert np.abs(R - pin.exp3(np.array([0.1 * math.sin(t), 0.0, 0.0]))).max() < 1e-15
+        assert np.abs(o - (c + [0, 0, 0.4 * math.sin(1.3 * t)] + R @ (o0 - c))).max() < 1e-15
+        w = np.array([0.1 * math.cos(t), 0.0, 0.0])
+        assert np.abs(deck.velocity(t)[0] - ([0, 0, 0.52 * math.cos(1.3 * t)] + np.cross(w, R @ (o0 - c)))).max() \
+            < 1e-15
+    with pytest.raises(bi.InvalidInputError, match="velocity at t = .* is not the derivative of its pose"):
+        bi.RigidMotion.rotation([1, 0, 0], roll, pivot=c, translation=lambda t: ([0, 0, t], [0, 0, 2.0], [0, 0, 0]))
+
+
 def test_pinocchio_values_are_accepted_and_wrong_derivatives_refused():
     w = 0.7
     pose = lambda t: pin.SE3(pin.exp3(np.array([0.0, w * t, 0.0])), np.array([0.0, 0.0, 0.1 * t]))  # noqa: E731

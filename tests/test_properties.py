@@ -647,6 +647,9 @@ GARBAGE.update({
     **{f"RigidMotion.rotation.{k}": (lambda: S.bad_vectors(3).filter(lambda x: x is not None),  # origin None: c
                                      lambda x, k=k: bi.RigidMotion.rotation([0, 1, 0], _ANGLE, **{k: x}))
        for k in ("pivot", "origin")},
+    "RigidMotion.rotation.translation": (lambda: st.one_of(_JUNK_OBJECTS.filter(lambda x: x is not None),
+                                                           st.just(lambda t: ([0, 0, 0], [0, 0, 0]))),
+                                         lambda x: bi.RigidMotion.rotation([0, 1, 0], _ANGLE, translation=x)),
     "RigidMotion.rotation.time_scale": (lambda: _NO_INF, lambda x: bi.RigidMotion.rotation([0, 1, 0], _ANGLE,
                                                                                            time_scale=x)),
     "RigidMotionPlane.robot": (lambda: _JUNK_OBJECTS, lambda x: bi.RigidMotionPlane(x, "ball", _deck())),

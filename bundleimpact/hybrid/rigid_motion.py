@@ -43,6 +43,7 @@ from bundleimpact.robot import Robot
 from bundleimpact.tolerances import ROTATION_TOL
 
 Pair = tuple[np.ndarray, np.ndarray]
+_ZERO3 = np.zeros(3)
 
 
 def _pair(out: Any, what: str, kind: str) -> Pair:
@@ -104,17 +105,20 @@ class RigidMotion:
     @classmethod
     def rotation(cls, axis: ArrayLike, angle: Callable[[float], tuple[float, float, float]], *,
                  pivot: ArrayLike = (0.0, 0.0, 0.0), origin: ArrayLike | None = None,
+                 translation: Callable[[float], tuple[ArrayLike, ArrayLike, ArrayLike]] | None = None,
                  time_scale: float = math.inf) -> RigidMotion:
-        r"""A body turning by :math:`\theta(t)` about a fixed axis through ``pivot``: a rocking platform.
+        r"""A body turning by :math:`\theta(t)` about an axis through ``pivot``: a rocking platform, a rolling deck.
 
-        :math:`R = \exp(\theta\,\hat a)`, :math:`o = c + R\,(o_0 - c)`, :math:`\omega = \dot\theta\,\hat a`,
-        :math:`\dot\omega = \ddot\theta\,\hat a`.
+        :math:`R = \exp(\theta\,\hat a)`, :math:`o = c + d(t) + R\,(o_0 - c)`, :math:`\omega = \dot\theta\,\hat a`,
+        :math:`\dot\omega = \ddot\theta\,\hat a`; the pivot carried by the translation d(t) (a ship's heave), if given.
 
         Args:
             axis: The axis (3,), normalised here.
             angle: Callable t -> (theta [rad], theta' [rad/s], theta'' [rad/s^2]).
             pivot: A point c (3,) [m] of the axis.
             origin: Where o is at theta = 0 (3,) [m]; the pivot by default.
+            translation: Callable t -> (d (3,) [m], d' [m/s], d'' [m/s^2]) moving the pivot (and the axis
+                with it, its direction fixed), or None.
             time_scale: As for `RigidMotion`.
 
         Raises:
@@ -127,6 +131,17 @@ class RigidMotion:
         if not callable(angle):
             raise InvalidInputError(f"angle must be a callable t -> (theta, theta', theta''), got "
                                     f"{inputs._describe(angle)}")
+        if translation is not None and not callable(translation):
+            raise InvalidInputError(f"translation must be a callable t -> (d, d', d'') or None, got "
+                                    f"{inputs._describe(translation)}")
+
+        def shift(t: float, k: int) -> np.ndarray:  # d(t) and its derivatives (k = 0, 1, 2)
+            if translation is None:
+                return _ZERO3
+            out = translation(t)
+            if not (isinstance(out, tuple | list) and len(out) == 3):
+                raise InvalidInputError(f"translation(t) must return (d, d', d''), got {inputs._describe(out)}")
+            return inputs.vector(out[k], 3, f"translation(t)[{k}]")
 
         def theta(t: float) -> tuple[float, float, float]:
             out = angle(t)
@@ -136,17 +151,17 @@ class RigidMotion:
 
         def pose(t: float) -> Pair:
             R = pin.exp3(theta(t)[0] * a)
-            return c + R @ arm, R
+            return c + shift(t, 0) + R @ arm, R
 
         def velocity(t: float) -> Pair:
             th, dth, _ = theta(t)
             w = dth * a
-            return np.cross(w, pin.exp3(th * a) @ arm), w
+            return shift(t, 1) + np.cross(w, pin.exp3(th * a) @ arm), w
 
         def acceleration(t: float) -> Pair:
             th, dth, ddth = theta(t)
             r, w, al = pin.exp3(th * a) @ arm, dth * a, ddth * a
-            return np.cross(al, r) + np.cross(w, np.cross(w, r)), al
+            return shift(t, 2) + np.cross(al, r) + np.cross(w, np.cross(w, r)), al
 
         return cls(pose, velocity, acceleration, time_scale=time_scale)
 
