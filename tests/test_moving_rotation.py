@@ -321,3 +321,28 @@ def test_a_box_held_flat_on_the_rocking_deck_turns_with_it_under_the_newton_eule
         I_w = R @ inertia @ R.T
         f = 2.0 * (motion.point_acceleration(placed.translation, t) - np.array([0.0, 0.0, -G]))
         assert np.abs(np.array(data.lambda_c) - np.concatenate([f, I_w @ alpha + np.cross(w, I_w @ w)])).max() < 1e-8
+
+
+def test_a_ball_dropped_on_the_rocking_deck_lands_plastically_and_rides_it(ball):
+    """A strike making the contact (Reset(deck, add=[contact])) at the closed-form root of the gap
+    n(t) . (p(t) - o(t)), p the falling lowest point: v+ is the deck point's velocity (the relative velocity
+    zero, to 1e-12) and then the point rides the deck point it landed on, to CONTACT_TOL."""
+    motion, deck, rest = _rocking(ball)
+    run = bi.simulate(ball, [0.4, 0.0, 1.0, 0.0, 0.3], np.zeros(4), t_final=1.5, guards=[bi.Reset(deck, add=[rest])],
+                      rtol=1e-12, atol=1e-12)
+    assert run.status == "finished" and [e.kind for e in run.events] == ["impact"], run.message
+
+    def gap(t):
+        o, R = motion.pose(t)
+        return float((R @ [0.0, 0.0, 1.0]) @ (np.array([0.4, 0.0, 0.25 - G * t * t / 2]) - o))
+
+    landing = run.events[0]
+    assert abs(landing.time - brentq(gap, 0.0, 1.0, xtol=1e-15)) < AGREE
+    p = deck.position(landing.q)
+    assert np.abs(_world_velocity(landing.v_plus) - motion.point_velocity(p, landing.time)).max() < 1e-12
+    o, R = motion.pose(landing.time)
+    on_deck = R.T @ (p - o)  # the deck point it landed on, in the deck's coordinates
+    for t, q in zip(run.t, run.q, strict=True):
+        if t > landing.time:
+            o, R = motion.pose(t)
+            assert np.abs(deck.position(q) - (o + R @ on_deck)).max() <= CONTACT_TOL
