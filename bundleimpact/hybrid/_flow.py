@@ -265,7 +265,7 @@ class Flow:
         pin.framesForwardKinematics(self.model, self.data, q)
         self._moving = [c for c in self.contacts if getattr(c, "moving", False)]  # moving contacts: at the
         # flow's time, anchored in their surfaces' frames (hybrid/moving_contacts.py)
-        self.anchors = [old[c.frame].copy() if c.frame in old else c.anchor(self.data, t=self.time)  # type: ignore
+        self.anchors = [old[c.frame].copy() if c.frame in old else c.anchor(self.data, t=self.time)  # type: ignore[attr-defined]
                         if c in self._moving else self.data.oMf[c.frame_id].copy() for c in self.contacts]
         layout = self._layouts.get(tuple(self.contacts))
         if layout is None:
@@ -315,7 +315,7 @@ class Flow:
             pin.computeJointJacobians(self.model, self.data, q)
             self._at = q
         pin.updateFramePlacements(self.model, self.data)
-        if len(self.contacts) == 1:  # (a moving contact's rows do not depend on t: hybrid/moving_contacts.py)
+        if len(self.contacts) == 1:
             return self.contacts[0].jacobian(self.data)
         return np.vstack([c.jacobian(self.data) for c in self.contacts])
 
