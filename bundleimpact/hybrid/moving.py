@@ -1,5 +1,8 @@
 r"""Moving impact surfaces :math:`S_t = \{q : h(q, t) = 0\}`: a vibrating table, a moving plane, a treadmill belt.
 
+(Planes that turn, carried by a rigid motion, are `bundleimpact.hybrid.rigid_motion`'s; contacts riding a
+moving plane `bundleimpact.hybrid.moving_contacts`'.)
+
 The paper's conclusion asks for time-dependent impact surfaces
 :math:`\mathcal S \subset E\times\mathbb R`; at each time t the slice
 :math:`S_t = \pi_t(\mathcal S)` is an ordinary guard (`MovingGuard.at`), and along a
