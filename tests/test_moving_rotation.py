@@ -346,3 +346,27 @@ def test_a_ball_dropped_on_the_rocking_deck_lands_plastically_and_rides_it(ball)
         if t > landing.time:
             o, R = motion.pose(t)
             assert np.abs(deck.position(q) - (o + R @ on_deck)).max() <= CONTACT_TOL
+
+
+def test_one_contact_plane_and_impact_serve_simulations_in_two_threads(ball):
+    """Two threads run the rocking block and the ball on the turning plane, each three times, all on one contact,
+    one plane and one SurfaceImpact per system: every run equals its solo run bit for bit (the guards read this
+    thread's kinematics, the impact its own work data, the contact no clock)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    _, _, rest = _rocking(ball)
+    _, reset = _turning(ball)
+
+    def block():
+        return _block_run(ball, rest, 0.1, 0.8)
+
+    def drop():
+        return bi.simulate(ball, [0.3, 0.0, 1.0, 0.0, 0.6], np.zeros(4), t_final=1.0, guards=[reset], max_impacts=3)
+
+    solo = {"block": block(), "drop": drop()}
+    with ThreadPoolExecutor(2) as pool:
+        futures = [(k, pool.submit(f)) for _ in range(3) for k, f in (("block", block), ("drop", drop))]
+        for k, fut in futures:
+            run = fut.result()
+            assert np.array_equal(run.t, solo[k].t) and np.array_equal(run.q, solo[k].q), k
+            assert np.array_equal(run.v, solo[k].v) and len(run.events) == len(solo[k].events), k

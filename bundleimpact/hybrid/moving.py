@@ -40,6 +40,7 @@ fails as soon as :math:`\partial_t h \ne 0`: with e = 1,
 from __future__ import annotations
 
 import math
+import threading
 from abc import abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -52,7 +53,7 @@ from numpy.typing import ArrayLike
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import GuardError, InvalidInputError
 from bundleimpact.hybrid.contacts import Contact
-from bundleimpact.hybrid.guards import Guard
+from bundleimpact.hybrid.guards import Guard, shared
 from bundleimpact.hybrid.impacts import (
     ImpactMap,
     ImpactOutcome,
@@ -208,7 +209,6 @@ class MovingPlane(MovingGuard):
         self.time_scale = inputs.positive(time_scale, "time_scale", finite=False)
         super().__init__(robot, str(name or f"{frame} on a moving plane"))
         self.frame, self.frame_index, self._motion = frame, fid, motion
-        self._data = robot.model.createData()
         if inputs.flag(check, "check"):
             self._check()
 
@@ -248,15 +248,16 @@ class MovingPlane(MovingGuard):
 
     def position(self, q: np.ndarray) -> np.ndarray:
         """World position p(q) (3,) [m] of the guarded point."""
-        pin.forwardKinematics(self.robot.model, self._data, self._q(q))
-        return pin.updateFramePlacement(self.robot.model, self._data, self.frame_index).act(self.point)
+        data = shared(self.robot).placements(self._q(q))  # this thread's kinematics of the robot (guards.py)
+        return pin.updateFramePlacement(self.robot.model, data, self.frame_index).act(self.point)
 
     def value_at(self, q: np.ndarray, t: float) -> float:
         return float(self.normal.dot(self.position(q) - self.motion(t)[0]))
 
     def gradient_at(self, q: np.ndarray, t: float) -> np.ndarray:
-        model, data = self.robot.model, self._data
-        J = pin.computeFrameJacobian(model, data, self._q(q), self.frame_index, pin.LOCAL_WORLD_ALIGNED)
+        model, data = self.robot.model, shared(self.robot).jacobians(self._q(q))
+        pin.updateFramePlacement(model, data, self.frame_index)
+        J = pin.getFrameJacobian(model, data, self.frame_index, pin.LOCAL_WORLD_ALIGNED)
         J = J.reshape(6, model.nv)  # pinocchio hands a 6 x 1 Jacobian back as a (6,) array
         r = data.oMf[self.frame_index].rotation @ self.point  # point velocity v_o + w x r: n.J_lin + (r x n).J_ang
         return self.normal.dot(J[:3]) + np.cross(r, self.normal).dot(J[3:])
@@ -389,7 +390,7 @@ class SurfaceImpact(ImpactMap):
         self.guard, self.robot = guard, guard.robot
         self.restitution = inputs.real(restitution, "restitution (in [0, 1])", low=0.0, high=1.0)
         self.surface_tol = inputs.positive(surface_tol, "surface_tol")
-        self._data = self.robot.model.createData()
+        self._local = threading.local()  # a work Data per thread: one map serves simulations in several threads
 
     def __repr__(self) -> str:
         return f"SurfaceImpact({self.guard!r}, restitution={self.restitution})"
@@ -406,6 +407,9 @@ class SurfaceImpact(ImpactMap):
         """
         robot, model = self.robot, self.robot.model
         q, v, t = robot.check_q(q), robot.check_v(v), inputs.real(t, "t")
+        data = getattr(self._local, "data", None)
+        if data is None:
+            data = self._local.data = model.createData()
         held = _contacts(robot, held, "held")
         surface = self.guard.at(t)
         surface.check_on_surface(q, self.surface_tol)
@@ -413,17 +417,17 @@ class SurfaceImpact(ImpactMap):
         ht = self.guard.time_derivative(q, t)
         rows, target = dh[None, :], np.array([-ht])
         if held:
-            rows = np.vstack([rows, _held_jacobian(robot, self._data, q, held)])
+            rows = np.vstack([rows, _held_jacobian(robot, data, q, held)])
             _check_rows(rows, f"guard {self.guard.name!r} and the held contacts {[c.frame for c in held]}")
             target = np.concatenate([target, np.zeros(rows.shape[0] - 1)])
         v_s = np.linalg.lstsq(rows, target, rcond=None)[0]  # the surface's velocity, seen in q's coordinates
-        w_plus = np.array(pin.impulseDynamics(model, self._data, q, v - v_s, rows, self.restitution, 0.0))
+        w_plus = np.array(pin.impulseDynamics(model, data, q, v - v_s, rows, self.restitution, 0.0))
         _finite_or_singular(w_plus, robot)
         v_plus = v_s + w_plus
         M = robot.mass_matrix(q)
         work = 0.5 * float(v_plus @ M @ v_plus - v @ M @ v)
         rates = (float(dh @ v) + ht, float(dh @ v_plus) + ht)
-        return SurfaceOutcome(v_plus, np.array(self._data.impulse_c), rows, work, rates)
+        return SurfaceOutcome(v_plus, np.array(data.impulse_c), rows, work, rates)
 
     def at(self, t: float) -> ImpactMap:
         """This map at time t [s], as a map (q, v-) -> v+ (what `bundleimpact.classify` applies)."""
