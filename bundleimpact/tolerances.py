@@ -222,7 +222,8 @@ f_n = 0 (`bundleimpact._orbit_jacobian`); a contact released at once with a pull
 MOTION_CHECK_TOL = 1e-6
 """Agreement, relative to 1 + the derivative's size + the differentiated quantity's size / time scale, that a
 `bundleimpact.hybrid.rigid_motion.RigidMotion`'s velocity and acceleration must have with central differences of
-its pose and velocity (step 1e-5 time scales: the differences' own error is ~1e-10 relative)."""
+its pose and velocity (extrapolated central differences of step 1e-4 time scales: their own error is ~1e-13
+relative)."""
 
 ROTATION_TOL = 1e-9
 """Largest entry of R^T R - I of a rotation matrix a moving body's pose may return (and det R > 0)."""

@@ -370,3 +370,30 @@ def test_one_contact_plane_and_impact_serve_simulations_in_two_threads(ball):
             run = fut.result()
             assert np.array_equal(run.t, solo[k].t) and np.array_equal(run.q, solo[k].q), k
             assert np.array_equal(run.v, solo[k].v) and len(run.events) == len(solo[k].events), k
+
+
+def test_no_missed_event_on_a_fast_rocking_deck(ball):
+    """A deck rocking at 50 Hz by 0.02 rad about y, the ball tossed 2 mm above it at x = 0.3: the first contact is
+    the first root of the gap, found by a dense scan (1e-6 s) and Brent's method, to 1e-9 s. Without the motion's
+    time scale the free flight's long steps pass over it and the impact is found late."""
+    A, W, x0, z0, u0 = 0.02, 2 * math.pi * 50, 0.3, 0.052, 0.3
+
+    def gap(t):
+        th = A * math.sin(W * t)
+        return math.sin(th) * x0 + math.cos(th) * (z0 + u0 * t - G * t * t / 2) - R_BALL
+
+    ts = np.arange(0.0, 0.2, 1e-6)
+    k = int(np.argmax(np.array([gap(t) for t in ts]) < 0))
+    first = brentq(gap, ts[k - 1], ts[k], xtol=1e-14)
+    found = []
+    for scale in (2 * math.pi / W, math.inf):
+        motion = bi.RigidMotion.rotation([0, 1, 0], lambda t: (A * math.sin(W * t), A * W * math.cos(W * t),
+                                                               -A * W * W * math.sin(W * t)), time_scale=scale)
+        deck = bi.RigidMotionPlane(ball, "ball", motion, offset=R_BALL)
+        run = bi.simulate(ball, [x0, 0.0, 1.0, 0.0, z0], [0.0, 0.0, 0.0, u0], t_final=1.0,
+                          guards=[bi.Reset(deck, impact=deck.impact(0.5))], max_impacts=1)
+        found.append(run.impacts[0].time)
+        if math.isfinite(scale):  # every recorded state is above the deck (no penetration)
+            assert min(deck.value_at(q, t) for t, q in zip(run.t, run.q, strict=True)) > -1e-9
+    assert abs(found[0] - first) < 1e-9
+    assert found[1] - first > 1e-3  # the test can fail: without the deck's time scale the event is missed

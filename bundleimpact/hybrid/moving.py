@@ -68,11 +68,17 @@ from bundleimpact.tolerances import MOTION_CHECK_TOL, SURFACE_TOL
 if TYPE_CHECKING:
     from bundleimpact.hybrid.results import SimulationResult
 
-MOTION_CHECK_STEP = 1e-5
-"""Central-difference step of the construction check of a given motion, relative to its time scale (1 s if none)."""
+MOTION_CHECK_STEP = 1e-4
+"""Central-difference step of the construction check of a given motion, relative to its time scale (1 s if none);
+extrapolated (Richardson), the difference's error is ~(step w)^4 / 30 relative for a motion of frequency w."""
 
 MOTION_CHECK_TIMES = (0.0, 0.29, 0.71)
 """Times of the construction check of a given motion, relative to its time scale [s]."""
+
+
+def extrapolated_difference(diff: Callable[[float, float], np.ndarray], t: float, eps: float) -> np.ndarray:
+    """Richardson's extrapolation (4 D(t, eps / 2) - D(t, eps)) / 3 of a central difference D(t, h): error O(eps^4)."""
+    return (4.0 * diff(t, eps / 2) - diff(t, eps)) / 3.0
 
 
 def check_derivative(name: str, of: str, t: float, fd: np.ndarray, given: np.ndarray, size: float) -> None:
@@ -215,13 +221,16 @@ class MovingPlane(MovingGuard):
     def _check(self) -> None:
         s = self.time_scale if math.isfinite(self.time_scale) else 1.0
         eps = MOTION_CHECK_STEP * s
+        def rate(t: float, h: float, k: int) -> np.ndarray:  # central difference of entry k (o, then o')
+            return (self.motion(t + h)[k] - self.motion(t - h)[k]) / (2 * h)
+
         for t in (k * s for k in MOTION_CHECK_TIMES):
-            (o1, v1), (o0, v0) = self.motion(t + eps), self.motion(t - eps)
-            check_derivative("velocity", "position", t, (o1 - o0) / (2 * eps), self.motion(t)[1],
-                             float(np.abs(np.concatenate([o0, o1])).max()) / s)
+            o, v = self.motion(t)
+            fd = extrapolated_difference(lambda t, h: rate(t, h, 0), t, eps)
+            check_derivative("velocity", "position", t, fd, v, float(np.abs(o).max()) / s)
             if len(self._motion(t)) == 3:
-                check_derivative("acceleration", "velocity", t, (v1 - v0) / (2 * eps), self.acceleration(t),
-                                 float(np.abs(np.concatenate([v0, v1])).max()) / s)
+                fd = extrapolated_difference(lambda t, h: rate(t, h, 1), t, eps)
+                check_derivative("acceleration", "velocity", t, fd, self.acceleration(t), float(np.abs(v).max()) / s)
 
     def motion(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(o(t), o'(t)): a point of the plane and its velocity, checked.

@@ -38,7 +38,13 @@ from numpy.typing import ArrayLike
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid.guards import shared
-from bundleimpact.hybrid.moving import MOTION_CHECK_STEP, MOTION_CHECK_TIMES, MovingGuard, check_derivative
+from bundleimpact.hybrid.moving import (
+    MOTION_CHECK_STEP,
+    MOTION_CHECK_TIMES,
+    MovingGuard,
+    check_derivative,
+    extrapolated_difference,
+)
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import ROTATION_TOL
 
@@ -206,7 +212,8 @@ class RigidMotion:
 
     def check(self) -> None:
         r"""Compare the derivatives with central differences: :math:`\dot o`, :math:`\omega` from
-        :math:`\log_3(R(t+\epsilon)R(t-\epsilon)^T) / 2\epsilon`, and the acceleration from the velocity.
+        :math:`\log_3(R(t+\epsilon)R(t-\epsilon)^T) / 2\epsilon`, and the acceleration from the velocity (each
+        extrapolated, `bundleimpact.hybrid.moving.extrapolated_difference`).
 
         Raises:
             InvalidInputError: a derivative off by more than MOTION_CHECK_TOL (1 + its size + the size of what
@@ -214,17 +221,22 @@ class RigidMotion:
         """
         s = self.time_scale if math.isfinite(self.time_scale) else 1.0
         eps = MOTION_CHECK_STEP * s
+        def pose_rate(t: float, h: float) -> np.ndarray:
+            (o1, R1), (o0, R0) = self.pose(t + h), self.pose(t - h)
+            return np.concatenate([o1 - o0, pin.log3(R1 @ R0.T)]) / (2 * h)
+
+        def velocity_rate(t: float, h: float) -> np.ndarray:
+            (v1, w1), (v0, w0) = self.velocity(t + h), self.velocity(t - h)
+            return np.concatenate([v1 - v0, w1 - w0]) / (2 * h)
+
         for t in (k * s for k in MOTION_CHECK_TIMES):
-            (o1, R1), (o0, R0) = self.pose(t + eps), self.pose(t - eps)
-            vo, w = self.velocity(t)
-            fd = (np.concatenate([(o1 - o0), pin.log3(R1 @ R0.T)]) / (2 * eps), np.concatenate([vo, w]))
-            check_derivative("velocity", "pose", t, *fd, float(np.abs(np.concatenate([o0, o1])).max()) / s)
+            velocity = np.concatenate(self.velocity(t))
+            check_derivative("velocity", "pose", t, extrapolated_difference(pose_rate, t, eps), velocity,
+                             float(np.abs(self.pose(t)[0]).max()) / s)
             if self._acceleration is not None:
-                (v1, w1), (v0, w0) = self.velocity(t + eps), self.velocity(t - eps)
-                ao, al = self.acceleration(t)
-                diff = np.concatenate([v1 - v0, w1 - w0]) / (2 * eps)
-                check_derivative("acceleration", "velocity", t, diff, np.concatenate([ao, al]),
-                              float(np.abs(np.concatenate([v0, v1, w0, w1])).max()) / s)
+                check_derivative("acceleration", "velocity", t,
+                                 extrapolated_difference(velocity_rate, t, eps),
+                                 np.concatenate(self.acceleration(t)), float(np.abs(velocity).max()) / s)
 
 
 class RigidMotionPlane(MovingGuard):
