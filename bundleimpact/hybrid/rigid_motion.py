@@ -122,7 +122,7 @@ class RigidMotion:
             axis: The axis (3,), normalised here.
             angle: Callable t -> (theta [rad], theta' [rad/s], theta'' [rad/s^2]).
             pivot: A point c (3,) [m] of the axis.
-            origin: Where o is at theta = 0 (3,) [m]; the pivot by default.
+            origin: Where o is at theta = 0 and d = 0 (3,) [m]; the pivot by default.
             translation: Callable t -> (d (3,) [m], d' [m/s], d'' [m/s^2]) moving the pivot (and the axis
                 with it, its direction fixed), or None.
             time_scale: As for `RigidMotion`.
