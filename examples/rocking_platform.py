@@ -7,7 +7,8 @@ radius r. Each impact reverses, times e, the normal velocity relative to the dec
 u = n . (c' - o' - omega x (c - o)), and the kinetic energy jumps by the deck's work; between impacts the ball
 flies, so the energy at the end minus the energy at the start is the sum of the works. Printed and saved:
 
-    python examples/rocking_platform.py out/rocking_platform.json --plot out/rocking_platform.png
+    python examples/rocking_platform.py out/rocking_platform.json --plot out/rocking_platform.png \
+        --html out/rocking_platform.html
 """
 
 from __future__ import annotations
@@ -81,6 +82,7 @@ def main() -> None:
     parser.add_argument("--restitution", type=float, default=0.8)
     parser.add_argument("--t-final", type=float, default=3.0)
     parser.add_argument("--plot", type=Path, help="PNG of the trajectory and the deck at each impact")
+    parser.add_argument("--html", type=Path, help="playback page (the deck drawn rocking)")
     args = parser.parse_args()
     run, report = bounce(args.amplitude, args.frequency, args.restitution, args.t_final)
     for row, w in zip(report["impacts"], report["work"], strict=True):
@@ -92,6 +94,9 @@ def main() -> None:
     args.output.write_text(json.dumps(report, indent=2))
     if args.plot:
         plot(run, deck_motion(args.amplitude, args.frequency), args.plot)
+    if args.html:
+        deck = bi.RigidMotionPlane(run.robot, "ball", deck_motion(args.amplitude, args.frequency), offset=0.05)
+        bi.view.save_html(run, args.html, guards=[deck])
 
 
 if __name__ == "__main__":

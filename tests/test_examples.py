@@ -189,10 +189,10 @@ def test_sliding_block(tmp_path):
 def test_rocking_platform(tmp_path):
     """The ball on the rocking deck: restitution on the velocity relative to the deck's material point, and the
     energy change of the run equal to the sum of the deck's works (flight conserves energy)."""
-    out, picture = tmp_path / "rocking.json", tmp_path / "rocking.png"
-    run("rocking_platform.py", str(out), "--t-final", "2.0", "--plot", str(picture))
+    out, picture, page = tmp_path / "rocking.json", tmp_path / "rocking.png", tmp_path / "rocking.html"
+    run("rocking_platform.py", str(out), "--t-final", "2.0", "--plot", str(picture), "--html", str(page))
     data = json.loads(out.read_text())
     assert data["status"] == "finished" and len(data["impacts"]) >= 4
     assert data["restitution_error"] < 1e-12 and all(r["u_minus"] < 0.0 for r in data["impacts"])
     assert abs(data["energy_change"] - data["work_sum"]) < 1e-8 and max(map(abs, data["work"])) > 0.1
-    assert picture.stat().st_size > 10_000
+    assert picture.stat().st_size > 10_000 and page.stat().st_size > 100_000

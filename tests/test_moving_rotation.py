@@ -7,7 +7,10 @@ contact keeps no clock: two interleaved simulations sharing one contact equal th
 
 from __future__ import annotations
 
+import base64
+import json
 import math
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -397,3 +400,26 @@ def test_no_missed_event_on_a_fast_rocking_deck(ball):
             assert min(deck.value_at(q, t) for t, q in zip(run.t, run.q, strict=True)) > -1e-9
     assert abs(found[0] - first) < 1e-9
     assert found[1] - first > 1e-3  # the test can fail: without the deck's time scale the event is missed
+
+
+def test_the_playback_carries_a_turning_plane_with_its_motion(ball, tmp_path):
+    """The page draws the rocking deck as a striped box whose placement at t is X(t) X(t0)^-1 times the one at t0:
+    its top face keeps the deck's normal n(t) and passes through the deck's points (closed form)."""
+    from bundleimpact.view import playback
+
+    motion, deck, _ = _rocking(ball)
+    run = bi.simulate(ball, [0.4, 0.0, 1.0, 0.0, 0.3], np.zeros(4), t_final=0.6,
+                      guards=[bi.Reset(deck, impact=deck.impact(0.5))])
+    page = bi.view.save_html(run, tmp_path / "deck.html", fps=10, guards=[deck])
+    umsgpack = pytest.importorskip("umsgpack")
+    blobs = json.loads(re.search(r"for \(const b64 of (\[.*?\])\)", page.read_text()).group(1))
+    paths = [c.get("path", "") for c in (umsgpack.unpackb(base64.b64decode(b)) for b in blobs) if isinstance(c, dict)]
+    assert any("/planes/moving_0/stripe_" in p for p in paths)  # the deck is drawn, striped
+    center, thick = np.array([0.4, 0.0, 0.2]), 0.01
+    for t in (0.0, 0.25, 0.5):
+        T = playback._moving_plane_pose(deck, t, 0.0, center, thick)
+        o, R = motion.pose(t)
+        n = deck.normal_at(t)
+        assert np.abs(T[:3, 2] - n).max() < 1e-12  # the box's z axis is the deck's normal
+        top = T[:3, 3] + 0.5 * thick * n  # the top face is thick / 2 under the deck
+        assert abs(n @ (top - o) + 0.5 * thick) < 1e-12

@@ -29,6 +29,7 @@ from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid.guards import ComGuard, FrameGuard, Guard, JointGuard
 from bundleimpact.hybrid.moving import MovingPlane
 from bundleimpact.hybrid.results import EventKind
+from bundleimpact.hybrid.rigid_motion import RigidMotionPlane
 from bundleimpact.hybrid.simulate import Reset, SimulationResult
 
 MAX_FRAMES = 100_000
@@ -190,7 +191,7 @@ def save_html(
     viz.loadViewerModel(rootNodeName="robot")
     viz.display(qs[0])
     side = 6.0 * radius + 4.0
-    moving = [g for g in plain if isinstance(g, MovingPlane)]  # drawn where they are at each frame
+    moving = [g for g in plain if isinstance(g, MovingPlane | RigidMotionPlane)]  # drawn where they are at each frame
     if drawn or moving:  # the planes are the ground: meshcat's grid (z = 0, 20 m) would cross a slope, or float past
         vis["/Grid"].set_property("visible", False)
     for k in range(len(moving)):
@@ -362,8 +363,14 @@ def _plane_pose(normal: np.ndarray, offset: float, center: np.ndarray, thick: fl
     return T
 
 
-def _moving_plane_pose(guard: MovingPlane, t: float, t0: float, center: np.ndarray, thick: float) -> np.ndarray:
-    """`_plane_pose` of a moving plane at time t [s], slid along the plane by its motion since t0 (a belt)."""
+def _moving_plane_pose(guard: MovingPlane | RigidMotionPlane, t: float, t0: float, center: np.ndarray,
+                       thick: float) -> np.ndarray:
+    """`_plane_pose` of a moving plane at time t [s], slid along the plane by its motion since t0 (a belt); a
+    turning plane's (`RigidMotionPlane`) box placed at t0 and carried by its motion, X(t) X(t0)^-1."""
+    if isinstance(guard, RigidMotionPlane):
+        X = [pin.SE3(R, o).homogeneous for o, R in (guard.rigid_motion.pose(t), guard.rigid_motion.pose(t0))]
+        n0, o0 = guard.normal_at(t0), guard.rigid_motion.pose(t0)[0]
+        return X[0] @ np.linalg.inv(X[1]) @ _plane_pose(n0, float(n0 @ o0), center, thick)
     o, o0 = guard.motion(t)[0], guard.motion(t0)[0]
     T = _plane_pose(guard.normal, float(guard.normal @ o), center, thick)
     d = o - o0
@@ -373,7 +380,7 @@ def _moving_plane_pose(guard: MovingPlane, t: float, t0: float, center: np.ndarr
 
 def _contact_point(guard: Guard | None, model: pin.Model, q: np.ndarray) -> np.ndarray | None:
     """The world point (3,) [m] to mark for an impact on ``guard`` at q, or None."""
-    if isinstance(guard, FrameGuard | MovingPlane):
+    if isinstance(guard, FrameGuard | MovingPlane | RigidMotionPlane):
         return guard.position(q)
     data = model.createData()
     if isinstance(guard, ComGuard):
