@@ -15,16 +15,17 @@ coordinates are the tangent space of :math:`\{h = 0\}` at the current point:
 An orthonormal basis B of that tangent space (the null space of the constraint row,
 by SVD) carries x to the state :math:`(t_0 + \delta t,\ \mathrm{proj}(q_0 \oplus \delta q),\ v_0 + \delta v)`,
 projected back onto the surface, and the return back to
-:math:`B^T (t' - T - t_0,\ q' \ominus q_0,\ v' - v_0)`. Newton solves :math:`P(x) = x`
-with the Jacobian :math:`DP = B\,D\,B^T`, re-centred at each iterate, where D is the exact derivative of
+:math:`B^T (t' - T - t_0,\ q' \ominus q_0,\ v' - v_0)`. Newton (`bundleimpact._fixed_point.newton`, the one
+every periodic-orbit search of the package runs) solves :math:`P(x) = x` with the Jacobian
+:math:`DP = B\,D\,B^T`, re-centred at each iterate, where D is the exact derivative of
 the returned state (`bundleimpact._orbit_jacobian`: the variational equations of each phase from
 pinocchio's ABA derivatives, the saltation matrix of each impact with the moving guard's
 :math:`\partial_t h` and the impact map's own derivative), so Newton converges quadratically; where
 that is not available (a symmetry without its Jacobian, a control without one) ``jacobian="auto"`` falls back to
 central differences of step ``step``, :math:`(P(x + \epsilon e_i) - P(x - \epsilon e_i)) / 2\epsilon`
 (``jacobian="central"`` asks for them, ``"exact"`` refuses the system instead, naming why).
-The **multipliers** are the eigenvalues of DP at the fixed point: the orbit is asymptotically stable when all
-lie inside the unit circle.
+The **multipliers** are the eigenvalues of DP at the fixed point (`bundleimpact._fixed_point.multipliers`): the
+orbit is asymptotically stable when all lie inside the unit circle.
 
 A ``symmetry`` (q, v) -> (q, v) maps the returned state before it is compared (a
 walker's leg swap and slope translation): a fixed point of the map modulo it.
@@ -33,7 +34,6 @@ walker's leg swap and slope translation): a fixed point of the map modulo it.
 from __future__ import annotations
 
 import copy
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -41,8 +41,9 @@ import numpy as np
 import pinocchio as pin
 
 from bundleimpact import _inputs as inputs
+from bundleimpact._fixed_point import central, multipliers, newton
 from bundleimpact._orbit_jacobian import NotDifferentiable, return_derivative, unsupported
-from bundleimpact.errors import BundleImpactError, GuardError, InvalidInputError
+from bundleimpact.errors import GuardError, InvalidInputError
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
 from bundleimpact.hybrid.options import SimulationOptions, resolve
@@ -113,6 +114,17 @@ class _ReturnMap:
         self.stopping = [stop if i == arrival else r for i, r in enumerate(resets)]
         self.timed = period is not None
         self.nv = robot.model.nv
+        self.step, self.method, self.asked = ORBIT_STEP, "central", "central"  # how `derivative` takes DP
+
+    def residual(self, state: tuple[float, np.ndarray, np.ndarray]) -> np.ndarray:
+        """F = P(0) in the chart re-centred at ``state`` (the core's `ReturnMap` protocol)."""
+        self.rebase(*state)
+        return self(np.zeros(self.basis.shape[0]))[0]
+
+    def derivative(self) -> np.ndarray:
+        """DP at the last `residual`'s state: exact where it can be, else (asked "auto") central differences."""
+        J, self.method = _jacobian(self, np.zeros(self.basis.shape[0]), self.step, self.method, self.asked)
+        return J
 
     def rebase(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Centre the coordinates at (t, q, v) (q on the guard at t)."""
@@ -191,13 +203,7 @@ class _ReturnMap:
 
     def jacobian(self, x: np.ndarray, eps: float) -> np.ndarray:
         """DP at x by central differences of step eps."""
-        k = len(x)
-        J = np.empty((k, k))
-        for i in range(k):
-            e = np.zeros(k)
-            e[i] = eps
-            J[:, i] = (self(x + e)[0] - self(x - e)[0]) / (2 * eps)
-        return J
+        return central(lambda y: self(y)[0], x, eps)
 
 
 def _jacobian(P: _ReturnMap, x: np.ndarray, step: float, method: str, asked: str) -> tuple[np.ndarray, str]:
@@ -274,25 +280,11 @@ def find_periodic_orbit(
     P, method, guess = _setup(robot, resets, section, guess, period=period, returns=returns, symmetry=symmetry,
                               symmetry_jacobian=symmetry_jacobian, contacts=contacts, arrival=arrival, t_max=t_max,
                               options=options, jacobian=jacobian, control=control)
-    tol, step = inputs.positive(tol, "tol"), inputs.positive(step, "step")
+    tol, P.step = inputs.positive(tol, "tol"), inputs.positive(step, "step")
+    P.method, P.asked = method, jacobian
     max_iter = inputs.count(max_iter, "max_iter")
-    t, q, v = guess
-    residual, iterations, history = math.inf, 0, []
-    for iterations in range(1, max_iter + 1):  # noqa: B007 - the count is reported
-        P.rebase(t, q, v)
-        x = np.zeros(P.basis.shape[0])
-        F, _, _ = P(x)
-        residual = float(np.linalg.norm(F))
-        history.append(residual)
-        if residual <= tol:
-            break
-        J, method = _jacobian(P, x, step, method, jacobian)
-        dx = np.linalg.lstsq(J - np.eye(len(x)), -F, rcond=None)[0]
-        t, q, v = P.lift(dx)
-    else:
-        raise BundleImpactError(f"no periodic orbit found from this guess: |P(x) - x| = {residual:.2e} after "
-                                f"{max_iter} Newton steps (tolerance {tol:.0e})")
-    return _orbit(P, step, method, jacobian, iterations, history)
+    _, history = newton(P, guess, tol=tol, max_iter=max_iter, failure="no periodic orbit found from this guess")
+    return _orbit(P, P.step, P.method, jacobian, len(history), history)
 
 
 def _orbit(P: _ReturnMap, step: float, method: str, asked: str, iterations: int, history: list[float]) -> PeriodicOrbit:
@@ -302,10 +294,8 @@ def _orbit(P: _ReturnMap, step: float, method: str, asked: str, iterations: int,
     J, method = _jacobian(P, x, step, method, asked)
     if method == "central":
         F, time, run = P(x)
-    mult = np.linalg.eigvals(J)
-    mult = mult[np.argsort(-np.abs(mult))]
-    return PeriodicOrbit(P.t0, P.q0.copy(), P.v0.copy(), time, mult, J, P.basis.copy(), float(np.linalg.norm(F)),
-                         iterations, step, run, method, tuple(history))
+    return PeriodicOrbit(P.t0, P.q0.copy(), P.v0.copy(), time, multipliers(J), J, P.basis.copy(),
+                         float(np.linalg.norm(F)), iterations, step, run, method, tuple(history))
 
 
 def _setup(robot: Robot, resets: Sequence[Guard | Reset], section: int, guess: tuple, *, period: float | None,

@@ -1,10 +1,13 @@
 r"""Passive gaits: limit cycles of the quotient return map, their stability, and slope sweeps.
 
 A gait is a fixed point :math:`x^* = P(x^*)` of the return map of `Walker`
-(slope translation and leg swap quotiented out), found by Newton's method with
-the exact Jacobian of `bundleimpact.gait.sensitivity`; its Floquet multipliers
-are the eigenvalues of :math:`DP(x^*)` on the post-strike section. The rimless
-wheel's gait also has a closed form.
+(slope translation and leg swap quotiented out), in the walker's shape
+coordinates. It is found by the package's one Newton
+(`bundleimpact._fixed_point.newton`, which `bundleimpact.find_periodic_orbit`
+runs too) with the exact Jacobian of `bundleimpact.gait.sensitivity`, or central
+differences of the simulated map; its Floquet multipliers are the eigenvalues of
+:math:`DP(x^*)` on the post-strike section (`bundleimpact._fixed_point.multipliers`).
+The rimless wheel's gait also has a closed form.
 """
 
 from __future__ import annotations
@@ -16,14 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from bundleimpact import _inputs as inputs
+from bundleimpact._fixed_point import Coordinates, central, multipliers, newton
 from bundleimpact.errors import BundleImpactError, InvalidInputError
-from bundleimpact.gait.sensitivity import (
-    PoincareJacobian,
-    floquet_multipliers,
-    poincare_jacobian,
-    released_foot,
-    section_basis,
-)
+from bundleimpact.gait.sensitivity import PoincareJacobian, poincare_jacobian, released_foot, section_basis
 from bundleimpact.gait.walker import Walker, walker_spec
 from bundleimpact.hybrid.options import GAIT_OPTIONS, SimulationOptions, resolve
 from bundleimpact.hybrid.simulate import SimulationResult
@@ -116,7 +114,7 @@ def find_limit_cycle(
     the shipped ones and those solved in minimal coordinates included) every Newton step uses the exact DP of
     `bundleimpact.gait.sensitivity.poincare_jacobian` (quadratic convergence), and the
     multipliers are those of the exact DP on the post-strike section; with ``"central"``,
-    a central-difference DP (step ``fd_step``) then Broyden's updates on the simulated map.
+    a central-difference DP (step ``fd_step``) of the simulated map at every iterate.
 
     Args:
         robot: A sagittal walker (``compass_gait``, ``rimless_wheel``).
@@ -144,18 +142,18 @@ def find_limit_cycle(
     n = len(walker.shape_q) + len(walker.shape_v)
     x = inputs.vector(default_guess(robot, slope) if guess is None else guess, n, "guess")
     if method == "exact":
-        x, jac, history = newton_exact(walker, x, tol, max_iter)
-        px, residual = jac.image, history[-1]
-        mult = floquet_multipliers(jac)
+        P = Coordinates(lambda y: ((j := poincare_jacobian(walker, y)).image, j), lambda y, j: j.jacobian)
+        x, history = newton(P, x, tol=tol, max_iter=max_iter)
+        jac = P.extra
+        mult = multipliers(jac.section_jacobian)
         _, run = walker.return_map(x)
     else:
-        x, px, run, history = _fixed_point(walker, x, tol, max_iter, fd_step)
-        released = released_foot(walker, px)
-        B = section_basis(walker, x, released)
-        mult = np.linalg.eigvals(B.T @ _jacobian(walker, x, fd_step) @ B)
-        mult = mult[np.argsort(-np.abs(mult), kind="stable")]
-        jac, residual = None, float(np.linalg.norm(px - x))
-    return _cycle(walker, x, mult, run, residual, history, jac)
+        P = Coordinates(walker.return_map, lambda y, _: central(lambda z: walker.return_map(z)[0], y, fd_step))
+        x, history = newton(P, x, tol=tol, max_iter=max_iter)
+        run, jac = P.extra, None
+        B = section_basis(walker, x, released_foot(walker, P.px))
+        mult = multipliers(B.T @ P.derivative() @ B)
+    return _cycle(walker, x, mult, run, history[-1], history, jac)
 
 
 def _cycle(walker: Walker, x: np.ndarray, mult: np.ndarray, run: SimulationResult, residual: float,
@@ -171,61 +169,6 @@ def _cycle(walker: Walker, x: np.ndarray, mult: np.ndarray, run: SimulationResul
     return LimitCycle(robot.name, walker.slope, x, mult, period, length, length / period, float(loss),
                       float(residual), len(history), run, tuple(history), jac, mass,
                       float(np.linalg.norm(robot.model.gravity.linear)))
-
-
-def newton_exact(walker: Walker, x: np.ndarray, tol: float, max_iter: int,
-                 map_jacobian: Callable[[np.ndarray], PoincareJacobian] | None = None,
-                 ) -> tuple[np.ndarray, PoincareJacobian, list[float]]:
-    """Newton on F(x) = P(x) - x with the exact DP; returns (x*, the Jacobian at x*, |F| at every iterate)."""
-    step = map_jacobian or (lambda y: poincare_jacobian(walker, y))
-    history = []
-    for _ in range(max_iter + 1):
-        jac = step(x)
-        F = jac.image - x
-        history.append(float(np.linalg.norm(F)))
-        if history[-1] < tol:
-            return x, jac, history
-        if len(history) > max_iter:
-            break
-        try:
-            x = x - np.linalg.solve(jac.jacobian - np.eye(len(x)), F)
-        except np.linalg.LinAlgError:
-            raise BundleImpactError("DP - I is singular: a multiplier at 1 (a fold)") from None
-    raise BundleImpactError(f"no fixed point in {max_iter} iterations (|P(x) - x| = {history[-1]:.2e})")
-
-
-def _fixed_point(walker: Walker, x: np.ndarray, tol: float, max_iter: int, fd_step: float):  # noqa: ANN202
-    """Quasi-Newton on F(x) = P(x) - x: a central-difference Jacobian first, then Broyden's updates."""
-    n = len(x)
-    px, run = walker.return_map(x)
-    F = px - x
-    K = None
-    history = [float(np.linalg.norm(F))]
-    for _ in range(1, max_iter + 1):
-        if np.linalg.norm(F) < tol:
-            return x, px, run, history
-        if K is None:
-            K = _jacobian(walker, x, fd_step) - np.eye(n)
-        dx = -np.linalg.solve(K, F)
-        x = x + dx
-        px, run = walker.return_map(x)
-        F_new = px - x
-        K = K + np.outer(F_new - F - K @ dx, dx) / float(dx @ dx)  # Broyden's good update
-        F = F_new
-        history.append(float(np.linalg.norm(F)))
-    if np.linalg.norm(F) < tol:
-        return x, px, run, history
-    raise BundleImpactError(f"no fixed point in {max_iter} iterations (|P(x) - x| = {np.linalg.norm(F):.2e})")
-
-
-def _jacobian(walker: Walker, x: np.ndarray, eps: float) -> np.ndarray:
-    n = len(x)
-    D = np.empty((n, n))
-    for i in range(n):
-        e = np.zeros(n)
-        e[i] = eps
-        D[:, i] = (walker.return_map(x + e)[0] - walker.return_map(x - e)[0]) / (2 * eps)
-    return D
 
 
 @dataclass(frozen=True)
