@@ -191,7 +191,7 @@ class Family(Protocol):
         """Whether a corrected point belongs to the family (its residual, no collapse onto another branch)."""
 
 
-def _null(A: np.ndarray, along: np.ndarray | None = None) -> np.ndarray:
+def null_vector(A: np.ndarray, along: np.ndarray | None = None) -> np.ndarray:
     """The unit null vector of A (k, k + 1), with a non-negative dot product with ``along``."""
     tau = np.linalg.svd(A)[2][-1]
     return -tau if along is not None and float(tau @ along) < 0.0 else tau
@@ -216,7 +216,7 @@ def correct(F: Family, base: Point, s: float, tol: float,
         A, G = F.system(base, z)
         history.append(float(np.linalg.norm(G)))
         if history[-1] <= tol and abs(float(tau @ z) - s) <= tol:
-            return z, _null(A, tau), history
+            return z, null_vector(A, tau), history
         z = z + np.linalg.solve(np.vstack([A, tau]), -np.concatenate([G, [float(tau @ z) - s]]))
     return None
 
