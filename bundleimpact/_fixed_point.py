@@ -239,17 +239,20 @@ def _outside(pt: Point) -> int:
 
 @dataclass
 class Branch:
-    """What `continue_family` followed: its points, the arclength at each, the bifurcations, why it stopped."""
+    """What `continue_family` followed: its points, the arclength at each, the bifurcations, why it stopped
+    (``message``, and ``end``: "stop", "start" (back there after a fold), "doubling", "max_points", "min_step"
+    or "window" (no point found at the bound))."""
 
     points: list[Point]
     arclength: list[float]
     bifurcations: list[Bifurcation]
     message: str
+    end: str = "max_points"
 
 
 def continue_family(F: Family, first: Point, *, start: float, stop: float, ds: float, ds_max: float,
                     ds_min: float, max_points: int, tol: float, branch: int = 1,
-                    stop_at_doubling: bool = False,
+                    stop_at_doubling: bool = False, direction: float | None = None,
                     progress: Callable[[int, float], None] | None = None) -> Branch:
     """Pseudo-arclength continuation from ``first`` (its tangent unoriented) towards ``stop`` (see the module).
 
@@ -265,9 +268,10 @@ def continue_family(F: Family, first: Point, *, start: float, stop: float, ds: f
         tol: The corrector's tolerance on |G| and on the arclength condition.
         branch: Returns per period of the family (the `Bifurcation` records' ``branch``).
         stop_at_doubling: End the branch at its first period doubling.
+        direction: The sign of the first tangent's p component (default that of stop - start).
         progress: Called with (points so far, parameter) after each point.
     """
-    direction = float(np.sign(stop - start))
+    direction = float(np.sign(stop - start)) if direction is None else direction
     lo, hi = min(start, stop), max(start, stop)
     out = Branch([_orient(first, None, direction)], [0.0], [], f"stopped after max_points = {max_points} orbits")
     while len(out.points) < max_points:
@@ -282,6 +286,7 @@ def continue_family(F: Family, first: Point, *, start: float, stop: float, ds: f
             ds *= 0.5
             if ds < ds_min:
                 out.message = f"stopped at p = {a.p:.9g}: no orbit within an arclength step of {ds:.1e} ({why})"
+                out.end = "min_step"
                 break
             continue
         used = ds
@@ -295,6 +300,7 @@ def continue_family(F: Family, first: Point, *, start: float, stop: float, ds: f
                 at = F.at(a, new, bound)
             except BundleImpactError as err:
                 out.message = f"left the window at p = {new.p:.9g}, with no orbit found at p = {bound:g} ({err})"
+                out.end = "window"
                 break
             at.tau, at.ambient = a.tau, a.ambient
             new, used = at, w * used
@@ -309,9 +315,10 @@ def continue_family(F: Family, first: Point, *, start: float, stop: float, ds: f
         if bound is not None:
             out.message = f"reached stop = {stop:g}" if bound == stop else \
                 f"came back to start = {start:g} after a fold"
+            out.end = "stop" if bound == stop else "start"
             break
         if stop_at_doubling and any(b.kind == "period-doubling" for b in out.bifurcations):
-            out.message = f"period doubling at p = {out.bifurcations[-1].parameter:.9g}"
+            out.message, out.end = f"period doubling at p = {out.bifurcations[-1].parameter:.9g}", "doubling"
             break
     return out
 

@@ -153,8 +153,9 @@ class _Orbits:
     def point(self, base: Point, z: np.ndarray, history: list[float]) -> Point:
         chart = base.data[1]
         p = base.p + float(z[-1])
-        return self._point(_Chart(self.make, p, *chart.map(p).lift(z[:-1]), self.step, chart.method, self.asked),
-                           np.zeros(len(z) - 1), p, history)
+        t, q, v = chart.map(p).lift(z[:-1])
+        return self._point(_Chart(self.make, p, t, q, v, self.step, chart.method, self.asked), np.zeros(len(z) - 1),
+                           p, history)
 
     def _point(self, here: _Chart, x: np.ndarray, p: float, history: list[float]) -> Point:
         """The point at the base of ``here``: its orbit (exact Jacobian), tangent and ambient tangent."""

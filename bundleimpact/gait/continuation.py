@@ -1,28 +1,28 @@
 r"""Continuation of gait families: pseudo-arclength on the fixed points of the return map, with bifurcations.
 
 A family is the curve :math:`H(x, p) = P^k(x; p) - x = 0` (k = 1, or 2 on a
-period-2 branch) in (shape, parameter) space. From a point, the predictor steps
-ds along the unit tangent :math:`\tau` (the null vector of
-:math:`DH = [DP^k - I,\ \partial_p P^k]`, oriented like the last one); the
-corrector solves :math:`H = 0,\ \tau\cdot(y - y_{pred}) = 0` by Newton with
-the exact Jacobian of `bundleimpact.gait.sensitivity`. The step grows by 1.5
-after a corrector of at most three iterations, halves after a failure (a fall,
-no convergence), and the run ends below ``min_step``.
+period-2 branch) in (shape, parameter) space, followed by the package's one
+pseudo-arclength continuation (`bundleimpact._fixed_point.continue_family`, which
+`bundleimpact.continue_periodic_orbit` runs too) in the walker's shape coordinates:
+the tangent :math:`\tau` is the null vector of :math:`DH = [DP^k - I,\ \partial_p P^k]`
+(the exact DP of `bundleimpact.gait.sensitivity`), the corrector Newton on
+:math:`H = 0,\ \tau\cdot(y - y_k) = s`; the step grows by 1.5 after a corrector of
+at most three evaluations, halves after a failure (a fall, no convergence), and the
+run ends below ``min_step``, or on leaving the window between ``start`` and ``stop``
+(with a gait at that bound).
 
 The parameter is the slope (its derivative is exact), or any keyword of a
 shipped model's template (``m_hip``, ``a``, ``length``, ``mass``, ...: the
 robot is rebuilt at each value; :math:`\partial_p P` by central differences of
 relative step ``PARAMETER_STEP``).
 
-Bifurcations are sign changes between neighbouring points, on the section
-multipliers :math:`\mu`: a **fold** where :math:`\tau_p` changes sign (placed at the vertex of the parabola
-p(s) through the last three points), a
-**period doubling** where :math:`\prod(1 + \mu_i)` does (a real multiplier through
--1; then located by Brent's method on p, fixed point re-solved at each trial,
-to ``LOCATE_TOL``), a **Neimark-Sacker** point where the number of complex
-multipliers outside the unit circle changes. At the first period doubling the
-run switches onto the period-2 family (fixed points of :math:`P^2` from
-:math:`x^* \pm \varepsilon w`, w the -1 eigenvector) and continues it.
+Bifurcations, on the section multipliers :math:`\mu`: a **fold** where :math:`\tau_p`
+changes sign (located by Brent's method on the arclength), a **period doubling** where
+:math:`\prod(1 + \mu_i)` does (a real multiplier through -1; located by Brent's method
+on p, the fixed point re-solved at each trial, to ``LOCATE_TOL``), a **Neimark-Sacker**
+point where the number of complex multipliers outside the unit circle changes. At the
+first period doubling the run switches onto the period-2 family (fixed points of
+:math:`P^2` from :math:`x^* \pm \varepsilon w`, w the -1 eigenvector) and continues it.
 """
 
 from __future__ import annotations
@@ -32,39 +32,28 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
 
 from bundleimpact import _inputs as inputs
+from bundleimpact._fixed_point import (
+    BIFURCATIONS,
+    Bifurcation,
+    Branch,
+    Coordinates,
+    Point,
+    continue_family,
+    first_of,
+    multipliers,
+    newton,
+    null_vector,
+)
 from bundleimpact.errors import BundleImpactError, InvalidInputError
 from bundleimpact.gait.cycles import default_guess
 from bundleimpact.gait.sensitivity import PoincareJacobian, poincare_jacobian
 from bundleimpact.gait.walker import Walker
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import COLLAPSE_TOL, COMPLEX_TOL, LOCATE_TOL, ORBIT_TOL, PARAMETER_STEP
+from bundleimpact.tolerances import COLLAPSE_TOL, ORBIT_TOL, PARAMETER_STEP
 
-BIFURCATIONS = ("fold", "period-doubling", "neimark-sacker")
-"""The kinds of `Bifurcation` that `continue_gait` detects."""
-
-
-@dataclass(frozen=True)
-class Bifurcation:
-    """A bifurcation point of a gait family.
-
-    Attributes:
-        kind: "fold", "period-doubling" or "neimark-sacker".
-        parameter: Its parameter value: located to LOCATE_TOL for a period doubling; for a fold the vertex
-            of the parabola through the last three points; for a Neimark-Sacker point the secant estimate
-            of |mu| = 1 between the neighbouring points.
-        branch: Steps per period of the family it lies on (1 or 2).
-        fixed_point: The (nearest) fixed point.
-        multipliers: Its multipliers.
-    """
-
-    kind: str
-    parameter: float
-    branch: int
-    fixed_point: np.ndarray
-    multipliers: np.ndarray
+__all__ = ["BIFURCATIONS", "Bifurcation", "GaitFamily", "continue_gait"]
 
 
 @dataclass(frozen=True)
@@ -116,11 +105,7 @@ class GaitFamily:
             UnknownNameError: an unknown kind.
             BundleImpactError: none of that kind was found.
         """
-        kind = inputs.choice(kind, BIFURCATIONS, "bifurcation kind")
-        for b in self.bifurcations:
-            if b.kind == kind:
-                return b
-        raise BundleImpactError(f"the family has no {kind} point ({self.message})")
+        return first_of(self.bifurcations, kind, self.message)
 
 
 @dataclass
@@ -175,48 +160,54 @@ class _Family:
 
     def multipliers(self, pt: _Point) -> np.ndarray:
         B = pt.jacs[-1].section_basis
-        mult = np.linalg.eigvals(B.T @ pt.D @ B)
-        return mult[np.argsort(-np.abs(mult), kind="stable")]
+        return multipliers(B.T @ pt.D @ B)
+
+    def fixed(self, x: np.ndarray, p: float, k: int, tol: float) -> _Point:
+        """The fixed point of P^k at the fixed parameter p, by Newton from x (the core's, exact DP)."""
+        P = Coordinates(lambda y: ((pt := self.evaluate(y, p, k)).jacs[-1].image, pt), lambda y, pt: pt.D)
+        newton(P, x, tol=tol, max_iter=30, failure=f"no fixed point at {self.parameter} = {p:.9g}")
+        return P.extra
 
 
-def _tangent(pt: _Point, previous: np.ndarray | None, direction: float) -> np.ndarray:
-    n = len(pt.x)
-    DH = np.hstack([pt.D - np.eye(n), pt.dp[:, None]])
-    t = np.linalg.svd(DH)[2][-1]
-    ref = previous if previous is not None else np.r_[np.zeros(n), direction]
-    return t if t @ ref >= 0 else -t
+class _Gaits:
+    """The fixed points of P^k over the parameter as the core's `bundleimpact._fixed_point.Family`: one global
+    chart, the shape coordinates (a point's chart coordinates z are (x - x_k, p - p_k)); its data the `_Point`."""
+
+    def __init__(self, fam: _Family, k: int, tol: float) -> None:
+        self.fam, self.k, self.tol = fam, k, tol
+        self.last: _Point | None = None
+
+    def _evaluate(self, base: Point, z: np.ndarray) -> _Point:
+        x, p = base.state + z[:-1], base.p + float(z[-1])
+        if self.last is None or self.last.p != p or not np.array_equal(self.last.x, x):
+            self.last = self.fam.evaluate(x, p, self.k)
+        return self.last
+
+    def system(self, base: Point, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pt = self._evaluate(base, z)
+        return _augmented(pt), pt.jacs[-1].image - pt.x
+
+    def point(self, base: Point, z: np.ndarray, history: list[float]) -> Point:
+        return self.wrap(self._evaluate(base, z))
+
+    def wrap(self, pt: _Point) -> Point:
+        """The core's point of an evaluation at a fixed point (its tangent unoriented)."""
+        pt.mult = self.fam.multipliers(pt)
+        pt.tangent = null_vector(_augmented(pt))
+        return Point(pt.p, pt.tangent, pt.tangent, pt.mult, pt.x, pt)
+
+    def at(self, a: Point, b: Point, p: float) -> Point:
+        near = a if abs(p - a.p) <= abs(p - b.p) else b
+        guess = near.state + (b.state - a.state) * (p - near.p) / (b.p - a.p) if b.p != a.p else near.state
+        return self.wrap(self.fam.fixed(guess, p, self.k, self.tol))
+
+    def valid(self, point: Point) -> bool:
+        return self.k == 1 or float(np.linalg.norm(point.data.jacs[0].image - point.state)) > COLLAPSE_TOL
 
 
-def _correct(fam: _Family, y: np.ndarray, t: np.ndarray, k: int, tol: float, max_iter: int) -> _Point | None:
-    y_pred = y.copy()
-    n = len(y) - 1
-    for _ in range(max_iter):
-        pt = fam.evaluate(y[:n], float(y[n]), k)
-        F = np.r_[pt.jacs[-1].image - y[:n], t @ (y - y_pred)]
-        if np.linalg.norm(F) < tol:
-            return pt
-        A = np.vstack([np.hstack([pt.D - np.eye(n), pt.dp[:, None]]), t])
-        y = y - np.linalg.solve(A, F)
-    return None
-
-
-def _fixed_at(fam: _Family, x: np.ndarray, p: float, k: int, tol: float) -> _Point:
-    """Newton at a fixed parameter."""
-    for _ in range(30):
-        pt = fam.evaluate(x, p, k)
-        F = pt.jacs[-1].image - x
-        if np.linalg.norm(F) < tol:
-            return pt
-        x = x - np.linalg.solve(pt.D - np.eye(len(x)), F)
-    raise BundleImpactError(f"no fixed point at {fam.parameter} = {p:.9g}")
-
-
-def _pd_test(mult: np.ndarray) -> float:
-    return float(np.prod(1.0 + mult).real)
-
-
-def _ns_count(mult: np.ndarray) -> int:
-    return int(np.sum((np.abs(mult.imag) > COMPLEX_TOL) & (np.abs(mult) > 1.0)))
+def _augmented(pt: _Point) -> np.ndarray:
+    """DH = [DP^k - I, dP^k/dp] (n, n + 1)."""
+    return np.hstack([pt.D - np.eye(len(pt.x)), pt.dp[:, None]])
 
 
 def continue_gait(
@@ -284,13 +275,9 @@ def continue_gait(
     if guess is None:
         guess = default_guess(w0.robot, w0.slope)
     x = inputs.vector(guess, n, "guess")
-    direction = math.copysign(1.0, stop - start)
-    points: list[_Point] = []
-    bifs: list[Bifurcation] = []
-    first = _fixed_at(fam, x, start, 1, tol)
-    message = _branch(fam, first, 1, direction, stop, step, min_step, max_step, max_points, tol, points, bifs,
-                      progress, period_doubling)
-    return _family(fam, points, bifs, message)
+    first = fam.fixed(x, start, 1, tol)
+    got = _branch(fam, first, 1, start, stop, step, min_step, max_step, max_points, tol, progress, period_doubling)
+    return _family(fam, [p.data for p in got.points], got.bifurcations, got.message)
 
 
 def _parameters(robot: Robot | str) -> list[str]:
@@ -306,82 +293,34 @@ def _parameters(robot: Robot | str) -> list[str]:
     return ["slope", *inspect.signature(TEMPLATES[name]).parameters]
 
 
-def _branch(fam: _Family, pt: _Point, k: int, direction: float, stop: float, ds: float, min_step: float,
-            max_step: float, max_points: int, tol: float, points: list[_Point], bifs: list[Bifurcation],
-            progress: Callable | None, switch: bool) -> str:
-    pt.mult = fam.multipliers(pt)
-    pt.tangent = _tangent(pt, None, direction)
-    points.append(pt)
-    n = len(pt.x)
-    for _ in range(max_points - 1):
-        prev = points[-1]
-        y = np.r_[prev.x, prev.p]
-        new = None
-        while ds >= min_step:
-            try:
-                new = _correct(fam, y + ds * prev.tangent, prev.tangent, k, tol, 6)
-            except (BundleImpactError, np.linalg.LinAlgError):
-                new = None
-            if new is not None and np.linalg.norm(np.r_[new.x, new.p] - y) < 3 * ds \
-                    and (k == 1 or np.linalg.norm(new.jacs[0].image - new.x) > COLLAPSE_TOL):
-                break
-            new, ds = None, ds / 2
-        if new is None:
-            return f"the step fell below min_step at {fam.parameter} = {prev.p:.9g} (branch {k})"
-        new.mult = fam.multipliers(new)
-        new.tangent = _tangent(new, prev.tangent, direction)
-        points.append(new)
-        ds = min(1.5 * ds, max_step)
-        if progress is not None:
-            progress(len(points), new.p)
-        if np.sign(new.tangent[n]) != np.sign(prev.tangent[n]):
-            bifs.append(Bifurcation("fold", _vertex(points[-3:]), k, new.x, new.mult))
-        if _ns_count(new.mult) != _ns_count(prev.mult) and np.abs(new.mult.imag).max() > COMPLEX_TOL \
-                and np.abs(prev.mult.imag).max() > COMPLEX_TOL:
-            a, b = np.abs(prev.mult).max() - 1, np.abs(new.mult).max() - 1
-            bifs.append(Bifurcation("neimark-sacker", _secant(prev.p, new.p, a, b), k, new.x, new.mult))
-        if np.sign(_pd_test(new.mult)) != np.sign(_pd_test(prev.mult)):
-            pd = _locate_pd(fam, prev, new, k, tol)
-            bifs.append(pd)
-            if switch and k == 1:
-                two = _switch(fam, pd, new.p - prev.p, tol)
-                if two is None:
-                    return f"no period-2 family found at the period doubling {fam.parameter} = {pd.parameter:.9g}"
-                return _branch(fam, two, 2, math.copysign(1.0, new.p - prev.p), stop, min_step * 100, min_step,
-                               max_step, max_points, tol, points, bifs, progress, False)
-        if (new.p - stop) * direction > 0:
-            return f"passed {fam.parameter} = {stop:.9g} (branch {k})"
-    return f"max_points = {max_points} reached (branch {k})"
-
-
-def _vertex(pts: list[_Point]) -> float:
-    """The fold's parameter: the extremum of the parabola p(s) through the last three points (s: chord length)."""
-    if len(pts) < 3:
-        return float(pts[-1].p)
-    y = [np.r_[q.x, q.p] for q in pts]
-    s = np.cumsum([0.0, np.linalg.norm(y[1] - y[0]), np.linalg.norm(y[2] - y[1])])
-    a, b, c = np.polyfit(s, [q.p for q in pts], 2)
-    return float(c - b * b / (4 * a)) if a != 0 else float(pts[-1].p)
-
-
-def _secant(p0: float, p1: float, f0: float, f1: float) -> float:
-    return float(p0 - f0 * (p1 - p0) / (f1 - f0)) if f1 != f0 else float(p1)
-
-
-def _locate_pd(fam: _Family, a: _Point, b: _Point, k: int, tol: float) -> Bifurcation:
-    """Brent's method on p of prod(1 + mu), the fixed point re-solved from the nearer neighbour at each trial."""
-    cache: dict[float, _Point] = {}
-
-    def test(p: float) -> float:
-        near = a if abs(p - a.p) < abs(p - b.p) else b
-        guess = near.x + (b.x - a.x) * (p - near.p) / (b.p - a.p)
-        pt = _fixed_at(fam, guess, p, k, tol)
-        cache[p] = pt
-        return _pd_test(fam.multipliers(pt))
-
-    p = brentq(test, a.p, b.p, xtol=LOCATE_TOL, rtol=4 * np.finfo(float).eps)
-    pt = cache.get(p) or _fixed_at(fam, a.x, p, k, tol)
-    return Bifurcation("period-doubling", float(p), k, pt.x, fam.multipliers(pt))
+def _branch(fam: _Family, first: _Point, k: int, start: float, stop: float, ds: float, min_step: float,
+            max_step: float, max_points: int, tol: float, progress: Callable | None, switch: bool,
+            direction: float | None = None) -> Branch:
+    """The branch of P^k from ``first`` (the core's continuation), then, at its first period doubling if
+    ``switch``, the period-2 branch (its points and bifurcations appended)."""
+    gaits = _Gaits(fam, k, tol)
+    got = continue_family(gaits, gaits.wrap(first), start=start, stop=stop, ds=ds, ds_max=max_step, ds_min=min_step,
+                          max_points=max_points, tol=tol, branch=k, stop_at_doubling=switch and k == 1,
+                          direction=direction, progress=progress)
+    last = got.points[-1].p
+    got.message = {"stop": f"reached {fam.parameter} = {stop:.9g} (branch {k})",
+                   "start": f"came back to {fam.parameter} = {start:.9g} after a fold (branch {k})",
+                   "max_points": f"max_points = {max_points} reached (branch {k})",
+                   "min_step": f"the step fell below min_step at {fam.parameter} = {last:.9g} (branch {k})",
+                   }.get(got.end, f"{got.message} (branch {k})")
+    if got.end != "doubling":
+        return got
+    pd = got.bifurcations[-1]
+    dp = got.points[-1].p - got.points[-2].p
+    two = _switch(fam, pd, dp, tol)
+    if two is None:
+        got.message = f"no period-2 family found at the period doubling {fam.parameter} = {pd.parameter:.9g}"
+        return got
+    more = _branch(fam, two, 2, start, stop, min_step * 100, min_step, max_step, max_points, tol,
+                   None if progress is None else lambda n, p: progress(len(got.points) + n, p), False,
+                   math.copysign(1.0, dp))
+    return Branch(got.points + more.points, got.arclength + more.arclength, got.bifurcations + more.bifurcations,
+                  more.message, more.end)
 
 
 def _switch(fam: _Family, pd: Bifurcation, dp: float, tol: float) -> _Point | None:
@@ -393,12 +332,12 @@ def _switch(fam: _Family, pd: Bifurcation, dp: float, tol: float) -> _Point | No
         for delta in (1e-3, 3e-3, 1e-2):
             p = pd.parameter + side * math.copysign(delta, dp) * max(1.0, abs(pd.parameter))
             try:
-                base = _fixed_at(fam, pd.fixed_point, p, 1, tol)
+                base = fam.fixed(pd.fixed_point, p, 1, tol)
             except (BundleImpactError, np.linalg.LinAlgError):
                 continue
             for eps in (0.03, 0.1, 0.3):
                 try:
-                    two = _fixed_at(fam, base.x + eps * math.sqrt(delta) * 10 * w, p, 2, tol)
+                    two = fam.fixed(base.x + eps * math.sqrt(delta) * 10 * w, p, 2, tol)
                 except (BundleImpactError, np.linalg.LinAlgError):
                     continue
                 if np.linalg.norm(two.jacs[0].image - two.x) > COLLAPSE_TOL:
