@@ -69,7 +69,7 @@ def test_model_parameter_continuation_matches_rebuilt_models():
     slope = math.radians(3.0)
     fam = bi.gait.continue_gait("compass_gait", parameter="m_hip", start=10.0, stop=10.6, slope=slope, step=0.2,
                                 max_step=0.3, max_points=6)
-    assert fam.values[-1] > 10.6 or len(fam.values) == 6
+    assert (fam.values[-1] == 10.6 and fam.message.startswith("reached m_hip = 10.6")) or len(fam.values) == 6
     i = len(fam.values) - 1
     robot = bi.load("compass_gait", m_hip=float(fam.values[i]))
     cycle = bi.gait.find_limit_cycle(robot, slope=slope, guess=fam.points[i])
@@ -109,8 +109,8 @@ def test_cli_walk_continue(tmp_path, capsys):
 def test_cli_walk_continue_speaks_degrees_where_it_was_given_degrees(capsys):
     assert main(["walk", "compass_gait", "--continue", "slope=2:2.2deg"]) == 0
     first = capsys.readouterr().out.splitlines()[0]
-    stop = re.search(r"passed slope = ([0-9.]+) deg", first)
-    assert stop and 2.2 <= float(stop[1]) < 2.5, first  # the end in degrees, not 0.038 (radians)
+    stop = re.search(r"reached slope = ([0-9.]+) deg", first)
+    assert stop and float(stop[1]) == pytest.approx(2.2, abs=1e-7), first  # the end in degrees, not 0.038 (radians)
 
 
 @pytest.mark.parametrize(("argv", "message"), [
@@ -145,7 +145,8 @@ def test_continue_gait_refuses_bad_input(compass):
 
 class _FoldMap:
     """P(x; p) = (x0 + x0^2 + p, x1 / 2): the fixed points x0 = -+sqrt(-p) meet in a fold at p = 0 (the
-    multiplier 1 + 2 x0 passes +1); the section is the x0 axis."""
+    multiplier 1 + 2 x0 passes +1); the section is the x0 axis. A `_Family` stand-in: the gait's one
+    continuation (`_branch`, on the package's `bundleimpact._fixed_point.continue_family`) runs on it."""
 
     parameter = "p"
 
@@ -164,22 +165,30 @@ class _FoldMap:
 
         return _Family.multipliers(self, pt)
 
+    def fixed(self, x, p, k, tol):  # noqa: ANN001, ANN201
+        from bundleimpact.gait.continuation import _Family
+
+        return _Family.fixed(self, x, p, k, tol)
+
 
 def test_pseudo_arclength_turns_round_a_fold_and_reports_it():
     """Natural continuation in p stops at a fold; pseudo-arclength goes round it onto the other half of the
-    family (x0 > 0, unstable) and reports the fold where the tangent's p component changes sign (p = 0)."""
+    family (x0 > 0, unstable) back to the window's start, and reports the fold where the tangent's p component changes sign (p = 0), located
+    by Brent's method on the arclength (LOCATE_TOL in s: p = -x0^2 to its square)."""
     from bundleimpact.gait.continuation import _branch
 
     fam = _FoldMap()
     start = fam.evaluate(np.array([-0.5, 0.0]), -0.25, 1)
-    points, bifs = [], []
-    message = _branch(fam, start, 1, 1.0, 1.0, 0.05, 1e-6, 0.1, 40, 1e-12, points, bifs, None, False)
+    got = _branch(fam, start, 1, -0.25, 1.0, 0.05, 1e-6, 0.1, 40, 1e-12, None, False)
+    points, bifs, message = [p.data for p in got.points], got.bifurcations, got.message
     xs, ps = np.array([p.x[0] for p in points]), np.array([p.p for p in points])
     assert np.abs(xs + xs**2 + ps - xs).max() < 1e-12  # every point a fixed point
     assert xs.min() < -0.4 and xs.max() > 0.4  # both halves of the family
     folds = [b for b in bifs if b.kind == "fold"]
-    assert len(folds) == 1 and abs(folds[0].parameter) < 1e-3  # parabola vertex, steps up to 0.1: 7e-5 here
-    assert [b.kind for b in bifs] == ["fold"] and "max_points" in message
+    assert len(folds) == 1 and abs(folds[0].parameter) < 1e-12
+    assert abs(folds[0].multipliers[0] - 1.0) < 1e-9  # 1 + 2 x0, x0 located to LOCATE_TOL in the arclength
+    assert [b.kind for b in bifs] == ["fold"] and message == "came back to p = -0.25 after a fold (branch 1)"
+    assert ps[-1] == -0.25 and xs[-1] == pytest.approx(0.5, abs=1e-12)  # the window's bound, on the other half
     assert all(abs(p.mult[0]) < 1.0 for p in points if p.x[0] < -0.01)  # the x0 < 0 half is stable
     assert all(abs(p.mult[0]) > 1.0 for p in points if p.x[0] > 0.01)  # the x0 > 0 half is not
 
@@ -202,14 +211,16 @@ class _RotationMap(_FoldMap):
 
 
 def test_neimark_sacker_point_is_detected_where_a_complex_pair_leaves_the_unit_circle():
+    """Brent's method on |mu| - 1 = p of the complex pair, each trial a Newton solve at fixed p: the point to
+    LOCATE_TOL, its multipliers the pair on the unit circle at angle +-1 rad."""
     from bundleimpact.gait.continuation import _branch
 
     fam = _RotationMap()
-    points, bifs = [], []
-    message = _branch(fam, fam.evaluate(np.zeros(3), -0.2, 1), 1, 1.0, 0.2, 0.05, 1e-6, 0.1, 40, 1e-12, points,
-                      bifs, None, False)
-    assert "passed p = 0.2" in message
-    assert [b.kind for b in bifs] == ["neimark-sacker"]
-    assert abs(bifs[0].parameter) < 1e-12  # |mu| - 1 = p is linear: the secant is exact
-    mu = bifs[0].multipliers  # of the first point past it: a complex pair at angle +-1 rad
-    assert np.allclose(np.abs(np.angle(mu)), 1.0) and mu[0] == pytest.approx(np.conj(mu[1]))
+    got = _branch(fam, fam.evaluate(np.zeros(3), -0.2, 1), 1, -0.2, 0.2, 0.05, 1e-6, 0.1, 40, 1e-12, None, False)
+    assert got.message == "reached p = 0.2 (branch 1)" and got.points[-1].p == 0.2
+    assert [b.kind for b in got.bifurcations] == ["neimark-sacker"]
+    ns = got.bifurcations[0]
+    assert abs(ns.parameter) < 1e-10  # LOCATE_TOL
+    assert np.allclose(np.abs(np.angle(ns.multipliers)), 1.0) and ns.multipliers[0] == pytest.approx(
+        np.conj(ns.multipliers[1]))
+    assert np.abs(np.abs(ns.multipliers) - 1.0).max() < 1e-10

@@ -31,6 +31,9 @@ def family(kneed):
 def test_kneed_walker_family_turns_round_a_fold(family):
     folds = [b for b in family.bifurcations if b.kind == "fold"]
     assert len(folds) == 1 and 0.030 < folds[0].parameter < 0.0335
+    # located by Brent's method on the tangent's slope component along the arclength: a multiplier is 1 there
+    assert np.abs(folds[0].multipliers - 1.0).min() < 1e-6
+    assert folds[0].parameter <= family.values.min()  # the extremum of the slope along the family
     i = int(np.argmin(family.values))  # the turning point of the family
     assert 0 < i < len(family.values) - 2  # points on both sides of it
     before, after = family.multipliers[:i], family.multipliers[i + 1:]
