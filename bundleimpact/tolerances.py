@@ -179,7 +179,8 @@ SETTLE_TOL = 1e-7
 """A slope sweep's transient has settled once consecutive strides' states agree to this (`bi.gait.slope_sweep`)."""
 
 COMPLEX_TOL = 1e-9
-"""A Floquet multiplier whose |imaginary part| is below this counts as real (Neimark-Sacker detection)."""
+"""A Floquet multiplier whose |imaginary part| is below this counts as real (the Neimark-Sacker test of every
+continued family, gaits and periodic orbits: `bundleimpact._fixed_point`)."""
 
 QUADRATURE_TOL = 1e-13
 """Absolute and relative tolerance of the quadrature of the rimless wheel's closed-form period."""
@@ -192,9 +193,6 @@ ORBIT_STEP = 1e-5
 SAGITTAL_TOL = 1e-12
 """Largest |y row| of a planar contact's world-aligned Jacobian for pinocchio's 3D contact to stand in for it in
 the exact Jacobian of a periodic orbit (the robot stays in the x-z plane)."""
-
-REAL_TOL = 1e-12
-"""Largest |imaginary part| of a multiplier that counts as real (a continued family's Neimark-Sacker test)."""
 
 REST_MOMENTUM_TOL = 1e-9
 """Momentum of the infinitesimal bodies along their free directions, relative to |M_l| |v|, below which a

@@ -4,8 +4,8 @@ Pseudo-arclength continuation (exact Jacobians of the return map) from FROM deg 
 the period-1 family loses stability where a Floquet multiplier passes -1; the run locates
 that slope by Brent's method on prod(1 + mu), switches onto the period-2 family and
 follows it. The located slope is checked against an independent bisection of the
-central-difference multipliers (Newton-Broyden on the hybrid simulator's map, no exact
-Jacobian). Writes the gait table (CSV and JSON) and the bifurcation diagram (PNG).
+central-difference multipliers (Newton with central differences of the hybrid simulator's map,
+no exact Jacobian). Writes the gait table (CSV and JSON) and the bifurcation diagram (PNG).
 
     python examples/compass_gait_continuation.py out/family --from 0.5 --to 5.5
 """
