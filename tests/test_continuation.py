@@ -173,8 +173,8 @@ class _FoldMap:
 
 def test_pseudo_arclength_turns_round_a_fold_and_reports_it():
     """Natural continuation in p stops at a fold; pseudo-arclength goes round it onto the other half of the
-    family (x0 > 0, unstable) back to the window's start, and reports the fold where the tangent's p component changes sign (p = 0), located
-    by Brent's method on the arclength (LOCATE_TOL in s: p = -x0^2 to its square)."""
+    family (x0 > 0, unstable) back to the window's start, and reports the fold where the tangent's p component
+    changes sign (p = 0), located by Brent's method on the arclength (LOCATE_TOL in s: p = -x0^2 to its square)."""
     from bundleimpact.gait.continuation import _branch
 
     fam = _FoldMap()
