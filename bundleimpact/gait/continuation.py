@@ -233,14 +233,15 @@ def continue_gait(
         robot: A walker (`Robot`) for the slope; the shipped model's name for a model parameter. Its joints must
             have nq = nv (exact sensitivities, either stance: pinocchio's constrained dynamics or the minimal one).
         start: Parameter value of the first point (slope in [rad]).
-        stop: The run ends once the parameter passes it (on whichever branch is being followed).
+        stop: The family is followed towards it and ends there, with a gait at ``stop`` (on whichever branch is
+            being followed), or back at ``start`` after a fold.
         parameter: "slope", or a keyword of the model's template (``bi.load(name, **{parameter: value})``).
         slope: The fixed slope [rad] when continuing a model parameter.
         params: Other template keywords, held fixed.
         guess: Shape near the gait at ``start`` (by default `default_guess`).
         step: First arclength step (in the (shape, parameter) units).
         min_step: The run ends when the step falls below it.
-        max_step: Largest arclength step.
+        max_step: Largest arclength step (a step grows by 1.5 after a corrector of at most three evaluations).
         max_points: Most points per branch.
         tol: Corrector tolerance on |H| (and of the located bifurcations' fixed points).
         period_doubling: Switch onto the period-2 family at the first period doubling.
