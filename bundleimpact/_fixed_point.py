@@ -160,7 +160,7 @@ class Point:
 
     Attributes:
         p: The parameter.
-        tau: Unit tangent in the coordinates z = (x, p - p) of its own chart.
+        tau: Unit tangent in the coordinates z = (x, p - p_k) of its own chart (centred at this point, p_k = p).
         ambient: The tangent in coordinates shared by every chart (orients the next one).
         multipliers: Its multipliers, by decreasing modulus.
         state: The fixed point (`Bifurcation.fixed_point`).

@@ -110,13 +110,15 @@ class GaitFamily:
 
 @dataclass
 class _Point:
+    """An evaluation of P^k at (x, p): each step's `PoincareJacobian`, D = DP^k, dp = dP^k/dp, and (at a point of
+    the family) its section multipliers."""
+
     x: np.ndarray
     p: float
     jacs: list[PoincareJacobian]
     D: np.ndarray
     dp: np.ndarray
     mult: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    tangent: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 class _Family:
@@ -193,8 +195,8 @@ class _Gaits:
     def wrap(self, pt: _Point) -> Point:
         """The core's point of an evaluation at a fixed point (its tangent unoriented)."""
         pt.mult = self.fam.multipliers(pt)
-        pt.tangent = null_vector(_augmented(pt))
-        return Point(pt.p, pt.tangent, pt.tangent, pt.mult, pt.x, pt)
+        tau = null_vector(_augmented(pt))
+        return Point(pt.p, tau, tau, pt.mult, pt.x, pt)
 
     def at(self, a: Point, b: Point, p: float) -> Point:
         near = a if abs(p - a.p) <= abs(p - b.p) else b
