@@ -34,7 +34,7 @@ import numpy as np
 import pinocchio as pin
 
 from bundleimpact import _inputs as inputs
-from bundleimpact._fixed_point import Bifurcation, Point, central, continue_family, null_vector
+from bundleimpact._fixed_point import Bifurcation, Point, central, continue_family, first_of, null_vector
 from bundleimpact._orbit_jacobian import NotDifferentiable
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid.contacts import Contact
@@ -73,6 +73,15 @@ class OrbitFamily:
     def stable(self) -> np.ndarray:
         """Whether each point's orbit is asymptotically stable (n,) bool."""
         return np.array([o.stable for o in self.orbits])
+
+    def first(self, kind: str) -> Bifurcation:
+        """The first bifurcation of a kind ("fold", "period-doubling", "neimark-sacker"), as `GaitFamily.first`.
+
+        Raises:
+            UnknownNameError: an unknown kind.
+            BundleImpactError: none of that kind was found.
+        """
+        return first_of(self.bifurcations, kind, self.message)
 
 
 def _state(o: PeriodicOrbit) -> np.ndarray:

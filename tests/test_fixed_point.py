@@ -158,3 +158,16 @@ def test_the_continuation_locates_a_period_doubling_and_ends_at_the_window():
     assert abs(pd.parameter) < 1e-10 and np.abs(pd.multipliers + 1.0).min() < 1e-10
     assert got.points[-1].p == 0.4 and got.message == "reached p = 0.4 (branch 1)"
     assert np.abs([p.state for p in got.points]).max() < 1e-12
+
+
+def test_both_families_name_their_first_bifurcation_of_a_kind():
+    """OrbitFamily.first and GaitFamily.first share one lookup: the first record of a kind, an unknown kind
+    refused with the valid ones, a kind not met refused with the family's message."""
+    fold = bi.gait.Bifurcation("fold", 0.5, 1, np.zeros(2), np.ones(2))
+    doubling = bi.gait.Bifurcation("period-doubling", 0.7, 1, np.zeros(2), -np.ones(2))
+    family = bi.OrbitFamily(np.array([0.0]), (), np.zeros((1, 2)), (fold, doubling, fold), "reached stop = 1")
+    assert family.first("fold") is fold and family.first("period-doubling") is doubling
+    with pytest.raises(bi.UnknownNameError, match="neimark-sacker"):
+        family.first("hopf")
+    with pytest.raises(bi.BundleImpactError, match=r"no neimark-sacker point \(reached stop = 1\)"):
+        family.first("neimark-sacker")
