@@ -75,7 +75,7 @@ class OrbitFamily:
         return np.array([o.stable for o in self.orbits])
 
     def first(self, kind: str) -> Bifurcation:
-        """The first bifurcation of a kind ("fold", "period-doubling", "neimark-sacker"), as ``bi.gait.GaitFamily.first``.
+        """The first bifurcation of a kind ("fold", "period-doubling", "neimark-sacker"), as in a gait family.
 
         Raises:
             UnknownNameError: an unknown kind.
