@@ -262,7 +262,7 @@ def find_periodic_orbit(
             exactly for a `bundleimpact.legged.JointPD` or a control with a ``jacobian`` attribute returning
             (dtau/dq, dtau/dv, dtau/dt) (`bundleimpact._control_jacobian`), else by central differences.
         tol: Newton stops when |P(x) - x| <= tol (> 0).
-        max_iter: Newton iterations (>= 1).
+        max_iter: Newton steps (>= 1; P is evaluated at most max_iter + 1 times).
         step: Central-difference step of the Jacobian (> 0), in the section's coordinates.
         jacobian: "auto" (exact where the system allows it, else central differences), "exact" or "central".
         t_max: Longest time [s] allowed for one return (> 0).
