@@ -218,3 +218,8 @@ give it to ~1e-9, enough for the corrector's Newton matrix (the orbits themselve
 FORCE_EVENT_TOL = 1e-6
 """Largest normal force, relative to the robot's weight, at a lift-off that the exact Jacobian takes for a crossing of
 f_n = 0 (`bundleimpact._orbit_jacobian`); a contact released at once with a pulling force is refused by name."""
+
+RELEASE_TOL = 1e-8
+"""Largest distance between the unit gradients (t, q, v) of the normal forces of contacts released at one lift-off for
+the exact Jacobian to take them as one crossing of one surface (`bundleimpact._orbit_jacobian`); further apart, a
+perturbation releases them in turn and the return map has no derivative there."""
