@@ -238,7 +238,7 @@ def integrate(dynamics: Dynamics, model: pin.Model, t0: float, q: np.ndarray, v:
         if time_row is not None:
             dS[nv:] += np.outer(da_dt, time_row)
         if chart:
-            dS[:nv] += tangent_flow(model, vv) @ S[:nv]  # type: ignore[operator]  # chart: nq != nv
+            dS[:nv] += tangent_flow(model, vv) @ S[:nv]  # chart: nq != nv, so K is not None
             dx = np.linalg.solve(pin.dIntegrate(model, start, x, pin.ARG1), vv)
             return np.concatenate([dx, a, dS.ravel()])
         return np.concatenate([vv, a, dS.ravel()])

@@ -10,7 +10,7 @@ import pytest
 
 import bundleimpact as bi
 from bundleimpact.gait.cycles import default_guess, rimless_wheel_parameters
-from bundleimpact.gait.sensitivity import _Constraint, poincare_jacobian
+from bundleimpact.gait.sensitivity import _stance_dynamics, poincare_jacobian
 from bundleimpact.gait.walker import Walker
 
 SLOPE = math.radians(3.0)
@@ -61,16 +61,16 @@ def test_slope_derivative_matches_central_differences(compass, walker):
 def test_stance_and_strike_derivatives_match_central_differences(walker, foot):
     """The pieces: pinned-stance acceleration (pinocchio's constraint derivatives) and the strike's own
     derivative, at unit-size random states (steps 1e-6 of float64 maps: errors ~1e-9)."""
-    c = _Constraint(walker, foot)
+    c = _stance_dynamics(walker, foot)
     rng = np.random.default_rng(3)
     for _ in range(3):
         q, v = rng.normal(size=4), rng.normal(size=4)
-        _, da_dq, da_dv = c.derivatives(q, v)
+        _, da_dq, da_dv, _ = c.derivatives(q, v)
         assert np.abs(da_dq - _central(lambda y, v=v: c.acceleration(y, v), q)).max() < 1e-7
         assert np.abs(da_dv - _central(lambda y, q=q: c.acceleration(q, y), v)).max() < 1e-7
-        v_plus, dvp_dq, dvp_dv = c.impact(q, v)
-        assert np.abs(dvp_dq - _central(lambda y, v=v: c.impact(y, v)[0], q)).max() < 1e-7
-        assert np.abs(dvp_dv - _central(lambda y, q=q: c.impact(q, y)[0], v)).max() < 1e-7
+        v_plus, dvp_dq, dvp_dv = c.strike(q, v)
+        assert np.abs(dvp_dq - _central(lambda y, v=v: c.strike(y, v)[0], q)).max() < 1e-7
+        assert np.abs(dvp_dv - _central(lambda y, q=q: c.strike(q, y)[0], v)).max() < 1e-7
         # the plastic strike stops the foot: J v+ = 0 (x and z rows)
         J = walker.contacts[foot]
         data = walker.robot.model.createData()
@@ -84,7 +84,7 @@ def test_saltation_maps_the_flow_before_the_strike_to_the_flow_after(walker):
     jac = poincare_jacobian(walker, OFF)
     nv = walker.robot.model.nv
     # f- is the monodromy's flow direction: rebuild it from the strike state through the stance constraint
-    c_old, c_new = _Constraint(walker, "left_foot"), _Constraint(walker, "right_foot")
+    c_old, c_new = _stance_dynamics(walker, "left_foot"), _stance_dynamics(walker, "right_foot")
     run = walker.step(*walker.lift(OFF), "left_foot")
     e = run.impacts[-1]
     f_minus = np.concatenate([e.v_minus, c_old.acceleration(e.q, e.v_minus)])

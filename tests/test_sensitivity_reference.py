@@ -123,10 +123,10 @@ def compass():
 
 def test_reference_flow_is_the_models_flow(compass):
     """The closed form and pinocchio's pinned stance agree at random states (sanity of the reference's conventions)."""
-    from bundleimpact.gait.sensitivity import _Constraint
+    from bundleimpact.gait.sensitivity import _stance_dynamics
 
     walker = Walker(compass, math.radians(3.0))
-    stance = _Constraint(walker, "left_foot")
+    stance = _stance_dynamics(walker, "left_foot")
     rng = np.random.default_rng(4)
     for _ in range(5):
         x = rng.uniform(-0.6, 0.6, 4)

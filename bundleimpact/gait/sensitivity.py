@@ -19,7 +19,9 @@ with the state by scipy's DOP853, and :math:`\Xi` is the saltation matrix
     \Xi = D\Delta + \frac{(f^+ - D\Delta\, f^-)\,\nabla h^T}{\nabla h^T f^-},\qquad
     D\Delta = \begin{pmatrix} I & 0 \\ \partial_q v^+ & \partial_{v} v^+ \end{pmatrix}
 
-(``pin.computeImpulseDynamicsDerivatives``). The term :math:`f^+\partial_s t^*`
+(the strike as the constrained acceleration at rest, `bundleimpact._variational.PinnedDynamics.strike`; the
+phases, their variational equations and the saltation matrices are those of every exact return-map derivative,
+`bundleimpact._variational`). The term :math:`f^+\partial_s t^*`
 undoes the saltation's flow after the strike, since P is read at the strike.
 The slope enters only through the guard's normal, so
 :math:`\partial_\gamma P = DR\,D\Delta\,f^-\,\partial_\gamma t^*` with
@@ -47,14 +49,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
-from scipy.integrate import solve_ivp
 
 from bundleimpact import _inputs as inputs
+from bundleimpact._variational import Event, PinnedDynamics, flow_field, integrate, saltation
 from bundleimpact.errors import BundleImpactError, InvalidInputError
 from bundleimpact.gait._pinned import PinnedFlow, PinnedSystem, pinned_system
 from bundleimpact.gait.walker import Walker
 from bundleimpact.hybrid.contacts import Contact
-from bundleimpact.tolerances import PROXIMAL_TOL, REST_MOMENTUM_TOL, SECTION_TOL, VARIATIONAL_TOL
+from bundleimpact.tolerances import REST_MOMENTUM_TOL, SECTION_TOL, VARIATIONAL_TOL
 
 
 @dataclass(frozen=True)
@@ -95,83 +97,40 @@ class PoincareJacobian:
     v_plus: np.ndarray
 
 
-class _Constraint:
-    """A foot's x and z pinned (pinocchio's CONTACT_3D, world aligned: a sagittal model has no y motion,
-    its y force is zero; the proximal term PROXIMAL_TOL keeps the KKT system regular)."""
-
-    def __init__(self, walker: Walker, foot: str) -> None:
-        model = walker.robot.model
-        frame = model.frames[walker.robot.frame_id(foot)]
-        cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, frame.parentJoint, frame.placement,
-                                      pin.LOCAL_WORLD_ALIGNED)
-        self.models = pin.StdVec_RigidConstraintModel()
-        self.models.append(cm)
-        self.datas = pin.StdVec_RigidConstraintData()
-        self.datas.append(cm.createData())
-        self.model, self.data, self.rnea_data = model, model.createData(), model.createData()
-        pin.initConstraintDynamics(model, self.data, self.models, self.datas)
-        self.prox = pin.ProximalSettings(PROXIMAL_TOL, PROXIMAL_TOL, 100)
-        self.zero = np.zeros(model.nv)
-
-    def acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return pin.constraintDynamics(self.model, self.data, q, v, self.zero, self.models, self.datas,
-                                      self.prox).copy()
-
-    def derivatives(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(a, da/dq, da/dv) of the pinned-stance dynamics."""
-        a = self.acceleration(q, v)
-        pin.computeConstraintDynamicsDerivatives(self.model, self.data, self.models, self.datas, self.prox)
-        return a, self.data.ddq_dq.copy(), self.data.ddq_dv.copy()
-
-    def impact(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        r"""(v+, dv+/dq, dv+/dv-) of the plastic strike that pins this foot.
-
-        :math:`v^+ = v - M^{-1}J^T(JM^{-1}J^T)^{-1}Jv` is the constrained acceleration at zero velocity
-        under the torque :math:`\tau = M v + g = \mathrm{RNEA}(q, 0, v)`, so its derivatives follow from the
-        constrained-dynamics ones and RNEA's: :math:`\partial_q v^+ = \partial_q a + \partial_\tau a\,
-        \partial_q\mathrm{RNEA}`, :math:`\partial_v v^+ = \partial_\tau a\,M`. (pinocchio 4.1's
-        ``computeImpulseDynamicsDerivatives`` disagreed with central differences by O(1) in dv+/dq on the
-        compass gait at unit-size angles; this form agrees to 5e-9.)
-        """
-        model, data, zero = self.model, self.data, self.zero
-        tau = pin.rnea(model, data, q, zero, v).copy()
-        v_plus = pin.constraintDynamics(model, data, q, zero, tau, self.models, self.datas, self.prox).copy()
-        pin.computeConstraintDynamicsDerivatives(model, data, self.models, self.datas, self.prox)
-        da_dq, da_dtau = data.ddq_dq.copy(), data.ddq_dtau.copy()
-        dtau_dq, _, M = pin.computeRNEADerivatives(model, self.rnea_data, q, zero, v)  # own data: see STACK
-        M = np.triu(M) + np.triu(M, 1).T
-        return v_plus, da_dq + da_dtau @ dtau_dq, da_dtau @ M
-
-
 class _Minimal:
-    """`_Constraint`'s interface on a `bundleimpact.gait._pinned.PinnedSystem` (the minimal-coordinate stance)."""
+    """A `bundleimpact.gait._pinned.PinnedSystem` (the minimal-coordinate stance) as a phase's dynamics
+    (`bundleimpact._variational.Dynamics`)."""
 
     def __init__(self, system: PinnedSystem) -> None:
         self.system = system
 
-    def acceleration(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def acceleration(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> np.ndarray:
         return self.system.solve(q, v)[0]
 
-    def derivatives(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.system.derivatives(q, v)
+    def derivatives(self, q: np.ndarray, v: np.ndarray,
+                    t: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        a, da_dq, da_dv = self.system.derivatives(q, v)
+        return a, da_dq, da_dv, np.zeros(len(v))
 
-    def impact(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def strike(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.system.impact_derivatives(q, v)
 
 
-def _constraints(walker: Walker) -> dict[str, _Constraint]:
+def _stance_dynamics(walker: Walker, foot: str) -> PinnedDynamics:
+    """The pinned stance of ``foot`` for ``stance="contact"``: pinocchio's constrained dynamics with the foot's x and z
+    pinned (CONTACT_3D, world aligned: a sagittal model has no y motion, its y force is zero; the proximal term
+    PROXIMAL_TOL keeps the KKT system regular), and the plastic strike that pins it."""
     cache = walker.__dict__.setdefault("_sensitivity_constraints", {})
-    for f in walker.spec.feet:
-        if f not in cache:
-            cache[f] = _Constraint(walker, f)
-    return cache
+    if foot not in cache:
+        cache[foot] = PinnedDynamics(walker.robot, [walker.contacts[foot]])
+    return cache[foot]
 
 
-def _dynamics(walker: Walker, contacts: list[Contact], q: np.ndarray) -> _Constraint | _Minimal:
+def _dynamics(walker: Walker, contacts: list[Contact], q: np.ndarray) -> PinnedDynamics | _Minimal:
     """The pinned dynamics of a contact set: pinocchio's constrained dynamics for ``stance="contact"`` (one foot),
     else the `PinnedSystem` of the set (feet and knee latches)."""
     if walker.split is None:
-        return _constraints(walker)[contacts[0].frame]
+        return _stance_dynamics(walker, contacts[0].frame)
     cache = walker.__dict__.setdefault("_sensitivity_systems", {})
     return _Minimal(pinned_system(walker.split, cache, contacts, q))
 
@@ -325,7 +284,7 @@ def poincare_jacobian(walker: Walker, shape: np.ndarray, *, t_max: float = 10.0,
     t = 0.0
     while True:  # phases: knee strikes inside the step, until a foot strikes
         t, event, q, v, Phi = _phase(walker, stance, contacts, t, q, v, Phi, t_max, tol)
-        f_minus = np.concatenate([v, stance.acceleration(q, v)])
+        f_minus = flow_field(stance, q, v)
         grad_h = _guard_gradient(walker, q, event)
         hdot = float(grad_h @ f_minus)
         if not hdot < 0:
@@ -336,24 +295,24 @@ def poincare_jacobian(walker: Walker, shape: np.ndarray, *, t_max: float = 10.0,
         else:
             held = [*contacts, walker.locks[event]]
             new = _dynamics(walker, held, q)
-        v_plus, dvp_dq, dvp_dv = new.impact(q, v)
+        v_plus, dvp_dq, dvp_dv = new.strike(q, v)
         DDelta = np.block([[np.eye(nv), np.zeros((nv, nv))], [dvp_dq, dvp_dv]])
-        f_plus = np.concatenate([v_plus, new.acceleration(q, v_plus)])
-        saltation = DDelta + np.outer(f_plus - DDelta @ f_minus, grad_h) / hdot
+        xi, _ = saltation(DDelta, f_minus, flow_field(new, q, v_plus), grad_h)
         if event in walker.contacts:
             break
-        Phi, v, stance, contacts = saltation @ Phi, v_plus, new, held
+        Phi, v, stance, contacts = xi @ Phi, v_plus, new, held
     foot = event
     dt_ds = -(grad_h @ Phi) / hdot
     DR = _reduce_jacobian(walker, foot)
-    D = DR @ (saltation @ Phi + np.outer(f_plus, dt_ds))
+    f_plus = flow_field(new, q, v_plus)
+    D = DR @ (xi @ Phi + np.outer(f_plus, dt_ds))
     p = walker.foot(q, foot)
     dt_dslope = -float(walker.tangent @ p) / hdot
     dslope = DR @ (DDelta @ f_minus) * dt_dslope
     image = walker.reduce(q, v_plus, foot)
     released = released_foot(walker, image)
     B = section_basis(walker, image, released)
-    return PoincareJacobian(shape, image, D, dslope, B, B.T @ D @ B, saltation, Phi, float(t), released,
+    return PoincareJacobian(shape, image, D, dslope, B, B.T @ D @ B, xi, Phi, float(t), released,
                             foot, q.copy(), v.copy(), v_plus)
 
 
@@ -377,7 +336,7 @@ def _start_on_contacts(walker: Walker, contacts: list[Contact], stance: _Minimal
             i += c.dim
         Pq = np.eye(nv) - np.linalg.pinv(J) @ rows
         Phi = np.vstack([Pq @ Phi[:nv], Phi[nv:]])
-    v, dvq, dvv = stance.impact(q, v)
+    v, dvq, dvv = stance.strike(q, v)
     return q, v, np.vstack([Phi[:nv], dvq @ Phi[:nv] + dvv @ Phi[nv:]])
 
 
@@ -392,52 +351,36 @@ def _guard_gradient(walker: Walker, q: np.ndarray, event: str) -> np.ndarray:
     return grad
 
 
-def _phase(walker: Walker, stance: _Constraint | _Minimal, contacts: list[Contact], t0: float, q: np.ndarray,
+def _phase(walker: Walker, stance: PinnedDynamics | _Minimal, contacts: list[Contact], t0: float, q: np.ndarray,
            v: np.ndarray, Phi: np.ndarray, t_max: float, tol: float,
            ) -> tuple[float, str, np.ndarray, np.ndarray, np.ndarray]:
-    """Integrate the state and its sensitivity Phi (2 nv, 2 n_s) from t0 with ``contacts`` pinned until a swing
-    foot strikes or a free knee reaches its stop: (t, the foot or knee, q, v, Phi) there."""
+    """Integrate the state and its sensitivity Phi (2 nv, 2 n_s) from t0 with ``contacts`` pinned
+    (`bundleimpact._variational.integrate`) until a swing foot strikes or a free knee reaches its stop: (t, the foot
+    or knee, q, v, Phi) there.
+
+    Raises:
+        BundleImpactError: neither happens by t_max.
+    """
     model = walker.robot.model
-    nv, m = model.nv, Phi.shape[1]
     active = {c.frame for c in contacts}
-    feet = walker.spec.feet
     stance_foot = next(c.frame for c in contacts if c.frame in walker.contacts)
 
-    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
-        q, v = y[:nv], y[nv:2 * nv]
-        a, da_dq, da_dv = stance.derivatives(q, v)
-        P = y[2 * nv:].reshape(2 * nv, m)
-        dP = np.vstack([P[nv:], da_dq @ P[:nv] + da_dv @ P[nv:]])
-        return np.concatenate([v, a, dP.ravel()])
-
-    def foot_guard(foot: str):  # noqa: ANN202
-        def h(_t: float, y: np.ndarray) -> float:
-            q = y[:nv]
-            if walker.strikes(q, (stance_foot,), foot):
-                return float(walker.normal @ walker.foot(q, foot))
-            return 1.0
-        h.terminal, h.direction = True, -1  # type: ignore[attr-defined]  # scipy's event attributes
+    def foot_guard(foot: str) -> Event:
+        def h(_t: float, q: np.ndarray) -> float:
+            return float(walker.normal @ walker.foot(q, foot)) if walker.strikes(q, (stance_foot,), foot) else 1.0
         return h
 
-    def knee_guard(knee: str):  # noqa: ANN202
+    def knee_guard(knee: str) -> Event:
         lock = walker.locks[knee]
         k = model.joints[lock.joint_id].idx_q
+        return lambda _t, q: float(q[k] - lock.value)
 
-        def h(_t: float, y: np.ndarray) -> float:
-            return float(y[k] - lock.value)
-        h.terminal, h.direction = True, -1  # type: ignore[attr-defined]
-        return h
-
-    names = [f for f in feet if f != stance_foot] + [k for k in walker.locks if k not in active]
+    names = [f for f in walker.spec.feet if f != stance_foot] + [k for k in walker.locks if k not in active]
     events = [foot_guard(n) if n in walker.contacts else knee_guard(n) for n in names]
-    y0 = np.concatenate([q, v, Phi.ravel()])
-    sol = solve_ivp(rhs, (t0, t_max), y0, method="DOP853", rtol=tol, atol=tol, events=events)
-    hits = [(te[0], i) for i, te in enumerate(sol.t_events) if len(te)]
-    if sol.status != 1 or not hits:
-        raise BundleImpactError(f"no foot strike within t_max = {t_max} s ({sol.message})")
-    t, i = min(hits)
-    y = sol.y_events[i][0]
-    return float(t), names[i], y[:nv], y[nv:2 * nv], y[2 * nv:].reshape(2 * nv, m)
+    end = integrate(stance, model, t0, q, v, Phi, t_max, tol, events=events)
+    if end.event is None:
+        raise BundleImpactError(f"no foot strike within t_max = {t_max} s")
+    return end.t, names[end.event], end.q, end.v, end.sensitivity
 
 
 def floquet_multipliers(jac: PoincareJacobian) -> np.ndarray:
