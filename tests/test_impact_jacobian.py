@@ -1,12 +1,12 @@
 """The exact derivative of an impact on a moving surface with contacts held through it (`_impact_jacobian`).
 
-The system: a 4 kg body on (x, z, pitch) joints, its foot pinned by a held planar contact at its centre of mass,
-carrying a 0.5 kg arm whose tip bounces (restitution 0.8) off a wall oscillating along x, o(t) = 0.33 + 0.01 sin(5 t)
-[m]: each bounce is one impulse problem on the rows [dh; J_c] with the wall's dh/dt (`SurfaceImpact` with
-``held``), the body rocking on its foot between bounces. No closed form: the impact map's derivative (its t column
-carries d2h/dt2) against central differences of `SurfaceImpact.apply`, and the return map's exact DP against
-central differences of the simulated return map, which the exact Jacobian refused before (a held impact on a
-moving guard).
+The system: tests/test_orbit_held.py's rocker (a 4 kg body on (x, z, pitch) joints, its foot pinned by a held
+planar contact at its centre of mass, carrying a 0.5 kg arm), whose arm's tip bounces (restitution 0.8) off a wall
+oscillating along x, o(t) = 0.33 + 0.01 sin(5 t) [m]: each bounce is one impulse problem on the rows [dh; J_c] with
+the wall's dh/dt (`SurfaceImpact` with ``held``), the body rocking on its foot between bounces. No closed form: the
+impact map's derivative (its t column carries d2h/dt2) against central differences of `SurfaceImpact.apply`, and
+the return map's exact DP against central differences of the simulated return map, which the exact Jacobian
+refused before (a held impact on a moving guard).
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import pinocchio as pin
 import pytest
+from test_orbit_held import rocker_robot
 
 import bundleimpact as bi
 from bundleimpact._impact_jacobian import impact_derivative
@@ -41,17 +41,7 @@ W = 5.0
 
 @pytest.fixture(scope="module")
 def rocker():
-    model = pin.Model()
-    j = 0
-    for name, jm in (("x", pin.JointModelPX()), ("z", pin.JointModelPZ()), ("pitch", pin.JointModelRY())):
-        j = model.addJoint(j, jm, pin.SE3.Identity(), name)
-        body = (4.0, np.diag([0.05, 0.08, 0.05])) if name == "pitch" else (0.0, np.zeros((3, 3)))
-        model.appendBodyToJoint(j, pin.Inertia(body[0], np.zeros(3), body[1]), pin.SE3.Identity())
-    model.addFrame(pin.Frame("foot", j, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
-    arm = model.addJoint(j, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0.2, 0.0, 0.1])), "arm")
-    model.appendBodyToJoint(arm, pin.Inertia(0.5, np.array([0.0, 0.0, -0.3]), 0.004 * np.eye(3)), pin.SE3.Identity())
-    model.addFrame(pin.Frame("tip", arm, 0, pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.4])), pin.FrameType.OP_FRAME))
-    robot = bi.Robot("rocker", model, "fixed")
+    robot = rocker_robot(tip=True)
     foot = bi.Contact(robot, "foot", "planar", friction=None)
 
     def motion(t):

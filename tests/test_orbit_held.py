@@ -30,8 +30,8 @@ FD_AGREE = 1e-6
 """Agreement with central differences relative to the largest entry (measured: 1e-10 for the return map)."""
 
 
-@pytest.fixture(scope="module")
-def rocker():
+def rocker_robot(tip: bool = False) -> bi.Robot:
+    """The rocker (see the module); with ``tip``, a frame "tip" 0.4 m down the arm."""
     model = pin.Model()
     j = 0
     for name, jm in (("x", pin.JointModelPX()), ("z", pin.JointModelPZ()), ("pitch", pin.JointModelRY())):
@@ -41,7 +41,14 @@ def rocker():
     model.addFrame(pin.Frame("foot", j, 0, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
     arm = model.addJoint(j, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0.2, 0.0, 0.1])), "arm")
     model.appendBodyToJoint(arm, pin.Inertia(0.5, np.array([0.0, 0.0, -0.3]), 0.004 * np.eye(3)), pin.SE3.Identity())
-    robot = bi.Robot("rocker", model, "fixed")
+    if tip:
+        model.addFrame(pin.Frame("tip", arm, 0, pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.4])), pin.FrameType.OP_FRAME))
+    return bi.Robot("rocker", model, "fixed")
+
+
+@pytest.fixture(scope="module")
+def rocker():
+    robot = rocker_robot()
     foot = bi.Contact(robot, "foot", "planar", friction=None)
     guard = bi.JointGuard(robot, "arm", -0.3, limit="lower")
     return robot, foot, bi.Reset(guard, impact=ElasticImpact(guard, restitution=0.8))
