@@ -60,7 +60,8 @@ from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import FrameGuard, JointGuard
 from bundleimpact.hybrid.impacts import ElasticImpact
-from bundleimpact.hybrid.moving import MovingPlane, SurfaceImpact
+from bundleimpact.hybrid.moving import MovingPlane, SurfaceImpact, VibratingTable
+from bundleimpact.hybrid.moving_contacts import MovingContact
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import EventKind, ImpactEvent, SimulationResult
 from bundleimpact.robot import Robot
@@ -73,7 +74,10 @@ _Pinned = PinnedDynamics
 
 
 def _plain(c: object) -> bool:
-    """A world contact of a kind pinocchio's constraint models pin (a `Contact` itself, not a subclass)."""
+    """A world contact of a kind pinocchio's constraint models pin (a `Contact` itself, not a subclass), or a
+    `MovingContact` on a surface whose jerk is known (`bundleimpact._surface_drive`)."""
+    if type(c) is MovingContact:
+        return type(c.surface) is VibratingTable
     return type(c) is Contact and c.kind in ("point", "flat", "planar")
 
 
@@ -87,11 +91,13 @@ def unsupported(robot: Robot, resets: Sequence[Reset], contacts: Sequence[object
         return (f"{robot.name} has joints with nq != nv of kinds {sorted(set(odd))}: the variational flow handles "
                 f"{sorted(_LIE)} and unbounded revolute joints")
     if not all(_plain(c) for c in contacts) or not all(_plain(c) for r in resets for c in r.add):
-        return "only world contacts (Contact of kind point, flat or planar) are differentiated exactly"
+        return ("only world contacts (Contact of kind point, flat or planar) and contacts on a VibratingTable (whose "
+                "jerk is known) are differentiated exactly")
     if symmetry is not None and symmetry_jacobian is None:
         return "a symmetry needs its Jacobian (symmetry_jacobian=) for the exact Jacobian"
     for r in resets:
-        strike = r.impact is None and bool(r.add) and r.restitution == 0.0 and not r.guard.moving
+        riding = all(getattr(c, "surface", None) is r.guard for c in r.add)  # a strike making contacts on its plane
+        strike = r.impact is None and bool(r.add) and r.restitution == 0.0 and (not r.guard.moving or riding)
         if not (strike or isinstance(r.impact, ElasticImpact | SurfaceImpact)) or not isinstance(
                 r.guard, JointGuard | FrameGuard | MovingPlane):
             return (f"reset on {r.guard.name!r}: only ElasticImpact / SurfaceImpact maps and plastic strikes on "
@@ -206,15 +212,18 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
                     raise NotDifferentiable(f"the strike at t = {ev.time:.9g} s releases what it makes, or strikes "
                                             "several guards at once: not differentiated exactly")
                 after = [pool[f] for f in ev.contact_frames if f not in ev.released]
-                v_plus, dvq, dvv = pinned(after, ev.q).strike(ev.q, ev.v_minus)
+                v_plus, dvq, dvv, dvt = pinned(after, ev.q).strike_on_surfaces(ev.q, ev.v_minus, ev.time)
                 DDelta = np.eye(2 * nv + 1)
-                DDelta[1 + nv:, 1:1 + nv], DDelta[1 + nv:, 1 + nv:] = dvq, dvv
+                DDelta[1 + nv:, 0], DDelta[1 + nv:, 1:1 + nv], DDelta[1 + nv:, 1 + nv:] = dvt, dvq, dvv
             else:  # an impact, with the contacts held through it: one impulse problem on [dh; J_c]
                 after = [pool[f] for f in ev.contact_frames if f not in ev.released] if active and ev.contact_frames \
                     else active
                 if [c.frame for c in after] != [c.frame for c in active] or (active and r.remove):
                     raise NotDifferentiable(f"the impact on {r.guard.name!r} at t = {ev.time:.9g} s changes the "
                                             "contacts it holds: not differentiated exactly")
+                if any(getattr(c, "moving", False) for c in active):
+                    raise NotDifferentiable(f"the impact on {r.guard.name!r} at t = {ev.time:.9g} s holds contacts on "
+                                            "moving surfaces through it: not differentiated exactly")
                 v_plus, DDelta = impact_derivative(r, ev.time, ev.q, ev.v_minus, active)
             f_minus = _vector_field(flow, ev.q, ev.v_minus, ev.time)
             f_plus = _vector_field(pinned(after, ev.q), ev.q, v_plus, ev.time)
@@ -230,8 +239,8 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
     f_plus, grad, rate, before = last
     D = D + np.outer(f_plus, -(grad @ before) / rate)
     if contacts and start is not None:  # the simulation's first velocity projection onto J v = 0
-        _, dvq, dvv = pinned(list(contacts), start[0]).strike(*start)
+        _, dvq, dvv, dvt = pinned(list(contacts), start[0]).strike_on_surfaces(*start, float(runs[0].t[0]))
         Pi = np.eye(2 * nv + 1)
-        Pi[1 + nv:, 1:1 + nv], Pi[1 + nv:, 1 + nv:] = dvq, dvv
+        Pi[1 + nv:, 0], Pi[1 + nv:, 1:1 + nv], Pi[1 + nv:, 1 + nv:] = dvt, dvq, dvv
         D = D @ Pi
     return D

@@ -29,6 +29,7 @@ import pinocchio as pin
 from scipy.integrate import solve_ivp
 
 from bundleimpact._control_jacobian import torque_law
+from bundleimpact._surface_drive import SurfaceDrive
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.robot import Robot
@@ -96,6 +97,8 @@ class PinnedDynamics:
         self.prox = pin.ProximalSettings(PROXIMAL_TOL, PROXIMAL_TOL, 100)
         self.zero = np.zeros(model.nv)
         self.law = None if control is None else torque_law(robot, control, tuple(c.frame for c in contacts))
+        moving = any(getattr(c, "moving", False) for c in contacts)
+        self.drive = SurfaceDrive(robot, contacts) if moving else None  # contacts on moving surfaces
 
     def torque(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The control's torques (zero without one)."""
@@ -119,12 +122,28 @@ class PinnedDynamics:
             if c.kind == "planar" and np.abs(J[1]).max() > SAGITTAL_TOL:
                 raise NotDifferentiable(f"the planar contact {c.frame!r} moves along y: the exact Jacobian pins it "
                                         "with pinocchio's 3D contact, which needs a robot in the x-z plane")
+        if self.drive is not None:
+            try:
+                self.drive.check(q)
+            except InvalidInputError as err:
+                raise NotDifferentiable(str(err)) from None
+
+    def _driven(self, q: np.ndarray, t: float, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(y, mu, dy/dq, dmu/dq): the response to the moving surfaces' target of ``order`` (1 velocity, 2
+        acceleration, 3 jerk; `bundleimpact._surface_drive`)."""
+        assert self.drive is not None
+        try:
+            y, mu, dy, dmu, _ = self.drive.response(q, self.drive.target(t, order))
+        except InvalidInputError as err:
+            raise NotDifferentiable(str(err)) from None
+        return y, mu, dy, dmu
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> np.ndarray:
         tau = self.torque(t, q, v)
         if not self.contacts:
             return np.array(pin.aba(self.model, self.data, q, v, tau))
-        return np.array(pin.constraintDynamics(self.model, self.data, q, v, tau, self.models, self.datas, self.prox))
+        a = np.array(pin.constraintDynamics(self.model, self.data, q, v, tau, self.models, self.datas, self.prox))
+        return a if self.drive is None else a + self._driven(q, t, 2)[0]
 
     def derivatives(self, q: np.ndarray, v: np.ndarray,
                     t: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -139,10 +158,14 @@ class PinnedDynamics:
                                                 self.prox))
             pin.computeConstraintDynamicsDerivatives(self.model, self.data, self.models, self.datas, self.prox)
             da_dq, da_dv, da_dtau = np.array(self.data.ddq_dq), np.array(self.data.ddq_dv), np.array(self.data.ddq_dtau)
-        if self.law is None:
-            return a, da_dq, da_dv, np.zeros(self.model.nv)
-        dq, dv, dt = self.torque_derivative(t, q, v)
-        return a, da_dq + da_dtau @ dq, da_dv + da_dtau @ dv, da_dtau @ dt
+        da_dt = np.zeros(self.model.nv)
+        if self.law is not None:
+            dq, dv, dt = self.torque_derivative(t, q, v)
+            da_dq, da_dv, da_dt = da_dq + da_dtau @ dq, da_dv + da_dtau @ dv, da_dtau @ dt
+        if self.drive is not None:  # a = a_world + G(q) c(t): its q- and t-derivatives
+            y, _, dy, _ = self._driven(q, t, 2)
+            a, da_dq, da_dt = a + y, da_dq + dy, da_dt + self._driven(q, t, 3)[0]
+        return a, da_dq, da_dv, da_dt
 
     def forces(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                                             np.ndarray]:
@@ -151,12 +174,17 @@ class PinnedDynamics:
         order) and their derivatives (``dlambda_dq``, ``dlambda_dv``, with a control ``dlambda_dtau``)."""
         self.acceleration(q, v, t)
         pin.computeConstraintDynamicsDerivatives(self.model, self.data, self.models, self.datas, self.prox)
-        lam, dq, dv = (np.array(self.data.lambda_c), np.array(self.data.dlambda_dq), np.array(self.data.dlambda_dv))
+        lam = np.array(self.data.lambda_c)
+        nv = self.model.nv  # pinocchio hands a (m, 1) matrix back as an (m,) array
+        dq, dv = np.array(self.data.dlambda_dq).reshape(-1, nv), np.array(self.data.dlambda_dv).reshape(-1, nv)
         dt = np.zeros(len(lam))
         if self.law is not None:
-            dtau = np.asarray(self.data.dlambda_dtau)
+            dtau = np.asarray(self.data.dlambda_dtau).reshape(-1, nv)
             tq, tv, tt = self.torque_derivative(t, q, v)
             dq, dv, dt = dq + dtau @ tq, dv + dtau @ tv, dtau @ tt
+        if self.drive is not None:  # lambda = lambda_world + mu(q, c(t))
+            _, mu, _, dmu = self._driven(q, t, 2)
+            lam, dq, dt = lam + mu, dq + dmu, dt + self._driven(q, t, 3)[1]
         return lam, dq, dv, dt
 
     def force_rows(self, frame: str) -> slice:
@@ -183,6 +211,17 @@ class PinnedDynamics:
         dtau_dq, _, M = pin.computeRNEADerivatives(model, self.rnea_data, q, zero, v)  # own data: see STACK
         M = np.triu(M) + np.triu(M, 1).T
         return v_plus, da_dq + da_dtau @ dtau_dq, da_dtau @ M
+
+    def strike_on_surfaces(self, q: np.ndarray, v: np.ndarray,
+                           t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        r"""(v+, dv+/dq, dv+/dv-, dv+/dt) of the plastic strike relative to the contacts' surfaces at t:
+        :math:`v^+ = v^+_{world} + G(q)\,w(t)`, :math:`\partial_t v^+ = G\,\dot w` (`bundleimpact._surface_drive`;
+        dv+/dt zero without moving contacts)."""
+        v_plus, dvq, dvv = self.strike(q, v)
+        if self.drive is None:
+            return v_plus, dvq, dvv, np.zeros(self.model.nv)
+        y, _, dy, _ = self._driven(q, t, 1)
+        return v_plus + y, dvq + dy, dvv, self._driven(q, t, 2)[0]
 
 
 def flow_field(dynamics: Dynamics, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> np.ndarray:

@@ -110,10 +110,14 @@ def test_exact_jacobian_is_refused_in_one_line_where_it_does_not_exist(ball):
         bi.find_periodic_orbit(robot, walker.resets(terminal=False), 0, (q, v), arrival=1, symmetry=lambda q, v: (q, v),
                                contacts=[walker.contacts["left_foot"]], jacobian="exact")
     assert "\n" not in str(err.value)
-    table = bi.VibratingTable(ball, "ball_bottom", amplitude=0.1, frequency=W)
-    rest = bi.MovingContact(table, "normal")
-    with pytest.raises(bi.InvalidInputError, match="only world contacts"):
-        bi.find_periodic_orbit(ball, [bi.Reset(table, add=[rest])], 0, (0.2, [0.3], [0.0]), period=1.0,
+    def sway(t):
+        s, c = math.sin(W * t), math.cos(W * t)
+        return [0, 0, 0.1 * s], [0, 0, 0.1 * W * c], [0, 0, -0.1 * W * W * s]
+
+    lift = bi.MovingPlane(ball, "ball_bottom", sway, time_scale=1.0)
+    rest = bi.MovingContact(lift, "normal")  # its plane's jerk is not known: only a VibratingTable's is
+    with pytest.raises(bi.InvalidInputError, match="only world contacts .* VibratingTable"):
+        bi.find_periodic_orbit(ball, [bi.Reset(lift, add=[rest])], 0, (0.2, [0.3], [0.0]), period=1.0,
                                contacts=[rest], jacobian="exact")
 
 
