@@ -28,18 +28,27 @@ FD_AGREE = 1e-6
 """Agreement with central differences relative to the largest entry of DP."""
 
 
+def add_hopper(model: pin.Model, prefix: str = "", y: float = 0.0) -> None:
+    """The hopper (see the module) added to ``model``, its joints and frames named with ``prefix``, its x slider
+    placed at y [m] (several independent hoppers in one model)."""
+    j = 0
+    for name, jm in (("x", pin.JointModelPX()), ("y", pin.JointModelPY()), ("z", pin.JointModelPZ())):
+        place = pin.SE3(np.eye(3), np.array([0.0, y, 0.0])) if name == "x" else pin.SE3.Identity()
+        j = model.addJoint(j, jm, place, prefix + name)
+        body = (0.3, 0.01 * np.eye(3)) if name == "z" else (0.0, np.zeros((3, 3)))
+        model.appendBodyToJoint(j, pin.Inertia(body[0], np.zeros(3), body[1]), pin.SE3.Identity())
+    foot = pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.05]))
+    model.addFrame(pin.Frame(prefix + "foot", j, 0, foot, pin.FrameType.OP_FRAME))
+    for name, y_arm in (("left", 0.1), ("right", -0.1)):
+        arm = model.addJoint(j, pin.JointModelRX(), pin.SE3.Identity(), prefix + name)
+        model.appendBodyToJoint(arm, pin.Inertia(0.5, np.array([0.0, y_arm, 0.3]), 0.003 * np.eye(3)),
+                                pin.SE3.Identity())
+
+
 @pytest.fixture(scope="module")
 def hopper():
     model = pin.Model()
-    j = 0
-    for name, jm in (("x", pin.JointModelPX()), ("y", pin.JointModelPY()), ("z", pin.JointModelPZ())):
-        j = model.addJoint(j, jm, pin.SE3.Identity(), name)
-        body = (0.3, 0.01 * np.eye(3)) if name == "z" else (0.0, np.zeros((3, 3)))
-        model.appendBodyToJoint(j, pin.Inertia(body[0], np.zeros(3), body[1]), pin.SE3.Identity())
-    model.addFrame(pin.Frame("foot", j, 0, pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.05])), pin.FrameType.OP_FRAME))
-    for name, y in (("left", 0.1), ("right", -0.1)):
-        arm = model.addJoint(j, pin.JointModelRX(), pin.SE3.Identity(), name)
-        model.appendBodyToJoint(arm, pin.Inertia(0.5, np.array([0.0, y, 0.3]), 0.003 * np.eye(3)), pin.SE3.Identity())
+    add_hopper(model)
     robot = bi.Robot("hopper", model, "fixed")
     foot = bi.Contact(robot, "foot", "point", friction=None)
     return robot, foot, bi.Reset(bi.FrameGuard(robot, "foot"), add=[foot])
