@@ -259,6 +259,8 @@ def find_periodic_orbit(
         max_iter: Newton iterations (>= 1).
         step: Central-difference step of the Jacobian (> 0), in the section's coordinates.
         jacobian: "auto" (exact where the system allows it, else central differences), "exact" or "central".
+            "auto" falls back (named in `bundleimpact._orbit_jacobian`) for symmetries or controls without a Jacobian,
+            contacts on moving surfaces but a VibratingTable, pulling or coupled releases, strikes on several guards.
         t_max: Longest time [s] allowed for one return (> 0).
         options: Simulation options (`SimulationOptions`; tolerances 1e-12 by default).
 
