@@ -118,7 +118,7 @@ class PinnedDynamics:
         pin.computeJointJacobians(self.model, data, q)
         pin.updateFramePlacements(self.model, data)
         for c in self.contacts:
-            J = pin.getFrameJacobian(self.model, data, c.frame_id, pin.LOCAL_WORLD_ALIGNED)
+            J = pin.getFrameJacobian(self.model, data, c.frame_id, pin.LOCAL_WORLD_ALIGNED).reshape(6, -1)
             if c.kind == "planar" and np.abs(J[1]).max() > SAGITTAL_TOL:
                 raise NotDifferentiable(f"the planar contact {c.frame!r} moves along y: the exact Jacobian pins it "
                                         "with pinocchio's 3D contact, which needs a robot in the x-z plane")
