@@ -41,6 +41,18 @@ from bundleimpact.hybrid.resets import Reset
 from bundleimpact.robot import Robot
 
 
+def point_velocity_derivative(model: pin.Model, data: pin.Data, fid: int, point: np.ndarray) -> np.ndarray:
+    r""":math:`\partial_q (\dot x, \omega)` (6, nv) of a point of frame ``fid`` (its world velocity, the frame's angular
+    velocity) at the (q, v) of the ``computeForwardKinematicsDerivatives`` and ``updateFramePlacements`` last run
+    on ``data``: :math:`\partial\dot x = \partial v_O - [x]_\times\partial\omega + [\omega]_\times J_x` in WORLD."""
+    nv = model.nv
+    x = data.oMf[fid].act(point)
+    dV = np.asarray(pin.getFrameVelocityDerivatives(model, data, fid, pin.WORLD)[0]).reshape(6, nv)
+    Jw = pin.getFrameJacobian(model, data, fid, pin.WORLD).reshape(6, nv)
+    omega = pin.getFrameVelocity(model, data, fid, pin.WORLD).angular
+    return np.vstack([dV[:3] - pin.skew(x) @ dV[3:] + pin.skew(omega) @ (Jw[:3] - pin.skew(x) @ Jw[3:]), dV[3:]])
+
+
 def velocity_derivatives(robot: Robot, q: np.ndarray, points: Sequence[tuple[int, np.ndarray]]) -> list[np.ndarray]:
     r"""For each (frame id, point in the frame (3,)): A (nv, 6, nv) with :math:`A_{j,:,k} = \partial_k (\dot x,
     \omega)|_{v = e_j}`, the derivative of the point's world velocity and the frame's angular velocity (see the
@@ -55,12 +67,7 @@ def velocity_derivatives(robot: Robot, q: np.ndarray, points: Sequence[tuple[int
         pin.computeForwardKinematicsDerivatives(model, data, q, e, zero)
         pin.updateFramePlacements(model, data)
         for A, (fid, point) in zip(out, points, strict=True):
-            x = data.oMf[fid].act(point)
-            dV = np.asarray(pin.getFrameVelocityDerivatives(model, data, fid, pin.WORLD)[0]).reshape(6, nv)
-            Jw = pin.getFrameJacobian(model, data, fid, pin.WORLD).reshape(6, nv)
-            omega = pin.getFrameVelocity(model, data, fid, pin.WORLD).angular
-            A[j, :3] = dV[:3] - pin.skew(x) @ dV[3:] + pin.skew(omega) @ (Jw[:3] - pin.skew(x) @ Jw[3:])
-            A[j, 3:] = dV[3:]
+            A[j] = point_velocity_derivative(model, data, fid, point)
     return out
 
 

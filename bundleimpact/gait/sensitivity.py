@@ -51,6 +51,7 @@ import numpy as np
 import pinocchio as pin
 
 from bundleimpact import _inputs as inputs
+from bundleimpact._impact_jacobian import point_velocity_derivative
 from bundleimpact._variational import Event, PinnedDynamics, flow_field, integrate, saltation
 from bundleimpact.errors import BundleImpactError, InvalidInputError
 from bundleimpact.gait._pinned import PinnedFlow, PinnedSystem, pinned_system
@@ -163,11 +164,10 @@ def _lift_jacobian(walker: Walker, q: np.ndarray, v: np.ndarray) -> np.ndarray:
     foot = walker.spec.feet[0]
     fid = walker.robot.frame_id(foot)
     nv, b, s = model.nv, walker.base_v, walker.shape_v
-    p, J = _foot_jacobian(walker, q, foot)
+    _, J = _foot_jacobian(walker, q, foot)
     pin.computeForwardKinematicsDerivatives(model, data, q, v, np.zeros(nv))
-    dV_dq, _ = pin.getFrameVelocityDerivatives(model, data, fid, pin.WORLD)
-    omega = pin.getFrameVelocity(model, data, fid, pin.WORLD).angular
-    dpdot_dq = dV_dq[:3] - pin.skew(p) @ dV_dq[3:] + pin.skew(omega) @ J
+    pin.updateFramePlacements(model, data)
+    dpdot_dq = point_velocity_derivative(model, data, fid, np.zeros(3))[:3]
     rows = [0, 2]
     Jb_inv = np.linalg.inv(J[np.ix_(rows, b)])
     ns = len(s)
