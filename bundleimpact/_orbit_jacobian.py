@@ -171,7 +171,8 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
     """D (2 nv + 1, 2 nv + 1): the derivative of the state (t', q', v') just after the last impact of ``runs``
     (consecutive runs of one return, each from the state just after the previous one's last impact; the first
     with ``contacts`` active) with respect to the extended state at the first run's start, or, given ``start``
-    = (q, v) before the simulation put v on the contacts (J v = 0, a plastic projection), with respect to it.
+    = (q, v) before the simulation put v on the contacts (J v = 0, or the surfaces' velocity for contacts on moving
+    ones: a plastic projection), with respect to it.
 
     Raises:
         NotDifferentiable: an event the exact Jacobian does not handle (a lift-off that is no crossing of f_n = 0,

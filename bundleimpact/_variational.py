@@ -77,7 +77,8 @@ def tangent_flow(model: pin.Model, v: np.ndarray) -> np.ndarray | None:
 
 class PinnedDynamics:
     """Pinocchio's dynamics of a robot with world contacts pinned (ABA without any), with its derivatives (a
-    proximal KKT solve), under an optional control with a derivative (`bundleimpact._control_jacobian`)."""
+    proximal KKT solve), under an optional control with a derivative (`bundleimpact._control_jacobian`); contacts
+    on a moving surface (`MovingContact`) are driven by its motion (`bundleimpact._surface_drive`)."""
 
     def __init__(self, robot: Robot, contacts: Sequence[Contact], control: object = None) -> None:
         model = robot.model
