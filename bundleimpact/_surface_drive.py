@@ -104,9 +104,10 @@ class SurfaceDrive:
                 raise InvalidInputError(f"the normal moving contact {c.frame!r} moves along its surface: the exact "
                                         "Jacobian pins it with pinocchio's 3D contact, which needs normal motion only")
 
-    def response(self, q: np.ndarray, target: np.ndarray,
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(y (nv,), mu (m,), dy/dq (nv, nv), dmu/dq (m, nv), G (nv, m)) for the row target (m,) (see the module)."""
+    def response(self, q: np.ndarray, target: np.ndarray, rate: np.ndarray,
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(y (nv,), mu (m,), dy/dq (nv, nv), dmu/dq (m, nv), dy/dt, dmu/dt) for the row target (m,) and its rate of
+        change (m,) (see the module)."""
         robot, model = self.robot, self.robot.model
         nv = model.nv
         data = model.createData()
@@ -115,16 +116,14 @@ class SurfaceDrive:
         J = np.vstack([pin.getFrameJacobian(model, data, c.frame_id, pin.LOCAL_WORLD_ALIGNED).reshape(6, nv)[:s.stop
                        - s.start] for c, s in self.rows])
         keep = np.abs(J).max(axis=1) > SAGITTAL_TOL
-        if np.abs(target[~keep]).max(initial=0.0) > SAGITTAL_TOL:
+        if max(np.abs(target[~keep]).max(initial=0.0), np.abs(rate[~keep]).max(initial=0.0)) > SAGITTAL_TOL:
             raise InvalidInputError("a moving surface drives a contact row the robot cannot move along")
         Jk = J[keep]
         M = robot.mass_matrix(q)
         W = np.linalg.solve(M, Jk.T)
         C = Jk @ W
-        G = np.zeros((nv, self.m))
-        G[:, keep] = W @ np.linalg.inv(C)
-        mu = np.zeros(self.m)
-        mu[keep] = np.linalg.solve(C, target[keep])
+        mu, mu_t = np.zeros(self.m), np.zeros(self.m)
+        mu[keep], mu_t[keep] = np.linalg.solve(C, np.column_stack([target[keep], rate[keep]])).T
         y = W @ mu[keep]
         A = velocity_derivatives(robot, q, [(c.frame_id, np.zeros(3)) for c, _ in self.rows])
         dJ = np.concatenate([Ac[:, :s.stop - s.start].transpose(2, 1, 0)
@@ -138,4 +137,4 @@ class SurfaceDrive:
             dmu_k = np.linalg.solve(C, s - Jk @ Minv_r)
             dy[:, k] = Minv_r + W @ dmu_k
             dmu[keep, k] = dmu_k
-        return y, mu, dy, dmu, G
+        return y, mu, dy, dmu, W @ mu_t[keep], mu_t

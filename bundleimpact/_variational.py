@@ -129,15 +129,14 @@ class PinnedDynamics:
             except InvalidInputError as err:
                 raise NotDifferentiable(str(err)) from None
 
-    def _driven(self, q: np.ndarray, t: float, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(y, mu, dy/dq, dmu/dq): the response to the moving surfaces' target of ``order`` (1 velocity, 2
-        acceleration, 3 jerk; `bundleimpact._surface_drive`)."""
+    def _driven(self, q: np.ndarray, t: float, order: int) -> tuple[np.ndarray, ...]:
+        """(y, mu, dy/dq, dmu/dq, dy/dt, dmu/dt): the response to the moving surfaces' target of ``order`` (1 velocity,
+        2 acceleration; its rate the next order; `bundleimpact._surface_drive`)."""
         assert self.drive is not None
         try:
-            y, mu, dy, dmu, _ = self.drive.response(q, self.drive.target(t, order))
+            return self.drive.response(q, self.drive.target(t, order), self.drive.target(t, order + 1))
         except InvalidInputError as err:
             raise NotDifferentiable(str(err)) from None
-        return y, mu, dy, dmu
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> np.ndarray:
         tau = self.torque(t, q, v)
@@ -164,8 +163,8 @@ class PinnedDynamics:
             dq, dv, dt = self.torque_derivative(t, q, v)
             da_dq, da_dv, da_dt = da_dq + da_dtau @ dq, da_dv + da_dtau @ dv, da_dtau @ dt
         if self.drive is not None:  # a = a_world + G(q) c(t): its q- and t-derivatives
-            y, _, dy, _ = self._driven(q, t, 2)
-            a, da_dq, da_dt = a + y, da_dq + dy, da_dt + self._driven(q, t, 3)[0]
+            y, _, dy, _, y_t, _ = self._driven(q, t, 2)
+            a, da_dq, da_dt = a + y, da_dq + dy, da_dt + y_t
         return a, da_dq, da_dv, da_dt
 
     def forces(self, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> tuple[np.ndarray, np.ndarray, np.ndarray,
@@ -184,8 +183,8 @@ class PinnedDynamics:
             tq, tv, tt = self.torque_derivative(t, q, v)
             dq, dv, dt = dq + dtau @ tq, dv + dtau @ tv, dtau @ tt
         if self.drive is not None:  # lambda = lambda_world + mu(q, c(t))
-            _, mu, _, dmu = self._driven(q, t, 2)
-            lam, dq, dt = lam + mu, dq + dmu, dt + self._driven(q, t, 3)[1]
+            _, mu, _, dmu, _, mu_t = self._driven(q, t, 2)
+            lam, dq, dt = lam + mu, dq + dmu, dt + mu_t
         return lam, dq, dv, dt
 
     def force_rows(self, frame: str) -> slice:
@@ -221,8 +220,8 @@ class PinnedDynamics:
         v_plus, dvq, dvv = self.strike(q, v)
         if self.drive is None:
             return v_plus, dvq, dvv, np.zeros(self.model.nv)
-        y, _, dy, _ = self._driven(q, t, 1)
-        return v_plus + y, dvq + dy, dvv, self._driven(q, t, 2)[0]
+        y, _, dy, _, y_t, _ = self._driven(q, t, 1)
+        return v_plus + y, dvq + dy, dvv, y_t
 
 
 def flow_field(dynamics: Dynamics, q: np.ndarray, v: np.ndarray, t: float = 0.0) -> np.ndarray:
