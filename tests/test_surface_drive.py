@@ -7,6 +7,8 @@ falls through zero, flies and lands plastically relative to the table (J v+ = o'
 closed form: the constrained flow's derivatives (its t-derivative carries the table's jerk) against central
 differences of `PinnedDynamics.acceleration`, and the return map's exact DP against central differences of the
 simulated return map; without the jerk, or without the landing's dv+/dt = G o'', DP is off by O(100) (measured).
+And a closed form: a ball resting on the table leaves it at the phase sin(w t) = 1 / Gamma whatever its landing, a
+superstable orbit (both multipliers 0).
 """
 
 from __future__ import annotations
@@ -90,3 +92,24 @@ def test_a_contact_on_a_surface_without_a_known_jerk_is_refused_by_name(metronom
     ride = bi.MovingContact(belt, "normal")
     why = unsupported(robot, [bi.Reset(belt, add=[ride])], [ride], None)
     assert why is not None and "VibratingTable" in why and "\n" not in why
+
+
+def test_a_ball_resting_on_the_table_is_a_superstable_orbit():
+    """The closed form: a ball resting on the table leaves it where the table's acceleration reaches -g,
+    sin(w t1) = 1 / Gamma, whatever its landing, so its return map is constant and both multipliers are exactly 0;
+    it flies ballistically from the table's (z, z') at t1 and lands at rest on the table (v+ = the table's
+    velocity). find_periodic_orbit with the exact Jacobian (rest, lift-off, flight, relative landing)."""
+    ball = bi.load("bouncing_ball")
+    A = GAMMA * G / W**2
+    table = bi.VibratingTable(ball, "ball_bottom", amplitude=A, frequency=W)
+    rest = bi.MovingContact(table, "normal")
+    guess = (0.6, table.at(0.6).project(np.array([0.3])), [table.motion(0.6)[1][2]])
+    o = bi.find_periodic_orbit(ball, [bi.Reset(table, add=[rest])], 0, guess, period=1.0, contacts=[rest],
+                               jacobian="exact")
+    assert o.method == "exact" and np.abs(o.multipliers).max() < 1e-9
+    t1 = math.asin(1 / GAMMA) / W
+    flight = (o.t - t1) % 1.0
+    z1, v1 = A * math.sin(W * t1), A * W * math.cos(W * t1)
+    assert abs(z1 + v1 * flight - G * flight**2 / 2 - table.height(o.t)) < 1e-9  # ballistic from lift-off to landing
+    assert abs(o.v[0] - table.motion(o.t)[1][2]) < 1e-9  # at rest on the table after the landing
+    assert abs(table.at(o.t).value(o.q)) < 1e-9
