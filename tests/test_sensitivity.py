@@ -136,7 +136,7 @@ def test_rimless_wheel_map_derivative_matches_its_closed_form(wheel, degrees):
 
 def test_newton_with_the_exact_jacobian_converges_quadratically(wheel, compass):
     """The residuals' last order log(e_{k+1}/e_k) / log(e_k/e_{k-1}) (down to tol = 1e-10) is near 2,
-    and e_{k+1} <= e_k^2 on the last two steps (a central-difference Newton-Broyden is only superlinear)."""
+    and e_{k+1} <= e_k^2 on the last two steps (central differences would limit it to their own error)."""
     slope = math.radians(4.5)
     for robot, guess in ((wheel, default_guess(wheel, slope) * np.array([1.0, 1.2])),
                          (compass, np.array([0.21867, -0.32339, -1.09238, -0.37737]) + [0.02, -0.02, 0.05, 0.03])):

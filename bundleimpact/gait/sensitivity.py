@@ -51,6 +51,7 @@ import numpy as np
 import pinocchio as pin
 
 from bundleimpact import _inputs as inputs
+from bundleimpact._fixed_point import multipliers
 from bundleimpact._impact_jacobian import point_velocity_derivative
 from bundleimpact._variational import Event, PinnedDynamics, flow_field, integrate, saltation
 from bundleimpact.errors import BundleImpactError, InvalidInputError
@@ -387,5 +388,4 @@ def floquet_multipliers(jac: PoincareJacobian) -> np.ndarray:
     """Eigenvalues of the section Jacobian B^T DP B, by decreasing modulus."""
     if not isinstance(jac, PoincareJacobian):
         raise InvalidInputError(f"jac must be a PoincareJacobian, got {type(jac).__name__}")
-    mult = np.linalg.eigvals(jac.section_jacobian)
-    return mult[np.argsort(-np.abs(mult), kind="stable")]
+    return multipliers(jac.section_jacobian)
