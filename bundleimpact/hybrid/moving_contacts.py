@@ -49,7 +49,14 @@ MOVING_KINDS = (*KINDS, "normal")
 """The kinds of a `MovingContact`: those of `Contact`, and "normal" (the normal row alone)."""
 
 _ZERO3 = np.zeros(3)
-_DEFAULT = object()  # friction not given: DEFAULT_FRICTION on a translating plane, None (bilateral) on a turning one
+class _Default:
+    """Friction not given: `DEFAULT_FRICTION` on a translating plane, None (bilateral, sticking) on a turning one."""
+
+    def __repr__(self) -> str:
+        return "DEFAULT_FRICTION (None on a turning plane)"
+
+
+_DEFAULT = _Default()
 
 
 def _time(t: object, what: str) -> float:
