@@ -55,6 +55,7 @@ import pinocchio as pin
 
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
+from bundleimpact.hybrid import _kernels
 from bundleimpact.hybrid._flow import Control, Flow
 from bundleimpact.hybrid.contacts import Contact, stacked
 from bundleimpact.hybrid.guards import Guard
@@ -63,7 +64,7 @@ from bundleimpact.hybrid.options import SimulationOptions
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import SimulationResult
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import INFINITESIMAL_TOL
+from bundleimpact.tolerances import CONTACT_TOL, INFINITESIMAL_TOL
 
 
 def _symmetric(M: np.ndarray) -> np.ndarray:
@@ -425,11 +426,19 @@ class PinnedFlow(Flow):
         control: Torques tau(t, q, v) (nv,), or None.
     """
 
-    def __init__(self, robot: Robot, split: MassSplit, control: Control | None = None, method: str = "RK45") -> None:
-        super().__init__(robot, control, method)
+    def __init__(self, robot: Robot, split: MassSplit, control: Control | None = None, method: str = "RK45",
+                 backend: str = "python") -> None:
+        super().__init__(robot, control, method, backend)
         self.split = split
         self.system: PinnedSystem | None = None
         self._systems: dict[tuple[str, ...], PinnedSystem] = {}
+        self._kkt = _kernels.kkt_kernel(self.backend)  # the stance path's solve (`Flow.step`)
+
+    def _passive_single_contact(self) -> bool:
+        """`Flow.step`'s stance path: no control, one `Contact` of a frame's rows, no infinitesimal body (the
+        model is its heavy copy); its stages solve the KKT system (`bundleimpact.hybrid._kernels.kkt_solve`)
+        from the same pinocchio pass as `PinnedSystem.solve`."""
+        return self.control is None and self._single is not None and self.split.light_model is None
 
     def set_contacts(self, contacts: Sequence[Contact], q: np.ndarray) -> None:
         """`Flow.set_contacts`, and the `PinnedSystem` of the set (built and checked once per set)."""
@@ -446,9 +455,14 @@ class PinnedFlow(Flow):
         return a
 
     def project(self, q: np.ndarray, v: np.ndarray, guard: Guard | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """`Flow.project`'s positions, and the velocity projection onto J v = 0 as a plastic `PinnedSystem` strike."""
-        q, _ = super().project(q, np.zeros_like(v), guard)
+        """`Flow.project`'s positions, and the velocity projection onto J v = 0 as a plastic `PinnedSystem` strike
+        where :math:`|J v| >` CONTACT_TOL max(1, |v|) (or onto a guard); q and v themselves where nothing moved them."""
+        q_in = q
+        q, _ = super().project(q, self._zero, guard)
         if self.system is None:
+            return q, v
+        if q is q_in and guard is None and float(np.abs(self.contact_jacobian(q).dot(v)).max()) <= \
+                CONTACT_TOL * max(1.0, float(np.abs(v).max())):
             return q, v
         return q, self.system.impact(q, v)[0]
 
@@ -493,7 +507,7 @@ def simulate_pinned(robot: Robot, split: MassSplit, q: np.ndarray, v: np.ndarray
     the caller)."""
     from bundleimpact.hybrid.simulate import _Run  # the package's own event loop, on this flow
 
-    flow = PinnedFlow(robot, split, control, options.method)
+    flow = PinnedFlow(robot, split, control, options.method, options.backend)
     flow.set_contacts(list(contacts), q)
     q, v = flow.project(q, v)
     return _Run(robot, flow, resets, bundle, options).run(t0, q, v, t_final)

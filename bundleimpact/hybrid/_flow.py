@@ -243,6 +243,7 @@ class Flow:
         self.stage_nodes = self.pair.c
         self.stage_forces = np.zeros((len(self.pair.c), 0))
         self._fast = False  # `_passive_single_contact`, decided when the contacts are set
+        self._kkt: Callable | None = None  # the fast path's solve: None is pin.forwardDynamics (`_kernels.kkt_solve`)
         self._watch_plan: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._frames: list[tuple[int, slice, slice]] | None = None
         self._layouts: dict[tuple[Contact, ...], tuple] = {}  # `_layout` of each contact set seen
@@ -529,20 +530,22 @@ class Flow:
             acc[0], acc[1], acc[2] = q, v, a
             model, data, zero, lwa = self.model, self.data, self._zero, pin.LOCAL_WORLD_ALIGNED
             fid, take = self._single  # type: ignore[misc]  # set with _fast
-            lam = _EMPTY
+            lam, kkt = _EMPTY, self._kkt
             for i in range(1, n):  # `_passive_single_contact`'s calls, inlined
                 y = coef[i].dot(acc)  # (2, nv): the stage's q and v in one product (indexed: unpacking costs more)
                 qi, vi = y[0], y[1]
                 pin.computeAllTerms(model, data, qi, vi)
-                acc[i + 2] = pin.forwardDynamics(model, data, zero,
-                                                 pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)[take],
-                                                 pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take],
-                                                 0.0)
+                J = pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)[take]
+                gamma = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take]
+                if kkt is not None:  # the KKT system itself (a mass matrix that may be singular: PinnedFlow)
+                    kkt(data.M, data.nle, J, gamma, acc[i + 2], F[i])
+                    continue
+                acc[i + 2] = pin.forwardDynamics(model, data, zero, J, gamma, 0.0)
                 if i == 1:  # a view of pinocchio's multipliers, updated in place by each call of the step
                     lam = data.lambda_c  # (same contacts: never reallocated within it)
                 F[i] = lam
             self.aba_calls += n - 1
-            self._at, self.contact_forces = qi, data.lambda_c
+            self._at, self.contact_forces = qi, data.lambda_c if kkt is None else F[n - 1].copy()
             q1, v1 = qi, vi
             delta1 = q1 - q
             stages = acc[2:]

@@ -2,7 +2,8 @@ r"""The arithmetic of one Runge-Kutta step around its dynamics calls, in numpy a
 
 After the stages of a step (`bundleimpact.hybrid._flow.Flow.step`) the flow needs the
 error norm of the embedded pair and, for DOP853, the coefficients of the Hermite
-interpolant (`bundleimpact.hybrid._flow.Step.state`). In numpy these are some twenty
+interpolant (`bundleimpact.hybrid._flow.Step.state`); a pinned stance whose mass matrix may be
+singular (the point-mass rimless wheel) needs one KKT solve per stage (`kkt_solve`). In numpy these are some twenty
 calls on vectors of 2 nv numbers, each dominated by Python's call overhead; compiled
 by numba (the ``fast`` extra: ``pip install 'bundleimpact[fast]'``) they are one call.
 
@@ -98,6 +99,25 @@ def dop853_finish(h: float, K: np.ndarray, E5: np.ndarray, E3: np.ndarray, delta
     return float(err)
 
 
+def kkt_solve(M: np.ndarray, nle: np.ndarray, J: np.ndarray, gamma: np.ndarray, a: np.ndarray,
+              lam: np.ndarray) -> None:
+    r"""The pinned stance's KKT system, :math:`[M\ J^T; J\ 0]\,[a; -\lambda] = [-b; -\gamma]`, solved into a (nv,)
+    and lam (m,) (no :math:`M^{-1}`: regular wherever M is positive definite on ker J, `bundleimpact.gait._pinned`).
+
+    M is CRBA's (its upper triangle is read), b = ``nle`` the bias forces, J (m, nv) the contact rows and
+    gamma (m,) their drift; one LU factorisation with partial pivoting (numpy's LAPACK ``gesv``).
+    """
+    nv, m = len(nle), len(gamma)
+    K = np.zeros((nv + m, nv + m))
+    K[:nv, :nv] = np.triu(M)
+    K[:nv, :nv] += np.triu(M, 1).T
+    K[:nv, nv:] = J.T
+    K[nv:, :nv] = J
+    z = np.linalg.solve(K, np.concatenate((-nle, -gamma)))
+    a[:] = z[:nv]
+    lam[:] = -z[nv:]
+
+
 # ------------------------------------------------------------------ numba
 _COMPILED: dict[str, Callable] = {}
 
@@ -156,10 +176,57 @@ def compiled() -> tuple[Callable, Callable]:
                     dense[k, nv + j] = CUBIC[k, 0] * d0 + CUBIC[k, 1] * d1 + CUBIC[k, 2] * d2
             return err
 
-        _COMPILED["rk45"], _COMPILED["dop853"] = rk45, dop853
+        @jit
+        def kkt(M, nle, J, gamma, a, lam):  # noqa: ANN001, ANN202
+            nv, m = nle.shape[0], gamma.shape[0]
+            n = nv + m
+            K = np.zeros((n, n))
+            z = np.empty(n)
+            for i in range(nv):
+                for j in range(i, nv):
+                    K[i, j] = K[j, i] = M[i, j]
+                z[i] = -nle[i]
+            for r in range(m):
+                for j in range(nv):
+                    K[nv + r, j] = K[j, nv + r] = J[r, j]
+                z[nv + r] = -gamma[r]
+            for k in range(n):  # Gaussian elimination with partial pivoting (LAPACK gesv's choice of pivots)
+                p = k
+                for i in range(k + 1, n):
+                    if abs(K[i, k]) > abs(K[p, k]):
+                        p = i
+                if p != k:
+                    for j in range(n):
+                        K[k, j], K[p, j] = K[p, j], K[k, j]
+                    z[k], z[p] = z[p], z[k]
+                for i in range(k + 1, n):
+                    f = K[i, k] / K[k, k]
+                    if f != 0.0:
+                        for j in range(k + 1, n):
+                            K[i, j] -= f * K[k, j]
+                        z[i] -= f * z[k]
+            for k in range(n - 1, -1, -1):
+                s = z[k]
+                for j in range(k + 1, n):
+                    s -= K[k, j] * z[j]
+                z[k] = s / K[k, k]
+            for i in range(nv):
+                a[i] = z[i]
+            for r in range(m):
+                lam[r] = -z[nv + r]
+
+        _COMPILED["rk45"], _COMPILED["dop853"], _COMPILED["kkt"] = rk45, dop853, kkt
     return _COMPILED["rk45"], _COMPILED["dop853"]
 
 
 def kernels(backend: str) -> tuple[Callable, Callable]:
     """(rk45_error, dop853_finish) of a resolved backend ("python" or "numba")."""
     return compiled() if backend == "numba" else (rk45_error, dop853_finish)
+
+
+def kkt_kernel(backend: str) -> Callable:
+    """`kkt_solve` of a resolved backend ("python": numpy's LU; "numba": the same elimination compiled)."""
+    if backend != "numba":
+        return kkt_solve
+    compiled()
+    return _COMPILED["kkt"]
