@@ -56,7 +56,7 @@ from bundleimpact.errors import BundleImpactError, InvalidInputError, NotASymmet
 from bundleimpact.gait._pinned import JointLock, MassSplit, PinnedStrike, simulate_pinned
 from bundleimpact.groups import SymmetryGroup
 from bundleimpact.hybrid.contacts import Contact
-from bundleimpact.hybrid.guards import FrameGuard, JointGuard
+from bundleimpact.hybrid.guards import FrameGuard, JointGuard, shared
 from bundleimpact.hybrid.options import GAIT_OPTIONS, SimulationOptions, resolve
 from bundleimpact.hybrid.simulate import ImpactEvent, Reset, SimulationResult, simulate
 from bundleimpact.robot import Robot
@@ -336,6 +336,8 @@ class Walker:
         self.locks = {k: JointLock(robot, k) for k in spec.knees}
         self._data = model.createData()
         self._frame_ids: dict[str, int] = {}
+        self._fids = {f: robot.frame_id(f) for f in spec.feet}
+        self._along_memo: tuple[bytes, dict[str, float]] = (b"", {})  # `_along` at the last configuration
 
     @property
     def rtol(self) -> float:
@@ -408,7 +410,27 @@ class Walker:
         if foot in frames:
             return False
         stance = next((f for f in frames if f in self.contacts), None)
-        return stance is None or self.tangent @ (self.foot(q, foot) - self.foot(q, stance)) > self.spec.clearance
+        if stance is None:
+            return True
+        along = self._along(q)
+        return along[foot] - along[stance] > self.spec.clearance
+
+    def _along(self, q: np.ndarray) -> dict[str, float]:
+        """Each foot's position along the slope, t . p(q) [m], from one kinematics pass per configuration (the
+        guards' shared pass, `bundleimpact.hybrid.guards.shared`; the last configuration's kept by its bytes:
+        `strikes` is asked for every foot at every sample of every step)."""
+        raw = q.tobytes()
+        if self._along_memo[0] == raw:
+            return self._along_memo[1]
+        model = self.robot.model
+        data = shared(self.robot).placements(q)
+        tx, tz = float(self.tangent[0]), float(self.tangent[2])
+        along = {}
+        for f in self.spec.feet:
+            p = pin.updateFramePlacement(model, data, self._fids[f]).translation
+            along[f] = tx * float(p[0]) + tz * float(p[2])  # t = (cos, 0, -sin): no y component
+        self._along_memo = (raw, along)
+        return along
 
     def resets(self, *, terminal: bool = True) -> list[Reset]:
         """One plastic strike per foot, in ``spec.feet`` order (so an event's ``guard_index`` is its foot's
