@@ -158,6 +158,45 @@ def next_step(h: float, err: float, exponent: float = 0.2) -> float:
     return h * min(5.0, max(0.2, 0.9 * err**-exponent))
 
 
+class StepControl:
+    r"""The step sizes of one run: `next_step`'s rule, or proportional-integral control of the accepted steps.
+
+    With ``gains`` :math:`(\alpha, \beta)` and e = ``exponent``, an accepted step with error norm
+    :math:`\epsilon_n` (the one before it :math:`\epsilon_{n-1}`) is followed by
+
+    .. math::
+        h_{n+1} = h_n \min\big(5, \max\big(0.2,\ 0.9\,\epsilon_n^{-\alpha e}\,\epsilon_{n-1}^{\beta e}\big)\big)
+
+    (Gustafsson's PI controller, Hairer, Norsett and Wanner, *Solving ODEs I*, II.4: the memory of the last
+    error damps the growth after a step whose estimate was small by cancellation, which the next one pays with a
+    rejection); a rejected or non-finite step, the first accepted one, and ``gains`` None are `next_step`'s
+    rule. DOP853's estimate (a difference of its 8th- and 5th/3rd-order solutions) passes through small values
+    step to step on the walkers, so its pair uses (0.6, 0.2) (`bundleimpact.hybrid._flow`): measured on 50 compass
+    gait strides, about 20% fewer dynamics evaluations at the same period accuracy (benchmarks/bench_drake.py).
+
+    Args:
+        exponent: 1 / (order of the error estimate + 1).
+        gains: (alpha, beta), or None for `next_step`'s rule throughout.
+    """
+
+    def __init__(self, exponent: float, gains: tuple[float, float] | None = None) -> None:
+        self.exponent, self.gains = exponent, gains
+        self.previous: float | None = None  # the error norm of the last accepted step
+
+    def __call__(self, h: float, err: float) -> float:
+        """The next step size after a step of size h with error norm err (accepted when err <= 1)."""
+        if self.gains is None or not 0.0 < err <= 1.0:
+            if 0.0 <= err <= 1.0:
+                self.previous = None if err == 0.0 else err
+            return next_step(h, err, self.exponent)
+        alpha, beta = self.gains
+        factor = 0.9 * err ** (-alpha * self.exponent)
+        if self.previous is not None:
+            factor *= self.previous ** (beta * self.exponent)
+        self.previous = err
+        return h * min(5.0, max(0.2, factor))
+
+
 def zeno_time(times: Sequence[float], window: int) -> float | None:
     r"""The accumulation time of impact times that shrink geometrically, else None.
 

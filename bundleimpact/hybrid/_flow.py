@@ -75,12 +75,15 @@ class _Pair:
         c: Nodes (S + 1,): stage i is at t + c[i] h; the last stage is f at the step's end.
         A: Stage matrix (S + 1, S + 1), row i uses columns < i; its last row holds the solution weights.
         exponent: The step-size exponent, 1 / (order of the error estimate + 1).
+        gains: The proportional-integral gains of its step control (`bundleimpact.hybrid._events.StepControl`),
+            or None for the plain rule (`bundleimpact.hybrid._events.next_step`).
     """
 
     name: str
     c: np.ndarray
     A: np.ndarray
     exponent: float
+    gains: tuple[float, float] | None = None  # the step controller's (`bundleimpact.hybrid._events.StepControl`)
 
     @functools.cached_property
     def second_order(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -110,7 +113,7 @@ def _dop853() -> _Pair:
     A = np.zeros((s + 1, s + 1))
     A[:s, :s] = DOP853.A
     A[s, :s] = DOP853.B
-    return _Pair("DOP853", np.append(DOP853.C, 1.0), A, 1.0 / (DOP853.error_estimator_order + 1))
+    return _Pair("DOP853", np.append(DOP853.C, 1.0), A, 1.0 / (DOP853.error_estimator_order + 1), (0.6, 0.2))
 
 
 _PAIRS = {"RK45": _Pair("RK45", np.array(_C), _A_MAT, 0.2), "DOP853": _dop853()}

@@ -58,7 +58,7 @@ from scipy.optimize import brentq
 from bundleimpact import _inputs as inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
-from bundleimpact.hybrid._events import crossing_bracket, locate, next_step, zeno_time
+from bundleimpact.hybrid._events import StepControl, crossing_bracket, locate, zeno_time
 from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank
 from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
 from bundleimpact.hybrid.complementarity import ForceSolution, solve_forces, solve_impulses, worst_cone
@@ -290,11 +290,12 @@ class _Run:
         self._record(t, q, v)
         end = t_final - TIME_TOL * max(1.0, abs(t_final))
         h = min(opts.max_step, _FIRST_STEP, t_final - t)
+        next_step = StepControl(flow.pair.exponent, flow.pair.gains)  # walkfast: the pair's step control
         for _ in range(opts.max_steps):
             h = min(h, opts.max_step, t_final - t)
             step, err = flow.step(t, q, v, a, h, opts.rtol, opts.atol)
             if not err <= 1.0:  # rejected (or non-finite): retry smaller, or give up
-                h = next_step(h, err, flow.pair.exponent)
+                h = next_step(h, err)
                 if h < STEP_UNDERFLOW_TOL * max(1.0, abs(t)):
                     if self._jam(t, q, v) is None:  # sliding dynamics singular (Painlevé): a tangential impact
                         q, v = self.qs[-1], self.vs[-1]
@@ -341,7 +342,7 @@ class _Run:
                 self._steer(q, v)
                 if t >= end:
                     return self._result(Status.FINISHED, f"reached t_final = {t_final:g} s")
-                h = next_step(h, err, flow.pair.exponent)
+                h = next_step(h, err)
                 continue
             if kind == _SLIP or kind == _STOP:
                 self._record(t, q, v)
