@@ -174,6 +174,78 @@ def talos_drop(method: str, tol: float, backend: str | None = None):  # noqa: AN
                                options=options)
 
 
+# ------------------------------------------------------------------ the floor of a Python-driven step
+def stage_floor(name: str, steps: int = 200, repeats: int = 5) -> dict[str, float]:
+    """What any Runge-Kutta step driven from Python costs over its pinocchio calls, on a walker's stance.
+
+    Three loops over ``steps`` DOP853 steps of 12 stages from a stance state (min of ``repeats``, CPU time):
+    ``pinocchio``: the stage's pinocchio calls alone (computeAllTerms, the frame Jacobian and drift, and
+    forwardDynamics, or for a KKT stance the compiled KKT solve); ``bare``: a bare Python loop that makes those
+    calls and the stage arithmetic (one product per stage for the stage state, the error norm and dense output by
+    the compiled kernel), nothing else; ``flow``: `Flow.step` itself. Times per step [s].
+    """
+    from bundleimpact.gait._pinned import PinnedFlow
+    from bundleimpact.hybrid import _kernels
+    from bundleimpact.hybrid._flow import _E3, _E5, _PAIRS, Flow
+
+    walker, x = walker_for(name, "DOP853", 1e-10)
+    robot, model = walker.robot, walker.robot.model
+    flow = Flow(robot, None, "DOP853", BACKEND[0]) if walker.split is None else \
+        PinnedFlow(robot, walker.split, None, "DOP853", BACKEND[0])
+    q, v = walker.lift(x)
+    flow.set_contacts([walker.contacts[walker.spec.feet[0]]], q)
+    a = flow.acceleration(0.0, q, v)
+    h, tol = 0.05, 1e-10
+    data, nv = model.createData(), model.nv
+    fid, take = flow._single  # type: ignore[misc]
+    lwa, zero = pin.LOCAL_WORLD_ALIGNED, np.zeros(nv)
+    pair = _PAIRS["DOP853"]
+    P0, P1, P2 = pair.second_order
+    coef = P0 + h * P1 + h * h * P2
+    n = len(pair.c)
+    kkt = _kernels.kkt_kernel(flow.backend) if walker.split is not None else None
+    _, finish = _kernels.kernels(flow.backend)
+    F = np.zeros((n, 2))
+
+    def stage_calls(qi: np.ndarray, vi: np.ndarray, out: np.ndarray, i: int) -> None:
+        pin.computeAllTerms(model, data, qi, vi)
+        J = pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)[take]
+        gamma = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take]
+        if kkt is not None:
+            kkt(data.M, data.nle, J, gamma, out, F[i])
+        else:
+            out[:] = pin.forwardDynamics(model, data, zero, J, gamma, 0.0)
+
+    def pinocchio_only() -> None:
+        out = np.empty(nv)
+        for _ in range(steps):
+            for i in range(1, n):
+                stage_calls(q, v, out, i)
+
+    def bare() -> None:
+        K, dense = np.empty((n, 2 * nv)), np.empty((7, 2 * nv))
+        for _ in range(steps):
+            acc = np.empty((n + 2, nv))
+            acc[0], acc[1], acc[2] = q, v, a
+            for i in range(1, n):
+                y = coef[i].dot(acc)
+                stage_calls(y[0], y[1], acc[i + 2], i)
+            K[:, nv:] = acc[2:]
+            K[:, :nv] = (h * pair.A).dot(acc[2:]) + v
+            finish(h, K, _E5, _E3, y[0] - q, v, a, K[n - 1, :nv], y[1], K[n - 1, nv:], tol, tol, dense)
+
+    def flow_step() -> None:
+        for _ in range(steps):
+            flow.step(0.0, q, v, a, h, tol, tol)
+
+    best = {"pinocchio": math.inf, "bare": math.inf, "flow": math.inf}
+    loops = {"pinocchio": pinocchio_only, "bare": bare, "flow": flow_step}
+    for _ in range(repeats):
+        for key, loop in loops.items():
+            best[key] = min(best[key], _timed(loop) / steps)
+    return best
+
+
 # ------------------------------------------------------------------ report
 def error(periods: list[float], reference: list[float]) -> float:
     n = min(len(periods), len(reference))
@@ -252,6 +324,14 @@ def main(strides: int, repeats: int, python: str | None, integrators: list[str])
         ratio = total / bare
         print(f"  {label:<40} {total * 1e3:9.2f} ms  pinocchio {bare * 1e3:8.2f} ms ({n} calls)  {ratio:5.2f}x  "
               f"{'PASS' if ratio <= aim else 'MISS'} (aim <= {aim:g})")
+    print("\nthe floor of a Python-driven step: one DOP853 step (12 stages) of the stance, per step "
+          "(stage_floor: the stage's pinocchio calls alone, a bare Python loop making them with the stage "
+          "arithmetic, Flow.step)")
+    for name in walkers:
+        f = stage_floor(name)
+        print(f"  {name:<14} pinocchio {f['pinocchio'] * 1e6:7.1f} us  bare Python loop {f['bare'] * 1e6:7.1f} us "
+              f"({f['bare'] / f['pinocchio']:4.2f}x)  Flow.step {f['flow'] * 1e6:7.1f} us "
+              f"({f['flow'] / f['pinocchio']:4.2f}x)")
 
 
 if __name__ == "__main__":

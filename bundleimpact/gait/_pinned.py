@@ -450,6 +450,15 @@ class PinnedFlow(Flow):
         if self.system is None:
             return super().acceleration(t, q, v, copy)
         self.aba_calls += 1
+        if self._fast:  # the stance path of `Flow.step`: one pinocchio pass, the frame's rows, one KKT solve
+            model, data, lwa = self.model, self.data, pin.LOCAL_WORLD_ALIGNED
+            fid, take = self._single  # type: ignore[misc]  # set with _fast
+            pin.computeAllTerms(model, data, q, v)
+            self._at = q
+            a, self.contact_forces = np.empty(model.nv), np.empty(self.system.m)
+            self._kkt(data.M, data.nle, pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)[take],
+                      pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take], a, self.contact_forces)
+            return a
         tau = None if self.control is None else self._checked_control(self.control(t, q, v), t, q, v)
         a, self.contact_forces, _ = self.system.solve(q, v, tau)
         return a
@@ -461,10 +470,21 @@ class PinnedFlow(Flow):
         q, _ = super().project(q, self._zero, guard)
         if self.system is None:
             return q, v
-        if q is q_in and guard is None and float(np.abs(self.contact_jacobian(q).dot(v)).max()) <= \
-                CONTACT_TOL * max(1.0, float(np.abs(v).max())):
+        if not self._fast:
+            if q is q_in and guard is None and float(np.abs(self.contact_jacobian(q).dot(v)).max()) <= \
+                    CONTACT_TOL * max(1.0, float(np.abs(v).max())):
+                return q, v
+            return q, self.system.impact(q, v)[0]
+        J = self.contact_jacobian(q)  # `PinnedSystem.impact` on the stance path: K [v+; -p] = [M v; 0], one KKT solve
+        if q is q_in and guard is None and float(np.abs(J.dot(v)).max()) <= CONTACT_TOL * max(1.0, float(np.abs(v).max())):
             return q, v
-        return q, self.system.impact(q, v)[0]
+        M = pin.crba(self.model, self.data, q)
+        self._at = None  # crba's pass: the Jacobians' kinematics are not promised to survive it
+        full = np.triu(M)
+        full += np.triu(M, 1).T
+        v_plus, impulse = np.empty(self.model.nv), np.empty(self.system.m)
+        self._kkt(M, -full.dot(v), J, np.zeros(self.system.m), v_plus, impulse)
+        return q, v_plus
 
 
 def pinned_system(split: MassSplit, cache: dict[tuple[str, ...], PinnedSystem], contacts: Sequence[Contact],

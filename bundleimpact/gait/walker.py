@@ -292,6 +292,22 @@ def _spoke_joint(robot: Robot, feet: tuple[str, ...]) -> str:
     return str(model.names[next(iter(joints))])
 
 
+def _neighbours(robot: Robot, spec: WalkerSpec) -> dict[str, tuple[str, str]] | None:
+    """Each spoke's two neighbours around the wheel, where every tip is on the spoke joint's body at one radius
+    (then the tips are the vertices of a convex polygon, in the order of their angle about the joint), else None."""
+    model = robot.model
+    frames = [model.frames[robot.frame_id(f)] for f in spec.feet]
+    tips = np.array([f.placement.translation for f in frames])
+    radius = np.linalg.norm(tips, axis=1)
+    joint = robot.joint_id(str(spec.spoke_joint))
+    if any(f.parentJoint != joint for f in frames) or np.ptp(radius) > SPOKE_TOL * radius.max() \
+            or model.joints[joint].shortname() != "JointModelRY":
+        return None
+    order = [spec.feet[k] for k in np.argsort(np.arctan2(tips[:, 0], -tips[:, 2]), kind="stable")]
+    n = len(order)
+    return {f: (order[k - 1], order[(k + 1) % n]) for k, f in enumerate(order)}
+
+
 class Walker:
     """A sagittal walker on a slope: one-step simulation and the quotient return map.
 
@@ -338,6 +354,7 @@ class Walker:
         self._frame_ids: dict[str, int] = {}
         self._fids = {f: robot.frame_id(f) for f in spec.feet}
         self._along_memo: tuple[bytes, dict[str, float]] = (b"", {})  # `_along` at the last configuration
+        self._neighbours = _neighbours(robot, spec) if spec.spoke_joint else None
 
     @property
     def rtol(self) -> float:
@@ -406,12 +423,19 @@ class Walker:
     # --------------------------------------------------------------- one step
     def strikes(self, q: np.ndarray, frames: tuple[str, ...], foot: str) -> bool:
         """Whether ``foot`` may strike at q with ``frames`` in contact: it is not in contact, and it is
-        ``clearance`` ahead of the stance foot along the slope (in flight, with no stance foot, it always may)."""
+        ``clearance`` ahead of the stance foot along the slope (in flight, with no stance foot, it always may).
+
+        On a wheel whose spoke tips lie on one circle about the spoke joint (a convex polygon) only the two
+        spokes next to the stance spoke can: the polygon pivoting on one vertex meets the slope first along an
+        edge from it, so the other spokes' guards are not watched (`_neighbours`).
+        """
         if foot in frames:
             return False
         stance = next((f for f in frames if f in self.contacts), None)
         if stance is None:
             return True
+        if self._neighbours is not None and foot not in self._neighbours[stance]:
+            return False
         along = self._along(q)
         return along[foot] - along[stance] > self.spec.clearance
 
