@@ -225,7 +225,7 @@ def stage_floor(name: str, steps: int = 200, repeats: int = 5) -> dict[str, floa
     def bare() -> None:
         K, dense = np.empty((n, 2 * nv)), np.empty((7, 2 * nv))
         for _ in range(steps):
-            acc = np.empty((n + 2, nv))
+            acc = np.zeros((n + 2, nv))
             acc[0], acc[1], acc[2] = q, v, a
             for i in range(1, n):
                 y = coef[i].dot(acc)

@@ -529,7 +529,8 @@ class Flow:
             coef = h * P1
             coef += (h * h) * P2
             coef += P0
-            acc = np.empty((n + 2, nv))  # rows: q0, v0, the stage accelerations
+            acc = np.zeros((n + 2, nv))  # rows: q0, v0, the stage accelerations (zeros: a stage's product
+            # reads the later rows with zero weights, and 0 * nan is nan where np.empty left garbage)
             acc[0], acc[1], acc[2] = q, v, a
             model, data, zero, lwa = self.model, self.data, self._zero, pin.LOCAL_WORLD_ALIGNED
             fid, take = self._single  # type: ignore[misc]  # set with _fast
