@@ -48,7 +48,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -432,7 +432,7 @@ class PinnedFlow(Flow):
         self.split = split
         self.system: PinnedSystem | None = None
         self._systems: dict[tuple[str, ...], PinnedSystem] = {}
-        self._kkt = _kernels.kkt_kernel(self.backend)  # the stance path's solve (`Flow.step`)
+        self._kkt: Callable = _kernels.kkt_kernel(self.backend)  # the stance path's solve (`Flow.step`)
 
     def _passive_single_contact(self) -> bool:
         """`Flow.step`'s stance path: no control, one `Contact` of a frame's rows, no infinitesimal body (the
@@ -475,8 +475,9 @@ class PinnedFlow(Flow):
                     CONTACT_TOL * max(1.0, float(np.abs(v).max())):
                 return q, v
             return q, self.system.impact(q, v)[0]
-        J = self.contact_jacobian(q)  # `PinnedSystem.impact` on the stance path: K [v+; -p] = [M v; 0], one KKT solve
-        if q is q_in and guard is None and float(np.abs(J.dot(v)).max()) <= CONTACT_TOL * max(1.0, float(np.abs(v).max())):
+        J = self.contact_jacobian(q)  # `PinnedSystem.impact` on the stance path: K [v+; -p] = [M v; 0], one solve
+        if q is q_in and guard is None and \
+                float(np.abs(J.dot(v)).max()) <= CONTACT_TOL * max(1.0, float(np.abs(v).max())):
             return q, v
         M = pin.crba(self.model, self.data, q)
         self._at = None  # crba's pass: the Jacobians' kinematics are not promised to survive it

@@ -169,10 +169,12 @@ class StepControl:
 
     (Gustafsson's PI controller, Hairer, Norsett and Wanner, *Solving ODEs I*, II.4: the memory of the last
     error damps the growth after a step whose estimate was small by cancellation, which the next one pays with a
-    rejection); a rejected or non-finite step, the first accepted one, and ``gains`` None are `next_step`'s
-    rule. DOP853's estimate (a difference of its 8th- and 5th/3rd-order solutions) passes through small values
-    step to step on the walkers, so its pair uses (0.6, 0.2) (`bundleimpact.hybrid._flow`): measured on 50 compass
-    gait strides, about 20% fewer dynamics evaluations at the same period accuracy (benchmarks/bench_drake.py).
+    rejection); a rejected or non-finite step, the first accepted one, an error so small that `next_step` grows
+    h fivefold (an estimate at rounding level, whose digits must not steer h: it is not remembered either), and
+    ``gains`` None are `next_step`'s rule. DOP853's estimate (a difference of its 8th- and 5th/3rd-order
+    solutions) passes through small values step to step on the walkers, so its pair uses (0.6, 0.2)
+    (`bundleimpact.hybrid._flow`): on 50 compass gait strides at 1e-10, one rejected step in 16 instead of
+    six in 20, 17% fewer dynamics evaluations (tests/test_kernels_stance.py, benchmarks/bench_drake.py).
 
     Args:
         exponent: 1 / (order of the error estimate + 1).
@@ -186,14 +188,17 @@ class StepControl:
     def __call__(self, h: float, err: float) -> float:
         """The next step size after a step of size h with error norm err (accepted when err <= 1)."""
         if self.gains is None or not 0.0 < err <= 1.0:
-            if 0.0 <= err <= 1.0:
-                self.previous = None if err == 0.0 else err
+            if err == 0.0:
+                self.previous = None
+            return next_step(h, err, self.exponent)
+        if 0.9 * err ** -self.exponent >= 5.0:  # an error at rounding level (a tiny step): the largest growth,
+            self.previous = None  # and no memory of its digits
+            return 5.0 * h
+        previous, self.previous = self.previous, err
+        if previous is None:
             return next_step(h, err, self.exponent)
         alpha, beta = self.gains
-        factor = 0.9 * err ** (-alpha * self.exponent)
-        if self.previous is not None:
-            factor *= self.previous ** (beta * self.exponent)
-        self.previous = err
+        factor = 0.9 * err ** (-alpha * self.exponent) * previous ** (beta * self.exponent)
         return h * min(5.0, max(0.2, factor))
 
 
