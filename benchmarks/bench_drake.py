@@ -12,7 +12,10 @@ shared machine inflates them less than wall time would. Then the cost of a simul
 bare pinocchio calls it made: every pinocchio function call of one run is recorded and replayed in
 a bare Python loop, for the two walkers (one stride) and a 1 s drop of talos onto its feet
 (flat contacts at the strikes). ``--backend`` picks the step arithmetic (`SimulationOptions.backend`:
-"auto" is numba where installed); the compass gait's stride is also timed on the numpy reference.
+"auto" is numba where installed); the compass gait's stride is also timed on the numpy reference. Last, the
+floor of any Python-driven Runge-Kutta step (`stage_floor`): one DOP853 step of each walker's stance made by
+a bare Python loop of its stage's pinocchio calls and stage arithmetic, against those calls alone and
+against `Flow.step`.
 
     python benchmarks/bench_drake.py --drake-python /work/drake-venv/bin/python
     (or BUNDLEIMPACT_DRAKE_PYTHON=/work/drake-venv/bin/python python benchmarks/bench_drake.py)
