@@ -249,6 +249,37 @@ def stage_floor(name: str, steps: int = 200, repeats: int = 5) -> dict[str, floa
     return best
 
 
+def stride_split(name: str, repeats: int = 5) -> tuple[float, float, int]:
+    """(a stride's time [s], the part of it spent in `Flow.step` [s], its Flow.step calls): DOP853 1e-10, the
+    fastest of ``repeats``, each call of Flow.step timed (CPU time) inside the stride; the rest is the event loop
+    (guards sampled and located, contact forces watched, projections, the strike)."""
+    from bundleimpact.hybrid._flow import Flow
+
+    walker, x = walker_for(name, "DOP853", 1e-10)
+    step = Flow.step
+    spent = [0.0, 0]
+
+    def timed_step(self, *args):  # noqa: ANN001, ANN002, ANN202
+        start = time.process_time()
+        out = step(self, *args)
+        spent[0] += time.process_time() - start
+        spent[1] += 1
+        return out
+
+    best = (math.inf, 0.0, 0)
+    Flow.step = timed_step  # type: ignore[method-assign]
+    try:
+        walker.return_map(x)
+        for _ in range(repeats):
+            spent[:] = [0.0, 0]
+            total = _timed(lambda: walker.return_map(x))
+            if total < best[0]:
+                best = (total, spent[0], int(spent[1]))
+    finally:
+        Flow.step = step  # type: ignore[method-assign]
+    return best
+
+
 # ------------------------------------------------------------------ report
 def error(periods: list[float], reference: list[float]) -> float:
     n = min(len(periods), len(reference))
@@ -335,6 +366,12 @@ def main(strides: int, repeats: int, python: str | None, integrators: list[str])
         print(f"  {name:<14} pinocchio {f['pinocchio'] * 1e6:7.1f} us  bare Python loop {f['bare'] * 1e6:7.1f} us "
               f"({f['bare'] / f['pinocchio']:4.2f}x)  Flow.step {f['flow'] * 1e6:7.1f} us "
               f"({f['flow'] / f['pinocchio']:4.2f}x)")
+    print("\nwhere a stride's time goes (DOP853 1e-10, Flow.step timed inside the stride)")
+    for name in walkers:
+        total, stepping, calls = stride_split(name)
+        print(f"  {name:<14} stride {total * 1e3:6.2f} ms: Flow.step {stepping * 1e3:6.2f} ms ({calls} steps, "
+              f"{stepping / total:4.0%}), the event loop around it {(total - stepping) * 1e3:6.2f} ms "
+              f"({1 - stepping / total:4.0%})")
 
 
 if __name__ == "__main__":
