@@ -103,6 +103,7 @@ class MassSplit:
                 self.light_model.inertias[j] = pin.Inertia.Zero()
         self.heavy_data = self.heavy_model.createData()
         self.light_data = self.light_model.createData() if self.light_model is not None else None
+        self.systems: dict[tuple[str, ...], PinnedSystem] = {}  # `pinned_system`'s, shared by the flows of runs
 
     def mass_matrices(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """(M_h, M_l) at q, symmetric (M_l None without light bodies)."""
@@ -431,7 +432,7 @@ class PinnedFlow(Flow):
         super().__init__(robot, control, method, backend)
         self.split = split
         self.system: PinnedSystem | None = None
-        self._systems: dict[tuple[str, ...], PinnedSystem] = {}
+        self._systems = split.systems  # built and checked once per contact set and split, kept across runs
         self._kkt: Callable = _kernels.kkt_kernel(self.backend)  # the stance path's solve (`Flow.step`)
 
     def _passive_single_contact(self) -> bool:
@@ -503,7 +504,7 @@ class PinnedStrike(ContactImpact):
     def __init__(self, robot: Robot, contacts: Sequence[Contact], split: MassSplit) -> None:
         super().__init__(robot, list(contacts))
         self.split = split
-        self._systems: dict[tuple[str, ...], PinnedSystem] = {}
+        self._systems = split.systems  # shared with the split's flows (keyed by the frames, struck ones first)
 
     def system(self, q: np.ndarray, held: Sequence[Contact] = ()) -> PinnedSystem:
         """The `PinnedSystem` of the struck frames and the ``held`` contacts."""

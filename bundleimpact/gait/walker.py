@@ -355,6 +355,7 @@ class Walker:
         self._fids = {f: robot.frame_id(f) for f in spec.feet}
         self._along_memo: tuple[bytes, dict[str, float]] = (b"", {})  # `_along` at the last configuration
         self._neighbours = _neighbours(robot, spec) if spec.spoke_joint else None
+        self._resets: dict[bool, tuple[Reset, ...]] = {}  # `resets`, by ``terminal``
 
     @property
     def rtol(self) -> float:
@@ -458,7 +459,11 @@ class Walker:
 
     def resets(self, *, terminal: bool = True) -> list[Reset]:
         """One plastic strike per foot, in ``spec.feet`` order (so an event's ``guard_index`` is its foot's
-        index there): it pins the foot, releases the others, and fires while `strikes` holds."""
+        index there): it pins the foot, releases the others, and fires while `strikes` holds. Built once per
+        ``terminal`` and kept (a walker's strikes do not change; every `step` asks for them)."""
+        kept = self._resets.get(bool(terminal))
+        if kept is not None:
+            return list(kept)
         out = []
         for f in self.spec.feet:
             guard = FrameGuard(self.robot, f, self.normal, 0.0)
@@ -474,7 +479,8 @@ class Walker:
             assert self.split is not None  # knees need stance="minimal" (WalkerSpec)
             out.append(Reset(JointGuard(self.robot, knee, lock.value), impact=PinnedStrike(self.robot, [lock],
                                                                                           self.split), add=[lock]))
-        return out
+        self._resets[bool(terminal)] = tuple(out)
+        return list(out)
 
     def stance_contacts(self, q: np.ndarray, stance: str) -> list[Contact]:
         """The contacts at the start of a step: the stance foot, and its knee's latch if that knee is within
