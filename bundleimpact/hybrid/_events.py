@@ -173,8 +173,9 @@ class StepControl:
     h fivefold (an estimate at rounding level, whose digits must not steer h: it is not remembered either), and
     ``gains`` None are `next_step`'s rule. DOP853's estimate (a difference of its 8th- and 5th/3rd-order
     solutions) passes through small values step to step on the walkers, so its pair uses (0.6, 0.2)
-    (`bundleimpact.hybrid._flow`): on 50 compass gait strides at 1e-10, one rejected step in 16 instead of
-    six in 20, 17% fewer dynamics evaluations (tests/test_kernels_stance.py, benchmarks/bench_drake.py).
+    (`bundleimpact.hybrid._flow`): measured on 50 compass gait strides at 1e-10, one rejected step in 16
+    instead of six in 20 and 12039 dynamics evaluations instead of 14587 (benchmarks/bench_drake.py prints
+    the evaluations; tests/test_kernels_stance.py checks fewer rejections and evaluations on ten strides).
 
     Args:
         exponent: 1 / (order of the error estimate + 1).

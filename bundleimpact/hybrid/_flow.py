@@ -15,12 +15,15 @@ with them one ``pin.computeAllTerms`` pass (its forward pass at zero joint
 acceleration also gives the contacts' drift) and ``pin.forwardDynamics`` with the
 active contacts' Jacobian and drift (stacked in preallocated arrays). On a vector
 space (nq = nv) without a control and with one contact (the walkers' stance) a
-stage is one product in second-order form and those pinocchio calls made inline;
+stage is one product in second-order form and those pinocchio calls made inline
+(a pinned stance whose M may be singular, `bundleimpact.gait._pinned.PinnedFlow`,
+solves the KKT system there instead: `bundleimpact.hybrid._kernels.kkt_solve`);
 the contact forces of every stage are kept (`Flow.stage_forces`), so lift-offs are
 bracketed without extra dynamics calls, and their event functions (normal forces,
 friction-cone margins) are formed for all stages in one pass (`Flow.watch`). The
 error norm and the dense output of a step are one call of
-`bundleimpact.hybrid._kernels` (numpy, or compiled by numba: `SimulationOptions.backend`).
+`bundleimpact.hybrid._kernels` (numpy, or compiled by numba: `SimulationOptions.backend`);
+each pair names its step control (`bundleimpact.hybrid._events.StepControl`).
 """
 
 from __future__ import annotations

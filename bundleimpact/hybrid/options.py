@@ -53,7 +53,8 @@ class SimulationOptions:
         method: The embedded Runge-Kutta pair: "RK45" (Dormand-Prince 5(4), 6 dynamics calls a
             step) or "DOP853" (Dormand-Prince 8(5,3), 12 a step, far longer steps at tight
             tolerances: the better choice below rtol ~ 1e-9).
-        backend: The arithmetic of each step around its dynamics calls (error norm, dense output):
+        backend: The arithmetic of each step around its dynamics calls (error norm, dense output, and a
+            pinned stance's KKT solve):
             "python" (numpy, the reference and the default), "numba" (compiled; the ``fast`` extra,
             ``pip install 'bundleimpact[fast]'``) or "auto" (numba where installed). Both agree to rounding,
             so the step sizes differ at ~1e-8 relative (the error estimate is a difference of stages) and a
