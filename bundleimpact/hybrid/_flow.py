@@ -537,13 +537,15 @@ class Flow:
             acc[0], acc[1], acc[2] = q, v, a
             model, data, zero, lwa = self.model, self.data, self._zero, pin.LOCAL_WORLD_ALIGNED
             fid, take = self._single  # type: ignore[misc]  # set with _fast
-            lam, kkt = _EMPTY, self._kkt
-            for i in range(1, n):  # `_passive_single_contact`'s calls, inlined
-                y = coef[i].dot(acc)  # (2, nv): the stage's q and v in one product (indexed: unpacking costs more)
+            lam, kkt, one = _EMPTY, self._kkt, nv == 1
+            frame_jacobian, classical = pin.getFrameJacobian, pin.getFrameClassicalAcceleration
+            for i, row in enumerate(coef[1:], 1):  # `_passive_single_contact`'s calls, inlined
+                y = row.dot(acc)  # (2, nv): the stage's q and v in one product (indexed: unpacking costs more)
                 qi, vi = y[0], y[1]
                 pin.computeAllTerms(model, data, qi, vi)
-                J = pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)[take]
-                gamma = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take]
+                J = frame_jacobian(model, data, fid, lwa)  # (6, nv), or (6,) for nv = 1
+                J = J.reshape(6, 1)[take] if one else J[take]
+                gamma = classical(model, data, fid, lwa).vector[take]
                 if kkt is not None:  # the KKT system itself (a mass matrix that may be singular: PinnedFlow)
                     kkt(data.M, data.nle, J, gamma, acc[i + 2], F[i])
                     continue
