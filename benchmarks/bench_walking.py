@@ -8,7 +8,7 @@ a bare ``pin.aba`` loop; and the stride and the step against the pinocchio calls
 made (recorded and replayed, see benchmarks/bench_drake.py), so the overheads of the
 integrator and of the whole hybrid layer are visible. CPU times (``time.process_time``).
 
-    python benchmarks/bench_walking.py --strides 20 --method DOP853
+    python benchmarks/bench_walking.py --strides 20 --method DOP853 [--backend auto]
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from bench_drake import pinocchio_ratio  # noqa: E402  (benchmarks/ is the scrip
 import bundleimpact as bi
 from bundleimpact.gait.walker import Walker
 from bundleimpact.hybrid._flow import Flow
+from bundleimpact.hybrid._kernels import BACKENDS
 from bundleimpact.hybrid.options import GAIT_OPTIONS
 
 
@@ -44,10 +45,10 @@ def bare_constrained(robot: bi.Robot, q: np.ndarray, v: np.ndarray, frame: str) 
     return min(timeit.repeat(call, number=2000, repeat=7, timer=time.process_time)) / 2000 * 1e6
 
 
-def main(strides: int, tol: float, method: str) -> None:
+def main(strides: int, tol: float, method: str, backend: str = "python") -> None:
     robot = bi.load("compass_gait")
     slope = math.radians(3.0)
-    walker = Walker(robot, slope, options=GAIT_OPTIONS.replace(rtol=tol, atol=tol, method=method))
+    walker = Walker(robot, slope, options=GAIT_OPTIONS.replace(rtol=tol, atol=tol, method=method, backend=backend))
     cycle = bi.gait.find_limit_cycle(robot, slope=slope)
     x = cycle.fixed_point
     walker.return_map(x)  # warm up
@@ -66,13 +67,14 @@ def main(strides: int, tol: float, method: str) -> None:
                             number=2000, repeat=7, timer=time.process_time)) / 2000 * 1e6
     print(f"machine : {platform.platform()} | {platform.machine()} | Python {platform.python_version()}")
     print(f"versions: numpy {np.__version__} | pinocchio {pin.__version__} | bundleimpact {bi.__version__}")
-    print(f"model   : compass_gait on a 3 deg slope, {method}, rtol = atol = {tol:g}, median of {strides} strides")
+    print(f"model   : compass_gait on a 3 deg slope, {method}, rtol = atol = {tol:g}, backend {backend}, median of "
+          f"{strides} strides")
     print(f"strides per second             {1.0 / stride:10.1f}   ({stride * 1e3:.2f} ms per stride)")
     print(f"dynamics calls per stride      {statistics.median(calls):10.0f}")
     print(f"cost per call inside a stride  {per_call:10.2f} us")
     print(f"bare pinocchio calls per eval  {bare:10.2f} us   (constrained dynamics, pinned foot)")
     print(f"bare pin.aba loop              {aba:10.2f} us")
-    flow = Flow(robot, None, method)
+    flow = Flow(robot, None, method, backend)
     flow.set_contacts([walker.contacts["left_foot"]], q)
     a = flow.acceleration(0.0, q, v)
     n = flow.pair.stages
@@ -94,5 +96,6 @@ if __name__ == "__main__":
     parser.add_argument("--strides", type=int, default=20)
     parser.add_argument("--tol", type=float, default=1e-10)
     parser.add_argument("--method", default="DOP853", choices=["RK45", "DOP853"])
+    parser.add_argument("--backend", default="python", choices=list(BACKENDS), help="SimulationOptions.backend")
     args = parser.parse_args()
-    main(args.strides, args.tol, args.method)
+    main(args.strides, args.tol, args.method, args.backend)
