@@ -103,7 +103,7 @@ class MassSplit:
                 self.light_model.inertias[j] = pin.Inertia.Zero()
         self.heavy_data = self.heavy_model.createData()
         self.light_data = self.light_model.createData() if self.light_model is not None else None
-        self.systems: dict[tuple[str, ...], PinnedSystem] = {}  # `pinned_system`'s, shared by the flows of runs
+        self.systems: dict[tuple, PinnedSystem] = {}  # `pinned_system`'s, shared by the flows and strikes of runs
 
     def mass_matrices(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """(M_h, M_l) at q, symmetric (M_l None without light bodies)."""
@@ -489,10 +489,11 @@ class PinnedFlow(Flow):
         return q, v_plus
 
 
-def pinned_system(split: MassSplit, cache: dict[tuple[str, ...], PinnedSystem], contacts: Sequence[Contact],
+def pinned_system(split: MassSplit, cache: dict[tuple, PinnedSystem], contacts: Sequence[Contact],
                   q: np.ndarray) -> PinnedSystem:
-    """The `PinnedSystem` of a contact set, from ``cache`` (keyed by the frames) or built there."""
-    key = tuple(c.frame for c in contacts)
+    """The `PinnedSystem` of a contact set, from ``cache`` or built there; keyed by what the system depends on,
+    each contact's type, frame and pinned rows (the split's cache is shared by its flows and strikes)."""
+    key = tuple((type(c).__name__, c.frame, c.rows) for c in contacts)
     if key not in cache:
         cache[key] = PinnedSystem(split, contacts, q)
     return cache[key]
@@ -504,7 +505,7 @@ class PinnedStrike(ContactImpact):
     def __init__(self, robot: Robot, contacts: Sequence[Contact], split: MassSplit) -> None:
         super().__init__(robot, list(contacts))
         self.split = split
-        self._systems = split.systems  # shared with the split's flows (keyed by the frames, struck ones first)
+        self._systems = split.systems  # shared with the split's flows (`pinned_system`: struck contacts first)
 
     def system(self, q: np.ndarray, held: Sequence[Contact] = ()) -> PinnedSystem:
         """The `PinnedSystem` of the struck frames and the ``held`` contacts."""
