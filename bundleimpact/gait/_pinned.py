@@ -48,13 +48,14 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
 
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
+from bundleimpact.hybrid import _kernels
 from bundleimpact.hybrid._flow import Control, Flow
 from bundleimpact.hybrid.contacts import Contact, stacked
 from bundleimpact.hybrid.guards import Guard
@@ -63,7 +64,7 @@ from bundleimpact.hybrid.options import SimulationOptions
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import SimulationResult
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import INFINITESIMAL_TOL
+from bundleimpact.tolerances import CONTACT_TOL, INFINITESIMAL_TOL
 
 
 def _symmetric(M: np.ndarray) -> np.ndarray:
@@ -102,6 +103,7 @@ class MassSplit:
                 self.light_model.inertias[j] = pin.Inertia.Zero()
         self.heavy_data = self.heavy_model.createData()
         self.light_data = self.light_model.createData() if self.light_model is not None else None
+        self.systems: dict[tuple, PinnedSystem] = {}  # `pinned_system`'s, shared by the flows and strikes of runs
 
     def mass_matrices(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """(M_h, M_l) at q, symmetric (M_l None without light bodies)."""
@@ -425,11 +427,19 @@ class PinnedFlow(Flow):
         control: Torques tau(t, q, v) (nv,), or None.
     """
 
-    def __init__(self, robot: Robot, split: MassSplit, control: Control | None = None, method: str = "RK45") -> None:
-        super().__init__(robot, control, method)
+    def __init__(self, robot: Robot, split: MassSplit, control: Control | None = None, method: str = "RK45",
+                 backend: str = "python") -> None:
+        super().__init__(robot, control, method, backend)
         self.split = split
         self.system: PinnedSystem | None = None
-        self._systems: dict[tuple[str, ...], PinnedSystem] = {}
+        self._systems = split.systems  # built and checked once per contact set and split, kept across runs
+        self._kkt: Callable = _kernels.kkt_kernel(self.backend)  # the stance path's solve (`Flow.step`)
+
+    def _passive_single_contact(self) -> bool:
+        """`Flow.step`'s stance path: no control, one `Contact` of a frame's rows, no infinitesimal body (the
+        model is its heavy copy); its stages solve the KKT system (`bundleimpact.hybrid._kernels.kkt_solve`)
+        from the same pinocchio pass as `PinnedSystem.solve`."""
+        return self.control is None and self._single is not None and self.split.light_model is None
 
     def set_contacts(self, contacts: Sequence[Contact], q: np.ndarray) -> None:
         """`Flow.set_contacts`, and the `PinnedSystem` of the set (built and checked once per set)."""
@@ -441,22 +451,49 @@ class PinnedFlow(Flow):
         if self.system is None:
             return super().acceleration(t, q, v, copy)
         self.aba_calls += 1
+        if self._fast:  # the stance path of `Flow.step`: one pinocchio pass, the frame's rows, one KKT solve
+            model, data, lwa = self.model, self.data, pin.LOCAL_WORLD_ALIGNED
+            fid, take = self._single  # type: ignore[misc]  # set with _fast
+            pin.computeAllTerms(model, data, q, v)
+            self._at = q
+            a, self.contact_forces = np.empty(model.nv), np.empty(self.system.m)
+            self._kkt(data.M, data.nle, pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)[take],
+                      pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take], a, self.contact_forces)
+            return a
         tau = None if self.control is None else self._checked_control(self.control(t, q, v), t, q, v)
         a, self.contact_forces, _ = self.system.solve(q, v, tau)
         return a
 
     def project(self, q: np.ndarray, v: np.ndarray, guard: Guard | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """`Flow.project`'s positions, and the velocity projection onto J v = 0 as a plastic `PinnedSystem` strike."""
-        q, _ = super().project(q, np.zeros_like(v), guard)
+        """`Flow.project`'s positions, and the velocity projection onto J v = 0 as a plastic `PinnedSystem` strike
+        where :math:`|J v| >` CONTACT_TOL max(1, |v|) (or onto a guard); q and v themselves where nothing moved them."""
+        q_in = q
+        q, _ = super().project(q, self._zero, guard)
         if self.system is None:
             return q, v
-        return q, self.system.impact(q, v)[0]
+        if not self._fast:
+            if q is q_in and guard is None and float(np.abs(self.contact_jacobian(q).dot(v)).max()) <= \
+                    CONTACT_TOL * max(1.0, float(np.abs(v).max())):
+                return q, v
+            return q, self.system.impact(q, v)[0]
+        J = self.contact_jacobian(q)  # `PinnedSystem.impact` on the stance path: K [v+; -p] = [M v; 0], one solve
+        if q is q_in and guard is None and \
+                float(np.abs(J.dot(v)).max()) <= CONTACT_TOL * max(1.0, float(np.abs(v).max())):
+            return q, v
+        M = pin.crba(self.model, self.data, q)
+        self._at = None  # crba's pass: the Jacobians' kinematics are not promised to survive it
+        full = np.triu(M)
+        full += np.triu(M, 1).T
+        v_plus, impulse = np.empty(self.model.nv), np.empty(self.system.m)
+        self._kkt(M, -full.dot(v), J, np.zeros(self.system.m), v_plus, impulse)
+        return q, v_plus
 
 
-def pinned_system(split: MassSplit, cache: dict[tuple[str, ...], PinnedSystem], contacts: Sequence[Contact],
+def pinned_system(split: MassSplit, cache: dict[tuple, PinnedSystem], contacts: Sequence[Contact],
                   q: np.ndarray) -> PinnedSystem:
-    """The `PinnedSystem` of a contact set, from ``cache`` (keyed by the frames) or built there."""
-    key = tuple(c.frame for c in contacts)
+    """The `PinnedSystem` of a contact set, from ``cache`` or built there; keyed by what the system depends on,
+    each contact's type, frame and pinned rows (the split's cache is shared by its flows and strikes)."""
+    key = tuple((type(c).__name__, c.frame, c.rows) for c in contacts)
     if key not in cache:
         cache[key] = PinnedSystem(split, contacts, q)
     return cache[key]
@@ -468,7 +505,7 @@ class PinnedStrike(ContactImpact):
     def __init__(self, robot: Robot, contacts: Sequence[Contact], split: MassSplit) -> None:
         super().__init__(robot, list(contacts))
         self.split = split
-        self._systems: dict[tuple[str, ...], PinnedSystem] = {}
+        self._systems = split.systems  # shared with the split's flows (`pinned_system`: struck contacts first)
 
     def system(self, q: np.ndarray, held: Sequence[Contact] = ()) -> PinnedSystem:
         """The `PinnedSystem` of the struck frames and the ``held`` contacts."""
@@ -493,7 +530,7 @@ def simulate_pinned(robot: Robot, split: MassSplit, q: np.ndarray, v: np.ndarray
     the caller)."""
     from bundleimpact.hybrid.simulate import _Run  # the package's own event loop, on this flow
 
-    flow = PinnedFlow(robot, split, control, options.method)
+    flow = PinnedFlow(robot, split, control, options.method, options.backend)
     flow.set_contacts(list(contacts), q)
     q, v = flow.project(q, v)
     return _Run(robot, flow, resets, bundle, options).run(t0, q, v, t_final)

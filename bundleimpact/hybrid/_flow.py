@@ -15,12 +15,15 @@ with them one ``pin.computeAllTerms`` pass (its forward pass at zero joint
 acceleration also gives the contacts' drift) and ``pin.forwardDynamics`` with the
 active contacts' Jacobian and drift (stacked in preallocated arrays). On a vector
 space (nq = nv) without a control and with one contact (the walkers' stance) a
-stage is one product in second-order form and those pinocchio calls made inline;
+stage is one product in second-order form and those pinocchio calls made inline
+(a pinned stance whose M may be singular, `bundleimpact.gait._pinned.PinnedFlow`,
+solves the KKT system there instead: `bundleimpact.hybrid._kernels.kkt_solve`);
 the contact forces of every stage are kept (`Flow.stage_forces`), so lift-offs are
 bracketed without extra dynamics calls, and their event functions (normal forces,
 friction-cone margins) are formed for all stages in one pass (`Flow.watch`). The
 error norm and the dense output of a step are one call of
-`bundleimpact.hybrid._kernels` (numpy, or compiled by numba: `SimulationOptions.backend`).
+`bundleimpact.hybrid._kernels` (numpy, or compiled by numba: `SimulationOptions.backend`);
+each pair names its step control (`bundleimpact.hybrid._events.StepControl`).
 """
 
 from __future__ import annotations
@@ -75,12 +78,15 @@ class _Pair:
         c: Nodes (S + 1,): stage i is at t + c[i] h; the last stage is f at the step's end.
         A: Stage matrix (S + 1, S + 1), row i uses columns < i; its last row holds the solution weights.
         exponent: The step-size exponent, 1 / (order of the error estimate + 1).
+        gains: The proportional-integral gains of its step control (`bundleimpact.hybrid._events.StepControl`),
+            or None for the plain rule (`bundleimpact.hybrid._events.next_step`).
     """
 
     name: str
     c: np.ndarray
     A: np.ndarray
     exponent: float
+    gains: tuple[float, float] | None = None  # the step controller's (`bundleimpact.hybrid._events.StepControl`)
 
     @functools.cached_property
     def second_order(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -110,7 +116,7 @@ def _dop853() -> _Pair:
     A = np.zeros((s + 1, s + 1))
     A[:s, :s] = DOP853.A
     A[s, :s] = DOP853.B
-    return _Pair("DOP853", np.append(DOP853.C, 1.0), A, 1.0 / (DOP853.error_estimator_order + 1))
+    return _Pair("DOP853", np.append(DOP853.C, 1.0), A, 1.0 / (DOP853.error_estimator_order + 1), (0.6, 0.2))
 
 
 _PAIRS = {"RK45": _Pair("RK45", np.array(_C), _A_MAT, 0.2), "DOP853": _dop853()}
@@ -243,6 +249,7 @@ class Flow:
         self.stage_nodes = self.pair.c
         self.stage_forces = np.zeros((len(self.pair.c), 0))
         self._fast = False  # `_passive_single_contact`, decided when the contacts are set
+        self._kkt: Callable | None = None  # the fast path's solve: None is pin.forwardDynamics (`_kernels.kkt_solve`)
         self._watch_plan: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._frames: list[tuple[int, slice, slice]] | None = None
         self._layouts: dict[tuple[Contact, ...], tuple] = {}  # `_layout` of each contact set seen
@@ -526,24 +533,29 @@ class Flow:
             coef = h * P1
             coef += (h * h) * P2
             coef += P0
-            acc = np.empty((n + 2, nv))  # rows: q0, v0, the stage accelerations
+            acc = np.zeros((n + 2, nv))  # rows: q0, v0, the stage accelerations (zeros: a stage's product
+            # reads the later rows with zero weights, and 0 * nan is nan where np.empty left garbage)
             acc[0], acc[1], acc[2] = q, v, a
             model, data, zero, lwa = self.model, self.data, self._zero, pin.LOCAL_WORLD_ALIGNED
             fid, take = self._single  # type: ignore[misc]  # set with _fast
-            lam = _EMPTY
-            for i in range(1, n):  # `_passive_single_contact`'s calls, inlined
-                y = coef[i].dot(acc)  # (2, nv): the stage's q and v in one product (indexed: unpacking costs more)
+            lam, kkt, one = _EMPTY, self._kkt, nv == 1
+            frame_jacobian, classical = pin.getFrameJacobian, pin.getFrameClassicalAcceleration
+            for i, row in enumerate(coef[1:], 1):  # `_passive_single_contact`'s calls, inlined
+                y = row.dot(acc)  # (2, nv): the stage's q and v in one product (indexed: unpacking costs more)
                 qi, vi = y[0], y[1]
                 pin.computeAllTerms(model, data, qi, vi)
-                acc[i + 2] = pin.forwardDynamics(model, data, zero,
-                                                 pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)[take],
-                                                 pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take],
-                                                 0.0)
+                J = frame_jacobian(model, data, fid, lwa)  # (6, nv), or (6,) for nv = 1
+                J = J.reshape(6, 1)[take] if one else J[take]
+                gamma = classical(model, data, fid, lwa).vector[take]
+                if kkt is not None:  # the KKT system itself (a mass matrix that may be singular: PinnedFlow)
+                    kkt(data.M, data.nle, J, gamma, acc[i + 2], F[i])
+                    continue
+                acc[i + 2] = pin.forwardDynamics(model, data, zero, J, gamma, 0.0)
                 if i == 1:  # a view of pinocchio's multipliers, updated in place by each call of the step
                     lam = data.lambda_c  # (same contacts: never reallocated within it)
                 F[i] = lam
             self.aba_calls += n - 1
-            self._at, self.contact_forces = qi, data.lambda_c
+            self._at, self.contact_forces = qi, data.lambda_c if kkt is None else F[n - 1].copy()
             q1, v1 = qi, vi
             delta1 = q1 - q
             stages = acc[2:]
