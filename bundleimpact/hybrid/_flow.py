@@ -15,12 +15,15 @@ with them one ``pin.computeAllTerms`` pass (its forward pass at zero joint
 acceleration also gives the contacts' drift) and ``pin.forwardDynamics`` with the
 active contacts' Jacobian and drift (stacked in preallocated arrays). On a vector
 space (nq = nv) without a control and with one contact (the walkers' stance) a
-stage is one product in second-order form and those pinocchio calls made inline;
+stage is one product in second-order form and those pinocchio calls made inline
+(a pinned stance whose M may be singular, `bundleimpact.gait._pinned.PinnedFlow`,
+solves the KKT system there instead: `bundleimpact.hybrid._kernels.kkt_solve`);
 the contact forces of every stage are kept (`Flow.stage_forces`), so lift-offs are
 bracketed without extra dynamics calls, and their event functions (normal forces,
 friction-cone margins) are formed for all stages in one pass (`Flow.watch`). The
 error norm and the dense output of a step are one call of
-`bundleimpact.hybrid._kernels` (numpy, or compiled by numba: `SimulationOptions.backend`).
+`bundleimpact.hybrid._kernels` (numpy, or compiled by numba: `SimulationOptions.backend`);
+each pair names its step control (`bundleimpact.hybrid._events.StepControl`).
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ import pinocchio as pin
 from scipy.integrate import DOP853, RK45
 
 from bundleimpact.errors import GuardError, InvalidInputError
-from bundleimpact.hybrid import _kernels, _sliding
+from bundleimpact.hybrid import _kernels, _sliding, moving_contacts
 from bundleimpact.hybrid._control import adapt
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
@@ -75,12 +78,15 @@ class _Pair:
         c: Nodes (S + 1,): stage i is at t + c[i] h; the last stage is f at the step's end.
         A: Stage matrix (S + 1, S + 1), row i uses columns < i; its last row holds the solution weights.
         exponent: The step-size exponent, 1 / (order of the error estimate + 1).
+        gains: The proportional-integral gains of its step control (`bundleimpact.hybrid._events.StepControl`),
+            or None for the plain rule (`bundleimpact.hybrid._events.next_step`).
     """
 
     name: str
     c: np.ndarray
     A: np.ndarray
     exponent: float
+    gains: tuple[float, float] | None = None  # the step controller's (`bundleimpact.hybrid._events.StepControl`)
 
     @functools.cached_property
     def second_order(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -110,7 +116,7 @@ def _dop853() -> _Pair:
     A = np.zeros((s + 1, s + 1))
     A[:s, :s] = DOP853.A
     A[s, :s] = DOP853.B
-    return _Pair("DOP853", np.append(DOP853.C, 1.0), A, 1.0 / (DOP853.error_estimator_order + 1))
+    return _Pair("DOP853", np.append(DOP853.C, 1.0), A, 1.0 / (DOP853.error_estimator_order + 1), (0.6, 0.2))
 
 
 _PAIRS = {"RK45": _Pair("RK45", np.array(_C), _A_MAT, 0.2), "DOP853": _dop853()}
@@ -244,6 +250,7 @@ class Flow:
         self.stage_nodes = self.pair.c
         self.stage_forces = np.zeros((len(self.pair.c), 0))
         self._fast = False  # `_passive_single_contact`, decided when the contacts are set
+        self._kkt: Callable | None = None  # the fast path's solve: None is pin.forwardDynamics (`_kernels.kkt_solve`)
         self._watch_plan: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._frames: list[tuple[int, slice, slice]] | None = None
         self._layouts: dict[tuple[Contact, ...], tuple] = {}  # `_layout` of each contact set seen
@@ -269,8 +276,8 @@ class Flow:
         self._at = None
         pin.framesForwardKinematics(self.model, self.data, q)
         self._moving = [c for c in self.contacts if getattr(c, "moving", False)]  # moving contacts: at the
-        self.set_time(self.time)  # flow's time, anchored in their surfaces' frames (hybrid/moving_contacts.py)
-        self.anchors = [old[c.frame].copy() if c.frame in old else c.anchor(self.data)  # type: ignore[attr-defined]
+        # flow's time, anchored in their surfaces' frames (hybrid/moving_contacts.py)
+        self.anchors = [old[c.frame].copy() if c.frame in old else c.anchor(self.data, t=self.time)  # type: ignore[attr-defined]
                         if c in self._moving else self.data.oMf[c.frame_id].copy() for c in self.contacts]
         layout = self._layouts.get(tuple(self.contacts))
         if layout is None:
@@ -315,9 +322,7 @@ class Flow:
 
     def set_time(self, t: float) -> None:
         """The time [s] at which contacts on moving surfaces read them (`bundleimpact.hybrid.moving_contacts`)."""
-        self.time = t
-        for c in self._moving:
-            c.set_time(t)  # type: ignore[attr-defined]
+        self.time = t  # the flow's own clock: the contacts keep none (hybrid/moving_contacts.py)
 
     def placed(self, q: np.ndarray) -> pin.Data | None:
         """``data`` where its joint placements are those at q (the last dynamics evaluation or projection was at
@@ -345,8 +350,8 @@ class Flow:
         the drift) and ``forwardDynamics(tau, J, gamma)`` for the KKT system.
         """
         self.aba_calls += 1
-        if self._moving:  # moving contacts read the time (hybrid/moving_contacts.py)
-            self.set_time(t)
+        if self._moving:  # moving contacts read their surfaces at t (hybrid/moving_contacts.py)
+            self.time = t
         if self.control is None:
             tau = self._zero
         else:
@@ -364,7 +369,9 @@ class Flow:
         if self._sliding:  # --- sliding contacts: the non-symmetric system of bundleimpact.hybrid._sliding ---
             a, self.contact_forces, _ = _sliding.acceleration(model, data, self.contacts, tau, v)
             return a
-        if self._single is not None:  # Contact.drift and Contact.jacobian, inlined (tests/test_flow.py)
+        if self._moving:  # contacts on moving surfaces: their rows and drift at t (hybrid/moving_contacts.py)
+            J, gamma = moving_contacts.rows(self.contacts, data, t)
+        elif self._single is not None:  # Contact.drift and Contact.jacobian, inlined (tests/test_flow.py)
             fid, take = self._single
             gamma = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector[take]
             J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED).reshape(6, -1)[take]  # (6,): nv 1
@@ -525,7 +532,9 @@ class Flow:
                 J, r = self._rows(q)
             elif self.contacts:
                 J = self.contact_jacobian(q)  # its kinematics also place the frames for the residual
-                if len(self.contacts) == 1:
+                if self._moving:  # anchors carried by their surfaces to t (hybrid/moving_contacts.py)
+                    r = moving_contacts.residuals(self.contacts, data, self.anchors, self.time)
+                elif len(self.contacts) == 1:
                     r = self.contacts[0].residual(data, self.anchors[0])
                 else:
                     r = np.concatenate([c.residual(data, a) for c, a in zip(self.contacts, self.anchors,
@@ -551,8 +560,7 @@ class Flow:
         if not self.contacts:
             return q, v
         if self._moving:
-            w = np.concatenate([c.velocity() if c in self._moving else np.zeros(c.dim)  # type: ignore[attr-defined]
-                                for c in self.contacts])
+            w = moving_contacts.velocities(self.contacts, data, self.time)  # moving_contacts.py
             drift = np.abs(J.dot(v) - w)
         else:
             drift = np.abs(J.dot(v))
@@ -604,24 +612,29 @@ class Flow:
             coef = h * P1
             coef += (h * h) * P2
             coef += P0
-            acc = np.empty((n + 2, nv))  # rows: q0, v0, the stage accelerations
+            acc = np.zeros((n + 2, nv))  # rows: q0, v0, the stage accelerations (zeros: a stage's product
+            # reads the later rows with zero weights, and 0 * nan is nan where np.empty left garbage)
             acc[0], acc[1], acc[2] = q, v, a
             model, data, zero, lwa = self.model, self.data, self._zero, pin.LOCAL_WORLD_ALIGNED
             fid, take = self._single  # type: ignore[misc]  # set with _fast
-            lam = _EMPTY
-            for i in range(1, n):  # `_passive_single_contact`'s calls, inlined
-                y = coef[i].dot(acc)  # (2, nv): the stage's q and v in one product (indexed: unpacking costs more)
+            lam, kkt, one = _EMPTY, self._kkt, nv == 1
+            frame_jacobian, classical = pin.getFrameJacobian, pin.getFrameClassicalAcceleration
+            for i, row in enumerate(coef[1:], 1):  # `_passive_single_contact`'s calls, inlined
+                y = row.dot(acc)  # (2, nv): the stage's q and v in one product (indexed: unpacking costs more)
                 qi, vi = y[0], y[1]
                 pin.computeAllTerms(model, data, qi, vi)
-                acc[i + 2] = pin.forwardDynamics(model, data, zero,
-                                                 pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)[take],
-                                                 pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take],
-                                                 0.0)
+                J = frame_jacobian(model, data, fid, lwa)  # (6, nv), or (6,) for nv = 1
+                J = J.reshape(6, 1)[take] if one else J[take]
+                gamma = classical(model, data, fid, lwa).vector[take]
+                if kkt is not None:  # the KKT system itself (a mass matrix that may be singular: PinnedFlow)
+                    kkt(data.M, data.nle, J, gamma, acc[i + 2], F[i])
+                    continue
+                acc[i + 2] = pin.forwardDynamics(model, data, zero, J, gamma, 0.0)
                 if i == 1:  # a view of pinocchio's multipliers, updated in place by each call of the step
                     lam = data.lambda_c  # (same contacts: never reallocated within it)
                 F[i] = lam
             self.aba_calls += n - 1
-            self._at, self.contact_forces = qi, data.lambda_c
+            self._at, self.contact_forces = qi, data.lambda_c if kkt is None else F[n - 1].copy()
             q1, v1 = qi, vi
             delta1 = q1 - q
             stages = acc[2:]

@@ -58,7 +58,7 @@ from scipy.optimize import brentq
 from bundleimpact import _inputs as inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
-from bundleimpact.hybrid._events import crossing_bracket, locate, next_step, zeno_time
+from bundleimpact.hybrid._events import StepControl, crossing_bracket, locate, zeno_time
 from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank
 from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
 from bundleimpact.hybrid.complementarity import ForceSolution, solve_forces, solve_impulses, worst_cone
@@ -290,11 +290,12 @@ class _Run:
         self._record(t, q, v)
         end = t_final - TIME_TOL * max(1.0, abs(t_final))
         h = min(opts.max_step, _FIRST_STEP, t_final - t)
+        next_step = StepControl(flow.pair.exponent, flow.pair.gains)  # walkfast: the pair's step control
         for _ in range(opts.max_steps):
             h = min(h, opts.max_step, t_final - t)
             step, err = flow.step(t, q, v, a, h, opts.rtol, opts.atol)
             if not err <= 1.0:  # rejected (or non-finite): retry smaller, or give up
-                h = next_step(h, err, flow.pair.exponent)
+                h = next_step(h, err)
                 if h < STEP_UNDERFLOW_TOL * max(1.0, abs(t)):
                     if self._jam(t, q, v) is None:  # sliding dynamics singular (Painlevé): a tangential impact
                         q, v = self.qs[-1], self.vs[-1]
@@ -342,7 +343,7 @@ class _Run:
                 self._steer(q, v)
                 if t >= end:
                     return self._result(Status.FINISHED, f"reached t_final = {t_final:g} s")
-                h = next_step(h, err, flow.pair.exponent)
+                h = next_step(h, err)
                 continue
             if kind == _SLIP or kind == _STOP:
                 self._record(t, q, v)
@@ -755,7 +756,7 @@ class _Run:
                                 "direction, the contact would accelerate against its friction)")
         if c.normal_force(fk) < -slack:  # held sliding it would pull: released (if that is complementary)
             trial = contacts[:k] + [Sliding(c, s)] + contacts[k + 1 :]
-            sol = solve_forces(self.robot, self._work, q, v, tau, trial, forced_out=[k])
+            sol = solve_forces(self.robot, self._work, q, v, tau, trial, forced_out=[k], t=t)  # t: moving contacts
             if sol is None:
                 return self._result(Status.SLIPPING, f"{what}; sliding, its normal force would pull "
                                     f"({c.normal_force(fk):.6g} N), and released it would sink: no contact mode is "
@@ -780,7 +781,7 @@ class _Run:
         base = c.base
         sticking = contacts[:k] + [base] + contacts[k + 1 :]
         tau = self._tau(t, q, v)
-        sol = solve_forces(self.robot, self._work, q, v, tau, sticking, forced_in=[k])
+        sol = solve_forces(self.robot, self._work, q, v, tau, sticking, forced_in=[k], t=t)  # t: moving contacts
         f = None if sol is None else sol.forces[k]
         scale = 1.0 if sol is None else max(1.0, float(np.abs(np.concatenate(sol.forces)).max()))
         if f is not None and sol is not None and sol.held[k] and \
@@ -857,13 +858,13 @@ class _Run:
             return []
         both = made + released
         out = list(range(len(made), len(both)))
-        sol = solve_forces(self.robot, self._work, q, v, self._tau(t, q, v), both, forced_out=out)
+        sol = solve_forces(self.robot, self._work, q, v, self._tau(t, q, v), both, forced_out=out, t=t)  # t: moving
         if sol is None:
             return []
         pin.computeJointJacobians(self.robot.model, self._work, q)
         resting = []
         for c, k in zip(released, out, strict=True):
-            u = float(c.normal_row @ (c.jacobian(self._work) @ v - velocities([c])))  # moving: relative (marked)
+            u = float(c.normal_row @ (c.jacobian(self._work) @ v - velocities([c], self._work, t)))  # moving: at t
             s = float(sol.separation[k])
             if s < 0.0 and u * u <= 2.0 * SURFACE_TOL * -s:
                 resting.append(c)
@@ -898,10 +899,10 @@ class _Run:
         tau, robot, work = self._tau(t, q, v), self.robot, self._work
         current = list(contacts)
         for _ in range(len(current) + 1):
-            sol = solve_forces(robot, work, q, v, tau, current, forced_out=forced_out)
+            sol = solve_forces(robot, work, q, v, tau, current, forced_out=forced_out, t=t)  # t: moving contacts
             trial = sol if sol is not None else solve_forces(
                 robot, work, q, v, tau, current, forced_in=[i for i in range(len(current)) if i not in forced_out],
-                forced_out=forced_out)
+                forced_out=forced_out, t=t)
             if trial is None:
                 return None
             scale = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(np.concatenate(trial.forces)).max()))
