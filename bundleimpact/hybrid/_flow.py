@@ -261,6 +261,10 @@ class Flow:
         self._torques: tuple[float, np.ndarray, np.ndarray] | None = None  # the last control call: (t, q, tau)
         self._timed = False  # `steady_control` found the control depending on t (or cannot tell)
         self._pinned: list[tuple] = []  # plain contacts' rows and anchors, for `_rows`
+        # --- turning planes (hybrid/moving_contacts.py): contacts whose normal turns, read at each time ---
+        self._turning: list[tuple[int, slice, Contact]] = []  # (index, its force rows' block, the contact)
+        self._forces_at = 0.0  # the time of the last contact forces (`acceleration`)
+        self._stage_span = (0.0, 0.0)  # (t, h) of the last `step`: its stages' times, for `stage_watch`
         self._Jp, self._rp = np.zeros((0, robot.model.nv)), np.zeros(0)
 
     # ------------------------------------------------------------ contacts
@@ -286,6 +290,10 @@ class Flow:
             layout = self._layouts[tuple(self.contacts)] = self._layout()
         (self._normals, self.stage_forces, self._single, self._fast, self._watch_plan, self._J, self._gamma,
          self._blocks, self._frames) = layout
+        self._turning = [(j, b, c) for j, (c, b) in enumerate(zip(self.contacts, self._blocks, strict=True))
+                         if getattr(c, "turning", False)]  # turning planes (hybrid/moving_contacts.py)
+        if self._turning:
+            self._turn(self.time)
         if self._frames is not None:  # `_rows`: what each plain contact's residual reads of its anchor
             self._pinned = [(fid, take, rows, c.kind == "flat", c._take, a.translation, a.rotation)
                             for (fid, take, rows), c, a in zip(self._frames, self.contacts, self.anchors, strict=True)]
@@ -320,6 +328,23 @@ class Flow:
         return (normals, np.zeros((len(self.pair.c), rows)), self._single, self._passive_single_contact(),
                 self._plan_watch(), np.zeros((rows, self.model.nv)), np.zeros(rows), blocks, frames)
 
+    def _turn(self, t: float) -> None:
+        """Turning planes (hybrid/moving_contacts.py): the normal-force columns of their contacts at t."""
+        for j, block, c in self._turning:
+            self._normals[:, j] = 0.0
+            self._normals[block, j] = c.normal_row_at(t)  # type: ignore[attr-defined]
+
+    def _watch_turning(self, out: np.ndarray, forces: np.ndarray, times: np.ndarray) -> None:
+        r"""Turning planes (hybrid/moving_contacts.py): each turning contact's normal force :math:`n(t_i)\cdot f`
+        and cone margin in ``out`` (m, 2 contacts), row i at its own time :math:`t_i` (the tangent plane turns)."""
+        n = len(self.contacts)
+        for i, t in enumerate(times):
+            slack = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(forces[i]).max())) if forces.shape[1] else 0.0
+            for j, block, c in self._turning:
+                f = forces[i, block]
+                out[i, j] = c.normal_force_at(f, t)  # type: ignore[attr-defined]
+                out[i, n + j] = c.cone_margin_at(f, t) + slack  # type: ignore[attr-defined]  # nan: no cone
+
     def set_time(self, t: float) -> None:
         """The time [s] at which contacts on moving surfaces read them (`bundleimpact.hybrid.moving_contacts`)."""
         self.time = t  # the flow's own clock: the contacts keep none (hybrid/moving_contacts.py)
@@ -351,7 +376,9 @@ class Flow:
         """
         self.aba_calls += 1
         if self._moving:  # moving contacts read their surfaces at t (hybrid/moving_contacts.py)
-            self.time = t
+            self.time = self._forces_at = t
+            if self._turning:  # turning planes: the normal-force columns at t (hybrid/moving_contacts.py)
+                self._turn(t)
         if self.control is None:
             tau = self._zero
         else:
@@ -455,6 +482,8 @@ class Flow:
 
     def stage_normal_forces(self) -> np.ndarray:
         """The normal forces (S + 1, contacts) at the stages of the last `step` (row 0 unset)."""
+        if self._turning:  # turning planes: each stage at its time (hybrid/moving_contacts.py)
+            return self.stage_watch()[:, : len(self.contacts)]
         return self.stage_forces.dot(self._normals)
 
     def _plan_watch(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -485,12 +514,13 @@ class Flow:
             col += block.shape[1]
         return T, G, mu
 
-    def watch(self, forces: np.ndarray) -> np.ndarray:
+    def watch(self, forces: np.ndarray, times: np.ndarray | None = None) -> np.ndarray:
         r"""The contact event functions of force rows ``forces`` (m, rows): (m, 2 contacts).
 
         Each contact's normal force, then its cone margin :math:`\mu f_n - |f_t|` shifted by
         COMPLEMENTARITY_TOL max(1, |f|) (the largest force row of that state), nan where a contact has no
-        normal (or no cone): `bundleimpact.hybrid.complementarity.watched` of every row at once.
+        normal (or no cone): `bundleimpact.hybrid.complementarity.watched` of every row at once. A contact on a
+        turning plane reads its normal at ``times`` (m,) [s], one a row (default: the last forces' time).
         """
         assert self._watch_plan is not None
         T, G, mu = self._watch_plan
@@ -502,10 +532,15 @@ class Flow:
         margins -= np.sqrt((forces.dot(T) ** 2).dot(G))
         if forces.shape[1]:
             margins += COMPLEMENTARITY_TOL * np.maximum(1.0, np.maximum.reduce(np.abs(forces), axis=1, keepdims=True))
+        if self._turning:  # turning planes (hybrid/moving_contacts.py)
+            self._watch_turning(out, forces, np.full(len(forces), self._forces_at) if times is None else times)
         return out
 
     def stage_watch(self) -> np.ndarray:
         """`watch` of the forces at the stages of the last `step` (S + 1, 2 contacts; row 0 unset)."""
+        if self._turning:  # turning planes: each stage at its own time (hybrid/moving_contacts.py)
+            t, h = self._stage_span
+            return self.watch(self.stage_forces, t + h * self.stage_nodes)
         return self.watch(self.stage_forces)
 
     def project(self, q: np.ndarray, v: np.ndarray, guard: Guard | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -605,6 +640,7 @@ class Flow:
         """
         pair, model, nv = self.pair, self.model, len(v)
         c, n = self._nodes, len(self._nodes)
+        self._stage_span = (t, h)  # turning planes: the stages' times (hybrid/moving_contacts.py)
         K = np.empty((n, 2 * nv))  # rows: stage derivatives [d delta/dt, dv/dt]
         contacts, F, fast = bool(self.contacts), self.stage_forces, self._fast
         if fast and self._flat:  # the walkers' stance phase: see `_Pair.second_order`

@@ -26,8 +26,17 @@ vertical rail), on a plane that does not turn.
 The contact holds no clock: every method that depends on the surface's motion takes the time t [s] as an
 argument (``drift(data, t=...)``, ``velocity(data, t)``, ``anchor(data, t=...)``, ``residual(data, anchor,
 t=...)``), so one contact object serves any number of simulations at once. Its Jacobian rows do not depend on
-t. On a turning plane the contact is bilateral (no normal, no friction cone: ``friction=None``): the
-normal of its rows turns with the plane, which the fixed-normal complementarity of `Contact` does not model.
+t.
+
+On a turning plane (a `RigidMotionPlane`) the contact is unilateral too, its normal turning with the plane: the
+normal force is :math:`f_n = n(t)\cdot f` (f the force rows, world axes) and the Coulomb cone is
+:math:`|f - f_n n(t)| \le \mu f_n`, the tangent plane turning with the deck (`normal_row_at`,
+`normal_force_at`, `cone_margin_at`; the flow watches both at each stage's time: `bundleimpact.hybrid._flow`).
+The contact is released (lift-off) where :math:`f_n` reaches zero, and a strike on the plane makes it again
+(plastic relative to the plane). Its sticking force leaving the cone stops the run with the status "slipping"
+(a slide on a turning plane is not modelled): it never sticks outside its cone. For a quasi-static point block
+of mass m on the deck point p, :math:`f_n = m\,(a_s(p) - g)\cdot n(t)`, so it leaves the deck where the deck's
+normal acceleration :math:`a_s\cdot n` reaches :math:`g\cdot n` (the deck drops faster than gravity).
 """
 
 from __future__ import annotations
@@ -50,7 +59,7 @@ MOVING_KINDS = (*KINDS, "normal")
 
 _ZERO3 = np.zeros(3)
 class _Default:
-    """Friction not given: `DEFAULT_FRICTION` on a translating plane, None (bilateral, sticking) on a turning one."""
+    """Friction not given: `DEFAULT_FRICTION` on a translating plane, None (no cone: it sticks) on a turning one."""
 
     def __repr__(self) -> str:
         return "DEFAULT_FRICTION (None on a turning plane)"
@@ -79,13 +88,13 @@ class MovingContact(Contact):
         kind: "point", "planar", "flat" or "normal" (``MOVING_KINDS``; "normal" on a translating plane only).
         frame: The frame pinned (default the plane's own frame); its origin is the contact point.
         friction: Coulomb coefficient mu >= 0, or None to stick (unused for "normal": it has no tangent rows).
-            On a turning plane the contact is bilateral and sticks: None, the default there.
+            On a turning plane None is the default, and a cone exceeded stops the run "slipping".
 
     Raises:
         UnknownNameError: no such frame, or an unknown kind; lists the valid ones.
         InvalidInputError: not a moving plane (or one whose motion gives no acceleration), a plane whose guarded
             point is not its frame's origin (the contact pins a frame origin: put a frame there), a bad friction
-            coefficient, or on a turning plane a friction coefficient or the kind "normal".
+            coefficient, or on a turning plane the kind "normal".
     """
 
     moving = True
@@ -107,13 +116,15 @@ class MovingContact(Contact):
             if kind == "normal":
                 raise InvalidInputError("kind 'normal' pins the normal row of a plane that does not turn: on a "
                                         "RigidMotionPlane use 'point', 'planar' or 'flat'")
-            if friction is not _DEFAULT and friction is not None:
-                raise InvalidInputError(f"a contact on a turning plane is bilateral and sticks: friction=None (got "
-                                        f"{inputs._describe(friction)}); its normal turns with the plane")
+            mu = None if friction is _DEFAULT or friction is None else inputs.real(friction, "friction")
+            if mu is not None and mu < 0.0:
+                raise InvalidInputError(f"friction must be a Coulomb coefficient >= 0 or None to stick, got {mu:g}")
             if not surface.rigid_motion.has_acceleration:
                 raise InvalidInputError(f"guard {surface.name!r}: a contact on this plane needs its acceleration: "
                                         "RigidMotion(pose, velocity, acceleration)")
+            # no fixed normal row (`Contact.normal_row` None): the normal turns, `normal_row_at(t)` gives it
             super().__init__(surface.robot, frame, kind, normal=None, friction=None)
+            self.friction = mu
         else:
             mu = DEFAULT_FRICTION if friction is _DEFAULT else friction
             super().__init__(surface.robot, frame, "point" if kind == "normal" else kind, normal=surface.normal,
@@ -128,6 +139,41 @@ class MovingContact(Contact):
 
     def __repr__(self) -> str:
         return f"MovingContact({self.frame!r}, {self.kind!r}, on {self.surface.name!r})"
+
+    # ------------------------------------------------------------ turning planes: the normal at t
+    def normal_row_at(self, t: float) -> np.ndarray:
+        r"""The normal row (dim,) at t: :math:`f_n = \text{row}\cdot f`, n(t) in the force rows (zeros elsewhere).
+
+        On a translating plane the fixed ``normal_row``; on a turning one :math:`n(t) = R(t)\,n_B` in the rows
+        of the linear force (the contact's force rows are in world axes).
+        """
+        if not self.turning:
+            return np.asarray(self.normal_row, dtype=float)
+        n = self.surface.normal_at(_time(t, "normal_row_at"))  # type: ignore[union-attr]
+        return np.array([n[r] if r < 3 else 0.0 for r in self.rows])
+
+    def normal_force_at(self, force: np.ndarray, t: float) -> float:
+        r""":math:`f_n = n(t)\cdot f` [N] of force rows ``force`` (dim,) at t."""
+        return float(self.normal_row_at(t) @ np.asarray(force, dtype=float)[: self.dim])
+
+    def tangential_force_at(self, force: np.ndarray, t: float) -> float:
+        r""":math:`|f - f_n n(t)|` [N]: the force rows' part in the plane's tangent plane at t."""
+        f = np.asarray(force, dtype=float)[self._force_rows]
+        n = self.normal_row_at(t)[self._force_rows]
+        return float(np.linalg.norm(f - float(n @ f) * n))
+
+    def cone_margin_at(self, force: np.ndarray, t: float) -> float:
+        r""":math:`\mu f_n - |f_t|` [N] at t (nan without a cone: friction None)."""
+        if self.friction is None:
+            return math.nan
+        return self.friction * self.normal_force_at(force, t) - self.tangential_force_at(force, t)
+
+    def cone_ratio_at(self, force: np.ndarray, t: float) -> float:
+        r""":math:`|f_t| / (\mu f_n)` at t (inf where :math:`\mu f_n \le 0`; nan without a cone)."""
+        if self.friction is None:
+            return math.nan
+        bound = self.friction * self.normal_force_at(force, t)
+        return self.tangential_force_at(force, t) / bound if bound > 0.0 else math.inf
 
     def _motion(self, t: float, order: int) -> tuple[np.ndarray, ...]:
         """(o, R, o', omega) and, for order 2, (o'', omega') of the surface at t."""

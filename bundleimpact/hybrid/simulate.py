@@ -733,7 +733,8 @@ class _Run:
         k = index - len(contacts)
         c = contacts[k]
         f = self._forces_of(t, q, v)[k]
-        ratio = c.cone_ratio(f)
+        ratio = c.cone_ratio_at(f, t) if getattr(c, "turning", False) else c.cone_ratio(f)  # a turning plane's
+        # cone turns with it (hybrid/moving_contacts.py)
         what = (f"the force of contact {c.frame!r} leaves its friction cone at t = {t:.9g} s: |f_t| / (mu f_n) = "
                 f"{ratio:.6g} with mu = {c.friction:g}")
         if not can_slide(c):
