@@ -18,7 +18,7 @@ import pytest
 from scipy.optimize import brentq
 
 import bundleimpact as bi
-from bundleimpact.tolerances import CONTACT_TOL
+from bundleimpact.tolerances import CONTACT_TOL, SURFACE_TOL
 
 G, R_BALL = 9.81, 0.05
 
@@ -275,8 +275,11 @@ def test_on_the_rolling_deck_every_impact_keeps_p_x_and_changes_p_y(ball):
 
 def test_moving_contacts_on_a_turning_plane_refuse_what_they_do_not_model(ball):
     motion, deck, _ = _rocking(ball)
-    with pytest.raises(bi.InvalidInputError, match="bilateral and sticks"):
-        bi.MovingContact(deck, friction=0.5)
+    with pytest.raises(bi.InvalidInputError, match="friction must be a Coulomb coefficient >= 0"):
+        bi.MovingContact(deck, friction=-0.5)
+    with pytest.raises(bi.InvalidInputError, match="friction"):
+        bi.MovingContact(deck, friction="high")
+    assert bi.MovingContact(deck, friction=0.5).friction == 0.5 and bi.MovingContact(deck).friction is None
     with pytest.raises(bi.InvalidInputError, match="does not turn"):
         bi.MovingContact(deck, "normal")
     bare = bi.RigidMotion(motion.pose, motion.velocity, time_scale=2.0)
@@ -423,3 +426,135 @@ def test_the_playback_carries_a_turning_plane_with_its_motion(ball, tmp_path):
         assert np.abs(T[:3, 2] - n).max() < 1e-12  # the box's z axis is the deck's normal
         top = T[:3, 3] + 0.5 * thick * n  # the top face is thick / 2 under the deck
         assert abs(n @ (top - o) + 0.5 * thick) < 1e-12
+
+
+LIFT_AGREE = 1e-8
+"""Agreement [s] of a located lift-off, landing or cone exit with its closed-form root (event_tol 1e-12 s; the
+flight's closed form starts from the closed-form lift-off state)."""
+
+_GROWING = (0.02, 0.15, 2 * math.pi)
+"""The deck's rocking theta = (A0 + k t) sin(W t): (A0 [rad], k [rad/s], W [rad/s]); its amplitude grows, so the
+deck point at 1 m from the axis first drops faster than gravity (along the deck's normal) near t = 1.69 s."""
+
+
+def _growing_deck(ball, friction=None):
+    a0, k, W = _GROWING
+
+    def angle(t):
+        A, s, c = a0 + k * t, math.sin(W * t), math.cos(W * t)
+        return A * s, k * s + A * W * c, 2 * k * W * c - A * W * W * s
+
+    motion = bi.RigidMotion.rotation([0, 1, 0], angle, pivot=[0.0, 0.0, -0.3], origin=[0.0, 0.0, 0.0],
+                                     time_scale=2 * math.pi / W)
+    deck = bi.RigidMotionPlane(ball, "ball_bottom", motion)
+    return motion, deck, bi.MovingContact(deck, "point", friction=friction)
+
+
+_P0 = np.array([1.0, 0.0, 0.0])
+"""The deck point the block is put on at t = 0 (the deck level there), in the deck's coordinates [m]."""
+
+
+def _quasi_static_force(motion, t):
+    """The sticking force of the 1 kg point block on the deck point X(t) p0: m (a_s - g), and the normal n(t)."""
+    o, R = motion.pose(t)
+    return motion.point_acceleration(o + R @ _P0, t) - np.array([0.0, 0.0, -G]), R @ [0.0, 0.0, 1.0]
+
+
+def _first_root(g, t0, t1, samples=3000):
+    ts = np.linspace(t0, t1, samples + 1)
+    values = [g(t) for t in ts]
+    i = next(i for i, x in enumerate(values) if x <= 0.0)
+    return brentq(g, ts[i - 1], ts[i], xtol=1e-15)
+
+
+def _on_deck_run(ball, rest, deck, t_final):
+    v = rest.surface.rigid_motion.point_velocity(_P0, 0.0)
+    return bi.simulate(ball, [_P0[0], _P0[1], 1.0, 0.0, _P0[2] + R_BALL], [v[0], v[1], 0.0, v[2]], t_final=t_final,
+                       contacts=[rest], guards=[bi.Reset(deck, add=[rest])], rtol=1e-12, atol=1e-12)
+
+
+def _normal_force(ball, rest, t, q, v):
+    """n(t) . f of the contact held at (t, q, v): pinocchio's constrained dynamics with its rows at t."""
+    data = ball.model.createData()
+    pin.computeAllTerms(ball.model, data, q, v)
+    pin.forwardDynamics(ball.model, data, np.zeros(4), rest.jacobian(data), rest.drift(data, t=t), 0.0)
+    return rest.normal_force_at(np.array(data.lambda_c), t)
+
+
+def test_a_block_on_a_deck_rocking_ever_harder_lifts_off_where_the_closed_form_says_and_lands_back(ball):
+    """theta = (A0 + k t) sin(W t): the block (a 1 kg point, sticking) leaves the deck at the first root of
+    f_n(t) = m (a_s(X(t) p0) - g) . n(t) (the deck's normal acceleration reaching g . n), to LIFT_AGREE; it then flies
+    (above the deck: h >= -SURFACE_TOL) and lands at the first root of the ballistic gap n(t) . (p(t) - o(t)) from the
+    closed-form lift-off state, to LIFT_AGREE, plastically relative to the deck point, which it then rides; the normal
+    force n(t) . f is >= 0 at every record where the contact is held (complementarity), and at lift-off it is 0."""
+    motion, deck, rest = _growing_deck(ball)
+    run = _on_deck_run(ball, rest, deck, 2.1)
+    assert run.status == "finished", run.message
+    assert [e.kind for e in run.events] == ["lift-off", "impact"], [(e.kind, e.time) for e in run.events]
+    off, landing = run.events
+
+    def normal(t):
+        f, n = _quasi_static_force(motion, t)
+        return float(f @ n)
+
+    t_off = _first_root(normal, 0.0, 2.0)
+    assert abs(off.time - t_off) < LIFT_AGREE
+    assert 1.6 < t_off < 1.8 and normal(0.5) > 0.5 * G  # it pressed on the deck, then the deck dropped away
+    o, R = motion.pose(t_off)
+    p_off = o + R @ _P0
+    v_off = motion.point_velocity(p_off, t_off)
+
+    def gap(t):  # the ballistic lowest point against the deck
+        s = t - t_off
+        o, R = motion.pose(t)
+        return float((R @ [0.0, 0.0, 1.0]) @ (p_off + v_off * s + np.array([0.0, 0.0, -G * s * s / 2]) - o))
+
+    assert gap(t_off + 1e-3) > 0.0  # the block leaves the deck (the gap grows), it is not pulled into it
+    t_land = _first_root(gap, t_off + 1e-3, 2.1)
+    assert abs(landing.time - t_land) < LIFT_AGREE
+    p = deck.position(landing.q)
+    assert np.abs(_world_velocity(landing.v_plus) - motion.point_velocity(p, landing.time)).max() < 1e-12
+    held = [(t, q, v) for t, q, v in zip(run.t, run.q, run.v, strict=True) if t <= off.time or t > landing.time]
+    forces = [_normal_force(ball, rest, t, q, v) for t, q, v in held]
+    assert min(forces) >= -1e-9 and len(forces) > 100
+    assert abs(_normal_force(ball, rest, off.time, off.q, off.v_minus)) < 1e-6  # zero there (the event, to 1e-12 s)
+    times = np.linspace(off.time, landing.time, 201)  # the flight, on the dense output
+    heights = [deck.at(t).value(q) for t, q in zip(times, run.sample(times)[0], strict=True)]
+    assert min(heights) >= -SURFACE_TOL and max(heights) > 1e-3  # it did fly, above the deck
+
+
+def test_a_block_on_the_turning_deck_stops_slipping_where_its_force_leaves_the_turning_cone(ball):
+    """With mu = 0.3 the sticking force m (a_s - g) leaves the cone |f - (f . n) n| <= mu f . n, its tangent plane
+    turning with the deck, at the closed-form root (to LIFT_AGREE): the run stops "slipping" there, naming the
+    contact and |f_t| / (mu f_n) = 1, rather than sticking outside the cone (a slide on a turning plane is not
+    modelled); up to there n(t) . f > 0."""
+    mu = 0.3
+    motion, deck, rest = _growing_deck(ball, friction=mu)
+    run = _on_deck_run(ball, rest, deck, 2.1)
+
+    def margin(t):
+        f, n = _quasi_static_force(motion, t)
+        return float(mu * (f @ n) - np.linalg.norm(f - (f @ n) * n))
+
+    t_slip = _first_root(margin, 0.0, 2.0)
+    assert run.status == "slipping" and "'ball_bottom' leaves its friction cone" in run.message, run.message
+    assert "mu f_n) = 1 " in run.message and "\n" not in run.message
+    assert abs(run.t[-1] - t_slip) < LIFT_AGREE and not run.events
+    assert min(_normal_force(ball, rest, t, q, v) for t, q, v in zip(run.t, run.q, run.v, strict=True)) > 0.5 * G
+
+
+def test_the_turning_contact_reads_its_normal_at_t(ball):
+    """normal_row_at(t) puts n(t) = R(t) n_B in the linear force rows; normal and tangential parts of a force
+    recompose it; the cone margin is mu f_n - |f_t| (nan without friction)."""
+    motion, deck, rest = _growing_deck(ball, friction=0.4)
+    f = np.array([0.3, -0.2, 9.0])
+    for t in (0.0, 0.8, 1.7):
+        n = motion.pose(t)[1] @ [0.0, 0.0, 1.0]
+        assert np.array_equal(rest.normal_row_at(t), n)
+        fn, ft = rest.normal_force_at(f, t), rest.tangential_force_at(f, t)
+        assert fn == pytest.approx(f @ n, abs=1e-15) and ft == pytest.approx(np.linalg.norm(np.cross(n, f)), abs=1e-12)
+        assert rest.cone_margin_at(f, t) == pytest.approx(0.4 * fn - ft, abs=1e-15)
+        assert rest.cone_ratio_at(f, t) == pytest.approx(ft / (0.4 * fn), abs=1e-15)
+    assert math.isnan(_growing_deck(ball)[2].cone_margin_at(f, 0.3))
+    with pytest.raises(bi.InvalidInputError, match="needs the time t"):
+        rest.normal_row_at(None)
