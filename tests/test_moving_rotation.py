@@ -275,11 +275,12 @@ def test_on_the_rolling_deck_every_impact_keeps_p_x_and_changes_p_y(ball):
 
 def test_moving_contacts_on_a_turning_plane_refuse_what_they_do_not_model(ball):
     motion, deck, _ = _rocking(ball)
-    with pytest.raises(bi.InvalidInputError, match="friction must be a Coulomb coefficient >= 0"):
+    with pytest.raises(bi.InvalidInputError, match=r"friction \(mu >= 0, or None\)"):
         bi.MovingContact(deck, friction=-0.5)
     with pytest.raises(bi.InvalidInputError, match="friction"):
         bi.MovingContact(deck, friction="high")
     assert bi.MovingContact(deck, friction=0.5).friction == 0.5 and bi.MovingContact(deck).friction is None
+    assert bi.MovingContact(deck, friction=math.inf).friction is None  # an infinite cone: it sticks, as None
     with pytest.raises(bi.InvalidInputError, match="does not turn"):
         bi.MovingContact(deck, "normal")
     bare = bi.RigidMotion(motion.pose, motion.velocity, time_scale=2.0)

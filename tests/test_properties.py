@@ -664,7 +664,8 @@ GARBAGE.update({
                                 lambda x: bi.RigidMotionPlane(moving_env().ball, "ball", _deck(), offset=x)),
     "RigidMotionPlane.at.t": (lambda: S.bad_reals(),
                               lambda x: bi.RigidMotionPlane(moving_env().ball, "ball", _deck()).at(x)),
-    "MovingContact.turning_friction": (lambda: st.sampled_from([0.5, 0.0, math.inf, -1.0, "x"]),
+    "MovingContact.turning_friction": (lambda: st.one_of(S.bad_reals().filter(lambda x: x is not None and not (
+        isinstance(x, float) and x == math.inf)), st.sampled_from([-0.1, -1e-300, -math.inf, -1.0, "x"])),
                                        lambda x: bi.MovingContact(bi.RigidMotionPlane(
                                            moving_env().ball, "ball_bottom", _deck()), friction=x)),
     "MovingContact.drift.t": (lambda: st.one_of(S.bad_reals(), st.just(None)), lambda x: bi.MovingContact(
