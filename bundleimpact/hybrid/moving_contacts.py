@@ -116,14 +116,14 @@ class MovingContact(Contact):
             if kind == "normal":
                 raise InvalidInputError("kind 'normal' pins the normal row of a plane that does not turn: on a "
                                         "RigidMotionPlane use 'point', 'planar' or 'flat'")
-            mu = None if friction is _DEFAULT or friction is None else \
+            coefficient = None if friction is _DEFAULT or friction is None else \
                 inputs.real(friction, "friction (mu >= 0, or None)", low=0.0, finite=False)  # as `Contact`'s
             if not surface.rigid_motion.has_acceleration:
                 raise InvalidInputError(f"guard {surface.name!r}: a contact on this plane needs its acceleration: "
                                         "RigidMotion(pose, velocity, acceleration)")
             # no fixed normal row (`Contact.normal_row` None): the normal turns, `normal_row_at(t)` gives it
             super().__init__(surface.robot, frame, kind, normal=None, friction=None)
-            self.friction = None if mu is None or math.isinf(mu) else mu  # inf: it sticks, as None
+            self.friction = None if coefficient is None or math.isinf(coefficient) else coefficient  # inf sticks
         else:
             mu = DEFAULT_FRICTION if friction is _DEFAULT else friction
             super().__init__(surface.robot, frame, "point" if kind == "normal" else kind, normal=surface.normal,
