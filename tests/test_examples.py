@@ -196,3 +196,13 @@ def test_rocking_platform(tmp_path):
     assert data["restitution_error"] < 1e-12 and all(r["u_minus"] < 0.0 for r in data["impacts"])
     assert abs(data["energy_change"] - data["work_sum"]) < 1e-8 and max(map(abs, data["work"])) > 0.1
     assert picture.stat().st_size > 10_000 and page.stat().st_size > 100_000
+
+
+def test_deck_lift_off(tmp_path):
+    """The block on the deck rocking ever harder lifts off at the closed-form root of m (a_s - g) . n(t) (to 1e-8 s)
+    and lands back on the deck (an impact after the lift-off)."""
+    out = tmp_path / "lift.json"
+    run("deck_lift_off.py", str(out))
+    data = json.loads(out.read_text())
+    assert data["status"] == "finished" and [e["kind"] for e in data["events"]][:2] == ["lift-off", "impact"]
+    assert data["lift_off_error"] < 1e-8 and 1.6 < data["closed_form_lift_off"] < 1.8
