@@ -328,6 +328,7 @@ def test_a_box_held_flat_on_the_rocking_deck_turns_with_it_under_the_newton_eule
         I_w = R @ inertia @ R.T
         f = 2.0 * (motion.point_acceleration(placed.translation, t) - np.array([0.0, 0.0, -G]))
         assert np.abs(np.array(data.lambda_c) - np.concatenate([f, I_w @ alpha + np.cross(w, I_w @ w)])).max() < 1e-8
+        assert held.normal_force_at(np.array(data.lambda_c), t) > 0.0  # n(t) . f: it presses on the deck
 
 
 def test_a_ball_dropped_on_the_rocking_deck_lands_plastically_and_rides_it(ball):
@@ -349,10 +350,11 @@ def test_a_ball_dropped_on_the_rocking_deck_lands_plastically_and_rides_it(ball)
     assert np.abs(_world_velocity(landing.v_plus) - motion.point_velocity(p, landing.time)).max() < 1e-12
     o, R = motion.pose(landing.time)
     on_deck = R.T @ (p - o)  # the deck point it landed on, in the deck's coordinates
-    for t, q in zip(run.t, run.q, strict=True):
+    for t, q, v in zip(run.t, run.q, run.v, strict=True):
         if t > landing.time:
             o, R = motion.pose(t)
             assert np.abs(deck.position(q) - (o + R @ on_deck)).max() <= CONTACT_TOL
+            assert _normal_force(ball, rest, t, q, v) > 0.0  # unilateral: it presses on the deck (n(t) . f)
 
 
 def test_one_contact_plane_and_impact_serve_simulations_in_two_threads(ball):
