@@ -561,3 +561,27 @@ def test_the_turning_contact_reads_its_normal_at_t(ball):
     assert math.isnan(_growing_deck(ball)[2].cone_margin_at(f, 0.3))
     with pytest.raises(bi.InvalidInputError, match="needs the time t"):
         rest.normal_row_at(None)
+
+
+def test_the_force_complementarity_reads_the_turning_normal_at_t(ball):
+    """solve_forces at the block's state on the deck point X(t) p0, moving with it: held with the closed-form force
+    f = m (a_s - g) where n(t) . f > 0, released where the deck drops faster than gravity, with the normal acceleration
+    relative to the deck n(t) . (g - a_s) = -n . f / m > 0 (to 1e-9): the turning contact is decided at t by its normal
+    n(t), not held whatever its force."""
+    from bundleimpact.hybrid.complementarity import solve_forces
+
+    motion, _, rest = _growing_deck(ball)
+    data = ball.model.createData()
+    for t in (0.5, 1.70, 1.75):
+        o, R = motion.pose(t)
+        p = o + R @ _P0
+        w = motion.point_velocity(p, t)
+        q, v = np.array([p[0], p[1], 1.0, 0.0, p[2] + R_BALL]), np.array([w[0], w[1], 0.0, w[2]])
+        f, n = _quasi_static_force(motion, t)
+        sol = solve_forces(ball, data, q, v, np.zeros(4), [rest], t=t)
+        assert sol is not None
+        if f @ n > 0.0:
+            assert sol.held == (True,) and np.abs(sol.forces[0] - f).max() < 1e-9
+        else:  # free fall: the relative normal acceleration n . (g - a_s) = -(f . n) > 0
+            assert sol.held == (False,) and sol.separation[0] == pytest.approx(-(f @ n), abs=1e-9)
+    assert _quasi_static_force(motion, 1.75)[0] @ _quasi_static_force(motion, 1.75)[1] < 0.0  # both cases met

@@ -239,7 +239,8 @@ def solve_forces(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, tau
     blocks = [c.jacobian(data) for c in candidates]
     pin.computeAllTerms(model, data, q, v)
     sliding = any(isinstance(c, Sliding) for c in candidates)
-    always = set(forced_in) | {i for i, c in enumerate(candidates) if c.normal_row is None}
+    normals = [_normal_row(c, t) for c in candidates]  # a turning plane's at t (hybrid/moving_contacts.py)
+    always = set(forced_in) | {i for i, n in enumerate(normals) if n is None}
     scale_a = None
     for mask in _subsets(len(candidates), sorted(always - set(forced_out)), forced_out):
         idx = [i for i, m in enumerate(mask) if m]
@@ -258,28 +259,39 @@ def solve_forces(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, tau
             pin.computeAllTerms(model, data, q, v)  # aba leaves data.M incomplete for the next forwardDynamics
         held = [candidates[i] for i in idx]
         own = dict(zip(idx, _split(held, lam), strict=True))
-        sep = np.array([np.nan if c.normal_row is None else float(c.normal_row @ (b @ a + g))
-                        for c, b, g in zip(candidates, blocks, gammas, strict=True)])
+        sep = np.array([np.nan if n is None else float(n @ (b @ a + g))
+                        for n, b, g in zip(normals, blocks, gammas, strict=True)])
         if scale_a is None:
             scale_a = max(1.0, float(np.abs(a).max()))
         scale_l = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(lam).max()) if len(lam) else 0.0)
         limits = np.array([-math.inf if i in forced_out else -COMPLEMENTARITY_TOL * scale_a
                            for i in range(len(candidates))])
-        if _complementary(candidates, mask, always, own, scale_l, sep, limits):
+        if _complementary(candidates, mask, always, own, scale_l, sep, limits, normals):
             return ForceSolution(mask, tuple(own.get(i, np.zeros(c.dim)) for i, c in enumerate(candidates)), sep)
     return None
 
 
+def _normal_row(c: Contact, t: float | None) -> np.ndarray | None:
+    """The contact's normal row; a contact on a turning plane reads it at t (hybrid/moving_contacts.py), None
+    without t."""
+    if getattr(c, "turning", False):
+        return None if t is None else c.normal_row_at(t)  # type: ignore[attr-defined]
+    return c.normal_row
+
+
 def _complementary(candidates: Sequence[Contact], mask: Sequence[bool], always: Any, own: dict[int, np.ndarray],
-                   scale_l: float, gaps: np.ndarray, limits: np.ndarray) -> bool:
+                   scale_l: float, gaps: np.ndarray, limits: np.ndarray,
+                   normals: Sequence[np.ndarray | None] | None = None) -> bool:
     """Whether a held set is complementary: every held contact pushes (n . lambda >= -scale_l), every released
     one separates (its normal velocity or acceleration ``gaps[i] >= limits[i]``); contacts without a normal and
-    those in ``always`` are not checked."""
+    those in ``always`` are not checked. ``normals``: each candidate's normal row (default its ``normal_row``;
+    a turning plane's at the time, `_normal_row`)."""
     for i, c in enumerate(candidates):
-        if c.normal_row is None or i in always:
+        n = c.normal_row if normals is None else normals[i]
+        if n is None or i in always:
             continue
         if mask[i]:
-            if float(c.normal_row @ own[i]) < -scale_l:
+            if float(n @ own[i]) < -scale_l:
                 return False
         elif gaps[i] < limits[i]:
             return False
