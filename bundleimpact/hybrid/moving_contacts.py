@@ -36,7 +36,10 @@ The contact is released (lift-off) where :math:`f_n` reaches zero, and a strike 
 (plastic relative to the plane). Its sticking force leaving the cone stops the run with the status "slipping"
 (a slide on a turning plane is not modelled): it never sticks outside its cone. For a quasi-static point block
 of mass m on the deck point p, :math:`f_n = m\,(a_s(p) - g)\cdot n(t)`, so it leaves the deck where the deck's
-normal acceleration :math:`a_s\cdot n` reaches :math:`g\cdot n` (the deck drops faster than gravity).
+normal acceleration :math:`a_s\cdot n` reaches :math:`g\cdot n` (the deck drops faster than gravity). The force
+complementarity (`bundleimpact.hybrid.complementarity.solve_forces`) decides it with n(t); at an impact
+(``solve_impulses``, which reads no time) it is held whatever its impulse, and a contact so made that would pull
+is released at once by its watched normal force.
 """
 
 from __future__ import annotations
