@@ -585,3 +585,28 @@ def test_the_force_complementarity_reads_the_turning_normal_at_t(ball):
         else:  # free fall: the relative normal acceleration n . (g - a_s) = -(f . n) > 0
             assert sol.held == (False,) and sol.separation[0] == pytest.approx(-(f @ n), abs=1e-9)
     assert _quasi_static_force(motion, 1.75)[0] @ _quasi_static_force(motion, 1.75)[1] < 0.0  # both cases met
+
+
+def test_a_strike_while_the_deck_drops_faster_than_gravity_does_not_make_the_contact(ball):
+    """Thrown at the deck (0.5 m/s into it, 0.1 mm above) at t = 1.70 s, where the deck point drops faster than
+    gravity along n(t) (closed-form n . (a_s - g) < 0): the plastic strike stops the relative normal velocity, and
+    the force complementarity at n(t) releases the contact at once (held it would pull); the ball stays above the
+    deck (h >= -SURFACE_TOL on the dense output) and makes the contact at its next strike, pressing on the deck."""
+    motion, deck, rest = _growing_deck(ball)
+    t0 = 1.70
+    f, n = _quasi_static_force(motion, t0)
+    assert f @ n < 0.0
+    o, R = motion.pose(t0)
+    p = o + R @ _P0 + 1e-4 * n
+    w = motion.point_velocity(p, t0) - 0.5 * n
+    run = bi.simulate(ball, [p[0], p[1], 1.0, 0.0, p[2] + R_BALL], [w[0], w[1], 0.0, w[2]], t0=t0, t_final=2.1,
+                      guards=[bi.Reset(deck, add=[rest])], rtol=1e-12, atol=1e-12)
+    assert run.status == "finished" and [e.kind for e in run.events] == ["impact", "impact"], run.message
+    first, second = run.events
+    assert first.released == ("ball_bottom",) and second.released == ()
+    u_plus = float(n @ (_world_velocity(first.v_plus) - motion.point_velocity(deck.position(first.q), first.time)))
+    assert abs(u_plus) < 1e-9 and first.time - t0 < 1e-3
+    times = np.linspace(first.time, second.time, 201)
+    assert min(deck.at(t).value(q) for t, q in zip(times, run.sample(times)[0], strict=True)) >= -SURFACE_TOL
+    after = [(t, q, v) for t, q, v in zip(run.t, run.q, run.v, strict=True) if t > second.time]
+    assert after and min(_normal_force(ball, rest, t, q, v) for t, q, v in after) > 0.0
