@@ -262,7 +262,8 @@ class Flow:
         self._timed = False  # `steady_control` found the control depending on t (or cannot tell)
         self._pinned: list[tuple] = []  # plain contacts' rows and anchors, for `_rows`
         # --- turning planes (hybrid/moving_contacts.py): contacts whose normal turns, read at each time ---
-        self._turning: list[tuple[int, slice, Contact]] = []  # (index, its force rows' block, the contact)
+        self._turning: list[tuple[int, slice, Contact]] = []  # (index, its force rows' block, the contact): their
+        # `_normals` columns are nan (no fixed normal), `watch` fills their event functions at each row's time
         self._forces_at = 0.0  # the time of the last contact forces (`acceleration`)
         self._stage_span = (0.0, 0.0)  # (t, h) of the last `step`: its stages' times, for `stage_watch`
         self._Jp, self._rp = np.zeros((0, robot.model.nv)), np.zeros(0)
@@ -292,8 +293,6 @@ class Flow:
          self._blocks, self._frames) = layout
         self._turning = [(j, b, c) for j, (c, b) in enumerate(zip(self.contacts, self._blocks, strict=True))
                          if getattr(c, "turning", False)]  # turning planes (hybrid/moving_contacts.py)
-        if self._turning:
-            self._turn(self.time)
         if self._frames is not None:  # `_rows`: what each plain contact's residual reads of its anchor
             self._pinned = [(fid, take, rows, c.kind == "flat", c._take, a.translation, a.rotation)
                             for (fid, take, rows), c, a in zip(self._frames, self.contacts, self.anchors, strict=True)]
@@ -328,22 +327,21 @@ class Flow:
         return (normals, np.zeros((len(self.pair.c), rows)), self._single, self._passive_single_contact(),
                 self._plan_watch(), np.zeros((rows, self.model.nv)), np.zeros(rows), blocks, frames)
 
-    def _turn(self, t: float) -> None:
-        """Turning planes (hybrid/moving_contacts.py): the normal-force columns of their contacts at t."""
-        for j, block, c in self._turning:
-            self._normals[:, j] = 0.0
-            self._normals[block, j] = c.normal_row_at(t)  # type: ignore[attr-defined]
-
     def _watch_turning(self, out: np.ndarray, forces: np.ndarray, times: np.ndarray) -> None:
         r"""Turning planes (hybrid/moving_contacts.py): each turning contact's normal force :math:`n(t_i)\cdot f`
         and cone margin in ``out`` (m, 2 contacts), row i at its own time :math:`t_i` (the tangent plane turns)."""
         n = len(self.contacts)
-        for i, t in enumerate(times):
-            slack = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(forces[i]).max())) if forces.shape[1] else 0.0
-            for j, block, c in self._turning:
-                f = forces[i, block]
-                out[i, j] = c.normal_force_at(f, t)  # type: ignore[attr-defined]
-                out[i, n + j] = c.cone_margin_at(f, t) + slack  # type: ignore[attr-defined]  # nan: no cone
+        slack = COMPLEMENTARITY_TOL * np.maximum(1.0, np.abs(forces).max(axis=1)) if forces.shape[1] else 0.0
+        for j, block, c in self._turning:
+            rows = np.array([c.normal_row_at(t) for t in times])  # type: ignore[attr-defined]  # (m, dim): n(t_i)
+            f = forces[:, block]
+            out[:, j] = fn = np.einsum("ij,ij->i", rows, f)
+            if c.friction is None:
+                out[:, n + j] = math.nan  # no cone
+                continue
+            force = c._force_rows  # the cone as `MovingContact.cone_margin_at`, every row at once
+            tangent = f[:, force] - fn[:, None] * rows[:, force]
+            out[:, n + j] = c.friction * fn - np.sqrt(np.einsum("ij,ij->i", tangent, tangent)) + slack
 
     def set_time(self, t: float) -> None:
         """The time [s] at which contacts on moving surfaces read them (`bundleimpact.hybrid.moving_contacts`)."""
@@ -377,8 +375,6 @@ class Flow:
         self.aba_calls += 1
         if self._moving:  # moving contacts read their surfaces at t (hybrid/moving_contacts.py)
             self.time = self._forces_at = t
-            if self._turning:  # turning planes: the normal-force columns at t (hybrid/moving_contacts.py)
-                self._turn(t)
         if self.control is None:
             tau = self._zero
         else:
@@ -478,6 +474,8 @@ class Flow:
 
     def last_normal_forces(self) -> np.ndarray:
         """The normal forces of the last `acceleration` evaluation (no new dynamics call)."""
+        if self._turning:  # turning planes: n(t) at the forces' time (hybrid/moving_contacts.py)
+            return self.watch(np.array(self.contact_forces)[None])[0, : len(self.contacts)]
         return self.contact_forces.dot(self._normals)
 
     def stage_normal_forces(self) -> np.ndarray:
