@@ -20,7 +20,8 @@ stage is one product in second-order form and those pinocchio calls made inline
 solves the KKT system there instead: `bundleimpact.hybrid._kernels.kkt_solve`);
 the contact forces of every stage are kept (`Flow.stage_forces`), so lift-offs are
 bracketed without extra dynamics calls, and their event functions (normal forces,
-friction-cone margins) are formed for all stages in one pass (`Flow.watch`). The
+friction-cone margins) are formed for all stages in one pass (`Flow.watch`; a contact on a turning
+plane, `bundleimpact.hybrid.moving_contacts`, reads its normal n(t) at each stage's own time). The
 error norm and the dense output of a step are one call of
 `bundleimpact.hybrid._kernels` (numpy, or compiled by numba: `SimulationOptions.backend`);
 each pair names its step control (`bundleimpact.hybrid._events.StepControl`).
