@@ -320,10 +320,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     closed stdout pipe (``| head``), silently.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["study"]:  # its own parser and runner (bundleimpact.studies.cli)
+    if argv[:1] == ["study"] or argv[:2] == ["--debug", "study"]:  # its own parser and runner
         from bundleimpact.studies.cli import main as study_main
 
-        return study_main(argv[1:])
+        return study_main(argv[1:] if argv[0] == "study" else ["--debug", *argv[2:]])
     parser = _parser()
     args = parser.parse_args(_join_negative_values(argv, parser))
     args.written = []  # files the command finished writing, named if it is interrupted

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -29,6 +30,7 @@ def parser(prog: str = "bundleimpact study") -> argparse.ArgumentParser:
         description="Run the study described by SPEC (a TOML file, e.g. one of bundleimpact/studies/specs) on Dask "
         "and write it to a Zarr store chunk by chunk; a rerun resumes, computing only the missing chunks.",
     )
+    p.add_argument("--debug", action="store_true", help="show the full traceback on errors")
     p.add_argument("spec", metavar="SPEC", help="a shipped study's name (compass_gait_basin, compass_gait_atlas, "
                    "solo12_drop) or the study's TOML file")
     p.add_argument("--store", metavar="DIR", help="the Zarr store (default: SPEC's name with .zarr, here)")
@@ -40,7 +42,11 @@ def parser(prog: str = "bundleimpact study") -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the subcommand; returns the exit code (errors: one line on stderr, code 1; Ctrl-C: 130)."""
+    """Run the subcommand; returns the exit code, as the other subcommands' (`bundleimpact.cli.main`).
+
+    Errors are one line on stderr: code 1 for a refused input or a refusing file system, 2 for an internal
+    error (a bug: the line asks for a report with ``--debug``, which also prints the traceback); Ctrl-C: 130.
+    """
     from bundleimpact.studies.run import run_study
     from bundleimpact.studies.spec import load_spec
 
@@ -61,10 +67,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
             plot_study(open_result(store), args.plot)
     except BundleImpactError as exc:
+        _traceback(args, exc)
         text = " ".join(str(exc).split()).replace("n_workers must", "--workers must")  # the option's name here
         print(f"bundleimpact: error: {text}", file=sys.stderr)
         return 1
     except OSError as exc:  # a store or picture the system refuses (full disk, read-only, permission)
+        _traceback(args, exc)
         where = f": {exc.filename}" if exc.filename else ""
         print(f"bundleimpact: error: {exc.strerror or exc}{where}", file=sys.stderr)
         return 1
@@ -72,11 +80,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"bundleimpact: interrupted; the chunks written are kept in {str(store)!r}: rerun to resume",
               file=sys.stderr)
         return 130
+    except Exception as exc:  # a bug: say so, and how to report it (as bundleimpact.cli)
+        _traceback(args, exc)
+        print(f"bundleimpact: error: internal error ({type(exc).__name__}: {' '.join(str(exc).split())[:200]}); "
+              "please report it with the output of the same command run with --debug", file=sys.stderr)
+        return 2
     print(f"{study.name}: {report.computed} chunks computed, {report.skipped} already there, of {report.total}, "
           f"in {report.seconds:.1f} s ({report.scheduler}); load with xarray.open_zarr({str(store)!r})")
     if args.plot:
         print(f"wrote {args.plot}")
     return 0
+
+
+def _traceback(args: argparse.Namespace, exc: BaseException) -> None:
+    """The full traceback on stderr, with ``--debug``."""
+    if args.debug:
+        traceback.print_exception(exc)
 
 
 if __name__ == "__main__":
