@@ -174,11 +174,17 @@ def _yes(flag: bool) -> str:
     return "yes" if flag else "no"
 
 
-def _guard_table(res: Analysis) -> list[str]:
-    """The guards' verdicts, one row each; a reason shared by every guard is said once."""
+def _guard_table(res: Analysis, asked: tuple[int, int] | None = None) -> list[str]:
+    """The guards' verdicts, one row each; a reason shared by every guard is said once.
+
+    ``asked`` is (joints, frames) as requested: where none were found, a count of 0 is the reason given.
+    """
     names = [g.name for g in res.guards]
     if not names:
-        return ["\nguards: none (no joint limits and no end frame that moves)"]
+        joints, frames = (None, None) if asked is None else asked
+        why = ["--joints 0" if joints == 0 else "no joint limits", "--frames 0" if frames == 0 else
+               "no end frame that moves"]
+        return [f"\nguards: none ({' and '.join(why)})"]
     shown = ", ".join(names[:8]) + (f", ... ({len(names)} in all)" if len(names) > 8 else "")
     reasons = {rep for rep in res.reports if isinstance(rep, str)}
     if len(reasons) == 1 and len(res.reports) == len(names) and all(isinstance(r, str) for r in res.reports):
@@ -207,8 +213,8 @@ def _guard_table(res: Analysis) -> list[str]:
     return lines
 
 
-def format_analysis(res: Analysis) -> str:
-    """The analysis as readable text tables."""
+def format_analysis(res: Analysis, *, asked: tuple[int, int] | None = None) -> str:
+    """The analysis as readable text tables; ``asked``: the (joints, frames) guard counts requested."""
     r, alg = res.robot, res.algebra
     g = r.model.gravity.linear
     lines = [
@@ -229,7 +235,7 @@ def format_analysis(res: Analysis) -> str:
         pose = r.default_pose or "neutral"
         lines.append(f"\nlocked inertia at {pose} ([kg], [kg m], [kg m^2]; basis {', '.join(alg.names)}):")
         lines += _matrix_rows(res.locked_inertia)
-    return "\n".join(lines + _guard_table(res))
+    return "\n".join(lines + _guard_table(res, asked))
 
 
 def _matrix_rows(a: np.ndarray, digits: int = 6) -> list[str]:
@@ -265,7 +271,7 @@ def _analyse(args: argparse.Namespace) -> int:
     seed = inputs.count(args.seed, "--seed", minimum=0)
     robot = load_robot(args)
     res = analyse(robot, max_joints=joints, max_frames=frames, samples=samples, seed=seed)
-    print(to_json(res.as_dict()) if args.json else format_analysis(res))
+    print(to_json(res.as_dict()) if args.json else format_analysis(res, asked=(joints, frames)))
     return 0
 
 
