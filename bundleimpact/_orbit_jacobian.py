@@ -47,7 +47,8 @@ it holds, a strike on several guards at once.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import itertools
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -65,7 +66,14 @@ from bundleimpact.hybrid.moving_contacts import MovingContact
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import EventKind, ImpactEvent, SimulationResult
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import FORCE_EVENT_TOL, RELEASE_TOL, VARIATIONAL_TOL
+from bundleimpact.tolerances import (
+    FORCE_EVENT_TOL,
+    GRAZING_TOL,
+    ORDER_TOL,
+    RELEASE_TOL,
+    SIMULTANEOUS_TOL,
+    VARIATIONAL_TOL,
+)
 
 __all__ = ["NotDifferentiable", "held_impact_derivative", "impact_derivative", "return_derivative", "unsupported"]
 
@@ -141,28 +149,111 @@ def _normal_force(flow: PinnedDynamics, ev: ImpactEvent, frame: str) -> tuple[fl
     return float(n @ lam[rows]), np.concatenate([[n @ dt[rows]], n @ dq[rows], n @ dv[rows]])
 
 
+def _weight(robot: Robot) -> float:
+    """The robot's weight [N] (at least 1: the scale of `FORCE_EVENT_TOL`)."""
+    return max(pin.computeTotalMass(robot.model) * float(np.linalg.norm(robot.model.gravity.linear)), 1.0)
+
+
+def _crossing(flow: PinnedDynamics, after: PinnedDynamics, ev: ImpactEvent, grad: np.ndarray,
+              what: str) -> np.ndarray:
+    """The saltation matrix of the lift-off ``what`` (no jump): F- of ``flow``, F+ of ``after``, the unit gradient
+    ``grad``; refused where the crossing is grazing (the force's rate not clearly negative)."""
+    f_minus = _vector_field(flow, ev.q, ev.v_minus, ev.time)
+    f_plus = _vector_field(after, ev.q, ev.v_minus, ev.time)
+    xi, rate = saltation(np.eye(len(f_minus)), f_minus, f_plus, grad)
+    if not rate < -GRAZING_TOL * float(np.linalg.norm(f_minus)):
+        raise NotDifferentiable(f"the lift-off of {what} at t = {ev.time:.9g} s is not a transversal crossing of "
+                                f"f_n = 0 (grazing: df_n/dt = {rate:.3g})")
+    return xi
+
+
 def _lift_off(robot: Robot, flow: PinnedDynamics, after: PinnedDynamics, ev: ImpactEvent) -> np.ndarray:
     r"""The saltation matrix of a lift-off (no jump): the event :math:`f_n = 0` switches the flow. Several contacts
     released at once are one event when their normal forces vanish on one surface to first order (parallel
     gradients, so a perturbation releases them within a second-order time of each other)."""
-    weight = pin.computeTotalMass(robot.model) * float(np.linalg.norm(robot.model.gravity.linear))
     grads = []
     for frame in ev.released:
         fn, grad = _normal_force(flow, ev, frame)
-        if abs(fn) > FORCE_EVENT_TOL * max(weight, 1.0):
+        if abs(fn) > FORCE_EVENT_TOL * _weight(robot):
             raise NotDifferentiable(f"the lift-off of {frame!r} at t = {ev.time:.9g} s is not a transversal crossing "
                                     "of f_n = 0 (released at once, with a pulling force)")
         grads.append(grad / np.linalg.norm(grad))
     if any(np.linalg.norm(g - grads[0]) > RELEASE_TOL for g in grads[1:]):
         raise NotDifferentiable(f"the contacts {list(ev.released)} released together at t = {ev.time:.9g} s vanish "
                                 "on different surfaces (a perturbation releases them in turn): not differentiable")
-    f_minus = _vector_field(flow, ev.q, ev.v_minus, ev.time)
-    f_plus = _vector_field(after, ev.q, ev.v_minus, ev.time)
-    xi, rate = saltation(np.eye(len(f_minus)), f_minus, f_plus, grads[0])
-    if rate >= 0.0:
-        raise NotDifferentiable(f"the lift-off of {list(ev.released)} at t = {ev.time:.9g} s is not a transversal "
-                                "crossing of f_n = 0 (grazing)")
-    return xi
+    return _crossing(flow, after, ev, grads[0], repr(list(ev.released)))
+
+
+_ORDERS = 4
+"""The most contacts released at one instant in separate events whose orders are compared (4! products)."""
+
+
+def _releases(robot: Robot, pinned: Callable[[Sequence[Contact], np.ndarray], PinnedDynamics],
+              active: Sequence[Contact], released: Sequence[str], ev: ImpactEvent) -> np.ndarray:
+    r"""The saltation product of contacts ``released`` let go at one instant in separate events (the simulator's
+    order), where the order does not matter; else refused by name.
+
+    A perturbation releases them one by one, in any order: the return map is piecewise smooth with one piece per
+    order, and differentiable only where all pieces agree. The test, at the event's state, for every order: each
+    contact's normal force is zero in every flow it meets (the others held or not; else a perturbation keeps it,
+    or lets it go at once, depending on the order), its gradient :math:`
+abla f_n` is the same in all of them (to
+    `ORDER_TOL`: the first-order release time of each contact does not depend on the others), and the products
+    :math:`\Xi_{\sigma(k)}\cdots\Xi_{\sigma(1)}` agree (to `ORDER_TOL`). Decoupled contacts pass it: where their
+    Delassus block :math:`J_i M^{-1} J_j^T` vanishes near the event (separate bodies, such as
+    tests/test_orbit_releases.py's twin hoppers), releasing one changes neither the other's force nor its rate, and
+    the rank-one saltations :math:`I + (F^+ - F^-)
+abla g_i^T / (
+abla g_i^T F^-)` commute; so do contacts whose
+    whole force vanishes (:math:`F^+ = F^-`, each saltation the identity). Contacts coupled through shared inertia
+    with a tangential force left at the release generally do not, and are refused.
+    """
+    if len(released) > _ORDERS:
+        raise NotDifferentiable(f"{len(released)} contacts {list(released)} are released at one instant t = "
+                                f"{ev.time:.9g} s: the exact Jacobian compares the orders of at most {_ORDERS}")
+    weight, products = _weight(robot), []
+    grads: dict[str, list[np.ndarray]] = {}
+    for order in itertools.permutations(released):
+        held, X = list(active), np.eye(2 * robot.model.nv + 1)
+        for frame in order:
+            flow = pinned(held, ev.q)
+            fn, grad = _normal_force(flow, ev, frame)
+            if abs(fn) > FORCE_EVENT_TOL * weight:
+                raise NotDifferentiable(
+                    f"the contacts {list(released)} released at one instant t = {ev.time:.9g} s are coupled: released "
+                    f"in the order {list(order)}, {frame!r} carries {fn:.3g} N when the others are let go (the order "
+                    "of the releases changes the motion): not differentiable")
+            grads.setdefault(frame, []).append(grad)
+            held = [c for c in held if c.frame != frame]
+            X = _crossing(flow, pinned(held, ev.q), ev, grad / np.linalg.norm(grad), repr(frame)) @ X
+        products.append(X)
+    for frame, gs in grads.items():
+        if any(np.abs(g - gs[0]).max() > ORDER_TOL * np.abs(gs[0]).max() for g in gs[1:]):
+            raise NotDifferentiable(
+                f"the contacts {list(released)} released at one instant t = {ev.time:.9g} s are coupled: the normal "
+                f"force of {frame!r} falls on a different surface when the others are let go first (the order of the "
+                "releases matters): not differentiable")
+    scale = max(np.abs(products[0]).max(), 1.0)
+    if any(np.abs(P - products[0]).max() > ORDER_TOL * scale for P in products[1:]):
+        raise NotDifferentiable(
+            f"the contacts {list(released)} released at one instant t = {ev.time:.9g} s are coupled: their saltation "
+            "matrices taken in different orders differ (a perturbation releases them in either order): not "
+            "differentiable")
+    return products[0]
+
+
+def _held_at_zero(robot: Robot, flow: PinnedDynamics, ev: ImpactEvent, kept: Sequence[Contact]) -> None:
+    """Refuse a contact kept through the lift-off ``ev`` whose normal force is zero there too: a perturbation lets
+    it go first, or with the others, and the order changes the motion."""
+    for c in kept:
+        if c.normal is None:
+            continue
+        fn, _ = _normal_force(flow, ev, c.frame)
+        if abs(fn) <= FORCE_EVENT_TOL * _weight(robot):
+            raise NotDifferentiable(
+                f"the normal force of {c.frame!r} is zero ({fn:.3g} N) at the lift-off of {list(ev.released)} at "
+                f"t = {ev.time:.9g} s, and it is held on: a perturbation releases either first (the order changes the "
+                "motion): not differentiable")
 
 
 def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[SimulationResult],
@@ -193,18 +284,40 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
     D = np.eye(2 * nv + 1)
     last = None
     active = list(contacts)
+    previous: ImpactEvent | None = None  # the last event differentiated: one at the same instant is refused
+
+    def together(a: ImpactEvent, b: ImpactEvent) -> bool:
+        return abs(b.time - a.time) <= SIMULTANEOUS_TOL * max(1.0, abs(a.time))
+
     for run in runs:
         t, q, v = float(run.t[0]), run.q[0], run.v[0]
-        for ev in run.events:
+        events, i = list(run.events), 0
+        while i < len(events):
+            ev = events[i]
             if ev.kind not in (EventKind.IMPACT, EventKind.LIFT_OFF):
                 raise NotDifferentiable(f"the exact Jacobian handles impacts, strikes and lift-offs only, got a "
                                         f"{ev.kind} of {list(ev.released)} at t = {ev.time:.9g} s")
+            cluster = [ev]  # lift-offs at one instant, logged one by one
+            while ev.kind is EventKind.LIFT_OFF and i + len(cluster) < len(events) and \
+                    events[i + len(cluster)].kind is EventKind.LIFT_OFF and together(ev, events[i + len(cluster)]):
+                cluster.append(events[i + len(cluster)])
+            if previous is not None and together(previous, ev):
+                raise NotDifferentiable(
+                    f"the {previous.kind} of {previous.name!r} and the {ev.kind} of {ev.name!r} happen at one instant "
+                    f"t = {ev.time:.9g} s: a perturbation takes them in either order (not differentiated exactly)")
+            i += len(cluster)
+            previous = cluster[-1]
             flow = pinned(active, q)
             Psi = _phase(flow, t, q, v, ev.time, tol)
             if ev.kind is EventKind.LIFT_OFF:  # no jump; the event f_n(q, v) = 0 switches the flow
-                after = [c for c in active if c.frame not in ev.released]
-                D = _lift_off(robot, flow, pinned(after, ev.q), ev) @ Psi @ D
-                t, q, v, active = ev.time, ev.q, ev.v_plus, after
+                released = [f for e in cluster for f in e.released]
+                after = [c for c in active if c.frame not in released]
+                _held_at_zero(robot, flow, ev, after)
+                if len(cluster) == 1:
+                    D = _lift_off(robot, flow, pinned(after, ev.q), ev) @ Psi @ D
+                else:
+                    D = _releases(robot, pinned, active, released, ev) @ Psi @ D
+                t, q, v, active = cluster[-1].time, cluster[-1].q, cluster[-1].v_plus, after
                 continue
             r = resets[ev.guard_index]
             if r.impact is None and r.add:  # a strike: plastic, pinning the contacts that stay made
@@ -231,6 +344,9 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
             ht, _ = time_terms(r.guard, ev.time)
             grad = np.concatenate([[ht], r.guard.at(ev.time).gradient(ev.q), np.zeros(nv)])
             xi, rate = saltation(DDelta, f_minus, f_plus, grad)
+            if not abs(rate) > GRAZING_TOL * float(np.linalg.norm(grad) * np.linalg.norm(f_minus)):
+                raise NotDifferentiable(f"the impact on {r.guard.name!r} at t = {ev.time:.9g} s is grazing (dh/dt = "
+                                        f"{rate:.3g}): not a transversal crossing, not differentiable")
             before = Psi @ D
             D = xi @ before
             last = (f_plus, grad, rate, before)

@@ -230,3 +230,15 @@ RELEASE_TOL = 1e-8
 """Largest distance between the unit gradients (t, q, v) of the normal forces of contacts released at one lift-off for
 the exact Jacobian to take them as one crossing of one surface (`bundleimpact._orbit_jacobian`); further apart, a
 perturbation releases them in turn and the return map has no derivative there."""
+
+SIMULTANEOUS_TOL = 1e-9
+"""Time [s], times max(1, |t|), within which the exact Jacobian (`bundleimpact._orbit_jacobian`) takes two events of a
+return for one instant (the simulator logs a shared release, or strikes on two guards, as events at one time or
+within its event tolerance, at most 1e-6 s times a step's fraction): such a cluster is differentiated only where the
+order of its events does not matter, else refused by name."""
+
+ORDER_TOL = 1e-7
+"""Largest difference, relative to the largest entry, between the saltation products of contacts released at one
+instant taken in different orders (and between a normal force's gradients with and without the other contacts
+held) for the exact Jacobian to take the order as immaterial (`bundleimpact._orbit_jacobian`): decoupled contacts
+agree to rounding (1e-12 measured on tests/test_orbit_releases.py's twins), coupled ones differ at O(1)."""
