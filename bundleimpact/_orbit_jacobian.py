@@ -184,8 +184,8 @@ def _lift_off(robot: Robot, flow: PinnedDynamics, after: PinnedDynamics, ev: Imp
     return _crossing(flow, after, ev, grads[0], repr(list(ev.released)))
 
 
-_ORDERS = 4
-"""The most contacts released at one instant in separate events whose orders are compared (4! products)."""
+_ORDERS = 2
+"""The most contacts released at one instant in separate events whose orders are compared (more are refused)."""
 
 
 def _releases(robot: Robot, pinned: Callable[[Sequence[Contact], np.ndarray], PinnedDynamics],
@@ -193,29 +193,27 @@ def _releases(robot: Robot, pinned: Callable[[Sequence[Contact], np.ndarray], Pi
     r"""The saltation product of contacts ``released`` let go at one instant in separate events (the simulator's
     order), where the order does not matter; else refused by name.
 
-    A perturbation releases them one by one, in any order: the return map is piecewise smooth with one piece per
-    order, and differentiable only where all pieces agree. The test, at the event's state, for every order: each
-    contact's normal force is zero in every flow it meets (the others held or not; else a perturbation keeps it,
-    or lets it go at once, depending on the order), its gradient :math:`
-abla f_n` is the same in all of them (to
-    `ORDER_TOL`: the first-order release time of each contact does not depend on the others), and the products
-    :math:`\Xi_{\sigma(k)}\cdots\Xi_{\sigma(1)}` agree (to `ORDER_TOL`). Decoupled contacts pass it: where their
-    Delassus block :math:`J_i M^{-1} J_j^T` vanishes near the event (separate bodies, such as
-    tests/test_orbit_releases.py's twin hoppers), releasing one changes neither the other's force nor its rate, and
-    the rank-one saltations :math:`I + (F^+ - F^-)
-abla g_i^T / (
-abla g_i^T F^-)` commute; so do contacts whose
-    whole force vanishes (:math:`F^+ = F^-`, each saltation the identity). Contacts coupled through shared inertia
-    with a tangential force left at the release generally do not, and are refused.
+    A perturbation releases them one by one, in either order, or both at the first crossing where the second's
+    force, with the first let go, is already negative: the return map is piecewise smooth, one piece per such
+    sequence, and differentiable only where all pieces agree. The test, at the event's state: in every order each
+    contact's normal force is zero in every flow it meets (else a perturbation keeps it on, or lets it go at once,
+    and the motion depends on the order: refused); then the saltation products of every order,
+    :math:`\Xi_{\sigma(2)}\Xi_{\sigma(1)}`, and, where the second's force gradient changes when the first is let go
+    (so the joint release is a piece), the joint release's saltation, must agree to `ORDER_TOL`. Decoupled
+    contacts pass it: where their Delassus block :math:`J_i M^{-1} J_j^T` vanishes near the event (separate bodies,
+    such as tests/test_orbit_releases.py's twin hoppers), releasing one changes neither the other's force nor its
+    gradient nor its rate, and the rank-one saltations :math:`I + (F^+ - F^-)\nabla g_i^T / (\nabla g_i^T F^-)`
+    commute. So do coupled contacts whose whole force vanishes (:math:`F^+ = F^-`: every piece the identity).
+    Coupled contacts with a tangential force left at the release generally do not, and are refused.
     """
     if len(released) > _ORDERS:
         raise NotDifferentiable(f"{len(released)} contacts {list(released)} are released at one instant t = "
                                 f"{ev.time:.9g} s: the exact Jacobian compares the orders of at most {_ORDERS}")
     weight, products = _weight(robot), []
-    grads: dict[str, list[np.ndarray]] = {}
+    nx = 2 * robot.model.nv + 1
     for order in itertools.permutations(released):
-        held, X = list(active), np.eye(2 * robot.model.nv + 1)
-        for frame in order:
+        held, X, pieces = list(active), np.eye(nx), []
+        for k, frame in enumerate(order):
             flow = pinned(held, ev.q)
             fn, grad = _normal_force(flow, ev, frame)
             if abs(fn) > FORCE_EVENT_TOL * weight:
@@ -223,22 +221,23 @@ abla g_i^T F^-)` commute; so do contacts whose
                     f"the contacts {list(released)} released at one instant t = {ev.time:.9g} s are coupled: released "
                     f"in the order {list(order)}, {frame!r} carries {fn:.3g} N when the others are let go (the order "
                     "of the releases changes the motion): not differentiable")
-            grads.setdefault(frame, []).append(grad)
-            held = [c for c in held if c.frame != frame]
-            X = _crossing(flow, pinned(held, ev.q), ev, grad / np.linalg.norm(grad), repr(frame)) @ X
-        products.append(X)
-    for frame, gs in grads.items():
-        if any(np.abs(g - gs[0]).max() > ORDER_TOL * np.abs(gs[0]).max() for g in gs[1:]):
-            raise NotDifferentiable(
-                f"the contacts {list(released)} released at one instant t = {ev.time:.9g} s are coupled: the normal "
-                f"force of {frame!r} falls on a different surface when the others are let go first (the order of the "
-                "releases matters): not differentiable")
+            unit = grad / np.linalg.norm(grad)
+            rest = list(order[k + 1:])
+            after = [c for c in held if c.frame != frame]
+            if len(rest) == 1:  # the last one's force may fall first in the flow without ``frame``: then both go here
+                _, g_before = _normal_force(flow, ev, rest[0])
+                _, g_after = _normal_force(pinned(after, ev.q), ev, rest[0])
+                if np.abs(g_after - g_before).max() > ORDER_TOL * np.abs(g_before).max():
+                    both = [c for c in after if c.frame != rest[0]]
+                    pieces.append(_crossing(flow, pinned(both, ev.q), ev, unit, repr(list(order))) @ X)
+            X = _crossing(flow, pinned(after, ev.q), ev, unit, repr(frame)) @ X
+            held = after
+        products += [X, *pieces]
     scale = max(np.abs(products[0]).max(), 1.0)
     if any(np.abs(P - products[0]).max() > ORDER_TOL * scale for P in products[1:]):
         raise NotDifferentiable(
-            f"the contacts {list(released)} released at one instant t = {ev.time:.9g} s are coupled: their saltation "
-            "matrices taken in different orders differ (a perturbation releases them in either order): not "
-            "differentiable")
+            f"the contacts {list(released)} released at one instant t = {ev.time:.9g} s are coupled: the saltation "
+            "matrices of the orders (and joint releases) a perturbation can take differ: not differentiable")
     return products[0]
 
 
