@@ -22,7 +22,7 @@ from test_orbit_liftoff import add_hopper
 import bundleimpact as bi
 from bundleimpact._orbit_jacobian import NotDifferentiable, return_derivative
 from bundleimpact.hybrid.options import SimulationOptions
-from bundleimpact.orbits import _ReturnMap
+from bundleimpact.orbits import _jacobian, _ReturnMap
 
 RETURN_STEP = 1e-5
 """Central-difference step (section coordinates) of the check (measured 1.3e-8 against DP of largest entry 21)."""
@@ -72,3 +72,69 @@ def test_one_event_releasing_two_feet_on_different_surfaces_is_refused(twins):
         return_derivative(robot, [land], [together], feet)
     assert "\n" not in str(err.value)
     assert second.released == ("b_foot",)
+
+
+def _biped():
+    """A body on (x, z) sliders with two legs hinged at it (passive, splayed +-0.4 rad, 0.1 kg each with their centre
+    of mass 0.1 m above the hip), point feet 0.2 m down the legs, and the hopper's two arms spinning in the x-z plane in
+    opposite senses: mirror-symmetric, so both feet's normal forces vanish at one instant, with a tangential squeeze
+    left. The feet share the body's inertia (their Delassus block is not zero)."""
+    model = pin.Model()
+    j = model.addJoint(0, pin.JointModelPX(), pin.SE3.Identity(), "x")
+    model.appendBodyToJoint(j, pin.Inertia(0.0, np.zeros(3), np.zeros((3, 3))), pin.SE3.Identity())
+    base = model.addJoint(j, pin.JointModelPZ(), pin.SE3.Identity(), "z")
+    model.appendBodyToJoint(base, pin.Inertia(0.3, np.zeros(3), 0.01 * np.eye(3)), pin.SE3.Identity())
+    for name in "ab":
+        leg = model.addJoint(base, pin.JointModelRY(), pin.SE3.Identity(), name + "_hip")
+        model.appendBodyToJoint(leg, pin.Inertia(0.1, np.array([0.0, 0.0, 0.1]), 0.001 * np.eye(3)), pin.SE3.Identity())
+        model.addFrame(pin.Frame(name + "_foot", leg, 0, pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.2])),
+                                 pin.FrameType.OP_FRAME))
+    for name, x_arm in (("left", 0.1), ("right", -0.1)):
+        arm = model.addJoint(base, pin.JointModelRY(), pin.SE3.Identity(), name)
+        model.appendBodyToJoint(arm, pin.Inertia(0.5, np.array([x_arm, 0.0, 0.3]), 0.003 * np.eye(3)),
+                                pin.SE3.Identity())
+    robot = bi.Robot("biped", model, "fixed")
+    feet = [bi.Contact(robot, f"{s}_foot", "planar", friction=None) for s in "ab"]
+    land = bi.Reset(bi.FrameGuard(robot, "a_foot"), add=[feet[0]])
+    options = SimulationOptions(rtol=1e-12, atol=1e-12, event_tol=1e-14)
+    P = _ReturnMap(robot, [land], 0, 0, None, 1, None, feet, 100.0, options)
+    s = 0.4
+    P.rebase(0.0, np.array([0.0, 0.2 * np.cos(s), s, -s, -2.5, 2.5]), np.array([0.0, 0.0, 0.0, 0.0, 14.0, -14.0]))
+    x = np.zeros(P.basis.shape[0])
+    _, _, run = P(x)
+    return robot, feet, land, P, x, run
+
+
+def test_coupled_feet_released_at_one_instant_are_refused_and_auto_takes_central_differences():
+    """The coupled biped (`_biped`): with a's foot let go, b's normal force is -0.13 N (and a's with b's let go), so
+    the simulator releases both in one event; their force gradients are mirror images (different surfaces), and a
+    perturbation releases both at the earlier of two crossings (a kink). Logged one by one at one instant, the pair
+    is refused as coupled by name, and "exact" refuses the return in one line, "auto" takes central differences."""
+    robot, feet, land, P, x, run = _biped()
+    lift = run.events[0]
+    assert lift.kind == bi.EventKind.LIFT_OFF and lift.released == ("a_foot", "b_foot")
+    with pytest.raises(NotDifferentiable, match="vanish on different surfaces"):
+        P.exact_jacobian()
+    one = dataclasses.replace(lift, released=("a_foot",), name="a_foot")
+    other = dataclasses.replace(lift, released=("b_foot",), name="b_foot")
+    split = dataclasses.replace(run, events=[one, other, *run.events[1:]])
+    with pytest.raises(NotDifferentiable, match="are coupled") as err:
+        return_derivative(robot, [land], [split], feet)
+    message = str(err.value)
+    assert "'a_foot'" in message and "'b_foot'" in message and f"{lift.time:.9g}" in message and "\n" not in message
+    with pytest.raises(bi.InvalidInputError, match="no exact Jacobian for this return"):
+        _jacobian(P, x, RETURN_STEP, "exact", "exact")
+    auto, method = _jacobian(P, x, RETURN_STEP, "exact", "auto")
+    assert method == "central"
+    assert np.array_equal(auto, P.jacobian(x, RETURN_STEP))
+
+
+def test_an_impact_at_the_instant_of_a_release_is_refused(twins):
+    """A strike logged at the instant of a lift-off: a perturbation takes them in either order (refused by name)."""
+    robot, feet, land = twins
+    _, _, run = _return(twins, 0.05)
+    first, second, strike = run.events
+    early = dataclasses.replace(strike, time=second.time)
+    with pytest.raises(NotDifferentiable, match="happen at one instant") as err:
+        return_derivative(robot, [land], [dataclasses.replace(run, events=[first, second, early])], feet)
+    assert "\n" not in str(err.value)
