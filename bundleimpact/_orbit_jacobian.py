@@ -255,6 +255,45 @@ def _held_at_zero(robot: Robot, flow: PinnedDynamics, ev: ImpactEvent, kept: Seq
                 "motion): not differentiable")
 
 
+def _impact_pair(robot: Robot, flow: PinnedDynamics, resets: Sequence[Reset], first: ImpactEvent,
+                 second: ImpactEvent) -> None:
+    r"""Refuse two impacts at one instant unless their order does not matter.
+
+    A perturbation applies them in either order. Where the guards' rows are decoupled through the inertia,
+    :math:`dh_1 M^{-1} dh_2^T = 0` (to `ORDER_TOL` relative to :math:`\sqrt{c_{11} c_{22}}`), one impact's impulse
+    :math:`M^{-1} dh_i^T\lambda_i` leaves the other's approach rate :math:`dh_j v` unchanged, so both orders happen
+    and each impact meets the same state; the return map is then differentiable where the two orders' saltation
+    products :math:`\Xi_2\Xi_1`, :math:`\Xi_1\Xi_2` agree (checked, to `ORDER_TOL`), and the events are differentiated
+    in the simulator's order. Coupled guards (two pendulums on one cart) are refused: an impulse on one changes the
+    other's approach, and the order changes the motion. Only impacts on fixed guards without contacts held through
+    them are compared (others at one instant are refused)."""
+    what = f"the impacts on {first.name!r} and {second.name!r} at one instant t = {second.time:.9g} s"
+    pair = [resets[first.guard_index], resets[second.guard_index]]
+    if flow.contacts or any(not isinstance(r.impact, ElasticImpact) or r.guard.moving for r in pair):
+        raise NotDifferentiable(f"{what}: a perturbation takes them in either order (only elastic impacts on fixed "
+                                "guards without held contacts are compared): not differentiated exactly")
+    q, v, t = first.q, first.v_minus, first.time
+    rows = [r.guard.at(t).gradient(q) for r in pair]
+    M = robot.mass_matrix(q)
+    c = [[float(a @ np.linalg.solve(M, b)) for b in rows] for a in rows]
+    if abs(c[0][1]) > ORDER_TOL * np.sqrt(c[0][0] * c[1][1]):
+        raise NotDifferentiable(f"{what} are coupled through the inertia (dh_1 M^-1 dh_2^T = {c[0][1]:.3g}): a "
+                                "perturbation takes them in either order, and the order changes the motion: not "
+                                "differentiable")
+    products = []
+    for order in (pair, pair[::-1]):
+        X, u = np.eye(2 * robot.model.nv + 1), v
+        for r in order:
+            u_plus, DDelta = impact_derivative(r, t, q, u, [])
+            grad = np.concatenate([[0.0], r.guard.at(t).gradient(q), np.zeros(robot.model.nv)])
+            xi, _ = saltation(DDelta, _vector_field(flow, q, u, t), _vector_field(flow, q, u_plus, t), grad)
+            X, u = xi @ X, u_plus
+        products.append(X)
+    if np.abs(products[1] - products[0]).max() > ORDER_TOL * max(np.abs(products[0]).max(), 1.0):
+        raise NotDifferentiable(f"{what}: their saltation matrices taken in the two orders differ (the order "
+                                "matters): not differentiable")
+
+
 def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[SimulationResult],
                       contacts: Sequence[Contact] = (), start: tuple[np.ndarray, np.ndarray] | None = None,
                       tol: float = VARIATIONAL_TOL, control: object = None) -> np.ndarray:
@@ -300,7 +339,10 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
             while ev.kind is EventKind.LIFT_OFF and i + len(cluster) < len(events) and \
                     events[i + len(cluster)].kind is EventKind.LIFT_OFF and together(ev, events[i + len(cluster)]):
                 cluster.append(events[i + len(cluster)])
-            if previous is not None and together(previous, ev):
+            if previous is not None and together(previous, ev) and previous.kind is ev.kind is EventKind.IMPACT \
+                    and not resets[previous.guard_index].terminal:
+                _impact_pair(robot, pinned(active, q), resets, previous, ev)  # decoupled: in the simulator's order
+            elif previous is not None and together(previous, ev):
                 raise NotDifferentiable(
                     f"the {previous.kind} of {previous.name!r} and the {ev.kind} of {ev.name!r} happen at one instant "
                     f"t = {ev.time:.9g} s: a perturbation takes them in either order (not differentiated exactly)")
