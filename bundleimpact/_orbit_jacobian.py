@@ -160,11 +160,11 @@ def _crossing(flow: PinnedDynamics, after: PinnedDynamics, ev: ImpactEvent, grad
     ``grad``; refused where the crossing is grazing (the force's rate not clearly negative)."""
     f_minus = _vector_field(flow, ev.q, ev.v_minus, ev.time)
     f_plus = _vector_field(after, ev.q, ev.v_minus, ev.time)
-    xi, rate = saltation(np.eye(len(f_minus)), f_minus, f_plus, grad)
+    rate = float(grad @ f_minus)
     if not rate < -GRAZING_TOL * float(np.linalg.norm(f_minus)):
         raise NotDifferentiable(f"the lift-off of {what} at t = {ev.time:.9g} s is not a transversal crossing of "
                                 f"f_n = 0 (grazing: df_n/dt = {rate:.3g})")
-    return xi
+    return saltation(np.eye(len(f_minus)), f_minus, f_plus, grad)[0]
 
 
 def _lift_off(robot: Robot, flow: PinnedDynamics, after: PinnedDynamics, ev: ImpactEvent) -> np.ndarray:
@@ -384,10 +384,10 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
             f_plus = _vector_field(pinned(after, ev.q), ev.q, v_plus, ev.time)
             ht, _ = time_terms(r.guard, ev.time)
             grad = np.concatenate([[ht], r.guard.at(ev.time).gradient(ev.q), np.zeros(nv)])
-            xi, rate = saltation(DDelta, f_minus, f_plus, grad)
-            if not abs(rate) > GRAZING_TOL * float(np.linalg.norm(grad) * np.linalg.norm(f_minus)):
+            if not abs(grad @ f_minus) > GRAZING_TOL * float(np.linalg.norm(grad) * np.linalg.norm(f_minus)):
                 raise NotDifferentiable(f"the impact on {r.guard.name!r} at t = {ev.time:.9g} s is grazing (dh/dt = "
-                                        f"{rate:.3g}): not a transversal crossing, not differentiable")
+                                        f"{grad @ f_minus:.3g}): not a transversal crossing, not differentiable")
+            xi, rate = saltation(DDelta, f_minus, f_plus, grad)
             before = Psi @ D
             D = xi @ before
             last = (f_plus, grad, rate, before)
