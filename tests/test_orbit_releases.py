@@ -138,3 +138,15 @@ def test_an_impact_at_the_instant_of_a_release_is_refused(twins):
     with pytest.raises(NotDifferentiable, match="happen at one instant") as err:
         return_derivative(robot, [land], [dataclasses.replace(run, events=[first, second, early])], feet)
     assert "\n" not in str(err.value)
+
+
+def test_a_contact_kept_with_zero_force_at_a_release_is_refused(twins):
+    """The twins' run with b's release dropped: b is held on through a's lift-off although its force is zero there
+    too, so a perturbation releases either first (refused by name)."""
+    robot, feet, land = twins
+    _, _, run = _return(twins, 0.05)
+    first, _, *rest = run.events
+    kept = dataclasses.replace(run, events=[first, *rest])
+    with pytest.raises(NotDifferentiable, match="'b_foot' is zero") as err:
+        return_derivative(robot, [land], [kept], feet)
+    assert "held on" in str(err.value) and "\n" not in str(err.value)
