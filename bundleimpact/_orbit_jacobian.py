@@ -35,6 +35,16 @@ constrained flow with the contact, F^+ without it. Several contacts released at 
 forces vanish on one surface (unit gradients within `RELEASE_TOL`: redundant rows, such as two feet of one
 translating body); otherwise a perturbation releases them in turn and the map has no derivative there (refused).
 
+Events within `SIMULTANEOUS_TOL` of each other are one instant, and a perturbation takes them in either order: the
+map is differentiated there only where the order does not matter. Two contacts released in separate events at one
+instant (`_releases`): each force zero in every flow it meets, and the saltation products of both orders (and of
+the joint release, where one's force gradient changes with the other let go) equal to `ORDER_TOL`: decoupled
+contacts (:math:`J_i M^{-1} J_j^T = 0` near the event) and contacts whose whole force vanishes pass, coupled ones
+with a tangential force left do not. Two elastic impacts at one instant (`_impact_pair`): guards decoupled
+through the inertia, :math:`dh_1 M^{-1} dh_2^T = 0`, and both orders' products equal. A contact held on with a
+zero force at another's release, an event at the instant of one of another kind, and a grazing crossing
+(:math:`|\nabla H^T F^-|` within `GRAZING_TOL` of zero, or a normal force not falling) are refused by name.
+
 A control :math:`\tau(t, q, v)` adds :math:`\partial a/\partial\tau\,(\partial_q\tau, \partial_v\tau, \partial_t\tau)`
 to the flow's derivative (and :math:`\partial\lambda/\partial\tau` to a normal force's), its derivative from
 `bundleimpact._control_jacobian`.
@@ -42,7 +52,7 @@ to the flow's derivative (and :math:`\partial\lambda/\partial\tau` to a normal f
 Not differentiated (``jacobian="auto"`` takes central differences): contacts on moving surfaces (`MovingContact`),
 a control without a derivative, a moving plane without its acceleration, a JointPD's contact-consistent
 feed-forward on a floating base, a release with a pulling force or in turn, an impact that changes the contacts
-it holds, a strike on several guards at once.
+it holds, a strike on several guards at once, coupled events at one instant, grazing events.
 """
 
 from __future__ import annotations
