@@ -74,11 +74,13 @@ def test_one_event_releasing_two_feet_on_different_surfaces_is_refused(twins):
     assert second.released == ("b_foot",)
 
 
-def _biped():
+def _biped(lc: float = 0.1):
     """A body on (x, z) sliders with two legs hinged at it (passive, splayed +-0.4 rad, 0.1 kg each with their centre
-    of mass 0.1 m above the hip), point feet 0.2 m down the legs, and the hopper's two arms spinning in the x-z plane in
-    opposite senses: mirror-symmetric, so both feet's normal forces vanish at one instant, with a tangential squeeze
-    left. The feet share the body's inertia (their Delassus block is not zero)."""
+    of mass ``lc`` [m] above the hip), point feet 0.2 m down the legs, and the hopper's two arms spinning in the x-z
+    plane in opposite senses: mirror-symmetric, so both feet's normal forces vanish at one instant (with lc = 0.1 a
+    tangential squeeze is left there; with lc = 0 the whole force vanishes). The feet share the body's inertia (their
+    Delassus block is not zero). The section: foot a's plastic landing, or (lc = 0, where that landing releases the
+    foot again) the body falling back to its standing height on an elastic stop (restitution 0.5)."""
     model = pin.Model()
     j = model.addJoint(0, pin.JointModelPX(), pin.SE3.Identity(), "x")
     model.appendBodyToJoint(j, pin.Inertia(0.0, np.zeros(3), np.zeros((3, 3))), pin.SE3.Identity())
@@ -86,7 +88,7 @@ def _biped():
     model.appendBodyToJoint(base, pin.Inertia(0.3, np.zeros(3), 0.01 * np.eye(3)), pin.SE3.Identity())
     for name in "ab":
         leg = model.addJoint(base, pin.JointModelRY(), pin.SE3.Identity(), name + "_hip")
-        model.appendBodyToJoint(leg, pin.Inertia(0.1, np.array([0.0, 0.0, 0.1]), 0.001 * np.eye(3)), pin.SE3.Identity())
+        model.appendBodyToJoint(leg, pin.Inertia(0.1, np.array([0.0, 0.0, lc]), 0.001 * np.eye(3)), pin.SE3.Identity())
         model.addFrame(pin.Frame(name + "_foot", leg, 0, pin.SE3(np.eye(3), np.array([0.0, 0.0, -0.2])),
                                  pin.FrameType.OP_FRAME))
     for name, x_arm in (("left", 0.1), ("right", -0.1)):
@@ -95,10 +97,13 @@ def _biped():
                                 pin.SE3.Identity())
     robot = bi.Robot("biped", model, "fixed")
     feet = [bi.Contact(robot, f"{s}_foot", "planar", friction=None) for s in "ab"]
+    s = 0.4
     land = bi.Reset(bi.FrameGuard(robot, "a_foot"), add=[feet[0]])
+    if lc == 0.0:
+        stop = bi.JointGuard(robot, "z", 0.2 * np.cos(s), limit="lower")
+        land = bi.Reset(stop, impact=bi.ElasticImpact(stop, restitution=0.5))
     options = SimulationOptions(rtol=1e-12, atol=1e-12, event_tol=1e-14)
     P = _ReturnMap(robot, [land], 0, 0, None, 1, None, feet, 100.0, options)
-    s = 0.4
     P.rebase(0.0, np.array([0.0, 0.2 * np.cos(s), s, -s, -2.5, 2.5]), np.array([0.0, 0.0, 0.0, 0.0, 14.0, -14.0]))
     x = np.zeros(P.basis.shape[0])
     _, _, run = P(x)
@@ -106,10 +111,13 @@ def _biped():
 
 
 def test_coupled_feet_released_at_one_instant_are_refused_and_auto_takes_central_differences():
-    """The coupled biped (`_biped`): with a's foot let go, b's normal force is -0.13 N (and a's with b's let go), so
-    the simulator releases both in one event; their force gradients are mirror images (different surfaces), and a
-    perturbation releases both at the earlier of two crossings (a kink). Logged one by one at one instant, the pair
-    is refused as coupled by name, and "exact" refuses the return in one line, "auto" takes central differences."""
+    """The coupled biped (`_biped`, lc = 0.1): with a's foot let go, b's normal force is -0.13 N (and a's with b's let
+    go), so the simulator releases both in one event; their force gradients are mirror images (different surfaces),
+    and a perturbation releases both at the earlier of two crossings (a kink). Logged one by one at one instant, the
+    pair is refused as coupled by name, and "exact" refuses the return in one line, "auto" takes central differences.
+    (The code before this change refused both too: the merged event as here, the split one by the pulling-force
+    check on b_foot. The coupled case it did multiply through silently is two impacts at one instant:
+    tests/test_orbit_simultaneous.py.)"""
     robot, feet, land, P, x, run = _biped()
     lift = run.events[0]
     assert lift.kind == bi.EventKind.LIFT_OFF and lift.released == ("a_foot", "b_foot")
@@ -150,3 +158,27 @@ def test_a_contact_kept_with_zero_force_at_a_release_is_refused(twins):
     with pytest.raises(NotDifferentiable, match="'b_foot' is zero") as err:
         return_derivative(robot, [land], [kept], feet)
     assert "held on" in str(err.value) and "\n" not in str(err.value)
+
+
+COUPLED_STEP = 1e-6
+"""Central-difference step of the coupled release whose whole force vanishes: the pieces of the map differ at second
+order (flows O(step) apart over O(step) times), so central differences converge to DP at first order (measured error
+7.9e-5, 7.9e-6, 7.9e-7 at steps 1e-4, 1e-5, 1e-6 against DP of largest entry 23)."""
+
+
+def test_coupled_feet_whose_whole_force_vanishes_are_exact():
+    """The biped with lc = 0: both feet released at one instant in separate events, their forces zero in every
+    flow; coupled (J_a M^-1 J_b^T is not zero) but each saltation matrix is the identity (F+ = F-), so the order
+    does not matter: the exact DP against central differences."""
+    robot, feet, _, P, x, run = _biped(0.0)
+    a, b, *_ = run.events
+    assert (a.kind, b.kind) == (bi.EventKind.LIFT_OFF,) * 2 and {a.released, b.released} == {("a_foot",), ("b_foot",)}
+    assert abs(b.time - a.time) < 1e-12
+    data = robot.model.createData()
+    pin.computeJointJacobians(robot.model, data, a.q)
+    pin.updateFramePlacements(robot.model, data)
+    Ja, Jb = (feet[i].jacobian(data) for i in (0, 1))
+    assert np.abs(Ja @ np.linalg.solve(robot.mass_matrix(a.q), Jb.T)).max() > 0.1
+    exact = P.exact_jacobian()
+    central = P.jacobian(x, COUPLED_STEP)
+    assert np.abs(exact - central).max() < FD_AGREE * np.abs(exact).max()
