@@ -8,6 +8,12 @@ mirrored arms (the whole contact force vanishes with f_n) and with arms 0.05 rad
 the release, so each saltation matrix is not the identity), the exact DP against central differences. One event
 that releases several contacts is one crossing only where their normal forces vanish on one surface (parallel
 gradients); the two feet's do not, and that event is refused by name.
+
+Coupled feet (`_biped`: two legs hinged at one body): where a tangential force is left at the release, releasing one
+foot makes the other pull, so the simulator releases both in one event (refused: different surfaces), and the same
+release logged foot by foot is refused as coupled by name; where the whole force vanishes the order does not
+matter, and the exact DP agrees with central differences. A contact kept on with zero force at a release, and a
+strike at the instant of a release, are refused by name.
 """
 
 from __future__ import annotations
