@@ -35,6 +35,16 @@ constrained flow with the contact, F^+ without it. Several contacts released at 
 forces vanish on one surface (unit gradients within `RELEASE_TOL`: redundant rows, such as two feet of one
 translating body); otherwise a perturbation releases them in turn and the map has no derivative there (refused).
 
+Events within `SIMULTANEOUS_TOL` of each other are one instant, and a perturbation takes them in either order: the
+map is differentiated there only where the order does not matter. Two contacts released in separate events at one
+instant (`_releases`): each force zero in every flow it meets, and the saltation products of both orders (and of
+the joint release, where one's force gradient changes with the other let go) equal to `ORDER_TOL`: decoupled
+contacts (:math:`J_i M^{-1} J_j^T = 0` near the event) and contacts whose whole force vanishes pass, coupled ones
+with a tangential force left do not. Two elastic impacts at one instant (`_impact_pair`): guards decoupled
+through the inertia, :math:`dh_1 M^{-1} dh_2^T = 0`, and both orders' products equal. A contact held on with a
+zero force at another's release, an event at the instant of one of another kind, and a grazing crossing
+(:math:`|\nabla H^T F^-|` within `GRAZING_TOL` of zero, or a normal force not falling) are refused by name.
+
 A control :math:`\tau(t, q, v)` adds :math:`\partial a/\partial\tau\,(\partial_q\tau, \partial_v\tau, \partial_t\tau)`
 to the flow's derivative (and :math:`\partial\lambda/\partial\tau` to a normal force's), its derivative from
 `bundleimpact._control_jacobian`.
@@ -42,12 +52,13 @@ to the flow's derivative (and :math:`\partial\lambda/\partial\tau` to a normal f
 Not differentiated (``jacobian="auto"`` takes central differences): contacts on moving surfaces (`MovingContact`),
 a control without a derivative, a moving plane without its acceleration, a JointPD's contact-consistent
 feed-forward on a floating base, a release with a pulling force or in turn, an impact that changes the contacts
-it holds, a strike on several guards at once.
+it holds, a strike on several guards at once, coupled events at one instant, grazing events.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import itertools
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -65,7 +76,14 @@ from bundleimpact.hybrid.moving_contacts import MovingContact
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import EventKind, ImpactEvent, SimulationResult
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import FORCE_EVENT_TOL, RELEASE_TOL, VARIATIONAL_TOL
+from bundleimpact.tolerances import (
+    FORCE_EVENT_TOL,
+    GRAZING_TOL,
+    ORDER_TOL,
+    RELEASE_TOL,
+    SIMULTANEOUS_TOL,
+    VARIATIONAL_TOL,
+)
 
 __all__ = ["NotDifferentiable", "held_impact_derivative", "impact_derivative", "return_derivative", "unsupported"]
 
@@ -141,28 +159,149 @@ def _normal_force(flow: PinnedDynamics, ev: ImpactEvent, frame: str) -> tuple[fl
     return float(n @ lam[rows]), np.concatenate([[n @ dt[rows]], n @ dq[rows], n @ dv[rows]])
 
 
+def _weight(robot: Robot) -> float:
+    """The robot's weight [N] (at least 1: the scale of `FORCE_EVENT_TOL`)."""
+    return max(pin.computeTotalMass(robot.model) * float(np.linalg.norm(robot.model.gravity.linear)), 1.0)
+
+
+def _crossing(flow: PinnedDynamics, after: PinnedDynamics, ev: ImpactEvent, grad: np.ndarray,
+              what: str) -> np.ndarray:
+    """The saltation matrix of the lift-off ``what`` (no jump): F- of ``flow``, F+ of ``after``, the unit gradient
+    ``grad``; refused where the crossing is grazing (the force's rate not clearly negative)."""
+    f_minus = _vector_field(flow, ev.q, ev.v_minus, ev.time)
+    f_plus = _vector_field(after, ev.q, ev.v_minus, ev.time)
+    rate = float(grad @ f_minus)
+    if not rate < -GRAZING_TOL * float(np.linalg.norm(f_minus)):
+        raise NotDifferentiable(f"the lift-off of {what} at t = {ev.time:.9g} s is not a transversal crossing of "
+                                f"f_n = 0 (grazing: df_n/dt = {rate:.3g})")
+    return saltation(np.eye(len(f_minus)), f_minus, f_plus, grad)[0]
+
+
 def _lift_off(robot: Robot, flow: PinnedDynamics, after: PinnedDynamics, ev: ImpactEvent) -> np.ndarray:
     r"""The saltation matrix of a lift-off (no jump): the event :math:`f_n = 0` switches the flow. Several contacts
     released at once are one event when their normal forces vanish on one surface to first order (parallel
     gradients, so a perturbation releases them within a second-order time of each other)."""
-    weight = pin.computeTotalMass(robot.model) * float(np.linalg.norm(robot.model.gravity.linear))
     grads = []
     for frame in ev.released:
         fn, grad = _normal_force(flow, ev, frame)
-        if abs(fn) > FORCE_EVENT_TOL * max(weight, 1.0):
+        if abs(fn) > FORCE_EVENT_TOL * _weight(robot):
             raise NotDifferentiable(f"the lift-off of {frame!r} at t = {ev.time:.9g} s is not a transversal crossing "
                                     "of f_n = 0 (released at once, with a pulling force)")
         grads.append(grad / np.linalg.norm(grad))
     if any(np.linalg.norm(g - grads[0]) > RELEASE_TOL for g in grads[1:]):
         raise NotDifferentiable(f"the contacts {list(ev.released)} released together at t = {ev.time:.9g} s vanish "
                                 "on different surfaces (a perturbation releases them in turn): not differentiable")
-    f_minus = _vector_field(flow, ev.q, ev.v_minus, ev.time)
-    f_plus = _vector_field(after, ev.q, ev.v_minus, ev.time)
-    xi, rate = saltation(np.eye(len(f_minus)), f_minus, f_plus, grads[0])
-    if rate >= 0.0:
-        raise NotDifferentiable(f"the lift-off of {list(ev.released)} at t = {ev.time:.9g} s is not a transversal "
-                                "crossing of f_n = 0 (grazing)")
-    return xi
+    return _crossing(flow, after, ev, grads[0], repr(list(ev.released)))
+
+
+_ORDERS = 2
+"""The most contacts released at one instant in separate events whose orders are compared (more are refused)."""
+
+
+def _releases(robot: Robot, pinned: Callable[[Sequence[Contact], np.ndarray], PinnedDynamics],
+              active: Sequence[Contact], released: Sequence[str], ev: ImpactEvent) -> np.ndarray:
+    r"""The saltation product of contacts ``released`` let go at one instant in separate events (the simulator's
+    order), where the order does not matter; else refused by name.
+
+    A perturbation releases them one by one, in either order, or both at the first crossing where the second's
+    force, with the first let go, is already negative: the return map is piecewise smooth, one piece per such
+    sequence, and differentiable only where all pieces agree. The test, at the event's state: in every order each
+    contact's normal force is zero in every flow it meets (else a perturbation keeps it on, or lets it go at once,
+    and the motion depends on the order: refused); then the saltation products of every order,
+    :math:`\Xi_{\sigma(2)}\Xi_{\sigma(1)}`, and, where the second's force gradient changes when the first is let go
+    (so the joint release is a piece), the joint release's saltation, must agree to `ORDER_TOL`. Decoupled
+    contacts pass it: where their Delassus block :math:`J_i M^{-1} J_j^T` vanishes near the event (separate bodies,
+    such as tests/test_orbit_releases.py's twin hoppers), releasing one changes neither the other's force nor its
+    gradient nor its rate, and the rank-one saltations :math:`I + (F^+ - F^-)\nabla g_i^T / (\nabla g_i^T F^-)`
+    commute. So do coupled contacts whose whole force vanishes (:math:`F^+ = F^-`: every piece the identity).
+    Coupled contacts with a tangential force left at the release generally do not, and are refused.
+    """
+    if len(released) > _ORDERS:
+        raise NotDifferentiable(f"{len(released)} contacts {list(released)} are released at one instant t = "
+                                f"{ev.time:.9g} s: the exact Jacobian compares the orders of at most {_ORDERS}")
+    weight, products = _weight(robot), []
+    nx = 2 * robot.model.nv + 1
+    for order in itertools.permutations(released):
+        held, X, pieces = list(active), np.eye(nx), []
+        for k, frame in enumerate(order):
+            flow = pinned(held, ev.q)
+            fn, grad = _normal_force(flow, ev, frame)
+            if abs(fn) > FORCE_EVENT_TOL * weight:
+                raise NotDifferentiable(
+                    f"the contacts {list(released)} released at one instant t = {ev.time:.9g} s are coupled: released "
+                    f"in the order {list(order)}, {frame!r} carries {fn:.3g} N when the others are let go (the order "
+                    "of the releases changes the motion): not differentiable")
+            unit = grad / np.linalg.norm(grad)
+            rest = list(order[k + 1:])
+            after = [c for c in held if c.frame != frame]
+            if len(rest) == 1:  # the last one's force may fall first in the flow without ``frame``: then both go here
+                _, g_before = _normal_force(flow, ev, rest[0])
+                _, g_after = _normal_force(pinned(after, ev.q), ev, rest[0])
+                if np.abs(g_after - g_before).max() > ORDER_TOL * np.abs(g_before).max():
+                    both = [c for c in after if c.frame != rest[0]]
+                    pieces.append(_crossing(flow, pinned(both, ev.q), ev, unit, repr(list(order))) @ X)
+            X = _crossing(flow, pinned(after, ev.q), ev, unit, repr(frame)) @ X
+            held = after
+        products += [X, *pieces]
+    scale = max(np.abs(products[0]).max(), 1.0)
+    if any(np.abs(P - products[0]).max() > ORDER_TOL * scale for P in products[1:]):
+        raise NotDifferentiable(
+            f"the contacts {list(released)} released at one instant t = {ev.time:.9g} s are coupled: the saltation "
+            "matrices of the orders (and joint releases) a perturbation can take differ: not differentiable")
+    return products[0]
+
+
+def _held_at_zero(robot: Robot, flow: PinnedDynamics, ev: ImpactEvent, kept: Sequence[Contact]) -> None:
+    """Refuse a contact kept through the lift-off ``ev`` whose normal force is zero there too: a perturbation lets
+    it go first, or with the others, and the order changes the motion."""
+    for c in kept:
+        if c.normal is None:
+            continue
+        fn, _ = _normal_force(flow, ev, c.frame)
+        if abs(fn) <= FORCE_EVENT_TOL * _weight(robot):
+            raise NotDifferentiable(
+                f"the normal force of {c.frame!r} is zero ({fn:.3g} N) at the lift-off of {list(ev.released)} at "
+                f"t = {ev.time:.9g} s, and it is held on: a perturbation releases either first (the order changes the "
+                "motion): not differentiable")
+
+
+def _impact_pair(robot: Robot, flow: PinnedDynamics, resets: Sequence[Reset], first: ImpactEvent,
+                 second: ImpactEvent) -> None:
+    r"""Refuse two impacts at one instant unless their order does not matter.
+
+    A perturbation applies them in either order. Where the guards' rows are decoupled through the inertia,
+    :math:`dh_1 M^{-1} dh_2^T = 0` (to `ORDER_TOL` relative to :math:`\sqrt{c_{11} c_{22}}`), one impact's impulse
+    :math:`M^{-1} dh_i^T\lambda_i` leaves the other's approach rate :math:`dh_j v` unchanged, so both orders happen
+    and each impact meets the same state; the return map is then differentiable where the two orders' saltation
+    products :math:`\Xi_2\Xi_1`, :math:`\Xi_1\Xi_2` agree (checked, to `ORDER_TOL`), and the events are differentiated
+    in the simulator's order. Coupled guards (two pendulums on one cart) are refused: an impulse on one changes the
+    other's approach, and the order changes the motion. Only impacts on fixed guards without contacts held through
+    them are compared (others at one instant are refused)."""
+    what = f"the impacts on {first.name!r} and {second.name!r} at one instant t = {second.time:.9g} s"
+    pair = [resets[first.guard_index], resets[second.guard_index]]
+    if flow.contacts or any(not isinstance(r.impact, ElasticImpact) or r.guard.moving for r in pair):
+        raise NotDifferentiable(f"{what}: a perturbation takes them in either order (only elastic impacts on fixed "
+                                "guards without held contacts are compared): not differentiated exactly")
+    q, v, t = first.q, first.v_minus, first.time
+    rows = [r.guard.at(t).gradient(q) for r in pair]
+    M = robot.mass_matrix(q)
+    c = [[float(a @ np.linalg.solve(M, b)) for b in rows] for a in rows]
+    if abs(c[0][1]) > ORDER_TOL * np.sqrt(c[0][0] * c[1][1]):
+        raise NotDifferentiable(f"{what} are coupled through the inertia (dh_1 M^-1 dh_2^T = {c[0][1]:.3g}): a "
+                                "perturbation takes them in either order, and the order changes the motion: not "
+                                "differentiable")
+    products = []
+    for order in (pair, pair[::-1]):
+        X, u = np.eye(2 * robot.model.nv + 1), v
+        for r in order:
+            u_plus, DDelta = impact_derivative(r, t, q, u, [])
+            grad = np.concatenate([[0.0], r.guard.at(t).gradient(q), np.zeros(robot.model.nv)])
+            xi, _ = saltation(DDelta, _vector_field(flow, q, u, t), _vector_field(flow, q, u_plus, t), grad)
+            X, u = xi @ X, u_plus
+        products.append(X)
+    if np.abs(products[1] - products[0]).max() > ORDER_TOL * max(np.abs(products[0]).max(), 1.0):
+        raise NotDifferentiable(f"{what}: their saltation matrices taken in the two orders differ (the order "
+                                "matters): not differentiable")
 
 
 def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[SimulationResult],
@@ -193,18 +332,43 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
     D = np.eye(2 * nv + 1)
     last = None
     active = list(contacts)
+    previous: ImpactEvent | None = None  # the last event differentiated: one at the same instant is refused
+
+    def together(a: ImpactEvent, b: ImpactEvent) -> bool:
+        return abs(b.time - a.time) <= SIMULTANEOUS_TOL * max(1.0, abs(a.time))
+
     for run in runs:
         t, q, v = float(run.t[0]), run.q[0], run.v[0]
-        for ev in run.events:
+        events, i = list(run.events), 0
+        while i < len(events):
+            ev = events[i]
             if ev.kind not in (EventKind.IMPACT, EventKind.LIFT_OFF):
                 raise NotDifferentiable(f"the exact Jacobian handles impacts, strikes and lift-offs only, got a "
                                         f"{ev.kind} of {list(ev.released)} at t = {ev.time:.9g} s")
+            cluster = [ev]  # lift-offs at one instant, logged one by one
+            while ev.kind is EventKind.LIFT_OFF and i + len(cluster) < len(events) and \
+                    events[i + len(cluster)].kind is EventKind.LIFT_OFF and together(ev, events[i + len(cluster)]):
+                cluster.append(events[i + len(cluster)])
+            if previous is not None and together(previous, ev) and previous.kind is ev.kind is EventKind.IMPACT \
+                    and not resets[previous.guard_index].terminal:
+                _impact_pair(robot, pinned(active, q), resets, previous, ev)  # decoupled: in the simulator's order
+            elif previous is not None and together(previous, ev):
+                raise NotDifferentiable(
+                    f"the {previous.kind} of {previous.name!r} and the {ev.kind} of {ev.name!r} happen at one instant "
+                    f"t = {ev.time:.9g} s: a perturbation takes them in either order (not differentiated exactly)")
+            i += len(cluster)
+            previous = cluster[-1]
             flow = pinned(active, q)
             Psi = _phase(flow, t, q, v, ev.time, tol)
             if ev.kind is EventKind.LIFT_OFF:  # no jump; the event f_n(q, v) = 0 switches the flow
-                after = [c for c in active if c.frame not in ev.released]
-                D = _lift_off(robot, flow, pinned(after, ev.q), ev) @ Psi @ D
-                t, q, v, active = ev.time, ev.q, ev.v_plus, after
+                released = [f for e in cluster for f in e.released]
+                after = [c for c in active if c.frame not in released]
+                _held_at_zero(robot, flow, ev, after)
+                if len(cluster) == 1:
+                    D = _lift_off(robot, flow, pinned(after, ev.q), ev) @ Psi @ D
+                else:
+                    D = _releases(robot, pinned, active, released, ev) @ Psi @ D
+                t, q, v, active = cluster[-1].time, cluster[-1].q, cluster[-1].v_plus, after
                 continue
             r = resets[ev.guard_index]
             if r.impact is None and r.add:  # a strike: plastic, pinning the contacts that stay made
@@ -230,6 +394,9 @@ def return_derivative(robot: Robot, resets: Sequence[Reset], runs: Sequence[Simu
             f_plus = _vector_field(pinned(after, ev.q), ev.q, v_plus, ev.time)
             ht, _ = time_terms(r.guard, ev.time)
             grad = np.concatenate([[ht], r.guard.at(ev.time).gradient(ev.q), np.zeros(nv)])
+            if not abs(grad @ f_minus) > GRAZING_TOL * float(np.linalg.norm(grad) * np.linalg.norm(f_minus)):
+                raise NotDifferentiable(f"the impact on {r.guard.name!r} at t = {ev.time:.9g} s is grazing (dh/dt = "
+                                        f"{grad @ f_minus:.3g}): not a transversal crossing, not differentiable")
             xi, rate = saltation(DDelta, f_minus, f_plus, grad)
             before = Psi @ D
             D = xi @ before
