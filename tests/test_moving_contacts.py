@@ -156,3 +156,17 @@ def test_the_table_contact_keeps_no_clock_interleaved_runs_equal_the_runs_apart(
     assert len(inner) >= 3
     for run, solo in [(outer, solo_outer)] + [(b, solo_inner) for b in inner]:
         assert np.array_equal(run.t, solo.t) and np.array_equal(run.q, solo.q) and np.array_equal(run.v, solo.v)
+
+
+def test_a_contact_started_off_its_plane_is_refused_in_one_line(ball):
+    """A MovingContact pins its frame where it is: started 0.3 m above the table it would hold the block in the
+    air, riding the table's motion (a wrong run that looks right). It is refused, naming the gap; on the plane
+    (|h| <= SURFACE_TOL) it starts."""
+    table = bi.VibratingTable(ball, "ball_bottom", amplitude=0.8 * G / W**2, frequency=W)
+    rest = bi.MovingContact(table, "normal")
+    on = np.array([table.height(0.0) + 0.05])  # ball_bottom is 0.05 m below the ball's centre
+    assert abs(table.at(0.0).value(on)) <= bi.tolerances.SURFACE_TOL
+    v = np.array([table.amplitude * W])
+    with pytest.raises(bi.InvalidInputError, match=r"starts 0\.3 m off its plane at t = 0 s"):
+        bi.simulate(ball, on + 0.3, v, t_final=0.1, contacts=[rest])
+    assert bi.simulate(ball, on, v, t_final=0.1, contacts=[rest], rtol=1e-12, atol=1e-12).status.name == "FINISHED"

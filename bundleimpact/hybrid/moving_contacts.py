@@ -56,6 +56,7 @@ from bundleimpact.hybrid.contacts import DEFAULT_FRICTION, KINDS, Contact
 from bundleimpact.hybrid.moving import MovingPlane
 from bundleimpact.hybrid.rigid_motion import RigidMotionPlane
 from bundleimpact.robot import Robot
+from bundleimpact.tolerances import SURFACE_TOL
 
 MOVING_KINDS = (*KINDS, "normal")
 """The kinds of a `MovingContact`: those of `Contact`, and "normal" (the normal row alone)."""
@@ -224,8 +225,25 @@ class MovingContact(Contact):
         return a.vector[self._take] - self._rows(target, al)
 
     def anchor(self, data: pin.Data, t: float | None = None) -> pin.SE3:
-        """The anchor in the surface's coordinates at t: :math:`X(t)^{-1}` times the frame's placement on ``data``."""
-        o, R, _, _ = self._motion(_time(t, "anchor"), 1)
+        """The anchor in the surface's coordinates at t: :math:`X(t)^{-1}` times the frame's placement on ``data``.
+
+        Raises:
+            InvalidInputError: the contact pins the plane's own frame and that frame is off the plane at t
+                (:math:`|h| >` SURFACE_TOL): a contact on a surface starts on it (or a strike makes it there).
+        """
+        t = _time(t, "anchor")
+        if self.frame == self.surface.frame:
+            p = data.oMf[self.frame_id].translation
+            if isinstance(self.surface, RigidMotionPlane):
+                o, R = self.surface.rigid_motion.pose(t)
+                gap = float((R @ self.surface.body_normal).dot(p - o)) - self.surface.offset
+            else:
+                gap = float(self.surface.normal.dot(p - self.surface.motion(t)[0]))
+            if abs(gap) > SURFACE_TOL:
+                raise InvalidInputError(f"the contact on {self.surface.name!r} starts {gap:.3g} m off its plane at "
+                                        f"t = {t:.9g} s: put {self.frame!r} on the plane (|h| <= {SURFACE_TOL:g}) or "
+                                        "let a strike on the plane make the contact")
+        o, R, _, _ = self._motion(t, 1)
         return pin.SE3(R, o).actInv(data.oMf[self.frame_id])
 
     def residual(self, data: pin.Data, anchor: pin.SE3, t: float | None = None) -> np.ndarray:
