@@ -28,11 +28,11 @@ from bundleimpact.studies.cells import atlas_cell, basin_cell, load_robot  # noq
 from bundleimpact.studies.cli import main  # noqa: E402
 
 SLOPE = math.radians(3.0)
-SMALL = {  # 4 x 6 cells in 6 chunks of 2 x 2; about half of them fall
+SMALL = {  # 4 x 6 cells in 6 chunks of 2 x 2, around the 3-degree gait (0.219, -1.092): most walk 3 strides, a few fall
     "study": {"name": "small_basin", "kind": "basin", "robot": "compass_gait"},
     "fixed": {"slope": SLOPE, "swing_rate": -0.37737},
-    "axes": {"stance_angle": {"start": 0.15, "stop": 0.3, "num": 4, "chunk": 2},
-             "stance_rate": {"start": -1.4, "stop": -0.8, "num": 6, "chunk": 2}},
+    "axes": {"stance_angle": {"start": 0.21, "stop": 0.24, "num": 4, "chunk": 2},
+             "stance_rate": {"start": -1.3, "stop": -1.05, "num": 6, "chunk": 2}},
     "compute": {"strides": 3},
 }
 SPECS = Path(bi.__file__).parent / "studies" / "specs"
@@ -75,7 +75,7 @@ def test_spec_round_trips_and_digest_names_the_study(small):
     changed = Study.from_dict({**SMALL, "compute": {"strides": 4}})
     assert changed.digest != small.digest
     assert small.shape == (4, 6) and small.chunk_grid == (2, 3) and len(small.chunks()) == 6
-    assert small.axis_values("stance_angle") == tuple(np.linspace(0.15, 0.3, 4).tolist())
+    assert small.axis_values("stance_angle") == tuple(np.linspace(0.21, 0.24, 4).tolist())
 
 
 @pytest.mark.parametrize("edit, words", [
