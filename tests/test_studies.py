@@ -382,16 +382,40 @@ DROP = {"study": {"name": "tiny_drop", "kind": "drop", "robot": "solo12"},
         "compute": {"t_final": 0.3}}
 
 
-def test_drop_study_cells_are_their_scenario_runs(tmp_path):
+def test_drop_study_cells_are_their_scenario_runs(tmp_path, monkeypatch):
+    """Every cell is its scenario run: the runs the study makes are recorded (one per cell, with the user's
+    arguments) and each cell's outputs checked against its run; the level drop at rest is run again by hand from
+    the scenario's own robot, equal to the study's run to the bit (no state carried, the study's robot the same)."""
+    import bundleimpact.legged as legged
     from bundleimpact.hybrid.results import EventKind, Status
     from bundleimpact.legged import run_scenario
     from bundleimpact.studies.plots import plot_study
 
+    runs: dict[tuple[float, float], tuple[str, dict, Any]] = {}
+
+    def recorded(name: str, **kwargs: Any) -> Any:
+        run = run_scenario(name, **kwargs)
+        runs[kwargs["tilt"], kwargs["velocity"]] = (name, kwargs, run)
+        return run
+
+    monkeypatch.setattr(legged, "run_scenario", recorded)  # drop_cell imports it from bundleimpact.legged per cell
     study = Study.from_dict(DROP)
     assert run_study(study, tmp_path / "drop.zarr", scheduler="serial").computed == 2  # chunks
+    monkeypatch.undo()
     ds = open_result(tmp_path / "drop.zarr")
-    for (i, tilt), (j, speed) in itertools.product(*(enumerate(study.axis_values(a)) for a in ("tilt", "velocity"))):
-        run = run_scenario("solo12_stand", t_final=0.3, drop=0.05, tilt=tilt, velocity=speed)
+    cells = list(itertools.product(*(enumerate(study.axis_values(a)) for a in ("tilt", "velocity"))))
+    assert sorted(runs) == sorted((tilt, speed) for (_, tilt), (_, speed) in cells)  # one run per cell
+    by_hand = run_scenario("solo12_stand", t_final=0.3, drop=0.05, tilt=0.0, velocity=0.0)
+    study_run = runs[0.0, 0.0][2].result
+    assert np.array_equal(by_hand.result.t, study_run.t) and np.array_equal(by_hand.result.q, study_run.q)
+    assert np.array_equal(by_hand.result.v, study_run.v) and by_hand.result.status is study_run.status
+    assert [(e.kind, e.name, e.time, e.energy_lost) for e in by_hand.result.events] == \
+        [(e.kind, e.name, e.time, e.energy_lost) for e in study_run.events]
+    for (i, tilt), (j, speed) in cells:
+        name, kwargs, run = runs[tilt, speed]
+        robot = kwargs.pop("robot")
+        assert name == "solo12_stand" and kwargs == {"t_final": 0.3, "drop": 0.05, "tilt": tilt, "velocity": speed}
+        assert isinstance(robot, bi.Robot) and robot.name == "solo12"
         cell = ds.isel(tilt=i, velocity=j)
         strikes = [e for e in run.result.events if e.kind is EventKind.IMPACT]
         assert Status(list(Status)[int(cell["status"])]) is run.result.status

@@ -39,11 +39,11 @@ def test_an_unfinished_store_is_titled_incomplete_and_a_finished_one_is_not(tmp_
     assert _titles(open_result(tmp_path / "full.zarr"), tmp_path, monkeypatch) == ""
 
 
-DROP = {  # solo12 at rest and at 1 m/s, from 5 cm (each lands: its strike applied, slipping feet slide)
+DROP = {  # solo12 at rest and at 0.1 m/s, from 5 cm: each lands (its strike applied), each losing its own energy
     "study": {"name": "tiny_drop", "kind": "drop", "robot": "solo12"},
     "fixed": {"height": 0.05},
     "axes": {"tilt": {"start": 0.0, "stop": 0.0, "num": 1, "chunk": 1},
-             "velocity": {"start": 0.0, "stop": 1.0, "num": 2, "chunk": 2}},
+             "velocity": {"start": 0.0, "stop": 0.1, "num": 2, "chunk": 2}},
     "compute": {"t_final": 0.15},
 }
 
