@@ -3,8 +3,10 @@ to a serial run's, through a killed worker and an interrupted run."""
 
 from __future__ import annotations
 
+import contextlib
 import importlib.metadata
 import importlib.util
+import io
 import itertools
 import json
 import math
@@ -13,7 +15,7 @@ import shutil
 import signal
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pytest
@@ -185,15 +187,40 @@ def test_basin_plot(serial):
     matplotlib.pyplot.close("all")
 
 
-def test_study_picture_from_the_cli(serial, tmp_path, capsys):
+class CliRun(NamedTuple):
+    """One run of the package CLI: its exit code, what it printed, the spec file it read and what it wrote."""
+
+    code: int
+    out: str
+    err: str
+    spec: Path
+    store: Path
+    png: Path
+
+
+@pytest.fixture(scope="module")
+def cli_run(tmp_path_factory) -> CliRun:
+    """SMALL from its TOML file by ``bundleimpact study`` (which hands its arguments to
+    `bundleimpact.studies.cli.main`), serially, then its picture drawn (when matplotlib is there): run once, its
+    exit code, output, store and picture checked by the three CLI tests below."""
+    from bundleimpact.cli import main as package_main
+
+    tmp = tmp_path_factory.mktemp("cli")
+    spec, store, png = tmp / "small.toml", tmp / "cli.zarr", tmp / "basin.png"
+    spec.write_text(_toml(SMALL))
+    plot = ["--plot", str(png)] if importlib.util.find_spec("matplotlib") else []
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = package_main(["study", str(spec), "--store", str(store), "--scheduler", "serial", *plot])
+    return CliRun(code, out.getvalue(), err.getvalue(), spec, store, png)
+
+
+def test_study_picture_from_the_cli(cli_run, tmp_path, capsys):
     pytest.importorskip("matplotlib", reason="plots need the 'plot' extra (matplotlib)")
     from bundleimpact.studies.plots import plot_study
 
-    spec = tmp_path / "small.toml"
-    spec.write_text(_toml(SMALL))
-    png = tmp_path / "basin.png"
-    assert main([str(spec), "--store", str(tmp_path / "p.zarr"), "--scheduler", "serial", "--plot", str(png)]) == 0
-    assert f"wrote {png}" in capsys.readouterr().out
+    spec, png = cli_run.spec, cli_run.png
+    assert cli_run.code == 0 and f"wrote {png}" in cli_run.out
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
     with pytest.raises(StudyError, match="draws basin, atlas and drop studies"):
         plot_study(xarray.Dataset(), tmp_path / "x.png")
@@ -280,25 +307,19 @@ def test_changed_or_corrupted_store_is_refused(small, serial, tmp_path):
             run_study(small, tmp_path / "x.zarr", **kwargs)
 
 
-def test_cli_main_runs_and_errors_in_one_line(serial, tmp_path, capsys):
-    spec = tmp_path / "small.toml"
-    spec.write_text(_toml(SMALL))
-    assert main([str(spec), "--store", str(tmp_path / "cli.zarr"), "--scheduler", "serial"]) == 0
-    assert "6 chunks computed, 0 already there, of 6" in capsys.readouterr().out
-    assert files(tmp_path / "cli.zarr") == files(serial)
+def test_cli_main_runs_and_errors_in_one_line(cli_run, serial, tmp_path, capsys):
+    assert cli_run.code == 0 and "6 chunks computed, 0 already there, of 6" in cli_run.out
+    assert files(cli_run.store) == files(serial)
     assert main([str(tmp_path / "none.toml")]) == 1
     err = capsys.readouterr().err
     assert err.startswith("bundleimpact: error: study file") and err.count("\n") == 1
 
 
-def test_the_package_cli_runs_a_study_and_shipped_studies_load_by_name(serial, tmp_path, capsys):
+def test_the_package_cli_runs_a_study_and_shipped_studies_load_by_name(cli_run, serial, capsys):
     from bundleimpact.cli import main as package_main
     from bundleimpact.studies.spec import SPECS, load_spec, shipped_specs
 
-    spec = tmp_path / "small.toml"
-    spec.write_text(_toml(SMALL))
-    assert package_main(["study", str(spec), "--store", str(tmp_path / "p.zarr"), "--scheduler", "serial"]) == 0
-    assert files(tmp_path / "p.zarr") == files(serial)
+    assert cli_run.code == 0 and files(cli_run.store) == files(serial)
     assert bi.study is not None and "study" in bi.__all__
     assert shipped_specs() == ["compass_gait_atlas", "compass_gait_basin", "solo12_drop"]
     for name in shipped_specs():
@@ -323,7 +344,7 @@ def _toml(spec: dict) -> str:
 _WRITER = """
 import json, sys, time
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 from bundleimpact.studies import Study, run_study
 spec, path, ready, go = json.loads(sys.argv[1]), sys.argv[2], Path(sys.argv[3]), Path(sys.argv[4])
 def hold(done, total):
