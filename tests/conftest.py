@@ -52,6 +52,20 @@ def cart() -> bi.Robot:
     return bi.load("pendulum_cart")
 
 
+@pytest.fixture(scope="session")
+def trot_first_swing() -> bi.legged.ScenarioRun:
+    """0.65 s of solo12's trot: the landing and the first lift-offs (tests/test_legged.py, tests/test_touchdown.py;
+    read it, never change it)."""
+    return bi.legged.run_scenario("solo12_trot", t_final=0.65)
+
+
+@pytest.fixture(scope="session")
+def trot_run() -> bi.legged.ScenarioRun:
+    """1.5 s of the trot: the landing, the stand, two swings of each diagonal pair (tests/test_legged.py,
+    tests/test_legged_balance.py; read it, never change it)."""
+    return bi.legged.run_scenario("solo12_trot", t_final=1.5)
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(20261213)

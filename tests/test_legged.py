@@ -84,9 +84,9 @@ def test_a_four_argument_control_sees_the_active_contacts(anymal):
     assert sorted(seen[-1][1]) == sorted(ANYMAL_FEET)
 
 
-def test_trot_unloads_a_swing_foot_before_it_lifts():
+def test_trot_unloads_a_swing_foot_before_it_lifts(trot_first_swing):
     """The first swing of the trot: FL and HR lift off one at a time from the stance, inside the cone (no slip)."""
-    run = bi.legged.run_scenario("solo12_trot", t_final=0.65)
+    run = trot_first_swing  # 0.65 s (tests/conftest.py)
     trot = run.scenario.controller(run.result.robot, run.scenario.feet)
     assert run.result.status == "finished"
     lifts = [e for e in run.result.events if e.kind == "lift-off"]
@@ -124,9 +124,10 @@ def test_stand_scenarios_land_every_foot_once_and_stand(name, t_final):
     assert abs(result.q[-1][2] - (q_stand[2] - min(r.guard.value(q_stand) for r in run.guards))) < 0.05
 
 
-def test_trot_scenario_lifts_and_restrikes_every_foot_and_moves_forward():
-    """The balance QP's trot (tests/test_legged_balance.py checks its forces, lift-offs and energy over 1.5 s)."""
-    run = bi.legged.run_scenario("solo12_trot", t_final=1.4)  # the full 4 s run is the example's
+def test_trot_scenario_lifts_and_restrikes_every_foot_and_moves_forward(trot_run):
+    """The balance QP's trot (tests/test_legged_balance.py checks its forces, lift-offs and energy over the same
+    1.5 s)."""
+    run = trot_run  # 1.5 s (tests/conftest.py); the full 4 s run is the example's
     result, report = run.result, run.report()
     assert result.status == "finished"
     for f in run.scenario.feet:

@@ -23,12 +23,6 @@ def solo():
     return bi.load("solo12")
 
 
-@pytest.fixture(scope="module")
-def trot_run():
-    """1.5 s of the trot: the landing, the stand, two swings of each diagonal pair."""
-    return bi.legged.run_scenario("solo12_trot", t_final=1.5)
-
-
 def _random_state(robot, rng):
     q = pin.integrate(robot.model, np.array(robot.q0), np.r_[rng.normal(0, 0.02, 6), rng.normal(0, 0.1, 12)])
     return q, rng.normal(0, 0.3, robot.model.nv)

@@ -108,8 +108,8 @@ def test_preserved_verdict_predicts_no_connection_jump():
         assert row.energy_lost == pytest.approx(0.0, abs=1e-10)  # elastic
 
 
-def test_lift_offs_are_continuous_and_the_report_prints_and_serialises(tmp_path):
-    run = bi.legged.run_scenario("solo12_trot", t_final=0.65)  # its first lift-offs
+def test_lift_offs_are_continuous_and_the_report_prints_and_serialises(trot_first_swing, tmp_path):
+    run = trot_first_swing  # 0.65 s of the trot, its first lift-offs (tests/conftest.py)
     report = run.report()
     lifts = [r for r in report.rows if r.kind == "lift-off"]
     assert lifts and all(r.prediction_residual == 0 and not np.abs(r.connection_jump).any() for r in lifts)
