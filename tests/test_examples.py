@@ -16,6 +16,26 @@ def run(name: str, *args: str) -> str:
     return proc.stdout
 
 
+_EACH = """
+import json, runpy, sys
+path = sys.argv[1]
+sys.path[0] = str(__import__("pathlib").Path(path).parent)  # as 'python examples/NAME.py' sets it
+for args in json.loads(sys.argv[2]):
+    sys.argv = [path, *args]
+    runpy.run_path(path, run_name="__main__")
+"""
+
+
+def run_each(name: str, arglists: list[list[str]]) -> str:
+    """Run example ``name`` once per argument list, one after the other in one fresh interpreter, each run as
+    ``python examples/NAME ARGS`` runs it (the script as ``__main__``, its own ``sys.argv``): the interpreter's start
+    and imports are paid once."""
+    proc = subprocess.run([sys.executable, "-c", _EACH, str(EXAMPLES / name), json.dumps(arglists)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout
+
+
 def test_pendulum_cart(tmp_path):
     out = tmp_path / "cart.json"
     stdout = run("pendulum_cart.py", str(out), "--M", "2.0", "--m", "0.3", "--l", "0.9")
@@ -116,11 +136,12 @@ def test_connection_pictures(tmp_path):
 
 def test_legged_scenarios_stand_and_trot(tmp_path):
     """Each scenario of bi.legged, shortened (the full runs: the example's default durations)."""
-    for name, t_final in (("anymal_stand", "0.5"), ("go2_stand", "0.4"), ("solo12_stand", "0.4"),
-                          ("talos_stand", "0.3"), ("bolt_stand", "0.5"), ("solo12_trot", "0.65")):
-        out = tmp_path / f"{name}.json"
-        stdout = run("legged_scenarios.py", str(out), "--scenario", name, "--t-final", t_final)
-        data = json.loads(out.read_text())
+    runs = (("anymal_stand", "0.5"), ("go2_stand", "0.4"), ("solo12_stand", "0.4"), ("talos_stand", "0.3"),
+            ("bolt_stand", "0.5"), ("solo12_trot", "0.65"))
+    stdout = run_each("legged_scenarios.py", [[str(tmp_path / f"{name}.json"), "--scenario", name, "--t-final", t]
+                                              for name, t in runs])
+    for name, _ in runs:
+        data = json.loads((tmp_path / f"{name}.json").read_text())
         assert data["status"] == "finished" and f"{name}: finished" in stdout
         assert min(data["touchdowns"].values()) >= 1 and data["deepest_foot"] > -1e-9
         assert data["worst_momentum_residual"] < 1e-12
