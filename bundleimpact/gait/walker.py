@@ -56,7 +56,7 @@ from bundleimpact.errors import BundleImpactError, InvalidInputError, NotASymmet
 from bundleimpact.gait._pinned import JointLock, MassSplit, PinnedStrike, simulate_pinned
 from bundleimpact.groups import SymmetryGroup
 from bundleimpact.hybrid.contacts import Contact
-from bundleimpact.hybrid.guards import FrameGuard, JointGuard
+from bundleimpact.hybrid.guards import FrameGuard, JointGuard, shared
 from bundleimpact.hybrid.options import GAIT_OPTIONS, SimulationOptions, resolve
 from bundleimpact.hybrid.simulate import ImpactEvent, Reset, SimulationResult, simulate
 from bundleimpact.robot import Robot
@@ -292,6 +292,22 @@ def _spoke_joint(robot: Robot, feet: tuple[str, ...]) -> str:
     return str(model.names[next(iter(joints))])
 
 
+def _neighbours(robot: Robot, spec: WalkerSpec) -> dict[str, tuple[str, str]] | None:
+    """Each spoke's two neighbours around the wheel, where every tip is on the spoke joint's body at one radius
+    (then the tips are the vertices of a convex polygon, in the order of their angle about the joint), else None."""
+    model = robot.model
+    frames = [model.frames[robot.frame_id(f)] for f in spec.feet]
+    tips = np.array([f.placement.translation for f in frames])
+    radius = np.linalg.norm(tips, axis=1)
+    joint = robot.joint_id(str(spec.spoke_joint))
+    if any(f.parentJoint != joint for f in frames) or np.ptp(radius) > SPOKE_TOL * radius.max() \
+            or model.joints[joint].shortname() != "JointModelRY":
+        return None
+    order = [spec.feet[k] for k in np.argsort(np.arctan2(tips[:, 0], -tips[:, 2]), kind="stable")]
+    n = len(order)
+    return {f: (order[k - 1], order[(k + 1) % n]) for k, f in enumerate(order)}
+
+
 class Walker:
     """A sagittal walker on a slope: one-step simulation and the quotient return map.
 
@@ -336,6 +352,10 @@ class Walker:
         self.locks = {k: JointLock(robot, k) for k in spec.knees}
         self._data = model.createData()
         self._frame_ids: dict[str, int] = {}
+        self._fids = {f: robot.frame_id(f) for f in spec.feet}
+        self._along_memo: tuple[bytes, dict[str, float]] = (b"", {})  # `_along` at the last configuration
+        self._neighbours = _neighbours(robot, spec) if spec.spoke_joint else None
+        self._resets: dict[bool, tuple[Reset, ...]] = {}  # `resets`, by ``terminal``
 
     @property
     def rtol(self) -> float:
@@ -404,15 +424,46 @@ class Walker:
     # --------------------------------------------------------------- one step
     def strikes(self, q: np.ndarray, frames: tuple[str, ...], foot: str) -> bool:
         """Whether ``foot`` may strike at q with ``frames`` in contact: it is not in contact, and it is
-        ``clearance`` ahead of the stance foot along the slope (in flight, with no stance foot, it always may)."""
+        ``clearance`` ahead of the stance foot along the slope (in flight, with no stance foot, it always may).
+
+        On a wheel whose spoke tips lie on one circle about the spoke joint (a convex polygon) only the two
+        spokes next to the stance spoke can: the polygon pivoting on one vertex meets the slope first along an
+        edge from it, so the other spokes' guards are not watched (`_neighbours`).
+        """
         if foot in frames:
             return False
         stance = next((f for f in frames if f in self.contacts), None)
-        return stance is None or self.tangent @ (self.foot(q, foot) - self.foot(q, stance)) > self.spec.clearance
+        if stance is None:
+            return True
+        if self._neighbours is not None and foot not in self._neighbours[stance]:
+            return False
+        along = self._along(q)
+        return along[foot] - along[stance] > self.spec.clearance
+
+    def _along(self, q: np.ndarray) -> dict[str, float]:
+        """Each foot's position along the slope, t . p(q) [m], from one kinematics pass per configuration (the
+        guards' shared pass, `bundleimpact.hybrid.guards.shared`; the last configuration's kept by its bytes:
+        `strikes` is asked for every foot at every sample of every step)."""
+        raw = q.tobytes()
+        if self._along_memo[0] == raw:
+            return self._along_memo[1]
+        model = self.robot.model
+        data = shared(self.robot).placements(q)
+        tx, tz = float(self.tangent[0]), float(self.tangent[2])
+        along = {}
+        for f in self.spec.feet:
+            p = pin.updateFramePlacement(model, data, self._fids[f]).translation
+            along[f] = tx * float(p[0]) + tz * float(p[2])  # t = (cos, 0, -sin): no y component
+        self._along_memo = (raw, along)
+        return along
 
     def resets(self, *, terminal: bool = True) -> list[Reset]:
         """One plastic strike per foot, in ``spec.feet`` order (so an event's ``guard_index`` is its foot's
-        index there): it pins the foot, releases the others, and fires while `strikes` holds."""
+        index there): it pins the foot, releases the others, and fires while `strikes` holds. Built once per
+        ``terminal`` and kept (a walker's strikes do not change; every `step` asks for them)."""
+        kept = self._resets.get(bool(terminal))
+        if kept is not None:
+            return list(kept)
         out = []
         for f in self.spec.feet:
             guard = FrameGuard(self.robot, f, self.normal, 0.0)
@@ -428,7 +479,8 @@ class Walker:
             assert self.split is not None  # knees need stance="minimal" (WalkerSpec)
             out.append(Reset(JointGuard(self.robot, knee, lock.value), impact=PinnedStrike(self.robot, [lock],
                                                                                           self.split), add=[lock]))
-        return out
+        self._resets[bool(terminal)] = tuple(out)
+        return list(out)
 
     def stance_contacts(self, q: np.ndarray, stance: str) -> list[Contact]:
         """The contacts at the start of a step: the stance foot, and its knee's latch if that knee is within

@@ -1,5 +1,8 @@
 r"""Moving impact surfaces :math:`S_t = \{q : h(q, t) = 0\}`: a vibrating table, a moving plane, a treadmill belt.
 
+(Planes that turn, carried by a rigid motion, are `bundleimpact.hybrid.rigid_motion`'s; contacts riding a
+moving plane `bundleimpact.hybrid.moving_contacts`'.)
+
 The paper's conclusion asks for time-dependent impact surfaces
 :math:`\mathcal S \subset E\times\mathbb R`; at each time t the slice
 :math:`S_t = \pi_t(\mathcal S)` is an ordinary guard (`MovingGuard.at`), and along a
@@ -37,9 +40,11 @@ fails as soon as :math:`\partial_t h \ne 0`: with e = 1,
 from __future__ import annotations
 
 import math
+import threading
 from abc import abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -48,7 +53,7 @@ from numpy.typing import ArrayLike
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import GuardError, InvalidInputError
 from bundleimpact.hybrid.contacts import Contact
-from bundleimpact.hybrid.guards import Guard
+from bundleimpact.hybrid.guards import Guard, shared
 from bundleimpact.hybrid.impacts import (
     ImpactMap,
     ImpactOutcome,
@@ -57,9 +62,38 @@ from bundleimpact.hybrid.impacts import (
     _finite_or_singular,
     _held_jacobian,
 )
-from bundleimpact.hybrid.results import EventKind, SimulationResult
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import SURFACE_TOL
+from bundleimpact.tolerances import MOTION_CHECK_TOL, SURFACE_TOL
+
+if TYPE_CHECKING:
+    from bundleimpact.hybrid.results import SimulationResult
+
+MOTION_CHECK_STEP = 1e-4
+"""Central-difference step of the construction check of a given motion, relative to its time scale (1 s if none);
+extrapolated (Richardson), the difference's error is ~(step w)^4 / 30 relative for a motion of frequency w."""
+
+MOTION_CHECK_TIMES = (0.0, 0.29, 0.71)
+"""Times of the construction check of a given motion, relative to its time scale [s]."""
+
+
+def extrapolated_difference(diff: Callable[[float, float], np.ndarray], t: float, eps: float) -> np.ndarray:
+    """Richardson's extrapolation (4 D(t, eps / 2) - D(t, eps)) / 3 of a central difference D(t, h): error O(eps^4)."""
+    return (4.0 * diff(t, eps / 2) - diff(t, eps)) / 3.0
+
+
+def check_derivative(name: str, of: str, t: float, fd: np.ndarray, given: np.ndarray, size: float) -> None:
+    """Refuse a given derivative ``given`` of a motion that its central difference ``fd`` contradicts.
+
+    Raises:
+        InvalidInputError: |fd - given| > MOTION_CHECK_TOL (1 + |given| + ``size``), ``size`` the differentiated
+            quantity's magnitude over the time scale.
+    """
+    err = float(np.abs(fd - given).max())
+    if not err <= MOTION_CHECK_TOL * (1.0 + float(np.abs(given).max()) + size):
+        raise InvalidInputError(f"the motion's {name} at t = {t:.6g} s is not the derivative of its {of}: given "
+                                f"{np.round(given, 9).tolist()}, central differences give "
+                                f"{np.round(fd, 9).tolist()}")
+
 
 Motion = Callable[[float], tuple[ArrayLike, ...]]
 """t [s] -> (position (3,) [m], velocity (3,) [m/s]) of a point carried by a moving plane, or with its
@@ -160,15 +194,19 @@ class MovingPlane(MovingGuard):
         point: Point (3,) in the frame's coordinates [m] (default its origin).
         time_scale: Shortest time [s] over which the motion turns (its period); inf for none.
         name: A label for reports.
+        check: Compare o' (and o'') with central differences of o (and o') at ``MOTION_CHECK_TIMES`` x
+            time_scale, to MOTION_CHECK_TOL relative (`check_derivative`).
 
     Raises:
         UnknownNameError: no such frame; lists the valid ones.
         InvalidInputError: a motion that is not callable (or, when called, returns no pair of finite
-            3-vectors), a bad normal or point, or a time scale that is not a positive number.
+            3-vectors, or derivatives its differences contradict), a bad normal or point, or a time scale that
+            is not a positive number.
     """
 
     def __init__(self, robot: Robot, frame: str, motion: Motion, normal: ArrayLike = (0.0, 0.0, 1.0), *,
-                 point: ArrayLike = (0.0, 0.0, 0.0), time_scale: float = math.inf, name: str | None = None) -> None:
+                 point: ArrayLike = (0.0, 0.0, 0.0), time_scale: float = math.inf, name: str | None = None,
+                 check: bool = True) -> None:
         fid = robot.frame_id(frame)
         if not callable(motion):
             raise InvalidInputError(f"motion must be a callable t -> (position, velocity), got {type(motion).__name__}")
@@ -177,7 +215,22 @@ class MovingPlane(MovingGuard):
         self.time_scale = inputs.positive(time_scale, "time_scale", finite=False)
         super().__init__(robot, str(name or f"{frame} on a moving plane"))
         self.frame, self.frame_index, self._motion = frame, fid, motion
-        self._data = robot.model.createData()
+        if inputs.flag(check, "check"):
+            self._check()
+
+    def _check(self) -> None:
+        s = self.time_scale if math.isfinite(self.time_scale) else 1.0
+        eps = MOTION_CHECK_STEP * s
+        def rate(t: float, h: float, k: int) -> np.ndarray:  # central difference of entry k (o, then o')
+            return (self.motion(t + h)[k] - self.motion(t - h)[k]) / (2 * h)
+
+        for t in (k * s for k in MOTION_CHECK_TIMES):
+            o, v = self.motion(t)
+            fd = extrapolated_difference(lambda t, h: rate(t, h, 0), t, eps)
+            check_derivative("velocity", "position", t, fd, v, float(np.abs(o).max()) / s)
+            if len(self._motion(t)) == 3:
+                fd = extrapolated_difference(lambda t, h: rate(t, h, 1), t, eps)
+                check_derivative("acceleration", "velocity", t, fd, self.acceleration(t), float(np.abs(v).max()) / s)
 
     def motion(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """(o(t), o'(t)): a point of the plane and its velocity, checked.
@@ -204,15 +257,16 @@ class MovingPlane(MovingGuard):
 
     def position(self, q: np.ndarray) -> np.ndarray:
         """World position p(q) (3,) [m] of the guarded point."""
-        pin.forwardKinematics(self.robot.model, self._data, self._q(q))
-        return pin.updateFramePlacement(self.robot.model, self._data, self.frame_index).act(self.point)
+        data = shared(self.robot).placements(self._q(q))  # this thread's kinematics of the robot (guards.py)
+        return pin.updateFramePlacement(self.robot.model, data, self.frame_index).act(self.point)
 
     def value_at(self, q: np.ndarray, t: float) -> float:
         return float(self.normal.dot(self.position(q) - self.motion(t)[0]))
 
     def gradient_at(self, q: np.ndarray, t: float) -> np.ndarray:
-        model, data = self.robot.model, self._data
-        J = pin.computeFrameJacobian(model, data, self._q(q), self.frame_index, pin.LOCAL_WORLD_ALIGNED)
+        model, data = self.robot.model, shared(self.robot).jacobians(self._q(q))
+        pin.updateFramePlacement(model, data, self.frame_index)
+        J = pin.getFrameJacobian(model, data, self.frame_index, pin.LOCAL_WORLD_ALIGNED)
         J = J.reshape(6, model.nv)  # pinocchio hands a 6 x 1 Jacobian back as a (6,) array
         r = data.oMf[self.frame_index].rotation @ self.point  # point velocity v_o + w x r: n.J_lin + (r x n).J_ang
         return self.normal.dot(J[:3]) + np.cross(r, self.normal).dot(J[3:])
@@ -345,7 +399,7 @@ class SurfaceImpact(ImpactMap):
         self.guard, self.robot = guard, guard.robot
         self.restitution = inputs.real(restitution, "restitution (in [0, 1])", low=0.0, high=1.0)
         self.surface_tol = inputs.positive(surface_tol, "surface_tol")
-        self._data = self.robot.model.createData()
+        self._local = threading.local()  # a work Data per thread: one map serves simulations in several threads
 
     def __repr__(self) -> str:
         return f"SurfaceImpact({self.guard!r}, restitution={self.restitution})"
@@ -362,6 +416,9 @@ class SurfaceImpact(ImpactMap):
         """
         robot, model = self.robot, self.robot.model
         q, v, t = robot.check_q(q), robot.check_v(v), inputs.real(t, "t")
+        data = getattr(self._local, "data", None)
+        if data is None:
+            data = self._local.data = model.createData()
         held = _contacts(robot, held, "held")
         surface = self.guard.at(t)
         surface.check_on_surface(q, self.surface_tol)
@@ -369,17 +426,17 @@ class SurfaceImpact(ImpactMap):
         ht = self.guard.time_derivative(q, t)
         rows, target = dh[None, :], np.array([-ht])
         if held:
-            rows = np.vstack([rows, _held_jacobian(robot, self._data, q, held)])
+            rows = np.vstack([rows, _held_jacobian(robot, data, q, held)])
             _check_rows(rows, f"guard {self.guard.name!r} and the held contacts {[c.frame for c in held]}")
             target = np.concatenate([target, np.zeros(rows.shape[0] - 1)])
         v_s = np.linalg.lstsq(rows, target, rcond=None)[0]  # the surface's velocity, seen in q's coordinates
-        w_plus = np.array(pin.impulseDynamics(model, self._data, q, v - v_s, rows, self.restitution, 0.0))
+        w_plus = np.array(pin.impulseDynamics(model, data, q, v - v_s, rows, self.restitution, 0.0))
         _finite_or_singular(w_plus, robot)
         v_plus = v_s + w_plus
         M = robot.mass_matrix(q)
         work = 0.5 * float(v_plus @ M @ v_plus - v @ M @ v)
         rates = (float(dh @ v) + ht, float(dh @ v_plus) + ht)
-        return SurfaceOutcome(v_plus, np.array(self._data.impulse_c), rows, work, rates)
+        return SurfaceOutcome(v_plus, np.array(data.impulse_c), rows, work, rates)
 
     def at(self, t: float) -> ImpactMap:
         """This map at time t [s], as a map (q, v-) -> v+ (what `bundleimpact.classify` applies)."""
@@ -408,6 +465,8 @@ def impact_work(result: SimulationResult) -> np.ndarray:
     Raises:
         InvalidInputError: not a `SimulationResult`.
     """
+    from bundleimpact.hybrid.results import EventKind, SimulationResult  # results -> _flow -> moving_contacts -> here
+
     if not isinstance(result, SimulationResult):
         raise InvalidInputError(f"impact_work needs a SimulationResult, got {type(result).__name__}")
     out = []
