@@ -344,7 +344,7 @@ def _toml(spec: dict) -> str:
 _WRITER = """
 import json, sys, time
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 from bundleimpact.studies import Study, run_study
 spec, path, ready, go = json.loads(sys.argv[1]), sys.argv[2], Path(sys.argv[3]), Path(sys.argv[4])
 def hold(done, total):
