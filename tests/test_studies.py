@@ -3,8 +3,10 @@ to a serial run's, through a killed worker and an interrupted run."""
 
 from __future__ import annotations
 
+import contextlib
 import importlib.metadata
 import importlib.util
+import io
 import itertools
 import json
 import math
@@ -13,7 +15,7 @@ import shutil
 import signal
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pytest
@@ -28,11 +30,11 @@ from bundleimpact.studies.cells import atlas_cell, basin_cell, load_robot  # noq
 from bundleimpact.studies.cli import main  # noqa: E402
 
 SLOPE = math.radians(3.0)
-SMALL = {  # 4 x 6 cells in 6 chunks of 2 x 2; about half of them fall
+SMALL = {  # 4 x 6 cells in 6 chunks of 2 x 2, around the 3-degree gait (0.219, -1.092): most walk 3 strides, a few fall
     "study": {"name": "small_basin", "kind": "basin", "robot": "compass_gait"},
     "fixed": {"slope": SLOPE, "swing_rate": -0.37737},
-    "axes": {"stance_angle": {"start": 0.15, "stop": 0.3, "num": 4, "chunk": 2},
-             "stance_rate": {"start": -1.4, "stop": -0.8, "num": 6, "chunk": 2}},
+    "axes": {"stance_angle": {"start": 0.21, "stop": 0.24, "num": 4, "chunk": 2},
+             "stance_rate": {"start": -1.3, "stop": -1.05, "num": 6, "chunk": 2}},
     "compute": {"strides": 3},
 }
 SPECS = Path(bi.__file__).parent / "studies" / "specs"
@@ -75,7 +77,7 @@ def test_spec_round_trips_and_digest_names_the_study(small):
     changed = Study.from_dict({**SMALL, "compute": {"strides": 4}})
     assert changed.digest != small.digest
     assert small.shape == (4, 6) and small.chunk_grid == (2, 3) and len(small.chunks()) == 6
-    assert small.axis_values("stance_angle") == tuple(np.linspace(0.15, 0.3, 4).tolist())
+    assert small.axis_values("stance_angle") == tuple(np.linspace(0.21, 0.24, 4).tolist())
 
 
 @pytest.mark.parametrize("edit, words", [
@@ -185,15 +187,40 @@ def test_basin_plot(serial):
     matplotlib.pyplot.close("all")
 
 
-def test_study_picture_from_the_cli(serial, tmp_path, capsys):
+class CliRun(NamedTuple):
+    """One run of the package CLI: its exit code, what it printed, the spec file it read and what it wrote."""
+
+    code: int
+    out: str
+    err: str
+    spec: Path
+    store: Path
+    png: Path
+
+
+@pytest.fixture(scope="module")
+def cli_run(tmp_path_factory) -> CliRun:
+    """SMALL from its TOML file by ``bundleimpact study`` (which hands its arguments to
+    `bundleimpact.studies.cli.main`), serially, then its picture drawn (when matplotlib is there): run once, its
+    exit code, output, store and picture checked by the three CLI tests below."""
+    from bundleimpact.cli import main as package_main
+
+    tmp = tmp_path_factory.mktemp("cli")
+    spec, store, png = tmp / "small.toml", tmp / "cli.zarr", tmp / "basin.png"
+    spec.write_text(_toml(SMALL))
+    plot = ["--plot", str(png)] if importlib.util.find_spec("matplotlib") else []
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = package_main(["study", str(spec), "--store", str(store), "--scheduler", "serial", *plot])
+    return CliRun(code, out.getvalue(), err.getvalue(), spec, store, png)
+
+
+def test_study_picture_from_the_cli(cli_run, tmp_path, capsys):
     pytest.importorskip("matplotlib", reason="plots need the 'plot' extra (matplotlib)")
     from bundleimpact.studies.plots import plot_study
 
-    spec = tmp_path / "small.toml"
-    spec.write_text(_toml(SMALL))
-    png = tmp_path / "basin.png"
-    assert main([str(spec), "--store", str(tmp_path / "p.zarr"), "--scheduler", "serial", "--plot", str(png)]) == 0
-    assert f"wrote {png}" in capsys.readouterr().out
+    spec, png = cli_run.spec, cli_run.png
+    assert cli_run.code == 0 and f"wrote {png}" in cli_run.out
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
     with pytest.raises(StudyError, match="draws basin, atlas and drop studies"):
         plot_study(xarray.Dataset(), tmp_path / "x.png")
@@ -280,25 +307,19 @@ def test_changed_or_corrupted_store_is_refused(small, serial, tmp_path):
             run_study(small, tmp_path / "x.zarr", **kwargs)
 
 
-def test_cli_main_runs_and_errors_in_one_line(serial, tmp_path, capsys):
-    spec = tmp_path / "small.toml"
-    spec.write_text(_toml(SMALL))
-    assert main([str(spec), "--store", str(tmp_path / "cli.zarr"), "--scheduler", "serial"]) == 0
-    assert "6 chunks computed, 0 already there, of 6" in capsys.readouterr().out
-    assert files(tmp_path / "cli.zarr") == files(serial)
+def test_cli_main_runs_and_errors_in_one_line(cli_run, serial, tmp_path, capsys):
+    assert cli_run.code == 0 and "6 chunks computed, 0 already there, of 6" in cli_run.out
+    assert files(cli_run.store) == files(serial)
     assert main([str(tmp_path / "none.toml")]) == 1
     err = capsys.readouterr().err
     assert err.startswith("bundleimpact: error: study file") and err.count("\n") == 1
 
 
-def test_the_package_cli_runs_a_study_and_shipped_studies_load_by_name(serial, tmp_path, capsys):
+def test_the_package_cli_runs_a_study_and_shipped_studies_load_by_name(cli_run, serial, capsys):
     from bundleimpact.cli import main as package_main
     from bundleimpact.studies.spec import SPECS, load_spec, shipped_specs
 
-    spec = tmp_path / "small.toml"
-    spec.write_text(_toml(SMALL))
-    assert package_main(["study", str(spec), "--store", str(tmp_path / "p.zarr"), "--scheduler", "serial"]) == 0
-    assert files(tmp_path / "p.zarr") == files(serial)
+    assert cli_run.code == 0 and files(cli_run.store) == files(serial)
     assert bi.study is not None and "study" in bi.__all__
     assert shipped_specs() == ["compass_gait_atlas", "compass_gait_basin", "solo12_drop"]
     for name in shipped_specs():
@@ -382,16 +403,40 @@ DROP = {"study": {"name": "tiny_drop", "kind": "drop", "robot": "solo12"},
         "compute": {"t_final": 0.3}}
 
 
-def test_drop_study_cells_are_their_scenario_runs(tmp_path):
+def test_drop_study_cells_are_their_scenario_runs(tmp_path, monkeypatch):
+    """Every cell is its scenario run: the runs the study makes are recorded (one per cell, with the user's
+    arguments) and each cell's outputs checked against its run; the level drop at rest is run again by hand from
+    the scenario's own robot, equal to the study's run to the bit (no state carried, the study's robot the same)."""
+    import bundleimpact.legged as legged
     from bundleimpact.hybrid.results import EventKind, Status
     from bundleimpact.legged import run_scenario
     from bundleimpact.studies.plots import plot_study
 
+    runs: dict[tuple[float, float], tuple[str, dict, Any]] = {}
+
+    def recorded(name: str, **kwargs: Any) -> Any:
+        run = run_scenario(name, **kwargs)
+        runs[kwargs["tilt"], kwargs["velocity"]] = (name, kwargs, run)
+        return run
+
+    monkeypatch.setattr(legged, "run_scenario", recorded)  # drop_cell imports it from bundleimpact.legged per cell
     study = Study.from_dict(DROP)
     assert run_study(study, tmp_path / "drop.zarr", scheduler="serial").computed == 2  # chunks
+    monkeypatch.undo()
     ds = open_result(tmp_path / "drop.zarr")
-    for (i, tilt), (j, speed) in itertools.product(*(enumerate(study.axis_values(a)) for a in ("tilt", "velocity"))):
-        run = run_scenario("solo12_stand", t_final=0.3, drop=0.05, tilt=tilt, velocity=speed)
+    cells = list(itertools.product(*(enumerate(study.axis_values(a)) for a in ("tilt", "velocity"))))
+    assert sorted(runs) == sorted((tilt, speed) for (_, tilt), (_, speed) in cells)  # one run per cell
+    by_hand = run_scenario("solo12_stand", t_final=0.3, drop=0.05, tilt=0.0, velocity=0.0)
+    study_run = runs[0.0, 0.0][2].result
+    assert np.array_equal(by_hand.result.t, study_run.t) and np.array_equal(by_hand.result.q, study_run.q)
+    assert np.array_equal(by_hand.result.v, study_run.v) and by_hand.result.status is study_run.status
+    assert [(e.kind, e.name, e.time, e.energy_lost) for e in by_hand.result.events] == \
+        [(e.kind, e.name, e.time, e.energy_lost) for e in study_run.events]
+    for (i, tilt), (j, speed) in cells:
+        name, kwargs, run = runs[tilt, speed]
+        robot = kwargs.pop("robot")
+        assert name == "solo12_stand" and kwargs == {"t_final": 0.3, "drop": 0.05, "tilt": tilt, "velocity": speed}
+        assert isinstance(robot, bi.Robot) and robot.name == "solo12"
         cell = ds.isel(tilt=i, velocity=j)
         strikes = [e for e in run.result.events if e.kind is EventKind.IMPACT]
         assert Status(list(Status)[int(cell["status"])]) is run.result.status
