@@ -354,6 +354,7 @@ class Walker:
         self._frame_ids: dict[str, int] = {}
         self._fids = {f: robot.frame_id(f) for f in spec.feet}
         self._along_memo: tuple[bytes, dict[str, float]] = (b"", {})  # `_along` at the last configuration
+        self._stances: dict[tuple[str, ...], str | None] = {}  # `strikes`: the stance foot of each contact set
         self._neighbours = _neighbours(robot, spec) if spec.spoke_joint else None
         self._resets: dict[bool, tuple[Reset, ...]] = {}  # `resets`, by ``terminal``
 
@@ -432,7 +433,9 @@ class Walker:
         """
         if foot in frames:
             return False
-        stance = next((f for f in frames if f in self.contacts), None)
+        if frames not in self._stances:  # the contact set's stance foot, kept per set (asked at every step)
+            self._stances[frames] = next((f for f in frames if f in self.contacts), None)
+        stance = self._stances[frames]
         if stance is None:
             return True
         if self._neighbours is not None and foot not in self._neighbours[stance]:

@@ -261,6 +261,7 @@ class _Run:
         self._located: dict[float, Step] = {}  # re-integrated steps of the current step, by size
         self.separating = [False] * len(resets)  # a released contact's guard re-arms once h > 0 and dh v > 0
         self._work = robot.model.createData()
+        self._rates: dict[int, tuple] = {}  # guard index -> (t, q, v, their bytes, dh v): `_rate`'s last state
 
     def _watch(self) -> np.ndarray:
         """The event functions of the active contacts at the last dynamics call: normal forces, cone margins."""
@@ -414,12 +415,10 @@ class _Run:
             guard = r.guard
             if r.made(frames):
                 continue
-            if not mid:
-                mid.extend(step.state(step.t0 + 0.5 * h, flow.model))
-                states[1] = mid[0]
             late = False  # enabled within the step: the crossing counts only where ``when`` holds
             if r.when is not None and not r.when(step.q0, frames):
-                if not (self.armed[i] and guard.at(step.t1).value(step.q1) < 0.0 and r.when(step.q1, frames)):
+                if not (self.armed[i] and r.when(step.q1, frames) and guard.at(step.t1).value(step.q1) < 0.0):
+                    # ``when`` first: a wheel's far spokes are refused without a kinematics pass of their guards
                     continue
                 late = True
             fr = fractions
@@ -427,14 +426,17 @@ class _Run:
                 fr = list(np.linspace(0.0, 1.0, 2 + math.ceil(_MOVING_SAMPLES * h / guard.time_scale)))
                 values = [guard.at(step.t0 + f * h).value(step.state(step.t0 + f * h, flow.model)[0]) for f in fr]
             else:
+                if not mid:  # formed once a guard past its ``when`` gate needs it
+                    mid.extend(step.state(step.t0 + 0.5 * h, flow.model))
+                    states[1] = mid[0]
                 values = [guard.at(step.t0 + f * h).value(x) for f, x in zip(fractions, states, strict=True)]
 
             def dense(fr: list[float], values: list[float], guard: Guard = guard) -> list[float]:
                 return [values[0]] + [guard.at(step.t0 + f * h).value(step.state(step.t0 + f * h, flow.model)[0])
                                       for f in fr[1:-1]] + [values[-1]]
 
-            if self.armed[i] and min(values) > 0.0 and guard.at(step.t0).rate(step.q0, step.v0) < 0.0 \
-                    < guard.at(step.t1).rate(step.q1, step.v1):
+            if self.armed[i] and min(values) > 0.0 and self._rate(i, guard, step.t0, step.q0, step.v0) < 0.0 \
+                    < self._rate(i, guard, step.t1, step.q1, step.v1):
                 fr = list(np.linspace(0.0, 1.0, max(_DENSE_SAMPLES, len(fr))))
                 values = dense(fr, values)
             leaving = self.armed[i] and abs(values[0]) <= ARM_TOL and min(values[1:]) < 0.0 \
@@ -487,6 +489,17 @@ class _Run:
         if flow._sliding:  # a Sliding contact is active
             best = self._first_stop(step, best)
         return best
+
+    def _rate(self, i: int, guard: Guard, t: float, q: np.ndarray, v: np.ndarray) -> float:
+        """dh v of guard i at (t, q, v) (`Guard.rate` of ``guard.at(t)``), kept for the last state it was asked at:
+        the end of one accepted step is the start of the next (the same arrays, unchanged: bytes compared)."""
+        kept = self._rates.get(i)
+        if kept is not None and kept[0] == t and kept[1] is q and kept[2] is v and kept[3] == q.tobytes() \
+                and kept[4] == v.tobytes():
+            return kept[5]
+        rate = guard.at(t).rate(q, v)
+        self._rates[i] = (t, q, v, q.tobytes(), v.tobytes(), rate)
+        return rate
 
     def _brief_rise(self, guard: Guard, step: Step, first: float) -> tuple[float, float, float] | None:
         """A foot released rising that is below its surface again at fraction ``first`` of the step: the
