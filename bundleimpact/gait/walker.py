@@ -353,7 +353,7 @@ class Walker:
         self._data = model.createData()
         self._frame_ids: dict[str, int] = {}
         self._fids = {f: robot.frame_id(f) for f in spec.feet}
-        self._along_memo: tuple[bytes, dict[str, float]] = (b"", {})  # `_along` at the last configuration
+        self._along_memo: list[tuple[bytes, dict[str, float]]] = []  # `_along` at the last two configurations
         self._stances: dict[tuple[str, ...], str | None] = {}  # `strikes`: the stance foot of each contact set
         self._neighbours = _neighbours(robot, spec) if spec.spoke_joint else None
         self._resets: dict[bool, tuple[Reset, ...]] = {}  # `resets`, by ``terminal``
@@ -445,11 +445,12 @@ class Walker:
 
     def _along(self, q: np.ndarray) -> dict[str, float]:
         """Each foot's position along the slope, t . p(q) [m], from one kinematics pass per configuration (the
-        guards' shared pass, `bundleimpact.hybrid.guards.shared`; the last configuration's kept by its bytes:
-        `strikes` is asked for every foot at every sample of every step)."""
+        guards' shared pass, `bundleimpact.hybrid.guards.shared`; the last two configurations' kept by their bytes:
+        `strikes` is asked for every foot at a step's start and end, in turn)."""
         raw = q.tobytes()
-        if self._along_memo[0] == raw:
-            return self._along_memo[1]
+        for seen, kept in self._along_memo:
+            if seen == raw:
+                return kept
         model = self.robot.model
         data = shared(self.robot).placements(q)
         tx, tz = float(self.tangent[0]), float(self.tangent[2])
@@ -457,7 +458,7 @@ class Walker:
         for f in self.spec.feet:
             p = pin.updateFramePlacement(model, data, self._fids[f]).translation
             along[f] = tx * float(p[0]) + tz * float(p[2])  # t = (cos, 0, -sin): no y component
-        self._along_memo = (raw, along)
+        self._along_memo = [(raw, along), *self._along_memo[:1]]
         return along
 
     def resets(self, *, terminal: bool = True) -> list[Reset]:

@@ -102,12 +102,13 @@ def newton_crossing(
     Newton steps :math:`\tau \leftarrow \tau - g(\tau) / g'(\tau)` (``slope`` gives :math:`g'` at
     the last evaluated :math:`\tau`) until a step, or its predicted error :math:`|g''/2g'|\,\delta^2`
     (:math:`g''` from the last two slopes, ten times over), is below ``event_tol`` / 4. The last evaluated
-    iterate :math:`\tau_k` is within 1.5 event_tol of the root estimate :math:`r` as a rule, and then
+    iterate :math:`\tau_k` (each Newton iterate is aimed at :math:`\epsilon/2` before the root estimate, so
+    :math:`g(\tau_k) \ge 0` as a rule) is within 1.5 event_tol of the root estimate :math:`r` as a rule, and then
     the result is always :math:`r + \epsilon/2` (:math:`\epsilon` = event_tol; the same offset from the
     root in every run, so return maps differenced at small perturbations see no jitter of location),
     certified by g < 0 there and a point with g >= 0 within 2 event_tol before it: :math:`\tau_k` itself
     where :math:`g(\tau_k) \ge 0` (one evaluation), else :math:`r - \epsilon/2` (two). Three or four
-    evaluations of g from a guess within about 1e-6 h.
+    evaluations of g from a guess within about 1e-6 h (three as a rule).
     None (the caller falls back to Brent's method) where an iterate leaves (0, h], the slope is not
     negative (no approach), the iteration does not settle, or the certificate fails (another crossing
     nearby, a jump of g); the crossing found need not be the first in [0, h] if g has several, so
@@ -129,7 +130,8 @@ def newton_crossing(
         miss = abs(step) if previous is None else 5.0 * abs((rate - previous[1]) / (tau - previous[0]) / rate) * step**2
         if abs(step) <= 0.25 * event_tol or miss <= 0.25 * event_tol:
             break
-        previous, tau = (tau, rate), root
+        previous, tau = (tau, rate), max(0.5 * root, root - 0.5 * event_tol)  # aimed half a tolerance early:
+        # there g >= 0 as a rule, and that iterate is itself the certificate's point before the crossing
     else:
         return None
     if abs(step) > 1.5 * event_tol:  # the last iterate is too far to bound the crossing: both sides of the root

@@ -93,7 +93,12 @@ def _subsets(n: int, forced_in: Sequence[int] = (), forced_out: Sequence[int] = 
 
 
 def _full_rank(J: np.ndarray) -> bool:
-    return J.shape[0] == 0 or np.linalg.matrix_rank(J, tol=RANK_TOL * max(1.0, float(np.abs(J).max()))) == J.shape[0]
+    """Whether J (m, n) has rank m: m singular values above RANK_TOL max(1, max |J|) (``np.linalg.matrix_rank``'s
+    count with that tolerance, without its wrapper: asked at every strike)."""
+    if J.shape[0] == 0:
+        return True
+    singular = np.linalg.svd(J, compute_uv=False)
+    return int(np.count_nonzero(singular > RANK_TOL * max(1.0, float(np.abs(J).max())))) == J.shape[0]
 
 
 def _split(contacts: Sequence[Contact], rows: np.ndarray) -> list[np.ndarray]:
