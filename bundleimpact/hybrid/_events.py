@@ -48,6 +48,7 @@ def locate(
     *,
     slope: Callable[[float], float] | None = None,
     guess: float | None = None,
+    curvature: float | None = None,
 ) -> float | None:
     """The first crossing of g from >= 0 to < 0 in [0, h] near the bracket [lo, hi], or None.
 
@@ -69,9 +70,10 @@ def locate(
             step's end), with ``guess``: then Newton's method is tried first (`newton_crossing`),
             and Brent's only where it does not certify a crossing.
         guess: A first estimate of the crossing [s] (the dense output's root).
+        curvature: An estimate of g'' near ``guess`` (from the dense output), for `newton_crossing`'s first step.
     """
     if slope is not None and guess is not None and 0.0 < guess < h:
-        tau = newton_crossing(g, slope, guess, g0, h, event_tol, max_jump)
+        tau = newton_crossing(g, slope, guess, g0, h, event_tol, max_jump, curvature=curvature)
         if tau is not None:
             return tau
     g_lo = g(lo) if lo > 0.0 else g0
@@ -95,7 +97,7 @@ def locate(
 
 def newton_crossing(
     g: Callable[[float], float], slope: Callable[[float], float], guess: float, g0: float, h: float,
-    event_tol: float, max_jump: float = math.inf, max_iter: int = 6,
+    event_tol: float, max_jump: float = math.inf, max_iter: int = 6, *, curvature: float | None = None,
 ) -> float | None:
     r"""A crossing of g from >= 0 to < 0 by Newton's method from ``guess``, certified, or None.
 
@@ -112,7 +114,10 @@ def newton_crossing(
     None (the caller falls back to Brent's method) where an iterate leaves (0, h], the slope is not
     negative (no approach), the iteration does not settle, or the certificate fails (another crossing
     nearby, a jump of g); the crossing found need not be the first in [0, h] if g has several, so
-    callers give a guess within the first bracket.
+    callers give a guess within the first bracket. With ``curvature`` (an estimate of :math:`g''` near the
+    guess) the first step is Chebyshev's, :math:`\delta = s + g''s^2/(2g')` with :math:`s = g/g'`, whose error is
+    third order in the guess's: from a guess 1e-5 h off, the first iterate already lands within the
+    tolerance before the root (three evaluations instead of four).
     """
     if not g0 >= 0.0:
         return None
@@ -123,6 +128,8 @@ def newton_crossing(
         if not (math.isfinite(value) and rate < 0.0) or abs(value) > 0.5 * max_jump:
             return None
         step = value / rate
+        if previous is None and curvature is not None and math.isfinite(curvature):
+            step += 0.5 * curvature / rate * step * step  # Chebyshev's second-order term
         root = tau - step
         if not 0.0 < root <= h:
             return None
