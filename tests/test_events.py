@@ -131,34 +131,3 @@ def test_locate_with_a_slope_agrees_with_brent(rate):
 def test_next_step_uses_the_pairs_exponent():
     assert next_step(1.0, 2.0**8, exponent=1 / 8) == pytest.approx(0.45)
     assert next_step(1.0, 2.0**5) == pytest.approx(0.45)
-
-
-@pytest.mark.parametrize("offset", [1e-9, -1e-9, 1e-8])
-def test_newton_aims_its_iterates_before_the_root_and_certifies_in_three_evaluations(offset):
-    """Each Newton iterate is aimed half an event_tol before the root estimate, where g >= 0, so that
-    iterate is the certificate's point before the crossing: from a guess within 1e-8 of the root of
-    g = cos(3 tau) - 0.5, the guess, that iterate and the point after the root (three evaluations)."""
-    root = math.pi / 9
-    g, calls = counted(lambda tau: math.cos(3 * tau) - 0.5)
-    tau = newton_crossing(g, lambda tau: -3 * math.sin(3 * tau), root + offset, g(0.0), 1.0, TOL)
-    calls.pop(0)  # g(0)
-    assert len(calls) == 3
-    assert calls[1] < root <= calls[2] == tau  # the iterate before the crossing, the result after it
-    assert g(calls[1]) >= 0.0 > g(tau) and tau == pytest.approx(root + 0.5 * TOL, abs=1e-15)
-
-
-@pytest.mark.parametrize("offset", [1e-5, -1e-5])
-def test_newton_with_the_curvature_takes_chebyshevs_first_step_and_three_evaluations(offset):
-    """From a guess 1e-5 off the root of g = cos(3 tau) - 0.5, Newton's first iterate misses by
-    |g''/2g'| 1e-10 ~ 1e-10 >> event_tol (four evaluations); with g'' = -9 cos(3 tau) at the guess,
-    Chebyshev's step lands within the tolerance before the root: three, the same result."""
-    root = math.pi / 9
-    results = {}
-    for curvature in (None, -9 * math.cos(3 * (root + offset))):
-        g, calls = counted(lambda tau: math.cos(3 * tau) - 0.5)
-        tau = newton_crossing(g, lambda tau: -3 * math.sin(3 * tau), root + offset, g(0.0), 1.0, TOL,
-                              curvature=curvature)
-        calls.pop(0)  # g(0)
-        results[curvature is None] = len(calls)
-        assert tau is not None and g(tau) < 0.0 and tau == pytest.approx(root + 0.5 * TOL, abs=1e-15)
-    assert results == {True: 4, False: 3}

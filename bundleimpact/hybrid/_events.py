@@ -48,7 +48,6 @@ def locate(
     *,
     slope: Callable[[float], float] | None = None,
     guess: float | None = None,
-    curvature: float | None = None,
 ) -> float | None:
     """The first crossing of g from >= 0 to < 0 in [0, h] near the bracket [lo, hi], or None.
 
@@ -70,10 +69,9 @@ def locate(
             step's end), with ``guess``: then Newton's method is tried first (`newton_crossing`),
             and Brent's only where it does not certify a crossing.
         guess: A first estimate of the crossing [s] (the dense output's root).
-        curvature: An estimate of g'' near ``guess`` (from the dense output), for `newton_crossing`'s first step.
     """
     if slope is not None and guess is not None and 0.0 < guess < h:
-        tau = newton_crossing(g, slope, guess, g0, h, event_tol, max_jump, curvature=curvature)
+        tau = newton_crossing(g, slope, guess, g0, h, event_tol, max_jump)
         if tau is not None:
             return tau
     g_lo = g(lo) if lo > 0.0 else g0
@@ -97,27 +95,23 @@ def locate(
 
 def newton_crossing(
     g: Callable[[float], float], slope: Callable[[float], float], guess: float, g0: float, h: float,
-    event_tol: float, max_jump: float = math.inf, max_iter: int = 6, *, curvature: float | None = None,
+    event_tol: float, max_jump: float = math.inf, max_iter: int = 6,
 ) -> float | None:
     r"""A crossing of g from >= 0 to < 0 by Newton's method from ``guess``, certified, or None.
 
     Newton steps :math:`\tau \leftarrow \tau - g(\tau) / g'(\tau)` (``slope`` gives :math:`g'` at
     the last evaluated :math:`\tau`) until a step, or its predicted error :math:`|g''/2g'|\,\delta^2`
     (:math:`g''` from the last two slopes, ten times over), is below ``event_tol`` / 4. The last evaluated
-    iterate :math:`\tau_k` (each Newton iterate is aimed at :math:`\epsilon/2` before the root estimate, so
-    :math:`g(\tau_k) \ge 0` as a rule) is within 1.5 event_tol of the root estimate :math:`r` as a rule, and then
+    iterate :math:`\tau_k` is within 1.5 event_tol of the root estimate :math:`r` as a rule, and then
     the result is always :math:`r + \epsilon/2` (:math:`\epsilon` = event_tol; the same offset from the
     root in every run, so return maps differenced at small perturbations see no jitter of location),
     certified by g < 0 there and a point with g >= 0 within 2 event_tol before it: :math:`\tau_k` itself
     where :math:`g(\tau_k) \ge 0` (one evaluation), else :math:`r - \epsilon/2` (two). Three or four
-    evaluations of g from a guess within about 1e-6 h (three as a rule).
+    evaluations of g from a guess within about 1e-6 h.
     None (the caller falls back to Brent's method) where an iterate leaves (0, h], the slope is not
     negative (no approach), the iteration does not settle, or the certificate fails (another crossing
     nearby, a jump of g); the crossing found need not be the first in [0, h] if g has several, so
-    callers give a guess within the first bracket. With ``curvature`` (an estimate of :math:`g''` near the
-    guess) the first step is Chebyshev's, :math:`\delta = s + g''s^2/(2g')` with :math:`s = g/g'`, whose error is
-    third order in the guess's: from a guess 1e-5 h off, the first iterate already lands within the
-    tolerance before the root (three evaluations instead of four).
+    callers give a guess within the first bracket.
     """
     if not g0 >= 0.0:
         return None
@@ -128,8 +122,6 @@ def newton_crossing(
         if not (math.isfinite(value) and rate < 0.0) or abs(value) > 0.5 * max_jump:
             return None
         step = value / rate
-        if previous is None and curvature is not None and math.isfinite(curvature):
-            step += 0.5 * curvature / rate * step * step  # Chebyshev's second-order term
         root = tau - step
         if not 0.0 < root <= h:
             return None
@@ -137,8 +129,7 @@ def newton_crossing(
         miss = abs(step) if previous is None else 5.0 * abs((rate - previous[1]) / (tau - previous[0]) / rate) * step**2
         if abs(step) <= 0.25 * event_tol or miss <= 0.25 * event_tol:
             break
-        previous, tau = (tau, rate), max(0.5 * root, root - 0.5 * event_tol)  # aimed half a tolerance early:
-        # there g >= 0 as a rule, and that iterate is itself the certificate's point before the crossing
+        previous, tau = (tau, rate), root
     else:
         return None
     if abs(step) > 1.5 * event_tol:  # the last iterate is too far to bound the crossing: both sides of the root

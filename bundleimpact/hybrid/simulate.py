@@ -466,10 +466,9 @@ class _Run:
                 return guard.at(step.t0 + tau).rate(s.q1, s.v1)  # a moving surface's: relative to it
 
             lo, hi = fr[bracket[0]] * h, fr[bracket[1]] * h
-            guess = self._dense_root(guard, step, lo, hi, values[bracket[0]], values[bracket[1]])
             tau = locate(g, lo, hi, values[bracket[0]] if leaving else values[0], h, opts.event_tol, guard.max_jump,
-                         slope=slope, guess=guess, curvature=None if guess is None else
-                         self._dense_curvature(guard, step, guess))
+                         slope=slope, guess=self._dense_root(guard, step, lo, hi, values[bracket[0]],
+                                                             values[bracket[1]]))
             if tau is not None and late:
                 tau = tau if r.enabled(self._reintegrated(step, tau).q1, frames) else None
             if tau is not None and (best is None or tau < best[0]):
@@ -595,18 +594,6 @@ class _Run:
                                 xtol=DENSE_ROOT_TOL * (step.t1 - t0), maxiter=100))
         except ValueError:  # the dense samples and the dense output disagree on the sign at an end
             return None
-
-    def _dense_curvature(self, guard: Guard, step: Step, tau: float) -> float | None:
-        """d^2 h / dt^2 of ``guard`` on the step's dense output at tau (a central difference over 1e-3 of the step:
-        truncation ~1e-7 relative, rounding ~1e-9), for Newton's first step on re-integrated steps; None where
-        tau is that close to an end."""
-        h = step.t1 - step.t0
-        d = 1e-3 * h
-        if not d < tau < h - d:
-            return None
-        model, t0 = self.flow.model, step.t0
-        g = [guard.at(t0 + x).value(step.state(t0 + x, model)[0]) for x in (tau - d, tau, tau + d)]
-        return (g[0] - 2.0 * g[1] + g[2]) / (d * d)
 
     def _first_lift_off(self, step: Step, forces0: np.ndarray, stage_forces: np.ndarray, nodes: np.ndarray,
                         best: tuple[float, EventKind | str, int] | None):
