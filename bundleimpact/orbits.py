@@ -41,9 +41,10 @@ import numpy as np
 import pinocchio as pin
 
 from bundleimpact import _inputs as inputs
+from bundleimpact._control_jacobian import check_control, check_jacobian, extrapolated_columns
 from bundleimpact._fixed_point import central, multipliers, newton
 from bundleimpact._orbit_jacobian import NotDifferentiable, return_derivative, unsupported
-from bundleimpact.errors import GuardError, InvalidInputError
+from bundleimpact.errors import BundleImpactError, GuardError, InvalidInputError
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
 from bundleimpact.hybrid.options import SimulationOptions, resolve
@@ -51,7 +52,7 @@ from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import EventKind, SimulationResult
 from bundleimpact.hybrid.simulate import simulate
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import ORBIT_STEP, ORBIT_TOL
+from bundleimpact.tolerances import LEAVING_TOL, ORBIT_STEP, ORBIT_TOL
 
 Symmetry = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
@@ -61,7 +62,8 @@ class PeriodicOrbit:
     """A periodic orbit through the Poincare section at a guard.
 
     Attributes:
-        t: Time [s] of the impact on the section the orbit starts from (its phase, for a forced system).
+        t: Time [s] of the impact on the section the orbit starts from: for a time-periodic system its phase, in
+            [0, period) (the search's iterate time modulo the period).
         q: Configuration (nq,) on the section guard at t.
         v: Velocity (nv,) just after the impact.
         period: Time [s] from that impact to the ``returns``-th next one.
@@ -117,7 +119,23 @@ class _ReturnMap:
         self.step, self.method, self.asked = ORBIT_STEP, "central", "central"  # how `derivative` takes DP
 
     def residual(self, state: tuple[float, np.ndarray, np.ndarray]) -> np.ndarray:
-        """F = P(0) in the chart re-centred at ``state`` (the core's `ReturnMap` protocol)."""
+        """F = P(0) in the chart re-centred at ``state`` (the core's `ReturnMap` protocol); a time-periodic system's
+        iterate time taken modulo the period (P is invariant under a shift by it).
+
+        Raises:
+            BundleImpactError: Newton diverged: its step moved the iterate's time by more than t_max.
+            GuardError: no return to the section from the iterate.
+        """
+        t, q, v = state
+        if self.timed:
+            previous = getattr(self, "t0", t)
+            if not abs(t - previous) <= self.t_max:
+                raise BundleImpactError(f"Newton diverged: its step moved the iterate's time from t = {previous:.9g} s "
+                                        f"to t = {t:.6g} s (q = {np.round(q, 6).tolist()}, v = "
+                                        f"{np.round(v, 6).tolist()}): try a guess closer to the orbit")
+            assert self.period is not None
+            t = t % self.period
+            state = (t, self.guard.at(t).project(q), v)
         self.rebase(*state)
         return self(np.zeros(self.basis.shape[0]))[0]
 
@@ -247,7 +265,8 @@ def find_periodic_orbit(
         robot: The robot.
         resets: Guards (elastic impacts) or `Reset` objects, as for `bundleimpact.simulate`.
         section: Index of the reset whose impacts form the Poincare section.
-        guess: (t, q, v) or (q, v): a state just after an impact on the section (q is projected onto it).
+        guess: (t, q, v) or (q, v) (then t = 0): a state just after an impact on the section (q is projected onto
+            it), its velocity leaving the section's guard (dh/dt >= 0 there).
         period: The orbit's period [s] for a time-periodic system (a multiple of its forcing period);
             None for an autonomous one (then the period is found).
         returns: Impacts on the section per period (>= 1).
@@ -274,10 +293,13 @@ def find_periodic_orbit(
         The `PeriodicOrbit`.
 
     Raises:
-        InvalidInputError: bad arguments, or ``jacobian="exact"`` for a system it cannot differentiate (the
+        InvalidInputError: bad arguments (a guess whose velocity goes into the section's guard, a
+            ``symmetry_jacobian`` or a control's ``jacobian`` that central differences contradict at the guess:
+            what and by how much, named), or ``jacobian="exact"`` for a system it cannot differentiate (the
             reason is named).
         GuardError: no return to the section from an iterate.
-        BundleImpactError: Newton did not converge within ``max_iter`` (the last residual is given).
+        BundleImpactError: Newton did not converge within ``max_iter`` (the last residual is given), or diverged
+            (its step moved the iterate's time by more than ``t_max``; the iterate is given).
     """
     P, method, guess = _setup(robot, resets, section, guess, period=period, returns=returns, symmetry=symmetry,
                               symmetry_jacobian=symmetry_jacobian, contacts=contacts, arrival=arrival, t_max=t_max,
@@ -359,4 +381,47 @@ def _setup(robot: Robot, resets: Sequence[Guard | Reset], section: int, guess: t
         raise InvalidInputError("a section on a moving guard needs the orbit's period (a multiple of the forcing's)")
     P = _ReturnMap(robot, rs, section, arrival, period, returns, symmetry, list(contacts), t_max, opts,
                    symmetry_jacobian, control)
-    return P, method, (t0, rs[section].guard.at(t0).project(q0), v0)
+    surface = rs[section].guard.at(t0)
+    q0 = surface.project(q0)
+    rate = surface.rate(q0, v0)
+    if not rate >= -LEAVING_TOL * (1.0 + float(np.abs(surface.checked_gradient(q0)).max() * np.abs(v0).max())):
+        raise InvalidInputError(f"the guess is not a state just after an impact on the section {surface.name!r}: its "
+                                f"velocity goes into the guard (dh/dt = {rate:.6g} < 0 at t = {t0:.6g} s); give the "
+                                "velocity after the impact (leaving the guard)")
+    if symmetry is not None and symmetry_jacobian is not None:
+        _check_symmetry(robot, symmetry, symmetry_jacobian, q0, v0)
+    check_control(robot, control, tuple(c.frame for c in contacts), t0, q0, v0)
+    return P, method, (t0, q0, v0)
+
+
+def _check_symmetry(robot: Robot, symmetry: Symmetry, symmetry_jacobian: Callable, q: np.ndarray,
+                    v: np.ndarray) -> None:
+    r"""Refuse a ``symmetry_jacobian`` that central differences of ``symmetry`` contradict at the guess (q, v):
+    column i of d(q', v')/d(q, v) is :math:`(S(x \oplus h e_i) \ominus S(x) - S(x \oplus -h e_i) \ominus S(x)) / 2h`
+    in tangent coordinates (``pin.integrate`` / ``pin.difference``), extrapolated (`extrapolated_columns`).
+
+    Raises:
+        InvalidInputError: the symmetry or its Jacobian fails or has a bad shape, or they disagree beyond
+            JACOBIAN_CHECK_TOL (the entry and by how much, named).
+    """
+    model, nv = robot.model, robot.model.nv
+
+    def image(q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        out = symmetry(q, v)
+        if not isinstance(out, tuple | list) or len(out) != 2:
+            raise InvalidInputError("symmetry(q, v) must return (q, v)")
+        return robot.check_q(out[0]), robot.check_v(out[1])
+
+    qs, vs = image(q, v)
+    unit = np.eye(2 * nv)
+
+    def moved(i: int, h: float) -> np.ndarray:
+        d = h * unit[i]
+        q1, v1 = image(pin.integrate(model, q, d[:nv]), v + d[nv:])
+        return np.concatenate([pin.difference(model, qs, q1), v1 - vs])
+
+    fd = extrapolated_columns(moved, 2 * nv)
+    given = inputs.array(symmetry_jacobian(q, v), (2 * nv, 2 * nv), "symmetry_jacobian(q, v)")
+    size = float(np.abs(vs).max())  # the image's velocity (its configuration enters through differences only)
+    check_jacobian("symmetry_jacobian(q, v)", "the symmetry", given, fd, size,
+                   f"the guess q = {np.round(q, 6).tolist()}, v = {np.round(v, 6).tolist()}")

@@ -230,3 +230,13 @@ RELEASE_TOL = 1e-8
 """Largest distance between the unit gradients (t, q, v) of the normal forces of contacts released at one lift-off for
 the exact Jacobian to take them as one crossing of one surface (`bundleimpact._orbit_jacobian`); further apart, a
 perturbation releases them in turn and the return map has no derivative there."""
+
+JACOBIAN_CHECK_TOL = 1e-6
+"""Agreement, relative to 1 + the Jacobian's size + the map's output size, that a user's ``symmetry_jacobian``
+(`bundleimpact.orbits.find_periodic_orbit`) or control ``jacobian`` (`bundleimpact._control_jacobian`) must have with
+extrapolated central differences of the map (step JACOBIAN_CHECK_STEP, their own error ~1e-12 relative) at
+set-up."""
+
+LEAVING_TOL = 1e-9
+"""Most negative rate dh/dt, relative to 1 + max|dh| max|v|, that `bundleimpact.orbits.find_periodic_orbit` accepts
+from a guess as leaving its section's guard (a held or plastic contact leaves it at dh/dt = 0 up to rounding)."""

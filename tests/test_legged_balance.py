@@ -81,7 +81,7 @@ def test_without_quadprog_the_controller_names_the_extra(solo, monkeypatch):
         return real(name, *args)
 
     monkeypatch.setattr(importlib, "import_module", missing)
-    with pytest.raises(bi.InvalidInputError, match=r"pip install bundleimpact\[legged\]"):
+    with pytest.raises(bi.InvalidInputError, match=r"pip install 'bundleimpact\[legged\]'"):
         bi.legged.BalanceQP(solo, SOLO_FEET)
 
 

@@ -118,7 +118,7 @@ def find_limit_cycle(
 
     Args:
         robot: A sagittal walker (``compass_gait``, ``rimless_wheel``).
-        slope: Slope angle [rad].
+        slope: Slope angle [rad], downhill: in (0, pi/4) (a passive walker's energy comes from the descent).
         guess: Initial shape (q_s, v_s) after a strike; by default from `default_guess`.
         tol: Newton stops when |P(x) - x| < tol.
         max_iter: Newton iteration cap.
@@ -133,6 +133,10 @@ def find_limit_cycle(
         BundleImpactError: no gait found from the guess (the walker falls, or Newton does not converge).
         InvalidInputError: a bad slope, guess, tolerance, iteration cap, step, options or jacobian.
     """
+    slope = inputs.real(slope, "slope")
+    if not 0.0 < slope < math.pi / 4:
+        raise InvalidInputError(f"slope must be downhill and below 45 deg, in (0, pi/4) rad (a passive walker's energy "
+                                f"comes from the descent), got {slope:g} rad = {math.degrees(slope):g} deg")
     walker = Walker(robot, slope, options=resolve(options, GAIT_OPTIONS, rtol=rtol, atol=atol))
     tol, fd_step = inputs.positive(tol, "tol"), inputs.positive(fd_step, "fd_step")
     max_iter = inputs.count(max_iter, "max_iter")

@@ -288,6 +288,10 @@ def poincare_jacobian(walker: Walker, shape: np.ndarray, *, t_max: float = 10.0,
         f_minus = flow_field(stance, q, v)
         grad_h = _guard_gradient(walker, q, event)
         hdot = float(grad_h @ f_minus)
+        if hdot > 0:
+            raise BundleImpactError(f"the strike of {event} at t = {t:.6g} s crosses the guard the wrong way, from "
+                                    f"below (dh/dt = {hdot:.3g} > 0): no impact there (a walker that fell through "
+                                    "or started under its ground)")
         if not hdot < 0:
             raise BundleImpactError(f"the strike of {event} at t = {t:.6g} s grazes (dh/dt = {hdot:.3g})")
         if event in walker.contacts:

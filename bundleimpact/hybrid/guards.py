@@ -363,10 +363,15 @@ class FunctionGuard(Guard):
             :math:`(h(q\oplus\epsilon e_i) - h(q\oplus -\epsilon e_i)) / 2\epsilon`.
         name: A label for reports.
         step: The difference step :math:`\epsilon` (> 0, in q's tangent units).
+        check: With a given gradient, compare it at construction with extrapolated central differences of h
+            in the tangent space (``pin.integrate``) at robot.q0 and seeded configurations near it
+            (`bundleimpact.hybrid.moving.check_gradient`, to MOTION_CHECK_TOL relative). False skips it (an h
+            that is not smooth there).
 
     Raises:
-        InvalidInputError: h is not callable, a step that is not a positive number, or (when
-            evaluated) h returning a non-scalar or non-finite value.
+        InvalidInputError: h is not callable, a step that is not a positive number, a given gradient its
+            differences contradict (by how much, named), or (when evaluated) h returning a non-scalar or
+            non-finite value.
     """
 
     def __init__(
@@ -377,6 +382,7 @@ class FunctionGuard(Guard):
         *,
         name: str | None = None,
         step: float = 1e-6,
+        check: bool = True,
     ) -> None:
         robot = inputs.robot(robot)
         if not callable(h) or (gradient is not None and not callable(gradient)):
@@ -385,6 +391,11 @@ class FunctionGuard(Guard):
             raise InvalidInputError(f"name must be a string (or None: h's own name), got {type(name).__name__}")
         super().__init__(robot, name or str(getattr(h, "__name__", "h")))
         self._h, self._dh, self.step = h, gradient, inputs.positive(step, "step")
+        if inputs.flag(check, "check") and gradient is not None:
+            from bundleimpact.hybrid.moving import check_configurations, check_gradient  # moving imports this module
+
+            for q in check_configurations(robot):
+                check_gradient(self.name, robot, self.value, self.gradient(q), q)
 
     def value(self, q: np.ndarray) -> float:
         out = self._h(self._q(q))

@@ -81,18 +81,62 @@ def extrapolated_difference(diff: Callable[[float, float], np.ndarray], t: float
     return (4.0 * diff(t, eps / 2) - diff(t, eps)) / 3.0
 
 
-def check_derivative(name: str, of: str, t: float, fd: np.ndarray, given: np.ndarray, size: float) -> None:
-    """Refuse a given derivative ``given`` of a motion that its central difference ``fd`` contradicts.
+def check_derivative(name: str, of: str, t: float, fd: np.ndarray, given: np.ndarray, size: float, *,
+                     subject: str = "the motion's", at: str | None = None) -> None:
+    """Refuse a given derivative ``given`` (of a motion, or of a guard: ``subject``) that its central difference
+    ``fd`` contradicts; ``at`` names where (default the time t [s]).
 
     Raises:
         InvalidInputError: |fd - given| > MOTION_CHECK_TOL (1 + |given| + ``size``), ``size`` the differentiated
-            quantity's magnitude over the time scale.
+            quantity's magnitude over the difference's scale (the time scale; 1 in tangent units of q).
     """
     err = float(np.abs(fd - given).max())
     if not err <= MOTION_CHECK_TOL * (1.0 + float(np.abs(given).max()) + size):
-        raise InvalidInputError(f"the motion's {name} at t = {t:.6g} s is not the derivative of its {of}: given "
+        where = f"t = {t:.6g} s" if at is None else at
+        raise InvalidInputError(f"{subject} {name} at {where} is not the derivative of its {of}: given "
                                 f"{np.round(given, 9).tolist()}, central differences give "
-                                f"{np.round(fd, 9).tolist()}")
+                                f"{np.round(fd, 9).tolist()} (off by {err:.3g}; check=False skips this check)")
+
+
+GUARD_CHECK_STEP = 1e-4
+"""Central-difference step [tangent units of q] of the construction check of a user's guard gradient
+(extrapolated: truncation ~ step^4 |h^(5)| / 30, roundoff ~ 1e-16 |h| / step)."""
+
+GUARD_CHECK_SEED, GUARD_CHECK_SPREAD, GUARD_CHECK_SAMPLES = 0, 0.3, 3
+"""The check's configurations: robot.q0 and GUARD_CHECK_SAMPLES others q0 (+) (GUARD_CHECK_SPREAD x a standard
+normal tangent vector), drawn from numpy's generator seeded GUARD_CHECK_SEED (the same at every construction)."""
+
+
+def check_configurations(robot: Robot) -> list[np.ndarray]:
+    """robot.q0 and GUARD_CHECK_SAMPLES seeded configurations near it, where a user's guard is checked."""
+    rng = np.random.default_rng(GUARD_CHECK_SEED)
+    model = robot.model
+    return [robot.q0.copy()] + [pin.integrate(model, robot.q0, GUARD_CHECK_SPREAD * rng.standard_normal(model.nv))
+                                for _ in range(GUARD_CHECK_SAMPLES)]
+
+
+def check_gradient(name: str, robot: Robot, h: Callable[[np.ndarray], float], given: np.ndarray, q: np.ndarray,
+                   when: str = "") -> None:
+    r"""Refuse a guard's given gradient dh(q) that extrapolated central differences of h in the tangent space at q,
+    :math:`(h(q\oplus\epsilon e_i) - h(q\oplus -\epsilon e_i)) / 2\epsilon` (``pin.integrate``), contradict
+    (`check_derivative`, step GUARD_CHECK_STEP); ``when`` is appended to the place named.
+
+    Raises:
+        InvalidInputError: the gradient disagrees (by how much, named).
+    """
+    model, nv = robot.model, robot.model.nv
+
+    def diff(_: float, eps: float) -> np.ndarray:
+        out = np.empty(nv)
+        for i in range(nv):
+            e = np.zeros(nv)
+            e[i] = eps
+            out[i] = (h(pin.integrate(model, q, e)) - h(pin.integrate(model, q, -e))) / (2 * eps)
+        return out
+
+    fd = extrapolated_difference(diff, 0.0, GUARD_CHECK_STEP)
+    check_derivative("gradient", "value h", 0.0, fd, given, abs(h(q)), subject=f"guard {name!r}: the",
+                     at=f"q = {np.round(q, 6).tolist()}{when}")
 
 
 Motion = Callable[[float], tuple[ArrayLike, ...]]
@@ -333,21 +377,43 @@ class MovingFunctionGuard(MovingGuard):
         time_derivative: Callable (q, t) -> :math:`\partial_t h`.
         time_scale: Shortest time [s] over which the surface's motion turns; inf for none.
         name: A label for reports.
+        check: At construction, compare the gradient with central differences of h in the tangent space
+            (`check_gradient`) and the time derivative with extrapolated central differences of h in t (step
+            MOTION_CHECK_STEP time scales, 1 s if none), at ``MOTION_CHECK_TIMES`` x time_scale and at the
+            configurations of `check_configurations` (robot.q0 and seeded ones near it), to MOTION_CHECK_TOL
+            relative (`check_derivative`). False skips it (a surface whose h is not smooth there).
 
     Raises:
         InvalidInputError: a function that is not callable (or returns the wrong shape or a non-finite
-            value when called), or a time scale that is not a positive number.
+            value when called), a gradient or time derivative its differences contradict (what and by how
+            much, named), or a time scale that is not a positive number.
     """
 
     def __init__(self, robot: Robot, h: Callable[[np.ndarray, float], float],
                  gradient: Callable[[np.ndarray, float], ArrayLike],
                  time_derivative: Callable[[np.ndarray, float], float], *, time_scale: float = math.inf,
-                 name: str | None = None) -> None:
+                 name: str | None = None, check: bool = True) -> None:
         if not (callable(h) and callable(gradient) and callable(time_derivative)):
             raise InvalidInputError("h, gradient and time_derivative must be callables of (q, t)")
         self.time_scale = inputs.positive(time_scale, "time_scale", finite=False)
         super().__init__(robot, str(name or getattr(h, "__name__", "h")))
         self._h, self._dh, self._ht = h, gradient, time_derivative
+        if inputs.flag(check, "check"):
+            self._check()
+
+    def _check(self) -> None:
+        s = self.time_scale if math.isfinite(self.time_scale) else 1.0
+        eps = MOTION_CHECK_STEP * s
+        for q in check_configurations(self.robot):
+            for t in (k * s for k in MOTION_CHECK_TIMES):
+                when = f", t = {t:.6g} s"
+                check_gradient(self.name, self.robot, lambda q, t=t: self.value_at(q, t), self.gradient_at(q, t),
+                               q, when)
+                fd = extrapolated_difference(
+                    lambda t, e, q=q: np.array([(self.value_at(q, t + e) - self.value_at(q, t - e)) / (2 * e)]), t, eps)
+                check_derivative("time derivative", "value h", t, fd, np.array([self.time_derivative(q, t)]),
+                                 abs(self.value_at(q, t)) / s, subject=f"guard {self.name!r}: the",
+                                 at=f"q = {np.round(q, 6).tolist()}{when}")
 
     def value_at(self, q: np.ndarray, t: float) -> float:
         out = self._h(self._q(q), t)

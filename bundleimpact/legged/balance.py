@@ -38,7 +38,7 @@ the QP's :math:`f` (to the solver's rounding) and the friction cone is kept with
 :math:`(0, 0, u)`: the tangential force is gone before the normal force crosses zero, so the foot lifts
 off inside its cone.
 
-The QP is solved by quadprog's dense Goldfarb-Idnani method (``pip install bundleimpact[legged]``).
+The QP is solved by quadprog's dense Goldfarb-Idnani method (``pip install 'bundleimpact[legged]'``).
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def _quadprog() -> Any:
     try:
         return importlib.import_module("quadprog")
     except ImportError:
-        raise InvalidInputError("BalanceQP needs the QP solver quadprog: pip install bundleimpact[legged]") from None
+        raise InvalidInputError("BalanceQP needs the QP solver quadprog: pip install 'bundleimpact[legged]'") from None
 
 
 class BalanceQP:
@@ -101,7 +101,7 @@ class BalanceQP:
 
     Raises:
         InvalidInputError: no free-flyer, no feet, a negative gain, a margin out of [0, 1), an unknown
-            weight name, or quadprog missing (naming ``pip install bundleimpact[legged]``).
+            weight name, or quadprog missing (naming ``pip install 'bundleimpact[legged]'``).
         UnknownNameError: an unknown foot frame.
     """
 
