@@ -60,7 +60,9 @@ def test_guard_on_another_robot_is_refused(cart_bundle):
 
 
 def test_unreachable_surface_is_reported(cart_bundle):
-    guard = bi.FunctionGuard(cart_bundle.robot, lambda q: 1.0 + q[1] ** 2, lambda q: np.zeros(2), name="never")
+    # check=False: the zero gradient is a placeholder of a surface h >= 1 that is never reached (never read)
+    guard = bi.FunctionGuard(cart_bundle.robot, lambda q: 1.0 + q[1] ** 2, lambda q: np.zeros(2), name="never",
+                             check=False)
     with pytest.raises(bi.GuardError, match="never"):
         bi.classify(cart_bundle, guard)
 

@@ -369,7 +369,8 @@ def test_vanishing_gradient_raises(cart):
         square.checked_gradient(cart_q(0.0, 0.2))
     with pytest.raises(bi.GuardError):
         bi.ElasticImpact(square)(cart_q(0.0, 0.2), np.array([1.0, 0.0]))
-    nan = bi.FunctionGuard(cart, lambda q: q[0], lambda q: np.array([np.nan, 0.0]))
+    # check=False: the non-finite gradient is what this test hands checked_gradient (the construction check refuses it)
+    nan = bi.FunctionGuard(cart, lambda q: q[0], lambda q: np.array([np.nan, 0.0]), check=False)
     with pytest.raises(bi.GuardError):
         nan.checked_gradient(q)
 
