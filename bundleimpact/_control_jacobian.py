@@ -103,7 +103,8 @@ def _joint_pd(pd: Any, q: np.ndarray, v: np.ndarray,
     return dtau_dq, dtau_dv, np.zeros(nv)
 
 
-def extrapolated_columns(f: Callable[[int, float], np.ndarray], n: int, step: float = JACOBIAN_CHECK_STEP) -> np.ndarray:
+def extrapolated_columns(f: Callable[[int, float], np.ndarray], n: int,
+                         step: float = JACOBIAN_CHECK_STEP) -> np.ndarray:
     """The n columns (f(i, h) - f(i, -h)) / 2h of a map displaced by h along its i-th input direction, Richardson
     extrapolated (`bundleimpact.hybrid.moving.extrapolated_difference`, error O(step^4))."""
     def diff(_: float, h: float) -> np.ndarray:
@@ -122,9 +123,10 @@ def check_jacobian(name: str, of: str, given: np.ndarray, fd: np.ndarray, size: 
     err = np.abs(fd - given)
     worst = np.unravel_index(int(np.argmax(err)), err.shape)
     if not float(err.max()) <= JACOBIAN_CHECK_TOL * (1.0 + float(np.abs(given).max()) + size):
-        raise InvalidInputError(f"{name} is not the derivative of {of} at {where}: entry {tuple(map(int, worst))} is "
-                                f"{given[worst]:.9g}, central differences give {fd[worst]:.9g} (off by "
-                                f"{float(err.max()):.3g}, tolerance JACOBIAN_CHECK_TOL = {JACOBIAN_CHECK_TOL:g} relative)")
+        raise InvalidInputError(f"{name} is not the derivative of {of} at {where}: entry {tuple(map(int, worst))} "
+                                f"is {given[worst]:.9g}, central differences give {fd[worst]:.9g} (off by "
+                                f"{float(err.max()):.3g}, tolerance JACOBIAN_CHECK_TOL = {JACOBIAN_CHECK_TOL:g} "
+                                "relative)")
 
 
 def check_control(robot: Robot, control: object, frames: tuple[str, ...], t: float, q: np.ndarray,

@@ -130,9 +130,10 @@ class _ReturnMap:
         if self.timed:
             previous = getattr(self, "t0", t)
             if not abs(t - previous) <= self.t_max:
-                raise BundleImpactError(f"Newton diverged: its step moved the iterate's time from t = {previous:.9g} s "
-                                        f"to t = {t:.6g} s (q = {np.round(q, 6).tolist()}, v = "
-                                        f"{np.round(v, 6).tolist()}): try a guess closer to the orbit")
+                raise BundleImpactError(f"no periodic orbit found from this guess: Newton diverged: its step moved "
+                                        f"the iterate's time from t = {previous:.9g} s to t = {t:.6g} s (q = "
+                                        f"{np.round(q, 6).tolist()}, v = {np.round(v, 6).tolist()}): try a guess "
+                                        "closer to the orbit")
             assert self.period is not None
             t = t % self.period
             state = (t, self.guard.at(t).project(q), v)

@@ -39,6 +39,7 @@ fails as soon as :math:`\partial_t h \ne 0`: with e = 1,
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 from abc import abstractmethod
@@ -407,13 +408,19 @@ class MovingFunctionGuard(MovingGuard):
         for q in check_configurations(self.robot):
             for t in (k * s for k in MOTION_CHECK_TIMES):
                 when = f", t = {t:.6g} s"
-                check_gradient(self.name, self.robot, lambda q, t=t: self.value_at(q, t), self.gradient_at(q, t),
+                check_gradient(self.name, self.robot, functools.partial(self._value_at_t, t=t), self.gradient_at(q, t),
                                q, when)
-                fd = extrapolated_difference(
-                    lambda t, e, q=q: np.array([(self.value_at(q, t + e) - self.value_at(q, t - e)) / (2 * e)]), t, eps)
+                fd = extrapolated_difference(functools.partial(self._time_difference, q), t, eps)
                 check_derivative("time derivative", "value h", t, fd, np.array([self.time_derivative(q, t)]),
                                  abs(self.value_at(q, t)) / s, subject=f"guard {self.name!r}: the",
                                  at=f"q = {np.round(q, 6).tolist()}{when}")
+
+    def _value_at_t(self, q: np.ndarray, *, t: float) -> float:
+        return self.value_at(q, t)
+
+    def _time_difference(self, q: np.ndarray, t: float, e: float) -> np.ndarray:
+        """The central difference (h(q, t + e) - h(q, t - e)) / 2e, as a 1-vector."""
+        return np.array([(self.value_at(q, t + e) - self.value_at(q, t - e)) / (2 * e)])
 
     def value_at(self, q: np.ndarray, t: float) -> float:
         out = self._h(self._q(q), t)
