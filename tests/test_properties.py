@@ -164,6 +164,8 @@ GARBAGE: dict[str, Slot] = {
     "ComGuard.offset": (lambda: S.bad_reals(), lambda x: bi.ComGuard(env().ff, [0, 0, 1], x)),
     "FunctionGuard.h": (lambda: _JUNK_OBJECTS, lambda x: bi.FunctionGuard(env().cart, x)),
     "FunctionGuard.step": (lambda: S.bad_positives(), lambda x: bi.FunctionGuard(env().cart, lambda q: q[0], step=x)),
+    "FunctionGuard.check": (lambda: _NOT_A_FLAG, lambda x: bi.FunctionGuard(env().cart, lambda q: q[0],
+                                                                            lambda q: np.array([1.0, 0.0]), check=x)),
     "Guard.value.q": (lambda: S.bad_configurations(env().ff), lambda x: env().frame_guard.value(x)),
     "Guard.gradient.q": (lambda: S.bad_configurations(env().ff), lambda x: env().frame_guard.gradient(x)),
     "Guard.rate.v": (lambda: S.bad_vectors(env().ff.model.nv), lambda x: env().frame_guard.rate(env().q_ff, x)),
@@ -684,6 +686,8 @@ GARBAGE.update({
        for k, f in (("h", "value_at"), ("gradient", "gradient_at"), ("time_derivative", "time_derivative"))},
     "MovingFunctionGuard.time_scale": (lambda: _NO_INF, lambda x: bi.MovingFunctionGuard(
         moving_env().ball, lambda q, t: q[0], lambda q, t: [1.0], lambda q, t: 0.0, time_scale=x)),
+    "MovingFunctionGuard.check": (lambda: _NOT_A_FLAG, lambda x: bi.MovingFunctionGuard(
+        moving_env().ball, lambda q, t: q[0], lambda q, t: [1.0], lambda q, t: 0.0, check=x)),
     "SurfaceImpact.guard": (lambda: st.one_of(_JUNK_OBJECTS, st.just("cart_guard")),
                             lambda x: bi.SurfaceImpact(env().cart_guard if isinstance(x, str) and x == "cart_guard"
                                                        else x)),
