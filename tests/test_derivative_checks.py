@@ -87,8 +87,8 @@ def _identity(q, v):
 
 def test_a_wrong_symmetry_jacobian_is_refused(ball, bounce):
     with pytest.raises(bi.InvalidInputError, match=r"symmetry_jacobian\(q, v\) is not the derivative of the symmetry "
-                                                   r"at the guess .* entry \((0, 0|1, 1)\) is 2, central differences give 1 "
-                                                   r"\(off by 1, tolerance JACOBIAN_CHECK_TOL"):
+                                                   r"at the guess .* entry \((0, 0|1, 1)\) is 2, central differences "
+                                                   r"give 1 \(off by 1, tolerance JACOBIAN_CHECK_TOL"):
         bi.find_periodic_orbit(ball, [bounce], 0, GUESS, period=1.0, symmetry=_identity,
                                symmetry_jacobian=lambda q, v: 2 * np.eye(2))
 
@@ -117,7 +117,8 @@ class Drag:
 def test_a_wrong_control_jacobian_is_refused(ball, bounce):
     mass = float(ball.model.inertias[1].mass)
     with pytest.raises(bi.InvalidInputError, match=r"control.jacobian's dtau/dv is not the derivative of the control "
-                                                   r"at t = 0.08 s, q = .*: entry \(0, 0\) is -0.15, central differences give -0.05 \(off by 0.1"):
+                                                   r"at t = 0.08 s, q = .*: entry \(0, 0\) is -0.15, central "
+                                                   r"differences give -0.05 \(off by 0.1"):
         bi.find_periodic_orbit(ball, [bounce], 0, GUESS, period=1.0, control=Drag(mass, 3.0))
 
 
