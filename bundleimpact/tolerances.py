@@ -242,3 +242,13 @@ ORDER_TOL = 1e-7
 instant taken in different orders (and between a normal force's gradients with and without the other contacts
 held) for the exact Jacobian to take the order as immaterial (`bundleimpact._orbit_jacobian`): decoupled contacts
 agree to rounding (1e-12 measured on tests/test_orbit_releases.py's twins), coupled ones differ at O(1)."""
+
+JACOBIAN_CHECK_TOL = 1e-6
+"""Agreement, relative to 1 + the Jacobian's size + the map's output size, that a user's ``symmetry_jacobian``
+(`bundleimpact.orbits.find_periodic_orbit`) or control ``jacobian`` (`bundleimpact._control_jacobian`) must have with
+extrapolated central differences of the map (step JACOBIAN_CHECK_STEP, their own error ~1e-12 relative) at
+set-up."""
+
+LEAVING_TOL = 1e-9
+"""Most negative rate dh/dt, relative to 1 + max|dh| max|v|, that `bundleimpact.orbits.find_periodic_orbit` accepts
+from a guess as leaving its section's guard (a held or plastic contact leaves it at dh/dt = 0 up to rounding)."""
