@@ -12,19 +12,12 @@ import math
 
 import numpy as np
 import pinocchio as pin
+from points import BALL
 
 import bundleimpact as bi
 from bundleimpact.hybrid._flow import Flow
 
 FEET = ("left_sole_link", "right_sole_link")
-BALL = """<robot name="ball"><link name="world"/><link name="slide"/>
-<link name="ball"><inertial><mass value="2"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/>
-</inertial></link>
-<joint name="x" type="prismatic"><parent link="world"/><child link="slide"/><axis xyz="1 0 0"/>
-<limit lower="-100" upper="100" effort="1" velocity="1"/></joint>
-<joint name="z" type="prismatic"><parent link="slide"/><child link="ball"/><axis xyz="0 0 1"/>
-<limit lower="-100" upper="100" effort="1" velocity="1"/></joint></robot>"""
-"""A 2 kg point in the x-z plane (tests/test_simulate.py's)."""
 
 
 def _ball() -> bi.Robot:

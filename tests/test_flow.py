@@ -10,6 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import assert_close
+from points import BALL
 
 import bundleimpact as bi
 from bundleimpact.gait.walker import Walker
@@ -18,13 +19,6 @@ from bundleimpact.hybrid.options import GAIT_OPTIONS
 
 G = 9.81
 MASS, STIFFNESS = 2.0, 2.0 * (2 * math.pi) ** 2  # omega = 2 pi rad/s
-BALL = """<robot name="ball"><link name="world"/><link name="slide"/>
-<link name="ball"><inertial><mass value="2"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/>
-</inertial></link>
-<joint name="x" type="prismatic"><parent link="world"/><child link="slide"/><axis xyz="1 0 0"/>
-<limit lower="-100" upper="100" effort="1" velocity="1"/></joint>
-<joint name="z" type="prismatic"><parent link="slide"/><child link="ball"/><axis xyz="0 0 1"/>
-<limit lower="-100" upper="100" effort="1" velocity="1"/></joint></robot>"""
 ORDERS = {"RK45": 5, "DOP853": 8}
 Q0, V0 = np.array([0.3, 0.2]), np.array([-1.0, 0.5])
 
