@@ -29,8 +29,8 @@ import pinocchio as pin
 
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import InvalidInputError
+from bundleimpact.hybrid._checks import extrapolated_difference
 from bundleimpact.hybrid._control import adapt
-from bundleimpact.hybrid.moving import extrapolated_difference
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import JACOBIAN_CHECK_TOL
 
@@ -106,7 +106,7 @@ def _joint_pd(pd: Any, q: np.ndarray, v: np.ndarray,
 def extrapolated_columns(f: Callable[[int, float], np.ndarray], n: int,
                          step: float = JACOBIAN_CHECK_STEP) -> np.ndarray:
     """The n columns (f(i, h) - f(i, -h)) / 2h of a map displaced by h along its i-th input direction, Richardson
-    extrapolated (`bundleimpact.hybrid.moving.extrapolated_difference`, error O(step^4))."""
+    extrapolated (`bundleimpact.hybrid._checks.extrapolated_difference`, error O(step^4))."""
     def diff(_: float, h: float) -> np.ndarray:
         return np.column_stack([(f(i, h) - f(i, -h)) / (2 * h) for i in range(n)])
 

@@ -40,7 +40,8 @@ import pinocchio as pin
 from scipy.integrate import DOP853, RK45
 
 from bundleimpact.errors import GuardError, InvalidInputError
-from bundleimpact.hybrid import _kernels, _sliding, moving_contacts
+from bundleimpact.hybrid import _kernels, _sliding
+from bundleimpact.hybrid import contacts as stacks
 from bundleimpact.hybrid._control import adapt
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
@@ -394,7 +395,7 @@ class Flow:
             a, self.contact_forces, _ = _sliding.acceleration(model, data, self.contacts, tau, v)
             return a
         if self._moving:  # contacts on moving surfaces: their rows and drift at t (hybrid/moving_contacts.py)
-            J, gamma = moving_contacts.rows(self.contacts, data, t)
+            J, gamma = stacks.rows(self.contacts, data, t)
         elif self._single is not None:  # Contact.drift and Contact.jacobian, inlined (tests/test_flow.py)
             fid, take = self._single
             gamma = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector[take]
@@ -567,7 +568,7 @@ class Flow:
             elif self.contacts:
                 J = self.contact_jacobian(q)  # its kinematics also place the frames for the residual
                 if self._moving:  # anchors carried by their surfaces to t (hybrid/moving_contacts.py)
-                    r = moving_contacts.residuals(self.contacts, data, self.anchors, self.time)
+                    r = stacks.residuals(self.contacts, data, self.anchors, self.time)
                 elif len(self.contacts) == 1:
                     r = self.contacts[0].residual(data, self.anchors[0])
                 else:
@@ -594,7 +595,7 @@ class Flow:
         if not self.contacts:
             return q, v
         if self._moving:
-            w = moving_contacts.velocities(self.contacts, data, self.time)  # moving_contacts.py
+            w = stacks.velocities(self.contacts, data, self.time)  # moving_contacts.py
             drift = np.abs(J.dot(v) - w)
         else:
             drift = np.abs(J.dot(v))

@@ -27,6 +27,7 @@ contact does not slide (the run stops "slipping" there).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -151,3 +152,38 @@ class Contact:
 def stacked(contacts: list[Contact], data: pin.Data) -> np.ndarray:
     """The stacked Jacobian of several contacts (sum of dims, nv)."""
     return np.vstack([c.jacobian(data) for c in contacts])
+
+
+def _moving(c: Contact) -> bool:
+    """A contact on a moving surface (`bundleimpact.hybrid.moving_contacts.MovingContact`): it reads the time."""
+    return getattr(c, "moving", False)
+
+
+def rows(contacts: Sequence[Contact], data: pin.Data, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """The stacked Jacobian and drift of ``contacts`` at t (moving ones read their surfaces there)."""
+    J = np.vstack([c.jacobian(data) for c in contacts])
+    gamma = np.concatenate([c.drift(data, t=t) if _moving(c) else c.drift(data) for c in contacts])  # type: ignore
+    return J, gamma
+
+
+def velocities(contacts: Sequence[Contact], data: pin.Data, t: float) -> np.ndarray:
+    """The stacked :math:`J v` of contacts at rest on their surfaces at t (zeros for world contacts)."""
+    return np.concatenate([c.velocity(data, t) if _moving(c) else np.zeros(c.dim)  # type: ignore[attr-defined]
+                           for c in contacts]) if contacts else np.zeros(0)
+
+
+def residuals(contacts: Sequence[Contact], data: pin.Data, anchors: Sequence[pin.SE3], t: float) -> np.ndarray:
+    """The stacked residuals of ``contacts`` from their ``anchors``, the moving ones' carried to t."""
+    return np.concatenate([c.residual(data, a, t=t) if _moving(c) else c.residual(data, a)  # type: ignore[call-arg]
+                           for c, a in zip(contacts, anchors, strict=True)])
+
+
+def relative_offset(robot: Robot, data: pin.Data, q: np.ndarray, contacts: Sequence[Contact], t: float) -> np.ndarray:
+    r"""A velocity :math:`v_s` (nv,) with :math:`J_c v_s = w_c(t)` for every contact (minimum norm; zeros without
+    moving ones): the impulse problem solved on :math:`v - v_s` is plastic relative to the surfaces."""
+    if not any(_moving(c) for c in contacts):
+        return np.zeros(robot.model.nv)
+    pin.computeJointJacobians(robot.model, data, q)
+    pin.updateFramePlacements(robot.model, data)
+    J = np.vstack([c.jacobian(data) for c in contacts])
+    return np.linalg.lstsq(J, velocities(contacts, data, t), rcond=None)[0]

@@ -29,6 +29,7 @@ from numpy.typing import ArrayLike
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import GuardError, InvalidInputError
 from bundleimpact.groups import one_dof_joints
+from bundleimpact.hybrid._checks import check_configurations, check_gradient
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import GRADIENT_TOL, NORM_TOL, PROJECT_TOL, SURFACE_TOL
 
@@ -365,7 +366,7 @@ class FunctionGuard(Guard):
         step: The difference step :math:`\epsilon` (> 0, in q's tangent units).
         check: With a given gradient, compare it at construction with extrapolated central differences of h
             in the tangent space (``pin.integrate``) at robot.q0 and seeded configurations near it
-            (`bundleimpact.hybrid.moving.check_gradient`, to MOTION_CHECK_TOL relative). False skips it (an h
+            (`bundleimpact.hybrid._checks.check_gradient`, to MOTION_CHECK_TOL relative). False skips it (an h
             that is not smooth there).
 
     Raises:
@@ -392,7 +393,6 @@ class FunctionGuard(Guard):
         super().__init__(robot, name or str(getattr(h, "__name__", "h")))
         self._h, self._dh, self.step = h, gradient, inputs.positive(step, "step")
         if inputs.flag(check, "check") and gradient is not None:
-            from bundleimpact.hybrid.moving import check_configurations, check_gradient  # moving imports this module
 
             for q in check_configurations(robot):
                 check_gradient(self.name, robot, self.value, self.gradient(q), q)

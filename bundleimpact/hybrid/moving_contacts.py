@@ -15,9 +15,9 @@ the pinned (world-aligned) rows, with p the frame's origin and :math:`r = p - o`
 given to pinocchio's ``forwardDynamics`` (:math:`J a + \gamma = 0`) is :math:`\gamma = \dot J v -
 \tfrac{d}{dt}v_s`. The force complementarity sees the acceleration relative to the surface (a block leaves a
 table when the table falls faster than gravity), and a strike on the moving plane that makes such a contact
-is plastic in the **relative** velocity: `relative_offset` gives a velocity :math:`v_s` with :math:`J v_s = w`
-in every candidate's rows, and the impulse problem is solved on :math:`v - v_s` (impulses are unchanged by the
-shift, :math:`M(v^+ - v^-) = J^T\Lambda`).
+is plastic in the **relative** velocity: `bundleimpact.hybrid.contacts.relative_offset` gives a velocity
+:math:`v_s` with :math:`J v_s = w` in every candidate's rows, and the impulse problem is solved on
+:math:`v - v_s` (impulses are unchanged by the shift, :math:`M(v^+ - v^-) = J^T\Lambda`).
 
 Besides the kinds of `Contact` ("point", "planar", "flat"), ``kind="normal"`` pins the normal row alone,
 :math:`n^T J_{lin}`: a frictionless contact, for a robot that only moves along the normal (a block on a
@@ -45,7 +45,6 @@ is released at once by its watched normal force.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -55,7 +54,6 @@ from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid.contacts import DEFAULT_FRICTION, KINDS, Contact
 from bundleimpact.hybrid.moving import MovingPlane
 from bundleimpact.hybrid.rigid_motion import RigidMotionPlane
-from bundleimpact.robot import Robot
 from bundleimpact.tolerances import SURFACE_TOL
 
 MOVING_KINDS = (*KINDS, "normal")
@@ -258,37 +256,3 @@ class MovingContact(Contact):
         if self.kind != "normal":
             return super().world_wrench(force)
         return np.concatenate([float(np.asarray(force).reshape(-1)[0]) * self._n, np.zeros(3)])
-
-
-def _moving(c: Contact) -> bool:
-    return getattr(c, "moving", False)
-
-
-def rows(contacts: Sequence[Contact], data: pin.Data, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """The stacked Jacobian and drift of ``contacts`` at t (moving ones read their surfaces there)."""
-    J = np.vstack([c.jacobian(data) for c in contacts])
-    gamma = np.concatenate([c.drift(data, t=t) if _moving(c) else c.drift(data) for c in contacts])  # type: ignore
-    return J, gamma
-
-
-def velocities(contacts: Sequence[Contact], data: pin.Data, t: float) -> np.ndarray:
-    """The stacked :math:`J v` of contacts at rest on their surfaces at t (zeros for world contacts)."""
-    return np.concatenate([c.velocity(data, t) if _moving(c) else np.zeros(c.dim)  # type: ignore[attr-defined]
-                           for c in contacts]) if contacts else np.zeros(0)
-
-
-def residuals(contacts: Sequence[Contact], data: pin.Data, anchors: Sequence[pin.SE3], t: float) -> np.ndarray:
-    """The stacked residuals of ``contacts`` from their ``anchors``, the moving ones' carried to t."""
-    return np.concatenate([c.residual(data, a, t=t) if _moving(c) else c.residual(data, a)  # type: ignore[call-arg]
-                           for c, a in zip(contacts, anchors, strict=True)])
-
-
-def relative_offset(robot: Robot, data: pin.Data, q: np.ndarray, contacts: Sequence[Contact], t: float) -> np.ndarray:
-    r"""A velocity :math:`v_s` (nv,) with :math:`J_c v_s = w_c(t)` for every contact (minimum norm; zeros without
-    moving ones): the impulse problem solved on :math:`v - v_s` is plastic relative to the surfaces."""
-    if not any(_moving(c) for c in contacts):
-        return np.zeros(robot.model.nv)
-    pin.computeJointJacobians(robot.model, data, q)
-    pin.updateFramePlacements(robot.model, data)
-    J = np.vstack([c.jacobian(data) for c in contacts])
-    return np.linalg.lstsq(J, velocities(contacts, data, t), rcond=None)[0]

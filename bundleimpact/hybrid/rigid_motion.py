@@ -37,14 +37,9 @@ from numpy.typing import ArrayLike
 
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import InvalidInputError
+from bundleimpact.hybrid._checks import MOTION_CHECK_STEP, MOTION_CHECK_TIMES, check_derivative, extrapolated_difference
 from bundleimpact.hybrid.guards import shared
-from bundleimpact.hybrid.moving import (
-    MOTION_CHECK_STEP,
-    MOTION_CHECK_TIMES,
-    MovingGuard,
-    check_derivative,
-    extrapolated_difference,
-)
+from bundleimpact.hybrid.moving import MovingGuard
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import ROTATION_TOL
 
@@ -213,7 +208,7 @@ class RigidMotion:
     def check(self) -> None:
         r"""Compare the derivatives with central differences: :math:`\dot o`, :math:`\omega` from
         :math:`\log_3(R(t+\epsilon)R(t-\epsilon)^T) / 2\epsilon`, and the acceleration from the velocity (each
-        extrapolated, `bundleimpact.hybrid.moving.extrapolated_difference`).
+        extrapolated, `bundleimpact.hybrid._checks.extrapolated_difference`).
 
         Raises:
             InvalidInputError: a derivative off by more than MOTION_CHECK_TOL (1 + its size + the size of what

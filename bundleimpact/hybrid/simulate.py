@@ -62,9 +62,8 @@ from bundleimpact.hybrid._events import StepControl, crossing_bracket, locate, z
 from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank
 from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
 from bundleimpact.hybrid.complementarity import ForceSolution, solve_forces, solve_impulses, worst_cone
-from bundleimpact.hybrid.contacts import Contact
+from bundleimpact.hybrid.contacts import Contact, relative_offset, velocities
 from bundleimpact.hybrid.guards import FrameGuard, Guard
-from bundleimpact.hybrid.moving_contacts import relative_offset, velocities
 from bundleimpact.hybrid.options import SimulationOptions, resolve
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import EventKind, ImpactEvent, SimulationResult, Status
