@@ -91,6 +91,11 @@ PENETRATION_STEP = 1e-9
 """Step [s] down to which a step pushing the state into its just-fired guard is shortened before the run
 calls it a resting contact."""
 
+SINK_TOL = 1e-12
+"""Depth (the guard's unit, [m] for a foot) below min(0, h) where it was released at which a released foot that never
+rose above its surface counts as falling back: its guard is armed and the step retried, so the return is located as
+a new strike (well above the rounding of h, ~1e-16 m on robots of metres; well below SURFACE_TOL)."""
+
 TIME_TOL = 1e-12
 """Slack [s], times max(1, |t|), within which a time counts as t_final or as inside [t0, t_final]."""
 

@@ -75,6 +75,7 @@ from bundleimpact.tolerances import (
     PENETRATION_STEP,
     SLIP_SPEED_TOL,
     STEP_UNDERFLOW_TOL,
+    SINK_TOL,
     SURFACE_TOL,
     TIME_TOL,
 )
@@ -259,6 +260,8 @@ class _Run:
         self.fire_times: dict[int, list[float]] = {}
         self._located: dict[float, Step] = {}  # re-integrated steps of the current step, by size
         self.separating = [False] * len(resets)  # a released contact's guard re-arms once h > 0 and dh v > 0
+        self._floors: dict[int, float] = {}  # a released contact's guard: min(0, h) where it was released
+        self._suspects: list[int] = []  # guards through their surface within the last step with no event located
         self._work = robot.model.createData()
         self._rates: dict[int, tuple] = {}  # guard index -> (t, q, v, their bytes, dh v): `_rate`'s last state
 
@@ -325,6 +328,10 @@ class _Run:
             if event is not None:
                 tau, kind, index = event
                 step = self._located.get(tau) or flow.step(t, q, v, a, tau, opts.rtol, opts.atol)[0]
+            if self._suspects:
+                missed = self._missed(step, event)
+                if missed is not None:
+                    return missed
             self.steps.append(step)
             t, q, v = step.t1, step.q1, step.v1
             if self.progress is not None:
@@ -405,6 +412,7 @@ class _Run:
         """
         flow, opts, best = self.flow, self.options, None
         self._located = {}
+        self._suspects = []
         h = step.t1 - step.t0
         fractions = [0.0, 0.5, 1.0]
         mid: list[np.ndarray] = []  # the dense output mid-step (q, v), formed where a sample needs it
@@ -429,10 +437,18 @@ class _Run:
                     mid.extend(step.state(step.t0 + 0.5 * h, flow.model))
                     states[1] = mid[0]
                 values = [guard.at(step.t0 + f * h).value(x) for f, x in zip(fractions, states, strict=True)]
+            start, end = values[0], values[-1]  # h at the step's ends
+            if self.separating[i]:  # a released foot's floor: min(0, h) where it was released (where the first
+                self._floors.setdefault(i, min(0.0, start))  # step after its release starts)
+            # an armed guard that starts on its surface but below it (a projection's rounding, a released foot's
+            # anchor) is crossed where h goes below that start: its samples are measured from there
+            level = start if self.armed[i] and -SURFACE_TOL <= start < 0.0 else 0.0
+            if level:
+                values = [x - level for x in values]
 
-            def dense(fr: list[float], values: list[float], guard: Guard = guard) -> list[float]:
+            def dense(fr: list[float], values: list[float], guard: Guard = guard, level: float = level) -> list[float]:
                 return [values[0]] + [guard.at(step.t0 + f * h).value(step.state(step.t0 + f * h, flow.model)[0])
-                                      for f in fr[1:-1]] + [values[-1]]
+                                      - level for f in fr[1:-1]] + [values[-1]]
 
             if self.armed[i] and min(values) > 0.0 and self._rate(i, guard, step.t0, step.q0, step.v0) < 0.0 \
                     < self._rate(i, guard, step.t1, step.q1, step.v1):
@@ -440,36 +456,47 @@ class _Run:
                 values = dense(fr, values)
             leaving = self.armed[i] and abs(values[0]) <= ARM_TOL and min(values[1:]) < 0.0 \
                 and guard.at(step.t0).rate(step.q0, step.v0) > 0.0
+            at_once = False
             if leaving:  # a foot released rising, on its surface, back within the step: a new strike
                 fr = list(np.linspace(0.0, 1.0, max(_DENSE_SAMPLES, len(fr))))
                 values = dense(fr, values)
                 bracket, seen = crossing_bracket(values[1:], False, guard.max_jump)  # from where it is up
                 bracket = None if bracket is None else (bracket[0] + 1, bracket[1] + 1)
                 if bracket is None and values[1] < 0.0:  # up and back before the first sample: look closer
-                    found = self._brief_rise(guard, step, fr[1])
+                    found = self._brief_rise(guard, step, fr[1], level)
                     if found is not None:
                         fr, values, bracket = [0.0, found[0], 2.0 * found[0]], [values[0], found[1], found[2]], (1, 2)
+                    else:  # a rise below what h resolves, and back below its start: a strike where it is
+                        at_once = True
             else:
                 bracket, seen = crossing_bracket(values, self.armed[i], guard.max_jump)
-            if bracket is None:
-                if not self.armed[i] and not seen and values[-1] < -ARM_TOL:
-                    self.penetrated = i
+            tau: float | None = None
+            if at_once:
+                tau = 0.0
+            elif bracket is None:
+                if not self.armed[i] and not seen and (end < -ARM_TOL or (
+                        self.separating[i] and end < self._floors[i] - SINK_TOL)):
+                    self.penetrated = i  # inside, or a released foot back below where it was released
                     return "penetration"
-                continue
+            else:
 
-            def g(tau: float, guard: Guard = guard) -> float:
-                return guard.at(step.t0 + tau).value(self._reintegrated(step, tau).q1)
+                def g(tau: float, guard: Guard = guard, level: float = level) -> float:
+                    return guard.at(step.t0 + tau).value(self._reintegrated(step, tau).q1) - level
 
-            def slope(tau: float, guard: Guard = guard) -> float:
-                s = self._reintegrated(step, tau)
-                return guard.at(step.t0 + tau).rate(s.q1, s.v1)  # a moving surface's: relative to it
+                def slope(tau: float, guard: Guard = guard) -> float:
+                    s = self._reintegrated(step, tau)
+                    return guard.at(step.t0 + tau).rate(s.q1, s.v1)  # a moving surface's: relative to it
 
-            lo, hi = fr[bracket[0]] * h, fr[bracket[1]] * h
-            tau = locate(g, lo, hi, values[bracket[0]] if leaving else values[0], h, opts.event_tol, guard.max_jump,
-                         slope=slope, guess=self._dense_root(guard, step, lo, hi, values[bracket[0]],
-                                                             values[bracket[1]]))
+                lo, hi = fr[bracket[0]] * h, fr[bracket[1]] * h
+                tau = locate(g, lo, hi, values[bracket[0]] if leaving else values[0], h, opts.event_tol,
+                             guard.max_jump, slope=slope,
+                             guess=self._dense_root(guard, step, lo, hi, values[bracket[0]], values[bracket[1]], level))
             if tau is not None and late:
                 tau = tau if r.enabled(self._reintegrated(step, tau).q1, frames) else None
+            if tau is None:
+                if not late and start >= -SURFACE_TOL > end and max(np.abs(np.diff(values))) <= guard.max_jump:
+                    self._suspects.append(i)  # through its surface with no event: checked where the step ends
+                continue
             if tau is not None and (best is None or tau < best[0]):
                 best = (tau, EventKind.IMPACT, i)
         if flow.contacts and len(forces1) and len(forces0) and not math.isnan(np.fmax.reduce(forces1)) \
@@ -489,6 +516,22 @@ class _Run:
             best = self._first_stop(step, best)
         return best
 
+    def _missed(self, step: Step, event: tuple[float, EventKind | str, int] | None) -> SimulationResult | None:
+        """Stop (FAILURE) where a guard that `_first_event` saw go through its surface with no event located
+        (`_suspects`) is inside beyond SURFACE_TOL where the accepted ``step`` ends, enabled there and not the
+        guard of its event: a missed event is an error, never a run that goes on (and "finishes") inside."""
+        frames = tuple(c.frame for c in self.flow.contacts)
+        for i in self._suspects:
+            r = self.resets[i]
+            if event is not None and event[1] is EventKind.IMPACT and event[2] == i:
+                continue
+            value = r.guard.at(step.t1).value(step.q1)
+            if value < -SURFACE_TOL and r.enabled(step.q1, frames):
+                return self._result(Status.FAILURE, f"guard {r.guard.name!r} went through its surface within the "
+                                    f"step [{step.t0:.9g}, {step.t1:.9g}] s with no event located (h = {value:.3e} "
+                                    "at its end): a missed event; the run stops rather than go on inside it")
+        return None
+
     def _rate(self, i: int, guard: Guard, t: float, q: np.ndarray, v: np.ndarray) -> float:
         """dh v of guard i at (t, q, v) (`Guard.rate` of ``guard.at(t)``), kept for the last state it was asked at:
         the end of one accepted step is the start of the next (the same arrays, unchanged: bytes compared)."""
@@ -500,15 +543,16 @@ class _Run:
         self._rates[i] = (t, q, v, q.tobytes(), v.tobytes(), rate)
         return rate
 
-    def _brief_rise(self, guard: Guard, step: Step, first: float) -> tuple[float, float, float] | None:
-        """A foot released rising that is below its surface again at fraction ``first`` of the step: the
-        fraction f (halving from ``first``) where it is still up on the dense output, with h there and at 2 f."""
+    def _brief_rise(self, guard: Guard, step: Step, first: float, level: float = 0.0) -> tuple[float, float, float] | None:
+        """A foot released rising that is below its surface (h < ``level``) again at fraction ``first`` of the step:
+        the fraction f (halving from ``first``) where it is still up on the dense output, with h - level there and
+        at 2 f; None where no such f is seen (a rise below what h resolves)."""
         h, model = step.t1 - step.t0, self.flow.model
         f = first
-        below = guard.at(step.t0 + f * h).value(step.state(step.t0 + f * h, model)[0])
+        below = guard.at(step.t0 + f * h).value(step.state(step.t0 + f * h, model)[0]) - level
         for _ in range(40):
             f *= 0.5
-            value = guard.at(step.t0 + f * h).value(step.state(step.t0 + f * h, model)[0])
+            value = guard.at(step.t0 + f * h).value(step.state(step.t0 + f * h, model)[0]) - level
             if value > 0.0:
                 return f, value, below
             below = value
@@ -583,13 +627,15 @@ class _Run:
             s = self._located[tau] = self.flow.step(step.t0, step.q0, step.v0, step.a0, tau, opts.rtol, opts.atol)[0]
         return s
 
-    def _dense_root(self, guard: Guard, step: Step, lo: float, hi: float, g_lo: float, g_hi: float) -> float | None:
-        """The crossing of ``guard`` on the step's dense output within [lo, hi] (no dynamics call), or None."""
+    def _dense_root(self, guard: Guard, step: Step, lo: float, hi: float, g_lo: float, g_hi: float,
+                    level: float = 0.0) -> float | None:
+        """The crossing of h = ``level`` by ``guard`` on the step's dense output within [lo, hi] (no dynamics call),
+        or None (g_lo, g_hi: h - level at lo and hi)."""
         if not (g_lo >= 0.0 > g_hi) or abs(g_lo - g_hi) > guard.max_jump:
             return None
         model, t0 = self.flow.model, step.t0
         try:
-            return float(brentq(lambda tau: guard.at(t0 + tau).value(step.state(t0 + tau, model)[0]), lo, hi,
+            return float(brentq(lambda tau: guard.at(t0 + tau).value(step.state(t0 + tau, model)[0]) - level, lo, hi,
                                 xtol=DENSE_ROOT_TOL * (step.t1 - t0), maxiter=100))
         except ValueError:  # the dense samples and the dense output disagree on the sign at an end
             return None
@@ -822,6 +868,7 @@ class _Run:
                 self.armed[k], self.separating[k] = True, False
             elif any(c.frame in frames for c in r.add):
                 self.armed[k], self.separating[k] = False, True
+                self._floors.pop(k, None)  # set where the next step starts: the release state
 
     def _lift_off(self, index: int, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult | None:
         """Release active contact ``index`` at (t, q, v), and every other the force complementarity releases.
