@@ -95,7 +95,7 @@ def locate(
 
 def newton_crossing(
     g: Callable[[float], float], slope: Callable[[float], float], guess: float, g0: float, h: float,
-    event_tol: float, max_jump: float = math.inf, max_iter: int = 6,
+    event_tol: float, max_jump: float = math.inf, max_iter: int = 6, aim: float = 0.0,
 ) -> float | None:
     r"""A crossing of g from >= 0 to < 0 by Newton's method from ``guess``, certified, or None.
 
@@ -111,7 +111,9 @@ def newton_crossing(
     None (the caller falls back to Brent's method) where an iterate leaves (0, h], the slope is not
     negative (no approach), the iteration does not settle, or the certificate fails (another crossing
     nearby, a jump of g); the crossing found need not be the first in [0, h] if g has several, so
-    callers give a guess within the first bracket.
+    callers give a guess within the first bracket. ``aim`` > 0 aims each iterate ``aim`` event_tol before the
+    root estimate (at most halfway to 0): the event times then move by about that much, which the tests use to
+    perturb a run's events (tests/test_no_missed_event.py).
     """
     if not g0 >= 0.0:
         return None
@@ -129,7 +131,7 @@ def newton_crossing(
         miss = abs(step) if previous is None else 5.0 * abs((rate - previous[1]) / (tau - previous[0]) / rate) * step**2
         if abs(step) <= 0.25 * event_tol or miss <= 0.25 * event_tol:
             break
-        previous, tau = (tau, rate), root
+        previous, tau = (tau, rate), (max(0.5 * root, root - aim * event_tol) if aim else root)
     else:
         return None
     if abs(step) > 1.5 * event_tol:  # the last iterate is too far to bound the crossing: both sides of the root

@@ -73,9 +73,9 @@ from bundleimpact.tolerances import (
     COMPLEMENTARITY_TOL,
     DENSE_ROOT_TOL,
     PENETRATION_STEP,
+    SINK_TOL,
     SLIP_SPEED_TOL,
     STEP_UNDERFLOW_TOL,
-    SINK_TOL,
     SURFACE_TOL,
     TIME_TOL,
 )
@@ -543,7 +543,8 @@ class _Run:
         self._rates[i] = (t, q, v, q.tobytes(), v.tobytes(), rate)
         return rate
 
-    def _brief_rise(self, guard: Guard, step: Step, first: float, level: float = 0.0) -> tuple[float, float, float] | None:
+    def _brief_rise(self, guard: Guard, step: Step, first: float,
+                    level: float = 0.0) -> tuple[float, float, float] | None:
         """A foot released rising that is below its surface (h < ``level``) again at fraction ``first`` of the step:
         the fraction f (halving from ``first``) where it is still up on the dense output, with h - level there and
         at 2 f; None where no such f is seen (a rise below what h resolves)."""
