@@ -23,6 +23,15 @@ separation acceleration >= 0); a released foot's guard re-arms once it separates
 dh v > 0), so a foot that comes back is a new strike, and one released rising by less
 than the event resolution is located as a new strike too.
 
+No crossing goes unseen: an armed guard that starts a step on its surface but below it
+(-SURFACE_TOL <= h0 < 0: a projection's rounding, a released foot's anchor) is crossed where h
+goes below h0 (a foot rising by less than |h0| and falling back is struck there; one whose rise h
+does not resolve at all is struck at once); a released foot that sinks SINK_TOL below min(0, h)
+where it was released, never having risen above its surface, has its guard armed and the step
+retried (its return located as a strike); and a guard seen going through its surface within a
+step with no event located (below -SURFACE_TOL where the accepted step ends) stops the run with
+"failure", never a run that goes on inside it.
+
 Contacts carry a Coulomb coefficient, and a held point or planar contact sticks or slides
 (`bundleimpact.hybrid._sliding`): a sticking force reaching the edge of its cone (mu f_n - |f_t| = 0,
 located like a lift-off) starts a slide in the sliding-consistent direction (`EventKind.SLIP`); a
@@ -408,7 +417,9 @@ class _Run:
         (dh v < 0 at the start, > 0 at the end), it is sampled densely, so a guard entered
         and left within one step is found. A disarmed guard (just fired) counts only once it
         is positive; a jump of h larger than the guard's ``max_jump`` (a continuous joint's
-        angle wrapping at the antipode) is not a crossing.
+        angle wrapping at the antipode) is not a crossing. An armed guard starting at -SURFACE_TOL <= h0 < 0
+        is sampled as h - h0; a guard through its surface (h0 >= -SURFACE_TOL > h1) with no event
+        located goes to ``_suspects`` (`_missed` checks it where the accepted step ends).
         """
         flow, opts, best = self.flow, self.options, None
         self._located = {}
