@@ -131,3 +131,15 @@ def test_locate_with_a_slope_agrees_with_brent(rate):
 def test_next_step_uses_the_pairs_exponent():
     assert next_step(1.0, 2.0**8, exponent=1 / 8) == pytest.approx(0.45)
     assert next_step(1.0, 2.0**5) == pytest.approx(0.45)
+
+
+@pytest.mark.parametrize("offset", [1e-9, -1e-9, 1e-8])
+def test_newton_aimed_early_still_returns_half_a_tolerance_after_the_root(offset):
+    """``aim`` = 0.5 aims each iterate half an event_tol before the root estimate (the perturbation of event times
+    tests/test_no_missed_event.py runs the drops with): the result is still certified after the root of
+    g = cos(3 tau) - 0.5, within 2 event_tol of it, with g >= 0 at some evaluated point before it."""
+    root = math.pi / 9
+    g, calls = counted(lambda tau: math.cos(3 * tau) - 0.5)
+    tau = newton_crossing(g, lambda tau: -3 * math.sin(3 * tau), root + offset, g(0.0), 1.0, TOL, aim=0.5)
+    assert tau is not None and g(tau) < 0.0 and root <= tau <= root + 2 * TOL
+    assert any(x < root and g(x) >= 0.0 for x in calls[1:])
