@@ -171,6 +171,19 @@ def test_store_loads_with_xarray(small, serial):
     assert 0 < int((ds["outcome"] == 0).sum()) < small.shape[0] * small.shape[1]  # both falls and walks
 
 
+def test_an_axis_through_zero_reads_back_as_zero_with_plain_xarray(tmp_path):
+    """A study axis holding 0.0 (solo12_drop's roll and speed start there) reads back exactly with a plain
+    ``xarray.open_zarr``: its coordinate has no fill value that xarray would decode as missing (zarr's default 0.0
+    made the first roll and speed nan)."""
+    spec = {**SMALL, "axes": {"stance_angle": {"start": 0.0, "stop": 0.24, "num": 4, "chunk": 2},
+                              "stance_rate": SMALL["axes"]["stance_rate"]}}
+    study = Study.from_dict(spec)
+    Store(study, tmp_path / "zero.zarr")
+    plain = xarray.open_zarr(tmp_path / "zero.zarr")
+    assert tuple(plain["stance_angle"].values) == study.axis_values("stance_angle") and plain["stance_angle"][0] == 0.0
+    assert tuple(plain["stance_rate"].values) == study.axis_values("stance_rate")
+
+
 def test_basin_plot(serial):
     matplotlib = pytest.importorskip("matplotlib", reason="plots need the 'plot' extra (matplotlib)")
     matplotlib.use("Agg")

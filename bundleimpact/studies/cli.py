@@ -86,7 +86,8 @@ def main(argv: Sequence[str] | None = None) -> int:
               "please report it with the output of the same command run with --debug", file=sys.stderr)
         return 2
     print(f"{study.name}: {report.computed} chunks computed, {report.skipped} already there, of {report.total}, "
-          f"in {report.seconds:.1f} s ({report.scheduler}); load with xarray.open_zarr({str(store)!r})")
+          f"in {report.seconds:.1f} s ({report.scheduler}); load with "
+          f"xarray.open_zarr({str(store)!r}, mask_and_scale=False)")
     if args.plot:
         print(f"wrote {args.plot}")
     return 0

@@ -129,8 +129,9 @@ class Store:
         group = zarr.open_group(self.path, mode="w-", zarr_format=2, attributes={
             "study": self.study.to_dict(), "study_digest": self.study.digest, "versions": versions()})
         for axis in self.study.axes:
-            coord = group.create_array(axis.name, shape=(len(axis.values),), dtype="float64",
-                                       attributes={"units": UNITS[axis.name], DIMS: [axis.name]})
+            coord = group.create_array(axis.name, shape=(len(axis.values),), dtype="float64", fill_value=np.nan,
+                                       attributes={"units": UNITS[axis.name], DIMS: [axis.name]})  # NaN fill:
+            # zarr's default 0.0 would be decoded by xarray as a missing value, a 0.0 on an axis read back as nan
             coord[:] = np.array(axis.values)
         for name, dtype, fill, description in self.study.outputs:
             group.create_array(name, shape=self.study.shape, chunks=self.study.chunk_shape, dtype=dtype,
