@@ -12,27 +12,20 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from points import BLOCK, BLOCK_MASS
 from scipy.integrate import quad
 
 import bundleimpact as bi
 from bundleimpact.hybrid import _sliding
 
-MASS, G = 2.0, 9.81
-_BLOCK = f"""<?xml version="1.0"?>
-<robot name="block">
-  <link name="block"><inertial><origin xyz="0 0 0"/><mass value="{MASS}"/>
-    <inertia ixx="0.01" iyy="0.02" izz="0.03" ixy="0" ixz="0" iyz="0"/></inertial></link>
-  <link name="foot"/>
-  <joint name="foot_joint" type="fixed"><parent link="block"/><child link="foot"/><origin xyz="0 0 0"/></joint>
-</robot>
-"""
+MASS, G = BLOCK_MASS, 9.81
 TIGHT = dict(rtol=1e-11, atol=1e-12)
 
 
 @pytest.fixture(scope="module")
 def block(tmp_path_factory: pytest.TempPathFactory) -> bi.Robot:
     path = tmp_path_factory.mktemp("block") / "block.urdf"
-    path.write_text(_BLOCK)
+    path.write_text(BLOCK)
     return bi.load(str(path), root="free-flyer")
 
 
