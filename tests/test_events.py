@@ -143,3 +143,38 @@ def test_newton_aimed_early_still_returns_half_a_tolerance_after_the_root(offset
     tau = newton_crossing(g, lambda tau: -3 * math.sin(3 * tau), root + offset, g(0.0), 1.0, TOL, aim=0.5)
     assert tau is not None and g(tau) < 0.0 and root <= tau <= root + 2 * TOL
     assert any(x < root and g(x) >= 0.0 for x in calls[1:])
+
+
+@pytest.mark.parametrize("offset", [1e-8, -1e-8, 1e-9])
+def test_newton_with_the_dense_certificate_takes_two_evaluations(offset):
+    """With ``near`` (g on the dense output of the last re-integrated step, here g itself) the iterate after the first
+    is aimed at the answer: two evaluations of g from a guess within 1e-8 of the root of cos(3 tau) - 0.5 (one
+    Newton step then lands within |g''/2g'| 1e-16 of it), the result with g < 0 and g >= 0 an event_tol before it,
+    event_tol / 2 after the root. From 1e-6 the first step misses by ~1e-12 and the iteration goes on (at most four
+    evaluations, as without ``near``)."""
+    root = math.pi / 9
+    g, calls = counted(lambda tau: math.cos(3 * tau) - 0.5)
+    certified = []
+
+    def near(tau: float, x: float) -> float:
+        certified.append((tau, x))
+        return math.cos(3 * x) - 0.5
+
+    tau = newton_crossing(g, lambda tau: -3 * math.sin(3 * tau), root + offset, g(0.0), 1.0, TOL, near=near)
+    calls.pop(0)
+    assert len(calls) == 2
+    assert tau is not None and g(tau) < 0.0 and tau == pytest.approx(root + 0.5 * TOL, abs=1e-15)
+    assert certified == [(tau, tau - TOL)] and near(tau, tau - TOL) >= 0.0
+    g, calls = counted(lambda tau: math.cos(3 * tau) - 0.5)
+    far = newton_crossing(g, lambda tau: -3 * math.sin(3 * tau), root + 100 * offset, g(0.0), 1.0, TOL, near=near)
+    assert len(calls) - 1 <= 4 and far is not None and g(far) < 0.0 and root <= far <= root + 2 * TOL
+
+
+def test_newton_with_the_dense_certificate_refuses_a_second_crossing_before_it():
+    """A certificate that sees g < 0 an event_tol before the answer (another crossing there) gives None: the caller
+    then falls back to Brent's method."""
+    root = math.pi / 9
+    g = lambda tau: math.cos(3 * tau) - 0.5  # noqa: E731
+    tau = newton_crossing(g, lambda tau: -3 * math.sin(3 * tau), root + 1e-7, g(0.0), 1.0, TOL,
+                          near=lambda tau, x: -1.0)
+    assert tau is None

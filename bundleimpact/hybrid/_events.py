@@ -48,6 +48,7 @@ def locate(
     *,
     slope: Callable[[float], float] | None = None,
     guess: float | None = None,
+    near: Callable[[float, float], float] | None = None,
 ) -> float | None:
     """The first crossing of g from >= 0 to < 0 in [0, h] near the bracket [lo, hi], or None.
 
@@ -69,9 +70,12 @@ def locate(
             step's end), with ``guess``: then Newton's method is tried first (`newton_crossing`),
             and Brent's only where it does not certify a crossing.
         guess: A first estimate of the crossing [s] (the dense output's root).
+        near: g at x on the dense output of the re-integrated step of size tau, ``near(tau, x)``, for x within
+            an ``event_tol`` before tau: Newton's certificate before the crossing then costs no step
+            (`newton_crossing`).
     """
     if slope is not None and guess is not None and 0.0 < guess < h:
-        tau = newton_crossing(g, slope, guess, g0, h, event_tol, max_jump)
+        tau = newton_crossing(g, slope, guess, g0, h, event_tol, max_jump, near=near)
         if tau is not None:
             return tau
     g_lo = g(lo) if lo > 0.0 else g0
@@ -96,6 +100,7 @@ def locate(
 def newton_crossing(
     g: Callable[[float], float], slope: Callable[[float], float], guess: float, g0: float, h: float,
     event_tol: float, max_jump: float = math.inf, max_iter: int = 6, aim: float = 0.0,
+    near: Callable[[float, float], float] | None = None,
 ) -> float | None:
     r"""A crossing of g from >= 0 to < 0 by Newton's method from ``guess``, certified, or None.
 
@@ -114,10 +119,16 @@ def newton_crossing(
     callers give a guess within the first bracket. ``aim`` > 0 aims each iterate ``aim`` event_tol before the
     root estimate (at most halfway to 0): the event times then move by about that much, which the tests use to
     perturb a run's events (tests/test_no_missed_event.py).
+
+    With ``near`` (g on the dense output of the step re-integrated to tau, at a point x just before tau), the
+    iterate after the first is aimed at the answer itself, :math:`r_1 + \epsilon/2`: where its own root estimate
+    :math:`r_2` agrees with :math:`r_1` to :math:`\epsilon/4` and g < 0 there, it is the result, certified before
+    the crossing by ``near`` >= 0 an event_tol earlier (no step more). Two evaluations of g from a guess whose
+    Newton step converges at once (the walkers' strikes), instead of three or four.
     """
     if not g0 >= 0.0:
         return None
-    tau, previous = guess, None
+    tau, previous, aimed = guess, None, math.nan  # aimed: the root estimate the iterate tau was placed after
     for _ in range(max_iter):
         value = g(tau)
         rate = slope(tau)
@@ -127,6 +138,14 @@ def newton_crossing(
         root = tau - step
         if not 0.0 < root <= h:
             return None
+        if near is not None and value < 0.0 and abs(root - aimed) <= 0.25 * event_tol:  # the aimed iterate holds
+            lo = tau - event_tol
+            return tau if lo <= 0.0 or near(tau, lo) >= 0.0 else None
+        if near is not None and previous is None and abs(step) > 1.5 * event_tol and root + 0.5 * event_tol < h:
+            previous, aimed = (tau, rate), root  # the next iterate: the answer, if the root estimate holds
+            tau = root + (0.5 - aim) * event_tol
+            continue
+        aimed = math.nan  # only the iterate just after the first may be the answer as it stands
         # Newton's error after this step: |g'' / 2 g'| step^2, g'' from the last two slopes (10x margin)
         miss = abs(step) if previous is None else 5.0 * abs((rate - previous[1]) / (tau - previous[0]) / rate) * step**2
         if abs(step) <= 0.25 * event_tol or miss <= 0.25 * event_tol:

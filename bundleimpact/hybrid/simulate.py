@@ -314,6 +314,8 @@ class _Run:
                         a, forces0 = flow.acceleration(t, q, v), self._watch()
                         h = min(opts.max_step, _FIRST_STEP, t_final - t)
                         continue
+                    if flow._sliding and math.isfinite(err):  # no jam resolves the sliding contacts' dynamics
+                        return self._diverging(t, q, v)
                     if not math.isfinite(err) and flow.control is not None:
                         _refuse_overflowing(flow.control, t, q, v)
                     what = "non-finite state" if not math.isfinite(err) else "step size underflow"
@@ -498,9 +500,13 @@ class _Run:
                     s = self._reintegrated(step, tau)
                     return guard.at(step.t0 + tau).rate(s.q1, s.v1)  # a moving surface's: relative to it
 
+                def near(tau: float, x: float, guard: Guard = guard, level: float = level) -> float:
+                    s = self._reintegrated(step, tau)  # its dense output at x, just before its end
+                    return guard.at(step.t0 + x).value(s.state(step.t0 + x, flow.model)[0]) - level
+
                 lo, hi = fr[bracket[0]] * h, fr[bracket[1]] * h
                 tau = locate(g, lo, hi, values[bracket[0]] if leaving else values[0], h, opts.event_tol,
-                             guard.max_jump, slope=slope,
+                             guard.max_jump, slope=slope, near=near,
                              guess=self._dense_root(guard, step, lo, hi, values[bracket[0]], values[bracket[1]], level))
             if tau is not None and late:
                 tau = tau if r.enabled(self._reintegrated(step, tau).q1, frames) else None
@@ -703,6 +709,16 @@ class _Run:
             out.append(rows[i : i + c.dim])
             i += c.dim
         return out
+
+    def _diverging(self, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult:
+        """Stop (`Status.SLIPPING`): the steps underflow at (t, q, v) with contacts sliding and no tangential impact
+        (`_jam`) applies, their normal forces running away (Painlevé's case): no contact mode is consistent."""
+        self.flow.acceleration(t, q, v)
+        forces = self.flow.last_normal_forces()
+        sliding = [c.frame for c in self.flow.contacts if isinstance(c, Sliding)]
+        return self._result(Status.SLIPPING, f"the steps underflow at t = {t:.9g} s with {sliding} sliding and normal "
+                            f"forces {np.array2string(forces, precision=4)} N running away; no tangential impact "
+                            "stops the slip consistently: no contact mode is consistent (Painlevé's case)")
 
     def _jam(self, t: float, q: np.ndarray, v: np.ndarray) -> Literal[False] | None:
         """A tangential impact of the held contacts at (t, q, v) where their sliding dynamics have no solution.
