@@ -56,3 +56,31 @@ def test_reset_fields_are_validated(two):
                 {"remove": [3]}, {"restitution": 1.5}, {"when": True}, {"terminal": "yes"}):
         with pytest.raises(bi.InvalidInputError):
             bi.Reset(guard, **bad)
+
+
+def test_modes_decide_once_per_contact_set_and_a_reset_outside_them_never_fires(two):
+    """``modes`` (a predicate on the active frames) is asked once per contact set (`Reset.live`); a reset not live
+    in the run's contact set neither fires nor has its ``when`` asked, one that is live fires as without it."""
+    robot, b, c = two
+    asked, whens = [], []
+
+    def modes(frames):
+        asked.append(frames)
+        return "b" not in frames
+
+    def when(q, frames):
+        whens.append(frames)
+        return True
+
+    reset = bi.Reset(bi.FrameGuard(robot, "c", [0, 0, 1], 0.0), add=[c], modes=modes, when=when)
+    assert not reset.live(("b",)) and not reset.live(("b",)) and asked == [("b",)]
+    assert reset.live(()) and asked == [("b",), ()]
+    assert reset.live(("c",)) is False  # made already: ``modes`` not asked
+    q = pin.neutral(robot.model)
+    q[1], q[2] = 0.1, 0.1  # b and c up (c above b by 0.1 m), both falling
+    held = bi.simulate(robot, q, [0.0, -1.0, 0.0], t_final=0.5, guards=[reset], contacts=[b])
+    assert not held.impacts and whens == []  # b held: not live, never watched
+    free = bi.simulate(robot, q, [0.0, -1.0, 0.0], t_final=0.5, guards=[reset])
+    assert free.impacts and "c" in free.impacts[0].contact_frames and whens
+    with pytest.raises(bi.InvalidInputError, match="modes must be a callable"):
+        bi.Reset(bi.FrameGuard(robot, "c", [0, 0, 1], 0.0), add=[c], modes=3)

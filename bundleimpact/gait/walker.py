@@ -431,17 +431,23 @@ class Walker:
         spokes next to the stance spoke can: the polygon pivoting on one vertex meets the slope first along an
         edge from it, so the other spokes' guards are not watched (`_neighbours`).
         """
-        if foot in frames:
+        if not self.may_strike(frames, foot):
             return False
-        if frames not in self._stances:  # the contact set's stance foot, kept per set (asked at every step)
-            self._stances[frames] = next((f for f in frames if f in self.contacts), None)
         stance = self._stances[frames]
         if stance is None:
             return True
-        if self._neighbours is not None and foot not in self._neighbours[stance]:
-            return False
         along = self._along(q)
         return along[foot] - along[stance] > self.spec.clearance
+
+    def may_strike(self, frames: tuple[str, ...], foot: str) -> bool:
+        """The part of `strikes` that ``frames`` alone decides (its strike's `Reset.modes`): ``foot`` is not in
+        contact, and on a wheel it is a spoke next to the stance spoke."""
+        if foot in frames:
+            return False
+        if frames not in self._stances:  # the contact set's stance foot, kept per set
+            self._stances[frames] = next((f for f in frames if f in self.contacts), None)
+        stance = self._stances[frames]
+        return stance is None or self._neighbours is None or foot in self._neighbours[stance]
 
     def _along(self, q: np.ndarray) -> dict[str, float]:
         """Each foot's position along the slope, t . p(q) [m], from one kinematics pass per configuration (the
@@ -476,9 +482,12 @@ class Walker:
             def when(q: np.ndarray, frames: tuple[str, ...], f: str = f) -> bool:
                 return self.strikes(q, frames, f)
 
+            def modes(frames: tuple[str, ...], f: str = f) -> bool:
+                return self.may_strike(frames, f)
+
             impact = None if self.split is None else PinnedStrike(self.robot, [self.contacts[f]], self.split)
             out.append(Reset(guard, impact=impact, add=[self.contacts[f]], remove=others, when=when,
-                             terminal=terminal))
+                             terminal=terminal, modes=modes))
         for knee, lock in self.locks.items():  # knee strikes, after the feet (guard_index >= len(feet))
             assert self.split is not None  # knees need stance="minimal" (WalkerSpec)
             out.append(Reset(JointGuard(self.robot, knee, lock.value), impact=PinnedStrike(self.robot, [lock],

@@ -120,11 +120,12 @@ def newton_crossing(
     root estimate (at most halfway to 0): the event times then move by about that much, which the tests use to
     perturb a run's events (tests/test_no_missed_event.py).
 
-    With ``near`` (g on the dense output of the step re-integrated to tau, at a point x just before tau), the
-    iterate after the first is aimed at the answer itself, :math:`r_1 + \epsilon/2`: where its own root estimate
-    :math:`r_2` agrees with :math:`r_1` to :math:`\epsilon/4` and g < 0 there, it is the result, certified before
-    the crossing by ``near`` >= 0 an event_tol earlier (no step more). Two evaluations of g from a guess whose
-    Newton step converges at once (the walkers' strikes), instead of three or four.
+    With ``near`` (g on the dense output of the step re-integrated to tau, at a point x just before tau), each
+    iterate after the first is aimed at the answer itself, :math:`\tau_{k+1} = r_k + \epsilon/2`: where its own
+    root estimate :math:`r_{k+1}` agrees with :math:`r_k` to :math:`\epsilon/4` and g < 0 there, it is the result,
+    certified before the crossing by ``near`` >= 0 an event_tol earlier (no step more). Two evaluations of g from a
+    guess whose Newton step converges at once (the walkers' strikes at tight tolerances), three from one a step
+    short of it (their long steps at loose ones), instead of three or four and four.
     """
     if not g0 >= 0.0:
         return None
@@ -138,14 +139,15 @@ def newton_crossing(
         root = tau - step
         if not 0.0 < root <= h:
             return None
-        if near is not None and value < 0.0 and abs(root - aimed) <= 0.25 * event_tol:  # the aimed iterate holds
-            lo = tau - event_tol
-            return tau if lo <= 0.0 or near(tau, lo) >= 0.0 else None
-        if near is not None and previous is None and abs(step) > 1.5 * event_tol and root + 0.5 * event_tol < h:
-            previous, aimed = (tau, rate), root  # the next iterate: the answer, if the root estimate holds
+        if near is not None:  # every iterate aimed at the answer: accepted where its root estimate holds
+            if value < 0.0 and abs(root - aimed) <= 0.25 * event_tol:
+                lo = tau - event_tol
+                return tau if lo <= 0.0 or near(tau, lo) >= 0.0 else None
+            if root + 0.5 * event_tol >= h:
+                return None
+            previous, aimed = (tau, rate), root
             tau = root + (0.5 - aim) * event_tol
             continue
-        aimed = math.nan  # only the iterate just after the first may be the answer as it stands
         # Newton's error after this step: |g'' / 2 g'| step^2, g'' from the last two slopes (10x margin)
         miss = abs(step) if previous is None else 5.0 * abs((rate - previous[1]) / (tau - previous[0]) / rate) * step**2
         if abs(step) <= 0.25 * event_tol or miss <= 0.25 * event_tol:

@@ -39,6 +39,9 @@ class Reset:
         when: Optional predicate (q, active contact frames) -> bool: the guard only
             fires while it holds (a swing foot ahead of the stance foot, say).
         terminal: Stop the simulation after this reset.
+        modes: Optional predicate (active contact frames) -> bool: the discrete modes (contact sets) in which
+            the guard can fire at all, whatever q; asked once per contact set (`live`), so the guard and ``when``
+            are not evaluated at every step of a mode where it never fires (a rimless wheel's far spokes).
 
     Raises:
         InvalidInputError: a field of the wrong type, a restitution outside [0, 1] or given beside an
@@ -52,6 +55,7 @@ class Reset:
     restitution: float = 0.0
     when: Callable[[np.ndarray, tuple[str, ...]], bool] | None = None
     terminal: bool = False
+    modes: Callable[[tuple[str, ...]], bool] | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.guard, Guard):
@@ -77,6 +81,9 @@ class Reset:
         if self.when is not None and not callable(self.when):
             raise InvalidInputError(f"when must be a callable (q, frames) -> bool, got {self.when!r}")
         self.terminal = inputs.flag(self.terminal, "terminal")
+        if self.modes is not None and not callable(self.modes):
+            raise InvalidInputError(f"modes must be a callable (frames) -> bool, got {self.modes!r}")
+        self._live: dict[tuple[str, ...], bool] = {}
         if self.impact is not None and self.restitution != 0.0:
             raise InvalidInputError("restitution configures the default impact only: give it to the impact map "
                                     f"({self.impact!r}) instead")
@@ -107,9 +114,19 @@ class Reset:
                 return False
         return True
 
+    def live(self, frames: tuple[str, ...]) -> bool:
+        """Whether the guard can fire at all with the contacts of ``frames`` made: the contacts it would make are
+        not all made, and ``modes`` holds (kept per contact set)."""
+        kept = self._live.get(frames)
+        if kept is None:
+            if len(self._live) >= 64:
+                self._live.clear()
+            kept = self._live[frames] = not self.made(frames) and (self.modes is None or bool(self.modes(frames)))
+        return kept
+
     def enabled(self, q: np.ndarray, frames: tuple[str, ...]) -> bool:
-        """Whether the guard can fire: ``when`` holds, and the contacts it would make are not all made."""
-        return not self.made(frames) and (self.when is None or bool(self.when(q, frames)))
+        """Whether the guard can fire: it is `live` in this contact set and ``when`` holds."""
+        return self.live(frames) and (self.when is None or bool(self.when(q, frames)))
 
     def held(self, active: Sequence[Contact]) -> list[Contact]:
         """The active contacts kept through the impact (not released by it)."""

@@ -430,10 +430,10 @@ class _Run:
         fractions = [0.0, 0.5, 1.0]
         mid: list[np.ndarray] = []  # the dense output mid-step (q, v), formed where a sample needs it
         states = [step.q0, step.q0, step.q1]
-        frames = tuple(c.frame for c in flow.contacts)
+        frames = flow.contact_frames
         for i, r in enumerate(self.resets):
             guard = r.guard
-            if r.made(frames):
+            if not r.live(frames):  # made already, or not in this contact mode (`Reset.modes`)
                 continue
             late = False  # enabled within the step: the crossing counts only where ``when`` holds
             if r.when is not None and not r.when(step.q0, frames):
