@@ -112,6 +112,10 @@ event location, refined by Newton's method on re-integrated steps (to EVENT_TOL)
 CONTACT_TOL = 1e-12
 """Contact residual ([m], [rad]) and relative contact velocity above which the state is projected back."""
 
+DRIFT_TOL = 1e-2
+"""The contact drift a run's steps leave alone, as a fraction of its absolute tolerance (at least CONTACT_TOL:
+`bundleimpact.hybrid._flow.drift_tol`); loose tolerances are not paid for with a projection at every step."""
+
 COMPLEMENTARITY_TOL = 1e-9
 """Slack of the contact complementarity conditions, relative to max(1, the largest force, impulse [N, N s],
 velocity or acceleration of the problem): a normal force (impulse) above -COMPLEMENTARITY_TOL x scale counts as

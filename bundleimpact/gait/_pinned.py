@@ -464,21 +464,22 @@ class PinnedFlow(Flow):
         a, self.contact_forces, _ = self.system.solve(q, v, tau)
         return a
 
-    def project(self, q: np.ndarray, v: np.ndarray, guard: Guard | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def project(self, q: np.ndarray, v: np.ndarray, guard: Guard | None = None,
+                tol: float = CONTACT_TOL) -> tuple[np.ndarray, np.ndarray]:
         """`Flow.project`'s positions, and the velocity projection onto J v = 0 as a plastic `PinnedSystem` strike
-        where :math:`|J v| >` CONTACT_TOL max(1, |v|) (or onto a guard); q and v themselves where nothing moved them."""
+        where :math:`|J v| >` tol max(1, |v|) (or onto a guard); q and v themselves where nothing moved them."""
         q_in = q
-        q, _ = super().project(q, self._zero, guard)
+        q, _ = super().project(q, self._zero, guard, tol)
         if self.system is None:
             return q, v
         if not self._fast:
             if q is q_in and guard is None and float(np.abs(self.contact_jacobian(q).dot(v)).max()) <= \
-                    CONTACT_TOL * max(1.0, float(np.abs(v).max())):
+                    tol * max(1.0, float(np.abs(v).max())):
                 return q, v
             return q, self.system.impact(q, v)[0]
         J = self.contact_jacobian(q)  # `PinnedSystem.impact` on the stance path: K [v+; -p] = [M v; 0], one solve
         if q is q_in and guard is None and \
-                float(np.abs(J.dot(v)).max()) <= CONTACT_TOL * max(1.0, float(np.abs(v).max())):
+                float(np.abs(J.dot(v)).max()) <= tol * max(1.0, float(np.abs(v).max())):
             return q, v
         M = pin.crba(self.model, self.data, q)
         self._at = None  # crba's pass: the Jacobians' kinematics are not promised to survive it

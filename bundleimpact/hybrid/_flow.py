@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import functools
 import math
-import weakref
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -47,7 +46,7 @@ from bundleimpact.hybrid._control import adapt
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import Guard
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import COMPLEMENTARITY_TOL, CONTACT_TOL, PROJECT_TOL, RANK_TOL, SURFACE_TOL
+from bundleimpact.tolerances import COMPLEMENTARITY_TOL, CONTACT_TOL, DRIFT_TOL, PROJECT_TOL, RANK_TOL, SURFACE_TOL
 
 Control = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
@@ -183,34 +182,38 @@ def _min_norm(J: np.ndarray, r: np.ndarray) -> np.ndarray:
     return np.linalg.lstsq(J, r, rcond=None)[0]
 
 
-_FULL_RANK: weakref.WeakKeyDictionary[Robot, set[tuple]] = weakref.WeakKeyDictionary()
-"""Per robot, the contact sets (type, frame, rows of each) whose stacked Jacobian was found of full row rank."""
+def drift_tol(atol: float) -> float:
+    r"""The contact drift (residual [m], [rad]; relative velocity) a run's steps leave alone at absolute tolerance
+    ``atol``: :math:`\max(\text{CONTACT_TOL}, \text{DRIFT_TOL} \cdot \text{atol})`.
+
+    The steps keep the contacts' accelerations exactly (index one), so positions and velocities drift off the
+    constraints only by the integration error the tolerance allows; projecting every step at a loose tolerance
+    (a projection and a fresh dynamics call, more than a step's own cost) buys no accuracy the tolerance asked
+    for. At the default and gait tolerances (1e-10, 1e-11) this is CONTACT_TOL itself."""
+    return max(CONTACT_TOL, DRIFT_TOL * atol)
 
 
 def check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray) -> None:
     """Refuse a redundant contact set (its stacked Jacobian not of full row rank) with a clear error.
 
-    A set is redundant by structure, so each set of a robot is checked once (`_FULL_RANK`).
+    A set is redundant by structure, so each set of a robot is decomposed once (`contacts.full_rank`).
 
     Raises:
         InvalidInputError: rank below the number of pinned rows (e.g. a "point" contact on a robot that
             only moves in a plane: use "planar"; or several points of one rigid foot).
     """
-    key = tuple((type(c).__name__, c.frame, c.rows) for c in contacts)
-    checked = _FULL_RANK.setdefault(robot, set())
-    if key in checked:
+    if stacks.known_full_rank(robot, contacts):
         return
     data = robot.model.createData()
     pin.computeJointJacobians(robot.model, data, q)
     pin.updateFramePlacements(robot.model, data)
     J = np.vstack([c.jacobian(data) for c in contacts])
-    rank = int(np.linalg.matrix_rank(J, tol=RANK_TOL * max(1.0, float(np.abs(J).max()))))
-    if rank < J.shape[0]:
+    if not stacks.full_rank(robot, contacts, J):
+        rank = int(np.linalg.matrix_rank(J, tol=RANK_TOL * max(1.0, float(np.abs(J).max()))))
         raise InvalidInputError(
             f"the contacts {[c.frame for c in contacts]} pin {J.shape[0]} rows of rank {rank}: redundant "
             "(a 'point' contact on a planar robot needs kind='planar'; several points of one foot need 'flat')"
         )
-    checked.add(key)
 
 
 class Flow:
@@ -545,16 +548,18 @@ class Flow:
             return self.watch(self.stage_forces, t + h * self.stage_nodes)
         return self.watch(self.stage_forces)
 
-    def project(self, q: np.ndarray, v: np.ndarray, guard: Guard | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def project(self, q: np.ndarray, v: np.ndarray, guard: Guard | None = None,
+                tol: float = CONTACT_TOL) -> tuple[np.ndarray, np.ndarray]:
         r"""Put (q, v) back on the contact constraints (and on ``guard``'s surface, if given).
 
         Positions: minimum-norm Newton steps on the stacked residual :math:`[h(q); r(q)]` with
         the rows :math:`[dh; J]` (without contacts, `Guard.project`'s steps), until
-        :math:`|h| \le` PROJECT_TOL and :math:`|r| \le` CONTACT_TOL (or no step improves them);
+        :math:`|h| \le` PROJECT_TOL and :math:`|r| \le` tol (or no step improves them);
         velocities: the mass-orthogonal projection onto :math:`J v = 0` (a plastic impulse,
-        ``pin.impulseDynamics``) where :math:`|J v| >` CONTACT_TOL max(1, |v|). The velocity
+        ``pin.impulseDynamics``) where :math:`|J v| >` tol max(1, |v|). The velocity
         is not projected onto the guard. Returns q and v themselves (the same objects) where
-        nothing moved them.
+        nothing moved them. ``tol`` (default CONTACT_TOL) is the drift left alone: a run's steps pass
+        `drift_tol` of its tolerance.
 
         Raises:
             GuardError: the guard's surface is not reached to SURFACE_TOL (a vanishing gradient, or a
@@ -578,7 +583,7 @@ class Flow:
                                                                             strict=True)])
             if guard is not None:
                 h = guard.value(q)
-            if (not len(r) or float(np.maximum.reduce(np.abs(r))) <= CONTACT_TOL) and abs(h) <= PROJECT_TOL:
+            if (not len(r) or float(np.maximum.reduce(np.abs(r))) <= tol) and abs(h) <= PROJECT_TOL:
                 break
             if guard is None:
                 q = pin.integrate(model, q, -_min_norm(J, r))
@@ -601,7 +606,7 @@ class Flow:
             drift = np.abs(J.dot(v) - w)
         else:
             drift = np.abs(J.dot(v))
-        if float(np.maximum.reduce(drift)) <= CONTACT_TOL * max(1.0, float(np.maximum.reduce(np.abs(v)))):
+        if float(np.maximum.reduce(drift)) <= tol * max(1.0, float(np.maximum.reduce(np.abs(v)))):
             return q, v
         self._at = None  # impulseDynamics overwrites the Jacobians' kinematics
         if self._moving:  # J v = the surfaces' velocity: project v - v_s with J v_s = w (moving_contacts.py)

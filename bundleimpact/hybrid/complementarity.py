@@ -46,9 +46,9 @@ import pinocchio as pin
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid import _sliding
 from bundleimpact.hybrid._sliding import Sliding
-from bundleimpact.hybrid.contacts import Contact
+from bundleimpact.hybrid.contacts import Contact, full_rank
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import COMPLEMENTARITY_TOL, RANK_TOL
+from bundleimpact.tolerances import COMPLEMENTARITY_TOL
 
 MAX_CANDIDATES = 12
 """Most candidate contacts of one complementarity problem (2**12 active sets at worst)."""
@@ -90,15 +90,6 @@ def _subsets(n: int, forced_in: Sequence[int] = (), forced_out: Sequence[int] = 
         for chosen in itertools.combinations(free, k):
             masks.append(tuple(i in chosen or i in forced_in for i in range(n)))
     return masks
-
-
-def _full_rank(J: np.ndarray) -> bool:
-    """Whether J (m, n) has rank m: m singular values above RANK_TOL max(1, max |J|) (``np.linalg.matrix_rank``'s
-    count with that tolerance, without its wrapper: asked at every strike)."""
-    if J.shape[0] == 0:
-        return True
-    singular = np.linalg.svd(J, compute_uv=False)
-    return int(np.count_nonzero(singular > RANK_TOL * max(1.0, float(np.abs(J).max())))) == J.shape[0]
 
 
 def _split(contacts: Sequence[Contact], rows: np.ndarray) -> list[np.ndarray]:
@@ -155,7 +146,7 @@ def solve_impulses(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, c
         idx = [i for i, m in enumerate(mask) if m]
         if idx:
             J = np.vstack([blocks[i] for i in idx])
-            if not _full_rank(J):
+            if not full_rank(robot, [candidates[i] for i in idx], J):
                 continue
             v_plus = np.array(pin.impulseDynamics(model, data, q, v, J, 0.0, 0.0))
             lam = np.array(data.impulse_c)
@@ -251,7 +242,7 @@ def solve_forces(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, tau
         idx = [i for i, m in enumerate(mask) if m]
         if idx:
             J = np.vstack([blocks[i] for i in idx])
-            if not _full_rank(J):
+            if not full_rank(robot, [candidates[i] for i in idx], J):
                 continue
             if sliding:  # Coulomb sliding rows: the non-symmetric system (`bundleimpact.hybrid._sliding`)
                 a, lam, _ = _sliding.acceleration(model, data, [candidates[i] for i in idx], tau, v)

@@ -27,6 +27,7 @@ contact does not slide (the run stops "slipping" there).
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Sequence
 
 import numpy as np
@@ -36,6 +37,7 @@ from numpy.typing import ArrayLike
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.robot import Robot
+from bundleimpact.tolerances import RANK_TOL
 
 KINDS: dict[str, tuple[int, ...]] = {"point": (0, 1, 2), "planar": (0, 2), "flat": (0, 1, 2, 3, 4, 5)}
 """Rows of the 6D (linear, angular) frame motion each kind of contact pins."""
@@ -187,3 +189,33 @@ def relative_offset(robot: Robot, data: pin.Data, q: np.ndarray, contacts: Seque
     pin.updateFramePlacements(robot.model, data)
     J = np.vstack([c.jacobian(data) for c in contacts])
     return np.linalg.lstsq(J, velocities(contacts, data, t), rcond=None)[0]
+
+
+_FULL_RANK: weakref.WeakKeyDictionary[Robot, set[tuple]] = weakref.WeakKeyDictionary()
+"""Per robot, the contact sets (type, frame, rows of each) whose stacked Jacobian was found of full row rank."""
+
+
+def _rank_key(contacts: Sequence[Contact]) -> tuple:
+    return tuple((type(c).__name__, c.frame, c.rows) for c in contacts)
+
+
+def known_full_rank(robot: Robot, contacts: Sequence[Contact]) -> bool:
+    """Whether ``contacts``' stacked Jacobian was found of full row rank on ``robot`` before (`full_rank`)."""
+    known = _FULL_RANK.get(robot)
+    return known is not None and _rank_key(contacts) in known
+
+
+def full_rank(robot: Robot, contacts: Sequence[Contact], J: np.ndarray) -> bool:
+    """Whether the stacked Jacobian J (m, nv) of ``contacts`` has rank m: m singular values above
+    RANK_TOL max(1, max |J|). A set is redundant by structure (several points of one rigid foot, a point contact
+    on a planar robot), so a set once found of full rank is recorded per robot and not decomposed again."""
+    key = _rank_key(contacts)
+    known = _FULL_RANK.setdefault(robot, set())
+    if key in known:
+        return True
+    if J.shape[0]:
+        singular = np.linalg.svd(J, compute_uv=False)
+        if int(np.count_nonzero(singular > RANK_TOL * max(1.0, float(np.abs(J).max())))) < J.shape[0]:
+            return False
+    known.add(key)
+    return True

@@ -68,7 +68,7 @@ from bundleimpact import _inputs as inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.hybrid._events import StepControl, crossing_bracket, locate, zeno_time
-from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank
+from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank, drift_tol
 from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
 from bundleimpact.hybrid.complementarity import ForceSolution, solve_forces, solve_impulses, worst_cone
 from bundleimpact.hybrid.contacts import Contact, relative_offset, velocities
@@ -303,6 +303,7 @@ class _Run:
         end = t_final - TIME_TOL * max(1.0, abs(t_final))
         h = min(opts.max_step, _FIRST_STEP, t_final - t)
         next_step = StepControl(flow.pair.exponent, flow.pair.gains)  # walkfast: the pair's step control
+        drift = drift_tol(opts.atol)
         for _ in range(opts.max_steps):
             h = min(h, opts.max_step, t_final - t)
             step, err = flow.step(t, q, v, a, h, opts.rtol, opts.atol)
@@ -349,7 +350,7 @@ class _Run:
                 self.progress(t)
             if event is None:
                 flow.set_time(t)  # moving contacts: projected at the step's end (hybrid/moving_contacts.py)
-                qp, vp = flow.project(q, v)
+                qp, vp = flow.project(q, v, tol=drift)  # the drift its tolerance allows is left alone
                 if qp is q and vp is v:  # projection changed nothing: the last stage is a(t, q, v)
                     a, forces0 = step.a1, forces1
                 else:
