@@ -44,7 +44,7 @@ from bundleimpact.hybrid import _kernels, _sliding
 from bundleimpact.hybrid import contacts as stacks
 from bundleimpact.hybrid._control import adapt
 from bundleimpact.hybrid.contacts import Contact
-from bundleimpact.hybrid.guards import Guard
+from bundleimpact.hybrid.guards import FrameGuard, Guard
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import COMPLEMENTARITY_TOL, CONTACT_TOL, DRIFT_TOL, PROJECT_TOL, RANK_TOL, SURFACE_TOL
 
@@ -569,6 +569,9 @@ class Flow:
             return q, v
         model, data = self.model, self.data
         h, r = 0.0, _EMPTY
+        # a frame guard of this robot reads the kinematics `_rows` leaves in ``data`` (no pass of its own)
+        inline = self._frames is not None and bool(self.contacts) and type(guard) is FrameGuard and \
+            guard.robot is self.robot
         for _ in range(8):
             if self._frames is not None and self.contacts:
                 J, r = self._rows(q)
@@ -582,7 +585,7 @@ class Flow:
                     r = np.concatenate([c.residual(data, a) for c, a in zip(self.contacts, self.anchors,
                                                                             strict=True)])
             if guard is not None:
-                h = guard.value(q)
+                h = guard._value_in(data) if inline else guard.value(q)  # type: ignore[union-attr]
             if (not len(r) or float(np.maximum.reduce(np.abs(r))) <= tol) and abs(h) <= PROJECT_TOL:
                 break
             if guard is None:
@@ -591,7 +594,8 @@ class Flow:
                 dh = guard.checked_gradient(q)
                 q = pin.integrate(model, q, -h * dh / float(dh @ dh))
             else:
-                rows = np.vstack([guard.checked_gradient(q)[None, :], J])
+                dh = guard._checked(guard._gradient_in(data)) if inline else guard.checked_gradient(q)  # type: ignore[union-attr]
+                rows = np.vstack([dh[None, :], J])
                 q = pin.integrate(model, q, -_min_norm(rows, np.concatenate([[h], r])))
         else:
             worst = max(abs(h), float(np.abs(r).max()) if len(r) else 0.0)

@@ -155,8 +155,11 @@ class Guard(ABC):
         Raises:
             GuardError: |dh(q)| is below GRADIENT_TOL.
         """
-        dh = self.gradient(q)
-        if not np.isfinite(dh).all() or float(np.linalg.norm(dh)) < GRADIENT_TOL:
+        return self._checked(self.gradient(q))
+
+    def _checked(self, dh: np.ndarray) -> np.ndarray:
+        """dh itself, refused where it vanishes or is not finite (`checked_gradient`)."""
+        if not math.isfinite(dh.dot(dh)) or math.sqrt(dh.dot(dh)) < GRADIENT_TOL:
             raise GuardError(f"guard {self.name!r} has a vanishing or non-finite gradient at this q: {dh}")
         return dh
 
@@ -308,8 +311,13 @@ class FrameGuard(Guard):
         return float(self.normal.dot(oMf.act(self.point) if self._has_point else oMf.translation)) - self.offset
 
     def gradient(self, q: np.ndarray) -> np.ndarray:
+        return self._gradient_in(shared(self.robot).jacobians(self._q(q)))
+
+    def _gradient_in(self, data: pin.Data) -> np.ndarray:
+        """dh at the configuration whose joint placements and Jacobians ``data`` holds (after
+        ``computeJointJacobians``, or a pass that includes it such as ``computeAllTerms``, on this robot's model):
+        `gradient` without its own pass."""
         model = self.robot.model
-        data = shared(self.robot).jacobians(self._q(q))
         pin.updateFramePlacement(model, data, self.frame_index)
         J = pin.getFrameJacobian(model, data, self.frame_index, pin.LOCAL_WORLD_ALIGNED)
         J = J.reshape(6, model.nv)  # pinocchio hands a 6 x 1 Jacobian back as a (6,) array (a 1-DoF robot)
