@@ -76,7 +76,16 @@ INTEGRATOR_TOL_MAX = 1e-3
 """Largest accepted integrator rtol/atol: above it Dormand-Prince's error estimate no longer bounds the error."""
 
 EVENT_TOL = 1e-12
-"""Default time tolerance [s] of event location: an event is placed within 2 EVENT_TOL after the crossing."""
+"""Default time tolerance [s] of event location: an event is placed within 2 EVENT_TOL after the crossing (at
+rtol <= 1e-10, the default and the gait tolerances; a looser rtol's default is `EVENT_TOL_SCALE` rtol)."""
+
+EVENT_TOL_SCALE = 1e-2
+"""The default event tolerance [s] per unit rtol, over one second (Drake's witness isolation: 0.01 accuracy times a
+characteristic time of 1 s): max(EVENT_TOL, EVENT_TOL_SCALE rtol), at most `EVENT_TOL_DEFAULT_MAX`. Locating a
+crossing of the numerical solution far below what its accuracy resolves costs re-integrated steps for nothing."""
+
+EVENT_TOL_DEFAULT_MAX = 1e-9
+"""The largest default event tolerance [s] (rtol >= 1e-7): simultaneous events are grouped within 1e-9 s."""
 
 EVENT_TOL_MAX = 1e-6
 """Largest accepted event time tolerance [s] (the located state is projected onto its guard by this much times h')."""

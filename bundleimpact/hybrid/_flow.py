@@ -585,7 +585,7 @@ class Flow:
                     r = np.concatenate([c.residual(data, a) for c, a in zip(self.contacts, self.anchors,
                                                                             strict=True)])
             if guard is not None:
-                h = guard._value_in(data) if inline else guard.value(q)  # type: ignore[union-attr]
+                h = guard._value_in(data) if inline else guard.value(q)  # type: ignore[attr-defined]
             if (not len(r) or float(np.maximum.reduce(np.abs(r))) <= tol) and abs(h) <= PROJECT_TOL:
                 break
             if guard is None:
@@ -594,7 +594,7 @@ class Flow:
                 dh = guard.checked_gradient(q)
                 q = pin.integrate(model, q, -h * dh / float(dh @ dh))
             else:
-                dh = guard._checked(guard._gradient_in(data)) if inline else guard.checked_gradient(q)  # type: ignore[union-attr]
+                dh = guard._checked(guard._gradient_in(data)) if inline else guard.checked_gradient(q)  # type: ignore[attr-defined]
                 rows = np.vstack([dh[None, :], J])
                 q = pin.integrate(model, q, -_min_norm(rows, np.concatenate([[h], r])))
         else:

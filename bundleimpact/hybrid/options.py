@@ -20,7 +20,9 @@ from bundleimpact.hybrid._flow import METHODS
 from bundleimpact.hybrid._kernels import BACKENDS, resolve_backend
 from bundleimpact.tolerances import (
     EVENT_TOL,
+    EVENT_TOL_DEFAULT_MAX,
     EVENT_TOL_MAX,
+    EVENT_TOL_SCALE,
     GAIT_TOL,
     GRAZING_TOL,
     INTEGRATOR_TOL,
@@ -45,7 +47,10 @@ class SimulationOptions:
         max_impacts: Cap on impacts (>= 0): the run stops at the first impact beyond
             it, before applying it (the last row is the state just before).
         event_tol: Time tolerance [s] of event location, in (0, 1e-6]: an event is
-            placed within 2 event_tol after the crossing, then projected onto its guard.
+            placed within 2 event_tol after the crossing, then projected onto its guard. None (the
+            default) ties it to the accuracy asked for, as Drake isolates its witness functions:
+            :math:`\min(10^{-9}, \max(10^{-12}, 10^{-2}\,\mathrm{rtol}\cdot 1\,\mathrm{s}))` (`default_event_tol`;
+            1e-12 at the default and gait tolerances), and follows rtol through `replace`.
         grazing_tol: In [0, 1): an impact with :math:`|dh\,v| \le` grazing_tol
             :math:`|dh|\,|v|` is grazing (not bounced).
         zeno_window: Impacts on one guard whose intervals shrink geometrically
@@ -67,13 +72,18 @@ class SimulationOptions:
     max_step: float = math.inf
     max_steps: int = 200_000
     max_impacts: int = 1_000
-    event_tol: float = EVENT_TOL
+    event_tol: float | None = None
     grazing_tol: float = GRAZING_TOL
     zeno_window: int = 6
     method: str = "RK45"
     backend: str = "python"
+    _derived: bool = dataclasses.field(default=False, init=False, repr=False, compare=False)  # event_tol from rtol
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "_derived", self.event_tol is None)
+        if self.event_tol is None:
+            object.__setattr__(self, "event_tol", default_event_tol(
+                inputs.real(self.rtol, "rtol", low=INTEGRATOR_TOL_MIN, high=INTEGRATOR_TOL_MAX)))
         checked = {
             "rtol": inputs.real(self.rtol, "rtol", low=INTEGRATOR_TOL_MIN, high=INTEGRATOR_TOL_MAX),
             "atol": inputs.real(self.atol, "atol", low=INTEGRATOR_TOL_MIN, high=INTEGRATOR_TOL_MAX),
@@ -97,11 +107,21 @@ class SimulationOptions:
             InvalidInputError: an unknown field, or a value out of its range.
         """
         changes = {k: v for k, v in changes.items() if v is not None}
-        unknown = sorted(set(changes) - {f.name for f in dataclasses.fields(self)})
+        fields = [f.name for f in dataclasses.fields(self) if f.init]
+        unknown = sorted(set(changes) - set(fields))
         if unknown:
-            raise InvalidInputError(f"unknown simulation options {unknown}; valid: "
-                                    f"{[f.name for f in dataclasses.fields(self)]}")
-        return dataclasses.replace(self, **changes) if changes else self
+            raise InvalidInputError(f"unknown simulation options {unknown}; valid: {fields}")
+        if not changes:
+            return self
+        if self._derived and "event_tol" not in changes:  # a default event_tol follows the new rtol
+            changes["event_tol"] = None
+        return dataclasses.replace(self, **changes)
+
+
+def default_event_tol(rtol: float) -> float:
+    """The event tolerance [s] of a run at relative tolerance ``rtol`` where none is given:
+    min(EVENT_TOL_DEFAULT_MAX, max(EVENT_TOL, EVENT_TOL_SCALE rtol 1 s)) (`SimulationOptions.event_tol`)."""
+    return min(EVENT_TOL_DEFAULT_MAX, max(EVENT_TOL, EVENT_TOL_SCALE * rtol))
 
 
 GAIT_OPTIONS = SimulationOptions(rtol=GAIT_TOL, atol=GAIT_TOL)

@@ -73,7 +73,7 @@ from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, ta
 from bundleimpact.hybrid.complementarity import ForceSolution, solve_forces, solve_impulses, worst_cone
 from bundleimpact.hybrid.contacts import Contact, relative_offset, velocities
 from bundleimpact.hybrid.guards import FrameGuard, Guard
-from bundleimpact.hybrid.options import SimulationOptions, resolve
+from bundleimpact.hybrid.options import SimulationOptions, default_event_tol, resolve
 from bundleimpact.hybrid.resets import Reset
 from bundleimpact.hybrid.results import EventKind, ImpactEvent, SimulationResult, Status
 from bundleimpact.robot import Robot
@@ -257,6 +257,7 @@ class _Run:
     def __init__(self, robot: Robot, flow: Flow, resets: list[Reset], bundle: Bundle | None,
                  options: SimulationOptions) -> None:
         self.robot, self.flow, self.resets, self.bundle, self.options = robot, flow, resets, bundle, options
+        self.event_tol = options.event_tol if options.event_tol is not None else default_event_tol(options.rtol)
         self.armed = [True] * len(resets)
         self.penetrated = self.last_fired = -1
         self.n_impacts = 0
@@ -424,7 +425,7 @@ class _Run:
         is sampled as h - h0; a guard through its surface (h0 >= -SURFACE_TOL > h1) with no event
         located goes to ``_suspects`` (`_missed` checks it where the accepted step ends).
         """
-        flow, opts, best = self.flow, self.options, None
+        flow, best = self.flow, None
         self._located = {}
         self._suspects = []
         h = step.t1 - step.t0
@@ -506,7 +507,7 @@ class _Run:
                     return guard.at(step.t0 + x).value(s.state(step.t0 + x, flow.model)[0]) - level
 
                 lo, hi = fr[bracket[0]] * h, fr[bracket[1]] * h
-                tau = locate(g, lo, hi, values[bracket[0]] if leaving else values[0], h, opts.event_tol,
+                tau = locate(g, lo, hi, values[bracket[0]] if leaving else values[0], h, self.event_tol,
                              guard.max_jump, slope=slope, near=near,
                              guess=self._dense_root(guard, step, lo, hi, values[bracket[0]], values[bracket[1]], level))
             if tau is not None and late:
@@ -604,7 +605,7 @@ class _Run:
         start) reaching zero, sampled at the step's start, quarter points and end on the dense output and
         located on re-integrated steps. A contact that has not moved at all within the step (the slip never
         above zero: its onset was on the cone's edge) stops at once."""
-        flow, opts = self.flow, self.options
+        flow = self.flow
         h = step.t1 - step.t0
         fractions = (0.0, 0.25, 0.5, 0.75, 1.0)
         samples = np.array([self._slips(*step.state(step.t0 + f * h, flow.model)) for f in fractions])
@@ -627,7 +628,7 @@ class _Run:
                     s = self._reintegrated(step, tau)
                     return self._slips(s.q1, s.v1)[j]
 
-                tau = locate(slip, fractions[k - 1] * h, fractions[k] * h, float(max(g[0], 0.0)), h, opts.event_tol)
+                tau = locate(slip, fractions[k - 1] * h, fractions[k] * h, float(max(g[0], 0.0)), h, self.event_tol)
             if tau is not None and (best is None or tau < best[0]):
                 best = (tau, _STOP, j)
         return best
@@ -696,7 +697,7 @@ class _Run:
 
             k = int(np.argmax(samples <= 0.0))
             lo = 0.0 if k == 0 else float(nodes[order[k - 1]]) * h
-            tau = locate(g, lo, float(nodes[order[k]]) * h, f0, h, opts.event_tol)
+            tau = locate(g, lo, float(nodes[order[k]]) * h, f0, h, self.event_tol)
             if tau is not None and (best is None or tau < best[0]):
                 best = (tau, kind, j)
         return best
@@ -1012,7 +1013,7 @@ class _Run:
                      rate: float) -> SimulationResult | None:
         """Stop (FAILURE) if the event of reset r was located farther from its surface than the event tolerance
         allows: SURFACE_TOL + 4 event_tol |rate| (dh v, plus dh/dt on a moving surface), at least ARM_TOL."""
-        bound = SURFACE_TOL + 4.0 * self.options.event_tol * abs(rate)
+        bound = SURFACE_TOL + 4.0 * self.event_tol * abs(rate)
         if abs(surface.value(q)) <= max(bound, ARM_TOL):
             return None
         self._record(t, q, v)
@@ -1054,7 +1055,7 @@ class _Run:
             other_surface = other.guard.at(t)  # moving surfaces: at t, the rate relative to them
             dh_k = other_surface.gradient(q)
             rate_k = other_surface.rate(q, v)
-            if abs(other_surface.value(q)) <= max(SURFACE_TOL + 4.0 * opts.event_tol * abs(rate_k), ARM_TOL) \
+            if abs(other_surface.value(q)) <= max(SURFACE_TOL + 4.0 * self.event_tol * abs(rate_k), ARM_TOL) \
                     and rate_k < -opts.grazing_tol * float(np.linalg.norm(dh_k)) * float(np.linalg.norm(v)):
                 struck.append(k)
         removed = {f for k in struck for f in self.resets[k].remove}
