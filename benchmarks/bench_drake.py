@@ -46,7 +46,7 @@ from bundleimpact.hybrid.options import GAIT_OPTIONS
 SLOPES = {"compass_gait": math.radians(3.0), "rimless_wheel": 0.08}
 OURS = [("RK45", 1e-5), ("RK45", 1e-6), ("RK45", 1e-7), ("RK45", 1e-8), ("RK45", 1e-10)] + [
     ("DOP853", 10.0**-k) for k in range(5, 13)]
-DRAKE_ACCURACIES = [1e-4, 1e-6, 1e-8, 1e-10, 1e-12]
+DRAKE_ACCURACIES = [10.0**-k for k in range(4, 13)]  # every decade, as ours: the cheapest of each that reaches a target
 TARGETS = [1e-6, 1e-10, 1e-12]
 REFERENCE_TOL = 1e-13
 

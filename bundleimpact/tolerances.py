@@ -125,6 +125,11 @@ DRIFT_TOL = 1e-2
 """The contact drift a run's steps leave alone, as a fraction of its absolute tolerance (at least CONTACT_TOL:
 `bundleimpact.hybrid._flow.drift_tol`); loose tolerances are not paid for with a projection at every step."""
 
+FORCE_ZERO_TOL = 1e-12
+"""A normal force within FORCE_ZERO_TOL x max(1, the largest force row [N]) of zero is zero as the lift-off watch
+sees it: a foot held at zero force (a controller's bound, to rounding) lifts off where its force clearly crosses
+zero, not where rounding first gives -0.0; the located lift-off then has f_n = -FORCE_ZERO_TOL x that scale."""
+
 COMPLEMENTARITY_TOL = 1e-9
 """Slack of the contact complementarity conditions, relative to max(1, the largest force, impulse [N, N s],
 velocity or acceleration of the problem): a normal force (impulse) above -COMPLEMENTARITY_TOL x scale counts as

@@ -116,16 +116,18 @@ def five_call_reference(robot: bi.Robot, contacts: list[bi.Contact], q: np.ndarr
     return pin.forwardDynamics(model, data, zero, J, gamma, 0.0).copy()
 
 
-@pytest.mark.parametrize("case", ["compass_gait planar", "talos flat", "talos two feet"])
+@pytest.mark.parametrize("case", ["compass_gait planar", "talos flat", "talos two feet", "talos points"])
 def test_one_pass_constrained_evaluation_equals_the_reference(case, talos, rng):
-    """computeAllTerms' forward pass at zero joint acceleration gives the drift: no forwardKinematics call."""
+    """A constrained evaluation (computeAllTerms' forward pass at zero joint acceleration for the drift of planar
+    and flat contacts; point contacts by pinocchio's constraintDynamics in one call, its KKT system solved
+    exactly) equals the separate calls, at random velocities (the contacts moving: the classical drift)."""
     if case.startswith("compass"):
         robot = bi.load("compass_gait")
         contacts = [bi.Contact(robot, "left_foot", "planar")]
     else:
         robot = talos
-        feet = ["left_sole_link", "right_sole_link"][: 2 if "two" in case else 1]
-        contacts = [bi.Contact(robot, f, "flat") for f in feet]
+        feet = ["left_sole_link", "right_sole_link"][: 1 if "flat" in case else 2]
+        contacts = [bi.Contact(robot, f, "point" if "points" in case else "flat") for f in feet]
     for _ in range(3):
         q = pin.randomConfiguration(robot.model, -np.ones(robot.model.nq), np.ones(robot.model.nq))
         v = rng.standard_normal(robot.model.nv)

@@ -235,7 +235,10 @@ GARBAGE: dict[str, Slot] = {
     "simulate.max_impacts": (lambda: S.bad_counts(0).filter(lambda x: x is not None),
                              lambda x: _sim(max_impacts=x, guards=[env().cart_guard])),
     **{f"SimulationOptions.{k}": (lambda: S.bad_positives(), lambda x, k=k: bi.SimulationOptions(**{k: x}))
-       for k in ("rtol", "atol", "event_tol")},
+       for k in ("rtol", "atol")},
+    # event_tol None is its default (the accuracy's: SimulationOptions.event_tol)
+    "SimulationOptions.event_tol": (lambda: S.bad_positives().filter(lambda x: x is not None),
+                                    lambda x: bi.SimulationOptions(event_tol=x)),
     # max_step = inf (no cap) and grazing_tol = 0 (never grazing) are valid
     "SimulationOptions.max_step": (lambda: S.bad_positives().filter(lambda x: not (type(x) is float and x == math.inf)),
                                    lambda x: bi.SimulationOptions(max_step=x)),

@@ -46,7 +46,15 @@ from bundleimpact.hybrid._control import adapt
 from bundleimpact.hybrid.contacts import Contact
 from bundleimpact.hybrid.guards import FrameGuard, Guard
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import COMPLEMENTARITY_TOL, CONTACT_TOL, DRIFT_TOL, PROJECT_TOL, RANK_TOL, SURFACE_TOL
+from bundleimpact.tolerances import (
+    COMPLEMENTARITY_TOL,
+    CONTACT_TOL,
+    DRIFT_TOL,
+    FORCE_ZERO_TOL,
+    PROJECT_TOL,
+    RANK_TOL,
+    SURFACE_TOL,
+)
 
 Control = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
@@ -66,6 +74,12 @@ _A_MAT = np.array([list(row) + [0.0] * (7 - len(row)) for row in _A])  # (7, 7),
 _DENSE = np.asarray(RK45.P)  # Dormand-Prince dense-output coefficients (7, 4), as scipy publishes them
 _E_ARR = np.array(_E)
 _EMPTY = np.zeros(0)
+
+_RIGID = {"point": pin.ContactType.CONTACT_3D}
+"""Contact kinds pinocchio's constrained dynamics holds as `Contact` does: a point's classical acceleration.
+(Its 6D constraint holds a flat sole's spatial acceleration, the classical one less omega x v: the same at rest,
+not off it, where the balance QP plans with `Contact.drift`; a "planar" contact pins two rows of three.)"""
+_EXACT = pin.ProximalSettings(1e-12, 0.0, 1)  # no proximal term: one exact solve of the KKT system
 
 METHODS = ("RK45", "DOP853")
 """The embedded Runge-Kutta pairs of the flow (`SimulationOptions.method`)."""
@@ -274,6 +288,8 @@ class Flow:
         self._forces_at = 0.0  # the time of the last contact forces (`acceleration`)
         self._stage_span = (0.0, 0.0)  # (t, h) of the last `step`: its stages' times, for `stage_watch`
         self._Jp, self._rp = np.zeros((0, robot.model.nv)), np.zeros(0)
+        self._rigid: tuple | None = None  # the active set's pinocchio constraint models and datas (`_layout`)
+        self._rigid_data = robot.model.createData()  # constraintDynamics' own (its factorisation is per set)
 
     # ------------------------------------------------------------ contacts
     def set_contacts(self, contacts: Sequence[Contact], q: np.ndarray) -> None:
@@ -297,7 +313,9 @@ class Flow:
                 self._layouts.clear()
             layout = self._layouts[tuple(self.contacts)] = self._layout()
         (self._normals, self.stage_forces, self._single, self._fast, self._watch_plan, self._J, self._gamma,
-         self._blocks, self._frames) = layout
+         self._blocks, self._frames, self._rigid) = layout
+        if self._rigid is not None:
+            pin.initConstraintDynamics(self.model, self._rigid_data, *self._rigid)
         self._turning = [(j, b, c) for j, (c, b) in enumerate(zip(self.contacts, self._blocks, strict=True))
                          if getattr(c, "turning", False)]  # turning planes (hybrid/moving_contacts.py)
         if self._frames is not None:  # `_rows`: what each plain contact's residual reads of its anchor
@@ -331,14 +349,22 @@ class Flow:
         # rows of the 6D frame motion each contact takes: None for all six (no slicing; nv = 1 always slices)
         frames = [(c.frame_id, None if c.dim == 6 and self.model.nv > 1 else c._take, b)
                   for c, b in zip(self.contacts, blocks, strict=True)] if plain else None
+        rigid = None  # plain point contacts: pinocchio's constrained dynamics in one call (`acceleration`)
+        if plain and self.contacts and all(c.kind in _RIGID for c in self.contacts):
+            models, datas = pin.StdVec_RigidConstraintModel(), pin.StdVec_RigidConstraintData()
+            for c in self.contacts:
+                frame = self.model.frames[c.frame_id]
+                models.append(pin.RigidConstraintModel(_RIGID[c.kind], self.model, frame.parentJoint,
+                                                       frame.placement, pin.LOCAL_WORLD_ALIGNED))
+                datas.append(models[-1].createData())
+            rigid = (models, datas)
         return (normals, np.zeros((len(self.pair.c), rows)), self._single, self._passive_single_contact(),
-                self._plan_watch(), np.zeros((rows, self.model.nv)), np.zeros(rows), blocks, frames)
+                self._plan_watch(), np.zeros((rows, self.model.nv)), np.zeros(rows), blocks, frames, rigid)
 
     def _watch_turning(self, out: np.ndarray, forces: np.ndarray, times: np.ndarray) -> None:
         r"""Turning planes (hybrid/moving_contacts.py): each turning contact's normal force :math:`n(t_i)\cdot f`
         and cone margin in ``out`` (m, 2 contacts), row i at its own time :math:`t_i` (the tangent plane turns)."""
         n = len(self.contacts)
-        slack = COMPLEMENTARITY_TOL * np.maximum(1.0, np.abs(forces).max(axis=1)) if forces.shape[1] else 0.0
         for j, block, c in self._turning:
             rows = np.array([c.normal_row_at(t) for t in times])  # type: ignore[attr-defined]  # (m, dim): n(t_i)
             f = forces[:, block]
@@ -348,7 +374,7 @@ class Flow:
                 continue
             force = c._force_rows  # the cone as `MovingContact.cone_margin_at`, every row at once
             tangent = f[:, force] - fn[:, None] * rows[:, force]
-            out[:, n + j] = c.friction * fn - np.sqrt(np.einsum("ij,ij->i", tangent, tangent)) + slack
+            out[:, n + j] = c.friction * fn - np.sqrt(np.einsum("ij,ij->i", tangent, tangent))  # `watch` shifts
 
     def set_time(self, t: float) -> None:
         """The time [s] at which contacts on moving surfaces read them (`bundleimpact.hybrid.moving_contacts`)."""
@@ -394,6 +420,11 @@ class Flow:
             self._at = None
             return a.copy() if copy else a
         model, data = self.model, self.data
+        if self._rigid is not None:  # point contacts: one call, the KKT system solved exactly (no proximal term)
+            a = pin.constraintDynamics(model, self._rigid_data, q, v, tau, *self._rigid, _EXACT)
+            self._at = None  # its pass is in its own data: `placed` and `_rows` make their own kinematics
+            self.contact_forces = self._rigid_data.lambda_c
+            return a.copy() if copy else a
         pin.computeAllTerms(model, data, q, v)
         self._at = q
         if self._sliding:  # --- sliding contacts: the non-symmetric system of bundleimpact.hybrid._sliding ---
@@ -482,13 +513,14 @@ class Flow:
     def last_normal_forces(self) -> np.ndarray:
         """The normal forces of the last `acceleration` evaluation (no new dynamics call)."""
         if self._turning:  # turning planes: n(t) at the forces' time (hybrid/moving_contacts.py)
-            return self.watch(np.array(self.contact_forces)[None])[0, : len(self.contacts)]
+            return self.watch(np.array(self.contact_forces)[None], shift=False)[0, : len(self.contacts)]
         return self.contact_forces.dot(self._normals)
 
     def stage_normal_forces(self) -> np.ndarray:
         """The normal forces (S + 1, contacts) at the stages of the last `step` (row 0 unset)."""
         if self._turning:  # turning planes: each stage at its time (hybrid/moving_contacts.py)
-            return self.stage_watch()[:, : len(self.contacts)]
+            t, h = self._stage_span
+            return self.watch(self.stage_forces, t + h * self.stage_nodes, shift=False)[:, : len(self.contacts)]
         return self.stage_forces.dot(self._normals)
 
     def _plan_watch(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -519,13 +551,16 @@ class Flow:
             col += block.shape[1]
         return T, G, mu
 
-    def watch(self, forces: np.ndarray, times: np.ndarray | None = None) -> np.ndarray:
+    def watch(self, forces: np.ndarray, times: np.ndarray | None = None, shift: bool = True) -> np.ndarray:
         r"""The contact event functions of force rows ``forces`` (m, rows): (m, 2 contacts).
 
-        Each contact's normal force, then its cone margin :math:`\mu f_n - |f_t|` shifted by
-        COMPLEMENTARITY_TOL max(1, |f|) (the largest force row of that state), nan where a contact has no
-        normal (or no cone): `bundleimpact.hybrid.complementarity.watched` of every row at once. A contact on a
-        turning plane reads its normal at ``times`` (m,) [s], one a row (default: the last forces' time).
+        Each contact's normal force plus FORCE_ZERO_TOL max(1, |f|) (the largest force row of that state: a foot
+        held at zero force to rounding is not a lift-off), then its cone margin :math:`\mu f_n - |f_t|` plus
+        COMPLEMENTARITY_TOL max(1, |f|) (rounding on the cone's boundary is not a slip), nan where a contact has
+        no normal (or no cone):
+        `bundleimpact.hybrid.complementarity.watched` of every row at once. A contact on a turning plane reads
+        its normal at ``times`` (m,) [s], one a row (default: the last forces' time). ``shift`` False: the
+        normal forces and margins themselves.
         """
         assert self._watch_plan is not None
         T, G, mu = self._watch_plan
@@ -535,10 +570,12 @@ class Flow:
         normals[...] = forces.dot(self._normals)
         np.multiply(mu, normals, out=margins)
         margins -= np.sqrt((forces.dot(T) ** 2).dot(G))
-        if forces.shape[1]:
-            margins += COMPLEMENTARITY_TOL * np.maximum(1.0, np.maximum.reduce(np.abs(forces), axis=1, keepdims=True))
         if self._turning:  # turning planes (hybrid/moving_contacts.py)
             self._watch_turning(out, forces, np.full(len(forces), self._forces_at) if times is None else times)
+        if shift and forces.shape[1]:
+            scale = np.maximum(1.0, np.maximum.reduce(np.abs(forces), axis=1, keepdims=True))
+            normals += FORCE_ZERO_TOL * scale
+            margins += COMPLEMENTARITY_TOL * scale
         return out
 
     def stage_watch(self) -> np.ndarray:

@@ -48,7 +48,7 @@ from bundleimpact.hybrid import _sliding
 from bundleimpact.hybrid._sliding import Sliding
 from bundleimpact.hybrid.contacts import Contact, full_rank
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import COMPLEMENTARITY_TOL
+from bundleimpact.tolerances import COMPLEMENTARITY_TOL, FORCE_ZERO_TOL
 
 MAX_CANDIDATES = 12
 """Most candidate contacts of one complementarity problem (2**12 active sets at worst)."""
@@ -297,15 +297,16 @@ def _complementary(candidates: Sequence[Contact], mask: Sequence[bool], always: 
 def watched(contacts: Sequence[Contact], forces: np.ndarray) -> np.ndarray:
     """The event functions of an active contact set: each normal force, then each cone margin [N].
 
-    From the stacked force rows ``forces``; nan where a contact has no normal (or no cone). The margins
-    mu f_n - |f_t| are shifted by `COMPLEMENTARITY_TOL` x max(1, |f|), so rounding on the cone's
-    boundary is not a slip.
+    From the stacked force rows ``forces``; nan where a contact has no normal (or no cone). With
+    s = max(1, |f|): the normal force plus `FORCE_ZERO_TOL` s (a foot held at zero force to rounding is not a
+    lift-off), the margins mu f_n - |f_t| plus `COMPLEMENTARITY_TOL` s (rounding on the cone's boundary is not a
+    slip).
     """
     forces = np.asarray(forces)
     parts = _split(contacts, forces)
-    slack = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(forces).max()) if len(forces) else 0.0)
-    return np.array([c.normal_force(f) for c, f in zip(contacts, parts, strict=True)]
-                    + [c.cone_margin(f) + slack for c, f in zip(contacts, parts, strict=True)])
+    scale = max(1.0, float(np.abs(forces).max()) if len(forces) else 0.0)
+    return np.array([c.normal_force(f) + FORCE_ZERO_TOL * scale for c, f in zip(contacts, parts, strict=True)]
+                    + [c.cone_margin(f) + COMPLEMENTARITY_TOL * scale for c, f in zip(contacts, parts, strict=True)])
 
 
 def worst_cone(contacts: Sequence[Contact], forces: Sequence[np.ndarray]) -> tuple[int, float]:
