@@ -62,7 +62,8 @@ def _return(twins, off):
 def test_two_releases_at_one_instant_against_central_differences(twins, off):
     P, x, run = _return(twins, off)
     lifts = [e for e in run.events if e.kind == bi.EventKind.LIFT_OFF]
-    assert [e.released for e in lifts] == [("a_foot",), ("b_foot",)] and lifts[0].time == lifts[1].time
+    # one instant, in either order (the twins' forces vanish together: which is first is rounding's choice)
+    assert sorted(e.released for e in lifts) == [("a_foot",), ("b_foot",)] and lifts[0].time == lifts[1].time
     exact = P.exact_jacobian()
     central = P.jacobian(x, RETURN_STEP)
     assert np.abs(exact - central).max() < FD_AGREE * np.abs(exact).max()

@@ -11,7 +11,8 @@ chart :math:`q = q_0 \oplus \delta` at its start, where the flow reads
 by an embedded pair with error control on (delta, v): Dormand-Prince 5(4) or,
 for tight tolerances, DOP853 (coefficients as scipy.integrate publishes them,
 `SimulationOptions.method`). The acceleration is ``pin.aba`` without contacts;
-with them one ``pin.computeAllTerms`` pass (its forward pass at zero joint
+with point contacts alone one ``pin.constraintDynamics`` call (their KKT system
+solved exactly); with others one ``pin.computeAllTerms`` pass (its forward pass at zero joint
 acceleration also gives the contacts' drift) and ``pin.forwardDynamics`` with the
 active contacts' Jacobian and drift (stacked in preallocated arrays). On a vector
 space (nq = nv) without a control and with one contact (the walkers' stance) a
@@ -402,8 +403,9 @@ class Flow:
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, copy: bool = True) -> np.ndarray:
         """a(t, q, v) (nv,); with contacts the forces are left in ``contact_forces``.
 
-        With contacts: ``computeAllTerms`` (whose forward pass at zero joint acceleration also gives
-        the drift) and ``forwardDynamics(tau, J, gamma)`` for the KKT system.
+        With point contacts alone: ``constraintDynamics`` (one call, in a data of its own); with others:
+        ``computeAllTerms`` (whose forward pass at zero joint acceleration also gives the drift) and
+        ``forwardDynamics(tau, J, gamma)`` for the KKT system.
         """
         self.aba_calls += 1
         if self._moving:  # moving contacts read their surfaces at t (hybrid/moving_contacts.py)
