@@ -123,7 +123,8 @@ CONTACT_TOL = 1e-12
 
 DRIFT_TOL = 1e-2
 """The contact drift a run's steps leave alone, as a fraction of its absolute tolerance (at least CONTACT_TOL:
-`bundleimpact.hybrid._flow.drift_tol`); loose tolerances are not paid for with a projection at every step."""
+`bundleimpact.hybrid._flow.drift_tol`); loose tolerances are not paid for with a projection at every step. (A tenth
+of atol costs accuracy: the rimless wheel's period at 1e-10 then misses by 1.2e-10, four times its error here.)"""
 
 FORCE_ZERO_TOL = 1e-12
 """A normal force within FORCE_ZERO_TOL x max(1, the largest force row [N]) of zero is zero as the lift-off watch

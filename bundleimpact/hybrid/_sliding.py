@@ -59,7 +59,7 @@ def can_slide(c: Contact) -> bool:
     """Whether contact c can slide: a point or planar `Contact` with the world (not one on a moving surface, whose
     slip relative to the surface is not modelled) with a unit normal in its rows and a finite mu."""
     return (type(c) is Contact and c.kind in SLIDING_KINDS and c.normal_row is not None and c.friction is not None
-            and abs(float(np.linalg.norm(c.normal_row)) - 1.0) <= NORM_TOL)
+            and abs(math.sqrt(float(c.normal_row @ c.normal_row)) - 1.0) <= NORM_TOL)
 
 
 def normal_of(c: Contact) -> np.ndarray:

@@ -151,7 +151,7 @@ def solve_impulses(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, c
             v_plus = np.array(pin.impulseDynamics(model, data, q, v, J, 0.0, 0.0))
             lam = np.array(data.impulse_c)
             target = np.concatenate([targets[i] for i in idx])
-            if np.any(target != 0.0):  # Newton's rebound on top of the plastic impact (normal rows only)
+            if target.any():  # Newton's rebound on top of the plastic impact (normal rows only)
                 if Minv is None:
                     Minv = pin.computeMinverse(model, data, q)
                     Minv = np.triu(Minv) + np.triu(Minv, 1).T

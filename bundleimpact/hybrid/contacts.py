@@ -102,7 +102,8 @@ class Contact:
             return math.nan
         f = np.asarray(force, dtype=float)[self._force_rows]
         n = self.normal_row[self._force_rows]
-        return float(np.linalg.norm(f - float(n @ f) * n))
+        t = f - float(n @ f) * n
+        return math.sqrt(float(t @ t))
 
     def cone_margin(self, force: np.ndarray) -> float:
         """mu f_n - |f_t| [N] (>= 0 inside the friction cone); nan without a normal or a cone (mu None)."""
