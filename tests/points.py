@@ -3,6 +3,10 @@ a 2 kg block with a foot frame at its centre (for a free-flyer root)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import bundleimpact as bi
+
 BALL = """<robot name="ball"><link name="world"/><link name="slide"/>
 <link name="ball"><inertial><mass value="2"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/>
 </inertial></link>
@@ -24,3 +28,10 @@ BLOCK = f"""<?xml version="1.0"?>
 </robot>
 """
 """URDF of the block: inertia diag(0.01, 0.02, 0.03) kg m^2, a frame "foot" at its centre of mass."""
+
+
+def load_block(directory: Path) -> bi.Robot:
+    """The block with a free-flyer root, loaded from its URDF written into ``directory``."""
+    path = directory / "block.urdf"
+    path.write_text(BLOCK)
+    return bi.load(str(path), root="free-flyer")

@@ -15,7 +15,7 @@ import importlib
 import numpy as np
 import pinocchio as pin
 import pytest
-from points import BLOCK
+from points import load_block
 
 import bundleimpact as bi
 from bundleimpact.hybrid import _events
@@ -27,9 +27,7 @@ G = 9.81
 
 @pytest.fixture(scope="module")
 def block(tmp_path_factory: pytest.TempPathFactory) -> bi.Robot:
-    path = tmp_path_factory.mktemp("block") / "block.urdf"
-    path.write_text(BLOCK)
-    return bi.load(str(path), root="free-flyer")
+    return load_block(tmp_path_factory.mktemp("block"))
 
 
 def _rise(block: bi.Robot, z0: float, vz: float) -> bi.SimulationResult:

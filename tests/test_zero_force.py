@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from points import BLOCK, BLOCK_MASS
+from points import BLOCK_MASS, load_block
 
 import bundleimpact as bi
 from bundleimpact.tolerances import FORCE_ZERO_TOL
@@ -16,9 +16,7 @@ RELEASE = 0.3
 
 @pytest.fixture(scope="module")
 def block(tmp_path_factory: pytest.TempPathFactory) -> bi.Robot:
-    path = tmp_path_factory.mktemp("block") / "block.urdf"
-    path.write_text(BLOCK)
-    return bi.load(str(path), root="free-flyer")
+    return load_block(tmp_path_factory.mktemp("block"))
 
 
 @pytest.mark.parametrize("method", ["RK45", "DOP853"])
