@@ -504,3 +504,22 @@ def test_a_floating_joint_inside_the_tree_is_said_to_be_outside_the_search(capsy
     assert main(["analyse", str(path), "--joints", "0", "--frames", "0", "--json"]) == 0
     notes = json.loads(capsys.readouterr().out)["notes"]
     assert any("joint(s) loose move several DoFs inside the tree" in n for n in notes), notes
+
+
+def test_the_readme_passive_anymal_collapses_sliding_and_its_hind_feet_stick_again(tmp_path, capsys):
+    """The README's anymal drop without --hold, to 0.55 s: LH slips at 0.207 s, RH after it, the front feet slip
+    and lift off near 0.40 s while the unguarded body pitches forward through the ground, and the hind feet stick
+    again near 0.51 s; the run finishes."""
+    feet = [a for f in ("LF", "RF", "LH", "RH") for a in ("--guard", f"{f}_FOOT.z>=0")]
+    out = tmp_path / "passive.npz"
+    assert main(["simulate", "anymal", *feet, "--strike", "point", "--drop", "0.05", "--vel", "vx=0.4", "--group",
+                 "se2", "--t-final", "0.55", "-o", str(out)]) == 0
+    assert "finished" in capsys.readouterr().out.splitlines()[0]
+    run = bi.io.load_result(out)
+    slips = [e for e in run.events if e.kind == bi.EventKind.SLIP]
+    assert slips[0].name == "LH_FOOT" and abs(slips[0].time - 0.207) < 1e-3 and slips[1].name == "RH_FOOT"
+    lifts = {e.name: e.time for e in run.events if e.kind == bi.EventKind.LIFT_OFF}
+    assert set(lifts) == {"LF_FOOT", "RF_FOOT"} and all(abs(t - 0.40) < 0.02 for t in lifts.values())
+    sticks = {e.name: e.time for e in run.events if e.kind == bi.EventKind.STICK}
+    assert {"LH_FOOT", "RH_FOOT"} <= set(sticks) and all(abs(t - 0.51) < 0.01 for t in sticks.values())
+    assert run.q[np.searchsorted(run.t, 0.4), 2] < 0.0 < run.q[0, 2]  # the body, unguarded, below the ground at 0.4 s
