@@ -126,6 +126,11 @@ DRIFT_TOL = 1e-2
 `bundleimpact.hybrid._flow.drift_tol`); loose tolerances are not paid for with a projection at every step. (A tenth
 of atol costs accuracy: the rimless wheel's period at 1e-10 then misses by 1.2e-10, four times its error here.)"""
 
+RUNAWAY_FORCE_TOL = 100.0
+"""Normal forces above this many times the robot's weight, where the steps underflow with contacts sliding and no
+tangential impact applies, are running away: Painlevé's case, the run stops "slipping" naming them
+(`bundleimpact.hybrid.simulate`); below it the underflow is reported as one."""
+
 FORCE_ZERO_TOL = 1e-12
 """A normal force within FORCE_ZERO_TOL x max(1, the largest force row [N]) of zero is zero as the lift-off watch
 sees it: a foot held at zero force (a controller's bound, to rounding) lifts off where its force clearly crosses

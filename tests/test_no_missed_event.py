@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import functools
 import importlib
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -84,6 +85,10 @@ def test_the_tilted_anymal_drop_never_has_a_foot_through_the_ground(monkeypatch:
     drop = scenarios.run_scenario("anymal_stand", t_final=1.0, tilt=0.2)
     assert drop.deepest() >= -SURFACE_TOL, drop.result.message
     assert drop.result.status in ("finished", "slipping"), drop.result.message  # a stop names its cause
+    if drop.result.status == "slipping":  # the slide-to-stick defect (tests/test_sliding.py PAINLEVE), by name
+        assert re.search(r"no (contact )?mode( \(stick, slide, release\))? is consistent", drop.result.message), \
+            drop.result.message
+        assert "cannot" not in drop.result.message  # its point feet (mu = 1) can slide: never "they cannot"
 
 
 def test_a_crossing_the_locator_misses_stops_the_run_instead_of_finishing(block: bi.Robot,

@@ -82,6 +82,7 @@ from bundleimpact.tolerances import (
     COMPLEMENTARITY_TOL,
     DENSE_ROOT_TOL,
     PENETRATION_STEP,
+    RUNAWAY_FORCE_TOL,
     SINK_TOL,
     SLIP_SPEED_TOL,
     STEP_UNDERFLOW_TOL,
@@ -317,7 +318,9 @@ class _Run:
                         h = min(opts.max_step, _FIRST_STEP, t_final - t)
                         continue
                     if flow._sliding and math.isfinite(err):  # no jam resolves the sliding contacts' dynamics
-                        return self._diverging(t, q, v)
+                        diverging = self._diverging(t, q, v)
+                        if diverging is not None:
+                            return diverging
                     if not math.isfinite(err) and flow.control is not None:
                         _refuse_overflowing(flow.control, t, q, v)
                     what = "non-finite state" if not math.isfinite(err) else "step size underflow"
@@ -712,11 +715,15 @@ class _Run:
             i += c.dim
         return out
 
-    def _diverging(self, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult:
-        """Stop (`Status.SLIPPING`): the steps underflow at (t, q, v) with contacts sliding and no tangential impact
-        (`_jam`) applies, their normal forces running away (Painlevé's case): no contact mode is consistent."""
+    def _diverging(self, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult | None:
+        """Stop (`Status.SLIPPING`) where the steps underflow at (t, q, v) with contacts sliding, no tangential
+        impact (`_jam`) applies and their normal forces run away (above RUNAWAY_FORCE_TOL times the robot's weight:
+        Painlevé's case, no contact mode is consistent); None where they do not (a plain step size underflow)."""
         self.flow.acceleration(t, q, v)
         forces = self.flow.last_normal_forces()
+        weight = pin.computeTotalMass(self.robot.model) * float(np.linalg.norm(self.robot.model.gravity.linear))
+        if not float(np.nanmax(np.abs(forces), initial=0.0)) > RUNAWAY_FORCE_TOL * max(weight, 1.0):
+            return None
         sliding = [c.frame for c in self.flow.contacts if isinstance(c, Sliding)]
         return self._result(Status.SLIPPING, f"the steps underflow at t = {t:.9g} s with {sliding} sliding and normal "
                             f"forces {np.array2string(forces, precision=4)} N running away; no tangential impact "
@@ -962,7 +969,8 @@ class _Run:
 
     def _inconsistent(self, t: float, contacts: Sequence[Contact], what: str) -> SimulationResult:
         """Stop: no set of ``contacts`` in any mode satisfies the complementarity of their ``what``."""
-        rigid = [c.frame for c in contacts if c.normal_row is not None and not can_slide(c)]
+        rigid = [c.frame for c in contacts if c.normal_row is not None  # a sliding contact's base can slide
+                 and not can_slide(c.base if isinstance(c, Sliding) else c)]
         why = (f"they would have to slide, and {rigid} cannot (friction=None sticks whatever the force; a flat "
                "contact does not slide)" if rigid else "no mode (stick, slide, release) is consistent: Painlevé's case")
         return self._result(Status.SLIPPING, f"no set of the contacts {[c.frame for c in contacts]} satisfies the "
