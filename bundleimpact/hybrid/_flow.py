@@ -80,7 +80,6 @@ _RIGID = {"point": pin.ContactType.CONTACT_3D}
 """Contact kinds pinocchio's constrained dynamics holds as `Contact` does: a point's classical acceleration.
 (Its 6D constraint holds a flat sole's spatial acceleration, the classical one less omega x v: the same at rest,
 not off it, where the balance QP plans with `Contact.drift`; a "planar" contact pins two rows of three.)"""
-_EXACT = pin.ProximalSettings(1e-12, 0.0, 1)  # no proximal term: one exact solve of the KKT system
 
 METHODS = ("RK45", "DOP853")
 """The embedded Runge-Kutta pairs of the flow (`SimulationOptions.method`)."""
@@ -291,6 +290,7 @@ class Flow:
         self._Jp, self._rp = np.zeros((0, robot.model.nv)), np.zeros(0)
         self._rigid: tuple | None = None  # the active set's pinocchio constraint models and datas (`_layout`)
         self._rigid_data = robot.model.createData()  # constraintDynamics' own (its factorisation is per set)
+        self._exact = pin.ProximalSettings(1e-12, 0.0, 1)  # no proximal term: one exact solve of the KKT system
 
     # ------------------------------------------------------------ contacts
     def set_contacts(self, contacts: Sequence[Contact], q: np.ndarray) -> None:
@@ -423,7 +423,7 @@ class Flow:
             return a.copy() if copy else a
         model, data = self.model, self.data
         if self._rigid is not None:  # point contacts: one call, the KKT system solved exactly (no proximal term)
-            a = pin.constraintDynamics(model, self._rigid_data, q, v, tau, *self._rigid, _EXACT)
+            a = pin.constraintDynamics(model, self._rigid_data, q, v, tau, *self._rigid, self._exact)
             self._at = None  # its pass is in its own data: `placed` and `_rows` make their own kinematics
             self.contact_forces = self._rigid_data.lambda_c
             return a.copy() if copy else a
