@@ -11,7 +11,7 @@ import pytest
 from points import BALL
 
 import bundleimpact as bi
-from bundleimpact.hybrid.options import GAIT_OPTIONS, resolve
+from bundleimpact.hybrid.options import GAIT_OPTIONS, default_event_tol, resolve
 
 
 def test_defaults_come_from_the_named_tolerances():
@@ -66,4 +66,4 @@ def test_a_loose_run_is_located_to_its_default_tolerance():
                       options=bi.SimulationOptions(rtol=1e-6, atol=1e-6, method="DOP853"))
     g = float(np.linalg.norm(robot.model.gravity.linear))
     assert run.impacts and run.impacts[0].v_plus[1] > 0.0
-    assert -1e-11 <= run.impacts[0].time - math.sqrt(2.0 / g) <= 2e-9 + 1e-11
+    assert -1e-11 <= run.impacts[0].time - math.sqrt(2.0 / g) <= 2 * default_event_tol(1e-6) + 1e-11

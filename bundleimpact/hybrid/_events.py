@@ -145,7 +145,7 @@ def newton_crossing(
                 return tau if lo <= 0.0 or near(tau, lo) >= 0.0 else None
             if root + 0.5 * event_tol >= h:
                 return None
-            previous, aimed = (tau, rate), root
+            aimed = root
             tau = root + (0.5 - aim) * event_tol
             continue
         # Newton's error after this step: |g'' / 2 g'| step^2, g'' from the last two slopes (10x margin)
