@@ -12,7 +12,7 @@ import pytest
 from conftest import assert_close
 
 import bundleimpact as bi
-from bundleimpact.gait._pinned import PinnedFlow
+from bundleimpact.gait._pinned import MassSplit, PinnedFlow
 from bundleimpact.gait.walker import Walker
 from bundleimpact.hybrid import _flow, _kernels
 from bundleimpact.hybrid._events import StepControl, next_step
@@ -61,6 +61,28 @@ def test_the_kkt_kernel_solves_the_pinned_stance(backend, rng):
         assert_close(np.concatenate([a, lam]), _kkt_reference(M, nle, J, gamma), atol=AGREE * 10, what="reference")
 
 
+@pytest.mark.parametrize("backend", ["python", "numba"])
+def test_the_impulse_kernel_is_the_plastic_projection(backend, rng):
+    """K [v+; -p] = [M v; 0] from the upper triangle alone: J v+ = 0, M (v+ - v) = J^T p, and v+ equals the
+    written-out KKT solve (b = -M v, gamma = 0), on SPD and the point-mass wheel's singular M."""
+    impulse = _kernels.impulse_kernel(backend)
+    cases = []
+    for nv, m in ((3, 2), (5, 2), (7, 3)):
+        A = rng.standard_normal((nv, nv))
+        cases.append((A @ A.T + nv * np.eye(nv), rng.standard_normal((m, nv))))
+    cases.append((np.diag([1.0, 1.0, 0.0]), np.array([[1.0, 0.0, 0.95], [0.0, 1.0, 0.31]])))
+    for M, J in cases:
+        nv, m = M.shape[0], J.shape[0]
+        upper = np.triu(M) + np.tril(np.full((nv, nv), -3.0), -1)  # garbage below the diagonal: never read
+        v = rng.standard_normal(nv)
+        v_plus, p = np.full(nv, np.nan), np.full(m, np.nan)
+        impulse(upper, v, J, v_plus, p)
+        assert_close(J @ v_plus, np.zeros(m), atol=1e-13 * max(1.0, float(np.abs(v).max())), what="J v+")
+        assert_close(M @ (v_plus - v), J.T @ p, atol=1e-12 * max(1.0, float(np.abs(p).max())), what="M dv = J^T p")
+        assert_close(np.concatenate([v_plus, p]), _kkt_reference(M, -M @ v, J, np.zeros(m)), atol=AGREE * 10,
+                     what="reference")
+
+
 def test_the_numba_kkt_kernel_equals_numpys_on_non_contiguous_rows(rng):
     """The frame's rows come as a strided view of pinocchio's 6 x nv Jacobian: both kernels read it alike."""
     M = np.diag([1.0, 1.0, 0.0])
@@ -105,21 +127,44 @@ def test_the_wheels_stance_path_is_pinned_systems_solve(wheel, backend, rng):
         assert err == pytest.approx(err_ref, rel=1e-6)
 
 
-def test_the_wheels_projection_is_the_plastic_strike_and_leaves_a_held_state_alone(wheel, rng):
+@pytest.mark.parametrize("name", ["rimless_wheel", "compass_gait"])
+def test_the_pinned_projection_is_the_plastic_strike_and_leaves_a_held_state_alone(name, rng):
     """On the stance path: a state already on J v = 0 comes back as the same objects (so the last stage is
-    reused); one off it gets `PinnedSystem.impact`'s v+ (to rounding), which satisfies J v+ = 0."""
-    walker, x = wheel
+    reused); one off it gets `PinnedSystem.impact`'s v+ (to rounding), which satisfies J v+ = 0; at a step's end
+    the same from the last stage's mass matrix, and a configuration off the contact is put back on it first.
+    The compass gait (pinned by a `MassSplit` without light bodies) has a mass matrix that changes with q, so a
+    stale one would show."""
+    robot = bi.load(name)
+    slope = WHEEL_SLOPE if name == "rimless_wheel" else math.radians(3.0)
+    walker = Walker(robot, slope)
+    split = walker.split if walker.split is not None else MassSplit(robot, ())
+    q, v = walker.lift(bi.gait.find_limit_cycle(robot, slope=slope).fixed_point)
+    nv = robot.model.nv
     for backend in ("python", "numba"):
-        flow = PinnedFlow(walker.robot, walker.split, None, "DOP853", backend)
-        q, v = walker.lift(x)
+        flow = PinnedFlow(robot, split, None, "DOP853", backend)
         flow.set_contacts([walker.contacts[walker.spec.feet[0]]], q)
+        assert flow._fast
         q1, v1 = flow.project(q, v)
         assert q1 is q and v1 is v
-        v_off = v + 0.05 * rng.standard_normal(3)
+        v_off = v + 0.05 * rng.standard_normal(nv)
         q2, v2 = flow.project(q, v_off)
         assert q2 is q
         assert_close(v2, flow.system.impact(q, v_off)[0], atol=AGREE * 10, what="v+")
         assert_close(flow.contact_jacobian(q) @ v2, np.zeros(2), atol=1e-13, what="J v+")
+        # at a step's end the projection reads the last stage's mass matrix (no CRBA of its own): the same v+
+        step, _ = flow.step(0.0, q, v, flow.acceleration(0.0, q, v), 0.05, 1e-10, 1e-10)
+        assert flow._terms is step.q1 and flow._at is step.q1
+        v_end = step.v1 + 0.05 * rng.standard_normal(nv)
+        q3, v3 = flow.project(step.q1, v_end)
+        assert q3 is step.q1
+        assert_close(v3, flow.system.impact(step.q1, v_end)[0], atol=AGREE * 10, what="v+ from the stage's M")
+        # a configuration off the contact: put back on it, then v projected at the new q (its own CRBA)
+        q_off = step.q1 + 1e-7 * rng.standard_normal(nv)
+        q4, v4 = flow.project(q_off, v_end)
+        assert_close(flow.contact_jacobian(q4) @ v4, np.zeros(2), atol=1e-13, what="J v+ at the projected q")
+        assert_close(v4, flow.system.impact(q4, v_end)[0], atol=AGREE * 10, what="v+ at the projected q")
+        residual = flow.contacts[0].residual(flow.data, flow.anchors[0])
+        assert float(np.abs(residual).max()) <= 1e-12
 
 
 @pytest.mark.parametrize("name", ["compass_gait", "rimless_wheel"])

@@ -434,6 +434,7 @@ class PinnedFlow(Flow):
         self.system: PinnedSystem | None = None
         self._systems = split.systems  # built and checked once per contact set and split, kept across runs
         self._kkt: Callable = _kernels.kkt_kernel(self.backend)  # the stance path's solve (`Flow.step`)
+        self._impulse: Callable = _kernels.impulse_kernel(self.backend)  # ... and its projection's (`project`)
 
     def _passive_single_contact(self) -> bool:
         """`Flow.step`'s stance path: no control, one `Contact` of a frame's rows, no infinitesimal body (the
@@ -455,7 +456,7 @@ class PinnedFlow(Flow):
             model, data, lwa = self.model, self.data, pin.LOCAL_WORLD_ALIGNED
             fid, take = self._single  # type: ignore[misc]  # set with _fast
             pin.computeAllTerms(model, data, q, v)
-            self._at = q
+            self._at = self._terms = q
             a, self.contact_forces = np.empty(model.nv), np.empty(self.system.m)
             self._kkt(data.M, data.nle, pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)[take],
                       pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take], a, self.contact_forces)
@@ -468,6 +469,8 @@ class PinnedFlow(Flow):
                 tol: float = CONTACT_TOL) -> tuple[np.ndarray, np.ndarray]:
         """`Flow.project`'s positions, and the velocity projection onto J v = 0 as a plastic `PinnedSystem` strike
         where :math:`|J v| >` tol max(1, |v|) (or onto a guard); q and v themselves where nothing moved them."""
+        if self._fast and guard is None:
+            return self._drift(q, v, tol)
         q_in = q
         q, _ = super().project(q, self._zero, guard, tol)
         if self.system is None:
@@ -481,13 +484,29 @@ class PinnedFlow(Flow):
         if q is q_in and guard is None and \
                 float(np.abs(J.dot(v)).max()) <= tol * max(1.0, float(np.abs(v).max())):
             return q, v
-        M = pin.crba(self.model, self.data, q)
-        self._at = None  # crba's pass: the Jacobians' kinematics are not promised to survive it
-        full = np.triu(M)
-        full += np.triu(M, 1).T
-        v_plus, impulse = np.empty(self.model.nv), np.empty(self.system.m)
-        self._kkt(M, -full.dot(v), J, np.zeros(self.system.m), v_plus, impulse)
-        return q, v_plus
+        return q, self._impulse_at(q, v, J, False)
+
+    def _drift(self, q: np.ndarray, v: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+        """`project` on the stance path with no guard (a step's end): the positions by `Flow._on_contacts`, the
+        velocity by one KKT solve where :math:`|J v| >` tol max(1, |v|), with the mass matrix of the step's last
+        stage where q is its configuration and did not move (its ``computeAllTerms``: no CRBA of its own)."""
+        terms = self._terms is q and self._at is q  # data holds computeAllTerms at this very q
+        q1, J = self._on_contacts(q, tol)
+        if float(np.maximum.reduce(np.abs(J.dot(v)))) <= tol * max(1.0, float(np.maximum.reduce(np.abs(v)))):
+            return q1, v
+        return q1, self._impulse_at(q1, v, J, terms and q1 is q)
+
+    def _impulse_at(self, q: np.ndarray, v: np.ndarray, J: np.ndarray, terms: bool) -> np.ndarray:
+        """`PinnedSystem.impact` on the stance path, :math:`K [v^+; -p] = [M v; 0]` in one solve
+        (`bundleimpact.hybrid._kernels.kkt_impulse`); ``terms``: ``data.M`` is already M(q)."""
+        if terms:
+            M = self.data.M
+        else:
+            M = pin.crba(self.model, self.data, q)
+            self._at = self._terms = None  # crba's pass: the Jacobians' kinematics are not promised to survive it
+        v_plus, impulse = np.empty(self.model.nv), np.empty(self.system.m)  # type: ignore[union-attr]
+        self._impulse(M, v, J, v_plus, impulse)
+        return v_plus
 
 
 def pinned_system(split: MassSplit, cache: dict[tuple, PinnedSystem], contacts: Sequence[Contact],

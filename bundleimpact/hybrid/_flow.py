@@ -264,6 +264,7 @@ class Flow:
         self._shape = (robot.model.nv,)
         self._flat = robot.model.nq == robot.model.nv
         self._at: np.ndarray | None = None  # the q at which ``data`` holds kinematics and Jacobians (identity)
+        self._terms: np.ndarray | None = None  # ... and computeAllTerms' M, where ``_at`` is it too (the KKT path)
         self._normals = np.zeros((0, 0))
         self._single: tuple[int, slice] | None = None
         self._sliding = False  # a Coulomb-sliding contact is active (bundleimpact.hybrid._sliding)
@@ -302,7 +303,7 @@ class Flow:
         self.contacts = list(contacts)
         self._sliding = any(getattr(c, "slides", False) for c in self.contacts)  # hybrid._sliding
         self.contact_frames = tuple(c.frame for c in self.contacts)
-        self._at = None
+        self._at = self._terms = None
         pin.framesForwardKinematics(self.model, self.data, q)
         self._moving = [c for c in self.contacts if getattr(c, "moving", False)]  # moving contacts: at the
         # flow's time, anchored in their surfaces' frames (hybrid/moving_contacts.py)
@@ -657,6 +658,17 @@ class Flow:
             return q, v_s + np.array(pin.impulseDynamics(model, data, q, v - v_s, J, 0.0, 0.0))
         return q, np.array(pin.impulseDynamics(model, data, q, v, J, 0.0, 0.0))
 
+    def _on_contacts(self, q: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+        """`project`'s positions for plain contacts and no guard: (q on the contacts to ``tol``, their stacked
+        Jacobian J there, `_rows`' array: overwritten by its next call); q itself where nothing moved it."""
+        model = self.model
+        for _ in range(8):
+            J, r = self._rows(q)
+            if float(np.maximum.reduce(np.abs(r))) <= tol:
+                return q, J
+            q = pin.integrate(model, q, -_min_norm(J, r))
+        return q, self._rows(q)[0]
+
     def _rows(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(J, r) of plain contacts at q: `contact_jacobian` and the stacked `Contact.residual` in preallocated
         arrays (overwritten by the next call), only the contact frames' placements updated."""
@@ -721,6 +733,7 @@ class Flow:
                 F[i] = lam
             self.aba_calls += n - 1
             self._at, self.contact_forces = qi, data.lambda_c if kkt is None else F[n - 1].copy()
+            self._terms = None if kkt is None else qi  # the last stage's M: a pinned stance's projection reads it
             q1, v1 = qi, vi
             delta1 = q1 - q
             stages = acc[2:]

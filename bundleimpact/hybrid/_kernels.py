@@ -118,6 +118,16 @@ def kkt_solve(M: np.ndarray, nle: np.ndarray, J: np.ndarray, gamma: np.ndarray, 
     lam[:] = -z[nv:]
 
 
+def kkt_impulse(M: np.ndarray, v: np.ndarray, J: np.ndarray, v_plus: np.ndarray, impulse: np.ndarray) -> None:
+    r"""The pinned stance's plastic impulse, :math:`[M\ J^T; J\ 0]\,[v^+; -p] = [M v; 0]`, solved into v_plus (nv,)
+    and impulse (m,): the mass-orthogonal projection of v onto :math:`J v = 0` (`kkt_solve` with
+    :math:`b = -M v`, :math:`\gamma = 0`; M is CRBA's, its upper triangle is read).
+    """
+    full = np.triu(M)
+    full += np.triu(M, 1).T
+    kkt_solve(M, -full.dot(v), J, np.zeros(len(J)), v_plus, impulse)
+
+
 # ------------------------------------------------------------------ numba
 _COMPILED: dict[str, Callable] = {}
 
@@ -177,19 +187,20 @@ def compiled() -> tuple[Callable, Callable]:
             return err
 
         @jit
-        def kkt(M, nle, J, gamma, a, lam):  # noqa: ANN001, ANN202
-            nv, m = nle.shape[0], gamma.shape[0]
-            n = nv + m
-            K = np.zeros((n, n))
-            z = np.empty(n)
+        def bordered(M, J):  # noqa: ANN001, ANN202
+            nv, m = M.shape[0], J.shape[0]
+            K = np.zeros((nv + m, nv + m))
             for i in range(nv):
                 for j in range(i, nv):
                     K[i, j] = K[j, i] = M[i, j]
-                z[i] = -nle[i]
             for r in range(m):
                 for j in range(nv):
                     K[nv + r, j] = K[j, nv + r] = J[r, j]
-                z[nv + r] = -gamma[r]
+            return K
+
+        @jit
+        def eliminate(K, z, a, lam):  # noqa: ANN001, ANN202
+            nv, n = a.shape[0], z.shape[0]
             for k in range(n):  # Gaussian elimination with partial pivoting (LAPACK gesv's choice of pivots)
                 p = k
                 for i in range(k + 1, n):
@@ -212,10 +223,33 @@ def compiled() -> tuple[Callable, Callable]:
                 z[k] = s / K[k, k]
             for i in range(nv):
                 a[i] = z[i]
-            for r in range(m):
+            for r in range(n - nv):
                 lam[r] = -z[nv + r]
 
-        _COMPILED["rk45"], _COMPILED["dop853"], _COMPILED["kkt"] = rk45, dop853, kkt
+        @jit
+        def kkt(M, nle, J, gamma, a, lam):  # noqa: ANN001, ANN202
+            nv, m = nle.shape[0], gamma.shape[0]
+            K = bordered(M, J)
+            z = np.empty(nv + m)
+            for i in range(nv):
+                z[i] = -nle[i]
+            for r in range(m):
+                z[nv + r] = -gamma[r]
+            eliminate(K, z, a, lam)
+
+        @jit
+        def impulse(M, v, J, v_plus, p):  # noqa: ANN001, ANN202
+            nv, m = v.shape[0], J.shape[0]
+            K = bordered(M, J)
+            z = np.zeros(nv + m)
+            for i in range(nv):
+                s = 0.0
+                for j in range(nv):
+                    s += K[i, j] * v[j]
+                z[i] = s
+            eliminate(K, z, v_plus, p)
+
+        _COMPILED["rk45"], _COMPILED["dop853"], _COMPILED["kkt"], _COMPILED["impulse"] = rk45, dop853, kkt, impulse
     return _COMPILED["rk45"], _COMPILED["dop853"]
 
 
@@ -230,3 +264,11 @@ def kkt_kernel(backend: str) -> Callable:
         return kkt_solve
     compiled()
     return _COMPILED["kkt"]
+
+
+def impulse_kernel(backend: str) -> Callable:
+    """`kkt_impulse` of a resolved backend ("python": numpy's LU; "numba": the same elimination compiled)."""
+    if backend != "numba":
+        return kkt_impulse
+    compiled()
+    return _COMPILED["impulse"]
