@@ -133,123 +133,12 @@ _COMPILED: dict[str, Callable] = {}
 
 
 def compiled() -> tuple[Callable, Callable]:
-    """(rk45_error, dop853_finish) compiled by numba (compiled once per process, cached on disk)."""
+    """(rk45_error, dop853_finish) compiled by numba (`bundleimpact.hybrid._numba_kernels`: compiled once per
+    machine, cached on disk)."""
     if not _COMPILED:
-        import numba
+        from bundleimpact.hybrid import _numba_kernels as nk
 
-        jit = numba.njit(cache=True, fastmath=False, nogil=True)
-
-        @jit
-        def scale_at(j, nv, delta1, v0, v1, rtol, atol):  # noqa: ANN001, ANN202
-            if j < nv:
-                return atol + rtol * abs(delta1[j])
-            return atol + rtol * max(abs(v0[j - nv]), abs(v1[j - nv]))
-
-        @jit
-        def rk45(h, K, E, delta1, v0, v1, rtol, atol):  # noqa: ANN001, ANN202
-            nv = v0.shape[0]
-            total = 0.0
-            for j in range(2 * nv):
-                e = 0.0
-                for i in range(K.shape[0]):
-                    e += (h * E[i]) * K[i, j]
-                e /= scale_at(j, nv, delta1, v0, v1, rtol, atol)
-                total += e * e
-            return math.sqrt(total / (2 * nv))
-
-        @jit
-        def dop853(h, K, E5, E3, delta1, v0, a0, rate1, v1, a1, rtol, atol, dense):  # noqa: ANN001, ANN202
-            nv = v0.shape[0]
-            n5 = 0.0
-            n3 = 0.0
-            for j in range(2 * nv):
-                e5 = 0.0
-                e3 = 0.0
-                for i in range(K.shape[0]):
-                    e5 += E5[i] * K[i, j]
-                    e3 += E3[i] * K[i, j]
-                s = scale_at(j, nv, delta1, v0, v1, rtol, atol)
-                e5 /= s
-                e3 /= s
-                n5 += e5 * e5
-                n3 += e3 * e3
-            err = 0.0 if n5 == 0.0 and n3 == 0.0 else abs(h) * n5 / math.sqrt((n5 + 0.01 * n3) * (2 * nv))
-            hh = h * h
-            dense[:, :] = 0.0
-            for j in range(nv):
-                c0, c1, c2, c3, c4 = h * v0[j], hh * a0[j], delta1[j], h * rate1[j], hh * a1[j]
-                for k in range(5):
-                    dense[k, j] = (QUINTIC[k, 0] * c0 + QUINTIC[k, 1] * c1 + QUINTIC[k, 2] * c2
-                                   + QUINTIC[k, 3] * c3 + QUINTIC[k, 4] * c4)
-                d0, d1, d2 = h * a0[j], v1[j] - v0[j], h * a1[j]
-                for k in range(3):
-                    dense[k, nv + j] = CUBIC[k, 0] * d0 + CUBIC[k, 1] * d1 + CUBIC[k, 2] * d2
-            return err
-
-        @jit
-        def bordered(M, J):  # noqa: ANN001, ANN202
-            nv, m = M.shape[0], J.shape[0]
-            K = np.zeros((nv + m, nv + m))
-            for i in range(nv):
-                for j in range(i, nv):
-                    K[i, j] = K[j, i] = M[i, j]
-            for r in range(m):
-                for j in range(nv):
-                    K[nv + r, j] = K[j, nv + r] = J[r, j]
-            return K
-
-        @jit
-        def eliminate(K, z, a, lam):  # noqa: ANN001, ANN202
-            nv, n = a.shape[0], z.shape[0]
-            for k in range(n):  # Gaussian elimination with partial pivoting (LAPACK gesv's choice of pivots)
-                p = k
-                for i in range(k + 1, n):
-                    if abs(K[i, k]) > abs(K[p, k]):
-                        p = i
-                if p != k:
-                    for j in range(n):
-                        K[k, j], K[p, j] = K[p, j], K[k, j]
-                    z[k], z[p] = z[p], z[k]
-                for i in range(k + 1, n):
-                    f = K[i, k] / K[k, k]
-                    if f != 0.0:
-                        for j in range(k + 1, n):
-                            K[i, j] -= f * K[k, j]
-                        z[i] -= f * z[k]
-            for k in range(n - 1, -1, -1):
-                s = z[k]
-                for j in range(k + 1, n):
-                    s -= K[k, j] * z[j]
-                z[k] = s / K[k, k]
-            for i in range(nv):
-                a[i] = z[i]
-            for r in range(n - nv):
-                lam[r] = -z[nv + r]
-
-        @jit
-        def kkt(M, nle, J, gamma, a, lam):  # noqa: ANN001, ANN202
-            nv, m = nle.shape[0], gamma.shape[0]
-            K = bordered(M, J)
-            z = np.empty(nv + m)
-            for i in range(nv):
-                z[i] = -nle[i]
-            for r in range(m):
-                z[nv + r] = -gamma[r]
-            eliminate(K, z, a, lam)
-
-        @jit
-        def impulse(M, v, J, v_plus, p):  # noqa: ANN001, ANN202
-            nv, m = v.shape[0], J.shape[0]
-            K = bordered(M, J)
-            z = np.zeros(nv + m)
-            for i in range(nv):
-                s = 0.0
-                for j in range(nv):
-                    s += K[i, j] * v[j]
-                z[i] = s
-            eliminate(K, z, v_plus, p)
-
-        _COMPILED["rk45"], _COMPILED["dop853"], _COMPILED["kkt"], _COMPILED["impulse"] = rk45, dop853, kkt, impulse
+        _COMPILED.update(rk45=nk.rk45, dop853=nk.dop853, kkt=nk.kkt, impulse=nk.impulse)
     return _COMPILED["rk45"], _COMPILED["dop853"]
 
 
