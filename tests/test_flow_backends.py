@@ -5,6 +5,9 @@ and the backend option's choices."""
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -152,3 +155,29 @@ def test_the_watched_functions_of_one_state_equal_complementaritys(talos, rng):
             assert np.array_equal(np.isnan(out), np.isnan(ref))
             ok = ~np.isnan(ref)
             assert_close(out[ok], ref[ok], atol=1e-12 * max(1.0, scale), what=f"{contacts} x {scale}")
+
+
+_CACHE_PROBE = """
+import numpy as np
+from bundleimpact.hybrid import _kernels
+rk45, dop853 = _kernels.compiled()
+kkt, impulse = _kernels.kkt_kernel("numba"), _kernels.impulse_kernel("numba")
+M, J, a, lam = np.eye(3), np.array([[1.0, 0.0, 0.5], [0.0, 1.0, 0.2]]), np.empty(3), np.empty(2)
+kkt(M, np.ones(3), J, np.ones(2), a, lam)
+impulse(M, np.ones(3), J, a, lam)
+K, dense = np.ones((13, 6)), np.empty((7, 6))
+dop853(0.1, K, np.ones(13), np.ones(13), *(np.ones(3) for _ in range(6)), 1e-8, 1e-8, dense)
+rk45(0.1, np.ones((7, 6)), np.ones(7), *(np.ones(3) for _ in range(3)), 1e-8, 1e-8)
+print(sum(sum(k.stats.cache_hits.values()) for k in (rk45, dop853, kkt, impulse)),
+      sum(sum(k.stats.cache_misses.values()) for k in (rk45, dop853, kkt, impulse)))
+"""
+
+
+def test_the_compiled_kernels_are_found_in_the_disk_cache_by_the_next_process(tmp_path):
+    """The kernels compile once per machine, not once per process: a second process (a cache directory of its
+    own, NUMBA_CACHE_DIR) loads all four from the cache the first one wrote, compiling none."""
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    runs = [subprocess.run([sys.executable, "-c", _CACHE_PROBE], env=env, capture_output=True, text=True,
+                           timeout=300, check=True).stdout.split() for _ in range(2)]
+    assert runs[0] == ["0", "4"]  # the first compiles every kernel into the empty cache
+    assert runs[1] == ["4", "0"]  # the second loads every one of them
