@@ -139,22 +139,34 @@ def test_the_backend_option_choices(monkeypatch):
         bi.SimulationOptions(backend="fortran")
 
 
-def test_the_watched_functions_of_one_state_equal_complementaritys(talos, rng):
+@pytest.mark.parametrize("backend", ["python", "numba"])
+def test_the_watched_functions_of_one_state_equal_complementaritys(talos, backend, rng):
     """`Flow.watch` of one state's forces (the event loop's `_watch`) is `complementarity.watched`: normal
-    forces, then cone margins; nan for a contact with no cone."""
+    forces, then cone margins; nan for a contact with no cone. Compiled (numba) it equals numpy's on the
+    stages of a step (13 rows at once), shifted and not, to rounding."""
     q = np.array(talos.q0)
     for contacts in ([bi.Contact(talos, "left_sole_link", "flat"), bi.Contact(talos, "right_sole_link", "point")],
                      [bi.Contact(talos, "left_sole_link", "point", friction=None)],
-                     [bi.Contact(talos, "left_sole_link", "point", friction=0.3, normal=[0.0, 0.6, 0.8])]):
-        flow = Flow(talos)
+                     [bi.Contact(talos, "left_sole_link", "point", friction=0.3, normal=[0.0, 0.6, 0.8])],
+                     [bi.Contact(talos, "left_sole_link", "point", friction=None),
+                      bi.Contact(talos, "right_sole_link", "flat", friction=0.7)]):
+        flow, reference = Flow(talos, backend=backend), Flow(talos, backend="python")
         flow.set_contacts(contacts, q)
+        reference.set_contacts(contacts, q)
+        rows = sum(c.dim for c in contacts)
         for scale in (1e-3, 1.0, 1e4):
-            forces = rng.standard_normal(sum(c.dim for c in contacts)) * scale
+            forces = rng.standard_normal(rows) * scale
             ref = watched(contacts, forces)
             out = flow.watch(forces[None])[0]
             assert np.array_equal(np.isnan(out), np.isnan(ref))
             ok = ~np.isnan(ref)
             assert_close(out[ok], ref[ok], atol=1e-12 * max(1.0, scale), what=f"{contacts} x {scale}")
+            stages = rng.standard_normal((13, rows)) * scale
+            for shift in (True, False):
+                out, ref = flow.watch(stages, shift=shift), reference.watch(stages, shift=shift)
+                assert np.array_equal(np.isnan(out), np.isnan(ref))
+                ok = ~np.isnan(ref)
+                assert_close(out[ok], ref[ok], atol=AGREE * max(1.0, scale), what=f"stages, shift={shift}")
 
 
 _CACHE_PROBE = """

@@ -256,6 +256,7 @@ class Flow:
         self.pair = _PAIRS[method]
         self.backend = _kernels.resolve_backend(backend)
         self._rk45_error, self._dop853_finish = _kernels.kernels(self.backend)
+        self._watch_kernel = _kernels.watch_kernel(self.backend)
         self.contacts: list[Contact] = []
         self.anchors: list[pin.SE3] = []
         self.aba_calls = 0
@@ -569,6 +570,9 @@ class Flow:
         T, G, mu = self._watch_plan
         n = len(mu)
         out = np.empty((len(forces), 2 * n))  # [normal forces, cone margins], filled in place
+        if self._watch_kernel is not None and not self._turning:  # the same, compiled (`_kernels.watch_kernel`)
+            self._watch_kernel(forces, self._normals, T, G, mu, shift, FORCE_ZERO_TOL, COMPLEMENTARITY_TOL, out)
+            return out
         normals, margins = out[:, :n], out[:, n:]
         normals[...] = forces.dot(self._normals)
         np.multiply(mu, normals, out=margins)

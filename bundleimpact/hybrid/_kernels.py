@@ -138,7 +138,7 @@ def compiled() -> tuple[Callable, Callable]:
     if not _COMPILED:
         from bundleimpact.hybrid import _numba_kernels as nk
 
-        _COMPILED.update(rk45=nk.rk45, dop853=nk.dop853, kkt=nk.kkt, impulse=nk.impulse)
+        _COMPILED.update(rk45=nk.rk45, dop853=nk.dop853, kkt=nk.kkt, impulse=nk.impulse, watch=nk.watch)
     return _COMPILED["rk45"], _COMPILED["dop853"]
 
 
@@ -153,6 +153,16 @@ def kkt_kernel(backend: str) -> Callable:
         return kkt_solve
     compiled()
     return _COMPILED["kkt"]
+
+
+def watch_kernel(backend: str) -> Callable | None:
+    """The contact event functions of `bundleimpact.hybrid._flow.Flow.watch` compiled (``numba``), or None
+    (``python``: `Flow.watch`'s numpy products are the reference). Arguments (forces (m, rows), normals (rows, n),
+    T, G, mu, shift, FORCE_ZERO_TOL, COMPLEMENTARITY_TOL, out (m, 2 n))."""
+    if backend != "numba":
+        return None
+    compiled()
+    return _COMPILED["watch"]
 
 
 def impulse_kernel(backend: str) -> Callable:

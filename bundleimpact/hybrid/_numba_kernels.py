@@ -133,3 +133,34 @@ def impulse(M, v, J, v_plus, p):  # noqa: ANN001, ANN202
             s += K[i, j] * v[j]
         z[i] = s
     eliminate(K, z, v_plus, p)
+
+
+@_jit
+def watch(forces, normals, T, G, mu, shift, zero_tol, cone_tol, out):  # noqa: ANN001, ANN202
+    m, rows = forces.shape
+    n, k = normals.shape[1], T.shape[1]
+    tangent = np.empty(k)
+    for s in range(m):
+        for j in range(n):
+            f = 0.0
+            for r in range(rows):
+                f += forces[s, r] * normals[r, j]
+            out[s, j] = f
+            out[s, n + j] = mu[j] * f
+        for c in range(k):
+            x = 0.0
+            for r in range(rows):
+                x += forces[s, r] * T[r, c]
+            tangent[c] = x * x
+        for j in range(n):
+            x = 0.0
+            for c in range(k):
+                x += tangent[c] * G[c, j]
+            out[s, n + j] -= math.sqrt(x)
+        if shift and rows:
+            scale = 1.0
+            for r in range(rows):
+                scale = max(scale, abs(forces[s, r]))
+            for j in range(n):
+                out[s, j] += zero_tol * scale
+                out[s, n + j] += cone_tol * scale
