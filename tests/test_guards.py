@@ -393,3 +393,29 @@ def test_check_on_surface(cart):
     for tol in ("1e-7", None, math.nan, 0.0):  # a string raised numpy's TypeError, NaN refused every q as off S
         with pytest.raises(bi.InvalidInputError, match="tol"):
             guard.check_on_surface(cart_q(0.3, 1.0), tol=tol)
+
+
+def test_the_runs_guard_samples_equal_guard_value(rng):
+    """The event loop's sampling (`_Run._h`) of frame guards reads the flow's kinematics at a step's end and
+    one forward kinematics pass per other configuration: the values of `Guard.value` to rounding, for every
+    guard at every configuration in turn (a pass for one never stands for another), and a moving guard or a
+    guard of another robot goes through its own `value`."""
+    from bundleimpact.hybrid._flow import Flow
+    from bundleimpact.hybrid.options import SimulationOptions
+    from bundleimpact.hybrid.simulate import _Run
+
+    robot = bi.load("compass_gait")
+    other = bi.load("compass_gait")
+    guards = [bi.FrameGuard(robot, "left_foot", normal=[0, 0, 1]), bi.FrameGuard(robot, "right_foot", normal=[0, 0, 1]),
+              bi.FrameGuard(robot, "right_foot", normal=[0.6, 0, 0.8], offset=0.1, point=[0.0, 0.0, 0.05]),
+              bi.FrameGuard(other, "left_foot", normal=[0, 0, 1])]
+    flow = Flow(robot)
+    run = _Run(robot, flow, [], None, SimulationOptions())
+    q0 = np.array(robot.q0)
+    flow.set_contacts([bi.Contact(robot, "left_foot", "planar")], q0)
+    for _ in range(5):
+        qs = [q0 + 0.3 * rng.standard_normal(robot.model.nq) for _ in range(3)]
+        flow.acceleration(0.0, qs[2], np.zeros(robot.model.nv))  # the flow's last pass: at qs[2]
+        for q in qs + qs[::-1]:
+            for g in guards:
+                assert abs(run._h(g, 0.0, q) - g.value(q)) <= 1e-15, (g, q)

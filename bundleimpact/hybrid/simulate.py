@@ -275,6 +275,24 @@ class _Run:
         self._suspects: list[int] = []  # guards through their surface within the last step with no event located
         self._work = robot.model.createData()
         self._rates: dict[int, tuple] = {}  # guard index -> (t, q, v, their bytes, dh v): `_rate`'s last state
+        self._kin = robot.model.createData()  # `_h`'s kinematics, at the configuration ``_kin_at`` (identity)
+        self._kin_at: np.ndarray | None = None
+
+    def _h(self, guard: Guard, t: float, q: np.ndarray) -> float:
+        """h of ``guard`` at (t, q), q a configuration of this run's own integration (a step's end, its dense
+        output, a re-integrated step's: valid by construction). A fixed frame guard of the robot reads the
+        flow's kinematics where the flow's last pass was at this very q (a step's last stage), else one
+        ``forwardKinematics`` per configuration shared by every guard sampled there (`FrameGuard._value_in`);
+        any other guard is `Guard.value` of ``guard.at(t)``."""
+        if type(guard) is not FrameGuard or guard.robot is not self.robot:
+            return guard.at(t).value(q)
+        data = self.flow.placed(q)
+        if data is None:
+            data = self._kin
+            if self._kin_at is not q:
+                pin.forwardKinematics(self.robot.model, data, q)
+                self._kin_at = q
+        return guard._value_in(data)
 
     def _watch(self) -> np.ndarray:
         """The event functions of the active contacts at the last dynamics call: normal forces, cone margins."""
@@ -454,7 +472,8 @@ class _Run:
                 if not mid:  # formed once a guard past its ``when`` gate needs it
                     mid.extend(step.state(step.t0 + 0.5 * h, flow.model))
                     states[1] = mid[0]
-                values = [guard.at(step.t0 + f * h).value(x) for f, x in zip(fractions, states, strict=True)]
+                values = [guard.at(step.t0).value(step.q0), self._h(guard, step.t0 + 0.5 * h, mid[0]),
+                          self._h(guard, step.t1, step.q1)]  # q0's value kept from the step before (`value`)
             start, end = values[0], values[-1]  # h at the step's ends
             if self.separating[i]:  # a released foot's floor: min(0, h) where it was released (where the first
                 self._floors.setdefault(i, min(0.0, start))  # step after its release starts)
@@ -465,7 +484,7 @@ class _Run:
                 values = [x - level for x in values]
 
             def dense(fr: list[float], values: list[float], guard: Guard = guard, level: float = level) -> list[float]:
-                return [values[0]] + [guard.at(step.t0 + f * h).value(step.state(step.t0 + f * h, flow.model)[0])
+                return [values[0]] + [self._h(guard, step.t0 + f * h, step.state(step.t0 + f * h, flow.model)[0])
                                       - level for f in fr[1:-1]] + [values[-1]]
 
             if self.armed[i] and min(values) > 0.0 and self._rate(i, guard, step.t0, step.q0, step.v0) < 0.0 \
@@ -499,7 +518,7 @@ class _Run:
             else:
 
                 def g(tau: float, guard: Guard = guard, level: float = level) -> float:
-                    return guard.at(step.t0 + tau).value(self._reintegrated(step, tau).q1) - level
+                    return self._h(guard, step.t0 + tau, self._reintegrated(step, tau).q1) - level
 
                 def slope(tau: float, guard: Guard = guard) -> float:
                     s = self._reintegrated(step, tau)
@@ -507,7 +526,7 @@ class _Run:
 
                 def near(tau: float, x: float, guard: Guard = guard, level: float = level) -> float:
                     s = self._reintegrated(step, tau)  # its dense output at x, just before its end
-                    return guard.at(step.t0 + x).value(s.state(step.t0 + x, flow.model)[0]) - level
+                    return self._h(guard, step.t0 + x, s.state(step.t0 + x, flow.model)[0]) - level
 
                 lo, hi = fr[bracket[0]] * h, fr[bracket[1]] * h
                 tau = locate(g, lo, hi, values[bracket[0]] if leaving else values[0], h, self.event_tol,
@@ -658,7 +677,7 @@ class _Run:
             return None
         model, t0 = self.flow.model, step.t0
         try:
-            return float(brentq(lambda tau: guard.at(t0 + tau).value(step.state(t0 + tau, model)[0]) - level, lo, hi,
+            return float(brentq(lambda tau: self._h(guard, t0 + tau, step.state(t0 + tau, model)[0]) - level, lo, hi,
                                 xtol=DENSE_ROOT_TOL * (step.t1 - t0), maxiter=100))
         except ValueError:  # the dense samples and the dense output disagree on the sign at an end
             return None
