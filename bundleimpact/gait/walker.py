@@ -436,8 +436,7 @@ class Walker:
         stance = self._stances[frames]
         if stance is None:
             return True
-        along = self._along(q)
-        return along[foot] - along[stance] > self.spec.clearance
+        return self._along(q, foot) - self._along(q, stance) > self.spec.clearance
 
     def may_strike(self, frames: tuple[str, ...], foot: str) -> bool:
         """The part of `strikes` that ``frames`` alone decides (its strike's `Reset.modes`): ``foot`` is not in
@@ -449,23 +448,23 @@ class Walker:
         stance = self._stances[frames]
         return stance is None or self._neighbours is None or foot in self._neighbours[stance]
 
-    def _along(self, q: np.ndarray) -> dict[str, float]:
-        """Each foot's position along the slope, t . p(q) [m], from one kinematics pass per configuration (the
-        guards' shared pass, `bundleimpact.hybrid.guards.shared`; the last two configurations' kept by their bytes:
-        `strikes` is asked for every foot at a step's start and end, in turn)."""
+    def _along(self, q: np.ndarray, foot: str) -> float:
+        """``foot``'s position along the slope, t . p(q) [m], from the guards' shared kinematics pass at q
+        (`bundleimpact.hybrid.guards.shared`); each foot's kept for the last two configurations by their bytes
+        (`strikes` is asked for two feet at a step's start and end, in turn), only the feet asked for computed."""
         raw = q.tobytes()
         for seen, kept in self._along_memo:
             if seen == raw:
-                return kept
-        model = self.robot.model
-        data = shared(self.robot).placements(q)
-        tx, tz = float(self.tangent[0]), float(self.tangent[2])
-        along = {}
-        for f in self.spec.feet:
-            p = pin.updateFramePlacement(model, data, self._fids[f]).translation
-            along[f] = tx * float(p[0]) + tz * float(p[2])  # t = (cos, 0, -sin): no y component
-        self._along_memo = [(raw, along), *self._along_memo[:1]]
-        return along
+                break
+        else:
+            kept = {}
+            self._along_memo = [(raw, kept), *self._along_memo[:1]]
+        x = kept.get(foot)
+        if x is None:
+            data = shared(self.robot).placements(q)
+            p = pin.updateFramePlacement(self.robot.model, data, self._fids[foot]).translation
+            x = kept[foot] = float(self.tangent[0]) * float(p[0]) + float(self.tangent[2]) * float(p[2])
+        return x  # t = (cos, 0, -sin): no y component
 
     def resets(self, *, terminal: bool = True) -> list[Reset]:
         """One plastic strike per foot, in ``spec.feet`` order (so an event's ``guard_index`` is its foot's
