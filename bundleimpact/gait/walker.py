@@ -453,10 +453,8 @@ class Walker:
         (`bundleimpact.hybrid.guards.shared`); each foot's kept for the last two configurations by their bytes
         (`strikes` is asked for two feet at a step's start and end, in turn), only the feet asked for computed."""
         raw = q.tobytes()
-        for seen, kept in self._along_memo:
-            if seen == raw:
-                break
-        else:
+        kept = next((k for seen, k in self._along_memo if seen == raw), None)
+        if kept is None:
             kept = {}
             self._along_memo = [(raw, kept), *self._along_memo[:1]]
         x = kept.get(foot)
