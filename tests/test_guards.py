@@ -396,9 +396,9 @@ def test_check_on_surface(cart):
 
 
 def test_the_runs_guard_samples_equal_guard_value(rng):
-    """The event loop's sampling (`_Run._h`) of frame guards reads the flow's kinematics at a step's end and
-    one forward kinematics pass per other configuration: the values of `Guard.value` to rounding, for every
-    guard at every configuration in turn (a pass for one never stands for another), and a moving guard or a
+    """The event loop's sampling (`_Run._h`, `_Run._rate`) of frame guards reads the flow's kinematics at a step's
+    end and one kinematics pass per other configuration: the values of `Guard.value` and `Guard.rate` to
+    rounding, for every guard at every configuration in turn (a pass for one never stands for another), and a
     guard of another robot goes through its own `value`."""
     from bundleimpact.hybrid._flow import Flow
     from bundleimpact.hybrid.options import SimulationOptions
@@ -416,6 +416,9 @@ def test_the_runs_guard_samples_equal_guard_value(rng):
     for _ in range(5):
         qs = [q0 + 0.3 * rng.standard_normal(robot.model.nq) for _ in range(3)]
         flow.acceleration(0.0, qs[2], np.zeros(robot.model.nv))  # the flow's last pass: at qs[2]
+        v = rng.standard_normal(robot.model.nv)
         for q in qs + qs[::-1]:
-            for g in guards:
+            for i, g in enumerate(guards):
                 assert abs(run._h(g, 0.0, q) - g.value(q)) <= 1e-15, (g, q)
+                run._rates.clear()  # `_rate` keeps the last state's: asked afresh
+                assert abs(run._rate(i, g, 0.0, q, v) - g.rate(q, v)) <= 1e-14, (g, q)

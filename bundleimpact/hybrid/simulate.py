@@ -277,6 +277,7 @@ class _Run:
         self._rates: dict[int, tuple] = {}  # guard index -> (t, q, v, their bytes, dh v): `_rate`'s last state
         self._kin = robot.model.createData()  # `_h`'s kinematics, at the configuration ``_kin_at`` (identity)
         self._kin_at: np.ndarray | None = None
+        self._jac_at: np.ndarray | None = None  # ... and its joint Jacobians at ``_jac_at`` (`_rate`)
 
     def _h(self, guard: Guard, t: float, q: np.ndarray) -> float:
         """h of ``guard`` at (t, q), q a configuration of this run's own integration (a step's end, its dense
@@ -291,7 +292,7 @@ class _Run:
             data = self._kin
             if self._kin_at is not q:
                 pin.forwardKinematics(self.robot.model, data, q)
-                self._kin_at = q
+                self._kin_at, self._jac_at = q, None
         return guard._value_in(data)
 
     def _watch(self) -> np.ndarray:
@@ -580,7 +581,16 @@ class _Run:
         if kept is not None and kept[0] == t and kept[1] is q and kept[2] is v and kept[3] == q.tobytes() \
                 and kept[4] == v.tobytes():
             return kept[5]
-        rate = guard.at(t).rate(q, v)
+        if type(guard) is FrameGuard and guard.robot is self.robot:  # as `_h`: the flow's Jacobians where at q
+            data = self.flow.placed(q)
+            if data is None:
+                data = self._kin
+                if self._jac_at is not q:
+                    pin.computeJointJacobians(self.robot.model, data, q)
+                    self._kin_at = self._jac_at = q
+            rate = float(guard._gradient_in(data).dot(v))
+        else:
+            rate = guard.at(t).rate(q, v)
         self._rates[i] = (t, q, v, q.tobytes(), v.tobytes(), rate)
         return rate
 
