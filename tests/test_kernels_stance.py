@@ -12,7 +12,7 @@ import pytest
 from conftest import assert_close
 
 import bundleimpact as bi
-from bundleimpact.gait._pinned import MassSplit, PinnedFlow
+from bundleimpact.gait._pinned import MassSplit, PinnedFlow, PinnedSystem
 from bundleimpact.gait.walker import Walker
 from bundleimpact.hybrid import _flow, _kernels
 from bundleimpact.hybrid._events import StepControl, next_step
@@ -304,3 +304,25 @@ def test_the_pi_control_rejects_fewer_dop853_steps_on_the_compass_gait(monkeypat
     assert rejected_pi < rejected_plain and calls[0] < calls[1]
     assert_close(np.array([e.time for e in pi.impacts]), np.array([e.time for e in plain.impacts]), atol=1e-9,
                  what="strike times")
+
+
+@pytest.mark.parametrize("name", ["rimless_wheel", "compass_gait", "simplest_walker"])
+@pytest.mark.parametrize("backend", ["python", "numba"])
+def test_the_pinned_strike_is_pinned_systems_impact(name, backend, rng):
+    """`PinnedSystem.strike` (CRBA's upper triangle and one kernel solve; the bordered system where light bodies
+    are) gives `PinnedSystem.impact`'s v+ and impulses to rounding, and the contact rows it was solved with."""
+    robot = bi.load(name)
+    walker = Walker(robot, 0.05)
+    split = walker.split if walker.split is not None else MassSplit(robot, ())
+    q0 = np.array(robot.q0, dtype=float)
+    system = PinnedSystem(split, [walker.contacts[walker.spec.feet[0]]], q0)
+    kernel = _kernels.impulse_kernel(backend)
+    for _ in range(3):
+        q = q0 + 0.2 * rng.standard_normal(robot.model.nq)
+        v = rng.standard_normal(robot.model.nv)
+        v_plus, impulse, J = system.strike(q, v, kernel)
+        v_ref, impulse_ref = system.impact(q, v)[:2]
+        assert_close(v_plus, v_ref, atol=AGREE * 10 * max(1.0, float(np.abs(v_ref).max())), what="v+")
+        assert_close(impulse, impulse_ref, atol=AGREE * 100 * max(1.0, float(np.abs(impulse_ref).max())),
+                     what="impulse")
+        assert_close(J, system.jacobian(q, system._data), atol=0.0, what="J")

@@ -387,6 +387,19 @@ class PinnedSystem:
         z = np.linalg.solve(K, rhs)
         return z[:nv], -z[nv:nv + m], K, Mh, Ml
 
+    def strike(self, q: np.ndarray, v: np.ndarray, kernel: Callable) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(v+, Lambda, J) of `impact` without the KKT matrix: with no light bodies, CRBA's upper triangle and J
+        in one solve of ``kernel`` (`bundleimpact.hybrid._kernels.kkt_impulse` or its compiled twin); else
+        `impact`'s."""
+        J = self.jacobian(q, self._data)
+        if len(self.E):
+            v_plus, impulse = self.impact(q, v)[:2]
+            return v_plus, impulse, J
+        M = pin.crba(self.split.heavy_model, self.split.heavy_data, q)
+        v_plus, impulse = np.empty(self.nv), np.empty(self.m)
+        kernel(M, v, J, v_plus, impulse)
+        return v_plus, impulse, J
+
     def impact_derivatives(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         r"""(v+, dv+/dq, dv+/dv-) of the plastic strike (exact): :math:`\partial_q (M \Delta v)` from RNEA's
         derivatives at zero velocity minus gravity's, :math:`\partial_q (J v^+)` from the frame velocity's."""
@@ -522,10 +535,11 @@ def pinned_system(split: MassSplit, cache: dict[tuple, PinnedSystem], contacts: 
 class PinnedStrike(ContactImpact):
     """A plastic strike of frames on the world, solved as a `PinnedSystem` (no M^-1)."""
 
-    def __init__(self, robot: Robot, contacts: Sequence[Contact], split: MassSplit) -> None:
+    def __init__(self, robot: Robot, contacts: Sequence[Contact], split: MassSplit, backend: str = "python") -> None:
         super().__init__(robot, list(contacts))
         self.split = split
         self._systems = split.systems  # shared with the split's flows (`pinned_system`: struck contacts first)
+        self._impulse = _kernels.impulse_kernel(_kernels.resolve_backend(backend))  # `PinnedSystem.strike`'s
 
     def system(self, q: np.ndarray, held: Sequence[Contact] = ()) -> PinnedSystem:
         """The `PinnedSystem` of the struck frames and the ``held`` contacts."""
@@ -536,10 +550,10 @@ class PinnedStrike(ContactImpact):
         """The plastic impact at (q, v-) with ``held`` contacts kept at rest; impulses from the same solve."""
         q, v = self.robot.check_q(q), self.robot.check_v(v)
         system = self.system(q, held)
-        v_plus, impulse, _, _, _ = system.impact(q, v)
+        v_plus, impulse, J = system.strike(q, v, self._impulse)
         if not math.isfinite(float(v_plus.sum())):
             raise InvalidInputError(f"the strike of {self.frames} gave non-finite velocities")
-        return ImpactOutcome(v_plus, impulse, system.jacobian(q, system._data))
+        return ImpactOutcome(v_plus, impulse, J)
 
 
 def simulate_pinned(robot: Robot, split: MassSplit, q: np.ndarray, v: np.ndarray, *, t_final: float,

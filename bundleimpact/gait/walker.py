@@ -482,13 +482,14 @@ class Walker:
             def modes(frames: tuple[str, ...], f: str = f) -> bool:
                 return self.may_strike(frames, f)
 
-            impact = None if self.split is None else PinnedStrike(self.robot, [self.contacts[f]], self.split)
+            impact = None if self.split is None else \
+                PinnedStrike(self.robot, [self.contacts[f]], self.split, self.options.backend)
             out.append(Reset(guard, impact=impact, add=[self.contacts[f]], remove=others, when=when,
                              terminal=terminal, modes=modes))
         for knee, lock in self.locks.items():  # knee strikes, after the feet (guard_index >= len(feet))
             assert self.split is not None  # knees need stance="minimal" (WalkerSpec)
-            out.append(Reset(JointGuard(self.robot, knee, lock.value), impact=PinnedStrike(self.robot, [lock],
-                                                                                          self.split), add=[lock]))
+            out.append(Reset(JointGuard(self.robot, knee, lock.value),
+                             impact=PinnedStrike(self.robot, [lock], self.split, self.options.backend), add=[lock]))
         self._resets[bool(terminal)] = tuple(out)
         return list(out)
 
