@@ -34,6 +34,7 @@ against which their impulse lies on the cone's edge (`ImpulseSolution.directions
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Sequence
@@ -80,16 +81,22 @@ class ImpulseSolution:
         return tuple(d is not None for d in self.directions) if self.directions else (False,) * len(self.held)
 
 
-def _subsets(n: int, forced_in: Sequence[int] = (), forced_out: Sequence[int] = ()) -> list[tuple[bool, ...]]:
-    """Masks over n candidates, largest first; candidates without a choice are fixed."""
+def _subsets(n: int, forced_in: Sequence[int] = (), forced_out: Sequence[int] = ()) -> tuple[tuple[bool, ...], ...]:
+    """Masks over n candidates, largest first; candidates without a choice are fixed (made once per choice)."""
     if n > MAX_CANDIDATES:
         raise InvalidInputError(f"{n} unilateral contacts at once: at most {MAX_CANDIDATES} are supported")
+    return _masks(n, tuple(forced_in), tuple(forced_out))
+
+
+@functools.lru_cache(maxsize=256)
+def _masks(n: int, forced_in: tuple[int, ...], forced_out: tuple[int, ...]) -> tuple[tuple[bool, ...], ...]:
+    """`_subsets`' masks."""
     free = [i for i in range(n) if i not in forced_in and i not in forced_out]
     masks = []
     for k in range(len(free), -1, -1):
         for chosen in itertools.combinations(free, k):
             masks.append(tuple(i in chosen or i in forced_in for i in range(n)))
-    return masks
+    return tuple(masks)
 
 
 def _split(contacts: Sequence[Contact], rows: np.ndarray) -> list[np.ndarray]:

@@ -523,7 +523,7 @@ class _Run:
 
                 def slope(tau: float, guard: Guard = guard) -> float:
                     s = self._reintegrated(step, tau)
-                    return guard.at(step.t0 + tau).rate(s.q1, s.v1)  # a moving surface's: relative to it
+                    return self._dh_v(guard, step.t0 + tau, s.q1, s.v1)  # a moving surface's: relative to it
 
                 def near(tau: float, x: float, guard: Guard = guard, level: float = level) -> float:
                     s = self._reintegrated(step, tau)  # its dense output at x, just before its end
@@ -581,18 +581,23 @@ class _Run:
         if kept is not None and kept[0] == t and kept[1] is q and kept[2] is v and kept[3] == q.tobytes() \
                 and kept[4] == v.tobytes():
             return kept[5]
-        if type(guard) is FrameGuard and guard.robot is self.robot:  # as `_h`: the flow's Jacobians where at q
-            data = self.flow.placed(q)
-            if data is None:
-                data = self._kin
-                if self._jac_at is not q:
-                    pin.computeJointJacobians(self.robot.model, data, q)
-                    self._kin_at = self._jac_at = q
-            rate = float(guard._gradient_in(data).dot(v))
-        else:
-            rate = guard.at(t).rate(q, v)
+        rate = self._dh_v(guard, t, q, v)
         self._rates[i] = (t, q, v, q.tobytes(), v.tobytes(), rate)
         return rate
+
+    def _dh_v(self, guard: Guard, t: float, q: np.ndarray, v: np.ndarray) -> float:
+        """dh v of ``guard`` at (t, q, v) of this run's own integration, as `_h` reads h: a fixed frame guard of
+        the robot from the flow's Jacobians where its last pass was at this very q, else from one
+        ``computeJointJacobians`` per configuration; any other guard is `Guard.rate` of ``guard.at(t)``."""
+        if type(guard) is not FrameGuard or guard.robot is not self.robot:
+            return guard.at(t).rate(q, v)
+        data = self.flow.placed(q)
+        if data is None:
+            data = self._kin
+            if self._jac_at is not q:
+                pin.computeJointJacobians(self.robot.model, data, q)
+                self._kin_at = self._jac_at = q
+        return float(guard._gradient_in(data).dot(v))
 
     def _brief_rise(self, guard: Guard, step: Step, first: float,
                     level: float = 0.0) -> tuple[float, float, float] | None:
@@ -1051,7 +1056,7 @@ class _Run:
         """Stop (FAILURE) if the event of reset r was located farther from its surface than the event tolerance
         allows: SURFACE_TOL + 4 event_tol |rate| (dh v, plus dh/dt on a moving surface), at least ARM_TOL."""
         bound = SURFACE_TOL + 4.0 * self.event_tol * abs(rate)
-        if abs(surface.value(q)) <= max(bound, ARM_TOL):
+        if abs(self._h(r.guard, t, q)) <= max(bound, ARM_TOL):
             return None
         self._record(t, q, v)
         return self._result(Status.FAILURE, f"the event on {r.guard.name!r} at t = {t:.9g} s was located "
@@ -1075,7 +1080,7 @@ class _Run:
         r = self.resets[i]
         flow.set_time(t)  # moving surfaces: their guards and contacts at t (hybrid/moving_contacts.py)
         surface = r.guard.at(t)
-        off = self._off_surface(r, surface, t, q, v, surface.rate(q, v))
+        off = self._off_surface(r, surface, t, q, v, self._dh_v(r.guard, t, q, v))
         if off is not None:
             return off
         q, v = flow.project(q, v, guard=surface)
