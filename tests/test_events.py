@@ -178,3 +178,35 @@ def test_newton_with_the_dense_certificate_refuses_a_second_crossing_before_it()
     tau = newton_crossing(g, lambda tau: -3 * math.sin(3 * tau), root + 1e-7, g(0.0), 1.0, TOL,
                           near=lambda tau, x: -1.0)
     assert tau is None
+
+
+@pytest.mark.parametrize("f", [lambda x: 0.3 - x, lambda x: math.cos(3.0 * x) - 0.2, lambda x: (0.7 - x) ** 3,
+                               lambda x: math.exp(-8.0 * x) - 0.5, lambda x: 0.5 - x - 0.4 * math.sin(9.0 * x)])
+def test_the_bracketed_root_agrees_with_brent_without_evaluating_the_ends(f):
+    """Illinois' root from the ends' values (never evaluated again) is Brent's to the tolerance asked, in fewer
+    evaluations of f than Brent (which evaluates the ends too); even a triple root (the slowest case) is found."""
+    from scipy.optimize import brentq
+
+    from bundleimpact.hybrid._events import bracketed_root
+
+    lo, hi, xtol = 0.0, 1.0, 1e-9
+    calls = []
+
+    def counted(x: float) -> float:
+        assert lo < x < hi  # never an end
+        calls.append(x)
+        return f(x)
+
+    root = bracketed_root(counted, lo, hi, f(lo), f(hi), xtol)
+    ref, info = brentq(f, lo, hi, xtol=1e-13, maxiter=500, full_output=True)
+    assert root is not None and abs(root - ref) <= xtol
+    assert len(calls) <= info.function_calls
+
+
+def test_the_bracketed_root_refuses_ends_of_one_sign_and_returns_an_end_on_the_root():
+    from bundleimpact.hybrid._events import bracketed_root
+
+    assert bracketed_root(lambda x: 1.0, 0.0, 1.0, 1.0, 2.0, 1e-9) is None
+    assert bracketed_root(lambda x: math.nan, 0.0, 1.0, 1.0, -1.0, 1e-9) is None  # a non-finite value: no root
+    assert bracketed_root(lambda x: x, 0.0, 1.0, 0.0, 1.0, 1e-9) == 0.0
+    assert bracketed_root(lambda x: x - 1.0, 0.0, 1.0, -1.0, 0.0, 1e-9) == 1.0

@@ -166,6 +166,43 @@ def newton_crossing(
     return hi if (lo <= 0.0 or g(lo) >= 0.0) and g(hi) < 0.0 else None
 
 
+def bracketed_root(f: Callable[[float], float], lo: float, hi: float, f_lo: float, f_hi: float, xtol: float,
+                   max_iter: int = 60) -> float | None:
+    r"""A root of f in [lo, hi] from the values at its ends (f_lo and f_hi of opposite signs, not evaluated
+    again), by the Illinois method (regula falsi that halves the stale end's value when the same end moves
+    twice: superlinear, order about 1.44, and always bracketed), to a bracket of at most xtol (after
+    ``max_iter`` evaluations, the last iterate); None where the ends' signs do not differ or f is not finite.
+    `bundleimpact.hybrid.simulate`'s first guess of a crossing on a step's dense output, where the ends are
+    the samples already taken (Brent's method evaluates them again)."""
+    if f_lo == 0.0:
+        return lo
+    if f_hi == 0.0:
+        return hi
+    if not (f_lo > 0.0) != (f_hi > 0.0):
+        return None
+    side, x = 0, lo
+    for _ in range(max_iter):
+        x = hi - f_hi * (hi - lo) / (f_hi - f_lo)
+        if not lo < x < hi:  # rounding at a flat end: bisect
+            x = 0.5 * (lo + hi)
+        fx = f(x)
+        if fx == 0.0 or not math.isfinite(fx):
+            return x if fx == 0.0 else None
+        if (fx > 0.0) == (f_lo > 0.0):
+            lo, f_lo = x, fx
+            if side < 0:
+                f_hi *= 0.5
+            side = -1
+        else:
+            hi, f_hi = x, fx
+            if side > 0:
+                f_lo *= 0.5
+            side = 1
+        if hi - lo <= xtol:
+            return x
+    return x
+
+
 def next_step(h: float, err: float, exponent: float = 0.2) -> float:
     """The next step size after a step of size h with error norm err: 0.9 err^(-exponent) h, within [0.2, 5] h.
 

@@ -62,12 +62,11 @@ from typing import Literal
 
 import numpy as np
 import pinocchio as pin
-from scipy.optimize import brentq
 
 from bundleimpact import _inputs as inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
-from bundleimpact.hybrid._events import StepControl, crossing_bracket, locate, zeno_time
+from bundleimpact.hybrid._events import StepControl, bracketed_root, crossing_bracket, locate, zeno_time
 from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank, drift_tol
 from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
 from bundleimpact.hybrid.complementarity import ForceSolution, solve_forces, solve_impulses, worst_cone
@@ -691,11 +690,8 @@ class _Run:
         if not (g_lo >= 0.0 > g_hi) or abs(g_lo - g_hi) > guard.max_jump:
             return None
         model, t0 = self.flow.model, step.t0
-        try:
-            return float(brentq(lambda tau: self._h(guard, t0 + tau, step.state(t0 + tau, model)[0]) - level, lo, hi,
-                                xtol=DENSE_ROOT_TOL * (step.t1 - t0), maxiter=100))
-        except ValueError:  # the dense samples and the dense output disagree on the sign at an end
-            return None
+        return bracketed_root(lambda tau: self._h(guard, t0 + tau, step.state(t0 + tau, model)[0]) - level, lo, hi,
+                              g_lo, g_hi, DENSE_ROOT_TOL * (step.t1 - t0))
 
     def _first_lift_off(self, step: Step, forces0: np.ndarray, stage_forces: np.ndarray, nodes: np.ndarray,
                         best: tuple[float, EventKind | str, int] | None):
