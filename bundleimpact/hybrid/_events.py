@@ -273,14 +273,17 @@ def zeno_time(times: Sequence[float], window: int) -> float | None:
     """
     if len(times) < window + 1:
         return None
-    gaps = np.diff(times[-(window + 1):])
+    last = [float(x) for x in times[-(window + 1):]]  # a few floats: plain arithmetic (numpy costs more here)
+    gaps = [last[k + 1] - last[k] for k in range(len(last) - 1)]
     if gaps[-1] <= 0.0:
-        return float(times[-1])
-    ratios = gaps[1:] / gaps[:-1]
-    r = float(ratios[-1])
-    if not (0.0 < r < 1.0) or np.ptp(ratios) > ZENO_RATIO_TOL * r:
+        return last[-1]
+    if any(g <= 0.0 for g in gaps[:-1]):
+        return None  # a repeated time before the last: no geometric series (r = 0 or undefined)
+    ratios = [gaps[k + 1] / gaps[k] for k in range(len(gaps) - 1)]
+    r = ratios[-1]
+    if not (0.0 < r < 1.0) or max(ratios) - min(ratios) > ZENO_RATIO_TOL * r:
         return None
-    remaining = float(gaps[-1]) * r / (1.0 - r)
+    remaining = gaps[-1] * r / (1.0 - r)
     if remaining > ZENO_TIME_TOL * max(1.0, times[-1]):
         return None
     return float(times[-1]) + remaining
