@@ -83,6 +83,7 @@ def test_geometric_impacts_accumulate_where_the_series_says():
     assert zeno_time(times[:6], 6) is None  # too few impacts yet
     assert zeno_time([0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0], 6) is None  # periodic: no accumulation
     assert zeno_time([0.0, 1.0, 1.0], 2) == 1.0  # coinciding impacts
+    assert zeno_time([0.0, 1.0, 1.0, 1.5, 1.75], 4) is None  # coinciding before the last: no geometric series
 
 
 # ------------------------------------------------------------ Newton location
