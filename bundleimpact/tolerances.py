@@ -118,6 +118,15 @@ DENSE_ROOT_TOL = 1e-8
 """Time tolerance, relative to the step size, of a guard's crossing on a step's dense output: the first guess of
 event location, refined by Newton's method on re-integrated steps (to EVENT_TOL)."""
 
+EXTENSION_TOL = 1e-3
+"""Largest error of a located event's short extension step (`bundleimpact.hybrid.simulate`: Heun's step from a
+re-integrated step's end to the event, instead of a re-integration from the step's start), as a fraction of
+the run's tolerance atol + rtol |v|, measured by the difference of its Euler and Heun velocities (an upper bound
+of Heun's error on steps this short)."""
+
+EXTENSION_STEP = 1e-3
+"""Longest such extension, as a fraction of the step it locates the event in (a longer one is re-integrated)."""
+
 CONTACT_TOL = 1e-12
 """Contact residual ([m], [rad]) and relative contact velocity above which the state is projected back."""
 

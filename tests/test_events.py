@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import math
 
 import numpy as np
@@ -211,3 +212,69 @@ def test_the_bracketed_root_refuses_ends_of_one_sign_and_returns_an_end_on_the_r
     assert bracketed_root(lambda x: math.nan, 0.0, 1.0, 1.0, -1.0, 1e-9) is None  # a non-finite value: no root
     assert bracketed_root(lambda x: x, 0.0, 1.0, 0.0, 1.0, 1e-9) == 0.0
     assert bracketed_root(lambda x: x - 1.0, 0.0, 1.0, -1.0, 0.0, 1e-9) == 1.0
+
+
+@pytest.mark.parametrize("name", ["compass_gait", "rimless_wheel"])
+def test_events_located_through_short_extensions_are_those_of_full_reintegrations(name, monkeypatch):
+    """The walkers' strikes located with Newton's second iterate as a Heun extension of its first
+    (`_Run._extension`, nearly every strike) happen where they do with a re-integration from the step's start
+    for every iterate (EXTENSION_STEP = 0): ten strides at 1e-10 agree to 1e-9 s in every strike time and
+    1e-8 in the state after it, the extensions are taken, and their steps tile the run's time (each base first)."""
+    import bundleimpact as bi
+    from bundleimpact.gait.walker import Walker
+    from bundleimpact.hybrid.options import GAIT_OPTIONS
+
+    sim = importlib.import_module("bundleimpact.hybrid.simulate")  # the module (the package exports a function)
+
+    slope = math.radians(3.0) if name == "compass_gait" else 0.08
+    robot = bi.load(name)
+    x = bi.gait.find_limit_cycle(robot, slope=slope).fixed_point
+    options = GAIT_OPTIONS.replace(rtol=1e-10, atol=1e-10, method="DOP853")
+    taken = []
+    original = sim._Run._extension
+
+    def counted(self, base, t1):  # noqa: ANN001, ANN202
+        out = original(self, base, t1)
+        taken.append(out is not None)
+        return out
+
+    monkeypatch.setattr(sim._Run, "_extension", counted)
+    run = Walker(robot, slope, options=options).walk(x, steps=10)
+    assert sum(taken) >= 9  # nearly every strike
+    monkeypatch.setattr(sim, "EXTENSION_STEP", 0.0)
+    ref = Walker(robot, slope, options=options).walk(x, steps=10)
+    assert len(run.impacts) == len(ref.impacts) == 10
+    for e, f in zip(run.impacts, ref.impacts, strict=True):
+        assert abs(e.time - f.time) <= 1e-9
+        assert np.abs(e.v_plus - f.v_plus).max() <= 1e-8
+    ends = np.array([(s.t0, s.t1) for s in run.steps])
+    assert np.all(ends[1:, 0] == ends[:-1, 1]) and np.all(ends[:, 1] > ends[:, 0])  # contiguous, forward
+
+
+def test_an_extension_is_refused_where_heuns_error_exceeds_its_tolerance():
+    """`_Run._extension` from a step's end: 3e-5 s on it (its second-order terms 1e-9) equals the full step to there to 1e-12; far on
+    (a hundredth of a second of the compass gait's swing) its Euler-Heun difference exceeds EXTENSION_TOL of
+    the tolerance and it is refused (None: the caller re-integrates)."""
+    import bundleimpact as bi
+    from bundleimpact.gait.walker import Walker
+    from bundleimpact.hybrid._flow import Flow
+    from bundleimpact.hybrid.options import SimulationOptions
+    from bundleimpact.hybrid.simulate import _Run
+
+    robot = bi.load("compass_gait")
+    walker = Walker(robot, math.radians(3.0))
+    q, v = walker.lift(bi.gait.find_limit_cycle(robot, slope=math.radians(3.0)).fixed_point)
+    flow = Flow(robot, method="DOP853")
+    flow.set_contacts([walker.contacts[walker.spec.feet[0]]], q)
+    opts = SimulationOptions(rtol=1e-5, atol=1e-5, method="DOP853")  # the extension's error allowance: ~1e-8
+    run = _Run(robot, flow, [], None, opts)
+    a = flow.acceleration(0.0, q, v)
+    base, _ = flow.step(0.0, q, v, a, 0.05, 1e-12, 1e-12)
+    ext = run._extension(base, 0.05 + 3e-5)
+    full, _ = flow.step(0.0, q, v, a, 0.05 + 3e-5, 1e-12, 1e-12)
+    assert ext is not None and ext.t0 == base.t1 and ext.t1 == 0.05 + 3e-5
+    assert np.abs(ext.q1 - full.q1).max() <= 1e-12 and np.abs(ext.v1 - full.v1).max() <= 1e-12
+    mid = ext.state(0.05 + 1.5e-5, robot.model)  # its dense output between its ends
+    ref = flow.step(0.0, q, v, a, 0.05 + 1.5e-5, 1e-12, 1e-12)[0]
+    assert np.abs(mid[0] - ref.q1).max() <= 1e-12 and np.abs(mid[1] - ref.v1).max() <= 1e-12
+    assert run._extension(base, 0.06) is None

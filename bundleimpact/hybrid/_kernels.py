@@ -92,11 +92,17 @@ def dop853_finish(h: float, K: np.ndarray, E5: np.ndarray, E3: np.ndarray, delta
     e5, e3 = E5.dot(K) / scale, E3.dot(K) / scale
     n5, n3 = e5.dot(e5), e3.dot(e3)
     err = 0.0 if n5 == 0.0 and n3 == 0.0 else abs(h) * n5 / math.sqrt((n5 + 0.01 * n3) * len(scale))
+    hermite(h, v0, a0, delta1, rate1, v1, a1, dense)
+    return float(err)
+
+
+def hermite(h: float, v0: np.ndarray, a0: np.ndarray, delta1: np.ndarray, rate1: np.ndarray, v1: np.ndarray,
+            a1: np.ndarray, dense: np.ndarray) -> None:
+    """`dop853_finish`'s Hermite coefficients of a step of size h into ``dense`` (7, 2 nv), from its ends alone."""
     nv, hh = len(v0), h * h
     dense[:] = 0.0
     dense[:5, :nv] = QUINTIC.dot(np.array((h * v0, hh * a0, delta1, h * rate1, hh * a1)))
     dense[:3, nv:] = CUBIC.dot(np.array((h * a0, v1 - v0, h * a1)))
-    return float(err)
 
 
 def kkt_solve(M: np.ndarray, nle: np.ndarray, J: np.ndarray, gamma: np.ndarray, a: np.ndarray,

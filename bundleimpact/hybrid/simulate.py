@@ -66,6 +66,7 @@ import pinocchio as pin
 from bundleimpact import _inputs as inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
+from bundleimpact.hybrid import _kernels
 from bundleimpact.hybrid._events import StepControl, bracketed_root, crossing_bracket, locate, zeno_time
 from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank, drift_tol
 from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
@@ -80,6 +81,8 @@ from bundleimpact.tolerances import (
     ARM_TOL,
     COMPLEMENTARITY_TOL,
     DENSE_ROOT_TOL,
+    EXTENSION_STEP,
+    EXTENSION_TOL,
     PENETRATION_STEP,
     RUNAWAY_FORCE_TOL,
     SINK_TOL,
@@ -269,6 +272,8 @@ class _Run:
         self.events: list[ImpactEvent] = []
         self.fire_times: dict[int, list[float]] = {}
         self._located: dict[float, Step] = {}  # re-integrated steps of the current step, by size
+        self._bases: dict[float, Step] = {}  # ... the base of each that is an `_extension`
+        self._lead = 0.0  # how far before the dense output's root Newton starts [s] (`_first_event`)
         self.separating = [False] * len(resets)  # a released contact's guard re-arms once h > 0 and dh v > 0
         self._floors: dict[int, float] = {}  # a released contact's guard: min(0, h) where it was released
         self._suspects: list[int] = []  # guards through their surface within the last step with no event located
@@ -366,6 +371,8 @@ class _Run:
                 missed = self._missed(step, event)
                 if missed is not None:
                     return missed
+            if event is not None and tau in self._bases:  # an extension: its base step first
+                self.steps.append(self._bases[tau])
             self.steps.append(step)
             t, q, v = step.t1, step.q1, step.v1
             if self.progress is not None:
@@ -447,7 +454,7 @@ class _Run:
         located goes to ``_suspects`` (`_missed` checks it where the accepted step ends).
         """
         flow, best = self.flow, None
-        self._located = {}
+        self._located, self._bases = {}, {}
         self._suspects = []
         h = step.t1 - step.t0
         fractions = [0.0, 0.5, 1.0]
@@ -526,12 +533,19 @@ class _Run:
 
                 def near(tau: float, x: float, guard: Guard = guard, level: float = level) -> float:
                     s = self._reintegrated(step, tau)  # its dense output at x, just before its end
+                    if step.t0 + x < s.t0:  # an extension shorter than x: its base's
+                        s = self._bases[tau]
                     return self._h(guard, step.t0 + x, s.state(step.t0 + x, flow.model)[0]) - level
 
                 lo, hi = fr[bracket[0]] * h, fr[bracket[1]] * h
+                guess = self._dense_root(guard, step, lo, hi, values[bracket[0]], values[bracket[1]], level)
+                # Newton's first iterate a little before the dense root (by twice the last event's miss), so
+                # that its second, aimed just past the crossing, is an `_extension` of it, not a re-integration
+                first = None if guess is None else max(lo + 0.5 * (guess - lo), guess - self._lead)
                 tau = locate(g, lo, hi, values[bracket[0]] if leaving else values[0], h, self.event_tol,
-                             guard.max_jump, slope=slope, near=near,
-                             guess=self._dense_root(guard, step, lo, hi, values[bracket[0]], values[bracket[1]], level))
+                             guard.max_jump, slope=slope, near=near, guess=first)
+                if tau is not None and guess is not None:
+                    self._lead = min(2.0 * abs(tau - guess), 0.01 * EXTENSION_STEP * h)
             if tau is not None and late:
                 tau = tau if r.enabled(self._reintegrated(step, tau).q1, frames) else None
             if tau is None:
@@ -675,13 +689,47 @@ class _Run:
         return self.flow.stage_watch() if self.flow.contacts else None
 
     def _reintegrated(self, step: Step, tau: float) -> Step:
-        """The step of size tau from ``step``'s start (kept: location, the `when` check and the event
-        step itself reuse it)."""
+        """The state at ``step``'s start plus tau, as a step ending there (kept: location, the `when` check and
+        the event step itself reuse it): the step of size tau from ``step``'s start, or, just after the end of
+        one already re-integrated (within EXTENSION_STEP of the step), `_extension` from there (its base
+        precedes it in ``_bases``)."""
         s = self._located.get(tau)
         if s is None:
             opts = self.options
-            s = self._located[tau] = self.flow.step(step.t0, step.q0, step.v0, step.a0, tau, opts.rtol, opts.atol)[0]
+            base = max((x for x, b in self._located.items() if x < tau and x not in self._bases), default=None)
+            if base is not None and tau - base <= EXTENSION_STEP * (step.t1 - step.t0):
+                s = self._extension(self._located[base], step.t0 + tau)
+                if s is not None:
+                    self._bases[tau] = self._located[base]
+            if s is None:
+                s = self.flow.step(step.t0, step.q0, step.v0, step.a0, tau, opts.rtol, opts.atol)[0]
+            self._located[tau] = s
         return s
+
+    def _extension(self, base: Step, t1: float) -> Step | None:
+        r"""Heun's step from ``base``'s end to t1 (a short way past it), or None where it is not accurate enough.
+
+        With :math:`d = t_1 - t_b` and the base's end state and acceleration :math:`(q_b, v_b, a_b)`:
+        :math:`q_1 = q_b \oplus (d\,v_b + 	frac{d^2}{2} a_b)`, the predictor :math:`v_p = v_b + d\,a_b`,
+        :math:`a_p = a(t_1, q_1, v_p)` (one dynamics call), :math:`v_1 = v_b + 	frac d2 (a_b + a_p)`; the
+        error :math:`O(d^3)` is bounded by :math:`|v_1 - v_p| pprox 	frac{d^2}{2}|\dot a|`, accepted where at
+        most EXTENSION_TOL (atol + rtol max|v_1|). Its dense output is `bundleimpact.hybrid._kernels.hermite`
+        of its ends. A located event a step's re-integration missed by ``d`` costs one call instead of a step.
+        """
+        flow, opts, model = self.flow, self.options, self.flow.model
+        d = t1 - base.t1
+        q0, v0, a0 = base.q1, base.v1, base.a1
+        delta = d * v0 + (0.5 * d * d) * a0
+        q1 = q0 + delta if flow._flat else pin.integrate(model, q0, delta)
+        v_p = v0 + d * a0
+        a_p = flow.acceleration(t1, q1, v_p)
+        v1 = v0 + (0.5 * d) * (a0 + a_p)
+        if not float(np.abs(v1 - v_p).max()) <= EXTENSION_TOL * (opts.atol + opts.rtol * float(np.abs(v1).max())):
+            return None
+        rate1 = v1 if flow._flat else pin.dDifference(model, q0, q1, pin.ARG1).dot(v1)
+        dense = np.empty((7, 2 * len(v0)))
+        _kernels.hermite(d, v0, a0, delta, rate1, v1, a_p, dense)
+        return Step(base.t1, t1, q0, v0, a0, q1, v1, a_p, dense, 8)
 
     def _dense_root(self, guard: Guard, step: Step, lo: float, hi: float, g_lo: float, g_hi: float,
                     level: float = 0.0) -> float | None:
