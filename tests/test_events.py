@@ -252,9 +252,9 @@ def test_events_located_through_short_extensions_are_those_of_full_reintegration
 
 
 def test_an_extension_is_refused_where_heuns_error_exceeds_its_tolerance():
-    """`_Run._extension` from a step's end: 3e-5 s on it (its second-order terms 1e-9) equals the full step to there to 1e-12; far on
-    (a hundredth of a second of the compass gait's swing) its Euler-Heun difference exceeds EXTENSION_TOL of
-    the tolerance and it is refused (None: the caller re-integrates)."""
+    """`_Run._extension` from a step's end: 3e-5 s on it (its second-order terms 1e-9) equals the full step to
+    there to 1e-12; far on (a hundredth of a second of the compass gait's swing) its Euler-Heun difference
+    exceeds EXTENSION_TOL of the tolerance and it is refused (None: the caller re-integrates)."""
     import bundleimpact as bi
     from bundleimpact.gait.walker import Walker
     from bundleimpact.hybrid._flow import Flow
