@@ -217,9 +217,9 @@ def test_the_bracketed_root_refuses_ends_of_one_sign_and_returns_an_end_on_the_r
 @pytest.mark.parametrize("name", ["compass_gait", "rimless_wheel"])
 def test_events_located_through_short_extensions_are_those_of_full_reintegrations(name, monkeypatch):
     """The walkers' strikes located with Newton's second iterate as a Heun extension of its first
-    (`_Run._extension`, nearly every strike) happen where they do with a re-integration from the step's start
-    for every iterate (EXTENSION_STEP = 0): ten strides at 1e-10 agree to 1e-9 s in every strike time and
-    1e-8 in the state after it, the extensions are taken, and their steps tile the run's time (each base first)."""
+    (`_Run._extension`: every later strike of a foot or spoke) happen where they do with a re-integration from
+    the step's start for every iterate (EXTENSION_STEP = 0): ten strides at 1e-10 agree to 1e-9 s in every
+    strike time and 1e-8 in the state after it, and the steps tile the run's time (each extension's base first)."""
     import bundleimpact as bi
     from bundleimpact.gait.walker import Walker
     from bundleimpact.hybrid.options import GAIT_OPTIONS
@@ -240,7 +240,11 @@ def test_events_located_through_short_extensions_are_those_of_full_reintegration
 
     monkeypatch.setattr(sim._Run, "_extension", counted)
     run = Walker(robot, slope, options=options).walk(x, steps=10)
-    assert sum(taken) >= 9  # nearly every strike
+    seen, repeats = set(), 0  # a guard's first crossing has no miss of its own to lead by: re-integrated
+    for e in run.impacts:
+        repeats += e.guard_index in seen
+        seen.add(e.guard_index)
+    assert repeats >= 2 and sum(taken) >= repeats - 1  # (nearly) every later crossing of a guard
     monkeypatch.setattr(sim, "EXTENSION_STEP", 0.0)
     ref = Walker(robot, slope, options=options).walk(x, steps=10)
     assert len(run.impacts) == len(ref.impacts) == 10

@@ -304,7 +304,8 @@ def test_files_of_format_1_still_load(run, tmp_path):
     _save_format_1(run, tmp_path / "v1.npz")
     unindexed = [dataclasses.replace(e, guard_index=-1, guard_indices=(), energy_lost=0.0)  # format 1 had no
                  for e in run.events]  # guard index (nor the fields added since: they load as their defaults)
-    assert same(dataclasses.replace(run, events=unindexed), load_result(tmp_path / "v1.npz"))
+    unordered = [dataclasses.replace(s, order=5) for s in run.steps]  # nor each step's order (all were RK45's)
+    assert same(dataclasses.replace(run, events=unindexed, steps=unordered), load_result(tmp_path / "v1.npz"))
     quiet = bi.simulate(run.robot, [0.0, 1.0, 0.0], [0.1, 0.2], t_final=0.2)
     _save_format_1(quiet, tmp_path / "quiet.npz")
     assert same(quiet, load_result(tmp_path / "quiet.npz"))

@@ -273,7 +273,8 @@ class _Run:
         self.fire_times: dict[int, list[float]] = {}
         self._located: dict[float, Step] = {}  # re-integrated steps of the current step, by size
         self._bases: dict[float, Step] = {}  # ... the base of each that is an `_extension`
-        self._lead = 0.0  # how far before the dense output's root Newton starts [s] (`_first_event`)
+        self._lead: dict[int, float] = {}  # guard index -> how far before the dense output's root Newton starts
+        # [s] (`_first_event`): each guard's from its own last crossing, so no guard's location depends on another's
         self.separating = [False] * len(resets)  # a released contact's guard re-arms once h > 0 and dh v > 0
         self._floors: dict[int, float] = {}  # a released contact's guard: min(0, h) where it was released
         self._suspects: list[int] = []  # guards through their surface within the last step with no event located
@@ -539,13 +540,13 @@ class _Run:
 
                 lo, hi = fr[bracket[0]] * h, fr[bracket[1]] * h
                 guess = self._dense_root(guard, step, lo, hi, values[bracket[0]], values[bracket[1]], level)
-                # Newton's first iterate a little before the dense root (by twice the last event's miss), so
+                # Newton's first iterate a little before the dense root (by twice this guard's last miss), so
                 # that its second, aimed just past the crossing, is an `_extension` of it, not a re-integration
-                first = None if guess is None else max(lo + 0.5 * (guess - lo), guess - self._lead)
+                first = None if guess is None else max(lo + 0.5 * (guess - lo), guess - self._lead.get(i, 0.0))
                 tau = locate(g, lo, hi, values[bracket[0]] if leaving else values[0], h, self.event_tol,
                              guard.max_jump, slope=slope, near=near, guess=first)
                 if tau is not None and guess is not None:
-                    self._lead = min(2.0 * abs(tau - guess), 0.01 * EXTENSION_STEP * h)
+                    self._lead[i] = min(2.0 * abs(tau - guess), 0.1 * EXTENSION_STEP * h)
             if tau is not None and late:
                 tau = tau if r.enabled(self._reintegrated(step, tau).q1, frames) else None
             if tau is None:
