@@ -13,7 +13,7 @@ import math
 import numba
 import numpy as np
 
-from bundleimpact.hybrid._kernels import CUBIC, QUINTIC
+from bundleimpact.hybrid._hermite import CUBIC, QUINTIC
 
 _jit = numba.njit(cache=True, fastmath=False, nogil=True)
 

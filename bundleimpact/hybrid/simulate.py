@@ -66,9 +66,9 @@ import pinocchio as pin
 from bundleimpact import _inputs as inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import InvalidInputError
-from bundleimpact.hybrid import _kernels
 from bundleimpact.hybrid._events import StepControl, bracketed_root, crossing_bracket, locate, zeno_time
 from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank, drift_tol
+from bundleimpact.hybrid._hermite import hermite
 from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
 from bundleimpact.hybrid.complementarity import ForceSolution, solve_forces, solve_impulses, worst_cone
 from bundleimpact.hybrid.contacts import Contact, relative_offset, velocities
@@ -714,7 +714,7 @@ class _Run:
         :math:`q_1 = q_b \oplus (d\,v_b + 	frac{d^2}{2} a_b)`, the predictor :math:`v_p = v_b + d\,a_b`,
         :math:`a_p = a(t_1, q_1, v_p)` (one dynamics call), :math:`v_1 = v_b + 	frac d2 (a_b + a_p)`; the
         error :math:`O(d^3)` is bounded by :math:`|v_1 - v_p| pprox 	frac{d^2}{2}|\dot a|`, accepted where at
-        most EXTENSION_TOL (atol + rtol max|v_1|). Its dense output is `bundleimpact.hybrid._kernels.hermite`
+        most EXTENSION_TOL (atol + rtol max|v_1|). Its dense output is `bundleimpact.hybrid._hermite.hermite`
         of its ends. A located event a step's re-integration missed by ``d`` costs one call instead of a step.
         """
         flow, opts, model = self.flow, self.options, self.flow.model
@@ -729,7 +729,7 @@ class _Run:
             return None
         rate1 = v1 if flow._flat else pin.dDifference(model, q0, q1, pin.ARG1).dot(v1)
         dense = np.empty((7, 2 * len(v0)))
-        _kernels.hermite(d, v0, a0, delta, rate1, v1, a_p, dense)
+        hermite(d, v0, a0, delta, rate1, v1, a_p, dense)
         return Step(base.t1, t1, q0, v0, a0, q1, v1, a_p, dense, 8)
 
     def _dense_root(self, guard: Guard, step: Step, lo: float, hi: float, g_lo: float, g_hi: float,
