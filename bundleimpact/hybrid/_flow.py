@@ -612,6 +612,12 @@ class Flow:
         if not self.contacts and guard is None:
             return q, v
         model, data = self.model, self.data
+        if guard is None and self._frames is not None and not self._moving:  # plain contacts: positions alone
+            q, J = self._on_contacts(q, tol)
+            if float(np.maximum.reduce(np.abs(J.dot(v)))) <= tol * max(1.0, float(np.maximum.reduce(np.abs(v)))):
+                return q, v
+            self._at = None  # impulseDynamics overwrites the Jacobians' kinematics
+            return q, np.array(pin.impulseDynamics(model, data, q, v, J, 0.0, 0.0))
         h, r = 0.0, _EMPTY
         # a frame guard of this robot reads the kinematics `_rows` leaves in ``data`` (no pass of its own)
         inline = self._frames is not None and bool(self.contacts) and type(guard) is FrameGuard and \

@@ -38,7 +38,6 @@ BACKENDS = ("auto", "python", "numba")
 """The arithmetic backends of the flow (`SimulationOptions.backend`)."""
 
 
-
 def numba_available() -> bool:
     """Whether numba can be imported (the ``fast`` extra is installed)."""
     return importlib.util.find_spec("numba") is not None
@@ -90,7 +89,6 @@ def dop853_finish(h: float, K: np.ndarray, E5: np.ndarray, E3: np.ndarray, delta
     err = 0.0 if n5 == 0.0 and n3 == 0.0 else abs(h) * n5 / math.sqrt((n5 + 0.01 * n3) * len(scale))
     hermite(h, v0, a0, delta1, rate1, v1, a1, dense)
     return float(err)
-
 
 
 def kkt_solve(M: np.ndarray, nle: np.ndarray, J: np.ndarray, gamma: np.ndarray, a: np.ndarray,

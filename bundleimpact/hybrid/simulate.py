@@ -292,13 +292,22 @@ class _Run:
         any other guard is `Guard.value` of ``guard.at(t)``."""
         if type(guard) is not FrameGuard or guard.robot is not self.robot:
             return guard.at(t).value(q)
-        data = self.flow.placed(q)
-        if data is None:
-            data = self._kin
-            if self._kin_at is not q:
-                pin.forwardKinematics(self.robot.model, data, q)
-                self._kin_at, self._jac_at = q, None
-        return guard._value_in(data)
+        return guard._value_in(self._kinematics(q, jacobians=False))
+
+    def _kinematics(self, q: np.ndarray, jacobians: bool) -> pin.Data:
+        """A data with the joint placements at q (and the joint Jacobians, with ``jacobians``): the flow's where
+        its last pass was at this very q, else ``_kin`` after one pass per configuration (``forwardKinematics``,
+        or ``computeJointJacobians``), kept while q is the configuration asked (identity)."""
+        data = self.flow.placed(q)  # placed: its kinematics and Jacobians
+        if data is not None:
+            return data
+        if jacobians and self._jac_at is not q:
+            pin.computeJointJacobians(self.robot.model, self._kin, q)
+            self._kin_at = self._jac_at = q
+        elif not jacobians and self._kin_at is not q:
+            pin.forwardKinematics(self.robot.model, self._kin, q)
+            self._kin_at, self._jac_at = q, None
+        return self._kin
 
     def _watch(self) -> np.ndarray:
         """The event functions of the active contacts at the last dynamics call: normal forces, cone margins."""
@@ -605,13 +614,7 @@ class _Run:
         ``computeJointJacobians`` per configuration; any other guard is `Guard.rate` of ``guard.at(t)``."""
         if type(guard) is not FrameGuard or guard.robot is not self.robot:
             return guard.at(t).rate(q, v)
-        data = self.flow.placed(q)
-        if data is None:
-            data = self._kin
-            if self._jac_at is not q:
-                pin.computeJointJacobians(self.robot.model, data, q)
-                self._kin_at = self._jac_at = q
-        return float(guard._gradient_in(data).dot(v))
+        return float(guard._gradient_in(self._kinematics(q, jacobians=True)).dot(v))
 
     def _brief_rise(self, guard: Guard, step: Step, first: float,
                     level: float = 0.0) -> tuple[float, float, float] | None:
@@ -697,7 +700,7 @@ class _Run:
         s = self._located.get(tau)
         if s is None:
             opts = self.options
-            base = max((x for x, b in self._located.items() if x < tau and x not in self._bases), default=None)
+            base = max((x for x in self._located if x < tau and x not in self._bases), default=None)
             if base is not None and tau - base <= EXTENSION_STEP * (step.t1 - step.t0):
                 s = self._extension(self._located[base], step.t0 + tau)
                 if s is not None:
