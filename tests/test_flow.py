@@ -119,8 +119,8 @@ def five_call_reference(robot: bi.Robot, contacts: list[bi.Contact], q: np.ndarr
 @pytest.mark.parametrize("case", ["compass_gait planar", "talos flat", "talos two feet", "talos points"])
 def test_one_pass_constrained_evaluation_equals_the_reference(case, talos, rng):
     """A constrained evaluation (computeAllTerms' forward pass at zero joint acceleration for the drift of planar
-    and flat contacts; point contacts by pinocchio's constraintDynamics in one call, its KKT system solved
-    exactly) equals the separate calls, at random velocities (the contacts moving: the classical drift)."""
+    contacts, and of flat ones moving; point contacts by pinocchio's constraintDynamics in one call, its KKT system
+    solved exactly) equals the separate calls, at random velocities (the contacts moving: the classical drift)."""
     if case.startswith("compass"):
         robot = bi.load("compass_gait")
         contacts = [bi.Contact(robot, "left_foot", "planar")]
@@ -136,6 +136,40 @@ def test_one_pass_constrained_evaluation_equals_the_reference(case, talos, rng):
         a = flow.acceleration(0.0, q, v)
         ref = five_call_reference(robot, contacts, q, v)
         assert_close(a, ref, atol=1e-9 * max(1.0, float(np.abs(ref).max())), what=case)
+
+
+@pytest.mark.parametrize("feet", [1, 2])
+def test_flat_soles_at_rest_take_pinocchios_one_call_and_moving_ones_the_classical_solve(feet, talos, rng):
+    """Flat soles go to pinocchio's 6D constraintDynamics in one call, which holds their spatial acceleration; at
+    rest (J v = 0, the stance manifold, to rounding) that is the classical acceleration `Contact.drift` holds, and
+    the one call's acceleration and wrenches equal the five separate calls; a sole moving (|v| 1e-6 m/s, and at
+    random velocities) is solved with the classical drift (computeAllTerms' pass kept: `_at` is q), equal again."""
+    robot = talos
+    contacts = [bi.Contact(robot, f, "flat") for f in ["left_sole_link", "right_sole_link"][:feet]]
+    model, data = robot.model, robot.model.createData()
+    for _ in range(3):
+        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J = np.vstack([c.jacobian(data) for c in contacts])
+        free = rng.standard_normal(model.nv)
+        at_rest = free - np.linalg.pinv(J) @ (J @ free)  # J v = 0 to rounding
+        away = at_rest + np.linalg.pinv(J) @ np.full(J.shape[0], 1e-6)  # every sole row moving at 1e-6
+        flow = Flow(robot)
+        flow.set_contacts(contacts, q)
+        for v, one_call in ((at_rest, True), (away, False), (rng.standard_normal(model.nv), False)):
+            a = flow.acceleration(0.0, q, v)
+            assert (flow._at is None) == one_call, f"one call {one_call} expected at |J v| {np.abs(J @ v).max():.1e}"
+            ref = five_call_reference(robot, contacts, q, v)
+            assert_close(a, ref, atol=1e-9 * max(1.0, float(np.abs(ref).max())), what=f"{feet} soles")
+            wrench = np.array(flow.contact_forces)
+            ref_data = model.createData()
+            pin.forwardKinematics(model, ref_data, q, v, np.zeros(model.nv))
+            gamma = np.concatenate([c.drift(ref_data) for c in contacts])
+            pin.computeAllTerms(model, ref_data, q, v)
+            pin.forwardDynamics(model, ref_data, np.zeros(model.nv), J, gamma, 0.0)
+            assert_close(wrench, ref_data.lambda_c, atol=1e-9 * max(1.0, float(np.abs(ref_data.lambda_c).max())),
+                         what=f"{feet} soles' wrenches")
 
 
 def test_stage_forces_are_the_forces_at_the_stages():

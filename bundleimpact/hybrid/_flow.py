@@ -54,6 +54,7 @@ from bundleimpact.tolerances import (
     FORCE_ZERO_TOL,
     PROJECT_TOL,
     RANK_TOL,
+    SPATIAL_DRIFT_TOL,
     SURFACE_TOL,
 )
 
@@ -76,10 +77,12 @@ _DENSE = np.asarray(RK45.P)  # Dormand-Prince dense-output coefficients (7, 4), 
 _E_ARR = np.array(_E)
 _EMPTY = np.zeros(0)
 
-_RIGID = {"point": pin.ContactType.CONTACT_3D}
-"""Contact kinds pinocchio's constrained dynamics holds as `Contact` does: a point's classical acceleration.
-(Its 6D constraint holds a flat sole's spatial acceleration, the classical one less omega x v: the same at rest,
-not off it, where the balance QP plans with `Contact.drift`; a "planar" contact pins two rows of three.)"""
+_RIGID = {"point": pin.ContactType.CONTACT_3D, "flat": pin.ContactType.CONTACT_6D}
+"""Contact kinds pinocchio's constrained dynamics takes in one call: a point's classical acceleration, as `Contact`
+holds it; a flat sole's spatial acceleration (the rate of its body twist), the classical one less omega x v in the
+linear rows: the same where the sole is at rest, to SPATIAL_DRIFT_TOL, which `Flow.acceleration` checks on the
+call's own frame velocities (off it, where the balance QP plans with `Contact.drift`, the classical solve). A
+"planar" contact pins two rows of three."""
 
 METHODS = ("RK45", "DOP853")
 """The embedded Runge-Kutta pairs of the flow (`SimulationOptions.method`)."""
@@ -316,7 +319,7 @@ class Flow:
                 self._layouts.clear()
             layout = self._layouts[tuple(self.contacts)] = self._layout()
         (self._normals, self.stage_forces, self._single, self._fast, self._watch_plan, self._J, self._gamma,
-         self._blocks, self._frames, self._rigid) = layout
+         self._blocks, self._frames, self._rigid, self._soles) = layout
         if self._rigid is not None:
             pin.initConstraintDynamics(self.model, self._rigid_data, *self._rigid)
         self._turning = [(j, b, c) for j, (c, b) in enumerate(zip(self.contacts, self._blocks, strict=True))
@@ -352,7 +355,8 @@ class Flow:
         # rows of the 6D frame motion each contact takes: None for all six (no slicing; nv = 1 always slices)
         frames = [(c.frame_id, None if c.dim == 6 and self.model.nv > 1 else c._take, b)
                   for c, b in zip(self.contacts, blocks, strict=True)] if plain else None
-        rigid = None  # plain point contacts: pinocchio's constrained dynamics in one call (`acceleration`)
+        rigid = None  # plain point and flat contacts: pinocchio's constrained dynamics in one call (`acceleration`)
+        soles: tuple = ()  # the flat ones' frame velocities (views of their constraint datas'), for `_classical`
         if plain and self.contacts and all(c.kind in _RIGID for c in self.contacts):
             models, datas = pin.StdVec_RigidConstraintModel(), pin.StdVec_RigidConstraintData()
             for c in self.contacts:
@@ -361,8 +365,9 @@ class Flow:
                                                        frame.placement, pin.LOCAL_WORLD_ALIGNED))
                 datas.append(models[-1].createData())
             rigid = (models, datas)
+            soles = tuple(d.contact1_velocity.np for c, d in zip(self.contacts, datas, strict=True) if c.kind == "flat")
         return (normals, np.zeros((len(self.pair.c), rows)), self._single, self._passive_single_contact(),
-                self._plan_watch(), np.zeros((rows, self.model.nv)), np.zeros(rows), blocks, frames, rigid)
+                self._plan_watch(), np.zeros((rows, self.model.nv)), np.zeros(rows), blocks, frames, rigid, soles)
 
     def _watch_turning(self, out: np.ndarray, forces: np.ndarray, times: np.ndarray) -> None:
         r"""Turning planes (hybrid/moving_contacts.py): each turning contact's normal force :math:`n(t_i)\cdot f`
@@ -405,9 +410,10 @@ class Flow:
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, copy: bool = True) -> np.ndarray:
         """a(t, q, v) (nv,); with contacts the forces are left in ``contact_forces``.
 
-        With point contacts alone: ``constraintDynamics`` (one call, in a data of its own); with others:
-        ``computeAllTerms`` (whose forward pass at zero joint acceleration also gives the drift) and
-        ``forwardDynamics(tau, J, gamma)`` for the KKT system.
+        With point and flat contacts alone: ``constraintDynamics`` (one call, in a data of its own; flat soles where
+        it held their classical acceleration, `_classical`); with others, or a sole moving: ``computeAllTerms``
+        (whose forward pass at zero joint acceleration also gives the drift) and ``forwardDynamics(tau, J, gamma)``
+        for the KKT system.
         """
         self.aba_calls += 1
         if self._moving:  # moving contacts read their surfaces at t (hybrid/moving_contacts.py)
@@ -424,11 +430,12 @@ class Flow:
             self._at = None
             return a.copy() if copy else a
         model, data = self.model, self.data
-        if self._rigid is not None:  # point contacts: one call, the KKT system solved exactly (no proximal term)
-            a = pin.constraintDynamics(model, self._rigid_data, q, v, tau, *self._rigid, self._exact)
-            self._at = None  # its pass is in its own data: `placed` and `_rows` make their own kinematics
-            self.contact_forces = self._rigid_data.lambda_c
-            return a.copy() if copy else a
+        if self._rigid is not None:  # point and flat contacts: one call, the KKT system solved exactly (no proximal
+            a = pin.constraintDynamics(model, self._rigid_data, q, v, tau, *self._rigid, self._exact)  # term)
+            if not self._soles or self._classical():
+                self._at = None  # its pass is in its own data: `placed` and `_rows` make their own kinematics
+                self.contact_forces = self._rigid_data.lambda_c
+                return a.copy() if copy else a
         pin.computeAllTerms(model, data, q, v)
         self._at = q
         if self._sliding:  # --- sliding contacts: the non-symmetric system of bundleimpact.hybrid._sliding ---
@@ -461,6 +468,17 @@ class Flow:
         a = pin.forwardDynamics(model, data, tau, J, gamma, 0.0)
         self.contact_forces = data.lambda_c  # the last evaluation's: read before the next one
         return a.copy() if copy else a
+
+    def _classical(self) -> bool:
+        r"""Whether the last `constraintDynamics` call held every flat sole's classical acceleration to rounding:
+        its 6D constraint holds the spatial one, :math:`\dot J v` less :math:`\omega \times v` in the linear rows,
+        and :math:`|\omega \times v| \le |\omega|\,|v| \le \tfrac12 |(v, \omega)|^2` of the sole's frame
+        velocity (the call's own, read in place in its constraint data) is at most SPATIAL_DRIFT_TOL [m/s^2]
+        here: a sole at rest to rounding, as a stance keeps it."""
+        for x in self._soles:
+            if x.dot(x) > 2.0 * SPATIAL_DRIFT_TOL:
+                return False
+        return True
 
     def _passive_single_contact(self) -> bool:
         """Whether `step` may take the walkers' stance path: no control, one `Contact` of a frame's rows, and
