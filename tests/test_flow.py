@@ -14,7 +14,7 @@ from points import BALL
 
 import bundleimpact as bi
 from bundleimpact.gait.walker import Walker
-from bundleimpact.hybrid._flow import METHODS, Flow
+from bundleimpact.hybrid._flow import METHODS, Flow, in_xz_plane
 from bundleimpact.hybrid.options import GAIT_OPTIONS
 
 G = 9.81
@@ -170,6 +170,48 @@ def test_flat_soles_at_rest_take_pinocchios_one_call_and_moving_ones_the_classic
             pin.forwardDynamics(model, ref_data, np.zeros(model.nv), J, gamma, 0.0)
             assert_close(wrench, ref_data.lambda_c, atol=1e-9 * max(1.0, float(np.abs(ref_data.lambda_c).max())),
                          what=f"{feet} soles' wrenches")
+
+
+def test_planar_contacts_take_pinocchios_one_call_on_robots_in_the_xz_plane_alone(talos, rng):
+    """A planar contact (x and z) is a point contact whose y row is zero on a robot that moves in the x-z plane
+    alone (`in_xz_plane`: translations along x, z, rotations about y): there it goes to pinocchio's constrained
+    dynamics in one call (proximal, `_PLANAR_SOLVE`) and equals the separate calls at random states, forces too;
+    on a robot that leaves the plane (talos) it stays on forwardDynamics. After a step, `placed` at its end hands
+    out constraintDynamics' own data, whose frame Jacobian is a fresh pass's."""
+    assert in_xz_plane(bi.load("compass_gait").model) and in_xz_plane(bi.load("rimless_wheel").model)
+    assert not in_xz_plane(talos.model) and not in_xz_plane(bi.load("double_pendulum").model)
+    robot = bi.load("compass_gait")
+    model = robot.model
+    contact = bi.Contact(robot, "left_foot", "planar")
+    flow = Flow(robot, None, "DOP853")
+    flow.set_contacts([contact], robot.q0)
+    assert flow._rigid is not None and flow._fast
+    worst = 0.0
+    for _ in range(200):
+        q, v = rng.normal(size=model.nq), 3.0 * rng.normal(size=model.nv)
+        a = flow.acceleration(0.0, q, v)
+        ref = five_call_reference(robot, [contact], q, v)
+        data = model.createData()
+        pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+        gamma = contact.drift(data)
+        pin.computeAllTerms(model, data, q, v)
+        pin.forwardDynamics(model, data, np.zeros(model.nv), contact.jacobian(data), gamma, 0.0)
+        scale = max(1.0, float(np.abs(ref).max()), float(np.abs(data.lambda_c).max()))
+        worst = max(worst, float(np.abs(a - ref).max()) / scale,
+                    float(np.abs(flow.contact_forces - data.lambda_c).max()) / scale)
+    assert worst <= 1e-12, f"one call against the separate calls: {worst:.1e}"
+    q, v = robot.q0, np.zeros(model.nv)
+    step, _ = flow.step(0.0, q, v, flow.acceleration(0.0, q, v), 0.01, 1e-10, 1e-10)
+    placed = flow.placed(step.q1)
+    assert placed is flow._rigid_data
+    fresh = model.createData()
+    pin.computeJointJacobians(model, fresh, step.q1)
+    lwa = pin.LOCAL_WORLD_ALIGNED
+    assert_close(pin.getFrameJacobian(model, placed, contact.frame_id, lwa),
+                 pin.getFrameJacobian(model, fresh, contact.frame_id, lwa), atol=1e-15, what="placed's Jacobian")
+    three_d = Flow(talos)
+    three_d.set_contacts([bi.Contact(talos, "left_sole_link", "planar")], talos.q0)
+    assert three_d._rigid is None
 
 
 def test_stage_forces_are_the_forces_at_the_stages():

@@ -172,9 +172,16 @@ def test_lift_off_when_the_normal_force_vanishes(ball):
     lift = [e for e in res.events if e.kind == "lift-off"]
     assert len(lift) == 1 and lift[0].name == "ball"
     assert lift[0].time == pytest.approx(2.0 * G / k, abs=1e-9)
-    # after lift-off it flies: z(t) = k (t^3 - t*^3) / (6 m) - g (t - t*)^2 / 2 - g t* (t - t*) + ...
-    q, _ = res.sample([0.3])
-    assert q[0, 1] > 0.0
+    # held on the floor until t*, then it flies from rest at z = 0 under k t / m - g:
+    # z(t) = k (t^3 - t*^3) / (6 m) - k t*^2 (t - t*) / (2 m) - g (t - t*)^2 / 2
+    m, ts = pin.computeTotalMass(ball.model), 2.0 * G / k
+    q, _ = res.sample([0.1, 0.3, 0.39])
+    assert_close(q[:, 1], np.zeros(3), atol=1e-15, what="z held on the floor before lift-off")
+    times = np.array([0.4, 0.5, 0.8, 1.0])
+    q, _ = res.sample(times)
+    z = k * (times**3 - ts**3) / (6 * m) - k * ts**2 * (times - ts) / (2 * m) - G * (times - ts) ** 2 / 2
+    assert (z > 0).all()
+    assert_close(q[:, 1], z, atol=1e-8, what="z in flight after lift-off")
 
 
 def test_contact_drop_of_bolt_logs_momentum_jumps_equal_to_impulses():
@@ -228,6 +235,32 @@ def test_lift_off_inside_a_long_step_is_found(ball):
     # 22 sin^8(pi t) = 2 g  at  t* = asin((2 g / 22)^(1/8)) / pi
     assert len(lift) == 1 and lift[0].time == pytest.approx(math.asin((2 * G / 22.0) ** 0.125) / math.pi, abs=1e-9)
     assert res.impacts and res.impacts[0].time > lift[0].time  # it comes down and bounces on the floor guard
+
+
+@pytest.mark.parametrize("push", ["along and down", "along, pressed and let go"])
+@pytest.mark.parametrize("z0", [0.0, -1e-16])
+def test_a_guard_the_contacts_hold_does_not_fire_on_their_drift(ball, push, z0):
+    """A ball held on the floor by a planar contact, the floor's guard z >= 0 watched: the contact keeps z at its
+    anchor, where the steps' rounding may take it either side of zero, so the guard (its gradient in the contact's
+    rows: held) does not fire while the contact holds (a located "crossing" there stopped the run grazing, or raised
+    that a held guard cannot be struck); once the contact lets go, it catches the fall."""
+    if push == "along and down":
+        def control(t, q, v):
+            return np.array([3.0 * math.cos(5.0 * t), -10.0 * (1.0 + t)])
+    else:
+        def control(t, q, v):
+            return np.array([2.0, 22.0 * math.sin(math.pi * t) ** 8])
+    res = bi.simulate(ball, [0.0, z0], [0.5, 0.0], t_final=1.0, contacts=[bi.Contact(ball, "ball", "planar")],
+                      control=control, guards=[bi.JointGuard(ball, "z", 0.0)])
+    assert res.status == "finished", res.message
+    lift = [e.time for e in res.events if e.kind == "lift-off"]
+    held_until = lift[0] if lift else 1.0
+    times = np.linspace(0.0, held_until, 9)[:-1]
+    assert_close(res.sample(times)[0][:, 1], np.full(len(times), z0), atol=1e-12, what="z while held")
+    if push == "along and down":
+        assert not lift and not res.impacts
+    else:  # 22 sin^8(pi t) > m g near t = 0.5 s: it lifts off there and lands on the floor guard
+        assert len(lift) == 1 and res.impacts and res.impacts[0].time > lift[0]
 
 
 def test_a_contact_pulled_from_the_start_lifts_off_at_once(ball):

@@ -440,6 +440,8 @@ class PinnedFlow(Flow):
         control: Torques tau(t, q, v) (nv,), or None.
     """
 
+    _one_call = False  # its stance is its own KKT system (a mass matrix that may be singular), not pinocchio's
+
     def __init__(self, robot: Robot, split: MassSplit, control: Control | None = None, method: str = "RK45",
                  backend: str = "python") -> None:
         super().__init__(robot, control, method, backend)

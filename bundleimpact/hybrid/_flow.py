@@ -44,7 +44,7 @@ from bundleimpact.errors import GuardError, InvalidInputError
 from bundleimpact.hybrid import _kernels, _sliding
 from bundleimpact.hybrid import contacts as stacks
 from bundleimpact.hybrid._control import adapt
-from bundleimpact.hybrid.contacts import Contact
+from bundleimpact.hybrid.contacts import KINDS, Contact
 from bundleimpact.hybrid.guards import FrameGuard, Guard
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import (
@@ -77,12 +77,40 @@ _DENSE = np.asarray(RK45.P)  # Dormand-Prince dense-output coefficients (7, 4), 
 _E_ARR = np.array(_E)
 _EMPTY = np.zeros(0)
 
-_RIGID = {"point": pin.ContactType.CONTACT_3D, "flat": pin.ContactType.CONTACT_6D}
+_RIGID = {"point": pin.ContactType.CONTACT_3D, "flat": pin.ContactType.CONTACT_6D,
+          "planar": pin.ContactType.CONTACT_3D}
 """Contact kinds pinocchio's constrained dynamics takes in one call: a point's classical acceleration, as `Contact`
 holds it; a flat sole's spatial acceleration (the rate of its body twist), the classical one less omega x v in the
 linear rows: the same where the sole is at rest, to SPATIAL_DRIFT_TOL, which `Flow.acceleration` checks on the
-call's own frame velocities (off it, where the balance QP plans with `Contact.drift`, the classical solve). A
-"planar" contact pins two rows of three."""
+call's own frame velocities (off it, where the balance QP plans with `Contact.drift`, the classical solve); a
+"planar" contact (x and z of three) as a point on a robot that moves in the x-z plane alone (`in_xz_plane`: its
+y row is zero), with `_PLANAR_SOLVE`."""
+
+_PLANAR_SOLVE = (1e-10, 3)
+"""(mu, iterations) of pinocchio's proximal solve where a planar contact is held as a 3D point: its y row is zero
+on a robot in the x-z plane, so the exact KKT system (mu = 0) is singular; three proximal iterations of
+mu = 1e-10 give the x and z rows to rounding (2.6e-14 relative on 500 random compass gait states,
+tests/test_flow.py), the y multiplier (at most 1e-3 N there, times a zero row) is not reported."""
+
+
+def in_xz_plane(model: pin.Model) -> bool:
+    """Whether every body of ``model`` moves in the x-z plane alone: each joint a translation along x or z (or an
+    axis in that plane) or a rotation about y, each joint placement turning y into +-y (to 1e-12). Then every frame's
+    y velocity and y classical acceleration are zero in the world, and a planar contact is a point contact whose
+    y row is zero."""
+    for j in range(1, model.njoints):
+        if abs(model.jointPlacements[j].rotation[1, 1]) < 1.0 - 1e-12:
+            return False
+        joint = model.joints[j]
+        kind = joint.shortname()
+        if kind in ("JointModelPX", "JointModelPZ", "JointModelRY", "JointModelRUBY"):
+            continue
+        if kind not in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
+            return False
+        axis = joint.extract().axis  # a rotation's about y, a translation's in the x-z plane
+        if (abs(axis[0]) + abs(axis[2]) if kind == "JointModelRevoluteUnaligned" else abs(axis[1])) > 1e-12:
+            return False
+    return True
 
 METHODS = ("RK45", "DOP853")
 """The embedded Runge-Kutta pairs of the flow (`SimulationOptions.method`)."""
@@ -250,6 +278,10 @@ class Flow:
             with contacts; ``stage_nodes`` are their times as fractions of the step.
     """
 
+    _one_call = True
+    """Whether plain contacts go to pinocchio's constrained dynamics in one call (a subclass with dynamics of its
+    own, gait._pinned.PinnedFlow, whose mass matrix may be singular, does not)."""
+
     def __init__(self, robot: Robot, control: Control | None = None, method: str = "RK45",
                  backend: str = "python") -> None:
         self.robot, self.model = robot, robot.model
@@ -295,7 +327,10 @@ class Flow:
         self._Jp, self._rp = np.zeros((0, robot.model.nv)), np.zeros(0)
         self._rigid: tuple | None = None  # the active set's pinocchio constraint models and datas (`_layout`)
         self._rigid_data = robot.model.createData()  # constraintDynamics' own (its factorisation is per set)
+        self._rigid_at: np.ndarray | None = None  # the q of its last call: its kinematics and Jacobians (`placed`)
+        self._rigid_rows: np.ndarray | None = None  # the rows of its multipliers the contacts have (planar: x, z)
         self._exact = pin.ProximalSettings(1e-12, 0.0, 1)  # no proximal term: one exact solve of the KKT system
+        self._prox = self._exact  # the active set's: `_PLANAR_SOLVE` with a planar contact
 
     # ------------------------------------------------------------ contacts
     def set_contacts(self, contacts: Sequence[Contact], q: np.ndarray) -> None:
@@ -319,7 +354,8 @@ class Flow:
                 self._layouts.clear()
             layout = self._layouts[tuple(self.contacts)] = self._layout()
         (self._normals, self.stage_forces, self._single, self._fast, self._watch_plan, self._J, self._gamma,
-         self._blocks, self._frames, self._rigid, self._soles) = layout
+         self._blocks, self._frames, self._rigid, self._soles, self._rigid_rows, self._prox) = layout
+        self._rigid_at = None
         if self._rigid is not None:
             pin.initConstraintDynamics(self.model, self._rigid_data, *self._rigid)
         self._turning = [(j, b, c) for j, (c, b) in enumerate(zip(self.contacts, self._blocks, strict=True))
@@ -355,9 +391,12 @@ class Flow:
         # rows of the 6D frame motion each contact takes: None for all six (no slicing; nv = 1 always slices)
         frames = [(c.frame_id, None if c.dim == 6 and self.model.nv > 1 else c._take, b)
                   for c, b in zip(self.contacts, blocks, strict=True)] if plain else None
-        rigid = None  # plain point and flat contacts: pinocchio's constrained dynamics in one call (`acceleration`)
+        rigid = None  # plain point, flat and planar contacts: pinocchio's constrained dynamics in one call
         soles: tuple = ()  # the flat ones' frame velocities (views of their constraint datas'), for `_classical`
-        if plain and self.contacts and all(c.kind in _RIGID for c in self.contacts):
+        rigid_rows, prox = None, self._exact
+        planar = any(c.kind == "planar" for c in self.contacts)
+        if plain and self.contacts and self._one_call and all(c.kind in _RIGID for c in self.contacts) \
+                and (not planar or in_xz_plane(self.model)):
             models, datas = pin.StdVec_RigidConstraintModel(), pin.StdVec_RigidConstraintData()
             for c in self.contacts:
                 frame = self.model.frames[c.frame_id]
@@ -366,8 +405,15 @@ class Flow:
                 datas.append(models[-1].createData())
             rigid = (models, datas)
             soles = tuple(d.contact1_velocity.np for c, d in zip(self.contacts, datas, strict=True) if c.kind == "flat")
+            if planar:  # each contact's rows of pinocchio's multipliers: a planar one's x and z of its three
+                sizes = [3 if c.kind != "flat" else 6 for c in self.contacts]
+                rigid_rows = np.concatenate([sum(sizes[:k]) + np.array(KINDS["planar"] if c.kind == "planar" else
+                                                                        range(sizes[k]))
+                                             for k, c in enumerate(self.contacts)])
+                prox = pin.ProximalSettings(1e-15, *_PLANAR_SOLVE)
         return (normals, np.zeros((len(self.pair.c), rows)), self._single, self._passive_single_contact(),
-                self._plan_watch(), np.zeros((rows, self.model.nv)), np.zeros(rows), blocks, frames, rigid, soles)
+                self._plan_watch(), np.zeros((rows, self.model.nv)), np.zeros(rows), blocks, frames, rigid, soles,
+                rigid_rows, prox)
 
     def _watch_turning(self, out: np.ndarray, forces: np.ndarray, times: np.ndarray) -> None:
         r"""Turning planes (hybrid/moving_contacts.py): each turning contact's normal force :math:`n(t_i)\cdot f`
@@ -390,8 +436,11 @@ class Flow:
 
     def placed(self, q: np.ndarray) -> pin.Data | None:
         """``data`` where its joint placements are those at q (the last dynamics evaluation or projection was at
-        this very array), else None: a caller's kinematics at q without a pass of its own."""
-        return self.data if self._at is q else None
+        this very array), or constraintDynamics' own data where its last call was, else None: a caller's kinematics (and
+        joint Jacobians) at q without a pass of its own."""
+        if self._at is q:
+            return self.data
+        return self._rigid_data if self._rigid_at is q else None  # constraintDynamics' pass fills both
 
     def contact_jacobian(self, q: np.ndarray) -> np.ndarray:
         """Stacked Jacobian of the active contacts at q (frame placements updated on the way).
@@ -431,10 +480,12 @@ class Flow:
             return a.copy() if copy else a
         model, data = self.model, self.data
         if self._rigid is not None:  # point and flat contacts: one call, the KKT system solved exactly (no proximal
-            a = pin.constraintDynamics(model, self._rigid_data, q, v, tau, *self._rigid, self._exact)  # term)
+            a = pin.constraintDynamics(model, self._rigid_data, q, v, tau, *self._rigid, self._prox)  # term)
+            self._rigid_at = q
             if not self._soles or self._classical():
-                self._at = None  # its pass is in its own data: `placed` and `_rows` make their own kinematics
-                self.contact_forces = self._rigid_data.lambda_c
+                self._at = None  # its pass is in its own data (`placed` reads it; `_rows` makes its own)
+                lam = self._rigid_data.lambda_c
+                self.contact_forces = lam if self._rigid_rows is None else lam[self._rigid_rows]
                 return a.copy() if copy else a
         pin.computeAllTerms(model, data, q, v)
         self._at = q
@@ -745,23 +796,36 @@ class Flow:
             fid, take = self._single  # type: ignore[misc]  # set with _fast
             lam, kkt, one = _EMPTY, self._kkt, nv == 1
             frame_jacobian, classical = pin.getFrameJacobian, pin.getFrameClassicalAcceleration
-            for i, row in enumerate(coef[1:], 1):  # `_passive_single_contact`'s calls, inlined
-                y = row.dot(acc)  # (2, nv): the stage's q and v in one product (indexed: unpacking costs more)
-                qi, vi = y[0], y[1]
-                pin.computeAllTerms(model, data, qi, vi)
-                J = frame_jacobian(model, data, fid, lwa)  # (6, nv), or (6,) for nv = 1
-                J = J.reshape(6, 1)[take] if one else J[take]
-                gamma = classical(model, data, fid, lwa).vector[take]
-                if kkt is not None:  # the KKT system itself (a mass matrix that may be singular: PinnedFlow)
-                    kkt(data.M, data.nle, J, gamma, acc[i + 2], F[i])
-                    continue
-                acc[i + 2] = pin.forwardDynamics(model, data, zero, J, gamma, 0.0)
-                if i == 1:  # a view of pinocchio's multipliers, updated in place by each call of the step
-                    lam = data.lambda_c  # (same contacts: never reallocated within it)
-                F[i] = lam
-            self.aba_calls += n - 1
-            self._at, self.contact_forces = qi, data.lambda_c if kkt is None else F[n - 1].copy()
-            self._terms = None if kkt is None else qi  # the last stage's M: a pinned stance's projection reads it
+            rigid = self._rigid if kkt is None and not self._soles else None  # a point or planar contact
+            if rigid is not None:  # `acceleration`'s one call, inlined: its multipliers' rows, its own data
+                rigid_data, prox = self._rigid_data, self._prox
+                for i, row in enumerate(coef[1:], 1):
+                    y = row.dot(acc)
+                    qi, vi = y[0], y[1]
+                    acc[i + 2] = pin.constraintDynamics(model, rigid_data, qi, vi, zero, *rigid, prox)
+                    if i == 1:  # the contact's rows of pinocchio's multipliers (a planar one's x and z of three):
+                        lam = rigid_data.lambda_c[take]  # a view, updated in place by each call of the step
+                    F[i] = lam
+                self.aba_calls += n - 1
+                self._at, self._rigid_at, self._terms, self.contact_forces = None, qi, None, F[n - 1].copy()
+            else:
+                for i, row in enumerate(coef[1:], 1):  # `_passive_single_contact`'s calls, inlined
+                    y = row.dot(acc)  # (2, nv): the stage's q and v in one product (indexed: unpacking costs more)
+                    qi, vi = y[0], y[1]
+                    pin.computeAllTerms(model, data, qi, vi)
+                    J = frame_jacobian(model, data, fid, lwa)  # (6, nv), or (6,) for nv = 1
+                    J = J.reshape(6, 1)[take] if one else J[take]
+                    gamma = classical(model, data, fid, lwa).vector[take]
+                    if kkt is not None:  # the KKT system itself (a mass matrix that may be singular: PinnedFlow)
+                        kkt(data.M, data.nle, J, gamma, acc[i + 2], F[i])
+                        continue
+                    acc[i + 2] = pin.forwardDynamics(model, data, zero, J, gamma, 0.0)
+                    if i == 1:  # a view of pinocchio's multipliers, updated in place by each call of the step
+                        lam = data.lambda_c  # (same contacts: never reallocated within it)
+                    F[i] = lam
+                self.aba_calls += n - 1
+                self._at, self.contact_forces = qi, data.lambda_c if kkt is None else F[n - 1].copy()
+                self._terms = None if kkt is None else qi  # the last stage's M: a pinned stance's projection reads it
             q1, v1 = qi, vi
             delta1 = q1 - q
             stages = acc[2:]
