@@ -182,8 +182,9 @@ def stage_floor(name: str, steps: int = 200, repeats: int = 5) -> dict[str, floa
     """What any Runge-Kutta step driven from Python costs over its pinocchio calls, on a walker's stance.
 
     Three loops over ``steps`` DOP853 steps of 12 stages from a stance state (min of ``repeats``, CPU time):
-    ``pinocchio``: the stage's pinocchio calls alone (computeAllTerms, the frame Jacobian and drift, and
-    forwardDynamics, or for a KKT stance the compiled KKT solve); ``bare``: a bare Python loop that makes those
+    ``pinocchio``: the stage's pinocchio calls alone, the ones `Flow.step` makes (constraintDynamics where the
+    contact takes it in one call; else computeAllTerms, the frame Jacobian and drift, and forwardDynamics, or for a
+    KKT stance the compiled KKT solve); ``bare``: a bare Python loop that makes those
     calls and the stage arithmetic (one product per stage for the stage state, the error norm and dense output by
     the compiled kernel), nothing else; ``flow``: `Flow.step` itself. Times per step [s].
     """
@@ -209,8 +210,16 @@ def stage_floor(name: str, steps: int = 200, repeats: int = 5) -> dict[str, floa
     kkt = _kernels.kkt_kernel(flow.backend) if walker.split is not None else None
     _, finish = _kernels.kernels(flow.backend)
     F = np.zeros((n, 2))
+    rigid = flow._rigid if kkt is None else None  # the one call `Flow.step` makes where it has one
+    rigid_data = model.createData()
+    if rigid is not None:
+        pin.initConstraintDynamics(model, rigid_data, *rigid)
 
     def stage_calls(qi: np.ndarray, vi: np.ndarray, out: np.ndarray, i: int) -> None:
+        if rigid is not None:
+            out[:] = pin.constraintDynamics(model, rigid_data, qi, vi, zero, *rigid, flow._prox)
+            F[i] = rigid_data.lambda_c[take]
+            return
         pin.computeAllTerms(model, data, qi, vi)
         J = pin.getFrameJacobian(model, data, fid, lwa).reshape(6, -1)[take]
         gamma = pin.getFrameClassicalAcceleration(model, data, fid, lwa).vector[take]

@@ -459,8 +459,9 @@ class Flow:
     def acceleration(self, t: float, q: np.ndarray, v: np.ndarray, copy: bool = True) -> np.ndarray:
         """a(t, q, v) (nv,); with contacts the forces are left in ``contact_forces``.
 
-        With point and flat contacts alone: ``constraintDynamics`` (one call, in a data of its own; flat soles where
-        it held their classical acceleration, `_classical`); with others, or a sole moving: ``computeAllTerms``
+        With point and flat contacts alone, and planar ones on a robot in the x-z plane: ``constraintDynamics`` (one
+        call, in a data of its own; flat soles where it held their classical acceleration, `_classical`); with
+        others, or a sole moving: ``computeAllTerms``
         (whose forward pass at zero joint acceleration also gives the drift) and ``forwardDynamics(tau, J, gamma)``
         for the KKT system.
         """
@@ -479,8 +480,9 @@ class Flow:
             self._at = None
             return a.copy() if copy else a
         model, data = self.model, self.data
-        if self._rigid is not None:  # point and flat contacts: one call, the KKT system solved exactly (no proximal
-            a = pin.constraintDynamics(model, self._rigid_data, q, v, tau, *self._rigid, self._prox)  # term)
+        if self._rigid is not None:  # point, flat and planar contacts: one call, the KKT system solved exactly (no
+            # proximal term; a planar contact's zero y row: `_PLANAR_SOLVE`)
+            a = pin.constraintDynamics(model, self._rigid_data, q, v, tau, *self._rigid, self._prox)
             self._rigid_at = q
             if not self._soles or self._classical():
                 self._at = None  # its pass is in its own data (`placed` reads it; `_rows` makes its own)
