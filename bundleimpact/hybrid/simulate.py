@@ -284,7 +284,7 @@ class _Run:
         self._kin = robot.model.createData()  # `_h`'s kinematics, at the configuration ``_kin_at`` (identity)
         self._kin_at: np.ndarray | None = None
         self._jac_at: np.ndarray | None = None  # ... and its joint Jacobians at ``_jac_at`` (`_rate`)
-        self._held: dict[tuple[int, tuple[str, ...]], bool] = {}  # (guard, contact frames) -> `_held_by`
+        self._held: dict[tuple[int, tuple[str, ...]], float] = {}  # (guard, contact frames) -> `_held_by`
         self._drift = drift_tol(options.atol)  # the contact drift the steps leave alone
 
     def _h(self, guard: Guard, t: float, q: np.ndarray) -> float:
@@ -495,8 +495,8 @@ class _Run:
                 values = [guard.at(step.t0).value(step.q0), self._h(guard, step.t0 + 0.5 * h, mid[0]),
                           self._h(guard, step.t1, step.q1)]  # q0's value kept from the step before (`value`)
             start, end = values[0], values[-1]  # h at the step's ends
-            if self.armed[i] and abs(start) <= SURFACE_TOL and self._held_by(i, guard, frames, step) and \
-                    max(abs(x - start) for x in values) <= self._drift:
+            if self.armed[i] and abs(start) <= SURFACE_TOL and \
+                    max(abs(x - start) for x in values) <= self._held_by(i, guard, frames, step):
                 continue  # on its surface and held there by the contacts, moved by their drift alone: no crossing
             if self.separating[i]:  # a released foot's floor: min(0, h) where it was released (where the first
                 self._floors.setdefault(i, min(0.0, start))  # step after its release starts)
@@ -587,22 +587,24 @@ class _Run:
             best = self._first_stop(step, best)
         return best
 
-    def _held_by(self, i: int, guard: Guard, frames: tuple[str, ...], step: Step) -> bool:
-        """Whether the active contacts hold guard i: its gradient dh lies in the row space of their stacked
-        Jacobian J (to RANK_TOL |dh|), so along the stance h moves only by the contacts' drift (a ball held on the
-        floor its guard z >= 0 watches); decided once per guard and contact set, at the step's start. A moving guard
-        and a run without contacts are never held."""
+    def _held_by(self, i: int, guard: Guard, frames: tuple[str, ...], step: Step) -> float:
+        """How far the active contacts' drift can move guard i where they hold it, else -1: held where its gradient
+        is a combination of the rows of their stacked Jacobian, dh = J^T w (to RANK_TOL |dh|: a ball held on the
+        floor its guard z >= 0 watches), so that along the stance h moves by w . r, r the contact residual the steps
+        leave below `drift_tol`: that drift times max(1, |w|). Decided once per guard and contact set, at the step's
+        start; a moving guard, or a run without contacts, is never held."""
         key = (i, frames)
-        held = self._held.get(key)
-        if held is None:
-            held = False
+        band = self._held.get(key)
+        if band is None:
+            band = -1.0
             if frames and not guard.moving:
                 dh = guard.gradient(step.q0)
                 J = self.flow.contact_jacobian(step.q0)
-                rest = dh - J.T @ np.linalg.lstsq(J.T, dh, rcond=None)[0]
-                held = float(np.linalg.norm(rest)) <= RANK_TOL * max(1e-300, float(np.linalg.norm(dh)))
-            self._held[key] = held
-        return held
+                w = np.linalg.lstsq(J.T, dh, rcond=None)[0]
+                if float(np.linalg.norm(dh - J.T @ w)) <= RANK_TOL * max(1e-300, float(np.linalg.norm(dh))):
+                    band = self._drift * max(1.0, float(np.linalg.norm(w)))
+            self._held[key] = band
+        return band
 
     def _missed(self, step: Step, event: tuple[float, EventKind | str, int] | None) -> SimulationResult | None:
         """Stop (FAILURE) where a guard that `_first_event` saw go through its surface with no event located
