@@ -212,6 +212,25 @@ def test_planar_contacts_take_pinocchios_one_call_on_robots_in_the_xz_plane_alon
     three_d = Flow(talos)
     three_d.set_contacts([bi.Contact(talos, "left_sole_link", "planar")], talos.q0)
     assert three_d._rigid is None
+    biped = bi.load("five_link_biped")  # double support: two planar feet, each its x and z of pinocchio's three rows
+    feet = [bi.Contact(biped, f, "planar") for f in ("left_foot", "right_foot")]
+    two = Flow(biped)
+    q = np.array(biped.q0) + 0.3 * rng.normal(size=biped.model.nq)  # legs apart: the four rows independent
+    two.set_contacts(feet, q)
+    assert two._rigid is not None and list(two._rigid_rows) == [0, 2, 3, 5]
+    for _ in range(20):
+        v = 2.0 * rng.normal(size=biped.model.nv)
+        a = two.acceleration(0.0, q, v)
+        ref = five_call_reference(biped, feet, q, v)
+        assert_close(a, ref, atol=1e-12 * max(1.0, float(np.abs(ref).max())), what="double support")
+        data = biped.model.createData()
+        pin.forwardKinematics(biped.model, data, q, v, np.zeros(biped.model.nv))
+        gamma = np.concatenate([c.drift(data) for c in feet])
+        pin.computeAllTerms(biped.model, data, q, v)
+        J = np.vstack([c.jacobian(data) for c in feet])
+        pin.forwardDynamics(biped.model, data, np.zeros(biped.model.nv), J, gamma, 0.0)
+        assert_close(two.contact_forces, data.lambda_c, atol=1e-12 * max(1.0, float(np.abs(data.lambda_c).max())),
+                     what="double support forces, x and z of each foot")
 
 
 def test_stage_forces_are_the_forces_at_the_stages():
