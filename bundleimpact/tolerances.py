@@ -131,10 +131,11 @@ CONTACT_TOL = 1e-12
 """Contact residual ([m], [rad]) and relative contact velocity above which the state is projected back."""
 
 SPATIAL_DRIFT_TOL = 1e-14
-"""Bound [m/s^2] on |omega| |v| of a flat contact's frame below which pinocchio's 6D constraint is the classical one
+"""Bound [m/s^2] on |omega x v| of a flat contact's frame below which pinocchio's 6D constraint is the classical one
 to rounding: it holds the sole's spatial acceleration (the rate of its body twist), which differs from the classical
-acceleration `Contact.drift` holds by omega x v of the linear rows (`bundleimpact.hybrid._flow`); above it the
-flow solves with the classical drift. (On the stance manifold both vanish; a 1 s talos drop's stages reach 4e-17.)"""
+acceleration `Contact.drift` holds by omega x v of the linear rows (`bundleimpact.hybrid._flow`), checked as
+|(v, omega)|^2 / 2 >= |omega| |v| of the frame's velocity; above it the flow solves with the classical drift. (On the
+stance manifold both vanish; |omega| |v| of a 1 s talos drop's stages reaches 4e-17.)"""
 
 DRIFT_TOL = 1e-2
 """The contact drift a run's steps leave alone, as a fraction of its absolute tolerance (at least CONTACT_TOL:
