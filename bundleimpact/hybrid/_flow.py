@@ -406,9 +406,9 @@ class Flow:
             rigid = (models, datas)
             soles = tuple(d.contact1_velocity.np for c, d in zip(self.contacts, datas, strict=True) if c.kind == "flat")
             if planar:  # each contact's rows of pinocchio's multipliers: a planar one's x and z of its three
-                sizes = [3 if c.kind != "flat" else 6 for c in self.contacts]
-                rigid_rows = np.concatenate([sum(sizes[:k]) + np.array(KINDS["planar"] if c.kind == "planar" else
-                                                                        range(sizes[k]))
+                starts = np.cumsum([0] + [m.residualSize() for m in models])  # pinocchio's own row counts
+                rigid_rows = np.concatenate([starts[k] + np.array(KINDS["planar"] if c.kind == "planar" else
+                                                                  range(models[k].residualSize()))
                                              for k, c in enumerate(self.contacts)])
                 prox = pin.ProximalSettings(1e-15, *_PLANAR_SOLVE)
         return (normals, np.zeros((len(self.pair.c), rows)), self._single, self._passive_single_contact(),
@@ -798,7 +798,7 @@ class Flow:
             fid, take = self._single  # type: ignore[misc]  # set with _fast
             lam, kkt, one = _EMPTY, self._kkt, nv == 1
             frame_jacobian, classical = pin.getFrameJacobian, pin.getFrameClassicalAcceleration
-            rigid = self._rigid if kkt is None and not self._soles else None  # a point or planar contact
+            rigid = None if self._soles else self._rigid  # a point or planar contact (a pinned stance has none)
             if rigid is not None:  # `acceleration`'s one call, inlined: its multipliers' rows, its own data
                 rigid_data, prox = self._rigid_data, self._prox
                 for i, row in enumerate(coef[1:], 1):
