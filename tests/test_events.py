@@ -216,10 +216,11 @@ def test_the_bracketed_root_refuses_ends_of_one_sign_and_returns_an_end_on_the_r
 
 @pytest.mark.parametrize("name", ["compass_gait", "rimless_wheel"])
 def test_events_located_through_short_extensions_are_those_of_full_reintegrations(name, monkeypatch):
-    """The walkers' strikes located with Newton's second iterate as a Heun extension of its first
-    (`_Run._extension`: every later strike of a foot or spoke) happen where they do with a re-integration from
-    the step's start for every iterate (EXTENSION_STEP = 0): ten strides at 1e-10 agree to 1e-9 s in every
-    strike time and 1e-8 in the state after it, and the steps tile the run's time (each extension's base first)."""
+    """The walkers' strikes located with Newton's second iterate as a Heun extension of its first, forward or back
+    (`_Run._extension`: every strike but where Heun's error refuses it) happen where they do with a re-integration
+    from the step's start for every iterate (EXTENSION_STEP = 0): ten strides at 1e-10 agree to 1e-9 s in every
+    strike time and 1e-8 in the state after it, and the steps tile the run's time (each forward extension's base
+    first, a step cut back from its base alone)."""
     import bundleimpact as bi
     from bundleimpact.gait.walker import Walker
     from bundleimpact.hybrid.options import GAIT_OPTIONS
@@ -240,11 +241,7 @@ def test_events_located_through_short_extensions_are_those_of_full_reintegration
 
     monkeypatch.setattr(sim._Run, "_extension", counted)
     run = Walker(robot, slope, options=options).walk(x, steps=10)
-    seen, repeats = set(), 0  # a guard's first crossing has no miss of its own to lead by: re-integrated
-    for e in run.impacts:
-        repeats += e.guard_index in seen
-        seen.add(e.guard_index)
-    assert repeats >= 2 and sum(taken) >= repeats - 1  # (nearly) every later crossing of a guard
+    assert sum(taken) >= len(run.impacts) - 1  # (nearly) every strike, its first iterate on either side of it
     monkeypatch.setattr(sim, "EXTENSION_STEP", 0.0)
     ref = Walker(robot, slope, options=options).walk(x, steps=10)
     assert len(run.impacts) == len(ref.impacts) == 10
@@ -282,3 +279,31 @@ def test_an_extension_is_refused_where_heuns_error_exceeds_its_tolerance():
     ref = flow.step(0.0, q, v, a, 0.05 + 1.5e-5, 1e-12, 1e-12)[0]
     assert np.abs(mid[0] - ref.q1).max() <= 1e-12 and np.abs(mid[1] - ref.v1).max() <= 1e-12
     assert run._extension(base, 0.06) is None
+
+
+@pytest.mark.parametrize("method", ["RK45", "DOP853"])
+def test_an_extension_back_from_a_steps_end_is_that_step_cut_short(method):
+    """`_Run._extension` 3e-5 s back from a step's end (a first iterate past the crossing): the full step to there
+    to 1e-12 in its end state, and a step from the same start (`Step.truncated`) whose dense output is the base's
+    own interpolant (to 1e-15 at three points inside), for either pair's interpolant."""
+    import bundleimpact as bi
+    from bundleimpact.gait.walker import Walker
+    from bundleimpact.hybrid._flow import Flow
+    from bundleimpact.hybrid.options import SimulationOptions
+    from bundleimpact.hybrid.simulate import _Run
+
+    robot = bi.load("compass_gait")
+    walker = Walker(robot, math.radians(3.0))
+    q, v = walker.lift(bi.gait.find_limit_cycle(robot, slope=math.radians(3.0)).fixed_point)
+    flow = Flow(robot, method=method)
+    flow.set_contacts([walker.contacts[walker.spec.feet[0]]], q)
+    run = _Run(robot, flow, [], None, SimulationOptions(rtol=1e-5, atol=1e-5, method=method))
+    a = flow.acceleration(0.0, q, v)
+    base, _ = flow.step(0.0, q, v, a, 0.01, 1e-12, 1e-12)  # short: RK45's own error ~1e-14
+    cut = run._extension(base, 0.01 - 3e-5)
+    full, _ = flow.step(0.0, q, v, a, 0.01 - 3e-5, 1e-12, 1e-12)
+    assert cut is not None and cut.t0 == 0.0 and cut.t1 == 0.01 - 3e-5 and cut.q0 is base.q0
+    assert np.abs(cut.q1 - full.q1).max() <= 1e-12 and np.abs(cut.v1 - full.v1).max() <= 1e-12
+    for t in (0.001, 0.005, 0.0099):
+        for x, y in zip(cut.state(t, robot.model), base.state(t, robot.model), strict=True):
+            assert np.abs(x - y).max() <= 1e-15

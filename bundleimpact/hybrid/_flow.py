@@ -216,6 +216,16 @@ class Step:
         nv = len(self.v0)
         return pin.integrate(model, self.q0, incr[:nv]), self.v0 + incr[nv:]
 
+    def truncated(self, t1: float, q1: np.ndarray, v1: np.ndarray, a1: np.ndarray) -> Step:
+        r"""This step cut at t1 (t0 < t1 < its end), ending at (q1, v1, a1) (a short step back from its end,
+        `bundleimpact.hybrid.simulate`'s extensions), its interpolant restricted to [t0, t1]: the coefficients
+        :math:`c_j` of :math:`\theta^j` scaled by :math:`r^j`, :math:`r = (t_1 - t_0) / h` (order 8's form)."""
+        h = self.t1 - self.t0
+        C = h * _DENSE.T.dot(self.K) if self.order == 5 else self.K  # theta^1.. coefficients, (4 or 7, 2 nv)
+        K = np.zeros((7, C.shape[1]))
+        K[: len(C)] = C * ((t1 - self.t0) / h) ** np.arange(1, len(C) + 1)[:, None]
+        return Step(self.t0, t1, self.q0, self.v0, self.a0, q1, v1, a1, K, 8)
+
 
 def _min_norm(J: np.ndarray, r: np.ndarray) -> np.ndarray:
     r"""The minimum-norm solution of :math:`J\,x = r`: :math:`J^T (J J^T)^{-1} r` where J has full row rank
@@ -864,3 +874,4 @@ class Flow:
         dense = np.empty((7, 2 * nv))
         err = self._dop853_finish(h, K, _E5, _E3, delta1, v, a, K[n - 1, :nv], v1, a1, rtol, atol, dense)
         return Step(t, t + h, q, v, a, q1, v1, a1, dense, 8), err
+

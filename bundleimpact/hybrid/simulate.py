@@ -273,8 +273,8 @@ class _Run:
         self.events: list[ImpactEvent] = []
         self.fire_times: dict[int, list[float]] = {}
         self._located: dict[float, Step] = {}  # re-integrated steps of the current step, by size
-        self._bases: dict[float, Step] = {}  # ... the base of each that is an `_extension`
-        self._lead: dict[int, float] = {}  # guard index -> how far before the dense output's root Newton starts
+        self._bases: dict[float, Step] = {}  # ... the base of each that is an `_extension` forward from one
+        self._cut: set[float] = set()  # ... and those that are one back from one (`Step.truncated`)
         # [s] (`_first_event`): each guard's from its own last crossing, so no guard's location depends on another's
         self.separating = [False] * len(resets)  # a released contact's guard re-arms once h > 0 and dh v > 0
         self._floors: dict[int, float] = {}  # a released contact's guard: min(0, h) where it was released
@@ -467,7 +467,7 @@ class _Run:
         located goes to ``_suspects`` (`_missed` checks it where the accepted step ends).
         """
         flow, best = self.flow, None
-        self._located, self._bases = {}, {}
+        self._located, self._bases, self._cut = {}, {}, set()
         self._suspects = []
         h = step.t1 - step.t0
         fractions = [0.0, 0.5, 1.0]
@@ -555,13 +555,10 @@ class _Run:
 
                 lo, hi = fr[bracket[0]] * h, fr[bracket[1]] * h
                 guess = self._dense_root(guard, step, lo, hi, values[bracket[0]], values[bracket[1]], level)
-                # Newton's first iterate a little before the dense root (by twice this guard's last miss), so
-                # that its second, aimed just past the crossing, is an `_extension` of it, not a re-integration
-                first = None if guess is None else max(lo + 0.5 * (guess - lo), guess - self._lead.get(i, 0.0))
+                # Newton from the dense root: its second iterate, aimed just past the crossing, is an `_extension`
+                # of its first (forward or back), not a re-integration
                 tau = locate(g, lo, hi, values[bracket[0]] if leaving else values[0], h, self.event_tol,
-                             guard.max_jump, slope=slope, near=near, guess=first)
-                if tau is not None and guess is not None:
-                    self._lead[i] = min(2.0 * abs(tau - guess), 0.1 * EXTENSION_STEP * h)
+                             guard.max_jump, slope=slope, near=near, guess=guess)
             if tau is not None and late:
                 tau = tau if r.enabled(self._reintegrated(step, tau).q1, frames) else None
             if tau is None:
@@ -719,31 +716,37 @@ class _Run:
 
     def _reintegrated(self, step: Step, tau: float) -> Step:
         """The state at ``step``'s start plus tau, as a step ending there (kept: location, the `when` check and
-        the event step itself reuse it): the step of size tau from ``step``'s start, or, just after the end of
-        one already re-integrated (within EXTENSION_STEP of the step), `_extension` from there (its base
-        precedes it in ``_bases``)."""
+        the event step itself reuse it): the step of size tau from ``step``'s start, or, within EXTENSION_STEP of
+        the step from the end of the nearest one already re-integrated, `_extension` from there (forward: its
+        base precedes it in ``_bases``; back: ``_cut``, the base cut short)."""
         s = self._located.get(tau)
         if s is None:
             opts = self.options
-            base = max((x for x in self._located if x < tau and x not in self._bases), default=None)
-            if base is not None and tau - base <= EXTENSION_STEP * (step.t1 - step.t0):
+            base = min((x for x in self._located if x not in self._bases and x not in self._cut),
+                       key=lambda x: abs(x - tau), default=None)  # the nearest re-integrated step
+            if base is not None and abs(tau - base) <= EXTENSION_STEP * (step.t1 - step.t0):
                 s = self._extension(self._located[base], step.t0 + tau)
-                if s is not None:
+                if s is not None and base < tau:
                     self._bases[tau] = self._located[base]
+                elif s is not None:
+                    self._cut.add(tau)
             if s is None:
                 s = self.flow.step(step.t0, step.q0, step.v0, step.a0, tau, opts.rtol, opts.atol)[0]
             self._located[tau] = s
         return s
 
     def _extension(self, base: Step, t1: float) -> Step | None:
-        r"""Heun's step from ``base``'s end to t1 (a short way past it), or None where it is not accurate enough.
+        r"""Heun's step from ``base``'s end to t1 (a short way past it, or back from it), or None where it is not
+        accurate enough.
 
         With :math:`d = t_1 - t_b` and the base's end state and acceleration :math:`(q_b, v_b, a_b)`:
-        :math:`q_1 = q_b \oplus (d\,v_b + 	frac{d^2}{2} a_b)`, the predictor :math:`v_p = v_b + d\,a_b`,
-        :math:`a_p = a(t_1, q_1, v_p)` (one dynamics call), :math:`v_1 = v_b + 	frac d2 (a_b + a_p)`; the
-        error :math:`O(d^3)` is bounded by :math:`|v_1 - v_p| pprox 	frac{d^2}{2}|\dot a|`, accepted where at
-        most EXTENSION_TOL (atol + rtol max|v_1|). Its dense output is `bundleimpact.hybrid._hermite.hermite`
-        of its ends. A located event a step's re-integration missed by ``d`` costs one call instead of a step.
+        :math:`q_1 = q_b \oplus (d\,v_b + \frac{d^2}{2} a_b)`, the predictor :math:`v_p = v_b + d\,a_b`,
+        :math:`a_p = a(t_1, q_1, v_p)` (one dynamics call), :math:`v_1 = v_b + \frac d2 (a_b + a_p)`; the
+        error :math:`O(|d|^3)` is bounded by :math:`|v_1 - v_p| \approx \frac{d^2}{2}|\dot a|`, accepted where at
+        most EXTENSION_TOL (atol + rtol max|v_1|). Forward (d > 0), a step from the base's end whose dense output
+        is `bundleimpact.hybrid._hermite.hermite` of its ends; back (d < 0), the base cut at t1
+        (`bundleimpact.hybrid._flow.Step.truncated`: its start, its interpolant). A located event a step's
+        re-integration missed by ``d``, on either side, costs one call instead of a step.
         """
         flow, opts, model = self.flow, self.options, self.flow.model
         d = t1 - base.t1
@@ -755,6 +758,8 @@ class _Run:
         v1 = v0 + (0.5 * d) * (a0 + a_p)
         if not float(np.abs(v1 - v_p).max()) <= EXTENSION_TOL * (opts.atol + opts.rtol * float(np.abs(v1).max())):
             return None
+        if d < 0.0:
+            return base.truncated(t1, q1, v1, a_p)
         rate1 = v1 if flow._flat else pin.dDifference(model, q0, q1, pin.ARG1).dot(v1)
         dense = np.empty((7, 2 * len(v0)))
         hermite(d, v0, a0, delta, rate1, v1, a_p, dense)
