@@ -82,16 +82,21 @@ def locate(
     if g_lo < 0.0:  # already crossed before lo
         if g0 < 0.0:
             return 0.0
-        lo, hi, g_lo = 0.0, lo, g0
-    elif g(hi) >= 0.0:
-        if hi >= h or g(h) >= 0.0:
-            return None
-        lo, hi = hi, h
-        g_lo = g(lo)
+        lo, hi, g_lo, g_hi = 0.0, lo, g0, g_lo
+    else:
+        g_hi = g(hi)
+        if g_hi >= 0.0:
+            if hi >= h:
+                return None
+            lo, hi, g_lo, g_hi = hi, h, g_hi, g(h)
+            if g_hi >= 0.0:
+                return None
     if g_lo <= 0.0:
         return lo
-    tau = brentq(g, lo, hi, xtol=event_tol, rtol=4 * np.finfo(float).eps, maxiter=200)
-    g_tau = g(tau)
+    ends = {lo: g_lo, hi: g_hi}  # Brent from the values the bracket was decided on (not evaluated again)
+    tau = brentq(lambda x: ends[x] if x in ends else g(x), lo, hi, xtol=event_tol, rtol=4 * np.finfo(float).eps,
+                 maxiter=200)
+    g_tau = ends[tau] if tau in ends else g(tau)
     if abs(g_tau) > 0.5 * max_jump:
         return None
     return tau if g_tau < 0.0 else min(hi, tau + event_tol)

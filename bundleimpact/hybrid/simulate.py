@@ -401,7 +401,9 @@ class _Run:
                     forces0 = self._watch()
                 self._record(t, q, v)
                 self._rearm(t, q, v)
-                self._steer(q, v)
+                if self._steer(q, v):  # a sliding contact's held direction turned: its forces with it
+                    a = flow.acceleration(t, q, v)
+                    forces0 = self._watch()
                 if t >= end:
                     return self._result(Status.FINISHED, f"reached t_final = {t_final:g} s")
                 h = next_step(h, err)
@@ -661,20 +663,24 @@ class _Run:
         return [c.slip(c.full_jacobian(data).dot(v)) if isinstance(c, Sliding) else math.nan
                 for c in self.flow.contacts]
 
-    def _steer(self, q: np.ndarray, v: np.ndarray) -> None:
+    def _steer(self, q: np.ndarray, v: np.ndarray) -> bool:
         """Hold each sliding contact's slip direction at (q, v): v_t / |v_t| where |v_t| > SLIP_SPEED_TOL (the
-        direction the stop event of the next step is measured along)."""
+        direction the stop event of the next step is measured along). Whether the dynamics at (q, v) changed with
+        it: a slip turned against its held direction, whose force `Sliding.direction` kept along the old one."""
         if not self.flow._sliding:  # no Sliding contact active
-            return
+            return False
         contacts = [c for c in self.flow.contacts if isinstance(c, Sliding)]
         if not contacts:
-            return
+            return False
         pin.computeJointJacobians(self.robot.model, self._work, q)
+        changed = False
         for c in contacts:
             ut = tangential(c.base, c.full_jacobian(self._work).dot(v))
             speed = float(np.linalg.norm(ut))
             if speed > SLIP_SPEED_TOL:
+                changed = changed or float(ut @ c.reference) <= 0.0  # its force was along the old one here
                 c.reference, c.underway = ut / speed, True
+        return changed
 
     def _first_stop(self, step: Step, best: tuple[float, EventKind | str, int] | None):
         """``best``, or an earlier stop of a sliding contact: its slip v_t . s (s its direction at the step's
