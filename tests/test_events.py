@@ -307,3 +307,22 @@ def test_an_extension_back_from_a_steps_end_is_that_step_cut_short(method):
     for t in (0.001, 0.005, 0.0099):
         for x, y in zip(cut.state(t, robot.model), base.state(t, robot.model), strict=True):
             assert np.abs(x - y).max() <= 1e-15
+
+
+def test_brents_fallback_starts_from_the_brackets_values_and_never_evaluates_them_again():
+    """`locate` without Newton: g(0) is the caller's g0 and the bracket's ends are evaluated once, so a caller's start
+    value that a re-evaluation would not reproduce (g(0) < 0 < g0 here) gives a crossing, not scipy's raw sign
+    error, and the root of g(tau) = 0.3 - tau is found to event_tol with no evaluation at 0 or twice at an end."""
+    calls: list[float] = []
+
+    def g(tau: float) -> float:
+        calls.append(tau)
+        return -1.0 if tau == 0.0 else 0.3 - tau
+
+    tau = locate(g, 0.5, 0.8, 1.0, 1.0, 1e-10)  # g(lo) < 0: the crossing is before lo, from g0 at 0
+    assert tau is not None and 0.3 <= tau <= 0.3 + 2e-10
+    assert 0.0 not in calls and calls.count(0.5) == 1
+    calls.clear()
+    tau = locate(g, 0.1, 0.2, 1.0, 1.0, 1e-10)  # g(hi) > 0: on to the step's end
+    assert tau is not None and 0.3 <= tau <= 0.3 + 2e-10
+    assert calls.count(0.2) == 1 and calls.count(1.0) == 1 and 0.0 not in calls

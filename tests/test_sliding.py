@@ -309,3 +309,31 @@ def test_every_strike_of_the_drops_is_in_the_cone_and_loses_energy(drop) -> None
             assert p[2] >= -slack
             assert math.hypot(p[0], p[1]) <= 1.0 * p[2] + slack
         assert e.energy_lost >= -1e-12
+
+
+def test_steering_reports_where_the_slip_turned_against_its_held_direction(block: bi.Robot) -> None:
+    """`_Run._steer` at a step's end: a slip along the held direction keeps the dynamics (False: the start's
+    acceleration stands); one turned against it (v_t . s < 0, where `Sliding.direction` kept s) changes the
+    force's direction (True: the run evaluates the start again), and the held direction is then the slip's."""
+    from bundleimpact.hybrid._flow import Flow
+    from bundleimpact.hybrid.options import SimulationOptions
+    from bundleimpact.hybrid.simulate import _Run
+
+    theta, mu = 0.5, 0.3
+    n, down = _incline(theta)
+    sliding = _sliding.Sliding(bi.Contact(block, "foot", normal=n, friction=mu), down)
+    q = pin.neutral(block.model)
+    flow = Flow(block)
+    flow.set_contacts([sliding], q)
+    run = _Run(block, flow, [], None, SimulationOptions())
+    v = np.zeros(6)
+    v[:3] = 0.7 * down
+    before = flow.acceleration(0.0, q, v)
+    assert run._steer(q, v) is False
+    np.testing.assert_array_equal(flow.acceleration(0.0, q, v), before)
+    v[:3] = -0.7 * down  # turned: the force along the held direction until steered
+    held = flow.acceleration(0.0, q, v)
+    assert run._steer(q, v) is True
+    np.testing.assert_allclose(sliding.reference, -down, atol=1e-15)
+    after = flow.acceleration(0.0, q, v)
+    assert np.abs(after - held).max() > 1.0  # mu g cos(theta) 2 along the slope: the friction turned with it
