@@ -337,3 +337,19 @@ def test_steering_reports_where_the_slip_turned_against_its_held_direction(block
     np.testing.assert_allclose(sliding.reference, -down, atol=1e-15)
     after = flow.acceleration(0.0, q, v)
     assert np.abs(after - held).max() > 1.0  # mu g cos(theta) 2 along the slope: the friction turned with it
+
+
+def test_a_strike_slip_and_lift_off_going_round_at_one_instant_is_named_as_no_consistent_mode_not_zeno() -> None:
+    """solo12's stand scenario dropped level at 0.6 m/s: at t = 0.16467974 s its hind right foot, sliding, unloads
+    (lift-off), falls back onto the ground at once (struck), slides with a pulling normal force and is released
+    again, round and round with no time passing (`_Run._mode_cycle`): the run stops "slipping" and says so, where
+    it used to call the repeated strike times an accumulation ("zeno")."""
+    run = bi.legged.run_scenario("solo12_stand", t_final=1.0, drop=0.05, tilt=0.0, velocity=0.6).result
+    assert run.status == bi.Status.SLIPPING, run.message
+    assert run.message.startswith("the strike of ['HR_FOOT'] on 'HR_FOOT.z >= 0', then slip, lift-off, repeat ")
+    assert "with no time passing" in run.message and "not Zeno" in run.message
+    t = run.t_final
+    strikes = [e for e in run.impacts if abs(e.time - t) <= 1e-9 and "HR_FOOT" in e.contact_frames]
+    assert len(strikes) >= 3  # the same foot struck again and again at that instant
+    between = [e.kind for e in run.events if strikes[0].time <= e.time and e.kind != bi.EventKind.IMPACT]
+    assert bi.EventKind.SLIP in between and bi.EventKind.LIFT_OFF in between

@@ -86,6 +86,7 @@ from bundleimpact.tolerances import (
     PENETRATION_STEP,
     RANK_TOL,
     RUNAWAY_FORCE_TOL,
+    SIMULTANEOUS_TOL,
     SINK_TOL,
     SLIP_SPEED_TOL,
     STEP_UNDERFLOW_TOL,
@@ -430,8 +431,9 @@ class _Run:
                 index = self.last_fired
                 zeno = zeno_time(self.fire_times[index], opts.zeno_window)
                 if zeno is not None:
-                    return self._result(Status.ZENO, f"impacts on {self.resets[index].guard.name!r} accumulate at "
-                                        f"t = {zeno:.9g} s (Zeno)", zeno)
+                    return self._mode_cycle(index, t) or self._result(
+                        Status.ZENO, f"impacts on {self.resets[index].guard.name!r} accumulate at t = {zeno:.9g} s "
+                        "(Zeno)", zeno)
                 if self.resets[index].terminal:
                     return self._result(Status.FINISHED, f"terminal guard {self.resets[index].guard.name!r} reached")
             a = flow.acceleration(t, q, v)
@@ -439,6 +441,28 @@ class _Run:
             if t >= end:
                 return self._result(Status.FINISHED, f"reached t_final = {t_final:g} s")
         return self._result(Status.STEP_CAP, f"step cap of {opts.max_steps} reached at t = {t:.6g} s")
+
+    def _mode_cycle(self, i: int, t: float) -> SimulationResult | None:
+        """Stop (SLIPPING) where guard i's strikes repeat at one instant (within SIMULTANEOUS_TOL max(1, t) of t)
+        with its contact's friction or release events between them: the strike, slip and lift-off of a foot
+        going round with no time passing is no contact mode being consistent (Painlevé's case), not Zeno; None
+        where the strikes accumulate without such events (`zeno_time` then names the accumulation)."""
+        times = self.fire_times[i]
+        near = SIMULTANEOUS_TOL * max(1.0, abs(t))
+        k = len(times) - 1
+        while k > 0 and t - times[k - 1] <= near:
+            k -= 1
+        if k == len(times) - 1:
+            return None
+        frames = {c.frame for c in self.resets[i].add}
+        kinds = [e.kind for e in self.events if e.time >= times[k] - near and e.kind is not EventKind.IMPACT
+                 and frames & set(e.contact_frames or e.released)]
+        if not kinds:
+            return None
+        cycle = ", ".join(dict.fromkeys(str(x) for x in kinds))
+        return self._result(Status.SLIPPING, f"the strike of {sorted(frames)} on {self.resets[i].guard.name!r}, then "
+                            f"{cycle}, repeat {len(times) - k} times at t = {t:.9g} s with no time passing: no "
+                            "contact mode of it is consistent there (Painlevé's case), not Zeno")
 
     def _rearm(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """Re-arm the guards that fired and are positive again (a released contact's: and separating)."""
