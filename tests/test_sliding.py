@@ -339,17 +339,96 @@ def test_steering_reports_where_the_slip_turned_against_its_held_direction(block
     assert np.abs(after - held).max() > 1.0  # mu g cos(theta) 2 along the slope: the friction turned with it
 
 
-def test_a_strike_slip_and_lift_off_going_round_at_one_instant_is_named_as_no_consistent_mode_not_zeno() -> None:
-    """solo12's stand scenario dropped level at 0.6 m/s: at t = 0.16467974 s its hind right foot, sliding, unloads
-    (lift-off), falls back onto the ground at once (struck), slides with a pulling normal force and is released
-    again, round and round with no time passing (`_Run._mode_cycle`): the run stops "slipping" and says so, where
-    it used to call the repeated strike times an accumulation ("zeno")."""
-    run = bi.legged.run_scenario("solo12_stand", t_final=1.0, drop=0.05, tilt=0.0, velocity=0.6).result
-    assert run.status == bi.Status.SLIPPING, run.message
-    assert run.message.startswith("the strike of ['HR_FOOT'] on 'HR_FOOT.z >= 0', then slip, lift-off, repeat ")
-    assert "with no time passing" in run.message and "not Zeno" in run.message
-    t = run.t_final
-    strikes = [e for e in run.impacts if abs(e.time - t) <= 1e-9 and "HR_FOOT" in e.contact_frames]
-    assert len(strikes) >= 3  # the same foot struck again and again at that instant
-    between = [e.kind for e in run.events if strikes[0].time <= e.time and e.kind != bi.EventKind.IMPACT]
-    assert bi.EventKind.SLIP in between and bi.EventKind.LIFT_OFF in between
+def test_a_foot_released_under_a_contact_aware_control_is_decided_with_the_torques_it_gets_released() -> None:
+    """solo12's stand scenario dropped level at 0.6 m/s: its joint PD's gravity feed-forward is carried by the
+    feet in contact, so releasing a foot changes the torques. Its hind right foot, sliding, unloads at
+    t = 0.16467974 s; decided with the torques of the set it was in, releasing it looked consistent, and under the
+    torques of the set without it the foot fell back at once: struck, slid, released, over and over at that instant
+    (the run stopped "zeno"). Each mode is now decided with its own torques (`Flow.torques_with`), and the drop
+    runs to the end and stands."""
+    run = bi.legged.run_scenario("solo12_stand", t_final=1.0, drop=0.05, tilt=0.0, velocity=0.6)
+    result = run.result
+    assert result.status == bi.Status.FINISHED, result.message
+    assert max(r.guard.value(result.q[-1]) for r in run.guards) < 0.01  # every foot on the ground
+    at = [e for e in result.events if abs(e.time - 0.16467974) <= 1e-6]
+    assert len(at) <= 4  # no strike, slip and release going round there
+
+
+def test_strikes_going_round_at_one_instant_with_mode_events_between_are_no_mode_not_zeno(block: bi.Robot) -> None:
+    """`_Run._mode_cycle` where `zeno_time` fires: a guard struck again and again within SIMULTANEOUS_TOL with its
+    contact's slip and lift-off events between is reported "slipping" (the cycle, the foot, the count); the same
+    strikes with no such event between, or spread over time, are left to the Zeno verdict (None)."""
+    from bundleimpact.hybrid._flow import Flow
+    from bundleimpact.hybrid.options import SimulationOptions
+    from bundleimpact.hybrid.simulate import _Run
+
+    guard = bi.FrameGuard(block, "foot", normal=[0, 0, 1], offset=0.0)
+    reset = bi.Reset(guard, add=[bi.Contact(block, "foot", "point")])
+    q, v = pin.neutral(block.model), np.zeros(block.model.nv)
+
+    def run_with(times: list[float], modes: bool) -> bi.SimulationResult | None:
+        run = _Run(block, Flow(block), [reset], None, SimulationOptions())
+        run.fire_times[0] = list(times)
+        for t in times:
+            run._log(bi.EventKind.IMPACT, guard.name, 0, t, q, v, v, np.zeros(3), frames=("foot",))
+            if modes:
+                run._log(bi.EventKind.SLIP, "foot", -1, t, q, v, v, np.zeros(0), frames=("foot",))
+                run._log(bi.EventKind.LIFT_OFF, "foot", -1, t, q, v, v, np.zeros(0), released=("foot",))
+        return run._mode_cycle(0, times[-1])
+
+    t = 0.3
+    out = run_with([0.1, 0.2, t, t + 1e-12, t + 2e-12, t + 2e-12], modes=True)
+    assert out is not None and out.status == bi.Status.SLIPPING
+    assert out.message.startswith("the strike of ['foot'] on 'foot.z >= 0', then slip, lift-off, repeat 4 times")
+    assert "not Zeno" in out.message
+    assert run_with([0.1, 0.2, t, t + 1e-12, t + 2e-12], modes=False) is None  # strikes alone: Zeno decides
+    assert run_with([0.1, 0.2, t, t + 1e-6, t + 1.5e-6], modes=True) is None  # spread over time: not one instant
+
+
+def test_the_force_complementarity_decides_each_mode_with_the_torques_that_act_in_it(block: bi.Robot) -> None:
+    """`solve_forces` with torques that depend on the contacts: a block on the ground pushed up by 2 m g while its
+    foot is held and by nothing once released. Held, its normal force would pull (m g - 2 m g); released, it
+    falls (-g): no mode is consistent (None), each decided with its own torques, asked once per set. With the held
+    set's torques for both (a single array, as before), release looked consistent: separating at +g."""
+    from bundleimpact.hybrid.complementarity import solve_forces
+
+    contact = bi.Contact(block, "foot", "point", friction=None)
+    q, v = pin.neutral(block.model), np.zeros(block.model.nv)
+    push = np.zeros(block.model.nv)
+    push[2] = 2.0 * MASS * G  # the base's z force (the block's frame: world axes at the identity)
+    asked: list[tuple[str, ...]] = []
+
+    def tau(frames: tuple[str, ...]) -> np.ndarray:
+        asked.append(frames)
+        return push if frames else np.zeros(block.model.nv)
+
+    data = block.model.createData()
+    assert solve_forces(block, data, q, v, tau, [contact]) is None
+    assert sorted(asked) == [(), ("foot",)]
+    held_torques = solve_forces(block, data, q, v, push, [contact])
+    assert held_torques is not None and held_torques.held == (False,)
+    assert held_torques.separation[0] == pytest.approx(G, rel=1e-12)
+
+
+def test_torques_with_asks_a_control_of_the_contacts_with_the_frames_given_and_any_other_as_always(block) -> None:
+    """`Flow.torques_with(t, q, v, frames)`: a 4-argument control gets those frames (not the flow's active set); a
+    3-argument one is called as always; no control gives zeros; torques of the wrong shape are refused in one line."""
+    from bundleimpact.hybrid._flow import Flow
+
+    q, v, nv = pin.neutral(block.model), np.zeros(block.model.nv), block.model.nv
+    seen: list[tuple[str, ...]] = []
+
+    def aware(t: float, q: np.ndarray, v: np.ndarray, contacts: tuple[str, ...]) -> np.ndarray:
+        seen.append(contacts)
+        return np.full(nv, float(len(contacts)))
+
+    flow = Flow(block, control=aware)
+    flow.set_contacts([bi.Contact(block, "foot", "point")], q)
+    np.testing.assert_array_equal(flow.torques_with(0.0, q, v, []), np.zeros(nv))
+    np.testing.assert_array_equal(flow.torques_with(0.0, q, v, ["foot"]), np.ones(nv))
+    assert seen == [(), ("foot",)]
+    plain = Flow(block, control=lambda t, q, v: np.full(nv, 3.0))
+    np.testing.assert_array_equal(plain.torques_with(0.0, q, v, ["foot"]), np.full(nv, 3.0))
+    np.testing.assert_array_equal(Flow(block).torques_with(0.0, q, v, ["foot"]), np.zeros(nv))
+    with pytest.raises(bi.InvalidInputError, match="control must return"):
+        Flow(block, control=lambda t, q, v, contacts: np.zeros(2)).torques_with(0.0, q, v, ["foot"])

@@ -47,6 +47,13 @@ def adapt(control: Callable, frames: Callable[[], tuple[str, ...]]) -> Control:
                             f"{_describe(required, accepted)}")
 
 
+def with_contacts(control: Callable) -> Callable | None:
+    """``control`` itself where `adapt` gives it the active contacts (a 4-argument control: tau(t, q, v, contacts)),
+    else None (its torques are the same whatever the contacts)."""
+    required, accepted = _positional(control)
+    return control if required <= 4 <= accepted else None
+
+
 def _describe(required: int, accepted: float) -> str:
     if required < 0:
         return "a required keyword-only parameter"

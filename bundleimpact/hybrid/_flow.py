@@ -43,7 +43,7 @@ from scipy.linalg.lapack import dposv as _dposv
 from bundleimpact.errors import GuardError, InvalidInputError
 from bundleimpact.hybrid import _kernels, _sliding
 from bundleimpact.hybrid import contacts as stacks
-from bundleimpact.hybrid._control import adapt
+from bundleimpact.hybrid._control import adapt, with_contacts
 from bundleimpact.hybrid.contacts import KINDS, Contact
 from bundleimpact.hybrid.guards import FrameGuard, Guard
 from bundleimpact.robot import Robot
@@ -298,6 +298,7 @@ class Flow:
         self.data = robot.model.createData()
         self.contact_frames: tuple[str, ...] = ()  # the active contacts' frames, for a 4-argument control
         self.control = None if control is None else adapt(control, lambda: self.contact_frames)
+        self._control_of = None if control is None else with_contacts(control)  # a control of the contacts, or None
         self.pair = _PAIRS[method]
         self.backend = _kernels.resolve_backend(backend)
         self._rk45_error, self._dop853_finish = _kernels.kernels(self.backend)
@@ -571,6 +572,16 @@ class Flow:
                 return True
         self._timed = True
         return False
+
+    def torques_with(self, t: float, q: np.ndarray, v: np.ndarray, frames: Sequence[str]) -> np.ndarray:
+        """The control's torques (nv,) at (t, q, v) were the contacts of ``frames`` the active ones: a control of the
+        contacts (tau(t, q, v, contacts), `bundleimpact.hybrid._control`) is asked with them, any other as always
+        (zeros without a control). What a contact mode's complementarity is decided with."""
+        if self.control is None:
+            return self._zero.copy()
+        if self._control_of is None:
+            return self._checked_control(self.control(t, q, v), t, q, v)
+        return self._checked_control(self._control_of(t, q, v, tuple(frames)), t, q, v)
 
     def _checked_control(self, tau: object, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """The control's output as a float (nv,) array (the slow path of `acceleration`).

@@ -37,7 +37,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -209,7 +209,8 @@ class ForceSolution:
     separation: np.ndarray
 
 
-def solve_forces(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+def solve_forces(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray,
+                 tau: np.ndarray | Callable[[tuple[str, ...]], np.ndarray],
                  candidates: Sequence[Contact], forced_out: Sequence[int] = (),
                  forced_in: Sequence[int] = (), t: float | None = None) -> ForceSolution | None:
     r"""The contacts that stay made at (q, v) under torques tau: complementarity of force and acceleration.
@@ -220,7 +221,9 @@ def solve_forces(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, tau
     Args:
         robot: The robot.
         data: Work data of ``robot.model``.
-        q, v, tau: The state and the torques (nv,).
+        q, v: The state.
+        tau: The torques (nv,), or a function of the held contacts' frames giving them (a control of the
+            contacts: each set is decided with the torques that act while it is held).
         candidates: The contacts (at most `MAX_CANDIDATES`), all at rest in their rows.
         forced_out: Candidates released whatever their acceleration (a force that just crossed zero).
         forced_in: Candidates held whatever their force.
@@ -247,18 +250,19 @@ def solve_forces(robot: Robot, data: pin.Data, q: np.ndarray, v: np.ndarray, tau
     scale_a = None
     for mask in _subsets(len(candidates), sorted(always - set(forced_out)), forced_out):
         idx = [i for i, m in enumerate(mask) if m]
+        tau_m = tau(tuple(candidates[i].frame for i in idx)) if callable(tau) else tau
         if idx:
             J = np.vstack([blocks[i] for i in idx])
             if not full_rank(robot, [candidates[i] for i in idx], J):
                 continue
             if sliding:  # Coulomb sliding rows: the non-symmetric system (`bundleimpact.hybrid._sliding`)
-                a, lam, _ = _sliding.acceleration(model, data, [candidates[i] for i in idx], tau, v)
+                a, lam, _ = _sliding.acceleration(model, data, [candidates[i] for i in idx], tau_m, v)
             else:
-                a = np.array(pin.forwardDynamics(model, data, tau, J, np.concatenate([gammas[i] for i in idx]),
+                a = np.array(pin.forwardDynamics(model, data, tau_m, J, np.concatenate([gammas[i] for i in idx]),
                                                  0.0))
                 lam = np.array(data.lambda_c)
         else:
-            a, lam = np.array(pin.aba(model, data, q, v, tau)), np.zeros(0)
+            a, lam = np.array(pin.aba(model, data, q, v, tau_m)), np.zeros(0)
             pin.computeAllTerms(model, data, q, v)  # aba leaves data.M incomplete for the next forwardDynamics
         held = [candidates[i] for i in idx]
         own = dict(zip(idx, _split(held, lam), strict=True))

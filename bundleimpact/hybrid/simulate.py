@@ -324,6 +324,22 @@ class _Run:
             return np.zeros(self.robot.model.nv)
         return np.asarray(self.flow.control(t, q, v), dtype=float)
 
+    def _mode_tau(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray | Callable[[tuple[str, ...]], np.ndarray]:
+        """The torques a contact mode's complementarity is decided with at (t, q, v): one array where the control
+        does not read the contacts, else the function of a mode's held frames that asks it with them
+        (`Flow.torques_with`: a foot released or held changes a contact-aware control's torques)."""
+        flow = self.flow
+        if flow._control_of is None:
+            return self._tau(t, q, v)
+        kept: dict[tuple[str, ...], np.ndarray] = {}
+
+        def tau(frames: tuple[str, ...]) -> np.ndarray:
+            if frames not in kept:
+                kept[frames] = flow.torques_with(t, q, v, frames)
+            return kept[frames]
+
+        return tau
+
     def _record(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         self.ts.append(t)
         self.qs.append(q)
@@ -994,7 +1010,8 @@ class _Run:
                                 "direction, the contact would accelerate against its friction)")
         if c.normal_force(fk) < -slack:  # held sliding it would pull: released (if that is complementary)
             trial = contacts[:k] + [Sliding(c, s)] + contacts[k + 1 :]
-            sol = solve_forces(self.robot, self._work, q, v, tau, trial, forced_out=[k], t=t)  # t: moving contacts
+            sol = solve_forces(self.robot, self._work, q, v, self._mode_tau(t, q, v), trial, forced_out=[k],
+                               t=t)  # t: moving contacts
             if sol is None:
                 return self._result(Status.SLIPPING, f"{what}; sliding, its normal force would pull "
                                     f"({c.normal_force(fk):.6g} N), and released it would sink: no contact mode is "
@@ -1019,7 +1036,8 @@ class _Run:
         base = c.base
         sticking = contacts[:k] + [base] + contacts[k + 1 :]
         tau = self._tau(t, q, v)
-        sol = solve_forces(self.robot, self._work, q, v, tau, sticking, forced_in=[k], t=t)  # t: moving contacts
+        sol = solve_forces(self.robot, self._work, q, v, self._mode_tau(t, q, v), sticking, forced_in=[k],
+                           t=t)  # t: moving contacts
         f = None if sol is None else sol.forces[k]
         scale = 1.0 if sol is None else max(1.0, float(np.abs(np.concatenate(sol.forces)).max()))
         if f is not None and sol is not None and sol.held[k] and \
@@ -1097,7 +1115,8 @@ class _Run:
             return []
         both = made + released
         out = list(range(len(made), len(both)))
-        sol = solve_forces(self.robot, self._work, q, v, self._tau(t, q, v), both, forced_out=out, t=t)  # t: moving
+        sol = solve_forces(self.robot, self._work, q, v, self._mode_tau(t, q, v), both, forced_out=out,
+                           t=t)  # t: moving
         if sol is None:
             return []
         pin.computeJointJacobians(self.robot.model, self._work, q)
@@ -1136,7 +1155,7 @@ class _Run:
         complementary, with the force it would need held) starts to slide in its sliding-consistent
         direction, and the held set is decided again; None where no set is complementary in any mode.
         """
-        tau, robot, work = self._tau(t, q, v), self.robot, self._work
+        tau, robot, work = self._mode_tau(t, q, v), self.robot, self._work
         current = list(contacts)
         for _ in range(len(current) + 1):
             sol = solve_forces(robot, work, q, v, tau, current, forced_out=forced_out, t=t)  # t: moving contacts
@@ -1155,7 +1174,8 @@ class _Run:
                 norm = float(np.linalg.norm(ft))
                 if norm == 0.0:
                     return None
-                s, _, along = onset_direction(robot.model, work, current, i, tau, q, v, -ft / norm)
+                held = self.flow.torques_with(t, q, v, [c.frame for c in current])  # the set it slides in
+                s, _, along = onset_direction(robot.model, work, current, i, held, q, v, -ft / norm)
                 current[i] = Sliding(current[i], s)
         return None
 
