@@ -1093,7 +1093,9 @@ class _Run:
             return self._result(Status.SLIPPING, f"the normal force of contact {c.frame!r} reaches zero at "
                                 f"t = {t:.9g} s with a tangential force of {f_t:.6g} N (|f_t| / (mu f_n) is "
                                 f"unbounded): released, it would sink at {-sol.separation[index]:.3g} m/s^2, and "
-                                "held it pulls: no contact mode is consistent")
+                                "held it pulls: no contact mode is consistent" + (
+                                    " (the control reads the contacts: held and released, the foot gets the "
+                                    "torques of each set)" if self.flow._control_of is not None else ""))
         released = tuple(c.frame for c, held in zip(active, sol.held, strict=True) if not held)
         self._log(EventKind.LIFT_OFF, "+".join(released), -1, t, q, v, v, np.zeros(0), released=released)
         self._log_slips(t, q, v, list(self.flow.contacts), [c for c, h in zip(active, sol.held, strict=True) if h])
