@@ -885,4 +885,3 @@ class Flow:
         dense = np.empty((7, 2 * nv))
         err = self._dop853_finish(h, K, _E5, _E3, delta1, v, a, K[n - 1, :nv], v1, a1, rtol, atol, dense)
         return Step(t, t + h, q, v, a, q1, v1, a1, dense, 8), err
-

@@ -276,7 +276,6 @@ class _Run:
         self._located: dict[float, Step] = {}  # re-integrated steps of the current step, by size
         self._bases: dict[float, Step] = {}  # ... the base of each that is an `_extension` forward from one
         self._cut: set[float] = set()  # ... and those that are one back from one (`Step.truncated`)
-        # [s] (`_first_event`): each guard's from its own last crossing, so no guard's location depends on another's
         self.separating = [False] * len(resets)  # a released contact's guard re-arms once h > 0 and dh v > 0
         self._floors: dict[int, float] = {}  # a released contact's guard: min(0, h) where it was released
         self._suspects: list[int] = []  # guards through their surface within the last step with no event located
