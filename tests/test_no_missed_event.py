@@ -85,7 +85,7 @@ def test_the_tilted_anymal_drop_never_has_a_foot_through_the_ground(monkeypatch:
     drop = scenarios.run_scenario("anymal_stand", t_final=1.0, tilt=0.2)
     assert drop.deepest() >= -SURFACE_TOL, drop.result.message
     assert drop.result.status in ("finished", "slipping"), drop.result.message  # a stop names its cause
-    if drop.result.status == "slipping":  # the slide-to-stick defect (tests/test_sliding.py PAINLEVE), by name
+    if drop.result.status == "slipping":  # the slide-to-stick defect (event_tol 1e-9: RF's force runs away), by name
         assert re.search(r"no (contact )?mode( \(stick, slide, release\))? is consistent", drop.result.message), \
             drop.result.message
         assert "cannot" not in drop.result.message  # its point feet (mu = 1) can slide: never "they cannot"

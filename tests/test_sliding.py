@@ -273,19 +273,12 @@ def drop(request: pytest.FixtureRequest):  # noqa: ANN201
     return bi.legged.run_scenario(name, t_final=1.0, **kw)
 
 
-PAINLEVE = ("anymal_stand", {"tilt": 0.2})
-"""The drop that stops "slipping" at t = 0.6586 s: once its released RH_FOOT is struck where it returns (it used to
-fall 0.17 m through the ground at event_tol 3e-12 or 1e-10 and "finish", tests/test_no_missed_event.py), RH slides
-at 1.4e-4 m/s as LF lifts off, its normal force runs to 1.5e5 N then -6e6 N, the tangential impact finds zero
-impulses and no contact mode is consistent: a known defect of the slide-to-stick transition, not yet fixed."""
-PAINLEVE_REASON = "anymal tilted 0.2 rad stops 'slipping' at t = 0.6586 s (no consistent contact mode; see PAINLEVE)"
-
-
-def test_tilted_and_moving_quadruped_drops_finish_with_their_feet_sliding_then_sticking(drop, request) -> None:  # noqa: ANN001
+def test_tilted_and_moving_quadruped_drops_finish_with_their_feet_sliding_then_sticking(drop) -> None:  # noqa: ANN001
     """The drops that used to stop "slipping" run to the end: feet slide (slip events) and stick again (a stick
-    event after each foot's last slip, or it is released), and nothing penetrates the ground."""
-    if request.node.callspec.params["drop"] == PAINLEVE:
-        request.applymarker(pytest.mark.xfail(strict=True, reason=PAINLEVE_REASON))
+    event after each foot's last slip, or it is released; a strike that makes a sliding foot stick logs it), and
+    nothing penetrates the ground. (anymal tilted 0.2 rad stopped "slipping" at t = 0.6586 s while its modes were
+    decided with the torques of the set in force, and once it finished, its hind right foot stuck at a strike with
+    no stick event.)"""
     run = drop.result
     assert run.status == "finished", run.message
     kinds = [e.kind for e in run.events]

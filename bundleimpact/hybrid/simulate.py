@@ -1097,7 +1097,7 @@ class _Run:
                                     "torques of each set)" if self.flow._control_of is not None else ""))
         released = tuple(c.frame for c, held in zip(active, sol.held, strict=True) if not held)
         self._log(EventKind.LIFT_OFF, "+".join(released), -1, t, q, v, v, np.zeros(0), released=released)
-        self._log_slips(t, q, v, list(self.flow.contacts), [c for c, h in zip(active, sol.held, strict=True) if h])
+        self._log_modes(t, q, v, list(self.flow.contacts), [c for c, h in zip(active, sol.held, strict=True) if h])
         self._make([c for c, held in zip(active, sol.held, strict=True) if held], q)
         self._release(released)
         return None
@@ -1139,13 +1139,16 @@ class _Run:
                             f"complementarity of their {what} at t = {t:.9g} s (held, a normal force would pull; "
                             f"released, a foot would sink): {why}")
 
-    def _log_slips(self, t: float, q: np.ndarray, v: np.ndarray, before: Sequence[Contact],
+    def _log_modes(self, t: float, q: np.ndarray, v: np.ndarray, before: Sequence[Contact],
                    after: Sequence[Contact]) -> None:
-        """Log a slip event for each contact of ``after`` that slides and did not before."""
+        """Log a slip event for each contact of ``after`` that slides and did not before, and a stick event for each
+        that slid before and sticks now (a strike's impact problem decides the modes of the contacts it holds)."""
         was = {c.frame for c in before if isinstance(c, Sliding)}
         for c in after:
             if isinstance(c, Sliding) and c.frame not in was:
                 self._log(EventKind.SLIP, c.frame, -1, t, q, v, v, np.zeros(0), frames=(c.frame,))
+            elif not isinstance(c, Sliding) and c.frame in was:
+                self._log(EventKind.STICK, c.frame, -1, t, q, v, v, np.zeros(0), frames=(c.frame,))
 
     def _settle(self, t: float, q: np.ndarray, v: np.ndarray, contacts: list[Contact],
                 forced_out: Sequence[int] = ()) -> tuple[list[Contact], ForceSolution] | None:
@@ -1286,7 +1289,7 @@ class _Run:
         wrenches = np.concatenate([c.world_wrench(p) for c, p in zip(candidates, sol.impulses, strict=True)])
         self._log(EventKind.IMPACT, name, i, t, q, v, v_plus, np.concatenate(sol.impulses), guards=tuple(struck),
                   frames=tuple(c.frame for c in candidates), wrenches=wrenches, released=released)
-        self._log_slips(t, q, v_plus, active, after)  # the impact's (Moreau's law) and the forces' new slides
+        self._log_modes(t, q, v_plus, active, after)  # the impact's (Moreau's law) and the forces' new modes
         self._make(after, q)
         q2, v2 = flow.project(q, v_plus)
         self._record(t, q2, v2)  # the row before holds the state just before the impact
