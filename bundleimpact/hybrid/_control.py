@@ -38,9 +38,9 @@ def adapt(control: Callable, frames: Callable[[], tuple[str, ...]]) -> Control:
     Raises:
         InvalidInputError: ``control`` cannot be called as (t, q, v) nor as (t, q, v, contacts).
     """
-    required, accepted = _positional(control)
-    if required <= 4 <= accepted:
+    if with_contacts(control) is not None:
         return lambda t, q, v: control(t, q, v, frames())
+    required, accepted = _positional(control)
     if required <= 3 <= accepted:
         return control
     raise InvalidInputError(f"control must take (t, q, v) or (t, q, v, contacts), got a callable of "
