@@ -254,8 +254,9 @@ def check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray) -> None:
     A set is redundant by structure, so each set of a robot is decomposed once (`contacts.full_rank`).
 
     Raises:
-        InvalidInputError: rank below the number of pinned rows (e.g. a "point" contact on a robot that
-            only moves in a plane: use "planar"; or several points of one rigid foot).
+        InvalidInputError: rank below the number of pinned rows, with the cause named
+            (`contacts.redundancy_hint`: a kind of more rows than the foot's joints move, a "point" contact on
+            a planar robot, a singular configuration, several points of one rigid foot).
     """
     if stacks.known_full_rank(robot, contacts):
         return
@@ -266,9 +267,8 @@ def check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray) -> None:
     if not stacks.full_rank(robot, contacts, J):
         rank = int(np.linalg.matrix_rank(J, tol=RANK_TOL * max(1.0, float(np.abs(J).max()))))
         raise InvalidInputError(
-            f"the contacts {[c.frame for c in contacts]} pin {J.shape[0]} rows of rank {rank}: redundant "
-            "(a 'point' contact on a planar robot needs kind='planar'; several points of one foot need 'flat')"
-        )
+            f"the contacts {[c.frame for c in contacts]} pin {J.shape[0]} rows of rank {rank}: redundant; "
+            + stacks.redundancy_hint(contacts, J))
 
 
 class Flow:

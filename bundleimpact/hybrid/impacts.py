@@ -30,7 +30,7 @@ from scipy.linalg import cho_factor, cho_solve
 
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import InvalidInputError
-from bundleimpact.hybrid.contacts import KINDS, Contact, stacked
+from bundleimpact.hybrid.contacts import KINDS, Contact, redundancy_hint, stacked
 from bundleimpact.hybrid.guards import Guard
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import RANK_TOL, SURFACE_TOL
@@ -111,15 +111,24 @@ def _held_jacobian(robot: Robot, data: pin.Data, q: np.ndarray, held: Sequence[C
     return stacked(list(held), data)
 
 
-def _check_rows(J: np.ndarray, what: str) -> None:
-    """Refuse dependent impulse rows (the impulse problem would be singular).
+def _check_rows(J: np.ndarray, what: str, contacts: Sequence[Contact], guard_rows: int = 0) -> None:
+    """Refuse dependent impulse rows (the impulse problem would be singular): J is ``guard_rows`` guard
+    gradients, then the stacked rows of ``contacts``.
 
     Raises:
-        InvalidInputError: the rows are not of full rank.
+        InvalidInputError: the rows are not of full rank, with the cause named (`contacts.redundancy_hint` where
+            the contacts' own rows are dependent, else the guard held by the contacts).
     """
-    if np.linalg.matrix_rank(J, tol=RANK_TOL * max(1.0, float(np.abs(J).max()))) < J.shape[0]:
-        raise InvalidInputError(f"{what} are redundant at this q (rows not of full rank): a 'point' contact on a "
-                                "planar robot needs kind='planar', and a guard held by the contacts cannot be struck")
+    def full(rows: np.ndarray) -> bool:
+        return bool(np.linalg.matrix_rank(rows, tol=RANK_TOL * max(1.0, float(np.abs(rows).max(initial=0.0))))
+                    == rows.shape[0])
+
+    if full(J):
+        return
+    own = J[guard_rows:]
+    hint = redundancy_hint(contacts, own) if not full(own) else \
+        "the guard's gradient is a combination of the contacts' rows: a guard the contacts hold cannot be struck"
+    raise InvalidInputError(f"{what} are redundant at this q (rows not of full rank): {hint}")
 
 
 def _restitution(e: float) -> float:
@@ -172,7 +181,7 @@ class ElasticImpact(ImpactMap):
         rows = self.guard.checked_gradient(q)[None, :]
         if held:
             rows = np.vstack([rows, _held_jacobian(self.robot, self._data, q, held)])
-            _check_rows(rows, f"guard {self.guard.name!r} and the held contacts {[c.frame for c in held]}")
+            _check_rows(rows, f"guard {self.guard.name!r} and the held contacts {[c.frame for c in held]}", held, 1)
         v_plus = np.array(pin.impulseDynamics(self.robot.model, self._data, q, v, rows, self.restitution, 0.0))
         _finite_or_singular(v_plus, self.robot)
         return ImpactOutcome(v_plus, np.array(self._data.impulse_c), rows)
@@ -258,7 +267,7 @@ class ContactImpact(ImpactMap):
         extra = [c for c in _contacts(self.robot, held, "held") if c.frame not in self.frames]
         contacts = self.contacts + extra
         J = self._jacobian(q) if not extra else _held_jacobian(self.robot, self._data, q, contacts)
-        _check_rows(J, f"the contacts {[c.frame for c in contacts]}")
+        _check_rows(J, f"the contacts {[c.frame for c in contacts]}", contacts)
         v_plus = np.array(pin.impulseDynamics(self.robot.model, self._data, q, v, J, 0.0, 0.0))
         _finite_or_singular(v_plus, self.robot, f"the contact set {self.frames} is redundant or singular")
         impulse = np.array(self._data.impulse_c)
