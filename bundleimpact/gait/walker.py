@@ -436,7 +436,8 @@ class Walker:
         stance = self._stances[frames]
         if stance is None:
             return True
-        return self._along(q, foot) - self._along(q, stance) > self.spec.clearance
+        kept = self._along_at(q)
+        return self._along(q, foot, kept) - self._along(q, stance, kept) > self.spec.clearance
 
     def may_strike(self, frames: tuple[str, ...], foot: str) -> bool:
         """The part of `strikes` that ``frames`` alone decides (its strike's `Reset.modes`): ``foot`` is not in
@@ -448,15 +449,20 @@ class Walker:
         stance = self._stances[frames]
         return stance is None or self._neighbours is None or foot in self._neighbours[stance]
 
-    def _along(self, q: np.ndarray, foot: str) -> float:
-        """``foot``'s position along the slope, t . p(q) [m], from the guards' shared kinematics pass at q
-        (`bundleimpact.hybrid.guards.shared`); each foot's kept for the last two configurations by their bytes
-        (`strikes` is asked for two feet at a step's start and end, in turn), only the feet asked for computed."""
+    def _along_at(self, q: np.ndarray) -> dict[str, float]:
+        """The feet's positions along the slope kept for q (by its bytes; the last two configurations are kept:
+        `strikes` is asked at a step's start and end, in turn), an empty dict for a new q."""
         raw = q.tobytes()
-        kept = next((k for seen, k in self._along_memo if seen == raw), None)
-        if kept is None:
-            kept = {}
-            self._along_memo = [(raw, kept), *self._along_memo[:1]]
+        for seen, kept in self._along_memo:
+            if seen == raw:
+                return kept
+        kept = {}
+        self._along_memo = [(raw, kept), *self._along_memo[:1]]
+        return kept
+
+    def _along(self, q: np.ndarray, foot: str, kept: dict[str, float]) -> float:
+        """``foot``'s position along the slope, t . p(q) [m], from the guards' shared kinematics pass at q
+        (`bundleimpact.hybrid.guards.shared`), kept in ``kept`` (`_along_at`): only the feet asked for computed."""
         x = kept.get(foot)
         if x is None:
             data = shared(self.robot).placements(q)

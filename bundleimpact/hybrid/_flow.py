@@ -348,7 +348,8 @@ class Flow:
         """Make ``contacts`` the active set: contacts already active keep their anchors, new ones are
         anchored where their frames are at q."""
         old = {c.frame: a for c, a in zip(self.contacts, self.anchors, strict=True)}
-        if contacts:
+        key = tuple(contacts)
+        if contacts and key not in self._layouts:  # a set laid out here passed the rank check already
             check_rank(self.robot, list(contacts), q)
         self.contacts = list(contacts)
         self._sliding = any(getattr(c, "slides", False) for c in self.contacts)  # hybrid._sliding
@@ -359,13 +360,13 @@ class Flow:
         # flow's time, anchored in their surfaces' frames (hybrid/moving_contacts.py)
         self.anchors = [old[c.frame].copy() if c.frame in old else c.anchor(self.data, t=self.time)  # type: ignore[attr-defined]
                         if c in self._moving else self.data.oMf[c.frame_id].copy() for c in self.contacts]
-        layout = self._layouts.get(tuple(self.contacts))
+        layout = self._layouts.get(key)
         if layout is None:
             if len(self._layouts) >= 32:
                 self._layouts.clear()
-            layout = self._layouts[tuple(self.contacts)] = self._layout()
+            layout = self._layouts[key] = self._layout()
         (self._normals, self.stage_forces, self._single, self._fast, self._watch_plan, self._J, self._gamma,
-         self._blocks, self._frames, self._rigid, self._soles, self._rigid_rows, self._prox) = layout
+         self._blocks, self._frames, self._rigid, self._soles, self._rigid_rows, self._prox, _) = layout
         self._rigid_at = None
         if self._rigid is not None:
             pin.initConstraintDynamics(self.model, self._rigid_data, *self._rigid)
@@ -374,12 +375,12 @@ class Flow:
         if self._frames is not None:  # `_rows`: what each plain contact's residual reads of its anchor
             self._pinned = [(fid, take, rows, c.kind == "flat", c._take, a.translation, a.rotation)
                             for (fid, take, rows), c, a in zip(self._frames, self.contacts, self.anchors, strict=True)]
-            self._Jp, self._rp = np.zeros_like(self._J), np.zeros(len(self._gamma))
+            self._Jp, self._rp = layout[-1]
 
     def _layout(self) -> tuple:
         """What the active set fixes (kept per set: a walker's stance alternates between two): the normal-force
         matrix, the stage forces, the single frame's rows of the fast path, the event functions' plan, the
-        stacked Jacobian and drift, each contact's rows."""
+        stacked Jacobian and drift, each contact's rows, ..., and `_rows`' arrays."""
         rows = sum(c.dim for c in self.contacts)
         normals = np.full((rows, len(self.contacts)), math.nan)  # force rows -> normal forces
         i = 0
@@ -424,7 +425,7 @@ class Flow:
                 prox = pin.ProximalSettings(1e-15, *_PLANAR_SOLVE)
         return (normals, np.zeros((len(self.pair.c), rows)), self._single, self._passive_single_contact(),
                 self._plan_watch(), np.zeros((rows, self.model.nv)), np.zeros(rows), blocks, frames, rigid, soles,
-                rigid_rows, prox)
+                rigid_rows, prox, (np.zeros((rows, self.model.nv)), np.zeros(rows)))  # the last: `_rows`' (J, r)
 
     def _watch_turning(self, out: np.ndarray, forces: np.ndarray, times: np.ndarray) -> None:
         r"""Turning planes (hybrid/moving_contacts.py): each turning contact's normal force :math:`n(t_i)\cdot f`

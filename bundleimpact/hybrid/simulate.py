@@ -1335,7 +1335,7 @@ class _Run:
             if self.n_impacts >= opts.max_impacts:
                 return stop(Status.IMPACT_CAP, f"impact cap of {opts.max_impacts} reached at t = {t:.6g} s "
                             f"(the impact on {r.guard.name!r} there is not applied)")
-            if abs(rate) <= opts.grazing_tol * float(np.linalg.norm(dh)) * float(np.linalg.norm(v_now)):
+            if abs(rate) <= opts.grazing_tol * math.sqrt(float(dh.dot(dh)) * float(v_now.dot(v_now))):
                 return stop(Status.GRAZING, f"grazing contact with {r.guard.name!r} at t = {t:.9g} s "
                             f"(dh v = {rate:.2e}): not bounced")
             active = flow.contacts
@@ -1355,8 +1355,10 @@ class _Run:
             v_now = out.v_plus
             frames = tuple(c.frame for c in flow.contacts)
             for k, other in enumerate(self.resets):  # simultaneous strikes: on S and approaching
+                if k in pending or not other.live(frames):  # `live` first: kept per contact set, no kinematics
+                    continue
                 other_surface = other.guard.at(t)
-                if k in pending or not other.enabled(q, frames) or abs(other_surface.value(q)) > ARM_TOL:
+                if not other.enabled(q, frames) or abs(other_surface.value(q)) > ARM_TOL:
                     continue
                 dh_k = other_surface.gradient(q)
                 scale_k = float(np.linalg.norm(dh_k)) * float(np.linalg.norm(v_now))
