@@ -157,8 +157,9 @@ def _timed(f) -> float:  # noqa: ANN001
     return time.process_time() - start
 
 
-def talos_drop(method: str, tol: float, backend: str | None = None):  # noqa: ANN201
-    """A 1 s drop of talos from 2 cm onto its soles (flat contacts made at the strikes), joints held by PD."""
+def talos_drop(method: str, tol: float, backend: str | None = None, spent: list[float] | None = None):  # noqa: ANN201
+    """A 1 s drop of talos from 2 cm onto its soles (flat contacts made at the strikes), joints held by PD;
+    ``spent`` (a one-element list): the time [s] of the PD control's own calls is added to it."""
     robot = bi.load("talos")
     feet = ["left_sole_link", "right_sole_link"]
     guards = [bi.FrameGuard(robot, f, normal=[0, 0, 1], offset=0.0) for f in feet]
@@ -172,9 +173,33 @@ def talos_drop(method: str, tol: float, backend: str | None = None):  # noqa: AN
         tau[6:] = 400.0 * (posture[7:] - q[7:]) - 40.0 * v[6:]
         return tau
 
+    if spent is not None:
+        plain = hold
+
+        def hold(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # type: ignore[no-redef]
+            start = time.perf_counter()
+            tau = plain(t, q, v)
+            spent[0] += time.perf_counter() - start
+            return tau
+
     options = bi.SimulationOptions(rtol=tol, atol=tol, method=method, max_step=0.01, backend=backend or BACKEND[0])
     return lambda: bi.simulate(robot, q, np.zeros(robot.model.nv), t_final=1.0, guards=resets, control=hold,
                                options=options)
+
+
+def control_share(repeats: int = 3) -> str:
+    """The talos drop's PD control (the benchmark's own Python function, called at every dynamics evaluation):
+    its time in the run, against the run's pinocchio calls, as one line."""
+    sim = talos_drop("RK45", 1e-8)
+    total, bare, _ = pinocchio_ratio(sim, repeats)
+    spent = [math.inf]
+    for _ in range(repeats):
+        acc = [0.0]
+        talos_drop("RK45", 1e-8, spent=acc)()
+        spent[0] = min(spent[0], acc[0])
+    return (f"of the talos drop, its PD control (a Python function of the benchmark) takes {spent[0] * 1e3:.1f} ms, "
+            f"{spent[0] / bare:.2f}x the pinocchio calls alone; without it the run costs "
+            f"{(total - spent[0]) / bare:.2f}x them")
 
 
 # ------------------------------------------------------------------ the floor of a Python-driven step
@@ -367,6 +392,7 @@ def main(strides: int, repeats: int, python: str | None, integrators: list[str])
         ratio = total / bare
         print(f"  {label:<40} {total * 1e3:9.2f} ms  pinocchio {bare * 1e3:8.2f} ms ({n} calls)  {ratio:5.2f}x  "
               f"{'PASS' if ratio <= aim else 'MISS'} (aim <= {aim:g})")
+    print("  " + control_share(repeats))
     print("\nthe floor of a Python-driven step: one DOP853 step (12 stages) of the stance, per step "
           "(stage_floor: the stage's pinocchio calls alone, a bare Python loop making them with the stage "
           "arithmetic, Flow.step)")
@@ -397,6 +423,7 @@ if __name__ == "__main__":
         total, bare, n = pinocchio_ratio(talos_drop("RK45", 1e-8), args.repeats)
         print(f"talos 1 s drop, RK45 1e-8 ({args.backend}): {total * 1e3:.2f} ms, pinocchio {bare * 1e3:.2f} ms "
               f"({n} calls): {total / bare:.2f}x (aim <= 1.3)")
+        print(control_share(args.repeats))
         sys.exit(0)
     main(args.strides, args.repeats, drake_python(args.drake_python), args.integrators)
     sys.exit(0)
