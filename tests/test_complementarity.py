@@ -410,5 +410,7 @@ def test_a_foot_that_comes_back_is_a_new_strike():
         assert back[0].impulse_of(f)[2] >= -COMPLEMENTARITY_TOL * float(np.abs(back[0].contact_impulses).max())
     assert back[0].energy_lost > 0.0
     # FL comes down next; with three feet planted no sticking set is complementary: it would slide, and these
-    # feet stick whatever their force (friction=None)
-    assert run.status == "slipping" and "would have to slide" in run.message, run.message
+    # feet stick whatever their force (friction=None); named as such, not as flat contacts
+    assert run.status == "slipping" and "no stick or release mode is consistent, and these cannot slide" in \
+        run.message and "have friction=None, which sticks whatever the force" in run.message, run.message
+    assert "flat" not in run.message, run.message

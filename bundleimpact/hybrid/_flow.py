@@ -248,27 +248,51 @@ def drift_tol(atol: float) -> float:
     return max(CONTACT_TOL, DRIFT_TOL * atol)
 
 
-def check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray) -> None:
+def check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray, *, active: bool = True) -> None:
     """Refuse a redundant contact set (its stacked Jacobian not of full row rank) with a clear error.
 
-    A set is redundant by structure, so each set of a robot is decomposed once (`contacts.full_rank`).
+    A set is redundant by structure, so each set of a robot found of full rank is recorded and not decomposed
+    again (`contacts.full_rank`). A set of full rank except at q (a limb stretched straight there) is structurally
+    sound: it is recorded, and refused only where it is ``active`` at q (contacts held from q on, whose forces
+    would not be unique there); a strike's contacts, made wherever the strike happens, pass (``active`` False).
+    The structure is decided at ``_GENERIC_TRIES`` configurations near q (fixed seeds, pinocchio's ``integrate``).
 
     Raises:
         InvalidInputError: rank below the number of pinned rows, with the cause named
             (`contacts.redundancy_hint`: a kind of more rows than the foot's joints move, a "point" contact on
-            a planar robot, a singular configuration, several points of one rigid foot).
+            a planar robot, several points of one rigid foot; or, active at q, a singular configuration).
     """
     if stacks.known_full_rank(robot, contacts):
         return
-    data = robot.model.createData()
-    pin.computeJointJacobians(robot.model, data, q)
-    pin.updateFramePlacements(robot.model, data)
-    J = np.vstack([c.jacobian(data) for c in contacts])
-    if not stacks.full_rank(robot, contacts, J):
-        rank = int(np.linalg.matrix_rank(J, tol=RANK_TOL * max(1.0, float(np.abs(J).max()))))
-        raise InvalidInputError(
-            f"the contacts {[c.frame for c in contacts]} pin {J.shape[0]} rows of rank {rank}: redundant; "
-            + stacks.redundancy_hint(contacts, J))
+    model, data = robot.model, robot.model.createData()
+
+    def stacked_at(x: np.ndarray) -> np.ndarray:
+        pin.computeJointJacobians(model, data, x)
+        pin.updateFramePlacements(model, data)
+        return np.vstack([c.jacobian(data) for c in contacts])
+
+    J = stacked_at(q)
+    if stacks.full_rank(robot, contacts, J):
+        return
+    generic = None
+    for seed in range(_GENERIC_TRIES):
+        dv = np.random.default_rng(seed).normal(0.0, 0.5, model.nv)
+        trial = stacked_at(pin.integrate(model, q, dv))
+        if stacks.full_rank(robot, contacts, trial):  # recorded: of full rank by structure
+            generic = trial
+            break
+    if generic is not None and not active:
+        return
+    rank = int(np.linalg.matrix_rank(J, tol=RANK_TOL * max(1.0, float(np.abs(J).max()))))
+    hint = stacks.redundancy_hint(contacts, J, singular_here=True) if generic is not None else \
+        stacks.redundancy_hint(contacts, trial, planar_robot=in_xz_plane(model))
+    raise InvalidInputError(
+        f"the contacts {[c.frame for c in contacts]} pin {J.shape[0]} rows of rank {rank}: redundant; {hint}")
+
+
+_GENERIC_TRIES = 3
+"""Configurations near q at which `check_rank` looks for the full rank of a set redundant at q (a structure is
+redundant at all of them; a singular configuration at q alone)."""
 
 
 class Flow:

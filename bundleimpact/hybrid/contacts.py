@@ -157,32 +157,41 @@ def stacked(contacts: list[Contact], data: pin.Data) -> np.ndarray:
     return np.vstack([c.jacobian(data) for c in contacts])
 
 
-def redundancy_hint(contacts: Sequence[Contact], J: np.ndarray) -> str:
+def redundancy_hint(contacts: Sequence[Contact], J: np.ndarray, *, planar_robot: bool = False,
+                    singular_here: bool = False) -> str:
     """Why the stacked Jacobian J (rows of ``contacts`` in order) is not of full row rank, as a hint naming the fix.
 
-    The first contact whose own rows are dependent is named: its joints have fewer degrees of freedom than the
-    rows its kind pins (a fixed-root leg's 'flat' foot: a kind of fewer rows), it moves in the x-z plane alone
-    (a 'point' contact on a planar robot: 'planar'), or it sits at a singular configuration (a leg stretched
-    straight); where each contact alone is of full rank, several pin the same motion (points of one rigid foot:
-    one 'flat' contact)."""
+    With ``singular_here`` (J is the one at the configuration asked, the set of full rank at others) the first
+    contact whose own rows are dependent there is named at a singular configuration (a limb stretched straight).
+    Else J is generic (the set is redundant at every configuration tried) and the first contact whose own rows are
+    dependent is named: its joints have fewer degrees of freedom than the rows its kind pins (a fixed-root leg's
+    'flat' foot: a kind of fewer rows), or it is a 'point' contact on a robot that moves in the x-z plane alone
+    (``planar_robot``: 'planar'), or its joints cannot move it along every pinned row; where each contact alone is
+    of full rank, several pin the same motion (points of one rigid foot: one 'flat' contact)."""
     start = 0
     for c in contacts:
         block = J[start : start + c.dim]
         start += c.dim
         kind = getattr(c, "kind", "")
         tol = RANK_TOL * max(1.0, float(np.abs(block).max(initial=0.0)))
-        if int(np.linalg.matrix_rank(block, tol=tol)) == len(block):
+        rank = int(np.linalg.matrix_rank(block, tol=tol))
+        if rank == len(block):
             continue
+        if singular_here:
+            return (f"{c.frame!r} is at a singular configuration here (its {len(block)} rows have rank {rank} at "
+                    "this q and full rank elsewhere: a limb stretched straight?): start it off that configuration, "
+                    "or pin fewer rows")
         dofs = int(np.count_nonzero(np.abs(block).max(axis=0) > tol))
         if dofs < len(block):
             fewer = [f"{k!r} ({len(rows)} rows)" for k, rows in KINDS.items() if len(rows) <= dofs]
             return (f"the joints that move {c.frame!r} have {dofs} degrees of freedom, fewer than the {len(block)} "
                     f"rows a {kind!r} contact pins" + (f": use {' or '.join(fewer)}" if fewer else ""))
-        if kind == "point" and float(np.abs(block[1]).max()) <= tol:
-            return f"{c.frame!r} moves in the x-z plane alone: a 'point' contact there needs kind='planar'"
-        return (f"{c.frame!r} is at a singular configuration here (its {len(block)} rows of rank "
-                f"{int(np.linalg.matrix_rank(block, tol=tol))}: a leg stretched straight?): move it off, or pin "
-                "fewer rows")
+        if kind == "point" and planar_robot:
+            return f"the robot moves in the x-z plane alone: a 'point' contact on {c.frame!r} needs kind='planar'"
+        return (f"the joints that move {c.frame!r} cannot move it along all {len(block)} rows a {kind!r} contact "
+                f"pins (rank {rank} at every configuration tried): pin fewer rows")
+    if singular_here:
+        return "the contacts pin dependent motions at this q (and independent ones elsewhere): start off it"
     return "several contacts pin the same motion (several points of one rigid foot need one 'flat' contact)"
 
 

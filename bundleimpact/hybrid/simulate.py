@@ -204,8 +204,8 @@ def simulate(
     for r in resets:
         if r.guard.robot is not robot:
             raise InvalidInputError(f"guard {r.guard.name!r} belongs to another robot")
-        for c in r.add:  # a contact that pins more rows than its frame can move (a point on a 1-DoF slider)
-            check_rank(robot, [c], q)
+        for c in r.add:  # a contact that pins more rows than its frame can move (a point on a 1-DoF slider), by
+            check_rank(robot, [c], q, active=False)  # structure: it is made where the strike happens, not at q
         if r.enabled(q, frames) and r.guard.at(t0).value(q) < -ARM_TOL:
             raise InvalidInputError(f"initial state is inside guard {r.guard.name!r}: "
                                     f"h(q0) = {r.guard.at(t0).value(q):.3e}")
@@ -1077,7 +1077,8 @@ class _Run:
         self.flow.set_time(t)  # moving contacts at t (hybrid/moving_contacts.py)
         settled = self._settle(t, q, v, list(self.flow.contacts), forced_out=[index])
         if settled is None:
-            return self._inconsistent(t, list(self.flow.contacts), "forces") if self._jam(t, q, v) is False else None
+            return self._inconsistent(t, q, list(self.flow.contacts), "forces") if self._jam(t, q, v) is False \
+                else None
         active, sol = settled
         c = active[index]
         if c.normal_row is not None and sol.separation[index] < -COMPLEMENTARITY_TOL * max(1.0, float(
@@ -1129,12 +1130,28 @@ class _Run:
                 resting.append(c)
         return resting
 
-    def _inconsistent(self, t: float, contacts: Sequence[Contact], what: str) -> SimulationResult:
-        """Stop: no set of ``contacts`` in any mode satisfies the complementarity of their ``what``."""
-        rigid = [c.frame for c in contacts if c.normal_row is not None  # a sliding contact's base can slide
+    def _inconsistent(self, t: float, q: np.ndarray, contacts: Sequence[Contact], what: str) -> SimulationResult:
+        """Stop: no set of ``contacts`` in any mode satisfies the complementarity of their ``what`` at (t, q).
+
+        The message names why the contacts that cannot slide cannot (a flat contact never slides; friction=None
+        sticks whatever the force), and where flat contacts pin more rows together than their stacked Jacobian's rank
+        (flat contacts on point feet weld each lower leg: the set is over-constrained), says so."""
+        rigid = [c for c in contacts if c.normal_row is not None  # a sliding contact's base can slide
                  and not can_slide(c.base if isinstance(c, Sliding) else c)]
-        why = (f"they would have to slide, and {rigid} cannot (friction=None sticks whatever the force; a flat "
-               "contact does not slide)" if rigid else "no mode (stick, slide, release) is consistent: Painlevé's case")
+        flat = [c.frame for c in rigid if c.kind == "flat"]
+        stuck = [c.frame for c in rigid if c.kind != "flat" and c.friction is None]
+        causes = ([f"{flat} are flat contacts, which do not slide"] if flat else []) + \
+            ([f"{stuck} have friction=None, which sticks whatever the force"] if stuck else [])
+        why = (f"no stick or release mode is consistent, and these cannot slide: {'; '.join(causes)}"
+               if rigid else "no mode (stick, slide, release) is consistent: Painlevé's case")
+        if any(c.kind == "flat" for c in contacts):
+            pin.computeJointJacobians(self.robot.model, self._work, q)
+            pin.updateFramePlacements(self.robot.model, self._work)
+            J = np.vstack([c.jacobian(self._work) for c in contacts])
+            rank = int(np.linalg.matrix_rank(J, tol=RANK_TOL * max(1.0, float(np.abs(J).max()))))
+            if rank < J.shape[0]:
+                why += (f" (together they pin {J.shape[0]} rows of rank {rank}: over-constrained; a flat contact "
+                        "welds its frame, and a point foot takes kind='point')")
         return self._result(Status.SLIPPING, f"no set of the contacts {[c.frame for c in contacts]} satisfies the "
                             f"complementarity of their {what} at t = {t:.9g} s (held, a normal force would pull; "
                             f"released, a foot would sink): {why}")
@@ -1246,7 +1263,7 @@ class _Run:
         v_s = relative_offset(robot, self._work, q, candidates, t)  # moving contacts: plastic relative to them
         sol = solve_impulses(robot, self._work, q, v - v_s, candidates, restitution + [0.0] * len(held_old))
         if sol is None:
-            return self._inconsistent(t, candidates, "impulses")
+            return self._inconsistent(t, q, candidates, "impulses")
         worst, ratio = worst_cone(candidates, [p if h else np.zeros(c.dim)
                                                for c, p, h in zip(candidates, sol.impulses, sol.held, strict=True)])
         slack = COMPLEMENTARITY_TOL * max(1.0, float(np.abs(np.concatenate(sol.impulses)).max()))
@@ -1273,7 +1290,7 @@ class _Run:
         if after:
             settled = self._settle(t, q, v_plus, after)
             if settled is None:
-                return self._inconsistent(t, after, "forces")
+                return self._inconsistent(t, q, after, "forces")
             after = [c for c, h in zip(settled[0], settled[1].held, strict=True) if h]
         after_frames = {c.frame for c in after}
         released = tuple(c.frame for c in active if c.frame not in after_frames) \
