@@ -234,7 +234,8 @@ def bundle_for(robot: Robot, spec: str) -> Bundle | None:
     else:
         raise InvalidInputError(f"--group must be auto, none, joints:NAME,... or one of {sorted(FREE_FLYER_KINDS)}")
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", NotASymmetryWarning)
+        if spec == "auto":  # the symmetry algebra's own group; a group the user names warns where it is broken
+            warnings.simplefilter("ignore", NotASymmetryWarning)  # (gravity, a joint's limits): its J drifts
         try:
             return Bundle(robot, group)
         except BundleImpactError as exc:
