@@ -114,7 +114,7 @@ def test_lift_offs_are_continuous_and_the_report_prints_and_serialises(trot_firs
     lifts = [r for r in report.rows if r.kind == "lift-off"]
     assert lifts and all(r.prediction_residual == 0 and not np.abs(r.connection_jump).any() for r in lifts)
     text = str(report)
-    assert len(text.splitlines()) == len(report.rows) + 3 and "lift-off" in text and "strike" in text
+    assert len(text.splitlines()) == len(report.rows) + 3 + 2 and "lift-off" in text and "strike" in text  # 2: legend
     assert json.loads(json.dumps(report.as_dict()))["rows"][0]["kind"] == "strike"
     png = bi.view.plot_touchdowns(report, tmp_path / "touchdowns.png")
     assert png.stat().st_size > 10_000
@@ -156,3 +156,19 @@ def test_the_printed_report_names_every_foot_of_a_four_foot_strike():
     strike = next(r for r in report.rows if r.kind == "strike")
     assert len(strike.feet) == 4
     assert ",".join(strike.feet) in str(report)  # whole, not cut to the column's width
+
+
+def test_the_printed_report_says_what_its_verdict_and_residual_columns_are():
+    """A "changed" row's residual is the relative connection jump |dA| / max(|A-|, |A+|) (solo12's landing: the
+    whole of its small falling connection, 1), and the printed report says so under its table."""
+    run = bi.legged.run_scenario("solo12_stand", t_final=0.2)
+    report = run.report()
+    strike = next(r for r in report.rows if r.kind == "strike")
+    event = next(e for e in run.result.impacts)
+    scale = max(float(np.linalg.norm(event.connection_minus)), float(np.linalg.norm(event.connection_plus)))
+    assert strike.predicted == "changed"
+    assert strike.prediction_residual == pytest.approx(float(np.linalg.norm(strike.connection_jump)) / scale,
+                                                       rel=1e-12)
+    text = str(report)
+    assert "residual: |dA|/s where preserved is predicted (~0), |A+ + A-|/s where reversed (~0)" in text
+    assert "under a sticking strike" in text

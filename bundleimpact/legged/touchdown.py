@@ -131,6 +131,11 @@ class TouchdownReport:
             lines.append(f"{r.time:9.5f}  {r.kind:<8} {','.join(r.feet):<{width}} {total:15.4g} {r.energy_lost:9.3g} "
                          f"{np.linalg.norm(r.momentum_jump):9.3g} {r.momentum_residual:9.2g} "
                          f"{np.linalg.norm(r.connection_jump):9.3g}  {r.predicted:<10} {r.prediction_residual:9.2g}")
+        if any(r.kind == "strike" for r in self.rows):
+            lines += ["predicted: the paper's verdict on the connection for each struck foot's guard under a sticking "
+                      "strike (an elastic impact on the same guard may be classified otherwise);",
+                      "residual: |dA|/s where preserved is predicted (~0), |A+ + A-|/s where reversed (~0), and where "
+                      "changed the relative jump |dA|/s (no value to meet); s = max(|A-|, |A+|)"]
         return "\n".join(lines)
 
 
