@@ -27,6 +27,7 @@ xarray = pytest.importorskip("xarray", reason="study results load with the 'stud
 import bundleimpact as bi  # noqa: E402
 from bundleimpact.studies import Store, Study, StudyError, load_spec, open_result, run_study  # noqa: E402
 from bundleimpact.studies.cells import atlas_cell, basin_cell, load_robot  # noqa: E402
+from bundleimpact.studies import run as study_run  # noqa: E402
 from bundleimpact.studies.cli import main  # noqa: E402
 
 SLOPE = math.radians(3.0)
@@ -487,3 +488,26 @@ def test_the_readme_drop_result_holds_at_its_corners():
     for tilt, speed in ((0.0, 0.0), (0.1, 0.0), (0.0, 0.2)):
         cell = drop_cell(robot, {"height": 0.05, "tilt": tilt, "velocity": speed}, t_final=1.0)
         assert cell[:2] == (list(bi.Status).index(bi.Status.FINISHED), 1), (tilt, speed, cell)
+
+
+def test_a_run_that_fails_before_its_first_chunk_leaves_no_store(small, tmp_path, monkeypatch):
+    """No scheduler at the address given: the run fails in one line and the store it had just made, with no chunk
+    in it, is gone (an empty store left behind would look like a study begun); a store that held chunks before a
+    failing run keeps them."""
+    monkeypatch.setattr(study_run, "CONNECT_TIMEOUT", 0.5)  # the wait for a scheduler: shortened, not skipped
+    path = tmp_path / "nowhere.zarr"
+    with pytest.raises(StudyError, match="no Dask scheduler at 'tcp://127.0.0.1:1'"):
+        run_study(small, path, scheduler="tcp://127.0.0.1:1")
+    assert not path.exists()
+    kept = tmp_path / "kept.zarr"
+
+    def interrupt(done: int, total: int) -> None:
+        if done == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):  # two chunks written, then stopped: kept (a resumable store)
+        run_study(small, kept, scheduler="serial", progress=interrupt)
+    assert len(Store(small, kept).missing()) == 4
+    with pytest.raises(StudyError, match="no Dask scheduler"):
+        run_study(small, kept, scheduler="tcp://127.0.0.1:1")
+    assert len(Store(small, kept).missing()) == 4

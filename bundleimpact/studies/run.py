@@ -17,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -88,6 +89,7 @@ def run_study(
         raise StudyError(f"progress must be None or a callable progress(done, total), got {type(progress).__name__}")
     start = time.perf_counter()
     with writer_lock(store):
+        fresh = not os.path.lexists(store)  # made by this run: removed again if it fails before its first chunk
         target = Store(study, store)
         todo = target.missing()
         total = len(study.chunks())
@@ -100,13 +102,22 @@ def run_study(
             if progress is not None:
                 progress(done, total)
 
-        if scheduler == "serial" or not todo:
-            for index in todo:
-                written(*compute_chunk(study.to_dict(), index))
-        else:
-            _run_dask(study, todo, written, scheduler, n_workers)
+        try:
+            if scheduler == "serial" or not todo:
+                for index in todo:
+                    written(*compute_chunk(study.to_dict(), index))
+            else:
+                _run_dask(study, todo, written, scheduler, n_workers)
+        except BaseException:
+            if fresh and done == 0:  # no result in it: an empty store left behind would look like a study begun
+                shutil.rmtree(store, ignore_errors=True)
+            raise
         return RunReport(Path(store), total, total - len(todo), len(todo), time.perf_counter() - start,
                          scheduler)
+
+
+CONNECT_TIMEOUT = 10.0
+"""How long [s] a run waits for the Dask scheduler at the address it was given."""
 
 
 def _run_dask(study: Study, todo: list[tuple[int, ...]], written: Callable, scheduler: str, n_workers: int) -> None:
@@ -124,7 +135,7 @@ def _run_dask(study: Study, todo: list[tuple[int, ...]], written: Callable, sche
             client = stack.enter_context(Client(cluster))
         else:
             try:
-                client = stack.enter_context(Client(scheduler, timeout=10))
+                client = stack.enter_context(Client(scheduler, timeout=CONNECT_TIMEOUT))
             except (OSError, TimeoutError, ValueError) as exc:
                 raise StudyError(f"no Dask scheduler at {scheduler!r} ({type(exc).__name__}: {exc}); "
                                  "give 'local', 'serial' or the address of a running scheduler") from None
