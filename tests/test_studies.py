@@ -26,8 +26,8 @@ xarray = pytest.importorskip("xarray", reason="study results load with the 'stud
 
 import bundleimpact as bi  # noqa: E402
 from bundleimpact.studies import Store, Study, StudyError, load_spec, open_result, run_study  # noqa: E402
-from bundleimpact.studies.cells import atlas_cell, basin_cell, load_robot  # noqa: E402
 from bundleimpact.studies import run as study_run  # noqa: E402
+from bundleimpact.studies.cells import atlas_cell, basin_cell, load_robot  # noqa: E402
 from bundleimpact.studies.cli import main  # noqa: E402
 
 SLOPE = math.radians(3.0)
