@@ -126,3 +126,12 @@ def test_four_flat_point_feet_at_once_are_named_over_constrained_not_unable_to_s
     assert "friction=None" not in run.message, run.message
     landed = drop("point")
     assert landed.status == "finished" and len(landed.impacts) >= 1, landed.message
+
+
+def test_contacts_held_at_a_singular_configuration_are_refused_every_time():
+    """A refusal at a singular q records nothing: asked again at the same q (the same robot), it is refused again."""
+    robot = bi.load("a1", root="fixed")
+    q = np.array(robot.q0)
+    q[robot.model.joints[robot.joint_id("FR_calf_joint")].idx_q] = 0.0
+    for _ in range(2):
+        assert "singular configuration" in _refusal(robot, [bi.Contact(robot, "FR_foot", "point")], q)

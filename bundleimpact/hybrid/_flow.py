@@ -253,8 +253,9 @@ def check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray, *, active: 
 
     A set is redundant by structure, so each set of a robot found of full rank is recorded and not decomposed
     again (`contacts.full_rank`). A set of full rank except at q (a limb stretched straight there) is structurally
-    sound: it is recorded, and refused only where it is ``active`` at q (contacts held from q on, whose forces
-    would not be unique there); a strike's contacts, made wherever the strike happens, pass (``active`` False).
+    sound: it passes where it is not ``active`` at q (a strike's contacts, made wherever the strike happens), and
+    is recorded then; active at q (contacts held from q on, whose forces would not be unique there) it is refused
+    and not recorded, so it is refused again at q.
     The structure is decided at ``_GENERIC_TRIES`` configurations near q (fixed seeds, pinocchio's ``integrate``).
 
     Raises:
@@ -278,10 +279,11 @@ def check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray, *, active: 
     for seed in range(_GENERIC_TRIES):
         dv = np.random.default_rng(seed).normal(0.0, 0.5, model.nv)
         trial = stacked_at(pin.integrate(model, q, dv))
-        if stacks.full_rank(robot, contacts, trial):  # recorded: of full rank by structure
+        if stacks.independent(trial):
             generic = trial
             break
     if generic is not None and not active:
+        stacks.full_rank(robot, contacts, generic)  # recorded: of full rank by structure
         return
     rank = int(np.linalg.matrix_rank(J, tol=RANK_TOL * max(1.0, float(np.abs(J).max()))))
     hint = stacks.redundancy_hint(contacts, J, singular_here=True) if generic is not None else \

@@ -252,9 +252,16 @@ def full_rank(robot: Robot, contacts: Sequence[Contact], J: np.ndarray) -> bool:
     known = _FULL_RANK.setdefault(robot, set())
     if key in known:
         return True
-    if J.shape[0]:
-        singular = np.linalg.svd(J, compute_uv=False)
-        if int(np.count_nonzero(singular > RANK_TOL * max(1.0, float(np.abs(J).max())))) < J.shape[0]:
-            return False
+    if not independent(J):
+        return False
     known.add(key)
     return True
+
+
+def independent(J: np.ndarray) -> bool:
+    """Whether the rows of J (m, nv) are independent: m singular values above RANK_TOL max(1, max |J|) (nothing
+    recorded; `full_rank` records a set found so)."""
+    if not J.shape[0]:
+        return True
+    singular = np.linalg.svd(J, compute_uv=False)
+    return int(np.count_nonzero(singular > RANK_TOL * max(1.0, float(np.abs(J).max())))) == J.shape[0]
