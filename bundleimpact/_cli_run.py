@@ -28,6 +28,8 @@ from bundleimpact.robot import Robot, available_robots, load
 
 _GUARD = re.compile(r"^\s*(?P<lhs>[^<>=\s]+?)(?:\.(?P<axis>-?[xyz]))?\s*(?P<op>>=|<=)\s*(?P<val>[-+0-9.eE]+)\s*$")
 _AXES = {"x": 0, "y": 1, "z": 2}
+_AXIS_NAMES = ("x", "y", "z", "-x", "-y", "-z")
+"""The axes a FRAME.AXIS or com.AXIS guard accepts (the normal of its plane)."""
 
 
 def to_json(data: object, indent: int = 2) -> str:
@@ -116,6 +118,7 @@ def parse_guard(robot: Robot, spec: str) -> Guard:
             raise
         raise InvalidInputError(f"cannot read the number {m['val']!r} of guard {spec!r}") from None
     if axis is None:
+        _check_axis(robot, lhs, spec)
         return JointGuard(robot, lhs, value, limit="lower" if op == ">=" else "upper")
     n = np.zeros(3)
     n[_AXES[axis[-1]]] = -1.0 if axis.startswith("-") else 1.0
@@ -123,6 +126,19 @@ def parse_guard(robot: Robot, spec: str) -> Guard:
     if lhs == "com":
         return ComGuard(robot, sign * n, sign * value)
     return FrameGuard(robot, lhs, sign * n, sign * value)
+
+
+def _check_axis(robot: Robot, lhs: str, spec: str) -> None:
+    """Refuse ``FRAME.w`` or ``com.q`` (a frame or ``com`` before the dot, no axis after it) as an unknown axis.
+
+    Raises:
+        InvalidInputError: ``lhs`` is no 1-DoF joint and the part before its last dot is a frame or ``com``.
+    """
+    head, dot, tail = lhs.rpartition(".")
+    if not dot or lhs in one_dof_joints(robot) or not (head == "com" or robot.model.existFrame(head)):
+        return
+    what = "the centre of mass" if head == "com" else f"frame {head!r}"
+    raise InvalidInputError(f"unknown axis {tail!r} of {what} in guard {spec!r}; valid axes: {', '.join(_AXIS_NAMES)}")
 
 
 def parse_slope(text: str) -> float:

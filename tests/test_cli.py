@@ -101,6 +101,18 @@ def test_simulate_bad_guard_is_one_line(capsys):
     assert "valid 1-DoF joint names: x, theta" in capsys.readouterr().err
 
 
+
+@pytest.mark.parametrize(("spec", "says"), [
+    ("tool0.w>=0", "unknown axis 'w' of frame 'tool0' in guard 'tool0.w>=0'; valid axes: x, y, z, -x, -y, -z"),
+    ("com.q<=0", "unknown axis 'q' of the centre of mass in guard 'com.q<=0'; valid axes: x, y, z, -x, -y, -z"),
+])
+def test_a_guard_with_a_bad_axis_names_the_axis(capsys, spec, says):
+    """A frame (or com) before the dot: the axis is what is unknown, not a joint 'tool0.w'."""
+    ur5 = catalog.erd_path("ur_description/urdf/ur5_robot.urdf")
+    assert main(["simulate", str(ur5), "--guard", spec]) == 1
+    err = capsys.readouterr().err
+    assert err == f"bundleimpact: error: {says}\n"
+
 def test_walk_compass_gait(capsys):
     """The limit cycle at 3 deg, and the period doubling between 4 and 4.8 deg counted by
     GaitSweep.distinct_periods (the CLI used to count by rounding on its own)."""
