@@ -187,12 +187,30 @@ def parse_sweep(text: str) -> np.ndarray:
     return np.radians(lo + step * np.arange(n))
 
 
+BASE_RATES = {"free-flyer": ("vx", "vy", "vz", "wx", "wy", "wz"), "planar": ("vx", "vy", "wz"), "fixed": ()}
+"""The --vel base rates of each --root, in the order of the root joint's velocity (local frame): pinocchio's
+planar joint moves in the horizontal plane, x, y and the yaw rate."""
+
+
+def _base_rate_refusal(robot: Robot, option: str, name: str) -> str:
+    """Why ``option name`` (a base rate this root lacks, or the root joint itself) is refused: the valid rates."""
+    rates = BASE_RATES[robot.root]
+    has = (f"a {robot.root} root has the base rates {', '.join(rates)}" if rates else
+           "a fixed root has no base rates (--root free-flyer or planar for a moving base)")
+    if name in BASE_RATES["free-flyer"]:
+        return f"--vel {name}: {has}" + (" (x, y and yaw in the horizontal plane)" if robot.root == "planar" else "")
+    if option == "--vel":
+        return f"--vel {name}: the root joint moves by its base rates: {has}"
+    return f"--set {name}: the root joint is placed by --pose and --drop, not --set"
+
+
 def initial_state(robot: Robot, args: argparse.Namespace, guards: list[Guard]) -> tuple[np.ndarray, np.ndarray]:
     """q0, v0 from --pose, --set NAME=VALUE, --vel NAME=VALUE and --drop H."""
     q = np.array(robot.q0) if args.pose == "reference" else pin.neutral(robot.model)
     v = np.zeros(robot.model.nv)
     joints = one_dof_joints(robot)
-    base = {"vx": 0, "vy": 1, "vz": 2, "wx": 3, "wy": 4, "wz": 5} if robot.root == "free-flyer" else {}
+    base = {name: i for i, name in enumerate(BASE_RATES[robot.root])}
+    root_joint = robot.model.names[1] if robot.root != "fixed" else None
     for item, target in [(s, "q") for s in args.set] + [(s, "v") for s in args.vel]:
         name, _, val = item.partition("=")
         option = "--set" if target == "q" else "--vel"
@@ -203,6 +221,8 @@ def initial_state(robot: Robot, args: argparse.Namespace, guards: list[Guard]) -
         inputs.real(x, f"{option} {name}")
         if target == "v" and name in base:
             v[base[name]] = x
+        elif name not in joints and (target == "v" and name in BASE_RATES["free-flyer"] or name == root_joint):
+            raise InvalidInputError(_base_rate_refusal(robot, option, name))
         elif name in joints and target == "q":
             joint = robot.model.joints[robot.joint_id(name)]
             if joint.nq == 2:  # a continuous joint stores the angle as (cos, sin)
@@ -214,8 +234,9 @@ def initial_state(robot: Robot, args: argparse.Namespace, guards: list[Guard]) -
         elif name in joints:
             v[joints[name][0]] = x
         else:
-            robot.joint_id(name)  # raises with the valid names
-            raise InvalidInputError(f"{name} is not a 1-DoF joint{' or a base rate vx..wz' if base else ''}")
+            valid = [*joints, *(base if target == "v" else ())]
+            known = "not a 1-DoF joint" if robot.model.existJointName(name) else "unknown name"
+            raise InvalidInputError(f"{option} {name}: {known}; valid {option} names: {', '.join(valid) or '(none)'}")
     if args.drop is not None:
         inputs.real(args.drop, "--drop", low=0.0)
         planes = [g for g in guards if isinstance(g, FrameGuard)]

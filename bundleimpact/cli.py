@@ -59,7 +59,8 @@ def _robot_arguments(p: argparse.ArgumentParser) -> None:
     """ROBOT, --root and --zero-gravity, shared by the subcommands that load any robot."""
     p.add_argument("robot", metavar="ROBOT", help="a name from 'bundleimpact robots' or a URDF path")
     p.add_argument("--root", choices=("fixed", "free-flyer", "planar"),
-                   help="root joint (default: the catalog's for names, fixed for URDF paths)")
+                   help="root joint: fixed, free-flyer (6 DoF) or planar (pinocchio's planar joint: x, y and yaw, "
+                   "the horizontal plane) (default: the catalog's for names, fixed for URDF paths)")
     p.add_argument("--zero-gravity", action="store_true", help="without gravity")
 
 
@@ -122,7 +123,8 @@ def _parser() -> argparse.ArgumentParser:
     sm.add_argument("--pose", choices=("reference", "neutral"), default="reference", help="initial configuration")
     sm.add_argument("--set", action="append", default=[], metavar="JOINT=VALUE", help="initial joint position")
     sm.add_argument("--vel", action="append", default=[], metavar="NAME=VALUE",
-                    help="initial joint rate, or base rate vx, vy, vz, wx, wy, wz (local frame)")
+                    help="initial joint rate, or base rate (local frame): vx, vy, vz, wx, wy, wz of a free-flyer "
+                    "root, vx, vy, wz of a planar one")
     sm.add_argument("--drop", type=float, metavar="H", help="lift a free-flyer so its lowest guarded frame is H m up")
     sm.add_argument("--group", default="auto", help="bundle logged at impacts: auto, none, se2, se3, translations, "
                     "... or joints:NAME,NAME (auto)")

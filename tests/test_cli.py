@@ -313,6 +313,34 @@ def test_set_and_vel_on_a_continuous_joint(tmp_path, capsys, angle):
     assert v.tolist() == [0.5, -3.0]
 
 
+
+def test_vel_takes_the_base_rates_of_a_planar_root(capsys, tmp_path):
+    """pinocchio's planar joint has nv = 3, ordered vx, vy, wz: --vel takes those and refuses vz, wx, wy."""
+    out = tmp_path / "planar.npz"
+    assert main(["simulate", "ur5", "--root", "planar", "--vel", "vx=1", "--vel", "wz=2", "--vel", "elbow_joint=0.5",
+                 "--group", "none", "--t-final", "1e-3", "-o", str(out)]) == 0, capsys.readouterr().err
+    from bundleimpact.io.results import load_result
+
+    run = load_result(out)
+    assert run.robot.model.joints[1].shortname() == "JointModelPlanar"
+    assert run.v[0].tolist() == [1.0, 0.0, 2.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0]
+    capsys.readouterr()
+    cases = [
+        (["--root", "planar", "--vel", "vz=1"], "--vel vz: a planar root has the base rates vx, vy, wz"),
+        (["--root", "planar", "--vel", "root_joint=1"], "--vel root_joint: the root joint moves by its base rates: "
+                                                         "a planar root has the base rates vx, vy, wz"),
+        (["--vel", "vx=1"], "--vel vx: a fixed root has no base rates"),
+        (["--root", "planar", "--vel", "nope=1"], "--vel nope: unknown name; valid --vel names: shoulder_pan_joint, "),
+    ]
+    for extra, says in cases:
+        assert main(["simulate", "ur5", *extra, "-o", str(out)]) == 1
+        err = capsys.readouterr().err
+        assert err.startswith("bundleimpact: error: ") and err.count("\n") == 1 and says in err, err
+    assert "vx, vy, wz" in err
+    with pytest.raises(SystemExit):
+        main(["simulate", "--help"])
+    assert "planar (pinocchio's planar joint: x, y and yaw" in " ".join(capsys.readouterr().out.split())
+
 def test_atol_is_its_own_option(capsys, tmp_path):
     """A loose --atol with a tight --rtol takes fewer steps: atol reaches the integrator (it was rtol)."""
     calls = []
