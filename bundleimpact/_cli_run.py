@@ -546,9 +546,12 @@ def parse_continue(text: str) -> tuple[str, float, float]:
         lo, hi = math.radians(lo), math.radians(hi)
     if lo == hi:
         raise InvalidInputError(f"--continue {text!r}: FROM and TO must differ")
-    if name == "slope" and not (0.0 < lo < math.pi / 4 and 0.0 < hi < math.pi / 4):
-        raise InvalidInputError(f"--continue {text!r}: a passive gait needs a downhill slope below 45 deg at both "
-                                "ends (at 0 deg it has no speed): start at e.g. 0.5deg")
+    bad = [(end, v) for end, v in (("FROM", lo), ("TO", hi)) if name == "slope" and not 0.0 < v < math.pi / 4]
+    if bad:
+        ends = " and ".join(f"{end} = {'' if deg else f'{v:g} rad = '}{math.degrees(v):.4g} deg" for end, v in bad)
+        unit = "" if deg else " (values without 'deg' are radians)"
+        raise InvalidInputError(f"--continue {text!r}: {ends}{unit}; a passive gait needs a downhill slope below "
+                                "45 deg, in (0, 45) deg, at both ends (at 0 deg it has no speed)")
     return name, lo, hi
 
 

@@ -225,6 +225,9 @@ def test_negative_numbers_are_option_values(capsys, argv, says):
     (["walk", "compass_gait", "--slope", "nan"], "--slope must be a finite number"),
     (["walk", "compass_gait", "--slope", "89deg"], "--slope must be downhill and below 45 deg, in (0, 45) deg"),
     (["walk", "compass_gait", "--sweep", "40:50:1"], "slopes must be downhill and below 45 deg"),
+    (["walk", "compass_gait", "--continue", "slope=0.5:5.5"], "'slope=0.5:5.5': TO = 5.5 rad = 315.1 deg (values "
+     "without 'deg' are radians); a passive gait needs a downhill slope below 45 deg"),
+    (["walk", "compass_gait", "--continue", "slope=0:5.5deg"], "'slope=0:5.5deg': FROM = 0 deg; a passive gait"),
     (["analyse", ""], "ROBOT is empty: give a name from 'bundleimpact robots' or the path of a URDF file"),
     (["analyse", "  "], "ROBOT is empty"),
     (["walk", "compass_gait", "--steps", "0"], "--steps must be an integer >= 1"),
