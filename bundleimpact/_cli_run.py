@@ -32,6 +32,20 @@ _AXIS_NAMES = ("x", "y", "z", "-x", "-y", "-z")
 """The axes a FRAME.AXIS or com.AXIS guard accepts (the normal of its plane)."""
 
 
+API_PHRASES = {
+    "a floating robot needs root='free-flyer'": "a floating robot needs --root free-flyer",
+    "raise friction=, or None to stick": "raise --friction, or --friction none to stick",
+}
+"""Phrases of the library's messages that name its keywords, and the command line's options for them."""
+
+
+def cli_words(message: str) -> str:
+    """``message`` with the library's keywords (`API_PHRASES`) said as the command line's options."""
+    for api, cli in API_PHRASES.items():
+        message = message.replace(api, cli)
+    return message
+
+
 def to_json(data: object, indent: int = 2) -> str:
     """``data`` as standard JSON (RFC 8259, which has no NaN or Infinity: a non-finite number is null), so that
     jq, JavaScript and every strict parser read the output."""
@@ -267,7 +281,13 @@ def bundle_for(robot: Robot, spec: str) -> Bundle | None:
     elif spec.startswith("joints:"):
         group = JointGroup(robot, spec[len("joints:"):].split(","))
     elif spec in FREE_FLYER_KINDS:
-        group = FreeFlyerGroup(robot, spec)
+        if robot.root == "fixed":
+            raise InvalidInputError(f"--group {spec} needs a moving root, and {robot.name}'s is fixed: load it with "
+                                    "--root free-flyer or planar, or log --group auto, none or joints:NAME,...")
+        try:
+            group = FreeFlyerGroup(robot, spec)
+        except InvalidInputError as exc:  # a planar root and a group out of se(2)
+            raise InvalidInputError(f"--group {spec}: {exc}") from None
     else:
         raise InvalidInputError(f"--group must be auto, none, joints:NAME,... or one of {sorted(FREE_FLYER_KINDS)}")
     with warnings.catch_warnings():
@@ -314,7 +334,7 @@ def summary(result: SimulationResult) -> dict:
 
 def format_run(result: SimulationResult, saved: Path | None, html: Path | None) -> str:
     """The run as a short text report."""
-    lines = [f"{result.robot.name}: {result.status} ({result.message}); {len(result.impacts)} impacts, "
+    lines = [f"{result.robot.name}: {result.status} ({cli_words(result.message)}); {len(result.impacts)} impacts, "
              f"{result.aba_calls} dynamics calls"]
     if result.events:
         lines.append(f"  {'time [s]':>12}  {'event':<8} {'guard':<34} {'|dJ|':>10} {'|dA|':>10}")
@@ -439,6 +459,32 @@ def simulate_command(args: argparse.Namespace) -> int:
     return 0 if result.status not in ("failure",) else 1
 
 
+WALKERS = ("compass_gait", "rimless_wheel", "simplest_walker", "kneed_walker", "five_link_biped")
+"""The catalog robots ``walk`` takes (sagittal walkers: joints 1 and 2 slide along world x, then z)."""
+
+
+def load_walker(name: str) -> Robot:
+    """The walker ROBOT of ``walk``; one that is no sagittal walker is refused naming the walkers.
+
+    Raises:
+        InvalidInputError: joints 1 and 2 do not slide along world x then z (or what `walker_spec` refuses).
+        BundleImpactError: what `bundleimpact.load` refuses.
+    """
+    from bundleimpact.gait.walker import walker_spec
+
+    robot = load(name)
+    try:
+        walker_spec(robot)
+    except InvalidInputError as exc:
+        if "is not a sagittal walker" not in str(exc):
+            raise
+        joints = " and ".join(robot.model.names[j] for j in range(1, min(3, robot.model.njoints)))
+        why = f"its root is a {robot.root} joint" if robot.root != "fixed" else f"its joints 1 and 2 are {joints}"
+        raise InvalidInputError(f"{robot.name} is not a sagittal walker ({why}, not two prismatic joints along world "
+                                f"x then z): walk takes {', '.join(WALKERS)}, or the URDF of such a walker") from None
+    return robot
+
+
 def walk_command(args: argparse.Namespace) -> int:
     """``bundleimpact walk``: the limit cycle, then --html, --plot and --sweep in that order."""
     from bundleimpact.gait.cycles import find_limit_cycle, slope_sweep
@@ -455,7 +501,7 @@ def walk_command(args: argparse.Namespace) -> int:
         raise InvalidInputError("--plot-sweep needs --sweep FROM:TO:STEP")
     paths = {key: output_path(getattr(args, key), f"--{key.replace('_', '-')}")
              for key in ("html", "plot", "plot_sweep") if getattr(args, key)}
-    robot = load(args.robot)
+    robot = load_walker(args.robot)
     if "html" in paths:
         robot.visual_model  # noqa: B018 - meshes found (or refused in one line) before the search, not after it
     cycle = find_limit_cycle(robot, slope=slope)
@@ -563,7 +609,7 @@ def continue_command(args: argparse.Namespace) -> int:
     name, lo, hi = parse_continue(args.continue_)
     paths = {key: output_path(getattr(args, key), f"--{key.replace('_', '-')}")
              for key in ("table", "plot_family") if getattr(args, key, None)}
-    robot = load(args.robot)
+    robot = load_walker(args.robot)
     if name == "slope":
         family = continue_gait(robot, start=lo, stop=hi)
     else:

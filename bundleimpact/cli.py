@@ -18,7 +18,7 @@ import numpy as np
 
 from bundleimpact import __version__
 from bundleimpact import _inputs as inputs
-from bundleimpact._cli_run import load_robot, to_json
+from bundleimpact._cli_run import WALKERS, cli_words, load_robot, to_json
 from bundleimpact.analysis import Analysis, analyse
 from bundleimpact.classify import Classification
 from bundleimpact.errors import BundleImpactError
@@ -144,13 +144,13 @@ def _parser() -> argparse.ArgumentParser:
     w = sub.add_parser(
         "walk",
         help="the passive gait of a walker on a slope: limit cycle, stability, --html, --plot",
-        description="Find the limit cycle of a sagittal walker (compass_gait, rimless_wheel, simplest_walker, "
-        "kneed_walker, five_link_biped, or a URDF whose joints 1 and 2 slide along x then z) on a slope by "
+        description=f"Find the limit cycle of a sagittal walker ({', '.join(WALKERS)}, "
+        "or a URDF whose joints 1 and 2 slide along x then z) on a slope by "
         "Newton's method on the Poincare return map (slope translation and leg swap quotiented out), and print "
         "its period, step length, speed, Floquet multipliers and the energy lost per strike.",
     )
-    w.add_argument("robot", metavar="ROBOT", help="a walker: compass_gait, rimless_wheel, simplest_walker, "
-                   "kneed_walker, five_link_biped, or a sagittal walker's URDF path")
+    w.add_argument("robot", metavar="ROBOT", help=f"a walker: {', '.join(WALKERS)}, or a sagittal walker's URDF "
+                   "path")
     w.add_argument("--slope", default="3deg", help="downhill slope: 3deg or 0.05 (radians) (3deg)")
     w.add_argument("--steps", type=int, default=6, metavar="N", help="steps walked for --html, 1 to 10000 (6)")
     w.add_argument("--html", type=Path, metavar="PATH", help="write the playback of --steps steps as one HTML file")
@@ -367,7 +367,7 @@ def _run(command, args: argparse.Namespace) -> int:  # noqa: ANN001, C901
         print(f"{chr(10) if sys.stderr.isatty() else ''}bundleimpact: interrupted{kept}", file=sys.stderr)
         return EXIT_INTERRUPTED
     except BundleImpactError as exc:
-        error, message, code = exc, _one_line(exc), EXIT_ERROR
+        error, message, code = exc, cli_words(_one_line(exc)), EXIT_ERROR
     except OSError as exc:
         error = exc
         if exc.errno not in OS_ERRORS and not isinstance(exc, FileNotFoundError | PermissionError):

@@ -113,6 +113,48 @@ def test_a_guard_with_a_bad_axis_names_the_axis(capsys, spec, says):
     err = capsys.readouterr().err
     assert err == f"bundleimpact: error: {says}\n"
 
+
+@pytest.mark.parametrize(("argv", "says"), [
+    (["analyse", str(catalog.erd_path("hector_description/robots/quadrotor_base.urdf")), "--root", "fixed"],
+     "nothing can move (nv = 0: every joint is fixed); a floating robot needs --root free-flyer"),
+    (["simulate", "ur5", "--group", "se3"], "--group se3 needs a moving root, and ur5's is fixed: load it with --root "
+     "free-flyer or planar, or log --group auto, none or joints:NAME,..."),
+    (["simulate", "ur5", "--root", "planar", "--group", "se3"], "--group se3: a planar root only carries se(2)"),
+    (["scenario", "solo12_stand", "--t-final", "-1"], "--t-final must be > 0, got -1"),
+    (["scenario", "solo12_stand", "--group", "se4"], "--group must be one of se3, se2, translations, "),
+    (["walk", "talos"], "talos is not a sagittal walker (its root is a free-flyer joint, not two prismatic joints "
+     "along world x then z): walk takes compass_gait, rimless_wheel, simplest_walker, kneed_walker, five_link_biped"),
+    (["walk", "ur5", "--continue", "slope=1:2deg"], "its joints 1 and 2 are shoulder_pan_joint and "
+     "shoulder_lift_joint, not two prismatic joints"),
+])
+def test_errors_speak_the_options_of_the_command_line(capsys, argv, says):
+    """Not the library's keywords (root='free-flyer', load(...), t_final) nor pinocchio's class names."""
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("bundleimpact: error: ") and err.count("\n") == 1 and says in err, err
+    assert "='" not in err and "load(" not in err and "t_final" not in err and "JointModel" not in err, err
+
+
+def test_walk_takes_the_walkers_it_names():
+    """WALKERS, which the refusal lists, are the shipped robots that are sagittal walkers."""
+    from bundleimpact._cli_run import WALKERS, load_walker
+
+    shipped = [e.name for e in catalog.CATALOG.values() if e.shipped]
+    for name in shipped:
+        if name in WALKERS:
+            assert load_walker(name).name == name
+        else:
+            with pytest.raises(bi.InvalidInputError, match="is not a sagittal walker"):
+                load_walker(name)
+
+
+def test_a_strike_that_cannot_slide_says_raise_friction_as_an_option(capsys, tmp_path):
+    assert main(["simulate", "bolt", "--guard", "FL_FOOT.z>=0", "--guard", "FR_FOOT.z>=0", "--strike", "flat",
+                 "--friction", "0.05", "--drop", "0.05", "--t-final", "0.3", "-o", str(tmp_path / "b.npz")]) == 0
+    out = capsys.readouterr().out
+    assert "a flat contact does not slide: raise --friction, or --friction none to stick" in out, out
+    assert "friction=" not in out and "None" not in out
+
 def test_walk_compass_gait(capsys):
     """The limit cycle at 3 deg, and the period doubling between 4 and 4.8 deg counted by
     GaitSweep.distinct_periods (the CLI used to count by rounding on its own)."""

@@ -5,6 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 
+from bundleimpact import _inputs as inputs
+from bundleimpact.errors import InvalidInputError
+from bundleimpact.groups import FREE_FLYER_KINDS
 from bundleimpact.legged.scenarios import SCENARIOS, run_scenario
 
 
@@ -24,7 +27,10 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
 
 
 def _common(args: argparse.Namespace, summary_only: bool) -> int:
-    run = run_scenario(args.name, t_final=args.t_final, group=args.group)
+    t_final = None if args.t_final is None else inputs.positive(args.t_final, "--t-final")
+    if args.group not in FREE_FLYER_KINDS:
+        raise InvalidInputError(f"--group must be one of {', '.join(FREE_FLYER_KINDS)}, got {args.group!r}")
+    run = run_scenario(args.name, t_final=t_final, group=args.group)
     report = run.report()
     result = run.result
     if args.html:
