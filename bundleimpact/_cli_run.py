@@ -260,6 +260,21 @@ def initial_state(robot: Robot, args: argparse.Namespace, guards: list[Guard]) -
     return q, v
 
 
+def check_above(robot: Robot, q0: np.ndarray, guards: list[Guard]) -> None:
+    """Refuse a free-flyer whose frame starts below a frame guard's plane, with the hint of --drop.
+
+    Raises:
+        InvalidInputError: a `FrameGuard` that lifting clears (its normal points up) with h(q0) < 0 on a
+            free-flyer robot (other guards: the run says).
+    """
+    if robot.root != "free-flyer":
+        return
+    for g in guards:
+        if isinstance(g, FrameGuard) and g.normal[2] > 0 and (h := g.value(q0)) < 0:
+            raise InvalidInputError(f"initial state is inside guard {g.name!r}: {g.frame} starts {-h:.3g} m below "
+                                    "its surface; lift the robot with --drop H (its lowest guarded frame H m up)")
+
+
 def bundle_for(robot: Robot, spec: str) -> Bundle | None:
     """The bundle named on the command line: a free-flyer kind, ``joints:a,b``, ``auto`` or ``none``.
 
@@ -436,6 +451,7 @@ def simulate_command(args: argparse.Namespace) -> int:
     guards = [parse_guard(robot, g) for g in args.guard]
     resets = resets_for(robot, guards, args)
     q0, v0 = initial_state(robot, args, guards)
+    check_above(robot, q0, guards)
     bundle = bundle_for(robot, args.group)
     safe = re.sub(r"[^\w.-]+", "_", robot.name).strip("._") or "robot"  # a URDF's name is no path: "../x" stays here
     output = output_path(args.output or Path("out") / f"{safe}.npz", "--output")

@@ -386,6 +386,18 @@ def test_vel_takes_the_base_rates_of_a_planar_root(capsys, tmp_path):
         main(["simulate", "--help"])
     assert "planar (pinocchio's planar joint: x, y and yaw" in " ".join(capsys.readouterr().out.split())
 
+
+def test_a_free_flyer_starting_below_a_frame_guard_is_told_about_drop(capsys, tmp_path):
+    """solo12 from its URDF starts at the neutral pose, its feet 0.32 m under the ground: lift it with --drop."""
+    solo = str(catalog.erd_path("solo_description/robots/solo12.urdf"))
+    argv = ["simulate", solo, "--root", "free-flyer", "--guard", "FL_FOOT.z>=0", "--t-final", "0.05", "-o",
+            str(tmp_path / "s.npz")]
+    assert main(argv) == 1
+    assert capsys.readouterr().err == ("bundleimpact: error: initial state is inside guard 'FL_FOOT.z >= 0': FL_FOOT "
+                                       "starts 0.32 m below its surface; lift the robot with --drop H (its lowest "
+                                       "guarded frame H m up)\n")
+    assert main([*argv, "--drop", "0.01"]) == 0 and "1 impacts" in capsys.readouterr().out
+
 def test_atol_is_its_own_option(capsys, tmp_path):
     """A loose --atol with a tight --rtol takes fewer steps: atol reaches the integrator (it was rtol)."""
     calls = []
