@@ -26,7 +26,8 @@ from bundleimpact.hybrid.options import SimulationOptions
 from bundleimpact.hybrid.simulate import Reset, SimulationResult
 from bundleimpact.robot import Robot, available_robots, load
 
-_GUARD = re.compile(r"^\s*(?P<lhs>[^<>=\s]+?)(?:\.(?P<axis>-?[xyz]))?\s*(?P<op>>=|<=)\s*(?P<val>[-+0-9.eE]+)\s*$")
+_GUARD = re.compile(r"^\s*(?P<lhs>[^<>=\s]+?)(?:\.(?P<axis>-?[xyz]))?\s*(?P<op>>=|<=)\s*"
+                    r"(?P<val>[-+0-9.eE]+|[-+]?(?i:inf|infinity|nan))\s*$")
 _AXES = {"x": 0, "y": 1, "z": 2}
 _AXIS_NAMES = ("x", "y", "z", "-x", "-y", "-z")
 """The axes a FRAME.AXIS or com.AXIS guard accepts (the normal of its plane)."""
@@ -387,19 +388,22 @@ def hold_control(robot: Robot, q_ref: np.ndarray, kp_per_kg: float):  # noqa: AN
 
 
 def parse_friction(text: str | None) -> float | None:
-    """The --friction coefficient: a number >= 0, ``none`` (sticking, no cone), or the default when not given.
+    """The --friction coefficient: a finite number >= 0, ``none`` (sticking, no cone), or the default when not given.
 
     Raises:
-        InvalidInputError: not a number >= 0 or ``none``.
+        InvalidInputError: not a finite number >= 0 or ``none`` (``inf`` too: ``none`` is the contact that sticks).
     """
     if text is None:
         return DEFAULT_FRICTION
-    if str(text).strip().lower() in ("none", "inf"):
+    if str(text).strip().lower() == "none":
         return None
     try:
         value = float(text)
     except ValueError:
         raise InvalidInputError(f"cannot read --friction {text!r}: write a number >= 0 or none") from None
+    if not math.isfinite(value):  # inf is no coefficient: none is the contact that sticks whatever the force
+        raise InvalidInputError(f"--friction must be a finite number >= 0, or none to stick whatever the force, "
+                                f"got {text.strip()!r}")
     return inputs.real(value, "--friction", low=0.0)
 
 

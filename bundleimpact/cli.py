@@ -118,8 +118,8 @@ def _parser() -> argparse.ArgumentParser:
                     help="hold the joints at the initial pose by a PD, tau = KP (q0 - q) - (KP / 10) v, "
                     "KP in [N m / rad] per kg of the robot's mass (none: no torques)")
     sm.add_argument("--friction", default=None, metavar="MU",
-                    help="Coulomb coefficient of --strike contacts, >= 0, or 'none' to stick whatever the force "
-                    "(1; point feet slide where their force reaches the cone's edge)")
+                    help="Coulomb coefficient of --strike contacts, a finite number >= 0, or 'none' to stick "
+                    "whatever the force (1; point feet slide where their force reaches the cone's edge)")
     sm.add_argument("--pose", choices=("reference", "neutral"), default="reference", help="initial configuration")
     sm.add_argument("--set", action="append", default=[], metavar="JOINT=VALUE", help="initial joint position")
     sm.add_argument("--vel", action="append", default=[], metavar="NAME=VALUE",

@@ -293,6 +293,14 @@ def test_negative_numbers_are_option_values(capsys, argv, says):
     (["simulate", "pendulum_cart", "--set", "x=20"], "--set x (the URDF's limits) must be <= 10, got 20"),
     (["simulate", "pendulum_cart", "--guard", "theta>=1e999"], "must be a finite number, got inf"),
     (["simulate", "pendulum_cart", "--guard", "theta>=1.2.3"], "cannot read the number '1.2.3'"),
+    (["simulate", "pendulum_cart", "--guard", "theta>=nan"], "the value of guard 'theta>=nan' must be a finite "
+     "number, got nan"),
+    (["simulate", "pendulum_cart", "--guard", "theta>=inf"], "guard 'theta>=inf' must be a finite number, got inf"),
+    (["simulate", "pendulum_cart", "--guard", "theta<=-Infinity"], "must be a finite number, got -inf"),
+    (["simulate", "bolt", "--guard", "FL_FOOT.z>=0", "--strike", "point", "--friction", "inf"],
+     "--friction must be a finite number >= 0, or none to stick whatever the force, got 'inf'"),
+    (["simulate", "bolt", "--guard", "FL_FOOT.z>=0", "--strike", "point", "--friction", "nan"],
+     "--friction must be a finite number >= 0, or none to stick whatever the force, got 'nan'"),
 ])
 def test_bad_numbers_are_one_line(capsys, argv, says):
     assert main(argv) == 1
