@@ -143,6 +143,36 @@ def parse_guard(robot: Robot, spec: str) -> Guard:
     return FrameGuard(robot, lhs, sign * n, sign * value)
 
 
+def _surface(guard: Guard) -> tuple:
+    """What makes two guards of the command line the same surface (``tool0.z<=0`` is ``tool0.-z>=0``)."""
+    if isinstance(guard, JointGuard):
+        return ("joint", guard.joint, guard.limit, guard.limit_value)
+    if isinstance(guard, FrameGuard):
+        return ("frame", guard.frame, *guard.normal.tolist(), guard.offset + 0.0, *guard.point.tolist())
+    assert isinstance(guard, ComGuard)
+    return ("com", *guard.normal.tolist(), guard.offset + 0.0)
+
+
+def parse_guards(robot: Robot, specs: list[str]) -> list[Guard]:
+    """The guards of the --guard specs, each surface once.
+
+    Raises:
+        InvalidInputError: a spec `parse_guard` refuses, or one giving the surface of an earlier spec again.
+        UnknownNameError: an unknown joint or frame.
+    """
+    seen: dict[tuple, str] = {}
+    guards = []
+    for spec in specs:
+        guard = parse_guard(robot, spec)
+        key = _surface(guard)
+        if key in seen:
+            again = "" if seen[key] == spec else f" (as {seen[key]!r} and {spec!r})"
+            raise InvalidInputError(f"--guard {guard.name!r} is given twice{again}: give each guard once")
+        seen[key] = spec
+        guards.append(guard)
+    return guards
+
+
 def _check_axis(robot: Robot, lhs: str, spec: str) -> None:
     """Refuse ``FRAME.w`` or ``com.q`` (a frame or ``com`` before the dot, no axis after it) as an unknown axis.
 
@@ -412,6 +442,10 @@ def resets_for(robot: Robot, guards: list[Guard], args: argparse.Namespace) -> l
     if args.restitution is not None:
         inputs.real(args.restitution, "--restitution", low=0.0, high=1.0)
     friction = parse_friction(getattr(args, "friction", None))
+    if args.strike != "none" and not any(isinstance(g, FrameGuard) for g in guards):
+        raise InvalidInputError(f"--strike {args.strike} applies to frame guards (FRAME.z>=VALUE) only, and "
+                                f"{'no --guard is given' if not guards else 'the guards given are joint or com guards'}"
+                                ": add a frame guard, or leave --strike out")
     out = []
     for g in guards:
         if args.strike != "none" and isinstance(g, FrameGuard):
@@ -452,7 +486,7 @@ def simulate_command(args: argparse.Namespace) -> int:
     if args.html:
         inputs.real(t_final * fps, "--html frames (--t-final x --fps)", high=MAX_FRAMES)
     robot = load_robot(args)
-    guards = [parse_guard(robot, g) for g in args.guard]
+    guards = parse_guards(robot, args.guard)
     resets = resets_for(robot, guards, args)
     q0, v0 = initial_state(robot, args, guards)
     check_above(robot, q0, guards)

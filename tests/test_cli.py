@@ -155,6 +155,24 @@ def test_a_strike_that_cannot_slide_says_raise_friction_as_an_option(capsys, tmp
     assert "a flat contact does not slide: raise --friction, or --friction none to stick" in out, out
     assert "friction=" not in out and "None" not in out
 
+
+@pytest.mark.parametrize(("guards", "says"), [
+    (["elbow_joint>=-3", "elbow_joint>=-3"], "--guard 'elbow_joint >= -3' is given twice: give each guard once"),
+    (["elbow_joint>=-3", "elbow_joint >= -3.0"], "--guard 'elbow_joint >= -3' is given twice (as 'elbow_joint>=-3' "
+     "and 'elbow_joint >= -3.0'): give each guard once"),
+    (["tool0.z<=0", "elbow_joint>=-3", "tool0.-z>=0"], "is given twice (as 'tool0.z<=0' and 'tool0.-z>=0')"),
+    (["elbow_joint>=0"], "--strike point applies to frame guards (FRAME.z>=VALUE) only, and the guards given are "
+     "joint or com guards: add a frame guard, or leave --strike out"),
+    (["com.z>=-0.2"], "--strike point applies to frame guards (FRAME.z>=VALUE) only"),
+])
+def test_a_guard_given_twice_or_a_strike_without_frame_guards_is_refused(capsys, tmp_path, guards, says):
+    """A duplicate was run as two guards struck together ('A + A'); --strike on joint guards was left unsaid."""
+    argv = ["simulate", "ur5", "--t-final", "0.01", "-o", str(tmp_path / "u.npz")]
+    argv += [x for g in guards for x in ("--guard", g)]
+    assert main([*argv, "--strike", "point"] if "--strike" in says else argv) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("bundleimpact: error: ") and err.count("\n") == 1 and says in err, err
+
 def test_walk_compass_gait(capsys):
     """The limit cycle at 3 deg, and the period doubling between 4 and 4.8 deg counted by
     GaitSweep.distinct_periods (the CLI used to count by rounding on its own)."""
