@@ -138,9 +138,9 @@ def parse_guard(robot: Robot, spec: str) -> Guard:
     n = np.zeros(3)
     n[_AXES[axis[-1]]] = -1.0 if axis.startswith("-") else 1.0
     sign = 1.0 if op == ">=" else -1.0
-    if lhs == "com":
-        return ComGuard(robot, sign * n, sign * value)
-    return FrameGuard(robot, lhs, sign * n, sign * value)
+    guard = ComGuard(robot, sign * n, sign * value) if lhs == "com" else FrameGuard(robot, lhs, sign * n, sign * value)
+    guard.name = f"{lhs}.{axis} {op} {value + 0.0:.4g}"  # as written: tool0.z <= 0, not tool0.-z >= -0
+    return guard
 
 
 def _surface(guard: Guard) -> tuple:

@@ -173,6 +173,18 @@ def test_a_guard_given_twice_or_a_strike_without_frame_guards_is_refused(capsys,
     err = capsys.readouterr().err
     assert err.startswith("bundleimpact: error: ") and err.count("\n") == 1 and says in err, err
 
+
+def test_guards_are_echoed_as_written(capsys, tmp_path):
+    """com.z >= -0.2, not [0.0, 0.0, 1.0] . com >= -0.2; tool0.z <= 0, not tool0.-z >= -0 (a negative zero)."""
+    assert main(["simulate", "ur5", "--guard", "com.z>=-0.2", "--guard", "tool0.z<=0", "--t-final", "0.5",
+                 "-o", str(tmp_path / "u.npz"), "--json"]) == 0
+    events = json.loads(capsys.readouterr().out)["events"]
+    assert [e["name"] for e in events] == ["com.z >= -0.2", "tool0.z <= 0"]
+    ur5 = bi.load("ur5")
+    names = [bi.FrameGuard(ur5, "tool0", [0, 0, -1], -0.0).name, bi.ComGuard(ur5, [0, 0, 1], -0.2).name,
+             bi.JointGuard(ur5, "elbow_joint", -0.0, limit="upper").name, bi.ComGuard(ur5, [1, 0, 1], 0.1).name]
+    assert names == ["tool0.-z >= 0", "com.z >= -0.2", "elbow_joint <= 0", "[0.707, 0.0, 0.707] . com >= 0.1"]
+
 def test_walk_compass_gait(capsys):
     """The limit cycle at 3 deg, and the period doubling between 4 and 4.8 deg counted by
     GaitSweep.distinct_periods (the CLI used to count by rounding on its own)."""

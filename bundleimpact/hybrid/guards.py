@@ -194,6 +194,16 @@ class Guard(ABC):
         raise GuardError(f"could not project onto guard {self.name!r}: |h| = {abs(self.value(q)):.2e}")
 
 
+def _plane_label(what: str, unit: np.ndarray, offset: float) -> str:
+    """``tool0.z >= 0.1`` (an axis-aligned normal, x, y, z, -x, ...) or ``[0.6, 0.0, 0.8] . tool0 >= 0.1``.
+
+    The offset is shown to 4 significant figures, a zero without its sign.
+    """
+    axes = [f"{'-' if unit[i] < 0 else ''}{'xyz'[i]}" for i in range(3) if abs(abs(unit[i]) - 1) < 1e-12]
+    where = f"{what}.{axes[0]}" if axes else f"{np.round(unit, 3).tolist()} . {what}"
+    return f"{where} >= {offset + 0.0:.4g}"
+
+
 class JointGuard(Guard):
     """A joint-limit surface: h(q) = q_joint - value (``limit="lower"``) or value - q_joint.
 
@@ -214,7 +224,7 @@ class JointGuard(Guard):
         if limit not in ("lower", "upper"):
             raise InvalidInputError(f"limit must be 'lower' or 'upper', got {limit!r}")
         value = inputs.real(value, "value (the joint limit)")
-        super().__init__(robot, f"{joint} {'>=' if limit == 'lower' else '<='} {value:g}")
+        super().__init__(robot, f"{joint} {'>=' if limit == 'lower' else '<='} {value + 0.0:g}")  # no "-0"
         jmodel = robot.model.joints[robot.joint_id(joint)]
         self.joint, self.limit_value, self.limit = joint, float(value), limit
         self._iq, self._iv = jmodel.idx_q, jmodel.idx_v
@@ -272,10 +282,7 @@ class FrameGuard(Guard):
         unit = inputs.unit_vector(normal, 3, "normal")
         offset = inputs.real(offset, "offset")
         p = inputs.vector(point, 3, "point").copy()
-        axes = [f"{'-' if unit[i] < 0 else ''}{'xyz'[i]}" for i in range(3) if abs(abs(unit[i]) - 1) < 1e-12]
-        axis = axes[0] if axes else None
-        where = f"{frame}.{axis}" if axis else f"{np.round(unit, 3).tolist()} . {frame}"
-        super().__init__(robot, f"{where} >= {offset:.4g}")
+        super().__init__(robot, _plane_label(frame, unit, offset))
         self.frame, self.frame_index = frame, fid
         self.normal = unit
         self.offset, self.point = offset, p
@@ -350,7 +357,7 @@ class ComGuard(Guard):
     def __init__(self, robot: Robot, normal: ArrayLike = (0.0, 0.0, 1.0), offset: float = 0.0) -> None:
         robot = inputs.robot(robot)
         self.normal, self.offset = inputs.unit_vector(normal, 3, "normal"), inputs.real(offset, "offset")
-        super().__init__(robot, f"{np.round(self.normal, 3).tolist()} . com >= {offset:.4g}")
+        super().__init__(robot, _plane_label("com", self.normal, offset))
         self._data = robot.model.createData()
 
     def value(self, q: np.ndarray) -> float:
