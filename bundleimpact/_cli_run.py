@@ -9,6 +9,7 @@ import json
 import math
 import os
 import re
+import secrets
 import sys
 from pathlib import Path
 
@@ -88,11 +89,11 @@ def load_robot(args: argparse.Namespace) -> Robot:
 
 
 def output_path(path: Path, what: str) -> Path:
-    """Check an output path before the work starts: not a folder; its folder made if missing.
+    """Check an output path before the work starts: not a folder; its folder made if missing, and written to.
 
     Raises:
         IsADirectoryError: ``path`` is a folder.
-        OSError: the folder cannot be made (a file in the way, no permission, ...).
+        OSError: the folder cannot be made (a file in the way, no permission, ...), or no file can be made in it.
     """
     if path.is_dir():
         raise IsADirectoryError(errno.EISDIR, f"{what} is a folder, not a file", str(path))
@@ -101,7 +102,22 @@ def output_path(path: Path, what: str) -> Path:
     except (FileExistsError, NotADirectoryError):
         raise NotADirectoryError(errno.ENOTDIR, f"cannot make the folder of {what}: a file is in the way",
                                  str(path.parent)) from None
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot make the folder of {what}: {_reason(exc)}", str(path.parent)) from None
+    probe = path.parent / f".{path.name}.{secrets.token_hex(4)}.probe"  # a file is written beside it, then renamed
+    try:
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write {what}: {_reason(exc)}", str(path)) from None
+    with contextlib.suppress(OSError):
+        probe.unlink()
     return path
+
+
+def _reason(exc: OSError) -> str:
+    """The system's reason for ``exc``, in lower case (inside a sentence of ours)."""
+    why = exc.strerror or str(exc)
+    return why[:1].lower() + why[1:]
 
 
 @contextlib.contextmanager

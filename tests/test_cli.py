@@ -378,6 +378,23 @@ def test_path_errors_name_the_path(capsys, tmp_path):
         assert err.count("\n") == 1 and says in err, err
 
 
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs /proc, where no file can be made")
+def test_an_output_that_cannot_be_written_is_refused_before_the_run(capsys, tmp_path):
+    """--html in /proc was refused after the run, the .npz already written; -o's missing folder named no option."""
+    npz = tmp_path / "y.npz"
+    assert main(["simulate", "ur5", "--t-final", "0.1", "-o", str(npz), "--html", "/proc/nope.html"]) == 1
+    assert capsys.readouterr().err == "bundleimpact: error: cannot write --html: no such file or directory: " \
+        "/proc/nope.html\n"
+    assert list(tmp_path.iterdir()) == []  # nothing run, nothing written (no probe left behind)
+    assert main(["simulate", "ur5", "--t-final", "0.1", "-o", "/proc/nope/x.npz"]) == 1
+    assert capsys.readouterr().err == "bundleimpact: error: cannot make the folder of --output: no such file or " \
+        "directory: /proc/nope\n"
+    assert main(["scenario", "solo12_stand", "--html", str(tmp_path / "s.html"), "--plot", "/proc/s.png"]) == 1
+    assert capsys.readouterr().err == "bundleimpact: error: cannot write --plot: no such file or directory: " \
+        "/proc/s.png\n"
+    assert list(tmp_path.iterdir()) == []
+
 # ---------------------------------------------------------------- simulate: initial state and tolerances
 @pytest.mark.parametrize("angle", [1.0, -1.0, 2.5])
 def test_set_and_vel_on_a_continuous_joint(tmp_path, capsys, angle):

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 from bundleimpact import _inputs as inputs
+from bundleimpact._cli_run import output_path, writing
 from bundleimpact.errors import InvalidInputError
 from bundleimpact.groups import FREE_FLYER_KINDS
 from bundleimpact.legged.scenarios import SCENARIOS, run_scenario
@@ -30,17 +32,21 @@ def _common(args: argparse.Namespace, summary_only: bool) -> int:
     t_final = None if args.t_final is None else inputs.positive(args.t_final, "--t-final")
     if args.group not in FREE_FLYER_KINDS:
         raise InvalidInputError(f"--group must be one of {', '.join(FREE_FLYER_KINDS)}, got {args.group!r}")
+    html = output_path(Path(args.html), "--html") if args.html else None  # refused before the run, not after
+    plot = output_path(Path(args.plot), "--plot") if args.plot else None
     run = run_scenario(args.name, t_final=t_final, group=args.group)
     report = run.report()
     result = run.result
-    if args.html:
+    if html:
         from bundleimpact.view.playback import save_html
 
-        args.written.append(str(save_html(result, args.html, guards=run.guards)))
-    if args.plot:
+        with writing(html):
+            args.written.append(str(save_html(result, html, guards=run.guards)))
+    if plot:
         from bundleimpact.view.touchdown import plot_touchdowns
 
-        args.written.append(str(plot_touchdowns(report, args.plot)))
+        with writing(plot):
+            args.written.append(str(plot_touchdowns(report, plot)))
     feet = run.scenario.feet
     summary = {"scenario": args.name, "robot": run.scenario.robot, "status": str(result.status),
                "message": result.message, "t_final": result.t_final, "dynamics_calls": result.aba_calls,
