@@ -9,6 +9,7 @@ import json
 import math
 import os
 import re
+import secrets
 import sys
 from pathlib import Path
 
@@ -26,8 +27,25 @@ from bundleimpact.hybrid.options import SimulationOptions
 from bundleimpact.hybrid.simulate import Reset, SimulationResult
 from bundleimpact.robot import Robot, available_robots, load
 
-_GUARD = re.compile(r"^\s*(?P<lhs>[^<>=\s]+?)(?:\.(?P<axis>-?[xyz]))?\s*(?P<op>>=|<=)\s*(?P<val>[-+0-9.eE]+)\s*$")
+_GUARD = re.compile(r"^\s*(?P<lhs>[^<>=\s]+?)(?:\.(?P<axis>-?[xyz]))?\s*(?P<op>>=|<=)\s*"
+                    r"(?P<val>[-+0-9.eE]+|[-+]?(?i:inf|infinity|nan))\s*$")
 _AXES = {"x": 0, "y": 1, "z": 2}
+_AXIS_NAMES = ("x", "y", "z", "-x", "-y", "-z")
+"""The axes a FRAME.AXIS or com.AXIS guard accepts (the normal of its plane)."""
+
+
+API_PHRASES = {
+    "a floating robot needs root='free-flyer'": "a floating robot needs --root free-flyer",
+    "raise friction=, or None to stick": "raise --friction, or --friction none to stick",
+}
+"""Phrases of the library's messages that name its keywords, and the command line's options for them."""
+
+
+def cli_words(message: str) -> str:
+    """``message`` with the library's keywords (`API_PHRASES`) said as the command line's options."""
+    for api, cli in API_PHRASES.items():
+        message = message.replace(api, cli)
+    return message
 
 
 def to_json(data: object, indent: int = 2) -> str:
@@ -71,11 +89,11 @@ def load_robot(args: argparse.Namespace) -> Robot:
 
 
 def output_path(path: Path, what: str) -> Path:
-    """Check an output path before the work starts: not a folder; its folder made if missing.
+    """Check an output path before the work starts: not a folder; its folder made if missing, and written to.
 
     Raises:
         IsADirectoryError: ``path`` is a folder.
-        OSError: the folder cannot be made (a file in the way, no permission, ...).
+        OSError: the folder cannot be made (a file in the way, no permission, ...), or no file can be made in it.
     """
     if path.is_dir():
         raise IsADirectoryError(errno.EISDIR, f"{what} is a folder, not a file", str(path))
@@ -84,7 +102,22 @@ def output_path(path: Path, what: str) -> Path:
     except (FileExistsError, NotADirectoryError):
         raise NotADirectoryError(errno.ENOTDIR, f"cannot make the folder of {what}: a file is in the way",
                                  str(path.parent)) from None
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot make the folder of {what}: {_reason(exc)}", str(path.parent)) from None
+    probe = path.parent / f".{path.name}.{secrets.token_hex(4)}.probe"  # a file is written beside it, then renamed
+    try:
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
+    except OSError as exc:
+        raise OSError(exc.errno, f"cannot write {what}: {_reason(exc)}", str(path)) from None
+    with contextlib.suppress(OSError):
+        probe.unlink()
     return path
+
+
+def _reason(exc: OSError) -> str:
+    """The system's reason for ``exc``, in lower case (inside a sentence of ours)."""
+    why = exc.strerror or str(exc)
+    return why[:1].lower() + why[1:]
 
 
 @contextlib.contextmanager
@@ -116,13 +149,57 @@ def parse_guard(robot: Robot, spec: str) -> Guard:
             raise
         raise InvalidInputError(f"cannot read the number {m['val']!r} of guard {spec!r}") from None
     if axis is None:
+        _check_axis(robot, lhs, spec)
         return JointGuard(robot, lhs, value, limit="lower" if op == ">=" else "upper")
     n = np.zeros(3)
     n[_AXES[axis[-1]]] = -1.0 if axis.startswith("-") else 1.0
     sign = 1.0 if op == ">=" else -1.0
-    if lhs == "com":
-        return ComGuard(robot, sign * n, sign * value)
-    return FrameGuard(robot, lhs, sign * n, sign * value)
+    guard = ComGuard(robot, sign * n, sign * value) if lhs == "com" else FrameGuard(robot, lhs, sign * n, sign * value)
+    guard.name = f"{lhs}.{axis} {op} {value + 0.0:.4g}"  # as written: tool0.z <= 0, not tool0.-z >= -0
+    return guard
+
+
+def _surface(guard: Guard) -> tuple:
+    """What makes two guards of the command line the same surface (``tool0.z<=0`` is ``tool0.-z>=0``)."""
+    if isinstance(guard, JointGuard):
+        return ("joint", guard.joint, guard.limit, guard.limit_value)
+    if isinstance(guard, FrameGuard):
+        return ("frame", guard.frame, *guard.normal.tolist(), guard.offset + 0.0, *guard.point.tolist())
+    assert isinstance(guard, ComGuard)
+    return ("com", *guard.normal.tolist(), guard.offset + 0.0)
+
+
+def parse_guards(robot: Robot, specs: list[str]) -> list[Guard]:
+    """The guards of the --guard specs, each surface once.
+
+    Raises:
+        InvalidInputError: a spec `parse_guard` refuses, or one giving the surface of an earlier spec again.
+        UnknownNameError: an unknown joint or frame.
+    """
+    seen: dict[tuple, str] = {}
+    guards = []
+    for spec in specs:
+        guard = parse_guard(robot, spec)
+        key = _surface(guard)
+        if key in seen:
+            again = "" if seen[key] == spec else f" (as {seen[key]!r} and {spec!r})"
+            raise InvalidInputError(f"--guard {guard.name!r} is given twice{again}: give each guard once")
+        seen[key] = spec
+        guards.append(guard)
+    return guards
+
+
+def _check_axis(robot: Robot, lhs: str, spec: str) -> None:
+    """Refuse ``FRAME.w`` or ``com.q`` (a frame or ``com`` before the dot, no axis after it) as an unknown axis.
+
+    Raises:
+        InvalidInputError: ``lhs`` is no 1-DoF joint and the part before its last dot is a frame or ``com``.
+    """
+    head, dot, tail = lhs.rpartition(".")
+    if not dot or lhs in one_dof_joints(robot) or not (head == "com" or robot.model.existFrame(head)):
+        return
+    what = "the centre of mass" if head == "com" else f"frame {head!r}"
+    raise InvalidInputError(f"unknown axis {tail!r} of {what} in guard {spec!r}; valid axes: {', '.join(_AXIS_NAMES)}")
 
 
 def parse_slope(text: str) -> float:
@@ -171,12 +248,30 @@ def parse_sweep(text: str) -> np.ndarray:
     return np.radians(lo + step * np.arange(n))
 
 
+BASE_RATES = {"free-flyer": ("vx", "vy", "vz", "wx", "wy", "wz"), "planar": ("vx", "vy", "wz"), "fixed": ()}
+"""The --vel base rates of each --root, in the order of the root joint's velocity (local frame): pinocchio's
+planar joint moves in the horizontal plane, x, y and the yaw rate."""
+
+
+def _base_rate_refusal(robot: Robot, option: str, name: str) -> str:
+    """Why ``option name`` (a base rate this root lacks, or the root joint itself) is refused: the valid rates."""
+    rates = BASE_RATES[robot.root]
+    has = (f"a {robot.root} root has the base rates {', '.join(rates)}" if rates else
+           "a fixed root has no base rates (--root free-flyer or planar for a moving base)")
+    if name in BASE_RATES["free-flyer"]:
+        return f"--vel {name}: {has}" + (" (x, y and yaw in the horizontal plane)" if robot.root == "planar" else "")
+    if option == "--vel":
+        return f"--vel {name}: the root joint moves by its base rates: {has}"
+    return f"--set {name}: the root joint is placed by --pose and --drop, not --set"
+
+
 def initial_state(robot: Robot, args: argparse.Namespace, guards: list[Guard]) -> tuple[np.ndarray, np.ndarray]:
     """q0, v0 from --pose, --set NAME=VALUE, --vel NAME=VALUE and --drop H."""
     q = np.array(robot.q0) if args.pose == "reference" else pin.neutral(robot.model)
     v = np.zeros(robot.model.nv)
     joints = one_dof_joints(robot)
-    base = {"vx": 0, "vy": 1, "vz": 2, "wx": 3, "wy": 4, "wz": 5} if robot.root == "free-flyer" else {}
+    base = {name: i for i, name in enumerate(BASE_RATES[robot.root])}
+    root_joint = robot.model.names[1] if robot.root != "fixed" else None
     for item, target in [(s, "q") for s in args.set] + [(s, "v") for s in args.vel]:
         name, _, val = item.partition("=")
         option = "--set" if target == "q" else "--vel"
@@ -187,6 +282,8 @@ def initial_state(robot: Robot, args: argparse.Namespace, guards: list[Guard]) -
         inputs.real(x, f"{option} {name}")
         if target == "v" and name in base:
             v[base[name]] = x
+        elif name not in joints and (target == "v" and name in BASE_RATES["free-flyer"] or name == root_joint):
+            raise InvalidInputError(_base_rate_refusal(robot, option, name))
         elif name in joints and target == "q":
             joint = robot.model.joints[robot.joint_id(name)]
             if joint.nq == 2:  # a continuous joint stores the angle as (cos, sin)
@@ -198,8 +295,9 @@ def initial_state(robot: Robot, args: argparse.Namespace, guards: list[Guard]) -
         elif name in joints:
             v[joints[name][0]] = x
         else:
-            robot.joint_id(name)  # raises with the valid names
-            raise InvalidInputError(f"{name} is not a 1-DoF joint{' or a base rate vx..wz' if base else ''}")
+            valid = [*joints, *(base if target == "v" else ())]
+            known = "not a 1-DoF joint" if robot.model.existJointName(name) else "unknown name"
+            raise InvalidInputError(f"{option} {name}: {known}; valid {option} names: {', '.join(valid) or '(none)'}")
     if args.drop is not None:
         inputs.real(args.drop, "--drop", low=0.0)
         planes = [g for g in guards if isinstance(g, FrameGuard)]
@@ -207,6 +305,21 @@ def initial_state(robot: Robot, args: argparse.Namespace, guards: list[Guard]) -
             raise InvalidInputError("--drop needs a free-flyer robot and at least one FRAME.z>=VALUE guard")
         q[2] += args.drop - min(g.value(q) for g in planes)
     return q, v
+
+
+def check_above(robot: Robot, q0: np.ndarray, guards: list[Guard]) -> None:
+    """Refuse a free-flyer whose frame starts below a frame guard's plane, with the hint of --drop.
+
+    Raises:
+        InvalidInputError: a `FrameGuard` that lifting clears (its normal points up) with h(q0) < 0 on a
+            free-flyer robot (other guards: the run says).
+    """
+    if robot.root != "free-flyer":
+        return
+    for g in guards:
+        if isinstance(g, FrameGuard) and g.normal[2] > 0 and (h := g.value(q0)) < 0:
+            raise InvalidInputError(f"initial state is inside guard {g.name!r}: {g.frame} starts {-h:.3g} m below "
+                                    "its surface; lift the robot with --drop H (its lowest guarded frame H m up)")
 
 
 def bundle_for(robot: Robot, spec: str) -> Bundle | None:
@@ -230,7 +343,13 @@ def bundle_for(robot: Robot, spec: str) -> Bundle | None:
     elif spec.startswith("joints:"):
         group = JointGroup(robot, spec[len("joints:"):].split(","))
     elif spec in FREE_FLYER_KINDS:
-        group = FreeFlyerGroup(robot, spec)
+        if robot.root == "fixed":
+            raise InvalidInputError(f"--group {spec} needs a moving root, and {robot.name}'s is fixed: load it with "
+                                    "--root free-flyer or planar, or log --group auto, none or joints:NAME,...")
+        try:
+            group = FreeFlyerGroup(robot, spec)
+        except InvalidInputError as exc:  # a planar root and a group out of se(2)
+            raise InvalidInputError(f"--group {spec}: {exc}") from None
     else:
         raise InvalidInputError(f"--group must be auto, none, joints:NAME,... or one of {sorted(FREE_FLYER_KINDS)}")
     with warnings.catch_warnings():
@@ -278,7 +397,7 @@ def summary(result: SimulationResult) -> dict:
 
 def format_run(result: SimulationResult, saved: Path | None, html: Path | None) -> str:
     """The run as a short text report."""
-    lines = [f"{result.robot.name}: {result.status} ({result.message}); {len(result.impacts)} impacts, "
+    lines = [f"{result.robot.name}: {result.status} ({cli_words(result.message)}); {len(result.impacts)} impacts, "
              f"{result.aba_calls} dynamics calls"]
     if result.events:
         lines.append(f"  {'time [s]':>12}  {'event':<8} {'guard':<34} {'|dJ|':>10} {'|dA|':>10}")
@@ -316,19 +435,22 @@ def hold_control(robot: Robot, q_ref: np.ndarray, kp_per_kg: float):  # noqa: AN
 
 
 def parse_friction(text: str | None) -> float | None:
-    """The --friction coefficient: a number >= 0, ``none`` (sticking, no cone), or the default when not given.
+    """The --friction coefficient: a finite number >= 0, ``none`` (sticking, no cone), or the default when not given.
 
     Raises:
-        InvalidInputError: not a number >= 0 or ``none``.
+        InvalidInputError: not a finite number >= 0 or ``none`` (``inf`` too: ``none`` is the contact that sticks).
     """
     if text is None:
         return DEFAULT_FRICTION
-    if str(text).strip().lower() in ("none", "inf"):
+    if str(text).strip().lower() == "none":
         return None
     try:
         value = float(text)
     except ValueError:
         raise InvalidInputError(f"cannot read --friction {text!r}: write a number >= 0 or none") from None
+    if not math.isfinite(value):  # inf is no coefficient: none is the contact that sticks whatever the force
+        raise InvalidInputError(f"--friction must be a finite number >= 0, or none to stick whatever the force, "
+                                f"got {text.strip()!r}")
     return inputs.real(value, "--friction", low=0.0)
 
 
@@ -337,6 +459,10 @@ def resets_for(robot: Robot, guards: list[Guard], args: argparse.Namespace) -> l
     if args.restitution is not None:
         inputs.real(args.restitution, "--restitution", low=0.0, high=1.0)
     friction = parse_friction(getattr(args, "friction", None))
+    if args.strike != "none" and not any(isinstance(g, FrameGuard) for g in guards):
+        raise InvalidInputError(f"--strike {args.strike} applies to frame guards (FRAME.z>=VALUE) only, and "
+                                f"{'no --guard is given' if not guards else 'the guards given are joint or com guards'}"
+                                ": add a frame guard, or leave --strike out")
     out = []
     for g in guards:
         if args.strike != "none" and isinstance(g, FrameGuard):
@@ -377,9 +503,10 @@ def simulate_command(args: argparse.Namespace) -> int:
     if args.html:
         inputs.real(t_final * fps, "--html frames (--t-final x --fps)", high=MAX_FRAMES)
     robot = load_robot(args)
-    guards = [parse_guard(robot, g) for g in args.guard]
+    guards = parse_guards(robot, args.guard)
     resets = resets_for(robot, guards, args)
     q0, v0 = initial_state(robot, args, guards)
+    check_above(robot, q0, guards)
     bundle = bundle_for(robot, args.group)
     safe = re.sub(r"[^\w.-]+", "_", robot.name).strip("._") or "robot"  # a URDF's name is no path: "../x" stays here
     output = output_path(args.output or Path("out") / f"{safe}.npz", "--output")
@@ -403,6 +530,32 @@ def simulate_command(args: argparse.Namespace) -> int:
     return 0 if result.status not in ("failure",) else 1
 
 
+WALKERS = ("compass_gait", "rimless_wheel", "simplest_walker", "kneed_walker", "five_link_biped")
+"""The catalog robots ``walk`` takes (sagittal walkers: joints 1 and 2 slide along world x, then z)."""
+
+
+def load_walker(name: str) -> Robot:
+    """The walker ROBOT of ``walk``; one that is no sagittal walker is refused naming the walkers.
+
+    Raises:
+        InvalidInputError: joints 1 and 2 do not slide along world x then z (or what `walker_spec` refuses).
+        BundleImpactError: what `bundleimpact.load` refuses.
+    """
+    from bundleimpact.gait.walker import walker_spec
+
+    robot = load(name)
+    try:
+        walker_spec(robot)
+    except InvalidInputError as exc:
+        if "is not a sagittal walker" not in str(exc):
+            raise
+        joints = " and ".join(robot.model.names[j] for j in range(1, min(3, robot.model.njoints)))
+        why = f"its root is a {robot.root} joint" if robot.root != "fixed" else f"its joints 1 and 2 are {joints}"
+        raise InvalidInputError(f"{robot.name} is not a sagittal walker ({why}, not two prismatic joints along world "
+                                f"x then z): walk takes {', '.join(WALKERS)}, or the URDF of such a walker") from None
+    return robot
+
+
 def walk_command(args: argparse.Namespace) -> int:
     """``bundleimpact walk``: the limit cycle, then --html, --plot and --sweep in that order."""
     from bundleimpact.gait.cycles import find_limit_cycle, slope_sweep
@@ -419,7 +572,7 @@ def walk_command(args: argparse.Namespace) -> int:
         raise InvalidInputError("--plot-sweep needs --sweep FROM:TO:STEP")
     paths = {key: output_path(getattr(args, key), f"--{key.replace('_', '-')}")
              for key in ("html", "plot", "plot_sweep") if getattr(args, key)}
-    robot = load(args.robot)
+    robot = load_walker(args.robot)
     if "html" in paths:
         robot.visual_model  # noqa: B018 - meshes found (or refused in one line) before the search, not after it
     cycle = find_limit_cycle(robot, slope=slope)
@@ -510,9 +663,12 @@ def parse_continue(text: str) -> tuple[str, float, float]:
         lo, hi = math.radians(lo), math.radians(hi)
     if lo == hi:
         raise InvalidInputError(f"--continue {text!r}: FROM and TO must differ")
-    if name == "slope" and not (0.0 < lo < math.pi / 4 and 0.0 < hi < math.pi / 4):
-        raise InvalidInputError(f"--continue {text!r}: a passive gait needs a downhill slope below 45 deg at both "
-                                "ends (at 0 deg it has no speed): start at e.g. 0.5deg")
+    bad = [(end, v) for end, v in (("FROM", lo), ("TO", hi)) if name == "slope" and not 0.0 < v < math.pi / 4]
+    if bad:
+        ends = " and ".join(f"{end} = {'' if deg else f'{v:g} rad = '}{math.degrees(v):.4g} deg" for end, v in bad)
+        unit = "" if deg else " (values without 'deg' are radians)"
+        raise InvalidInputError(f"--continue {text!r}: {ends}{unit}; a passive gait needs a downhill slope below "
+                                "45 deg, in (0, 45) deg, at both ends (at 0 deg it has no speed)")
     return name, lo, hi
 
 
@@ -524,7 +680,7 @@ def continue_command(args: argparse.Namespace) -> int:
     name, lo, hi = parse_continue(args.continue_)
     paths = {key: output_path(getattr(args, key), f"--{key.replace('_', '-')}")
              for key in ("table", "plot_family") if getattr(args, key, None)}
-    robot = load(args.robot)
+    robot = load_walker(args.robot)
     if name == "slope":
         family = continue_gait(robot, start=lo, stop=hi)
     else:

@@ -101,6 +101,90 @@ def test_simulate_bad_guard_is_one_line(capsys):
     assert "valid 1-DoF joint names: x, theta" in capsys.readouterr().err
 
 
+
+@pytest.mark.parametrize(("spec", "says"), [
+    ("tool0.w>=0", "unknown axis 'w' of frame 'tool0' in guard 'tool0.w>=0'; valid axes: x, y, z, -x, -y, -z"),
+    ("com.q<=0", "unknown axis 'q' of the centre of mass in guard 'com.q<=0'; valid axes: x, y, z, -x, -y, -z"),
+])
+def test_a_guard_with_a_bad_axis_names_the_axis(capsys, spec, says):
+    """A frame (or com) before the dot: the axis is what is unknown, not a joint 'tool0.w'."""
+    ur5 = catalog.erd_path("ur_description/urdf/ur5_robot.urdf")
+    assert main(["simulate", str(ur5), "--guard", spec]) == 1
+    err = capsys.readouterr().err
+    assert err == f"bundleimpact: error: {says}\n"
+
+
+@pytest.mark.parametrize(("argv", "says"), [
+    (["analyse", str(catalog.erd_path("hector_description/robots/quadrotor_base.urdf")), "--root", "fixed"],
+     "nothing can move (nv = 0: every joint is fixed); a floating robot needs --root free-flyer"),
+    (["simulate", "ur5", "--group", "se3"], "--group se3 needs a moving root, and ur5's is fixed: load it with --root "
+     "free-flyer or planar, or log --group auto, none or joints:NAME,..."),
+    (["simulate", "ur5", "--root", "planar", "--group", "se3"], "--group se3: a planar root only carries se(2)"),
+    (["scenario", "solo12_stand", "--t-final", "-1"], "--t-final must be > 0, got -1"),
+    (["scenario", "solo12_stand", "--group", "se4"], "--group must be one of se3, se2, translations, "),
+    (["walk", "talos"], "talos is not a sagittal walker (its root is a free-flyer joint, not two prismatic joints "
+     "along world x then z): walk takes compass_gait, rimless_wheel, simplest_walker, kneed_walker, five_link_biped"),
+    (["walk", "ur5", "--continue", "slope=1:2deg"], "its joints 1 and 2 are shoulder_pan_joint and "
+     "shoulder_lift_joint, not two prismatic joints"),
+])
+def test_errors_speak_the_options_of_the_command_line(capsys, argv, says):
+    """Not the library's keywords (root='free-flyer', load(...), t_final) nor pinocchio's class names."""
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("bundleimpact: error: ") and err.count("\n") == 1 and says in err, err
+    assert "='" not in err and "load(" not in err and "t_final" not in err and "JointModel" not in err, err
+
+
+def test_walk_takes_the_walkers_it_names():
+    """WALKERS, which the refusal lists, are the shipped robots that are sagittal walkers."""
+    from bundleimpact._cli_run import WALKERS, load_walker
+
+    shipped = [e.name for e in catalog.CATALOG.values() if e.shipped]
+    for name in shipped:
+        if name in WALKERS:
+            assert load_walker(name).name == name
+        else:
+            with pytest.raises(bi.InvalidInputError, match="is not a sagittal walker"):
+                load_walker(name)
+
+
+def test_a_strike_that_cannot_slide_says_raise_friction_as_an_option(capsys, tmp_path):
+    assert main(["simulate", "bolt", "--guard", "FL_FOOT.z>=0", "--guard", "FR_FOOT.z>=0", "--strike", "flat",
+                 "--friction", "0.05", "--drop", "0.05", "--t-final", "0.3", "-o", str(tmp_path / "b.npz")]) == 0
+    out = capsys.readouterr().out
+    assert "a flat contact does not slide: raise --friction, or --friction none to stick" in out, out
+    assert "friction=" not in out and "None" not in out
+
+
+@pytest.mark.parametrize(("guards", "says"), [
+    (["elbow_joint>=-3", "elbow_joint>=-3"], "--guard 'elbow_joint >= -3' is given twice: give each guard once"),
+    (["elbow_joint>=-3", "elbow_joint >= -3.0"], "--guard 'elbow_joint >= -3' is given twice (as 'elbow_joint>=-3' "
+     "and 'elbow_joint >= -3.0'): give each guard once"),
+    (["tool0.z<=0", "elbow_joint>=-3", "tool0.-z>=0"], "is given twice (as 'tool0.z<=0' and 'tool0.-z>=0')"),
+    (["elbow_joint>=0"], "--strike point applies to frame guards (FRAME.z>=VALUE) only, and the guards given are "
+     "joint or com guards: add a frame guard, or leave --strike out"),
+    (["com.z>=-0.2"], "--strike point applies to frame guards (FRAME.z>=VALUE) only"),
+])
+def test_a_guard_given_twice_or_a_strike_without_frame_guards_is_refused(capsys, tmp_path, guards, says):
+    """A duplicate was run as two guards struck together ('A + A'); --strike on joint guards was left unsaid."""
+    argv = ["simulate", "ur5", "--t-final", "0.01", "-o", str(tmp_path / "u.npz")]
+    argv += [x for g in guards for x in ("--guard", g)]
+    assert main([*argv, "--strike", "point"] if "--strike" in says else argv) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("bundleimpact: error: ") and err.count("\n") == 1 and says in err, err
+
+
+def test_guards_are_echoed_as_written(capsys, tmp_path):
+    """com.z >= -0.2, not [0.0, 0.0, 1.0] . com >= -0.2; tool0.z <= 0, not tool0.-z >= -0 (a negative zero)."""
+    assert main(["simulate", "ur5", "--guard", "com.z>=-0.2", "--guard", "tool0.z<=0", "--t-final", "0.5",
+                 "-o", str(tmp_path / "u.npz"), "--json"]) == 0
+    events = json.loads(capsys.readouterr().out)["events"]
+    assert [e["name"] for e in events] == ["com.z >= -0.2", "tool0.z <= 0"]
+    ur5 = bi.load("ur5")
+    names = [bi.FrameGuard(ur5, "tool0", [0, 0, -1], -0.0).name, bi.ComGuard(ur5, [0, 0, 1], -0.2).name,
+             bi.JointGuard(ur5, "elbow_joint", -0.0, limit="upper").name, bi.ComGuard(ur5, [1, 0, 1], 0.1).name]
+    assert names == ["tool0.-z >= 0", "com.z >= -0.2", "elbow_joint <= 0", "[0.707, 0.0, 0.707] . com >= 0.1"]
+
 def test_walk_compass_gait(capsys):
     """The limit cycle at 3 deg, and the period doubling between 4 and 4.8 deg counted by
     GaitSweep.distinct_periods (the CLI used to count by rounding on its own)."""
@@ -213,6 +297,9 @@ def test_negative_numbers_are_option_values(capsys, argv, says):
     (["walk", "compass_gait", "--slope", "nan"], "--slope must be a finite number"),
     (["walk", "compass_gait", "--slope", "89deg"], "--slope must be downhill and below 45 deg, in (0, 45) deg"),
     (["walk", "compass_gait", "--sweep", "40:50:1"], "slopes must be downhill and below 45 deg"),
+    (["walk", "compass_gait", "--continue", "slope=0.5:5.5"], "'slope=0.5:5.5': TO = 5.5 rad = 315.1 deg (values "
+     "without 'deg' are radians); a passive gait needs a downhill slope below 45 deg"),
+    (["walk", "compass_gait", "--continue", "slope=0:5.5deg"], "'slope=0:5.5deg': FROM = 0 deg; a passive gait"),
     (["analyse", ""], "ROBOT is empty: give a name from 'bundleimpact robots' or the path of a URDF file"),
     (["analyse", "  "], "ROBOT is empty"),
     (["walk", "compass_gait", "--steps", "0"], "--steps must be an integer >= 1"),
@@ -236,6 +323,14 @@ def test_negative_numbers_are_option_values(capsys, argv, says):
     (["simulate", "pendulum_cart", "--set", "x=20"], "--set x (the URDF's limits) must be <= 10, got 20"),
     (["simulate", "pendulum_cart", "--guard", "theta>=1e999"], "must be a finite number, got inf"),
     (["simulate", "pendulum_cart", "--guard", "theta>=1.2.3"], "cannot read the number '1.2.3'"),
+    (["simulate", "pendulum_cart", "--guard", "theta>=nan"], "the value of guard 'theta>=nan' must be a finite "
+     "number, got nan"),
+    (["simulate", "pendulum_cart", "--guard", "theta>=inf"], "guard 'theta>=inf' must be a finite number, got inf"),
+    (["simulate", "pendulum_cart", "--guard", "theta<=-Infinity"], "must be a finite number, got -inf"),
+    (["simulate", "bolt", "--guard", "FL_FOOT.z>=0", "--strike", "point", "--friction", "inf"],
+     "--friction must be a finite number >= 0, or none to stick whatever the force, got 'inf'"),
+    (["simulate", "bolt", "--guard", "FL_FOOT.z>=0", "--strike", "point", "--friction", "nan"],
+     "--friction must be a finite number >= 0, or none to stick whatever the force, got 'nan'"),
 ])
 def test_bad_numbers_are_one_line(capsys, argv, says):
     assert main(argv) == 1
@@ -283,6 +378,23 @@ def test_path_errors_name_the_path(capsys, tmp_path):
         assert err.count("\n") == 1 and says in err, err
 
 
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs /proc, where no file can be made")
+def test_an_output_that_cannot_be_written_is_refused_before_the_run(capsys, tmp_path):
+    """--html in /proc was refused after the run, the .npz already written; -o's missing folder named no option."""
+    npz = tmp_path / "y.npz"
+    assert main(["simulate", "ur5", "--t-final", "0.1", "-o", str(npz), "--html", "/proc/nope.html"]) == 1
+    assert capsys.readouterr().err == "bundleimpact: error: cannot write --html: no such file or directory: " \
+        "/proc/nope.html\n"
+    assert list(tmp_path.iterdir()) == []  # nothing run, nothing written (no probe left behind)
+    assert main(["simulate", "ur5", "--t-final", "0.1", "-o", "/proc/nope/x.npz"]) == 1
+    assert capsys.readouterr().err == "bundleimpact: error: cannot make the folder of --output: no such file or " \
+        "directory: /proc/nope\n"
+    assert main(["scenario", "solo12_stand", "--html", str(tmp_path / "s.html"), "--plot", "/proc/s.png"]) == 1
+    assert capsys.readouterr().err == "bundleimpact: error: cannot write --plot: no such file or directory: " \
+        "/proc/s.png\n"
+    assert list(tmp_path.iterdir()) == []
+
 # ---------------------------------------------------------------- simulate: initial state and tolerances
 @pytest.mark.parametrize("angle", [1.0, -1.0, 2.5])
 def test_set_and_vel_on_a_continuous_joint(tmp_path, capsys, angle):
@@ -300,6 +412,46 @@ def test_set_and_vel_on_a_continuous_joint(tmp_path, capsys, angle):
     assert abs(math.atan2(q[2], q[1]) - angle) < 1e-12 and abs(math.hypot(q[1], q[2]) - 1) < 1e-12
     assert v.tolist() == [0.5, -3.0]
 
+
+
+def test_vel_takes_the_base_rates_of_a_planar_root(capsys, tmp_path):
+    """pinocchio's planar joint has nv = 3, ordered vx, vy, wz: --vel takes those and refuses vz, wx, wy."""
+    out = tmp_path / "planar.npz"
+    assert main(["simulate", "ur5", "--root", "planar", "--vel", "vx=1", "--vel", "wz=2", "--vel", "elbow_joint=0.5",
+                 "--group", "none", "--t-final", "1e-3", "-o", str(out)]) == 0, capsys.readouterr().err
+    from bundleimpact.io.results import load_result
+
+    run = load_result(out)
+    assert run.robot.model.joints[1].shortname() == "JointModelPlanar"
+    assert run.v[0].tolist() == [1.0, 0.0, 2.0, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0]
+    capsys.readouterr()
+    cases = [
+        (["--root", "planar", "--vel", "vz=1"], "--vel vz: a planar root has the base rates vx, vy, wz"),
+        (["--root", "planar", "--vel", "root_joint=1"], "--vel root_joint: the root joint moves by its base rates: "
+                                                         "a planar root has the base rates vx, vy, wz"),
+        (["--vel", "vx=1"], "--vel vx: a fixed root has no base rates"),
+        (["--root", "planar", "--vel", "nope=1"], "--vel nope: unknown name; valid --vel names: shoulder_pan_joint, "),
+    ]
+    for extra, says in cases:
+        assert main(["simulate", "ur5", *extra, "-o", str(out)]) == 1
+        err = capsys.readouterr().err
+        assert err.startswith("bundleimpact: error: ") and err.count("\n") == 1 and says in err, err
+    assert "vx, vy, wz" in err
+    with pytest.raises(SystemExit):
+        main(["simulate", "--help"])
+    assert "planar (pinocchio's planar joint: x, y and yaw" in " ".join(capsys.readouterr().out.split())
+
+
+def test_a_free_flyer_starting_below_a_frame_guard_is_told_about_drop(capsys, tmp_path):
+    """solo12 from its URDF starts at the neutral pose, its feet 0.32 m under the ground: lift it with --drop."""
+    solo = str(catalog.erd_path("solo_description/robots/solo12.urdf"))
+    argv = ["simulate", solo, "--root", "free-flyer", "--guard", "FL_FOOT.z>=0", "--t-final", "0.05", "-o",
+            str(tmp_path / "s.npz")]
+    assert main(argv) == 1
+    assert capsys.readouterr().err == ("bundleimpact: error: initial state is inside guard 'FL_FOOT.z >= 0': FL_FOOT "
+                                       "starts 0.32 m below its surface; lift the robot with --drop H (its lowest "
+                                       "guarded frame H m up)\n")
+    assert main([*argv, "--drop", "0.01"]) == 0 and "1 impacts" in capsys.readouterr().out
 
 def test_atol_is_its_own_option(capsys, tmp_path):
     """A loose --atol with a tight --rtol takes fewer steps: atol reaches the integrator (it was rtol)."""
