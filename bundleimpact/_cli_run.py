@@ -37,6 +37,9 @@ _AXIS_NAMES = ("x", "y", "z", "-x", "-y", "-z")
 API_PHRASES = {
     "a floating robot needs root='free-flyer'": "a floating robot needs --root free-flyer",
     "raise friction=, or None to stick": "raise --friction, or --friction none to stick",
+    "have friction=None, which sticks whatever the force": "have --friction none, which sticks whatever the force",
+    "a point foot takes kind='point'": "a point foot takes --strike point",
+    "needs kind='planar'": "needs --strike planar",
 }
 """Phrases of the library's messages that name its keywords, and the command line's options for them."""
 
