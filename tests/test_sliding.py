@@ -425,3 +425,34 @@ def test_torques_with_asks_a_control_of_the_contacts_with_the_frames_given_and_a
     np.testing.assert_array_equal(Flow(block).torques_with(0.0, q, v, ["foot"]), np.zeros(nv))
     with pytest.raises(bi.InvalidInputError, match="control must return"):
         Flow(block, control=lambda t, q, v, contacts: np.zeros(2)).torques_with(0.0, q, v, ["foot"])
+
+
+def test_a_slip_that_turns_a_right_angle_within_a_step_slides_on_instead_of_sticking() -> None:
+    """anymal dropped tilted and turning under a soft PD: RF's slip turns ~90 degrees within one step, so its stop
+    function v_t . s (s held from the step's start) crosses zero while the foot slides at 3.9 cm/s. That used to be
+    a stick with no impulse logged (0.5 mJ and 0.027 N s of SE(2) momentum gone with it); now the foot slides on
+    along v_t (its sliding dynamics then jam: a tangential impact, its impulses logged), and every stick with no
+    impulse is of a foot that had stopped (below 1 mm/s, its momentum change below 1e-3 N s)."""
+    robot = bi.load("anymal")
+    model, data = robot.model, robot.model.createData()
+    feet = ["LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT"]
+    guards = [bi.FrameGuard(robot, f) for f in feet]
+    q = np.array(robot.q0)
+    q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0.15, 0.05, 0.3)).coeffs()
+    q[2] += 0.06 - min(g.value(q) for g in guards)
+    v = np.zeros(model.nv)
+    v[0], v[1], v[5] = 0.3, -0.2, 0.8
+    v[6:] = 0.3 * np.random.default_rng(0).normal(size=model.nv - 6)
+    bundle = bi.Bundle(robot, bi.FreeFlyerGroup(robot, "se2"))
+    resets = [bi.Reset(g, add=[bi.Contact(robot, g.frame, "point")]) for g in guards]
+    run = bi.simulate(robot, q, v, t_final=0.16, guards=resets, bundle=bundle,
+                      control=bi.JointPD(robot, robot.q0, kp=40.0, kd=0.2))
+    assert run.status == "finished", run.message
+    quiet = [e for e in run.events if e.kind == "stick" and not len(e.impulse)]
+    assert quiet
+    for e in quiet:
+        pin.forwardKinematics(model, data, e.q, e.v_minus)
+        pin.updateFramePlacements(model, data)
+        slip = pin.getFrameVelocity(model, data, robot.frame_id(e.name), pin.LOCAL_WORLD_ALIGNED).linear[:2]
+        assert float(np.linalg.norm(slip)) < 1e-3, (e.time, e.name, slip)  # it had stopped (the old stick: 3.9 cm/s)
+        assert float(np.linalg.norm(e.momentum_plus - e.momentum_minus)) < 1e-3, (e.time, e.name)  # was 0.027 N s

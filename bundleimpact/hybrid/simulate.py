@@ -244,6 +244,11 @@ def _items(x: object, kind: type | UnionType, what: str, valid: str) -> list:
     return list(x)
 
 
+_TURN_SPEED = 10.0 * SLIP_SPEED_TOL
+"""Slip speed [m/s] above which a located stop (v_t . s = 0, s the held direction) is a slip that turned, not a
+stop: ten times the speed below which the slip direction is not resolved (`SLIP_SPEED_TOL`)."""
+
+
 def _refuse_overflowing(control: Control, t: float, q: np.ndarray, v: np.ndarray) -> None:
     """Refuse ``control``, whose finite torques at (t, q, v) overflow the dynamics within the smallest step.
 
@@ -1024,11 +1029,19 @@ class _Run:
     def _stop(self, k: int, t: float, q: np.ndarray, v: np.ndarray) -> SimulationResult | None:
         """Sliding contact k's slip speed reaches zero at (t, q, v): it sticks where its sticking force lies in
         the cone (a new anchor where it stopped, the residual slip projected out), else it slides on in the
-        sliding-consistent direction (logged as a new slip)."""
+        sliding-consistent direction (logged as a new slip). Where its stop function v_t . s crossed zero with the
+        foot sliding on (faster than `_TURN_SPEED` and than half its slip speed at the located step's start: its
+        slip turned a right angle from the direction s held at the step's start), it has not stopped: s becomes
+        the slip's direction and it slides on, no event logged."""
         flow = self.flow
         contacts = list(flow.contacts)
         c = contacts[k]
         assert isinstance(c, Sliding)
+        speed, ut = self._slip_speed(c, q, v)
+        start = self._slip_speed(c, self.steps[-1].q0, self.steps[-1].v0)[0] if self.steps else 0.0
+        if speed > max(_TURN_SPEED, 0.5 * start):  # v_t . s reached zero with the foot sliding on, as fast as at
+            c.reference, c.underway = ut / speed, True  # the step's start or more: its slip turned away from the
+            return None  # direction held then, it did not stop (sticking would take its speed, no impulse logged)
         if not self._mode_change(t):
             return self._result(Status.SLIPPING, f"the friction mode of contact {c.frame!r} (stick or slide) does "
                                 f"not settle at t = {t:.9g} s after {_MAX_MODE_CHANGES} changes")
@@ -1052,6 +1065,12 @@ class _Run:
         flow.set_contacts(contacts[:k] + [Sliding(base, s)] + contacts[k + 1 :], q)
         self._log(EventKind.SLIP, c.frame, -1, t, q, v, v, np.zeros(0), frames=(c.frame,))
         return None
+
+    def _slip_speed(self, c: Sliding, q: np.ndarray, v: np.ndarray) -> tuple[float, np.ndarray]:
+        """(|v_t| [m/s], v_t) of sliding contact c at (q, v)."""
+        pin.computeJointJacobians(self.robot.model, self._work, q)
+        ut = tangential(c.base, c.full_jacobian(self._work).dot(v))
+        return float(np.linalg.norm(ut)), ut
 
     def _release(self, frames: Sequence[str], leaving: Sequence[str] = ()) -> None:
         """Disarm the guards that would make the contacts of ``frames`` until they separate (h > 0, dh v > 0).
