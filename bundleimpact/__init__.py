@@ -14,6 +14,7 @@ from bundleimpact.classify import Classification, classify
 from bundleimpact.errors import (
     BundleImpactError,
     GuardError,
+    ImpactEnergyWarning,
     InvalidInputError,
     ModelWarning,
     NotASymmetryError,
@@ -80,6 +81,7 @@ __all__ = [
     "FunctionGuard",
     "Guard",
     "GuardError",
+    "ImpactEnergyWarning",
     "ImpactEvent",
     "ImpactMap",
     "ImpactOutcome",

@@ -59,5 +59,10 @@ class NotASymmetryWarning(UserWarning):
     """A group that breaks the potential energy (usually gravity) was accepted."""
 
 
+class ImpactEnergyWarning(UserWarning):
+    """An impact gained kinetic energy on fixed surfaces: Newton's restitution on contacts' normal rows with their
+    tangential rows stopped, where the inertia couples the rows (``ImpactEvent.energy_lost`` < 0 marks it)."""
+
+
 class ModelWarning(UserWarning):
     """A robot model loaded with a quirk: an inertia no rigid body has, locked massless joints, a missing SRDF pose."""

@@ -297,3 +297,8 @@ set-up."""
 LEAVING_TOL = 1e-9
 """Most negative rate dh/dt, relative to 1 + max|dh| max|v|, that `bundleimpact.orbits.find_periodic_orbit` accepts
 from a guess as leaving its section's guard (a held or plastic contact leaves it at dh/dt = 0 up to rounding)."""
+
+
+ENERGY_GAIN_TOL = 1e-9
+"""Relative gain of kinetic energy T(v+) - T(v-) over T(v-) at a strike on fixed surfaces above which it is no
+rounding (`bundleimpact.hybrid.simulate`'s `ImpactEnergyWarning`)."""

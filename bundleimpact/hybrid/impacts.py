@@ -200,7 +200,8 @@ class ContactImpact(ImpactMap):
 
     and a restitution e > 0 is Newton's, on the normal row only: the normal
     velocity rebounds to :math:`-e\,n\cdot J v^-`, the tangential rows stay stopped
-    (contacts without a normal rebound on every row).
+    (contacts without a normal rebound on every row). With several rows coupled by the inertia this can gain
+    kinetic energy (Kane's example: solo12's feet at e = 1, a few mJ); a rebound on every row never does.
 
     Args:
         robot: The robot.

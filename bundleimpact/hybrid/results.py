@@ -94,8 +94,10 @@ class ImpactEvent:
             impacts on plain guards.
         released: Contacts released at this event: by the impact's complementarity (an impulse that would
             pull), or at a lift-off (a normal force reaching zero, with the acceleration complementarity).
-        energy_lost: Kinetic energy lost T(v-) - T(v+) [J] (>= 0 for a plastic or partly elastic strike;
-            0 for a lift-off).
+        energy_lost: Kinetic energy lost T(v-) - T(v+) [J] (>= 0 for a plastic strike, Moreau's impact with
+            friction and a guard's corner-condition impact with e <= 1; 0 for a lift-off; Newton's restitution on
+            contacts' normal rows with their tangential rows stopped can gain, where the inertia couples the
+            rows: < 0 then, and the run warns, `ImpactEnergyWarning`).
     """
 
     time: float

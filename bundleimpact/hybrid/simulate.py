@@ -56,6 +56,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from types import UnionType
 from typing import Literal
@@ -65,7 +66,7 @@ import pinocchio as pin
 
 from bundleimpact import _inputs as inputs
 from bundleimpact.bundle import Bundle
-from bundleimpact.errors import InvalidInputError
+from bundleimpact.errors import ImpactEnergyWarning, InvalidInputError
 from bundleimpact.hybrid._events import StepControl, bracketed_root, crossing_bracket, locate, zeno_time
 from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank, drift_tol
 from bundleimpact.hybrid._hermite import hermite
@@ -81,6 +82,7 @@ from bundleimpact.tolerances import (
     ARM_TOL,
     COMPLEMENTARITY_TOL,
     DENSE_ROOT_TOL,
+    ENERGY_GAIN_TOL,
     EXTENSION_STEP,
     EXTENSION_TOL,
     PENETRATION_STEP,
@@ -291,6 +293,7 @@ class _Run:
         self._jac_at: np.ndarray | None = None  # ... and its joint Jacobians at ``_jac_at`` (`_rate`)
         self._held: dict[tuple[int, tuple[str, ...]], float] = {}  # (guard, contact frames) -> `_held_by`
         self._drift = drift_tol(options.atol)  # the contact drift the steps leave alone
+        self._energy_warned = False  # `_gained`: one warning a run
 
     def _h(self, guard: Guard, t: float, q: np.ndarray) -> float:
         """h of ``guard`` at (t, q), q a configuration of this run's own integration (a step's end, its dense
@@ -1325,6 +1328,8 @@ class _Run:
         wrenches = np.concatenate([c.world_wrench(p) for c, p in zip(candidates, sol.impulses, strict=True)])
         self._log(EventKind.IMPACT, name, i, t, q, v, v_plus, np.concatenate(sol.impulses), guards=tuple(struck),
                   frames=tuple(c.frame for c in candidates), wrenches=wrenches, released=released)
+        if any(restitution) and not any(self.resets[k].guard.moving for k in struck):
+            self._gained(name, t, q, v)
         self._log_modes(t, q, v_plus, active, after)  # the impact's (Moreau's law) and the forces' new modes
         self._make(after, q)
         q2, v2 = flow.project(q, v_plus)
@@ -1404,6 +1409,24 @@ class _Run:
         q2, v2 = flow.project(q, v_now)
         self._record(t, q2, v2)  # the row before holds the state just before the impact
         return None
+
+    def _gained(self, name: str, t: float, q: np.ndarray, v_minus: np.ndarray) -> None:
+        """Warn (`ImpactEnergyWarning`, once a run) where the strike just logged gained kinetic energy beyond
+        rounding (ENERGY_GAIN_TOL of T(v-)) on fixed surfaces: Newton's restitution on the normal rows with the
+        tangential rows stopped is not energy-consistent where the inertia couples them (Kane's example); a plastic
+        strike, or Moreau's impact with friction, never gains."""
+        lost = self.events[-1].energy_lost
+        if self._energy_warned or lost >= 0.0:
+            return
+        before = float(pin.computeKineticEnergy(self.robot.model, self._work, q, v_minus))
+        if -lost <= ENERGY_GAIN_TOL * before:
+            return
+        self._energy_warned = True
+        warnings.warn(ImpactEnergyWarning(
+            f"the strike {name!r} at t = {t:.9g} s gains {-lost:.3e} J of kinetic energy (of {before:.3e} J): "
+            "Newton's restitution on the contacts' normal rows, their tangential rows stopped, is not "
+            "energy-consistent where the inertia couples the rows (Kane's example); ImpactEvent.energy_lost < 0 "
+            "marks such strikes (restitution=0 never gains)"), stacklevel=2)
 
     def _log(self, kind: EventKind, name: str, index: int, t: float, q: np.ndarray, v_minus: np.ndarray,
              v_plus: np.ndarray, impulse: np.ndarray, *, guards: tuple[int, ...] = (), frames: tuple[str, ...] = (),
