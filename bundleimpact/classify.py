@@ -50,7 +50,7 @@ class Classification:
         horizontal: (TS)^perp lies in the vertical space.
         horizontal_residual: max over samples of |hor n|_M / |n|_M.
         interior: Same as ``vertical`` (the paper's definition).
-        exterior: pi(S) is the whole shape space: every sampled G-orbit meets S.
+        exterior: pi(S) is the whole shape space: every sampled G-orbit (robot.q0's first) meets S.
         exterior_fraction: Fraction of sampled orbits found to meet S.
         connection: "preserved", "reversed" or "changed" across the impact.
         preserved_residual: max |A(v+) - A(v-)| / |A(v-)|.
@@ -109,7 +109,7 @@ def classify(
         guard: The impact surface; must be on the same robot.
         impact: The impact map; the elastic corner-condition map on ``guard`` by default.
         samples: Points of S (random configurations projected onto S) to test at (>= 1).
-        orbit_samples: Shapes whose G-orbit is searched for S (exterior test) (>= 1).
+        orbit_samples: Shapes whose G-orbit is searched for S (exterior test; robot.q0 first, then random) (>= 1).
         seed: Seed of every random draw (>= 0).
         tol: Residual below which a property holds, in (0, 1).
         t: For a moving guard (`bundleimpact.hybrid.moving.MovingGuard`), the time [s] at which its
@@ -237,7 +237,7 @@ def _points_on(guard: Guard, rng: np.random.Generator, samples: int) -> list[np.
 
 
 def _exterior_fraction(bundle: Bundle, guard: Guard, rng: np.random.Generator, shapes: int) -> float:
-    r"""Fraction of random shapes whose G-orbit meets S.
+    r"""Fraction of shapes whose G-orbit meets S: the robot's reference configuration ``robot.q0``, then random ones.
 
     Along rays :math:`t \mapsto h(\exp(t\xi)\cdot q)` for the basis directions and
     random combinations, over :math:`|t| \le \pi` for periodic directions and on
@@ -253,9 +253,9 @@ def _exterior_fraction(bundle: Bundle, guard: Guard, rng: np.random.Generator, s
     far = np.geomspace(1e-3, 1e3, 40)
     near = np.linspace(-math.pi, math.pi, 73)
     hits = 0
-    for _ in range(shapes):
-        q = robot.random_configuration(rng)
-        h0 = guard.value(q)
+    for n in range(shapes):
+        q = robot.check_q(robot.q0) if n == 0 else robot.random_configuration(rng)  # the robot's own pose first: a
+        h0 = guard.value(q)  # verdict of sampled orbits never misses the orbit of the configuration it is asked about
         directions = list(np.eye(k)) + [rng.normal(size=k) for _ in range(2 * k + 2)]
         found = h0 == 0.0
         for xi in directions:
