@@ -107,7 +107,7 @@ def output_path(path: Path, what: str) -> Path:
                                  str(path.parent)) from None
     except OSError as exc:
         raise OSError(exc.errno, f"cannot make the folder of {what}: {_reason(exc)}", str(path.parent)) from None
-    probe = path.parent / f".{path.name}.{secrets.token_hex(4)}.probe"  # a file is written beside it, then renamed
+    probe = path.parent / f".{path.name}.{secrets.token_hex(4)}.probe"  # an empty file made beside it, then removed
     try:
         os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666))
     except OSError as exc:

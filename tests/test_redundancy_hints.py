@@ -135,3 +135,14 @@ def test_contacts_held_at_a_singular_configuration_are_refused_every_time():
     q[robot.model.joints[robot.joint_id("FR_calf_joint")].idx_q] = 0.0
     for _ in range(2):
         assert "singular configuration" in _refusal(robot, [bi.Contact(robot, "FR_foot", "point")], q)
+
+
+def test_an_impact_at_a_singular_configuration_is_named_singular_not_redundant_by_structure():
+    """`ContactImpact` on a1's FR foot with the knee straight: its rows are dependent at this q only, and the
+    refusal says so (it used to give the structure's hint for the Jacobian at q)."""
+    robot = bi.load("a1", root="fixed")
+    q = np.array(robot.q0)
+    q[robot.model.joints[robot.joint_id("FR_calf_joint")].idx_q] = 0.0
+    with pytest.raises(InvalidInputError, match="'FR_foot' is at a singular configuration here") as info:
+        bi.ContactImpact(robot, ["FR_foot"]).apply(q, np.zeros(robot.model.nv))
+    assert "every configuration tried" not in str(info.value)

@@ -44,7 +44,7 @@ from bundleimpact.errors import GuardError, InvalidInputError
 from bundleimpact.hybrid import _kernels, _sliding
 from bundleimpact.hybrid import contacts as stacks
 from bundleimpact.hybrid._control import adapt, with_contacts
-from bundleimpact.hybrid.contacts import KINDS, Contact
+from bundleimpact.hybrid.contacts import KINDS, Contact, in_xz_plane
 from bundleimpact.hybrid.guards import FrameGuard, Guard
 from bundleimpact.robot import Robot
 from bundleimpact.tolerances import (
@@ -92,25 +92,6 @@ on a robot in the x-z plane, so the exact KKT system (mu = 0) is singular; three
 mu = 1e-10 give the x and z rows to rounding (2.6e-14 relative on 500 random compass gait states,
 tests/test_flow.py), the y multiplier (at most 1e-3 N there, times a zero row) is not reported."""
 
-
-def in_xz_plane(model: pin.Model) -> bool:
-    """Whether every body of ``model`` moves in the x-z plane alone: each joint a translation along x or z (or an
-    axis in that plane) or a rotation about y, each joint placement turning y into +-y (to 1e-12). Then every frame's
-    y velocity and y classical acceleration are zero in the world, and a planar contact is a point contact whose
-    y row is zero."""
-    for j in range(1, model.njoints):
-        if abs(model.jointPlacements[j].rotation[1, 1]) < 1.0 - 1e-12:
-            return False
-        joint = model.joints[j]
-        kind = joint.shortname()
-        if kind in ("JointModelPX", "JointModelPZ", "JointModelRY", "JointModelRUBY"):
-            continue
-        if kind not in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
-            return False
-        axis = joint.extract().axis  # a rotation's about y, a translation's in the x-z plane
-        if (abs(axis[0]) + abs(axis[2]) if kind == "JointModelRevoluteUnaligned" else abs(axis[1])) > 1e-12:
-            return False
-    return True
 
 METHODS = ("RK45", "DOP853")
 """The embedded Runge-Kutta pairs of the flow (`SimulationOptions.method`)."""
@@ -256,7 +237,7 @@ def check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray, *, active: 
     sound: it passes where it is not ``active`` at q (a strike's contacts, made wherever the strike happens), and
     is recorded then; active at q (contacts held from q on, whose forces would not be unique there) it is refused
     and not recorded, so it is refused again at q.
-    The structure is decided at ``_GENERIC_TRIES`` configurations near q (fixed seeds, pinocchio's ``integrate``).
+    The structure is decided at configurations near q (`contacts.generic_rows`).
 
     Raises:
         InvalidInputError: rank below the number of pinned rows, with the cause named
@@ -265,36 +246,17 @@ def check_rank(robot: Robot, contacts: list[Contact], q: np.ndarray, *, active: 
     """
     if stacks.known_full_rank(robot, contacts):
         return
-    model, data = robot.model, robot.model.createData()
-
-    def stacked_at(x: np.ndarray) -> np.ndarray:
-        pin.computeJointJacobians(model, data, x)
-        pin.updateFramePlacements(model, data)
-        return np.vstack([c.jacobian(data) for c in contacts])
-
-    J = stacked_at(q)
+    data = robot.model.createData()
+    J = stacks.stacked_at(robot, contacts, q, data)
     if stacks.full_rank(robot, contacts, J):
         return
-    generic = None
-    for seed in range(_GENERIC_TRIES):
-        dv = np.random.default_rng(seed).normal(0.0, 0.5, model.nv)
-        trial = stacked_at(pin.integrate(model, q, dv))
-        if stacks.independent(trial):
-            generic = trial
-            break
+    generic, hint = stacks.redundancy_cause(robot, contacts, q, J, data)
     if generic is not None and not active:
         stacks.full_rank(robot, contacts, generic)  # recorded: of full rank by structure
         return
     rank = int(np.linalg.matrix_rank(J, tol=RANK_TOL * max(1.0, float(np.abs(J).max()))))
-    hint = stacks.redundancy_hint(contacts, J, singular_here=True) if generic is not None else \
-        stacks.redundancy_hint(contacts, trial, planar_robot=in_xz_plane(model))
     raise InvalidInputError(
         f"the contacts {[c.frame for c in contacts]} pin {J.shape[0]} rows of rank {rank}: redundant; {hint}")
-
-
-_GENERIC_TRIES = 3
-"""Configurations near q at which `check_rank` looks for the full rank of a set redundant at q (a structure is
-redundant at all of them; a singular configuration at q alone)."""
 
 
 class Flow:

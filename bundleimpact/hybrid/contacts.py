@@ -157,6 +157,59 @@ def stacked(contacts: list[Contact], data: pin.Data) -> np.ndarray:
     return np.vstack([c.jacobian(data) for c in contacts])
 
 
+def in_xz_plane(model: pin.Model) -> bool:
+    """Whether every body of ``model`` moves in the x-z plane alone: each joint a translation along x or z (or an
+    axis in that plane) or a rotation about y, each joint placement turning y into +-y (to 1e-12). Then every frame's
+    y velocity and y classical acceleration are zero in the world, and a planar contact is a point contact whose
+    y row is zero."""
+    for j in range(1, model.njoints):
+        if abs(model.jointPlacements[j].rotation[1, 1]) < 1.0 - 1e-12:
+            return False
+        joint = model.joints[j]
+        kind = joint.shortname()
+        if kind in ("JointModelPX", "JointModelPZ", "JointModelRY", "JointModelRUBY"):
+            continue
+        if kind not in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
+            return False
+        axis = joint.extract().axis  # a rotation's about y, a translation's in the x-z plane
+        if (abs(axis[0]) + abs(axis[2]) if kind == "JointModelRevoluteUnaligned" else abs(axis[1])) > 1e-12:
+            return False
+    return True
+
+def stacked_at(robot: Robot, contacts: Sequence[Contact], q: np.ndarray, data: pin.Data) -> np.ndarray:
+    """The stacked Jacobian of ``contacts`` at q (rows per contact), the kinematics computed on ``data``."""
+    pin.computeJointJacobians(robot.model, data, q)
+    pin.updateFramePlacements(robot.model, data)
+    return stacked(list(contacts), data)
+
+
+GENERIC_TRIES = 3
+"""Configurations near q at which `generic_rows` looks for independent rows of a set dependent at q (a structure
+is redundant at all of them; a singular configuration at q alone)."""
+
+
+def generic_rows(robot: Robot, contacts: Sequence[Contact], q: np.ndarray, data: pin.Data) -> tuple[bool, np.ndarray]:
+    """(whether the stacked rows of ``contacts`` are independent at some configuration near q, the Jacobian there or
+    at the last one tried): GENERIC_TRIES configurations q (+) dv, dv ~ N(0, 0.5^2) of fixed seeds."""
+    J = np.zeros((0, robot.model.nv))
+    for seed in range(GENERIC_TRIES):
+        dv = np.random.default_rng(seed).normal(0.0, 0.5, robot.model.nv)
+        J = stacked_at(robot, contacts, pin.integrate(robot.model, q, dv), data)
+        if independent(J):
+            return True, J
+    return False, J
+
+
+def redundancy_cause(robot: Robot, contacts: Sequence[Contact], q: np.ndarray, J: np.ndarray,
+                     data: pin.Data) -> tuple[np.ndarray | None, str]:
+    """For ``contacts`` whose stacked Jacobian J at q has dependent rows: (a Jacobian of independent rows near q,
+    where only q is singular, else None; `redundancy_hint` for that case or for the structure)."""
+    sound, trial = generic_rows(robot, contacts, q, data)
+    if sound:
+        return trial, redundancy_hint(contacts, J, singular_here=True)
+    return None, redundancy_hint(contacts, trial, planar_robot=in_xz_plane(robot.model))
+
+
 def redundancy_hint(contacts: Sequence[Contact], J: np.ndarray, *, planar_robot: bool = False,
                     singular_here: bool = False) -> str:
     """Why the stacked Jacobian J (rows of ``contacts`` in order) is not of full row rank, as a hint naming the fix.

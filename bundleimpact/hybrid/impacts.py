@@ -30,10 +30,10 @@ from scipy.linalg import cho_factor, cho_solve
 
 from bundleimpact import _inputs as inputs
 from bundleimpact.errors import InvalidInputError
-from bundleimpact.hybrid.contacts import KINDS, Contact, redundancy_hint, stacked
+from bundleimpact.hybrid.contacts import KINDS, Contact, independent, redundancy_cause, stacked
 from bundleimpact.hybrid.guards import Guard
 from bundleimpact.robot import Robot
-from bundleimpact.tolerances import RANK_TOL, SURFACE_TOL
+from bundleimpact.tolerances import SURFACE_TOL
 
 
 @dataclass(frozen=True)
@@ -111,22 +111,20 @@ def _held_jacobian(robot: Robot, data: pin.Data, q: np.ndarray, held: Sequence[C
     return stacked(list(held), data)
 
 
-def _check_rows(J: np.ndarray, what: str, contacts: Sequence[Contact], guard_rows: int = 0) -> None:
+def _check_rows(J: np.ndarray, what: str, contacts: Sequence[Contact], q: np.ndarray, data: pin.Data,
+                guard_rows: int = 0) -> None:
     """Refuse dependent impulse rows (the impulse problem would be singular): J is ``guard_rows`` guard
-    gradients, then the stacked rows of ``contacts``.
+    gradients, then the stacked rows of ``contacts`` at q (``data``: a work data of their robot, used only to
+    name the cause of a refusal).
 
     Raises:
-        InvalidInputError: the rows are not of full rank, with the cause named (`contacts.redundancy_hint` where
+        InvalidInputError: the rows are not of full rank, with the cause named (`contacts.redundancy_cause` where
             the contacts' own rows are dependent, else the guard held by the contacts).
     """
-    def full(rows: np.ndarray) -> bool:
-        return bool(np.linalg.matrix_rank(rows, tol=RANK_TOL * max(1.0, float(np.abs(rows).max(initial=0.0))))
-                    == rows.shape[0])
-
-    if full(J):
+    if independent(J):
         return
     own = J[guard_rows:]
-    hint = redundancy_hint(contacts, own) if not full(own) else \
+    hint = redundancy_cause(contacts[0].robot, contacts, q, own, data)[1] if not independent(own) else \
         "the guard's gradient is a combination of the contacts' rows: a guard the contacts hold cannot be struck"
     raise InvalidInputError(f"{what} are redundant at this q (rows not of full rank): {hint}")
 
@@ -181,7 +179,8 @@ class ElasticImpact(ImpactMap):
         rows = self.guard.checked_gradient(q)[None, :]
         if held:
             rows = np.vstack([rows, _held_jacobian(self.robot, self._data, q, held)])
-            _check_rows(rows, f"guard {self.guard.name!r} and the held contacts {[c.frame for c in held]}", held, 1)
+            _check_rows(rows, f"guard {self.guard.name!r} and the held contacts {[c.frame for c in held]}", held, q,
+                        self._data, 1)
         v_plus = np.array(pin.impulseDynamics(self.robot.model, self._data, q, v, rows, self.restitution, 0.0))
         _finite_or_singular(v_plus, self.robot)
         return ImpactOutcome(v_plus, np.array(self._data.impulse_c), rows)
@@ -268,7 +267,7 @@ class ContactImpact(ImpactMap):
         extra = [c for c in _contacts(self.robot, held, "held") if c.frame not in self.frames]
         contacts = self.contacts + extra
         J = self._jacobian(q) if not extra else _held_jacobian(self.robot, self._data, q, contacts)
-        _check_rows(J, f"the contacts {[c.frame for c in contacts]}", contacts)
+        _check_rows(J, f"the contacts {[c.frame for c in contacts]}", contacts, q, self._data)
         v_plus = np.array(pin.impulseDynamics(self.robot.model, self._data, q, v, J, 0.0, 0.0))
         _finite_or_singular(v_plus, self.robot, f"the contact set {self.frames} is redundant or singular")
         impulse = np.array(self._data.impulse_c)

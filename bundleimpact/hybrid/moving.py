@@ -439,7 +439,8 @@ class SurfaceImpact(ImpactMap):
         rows, target = dh[None, :], np.array([-ht])
         if held:
             rows = np.vstack([rows, _held_jacobian(robot, data, q, held)])
-            _check_rows(rows, f"guard {self.guard.name!r} and the held contacts {[c.frame for c in held]}", held, 1)
+            _check_rows(rows, f"guard {self.guard.name!r} and the held contacts {[c.frame for c in held]}", held, q,
+                        data, 1)
             target = np.concatenate([target, np.zeros(rows.shape[0] - 1)])
         v_s = np.linalg.lstsq(rows, target, rcond=None)[0]  # the surface's velocity, seen in q's coordinates
         w_plus = np.array(pin.impulseDynamics(model, data, q, v - v_s, rows, self.restitution, 0.0))

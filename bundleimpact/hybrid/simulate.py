@@ -72,7 +72,7 @@ from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank, drift_tol
 from bundleimpact.hybrid._hermite import hermite
 from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
 from bundleimpact.hybrid.complementarity import ForceSolution, solve_forces, solve_impulses, worst_cone
-from bundleimpact.hybrid.contacts import Contact, relative_offset, velocities
+from bundleimpact.hybrid.contacts import Contact, relative_offset, stacked_at, velocities
 from bundleimpact.hybrid.guards import FrameGuard, Guard
 from bundleimpact.hybrid.options import SimulationOptions, default_event_tol, resolve
 from bundleimpact.hybrid.resets import Reset
@@ -1167,9 +1167,7 @@ class _Run:
         why = (f"no stick or release mode is consistent, and these cannot slide: {'; '.join(causes)}"
                if rigid else "no mode (stick, slide, release) is consistent: Painlevé's case")
         if any(c.kind == "flat" for c in contacts):
-            pin.computeJointJacobians(self.robot.model, self._work, q)
-            pin.updateFramePlacements(self.robot.model, self._work)
-            J = np.vstack([c.jacobian(self._work) for c in contacts])
+            J = stacked_at(self.robot, contacts, q, self._work)
             rank = int(np.linalg.matrix_rank(J, tol=RANK_TOL * max(1.0, float(np.abs(J).max()))))
             if rank < J.shape[0]:
                 why += (f" (together they pin {J.shape[0]} rows of rank {rank}: over-constrained; a flat contact "
