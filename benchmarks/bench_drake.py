@@ -15,7 +15,8 @@ a bare Python loop, for the two walkers (one stride) and a 1 s drop of talos ont
 "auto" is numba where installed); the compass gait's stride is also timed on the numpy reference. Last, the
 floor of any Python-driven Runge-Kutta step (`stage_floor`): one DOP853 step of each walker's stance made by
 a bare Python loop of its stage's pinocchio calls and stage arithmetic, against those calls alone and
-against `Flow.step`.
+against `Flow.step`, and the same for an RK45 step of talos standing on both soles under the drop's PD control
+(`talos_floor`).
 
     python benchmarks/bench_drake.py --drake-python /work/drake-venv/bin/python
     (or BUNDLEIMPACT_DRAKE_PYTHON=/work/drake-venv/bin/python python benchmarks/bench_drake.py)
@@ -283,6 +284,80 @@ def stage_floor(name: str, steps: int = 200, repeats: int = 5) -> dict[str, floa
     return best
 
 
+def talos_floor(steps: int = 200, repeats: int = 5) -> dict[str, float]:
+    """`stage_floor` for the talos drop's stance: RK45 steps (6 stages) with both soles flat on the floor, the
+    joints held by the drop's PD control, per step [s] (min of ``repeats``, CPU time).
+
+    ``pinocchio``: each stage's pinocchio calls alone (``integrate`` of the stage's increment, ``constraintDynamics``
+    of the two soles, ``dDifference`` for the stage's rate); ``control``: the PD control's own calls; ``bare``: a
+    bare Python loop making the calls, the control and the stage arithmetic (one product per stage, the error norm by
+    the compiled kernel), nothing else; ``flow``: `Flow.step` itself.
+    """
+    from bundleimpact.hybrid import _kernels
+    from bundleimpact.hybrid._flow import _E_ARR, _PAIRS, Flow
+
+    robot = bi.load("talos")
+    model, nv = robot.model, robot.model.nv
+    feet = ["left_sole_link", "right_sole_link"]
+    guards = [bi.FrameGuard(robot, f, normal=[0, 0, 1], offset=0.0) for f in feet]
+    q = np.array(robot.q0)
+    q[2] -= min(g.value(q) for g in guards)  # standing on the floor
+    v = np.zeros(nv)
+    posture = np.array(robot.q0)
+
+    def hold(t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:  # talos_drop's control
+        tau = np.zeros(nv)
+        tau[6:] = 400.0 * (posture[7:] - q[7:]) - 40.0 * v[6:]
+        return tau
+
+    flow = Flow(robot, hold, "RK45", BACKEND[0])
+    flow.set_contacts([bi.Contact(robot, f, "flat") for f in feet], q)
+    a = flow.acceleration(0.0, q, v)
+    h, tol = 1e-3, 1e-8
+    pair = _PAIRS["RK45"]
+    n, hA = len(pair.c), h * pair.A
+    rigid_data = model.createData()
+    pin.initConstraintDynamics(model, rigid_data, *flow._rigid)
+    rk45, _ = _kernels.kernels(flow.backend)
+    dd = np.zeros(nv)
+
+    def pinocchio_only() -> None:
+        for _ in range(steps):
+            for _i in range(1, n):
+                qi = pin.integrate(model, q, dd)
+                pin.constraintDynamics(model, rigid_data, qi, v, a, *flow._rigid, flow._prox)
+                pin.dDifference(model, q, qi, pin.ARG1)
+
+    def control_only() -> None:
+        for _ in range(steps):
+            for _i in range(1, n):
+                hold(0.0, q, v)
+
+    def bare() -> None:
+        K = np.empty((n, 2 * nv))
+        for _ in range(steps):
+            K[0, :nv], K[0, nv:] = v, a
+            for i in range(1, n):
+                incr = hA[i, :i].dot(K[:i])
+                step, vi = incr[:nv], v + incr[nv:]
+                qi = pin.integrate(model, q, step)
+                K[i, nv:] = pin.constraintDynamics(model, rigid_data, qi, vi, hold(0.0, qi, vi), *flow._rigid,
+                                                   flow._prox)
+                K[i, :nv] = pin.dDifference(model, q, qi, pin.ARG1).dot(vi)
+            rk45(h, K, _E_ARR, step, v, vi, tol, tol)
+
+    def flow_step() -> None:
+        for _ in range(steps):
+            flow.step(0.0, q, v, a, h, tol, tol)
+
+    best = {"pinocchio": math.inf, "control": math.inf, "bare": math.inf, "flow": math.inf}
+    loops = {"pinocchio": pinocchio_only, "control": control_only, "bare": bare, "flow": flow_step}
+    for _ in range(repeats):
+        for key, loop in loops.items():
+            best[key] = min(best[key], _timed(loop) / steps)
+    return best
+
+
 def stride_split(name: str, repeats: int = 5) -> tuple[float, float, int]:
     """(a stride's time [s], the part of it spent in `Flow.step` [s], its Flow.step calls): DOP853 1e-10, the
     fastest of ``repeats``, each call of Flow.step timed (CPU time) inside the stride; the rest is the event loop
@@ -393,7 +468,7 @@ def main(strides: int, repeats: int, python: str | None, integrators: list[str])
         print(f"  {label:<40} {total * 1e3:9.2f} ms  pinocchio {bare * 1e3:8.2f} ms ({n} calls)  {ratio:5.2f}x  "
               f"{'PASS' if ratio <= aim else 'MISS'} (aim <= {aim:g})")
     print("  " + control_share(repeats))
-    print("\nthe floor of a Python-driven step: one DOP853 step (12 stages) of the stance, per step "
+    print("\nthe floor of a Python-driven step: one DOP853 step (12 stages) of the stance, per step (talos: RK45) "
           "(stage_floor: the stage's pinocchio calls alone, a bare Python loop making them with the stage "
           "arithmetic, Flow.step)")
     for name in walkers:
@@ -401,6 +476,12 @@ def main(strides: int, repeats: int, python: str | None, integrators: list[str])
         print(f"  {name:<14} pinocchio {f['pinocchio'] * 1e6:7.1f} us  bare Python loop {f['bare'] * 1e6:7.1f} us "
               f"({f['bare'] / f['pinocchio']:4.2f}x)  Flow.step {f['flow'] * 1e6:7.1f} us "
               f"({f['flow'] / f['pinocchio']:4.2f}x)")
+    f = talos_floor()
+    print(f"  {'talos (RK45)':<14} pinocchio {f['pinocchio'] * 1e6:7.1f} us  "
+          f"its PD control {f['control'] * 1e6:5.1f} us "
+          f"({f['control'] / f['pinocchio']:4.2f}x)  bare Python loop {f['bare'] * 1e6:7.1f} us "
+          f"({f['bare'] / f['pinocchio']:4.2f}x)  Flow.step {f['flow'] * 1e6:7.1f} us "
+          f"({f['flow'] / f['pinocchio']:4.2f}x)")
     print("\nwhere a stride's time goes (DOP853 1e-10, Flow.step timed inside the stride)")
     for name in walkers:
         total, stepping, calls = stride_split(name)
@@ -424,6 +505,11 @@ if __name__ == "__main__":
         print(f"talos 1 s drop, RK45 1e-8 ({args.backend}): {total * 1e3:.2f} ms, pinocchio {bare * 1e3:.2f} ms "
               f"({n} calls): {total / bare:.2f}x (aim <= 1.3)")
         print(control_share(args.repeats))
+        f = talos_floor(repeats=args.repeats)
+        print(f"the floor of its stance step (RK45, per step): pinocchio {f['pinocchio'] * 1e6:.1f} us, its PD control "
+              f"{f['control'] * 1e6:.1f} us ({f['control'] / f['pinocchio']:.2f}x), a bare Python loop of both "
+              f"{f['bare'] * 1e6:.1f} us ({f['bare'] / f['pinocchio']:.2f}x), Flow.step {f['flow'] * 1e6:.1f} us "
+              f"({f['flow'] / f['pinocchio']:.2f}x)")
         sys.exit(0)
     main(args.strides, args.repeats, drake_python(args.drake_python), args.integrators)
     sys.exit(0)

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from bundleimpact.hybrid._events import crossing_bracket, locate, newton_crossing, next_step, zeno_time
+from bundleimpact.hybrid._events import ahead, crossing_bracket, locate, newton_crossing, next_step, zeno_time
 from bundleimpact.tolerances import ARM_TOL
 
 TOL = 1e-12
@@ -326,3 +326,51 @@ def test_brents_fallback_starts_from_the_brackets_values_and_never_evaluates_the
     tau = locate(g, 0.1, 0.2, 1.0, 1.0, 1e-10)  # g(hi) > 0: on to the step's end
     assert tau is not None and 0.3 <= tau <= 0.3 + 2e-10
     assert calls.count(0.2) == 1 and calls.count(1.0) == 1 and 0.0 not in calls
+
+
+# ------------------------------------------------------------ the crossing a step's samples predict
+@pytest.mark.parametrize("k, r1, r2", [(1.0, 1.3, 4.0), (-2.0, 1.7, -3.0), (0.5, 1.05, 1.05 + 1e-9)])
+def test_the_predicted_crossing_is_the_parabolas_first_root_past_the_step(k, r1, r2):
+    """`ahead` on the samples at s = 0, 1/2, 1 of p(s) = k (s - r1)(s - r2), positive on [0, 1] with its first
+    root past the step's end at r1 (convex, concave, a double root): (r1 - 1) h, for any step size h."""
+    def p(s: float) -> float:
+        return k * (s - r1) * (s - r2)
+
+    for h in (1e-3, 0.3, 2.0):
+        assert math.isclose(ahead(p(0.0), p(0.5), p(1.0), h), (r1 - 1.0) * h, rel_tol=1e-6 if r2 - r1 < 1e-6 else 1e-12)
+
+
+def test_a_straight_fall_is_predicted_and_a_rise_or_a_turn_away_is_not():
+    assert math.isclose(ahead(3.0, 2.0, 1.0, 0.5), 0.25)  # linear: g1 / |dg/dt| = 1 / (2 / 0.5 s)
+    assert ahead(1.0, 2.0, 3.0, 0.5) == math.inf  # rising
+    assert ahead(1.0, 0.5, 0.5, 0.5) == math.inf  # turning up within the step: p'(1) = 0.5 > 0
+
+    def p(s: float) -> float:  # falling at the end, but its minimum (at s = 1.2) is above zero
+        return (s - 1.2) ** 2 + 0.1
+
+    assert ahead(p(0.0), p(0.5), p(1.0), 0.5) == math.inf
+
+
+def test_a_strike_predicted_within_the_next_step_is_reached_without_a_rejected_step(monkeypatch):
+    """The rimless wheel at 1e-6: its stance dynamics run on past the strike, where the error control rejected
+    the long step that would have crossed it (one a stride); ending that step just past the crossing its samples
+    predict (`_Run._ahead`) takes fewer evaluations for the same strikes, to 1e-6 s (the tolerance's own), and
+    every step still tiles the run. Without the cut (`_AHEAD_FLOOR` = 1: never below the error control's size)
+    the rejections come back."""
+    import bundleimpact as bi
+    from bundleimpact.gait.walker import Walker
+    from bundleimpact.hybrid.options import GAIT_OPTIONS
+
+    sim = importlib.import_module("bundleimpact.hybrid.simulate")
+    robot = bi.load("rimless_wheel")
+    x = bi.gait.find_limit_cycle(robot, slope=0.08).fixed_point
+    options = GAIT_OPTIONS.replace(rtol=1e-6, atol=1e-6, method="DOP853")
+    run = Walker(robot, 0.08, options=options).walk(x, steps=10)
+    monkeypatch.setattr(sim, "_AHEAD_FLOOR", 1.0)
+    ref = Walker(robot, 0.08, options=options).walk(x, steps=10)
+    assert len(run.impacts) == len(ref.impacts) == 10
+    assert run.aba_calls < ref.aba_calls - 5 * 12  # at least five rejected DOP853 steps (12 stages) fewer
+    for e, f in zip(run.impacts, ref.impacts, strict=True):
+        assert abs(e.time - f.time) <= 1e-6
+    ends = np.array([(s.t0, s.t1) for s in run.steps])
+    assert np.all(ends[1:, 0] == ends[:-1, 1]) and np.all(ends[:, 1] > ends[:, 0])

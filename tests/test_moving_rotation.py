@@ -8,6 +8,7 @@ contact keeps no clock: two interleaved simulations sharing one contact equal th
 from __future__ import annotations
 
 import base64
+import importlib
 import json
 import math
 import re
@@ -381,10 +382,12 @@ def test_one_contact_plane_and_impact_serve_simulations_in_two_threads(ball):
             assert np.array_equal(run.v, solo[k].v) and len(run.events) == len(solo[k].events), k
 
 
-def test_no_missed_event_on_a_fast_rocking_deck(ball):
+def test_no_missed_event_on_a_fast_rocking_deck(ball, monkeypatch):
     """A deck rocking at 50 Hz by 0.02 rad about y, the ball tossed 2 mm above it at x = 0.3: the first contact is
     the first root of the gap, found by a dense scan (1e-6 s) and Brent's method, to 1e-9 s. Without the motion's
-    time scale the free flight's long steps pass over it and the impact is found late."""
+    time scale (and without the steps cut at the crossing their samples predict, `_AHEAD_FLOOR` = 1, which here
+    happens to catch it) the free flight's long steps pass over it and the impact is found late."""
+    sim = importlib.import_module("bundleimpact.hybrid.simulate")
     A, W, x0, z0, u0 = 0.02, 2 * math.pi * 50, 0.3, 0.052, 0.3
 
     def gap(t):
@@ -396,6 +399,8 @@ def test_no_missed_event_on_a_fast_rocking_deck(ball):
     first = brentq(gap, ts[k - 1], ts[k], xtol=1e-14)
     found = []
     for scale in (2 * math.pi / W, math.inf):
+        if not math.isfinite(scale):
+            monkeypatch.setattr(sim, "_AHEAD_FLOOR", 1.0)
         motion = bi.RigidMotion.rotation([0, 1, 0], lambda t: (A * math.sin(W * t), A * W * math.cos(W * t),
                                                                -A * W * W * math.sin(W * t)), time_scale=scale)
         deck = bi.RigidMotionPlane(ball, "ball", motion, offset=R_BALL)

@@ -208,6 +208,27 @@ def bracketed_root(f: Callable[[float], float], lo: float, hi: float, f_lo: floa
     return x
 
 
+def ahead(g0: float, g_mid: float, g1: float, h: float) -> float:
+    r"""The time [s] from a step's end to the crossing of h = 0 that its three samples predict, or inf.
+
+    The parabola through a guard's values at the step's start, middle and end (g0, g_mid, g1 > 0; step size h),
+    :math:`p(s) = g_0 + b s + c s^2` in the fraction s of the step with :math:`c = 2 (g_0 - 2 g_{mid} + g_1)` and
+    :math:`b = g_1 - g_0 - c`, has its first root past the end at :math:`s^* > 1`; the answer is
+    :math:`(s^* - 1) h`, inf where the parabola does not come back to zero ahead (rising, or turning away).
+    """
+    c = 2.0 * (g0 - 2.0 * g_mid + g1)
+    b = g1 - g0 - c
+    slope = b + 2.0 * c  # p'(1)
+    if not slope < 0.0:  # rising at the end (or turning there): no crossing predicted
+        return math.inf
+    # p(1 + u) = g1 + slope u + c u^2 = 0 for the smallest u > 0
+    disc = slope * slope - 4.0 * c * g1
+    if disc < 0.0:  # falling but turning back up before it reaches zero
+        return math.inf
+    u = 2.0 * g1 / (-slope + math.sqrt(disc))  # the stable form of the smaller positive root
+    return u * h if u > 0.0 else math.inf
+
+
 def next_step(h: float, err: float, exponent: float = 0.2) -> float:
     """The next step size after a step of size h with error norm err: 0.9 err^(-exponent) h, within [0.2, 5] h.
 

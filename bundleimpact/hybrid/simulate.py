@@ -67,7 +67,7 @@ import pinocchio as pin
 from bundleimpact import _inputs as inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import ImpactEnergyWarning, InvalidInputError
-from bundleimpact.hybrid._events import StepControl, bracketed_root, crossing_bracket, locate, zeno_time
+from bundleimpact.hybrid._events import StepControl, ahead, bracketed_root, crossing_bracket, locate, zeno_time
 from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank, drift_tol
 from bundleimpact.hybrid._hermite import hermite
 from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
@@ -121,6 +121,15 @@ _MAX_MODE_CHANGES = 8
 
 _MOVING_SAMPLES = 16
 """Samples of a moving guard per ``time_scale`` of its motion (a fast table is not stepped over)."""
+
+_AHEAD_MARGIN = 1.1
+"""A step whose successor would cross a guard predicted ahead ends this much past the predicted crossing
+(`_Run._ahead`): past it, where a walker's stance dynamics run on unphysically, the error control would reject
+the longer step."""
+
+_AHEAD_FLOOR = 0.5
+"""... but is never cut below this fraction of the size the error control chose (a guard that turns away before
+its predicted crossing costs at most that)."""
 
 
 def simulate(
@@ -286,6 +295,7 @@ class _Run:
         self.separating = [False] * len(resets)  # a released contact's guard re-arms once h > 0 and dh v > 0
         self._floors: dict[int, float] = {}  # a released contact's guard: min(0, h) where it was released
         self._suspects: list[int] = []  # guards through their surface within the last step with no event located
+        self._ahead = math.inf  # from the last step's end, the time [s] to the earliest crossing its samples predict
         self._work = robot.model.createData()
         self._rates: dict[int, tuple] = {}  # guard index -> (t, q, v, their bytes, dh v): `_rate`'s last state
         self._kin = robot.model.createData()  # `_h`'s kinematics, at the configuration ``_kin_at`` (identity)
@@ -366,6 +376,7 @@ class _Run:
         h = min(opts.max_step, _FIRST_STEP, t_final - t)
         next_step = StepControl(flow.pair.exponent, flow.pair.gains)  # walkfast: the pair's step control
         drift = drift_tol(opts.atol)
+        free = h  # the last step size the error control chose, before `_ahead` cut it
         for _ in range(opts.max_steps):
             h = min(h, opts.max_step, t_final - t)
             step, err = flow.step(t, q, v, a, h, opts.rtol, opts.atol)
@@ -404,6 +415,7 @@ class _Run:
             if event is not None:
                 tau, kind, index = event
                 step = self._located.get(tau) or flow.step(t, q, v, a, tau, opts.rtol, opts.atol)[0]
+                h = max(h, free)  # after the event, the step size the error control chose (not the cut one)
             if self._suspects:
                 missed = self._missed(step, event)
                 if missed is not None:
@@ -430,7 +442,9 @@ class _Run:
                     forces0 = self._watch()
                 if t >= end:
                     return self._result(Status.FINISHED, f"reached t_final = {t_final:g} s")
-                h = next_step(h, err)
+                h = free = next_step(h, err)
+                if self._ahead < h:  # a crossing predicted within the next step: end that step just past it
+                    h = max(_AHEAD_FLOOR * h, min(h, _AHEAD_MARGIN * self._ahead))
                 continue
             if kind == _SLIP or kind == _STOP:
                 self._record(t, q, v)
@@ -518,6 +532,7 @@ class _Run:
         flow, best = self.flow, None
         self._located, self._bases, self._cut = {}, {}, set()
         self._suspects = []
+        self._ahead = math.inf
         h = step.t1 - step.t0
         fractions = [0.0, 0.5, 1.0]
         mid: list[np.ndarray] = []  # the dense output mid-step (q, v), formed where a sample needs it
@@ -613,6 +628,8 @@ class _Run:
             if tau is None:
                 if not late and start >= -SURFACE_TOL > end and max(np.abs(np.diff(values))) <= guard.max_jump:
                     self._suspects.append(i)  # through its surface with no event: checked where the step ends
+                elif self.armed[i] and len(values) == 3 and end > 0.0:
+                    self._ahead = min(self._ahead, ahead(values[0], values[1], end, h))
                 continue
             if tau is not None and (best is None or tau < best[0]):
                 best = (tau, EventKind.IMPACT, i)
