@@ -339,8 +339,16 @@ def _vector(x: Any, n: int, what: str) -> np.ndarray:
     return inputs.vector(x, n, what)
 
 
-def available_robots() -> list[str]:
-    """The names `load` accepts."""
+def available_robots(*args: object, **kwargs: object) -> list[str]:
+    """The names `load` accepts, sorted. It takes no arguments (any is refused in one line, not Python's TypeError).
+
+    Raises:
+        InvalidInputError: an argument was given.
+    """
+    if args or kwargs:
+        given = ", ".join([*(inputs._describe(a) for a in args), *(f"{k}=..." for k in kwargs)])
+        raise InvalidInputError(f"available_robots takes no arguments, got {given}: it lists every name "
+                                "bundleimpact.load accepts")
     return sorted(catalog.CATALOG)
 
 

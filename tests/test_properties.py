@@ -119,6 +119,9 @@ GARBAGE: dict[str, Slot] = {
     "load.gravity": (lambda: S.bad_vectors(3).filter(lambda x: x is not None and np.shape(x) != ()),  # () = 0: none
                      lambda x: bi.load("pendulum_cart", gravity=x)),
     "load.params": (lambda: S.bad_positives(), lambda x: bi.load("pendulum_cart", M=x)),
+    "available_robots": (lambda: st.one_of(_JUNK_OBJECTS, st.just("pendulum_cart")),  # it takes no arguments
+                         lambda x: bi.available_robots(x)),
+    "available_robots.keyword": (lambda: _JUNK_OBJECTS, lambda x: bi.available_robots(root=x)),
     "Robot.check_q": (lambda: S.bad_configurations(env().ff), lambda x: env().ff.check_q(x)),
     "Robot.check_v": (lambda: S.bad_vectors(env().ff.model.nv), lambda x: env().ff.check_v(x)),
     "Robot.joint_id": (lambda: S.bad_names(env().ff.joint_names), lambda x: env().ff.joint_id(x)),
@@ -890,7 +893,7 @@ def test_every_public_function_has_a_garbage_slot():
     """Each callable of ``bi.__all__`` (exceptions and plain records aside) is exercised above."""
     exercised = {k.split(".")[0].split("[")[0] for k in GARBAGE}
     records = {"Analysis", "Classification", "GaitSweep", "ImpactEvent", "ImpactMap", "ImpactOutcome", "Guard",
-               "LimitCycle", "RimlessWheelSteadyState", "SymmetryAlgebra", "available_robots",
+               "LimitCycle", "RimlessWheelSteadyState", "SymmetryAlgebra",
                "Status", "EventKind",  # str enums: Status("bogus") is Python's own ValueError, as for any Enum
                "Control",  # a type alias: Callable[[t, q, v], tau]
                "Scenario", "ScenarioRun", "Touchdown", "TouchdownReport",  # records of bi.legged
