@@ -31,7 +31,8 @@ from bundleimpact import _inputs as inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.errors import GuardError, InvalidInputError
 from bundleimpact.hybrid.guards import Guard
-from bundleimpact.hybrid.impacts import ElasticImpact, ImpactMap
+from bundleimpact.hybrid.impacts import ContactImpact, ElasticImpact, ImpactMap
+from bundleimpact.robot import Robot
 from bundleimpact.tolerances import GRADIENT_TOL, VERDICT_TOL
 
 
@@ -107,7 +108,9 @@ def classify(
     Args:
         bundle: The principal bundle (robot and group).
         guard: The impact surface; must be on the same robot.
-        impact: The impact map; the elastic corner-condition map on ``guard`` by default.
+        impact: The impact map; the elastic corner-condition map on ``guard`` by default. An impact map
+            on another robot is refused; for a frame guard (`FrameGuard`, `MovingPlane`) a `ContactImpact`
+            must strike the guard's frame (among others, for simultaneous strikes).
         samples: Points of S (random configurations projected onto S) to test at (>= 1).
         orbit_samples: Shapes whose G-orbit is searched for S (exterior test; robot.q0 first, then random) (>= 1).
         seed: Seed of every random draw (>= 0).
@@ -120,7 +123,8 @@ def classify(
         The `Classification`.
 
     Raises:
-        InvalidInputError: guard and bundle are on different robots, or an option out of range.
+        InvalidInputError: guard, impact and bundle are not on one robot, a `ContactImpact` that does not
+            strike a frame guard's frame, or an option out of range.
         GuardError: no point of S could be found.
     """
     if not isinstance(bundle, Bundle):
@@ -136,6 +140,7 @@ def classify(
     if guard.moving != (t is not None):
         raise InvalidInputError(f"guard {guard.name!r} moves: classify it at a time t" if guard.moving
                                 else f"t is for moving guards only; {guard.name!r} is fixed")
+    frame = getattr(guard, "frame", None)  # a frame guard's (read before a moving one is frozen at t)
     if guard.moving:  # the slice S_t and the impact map at t
         t = inputs.real(t, "t")
         impact = impact if impact is not None else guard.impact()  # type: ignore[attr-defined]
@@ -144,6 +149,8 @@ def classify(
     robot = bundle.robot
     if guard.robot is not robot:
         raise InvalidInputError("guard and bundle must be built on the same robot")
+    if impact is not None:
+        _check_impact(impact, guard, frame, bundle)
     impact = impact if impact is not None else ElasticImpact(guard)
     rng = np.random.default_rng(seed)
     points = _points_on(guard, rng, samples)
@@ -214,6 +221,23 @@ def classify(
         samples=len(points),
         tol=tol,
     )
+
+
+def _check_impact(impact: ImpactMap, guard: Guard, frame: str | None, bundle: Bundle) -> None:
+    """Refuse an impact map of another robot, or a contact impact that does not strike the frame of ``guard``.
+
+    Raises:
+        InvalidInputError: the mismatch, named.
+    """
+    robot, own = bundle.robot, getattr(impact, "robot", None)
+    if isinstance(own, Robot) and own is not robot:
+        other = own.name if own.name != robot.name else f"another {own.name} (loaded again)"
+        raise InvalidInputError(f"impact {impact!r} is built on {other}, the bundle on {robot.name}: build the impact "
+                                "on the bundle's robot")
+    if frame is not None and isinstance(impact, ContactImpact) and frame not in impact.frames:
+        raise InvalidInputError(f"impact {impact!r} strikes {', '.join(map(repr, impact.frames))}, not {frame!r}, the "
+                                f"frame of guard {guard.name!r}: the impact of a strike of {frame!r} must include it "
+                                f"(ContactImpact(robot, [{frame!r}, ...]))")
 
 
 def _mnorm(M: np.ndarray, w: np.ndarray) -> float:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -57,6 +58,36 @@ def test_guard_on_another_robot_is_refused(cart_bundle):
     other = bi.load("pendulum_cart")
     with pytest.raises(bi.InvalidInputError, match="same robot"):
         bi.classify(cart_bundle, bi.JointGuard(other, "theta", 0.1))
+
+
+@pytest.fixture(scope="module")
+def solo_se2():
+    robot = bi.load("solo12")
+    return bi.Bundle(robot, bi.FreeFlyerGroup(robot, "se2")), bi.FrameGuard(robot, "FL_FOOT", [0, 0, 1], 0.0)
+
+
+@pytest.mark.parametrize(("impact", "says"), [
+    (lambda r: bi.ContactImpact(r, ["FR_FOOT"]), "strikes 'FR_FOOT', not 'FL_FOOT', the frame of guard"),
+    (lambda r: bi.ContactImpact(r, ["FR_FOOT", "HL_FOOT"]), "strikes 'FR_FOOT', 'HL_FOOT', not 'FL_FOOT'"),
+    (lambda r: bi.ContactImpact(bi.load("pendulum_cart"), ["cart"]), "built on pendulum_cart, the bundle on solo12"),
+    (lambda r: bi.ContactImpact(bi.load("solo12"), ["FL_FOOT"]), "built on another solo12 (loaded again)"),
+    (lambda r: bi.ElasticImpact(bi.FrameGuard(bi.load("anymal"), "LF_FOOT")), "built on anymal, the bundle on"),
+], ids=["other-frame", "other-frames", "other-robot", "other-load", "elastic-other-robot"])
+def test_an_impact_of_another_frame_or_robot_is_refused(solo_se2, impact, says):
+    """A strike of FL_FOOT is an impact of FL_FOOT, on the bundle's robot: anything else was answered silently
+    (another frame) or refused as a shape error of q (another robot's nv)."""
+    bundle, guard = solo_se2
+    with pytest.raises(bi.InvalidInputError, match=re.escape(says)) as info:
+        bi.classify(bundle, guard, impact=impact(bundle.robot), samples=1, orbit_samples=1)
+    assert "\n" not in str(info.value) and "shape" not in str(info.value)
+
+
+def test_an_impact_of_several_frames_including_the_guards_is_classified(solo_se2):
+    """Simultaneous strikes (a trot's diagonal pair) are an impact of the guard's frame too."""
+    bundle, guard = solo_se2
+    both = bi.classify(bundle, guard, impact=bi.ContactImpact(bundle.robot, ["FR_FOOT", "FL_FOOT"]), samples=2,
+                       orbit_samples=1)
+    assert both.impact.startswith("ContactImpact(['FR_FOOT', 'FL_FOOT']") and both.samples == 2
 
 
 def test_unreachable_surface_is_reported(cart_bundle):
