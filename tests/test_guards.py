@@ -103,6 +103,23 @@ def test_continuous_joint_guard_near_the_branch_cut(cart):
     assert guard.value(cart_q(0.0, math.pi - 0.03)) == pytest.approx(-0.02, abs=1e-12)
 
 
+@pytest.mark.parametrize("value", [4.0, -4.0, 2 * math.pi, 7.0, math.nextafter(math.pi, 4.0)])
+def test_a_continuous_joint_guard_outside_the_circle_is_refused(cart, value):
+    """theta >= 4 was taken as theta >= 4 - 2 pi without a word: refused, naming the angle on the circle."""
+    with pytest.raises(bi.InvalidInputError, match=r"continuous joint 'theta' must be an angle in \[-pi, pi\]") as info:
+        bi.JointGuard(cart, "theta", value, limit="upper")
+    assert f"write {math.remainder(value, 2 * math.pi):.6g} for that angle" in str(info.value)
+
+
+def test_the_ends_of_the_circle_and_a_revolute_joint_beyond_pi_are_kept(cart, talos):
+    for end in (math.pi, -math.pi):
+        assert bi.JointGuard(cart, "theta", end).limit_value == end
+    guard = bi.JointGuard(talos, "arm_right_1_joint", 4.0)  # a joint with limits: a coordinate, not an angle
+    q = np.array(talos.q0)
+    iq = talos.model.joints[talos.joint_id("arm_right_1_joint")].idx_q
+    assert guard.value(q) == q[iq] - 4.0
+
+
 def test_joint_guard_errors(talos, cart):
     with pytest.raises(bi.UnknownNameError) as info:
         bi.JointGuard(talos, "root_joint", 0.0)

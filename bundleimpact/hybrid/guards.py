@@ -210,12 +210,16 @@ class JointGuard(Guard):
     Args:
         robot: The robot.
         joint: Name of a 1-DoF joint (revolute, continuous or prismatic).
-        value: The limit in [rad] or [m]; for continuous joints an angle in (-pi, pi].
+        value: The limit in [rad] or [m]. For a continuous joint (an unbounded revolute joint, which pinocchio
+            keeps on the circle as (cos, sin)) an angle in [-pi, pi]: h is the angle to it wrapped to
+            [-pi, pi], so 4.0 would be the same surface as 4.0 - 2 pi; a value outside is refused, the
+            message naming that angle. A revolute joint with limits is a coordinate on the line, never wrapped.
         limit: "lower" (admissible above the value) or "upper" (admissible below).
 
     Raises:
         UnknownNameError: ``joint`` is not a 1-DoF joint; lists the valid ones.
-        InvalidInputError: ``value`` is not a finite real number, or ``limit`` is neither "lower" nor "upper".
+        InvalidInputError: ``value`` is not a finite real number (in [-pi, pi] for a continuous joint), or
+            ``limit`` is neither "lower" nor "upper".
     """
 
     def __init__(self, robot: Robot, joint: str, value: float, *, limit: str = "lower") -> None:
@@ -224,6 +228,10 @@ class JointGuard(Guard):
         if limit not in ("lower", "upper"):
             raise InvalidInputError(f"limit must be 'lower' or 'upper', got {limit!r}")
         value = inputs.real(value, "value (the joint limit)")
+        if robot.model.joints[robot.joint_id(joint)].nq == 2 and not abs(value) <= math.pi:
+            raise InvalidInputError(
+                f"value {value:g} of continuous joint {joint!r} must be an angle in [-pi, pi] (pinocchio keeps the "
+                f"joint on the circle, as cos and sin): write {math.remainder(value, 2 * math.pi):.6g} for that angle")
         super().__init__(robot, f"{joint} {'>=' if limit == 'lower' else '<='} {value + 0.0:g}")  # no "-0"
         jmodel = robot.model.joints[robot.joint_id(joint)]
         self.joint, self.limit_value, self.limit = joint, float(value), limit
