@@ -13,7 +13,7 @@ from bundleimpact import _catalog as catalog
 from bundleimpact import _inputs as inputs
 from bundleimpact.bundle import Bundle
 from bundleimpact.classify import Classification, classify
-from bundleimpact.errors import BundleImpactError, NotASymmetryWarning, SingularLockedInertiaError
+from bundleimpact.errors import BundleImpactError, InvalidInputError, NotASymmetryWarning, SingularLockedInertiaError
 from bundleimpact.groups import one_dof_joints
 from bundleimpact.hybrid.guards import FrameGuard, Guard, JointGuard
 from bundleimpact.robot import Robot
@@ -172,7 +172,9 @@ def natural_guards(robot: Robot, algebra: SymmetryAlgebra, *, max_joints: int = 
     of other 1-DoF joints with finite limits (massless ones left out), ``max_joints``
     in all. End frames (see `end_frames`), lowest first, ``max_frames`` in all, each
     guarded by its height z in the standing pose: ``q0``, with a free-flyer's base
-    lifted so that the lowest end frame stands at z = 0 (heights rounded to 1 um).
+    lifted so that the lowest end frame stands at z = 0 (heights rounded to 1 um);
+    a frame whose height no joint changes (an arm turning in the horizontal plane) has
+    no height guard (`FrameGuard` refuses it).
 
     Raises:
         InvalidInputError: ``max_joints`` or ``max_frames`` not an integer >= 0.
@@ -196,9 +198,15 @@ def natural_guards(robot: Robot, algebra: SymmetryAlgebra, *, max_joints: int = 
     pin.framesForwardKinematics(model, data, np.array(robot.q0))
     heights = {f: float(data.oMf[f].translation[2]) for f in frames}
     ground = min(heights.values()) if heights and robot.root == "free-flyer" else 0.0
-    for f in sorted(frames, key=heights.__getitem__)[:max_frames]:
+    joint_guards = len(guards)
+    for f in sorted(frames, key=heights.__getitem__):
+        if len(guards) - joint_guards >= max_frames:
+            break
         height = round(heights[f] - ground, 6) + 0.0  # + 0.0: no "-0" in the name
-        guards.append(FrameGuard(robot, model.frames[f].name, np.array([0.0, 0.0, 1.0]), height))
+        try:
+            guards.append(FrameGuard(robot, model.frames[f].name, np.array([0.0, 0.0, 1.0]), height))
+        except InvalidInputError:  # it moves, but never up or down: no surface of its height to classify
+            continue
     return guards
 
 

@@ -527,6 +527,28 @@ def test_guards_are_on_frames_that_move(tmp_path):
     assert {"l_sole", "r_sole"} <= {f.name for f in frames}
 
 
+TURNTABLE = """<robot name="turntable">
+  <link name="world"/>
+  <link name="arm"><inertial><origin xyz="0.2 0 0"/><mass value="1.0"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="tip"/>
+  <joint name="turn" type="revolute"><parent link="world"/><child link="arm"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="0" velocity="0"/></joint>
+  <joint name="tip_joint" type="fixed"><parent link="arm"/><child link="tip"/><origin xyz="0.4 0 0"/></joint>
+</robot>"""
+
+
+def test_an_end_frame_that_never_changes_height_gets_no_height_guard(tmp_path):
+    """An arm turning in the horizontal plane: its tip moves, never up or down; FrameGuard refuses its height, and
+    analyse goes on with the joint guard instead of failing."""
+    path = tmp_path / "turntable.urdf"
+    path.write_text(TURNTABLE)
+    robot = bi.load(path)
+    assert [g.name for g in natural_guards(robot, bi.find_symmetries(robot), max_joints=1, max_frames=4)] == \
+        ["turn >= -3"]
+    assert [g.name for g in bi.analyse(robot, samples=2).guards] == ["turn >= -3"]
+
+
 def test_analyse_without_a_bundle_says_why_once():
     """compass_gait on a free-flyer (unvalidated: load refuses it): yaw moves no mass (point masses in a plane),
     so there is no bundle; the table gives that one reason once."""

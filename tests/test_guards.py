@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -133,6 +134,28 @@ def test_joint_guard_errors(talos, cart):
 
 
 # ------------------------------------------------------------- frame guards
+@pytest.mark.parametrize(("robot", "frame", "normal", "says"), [
+    ("pendulum_cart", "universe", [0, 0, 1], "frame 'universe' is fixed to the world, so it cannot move along"),
+    ("pendulum_cart", "world", [1, 0, 0], "frame 'world' is fixed to the world, so it cannot move along"),
+    ("ur5", "base_link", [0, 0, 1], "frame 'base_link' is fixed to the world"),
+    ("solo12", "universe", [0, 0, 1], "frame 'universe' is fixed to the world"),
+    ("pendulum_cart", "cart", [0, 0, 1], "frame 'cart' cannot move along the normal [0.0, 0.0, 1.0]: dh = 0 at q0"),
+    ("pendulum_cart", "cart", [0, 1, 0], "frame 'cart' cannot move along the normal [0.0, 1.0, 0.0]"),
+])
+def test_a_frame_that_cannot_move_along_the_normal_is_refused(robot, frame, normal, says):
+    """Its h is constant: classify found no point on it ("could not find 8 points") and simulate ran silently."""
+    r = bi.load(robot)
+    with pytest.raises(bi.InvalidInputError, match=re.escape(says)):
+        bi.FrameGuard(r, frame, normal, 0.1)
+
+
+def test_a_frame_that_moves_along_the_normal_somewhere_is_kept(cart):
+    """The cart slides along x only: any normal with an x part is a surface; the bob swings in x-z."""
+    for normal in ([1, 0, 0], [1, 0, 1], [0.01, 1, 0]):
+        bi.FrameGuard(cart, "cart", normal, 0.1)
+    bi.FrameGuard(cart, "bob", [0, 0, 1], -0.5)
+
+
 @pytest.mark.parametrize(
     "normal, offset, point",
     [

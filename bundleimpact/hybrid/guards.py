@@ -35,6 +35,9 @@ from bundleimpact.tolerances import GRADIENT_TOL, NORM_TOL, PROJECT_TOL, SURFACE
 
 _F64 = np.dtype(np.float64)
 
+MOVE_SAMPLES = 8
+"""Random configurations (after ``robot.q0``) at which a `FrameGuard`'s point is tried for a motion along the normal."""
+
 
 class Kinematics:
     """One pinocchio Data of a robot shared by its frame guards: one kinematics pass per configuration.
@@ -274,7 +277,9 @@ class FrameGuard(Guard):
     Raises:
         UnknownNameError: no such frame; lists the valid ones.
         InvalidInputError: a normal that is not a finite non-zero 3-vector, a point that is not a finite
-            3-vector, or an offset that is not a finite real number.
+            3-vector, or an offset that is not a finite real number; a point that cannot move along the
+            normal (a frame fixed to the world, or dh = 0 at ``robot.q0`` and `MOVE_SAMPLES` random
+            configurations): h would be constant, its surface all of Q or nothing.
     """
 
     def __init__(
@@ -297,6 +302,28 @@ class FrameGuard(Guard):
         self._has_point = bool(p.any())
         self._normal_list = self.normal.tolist()
         self._memo: list[tuple[np.ndarray, bytes, float]] = []  # the last two (q, its bytes, h(q))
+        self._check_moves()
+
+    def _check_moves(self) -> None:
+        """Refuse a guarded point that cannot move along the normal: a frame on the universe joint, or dh = 0 at
+        ``robot.q0`` and at `MOVE_SAMPLES` random configurations (seeded; one Jacobian where q0 already moves it).
+
+        Raises:
+            InvalidInputError: it cannot move along the normal.
+        """
+        robot, normal = self.robot, np.round(self.normal, 3).tolist()
+        if robot.model.frames[self.frame_index].parentJoint == 0:
+            raise InvalidInputError(f"frame {self.frame!r} is fixed to the world, so it cannot move along the normal "
+                                    f"{normal} (h is constant): guard a frame of a moving link")
+        rng = np.random.default_rng(0)
+        for k in range(1 + MOVE_SAMPLES):
+            q = np.array(robot.q0) if k == 0 else robot.random_configuration(rng)
+            dh = self.gradient(q)
+            if math.sqrt(dh.dot(dh)) >= GRADIENT_TOL:
+                return
+        raise InvalidInputError(f"frame {self.frame!r} cannot move along the normal {normal}: dh = 0 at q0 and "
+                                f"{MOVE_SAMPLES} random configurations (h is constant); choose a normal the frame "
+                                "moves along")
 
     def position(self, q: np.ndarray) -> np.ndarray:
         """World position p(q) of the guarded point (3,), in [m].
