@@ -91,15 +91,25 @@ def load_robot(args: argparse.Namespace) -> Robot:
     return load(text, root=args.root, gravity=0 if args.zero_gravity else None)
 
 
-def output_path(path: Path, what: str) -> Path:
-    """Check an output path before the work starts: not a folder; its folder made if missing, and written to.
+OUTPUT_SUFFIXES = {"npz": (".npz",), "html": (".html", ".htm"), "png": (".png",), "table": (".csv", ".json")}
+"""The suffixes each kind of output file of the command line takes (any case): the suffix says what is written."""
+
+
+def output_path(path: Path, what: str, kind: str) -> Path:
+    """Check an output path before the work starts: not a folder, a suffix of ``kind`` (`OUTPUT_SUFFIXES`); its
+    folder made if missing, and written to.
 
     Raises:
         IsADirectoryError: ``path`` is a folder.
+        InvalidInputError: its suffix is not one of ``kind``'s (a result written as .npz into x.txt was silent).
         OSError: the folder cannot be made (a file in the way, no permission, ...), or no file can be made in it.
     """
     if path.is_dir():
         raise IsADirectoryError(errno.EISDIR, f"{what} is a folder, not a file", str(path))
+    valid = OUTPUT_SUFFIXES[kind]
+    if path.suffix.lower() not in valid:
+        got = f"the unknown suffix {path.suffix!r}" if path.suffix else "no suffix"
+        raise InvalidInputError(f"{what} {str(path)!r} has {got}; valid suffixes: {', '.join(valid)}")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
     except (FileExistsError, NotADirectoryError):
@@ -512,8 +522,8 @@ def simulate_command(args: argparse.Namespace) -> int:
     check_above(robot, q0, guards)
     bundle = bundle_for(robot, args.group)
     safe = re.sub(r"[^\w.-]+", "_", robot.name).strip("._") or "robot"  # a URDF's name is no path: "../x" stays here
-    output = output_path(args.output or Path("out") / f"{safe}.npz", "--output")
-    html = output_path(args.html, "--html") if args.html else None
+    output = output_path(args.output or Path("out") / f"{safe}.npz", "--output", "npz")
+    html = output_path(args.html, "--html", "html") if args.html else None
     if html is not None:
         robot.visual_model  # noqa: B018 - its meshes are found (or refused in one line) before the run, not after
     control = hold_control(robot, q0, args.hold) if getattr(args, "hold", None) is not None else None
@@ -573,7 +583,7 @@ def walk_command(args: argparse.Namespace) -> int:
     slopes = parse_sweep(args.sweep) if args.sweep else None
     if args.plot_sweep and slopes is None:
         raise InvalidInputError("--plot-sweep needs --sweep FROM:TO:STEP")
-    paths = {key: output_path(getattr(args, key), f"--{key.replace('_', '-')}")
+    paths = {key: output_path(getattr(args, key), f"--{key.replace('_', '-')}", "html" if key == "html" else "png")
              for key in ("html", "plot", "plot_sweep") if getattr(args, key)}
     robot = load_walker(args.robot)
     if "html" in paths:
@@ -681,7 +691,7 @@ def continue_command(args: argparse.Namespace) -> int:
     from bundleimpact.gait.tables import gait_table
 
     name, lo, hi = parse_continue(args.continue_)
-    paths = {key: output_path(getattr(args, key), f"--{key.replace('_', '-')}")
+    paths = {key: output_path(getattr(args, key), f"--{key.replace('_', '-')}", "table" if key == "table" else "png")
              for key in ("table", "plot_family") if getattr(args, key, None)}
     robot = load_walker(args.robot)
     if name == "slope":

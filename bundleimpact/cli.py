@@ -137,7 +137,8 @@ def _parser() -> argparse.ArgumentParser:
     sm.add_argument("--max-impacts", type=int, default=defaults.max_impacts, metavar="N",
                     help=f"impact cap, >= 0 ({defaults.max_impacts})")
     sm.add_argument("-o", "--output", type=Path, metavar="PATH", help="result file (.npz; default out/ROBOT.npz)")
-    sm.add_argument("--html", type=Path, metavar="PATH", help="also write the meshcat playback as one HTML file")
+    sm.add_argument("--html", type=Path, metavar="PATH",
+                    help="also write the meshcat playback as one HTML file (.html)")
     sm.add_argument("--fps", type=float, default=30.0, help="playback frames per second (30)")
     sm.add_argument("--json", action="store_true", help="print the run summary as JSON")
 
@@ -153,18 +154,19 @@ def _parser() -> argparse.ArgumentParser:
                    "path")
     w.add_argument("--slope", default="3deg", help="downhill slope: 3deg or 0.05 (radians) (3deg)")
     w.add_argument("--steps", type=int, default=6, metavar="N", help="steps walked for --html, 1 to 10000 (6)")
-    w.add_argument("--html", type=Path, metavar="PATH", help="write the playback of --steps steps as one HTML file")
-    w.add_argument("--plot", type=Path, metavar="PATH", help="write the limit cycle in phase space (PNG)")
+    w.add_argument("--html", type=Path, metavar="PATH",
+                   help="write the playback of --steps steps as one HTML file (.html)")
+    w.add_argument("--plot", type=Path, metavar="PATH", help="write the limit cycle in phase space (.png)")
     w.add_argument("--sweep", metavar="FROM:TO:STEP",
                    help="also sweep the slope [deg], e.g. 4:5.2:0.1 (at most 1000 slopes)")
-    w.add_argument("--plot-sweep", type=Path, metavar="PATH", help="write the sweep's period diagram (PNG)")
+    w.add_argument("--plot-sweep", type=Path, metavar="PATH", help="write the sweep's period diagram (.png)")
     w.add_argument("--continue", dest="continue_", metavar="NAME=FROM:TO",
                    help="continue the gait family over a parameter through its bifurcations instead: slope=0.5:5.5deg "
                    "(deg or radians), or a model keyword, m_hip=8:12 (at --slope)")
     w.add_argument("--table", type=Path, metavar="PATH",
                    help="with --continue: write the gait table (.csv, or .json for JSON)")
     w.add_argument("--plot-family", type=Path, metavar="PATH",
-                   help="with --continue: write the bifurcation diagram (PNG)")
+                   help="with --continue: write the bifurcation diagram (.png)")
     w.add_argument("--json", action="store_true", help="print JSON")
     from bundleimpact.legged._cli import add_parsers
 

@@ -379,6 +379,29 @@ def test_path_errors_name_the_path(capsys, tmp_path):
 
 
 
+@pytest.mark.parametrize(("argv", "option", "name", "valid"), [
+    (["simulate", "pendulum_cart", "-o"], "--output", "x.txt", ".npz"),
+    (["simulate", "pendulum_cart", "-o"], "--output", "result", ".npz"),
+    (["simulate", "pendulum_cart", "--html"], "--html", "page.txt", ".html, .htm"),
+    (["walk", "compass_gait", "--plot"], "--plot", "cycle.svg", ".png"),
+    (["walk", "compass_gait", "--sweep", "3:3.1:0.1", "--plot-sweep"], "--plot-sweep", "sweep.pdf", ".png"),
+    (["walk", "compass_gait", "--continue", "slope=3:3.1deg", "--table"], "--table", "gaits.txt", ".csv, .json"),
+    (["walk", "compass_gait", "--continue", "slope=3:3.1deg", "--plot-family"], "--plot-family", "f.jpg", ".png"),
+    (["scenario", "solo12_stand", "--plot"], "--plot", "s.html", ".png"),
+    (["scenario", "solo12_stand", "--html"], "--html", "s.npz", ".html, .htm"),
+], ids=["output-txt", "output-none", "html", "plot", "plot-sweep", "table", "plot-family", "scenario-plot",
+        "scenario-html"])
+def test_an_output_with_an_unknown_suffix_is_refused_before_the_run(capsys, tmp_path, argv, option, name, valid):
+    """-o x.txt wrote a .npz archive into x.txt without a word: the suffix says what is written, so it must be one
+    the option writes."""
+    path = tmp_path / "new" / name
+    assert main([*argv, str(path)]) == 1
+    err = capsys.readouterr().err
+    suffix = f"the unknown suffix {path.suffix!r}" if path.suffix else "no suffix"
+    assert err == f"bundleimpact: error: {option} {str(path)!r} has {suffix}; valid suffixes: {valid}\n"
+    assert list(tmp_path.iterdir()) == []  # refused before anything is made, its folder included
+
+
 @pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs /proc, where no file can be made")
 def test_an_output_that_cannot_be_written_is_refused_before_the_run(capsys, tmp_path):
     """--html in /proc was refused after the run, the .npz already written; -o's missing folder named no option."""

@@ -24,16 +24,16 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         p.add_argument("--t-final", type=float, metavar="T", help="simulated time [s] (the scenario's default)")
         p.add_argument("--group", default="se2", help="free-flyer group of the report: se2, yaw, translations, se3")
         p.add_argument("--json", action="store_true", help="print JSON")
-        p.add_argument("--html", metavar="PATH", help="write the playback as one HTML file")
-        p.add_argument("--plot", metavar="PATH", help="write the touchdown report over time (PNG)")
+        p.add_argument("--html", metavar="PATH", help="write the playback as one HTML file (.html)")
+        p.add_argument("--plot", metavar="PATH", help="write the touchdown report over time (.png)")
 
 
 def _common(args: argparse.Namespace, summary_only: bool) -> int:
     t_final = None if args.t_final is None else inputs.positive(args.t_final, "--t-final")
     if args.group not in FREE_FLYER_KINDS:
         raise InvalidInputError(f"--group must be one of {', '.join(FREE_FLYER_KINDS)}, got {args.group!r}")
-    html = output_path(Path(args.html), "--html") if args.html else None  # refused before the run, not after
-    plot = output_path(Path(args.plot), "--plot") if args.plot else None
+    html = output_path(Path(args.html), "--html", "html") if args.html else None  # refused before the run, not after
+    plot = output_path(Path(args.plot), "--plot", "png") if args.plot else None
     run = run_scenario(args.name, t_final=t_final, group=args.group)
     report = run.report()
     result = run.result
