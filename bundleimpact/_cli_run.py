@@ -40,6 +40,8 @@ API_PHRASES = {
     "have friction=None, which sticks whatever the force": "have --friction none, which sticks whatever the force",
     "a point foot takes kind='point'": "a point foot takes --strike point",
     "needs kind='planar'": "needs --strike planar",
+    "try load(..., root='free-flyer')": "try --root free-flyer",
+    "(root='fixed')": "(--root fixed)",
 }
 """Phrases of the library's messages that name its keywords, and the command line's options for them."""
 

@@ -37,7 +37,8 @@ class Analysis:
         locked_inertia: Locked inertia at ``robot.q0`` (k, k), or None when k = 0 (or it is singular).
         guards: The natural guards, in order.
         reports: Their classifications (same order), or an error message each.
-        notes: Hints for the reader, each one sentence (e.g. a fixed root on a robot that looks free).
+        notes: Hints for the reader, each one sentence (e.g. a fixed root on a robot that looks free), in the
+            API's words (``load(..., root=...)``; the command line says them with its options, ``cli_words``).
     """
 
     robot: Robot
@@ -91,11 +92,11 @@ def floating_base_note(robot: Robot) -> str | None:
     if root_link.lower() in WORLD_LINKS:
         return None
     if entry is not None:  # a catalog robot whose root is free, loaded fixed on purpose
-        return (f"the root is fixed as asked (root='fixed', --root fixed): {robot.name}'s base link {root_link!r} is "
+        return (f"the root is fixed as asked (root='fixed'): {robot.name}'s base link {root_link!r} is "
                 f"welded to the world; its catalog root is {entry.root}")
     return (f"the root link {root_link!r} is not attached to a world link, yet the root is fixed (welded to the "
             "world; the default for URDF paths): if the base is free (legged robot, humanoid, drone), try "
-            "--root free-flyer (load(..., root='free-flyer'))")
+            "load(..., root='free-flyer')")
 
 
 def inner_joints_note(robot: Robot) -> str | None:

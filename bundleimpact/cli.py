@@ -190,7 +190,7 @@ def _guard_table(res: Analysis, asked: tuple[int, int] | None = None) -> list[st
                "no end frame that moves"]
         return [f"\nguards: none ({' and '.join(why)})"]
     shown = ", ".join(names[:8]) + (f", ... ({len(names)} in all)" if len(names) > 8 else "")
-    reasons = {rep for rep in res.reports if isinstance(rep, str)}
+    reasons = {cli_words(rep) for rep in res.reports if isinstance(rep, str)}
     if len(reasons) == 1 and len(res.reports) == len(names) and all(isinstance(r, str) for r in res.reports):
         reason = reasons.pop()
         return [f"\nguards ({shown}): not classified: {reason}"]
@@ -203,7 +203,7 @@ def _guard_table(res: Analysis, asked: tuple[int, int] | None = None) -> list[st
                          f"{_yes(rep.exterior)} ({rep.exterior_fraction:.0%})", rep.connection,
                          f"{rep.vertical_residual:.1e}", f"{rep.horizontal_residual:.1e}", f"{jump:.1e}"))
         else:
-            rows.append((guard.name, f"not classified: {rep}"))
+            rows.append((guard.name, f"not classified: {cli_words(rep)}"))
     table = [header] + [r for r in rows if len(r) == len(header)]
     widths = [max(len(str(x)) for x in col) for col in zip(*table, strict=True)]
     widths[0] = max(widths[0], *(len(r[0]) for r in rows))
@@ -218,7 +218,8 @@ def _guard_table(res: Analysis, asked: tuple[int, int] | None = None) -> list[st
 
 
 def format_analysis(res: Analysis, *, asked: tuple[int, int] | None = None) -> str:
-    """The analysis as readable text tables; ``asked``: the (joints, frames) guard counts requested."""
+    """The analysis as readable text tables, in the command line's words; ``asked``: the (joints, frames) guard
+    counts requested."""
     r, alg = res.robot, res.algebra
     g = r.model.gravity.linear
     lines = [
@@ -234,7 +235,7 @@ def format_analysis(res: Analysis, *, asked: tuple[int, int] | None = None) -> s
         lines.append(f"broken by {cause}: {shown}")
     if alg.massless:
         lines.append(f"massless joints (left out): {', '.join(alg.massless)}")
-    lines += [f"note: {n}" for n in res.notes if not any(n == rep for rep in res.reports)]
+    lines += [f"note: {cli_words(n)}" for n in res.notes if not any(n == rep for rep in res.reports)]
     if res.locked_inertia is not None:
         pose = r.default_pose or "neutral"
         lines.append(f"\nlocked inertia at {pose} ([kg], [kg m], [kg m^2]; basis {', '.join(alg.names)}):")
@@ -275,8 +276,18 @@ def _analyse(args: argparse.Namespace) -> int:
     seed = inputs.count(args.seed, "--seed", minimum=0)
     robot = load_robot(args)
     res = analyse(robot, max_joints=joints, max_frames=frames, samples=samples, seed=seed)
-    print(to_json(res.as_dict()) if args.json else format_analysis(res, asked=(joints, frames)))
+    print(to_json(analysis_dict(res)) if args.json else format_analysis(res, asked=(joints, frames)))
     return 0
+
+
+def analysis_dict(res: Analysis) -> dict:
+    """`Analysis.as_dict` with its notes and refusals in the command line's words (`cli_words`)."""
+    out = res.as_dict()
+    out["notes"] = [cli_words(n) for n in out["notes"]]
+    for guard in out["guards"]:
+        if "error" in guard:
+            guard["error"] = cli_words(guard["error"])
+    return out
 
 
 def _join_negative_values(argv: list[str], parser: argparse.ArgumentParser) -> list[str]:

@@ -501,6 +501,24 @@ def test_floating_base_path_gets_the_free_flyer_hint(capsys):
         assert json.loads(capsys.readouterr().out)["notes"] == []
 
 
+@pytest.mark.parametrize(("argv", "api", "cli"), [
+    ([str(catalog.erd_path("anymal_b_simple_description/robots/anymal.urdf"))], "try load(..., root='free-flyer')",
+     "try --root free-flyer"),
+    (["anymal", "--root", "fixed"], "fixed as asked (root='fixed')", "fixed as asked (--root fixed)"),
+])
+def test_analyse_notes_speak_the_options_of_the_command_line(capsys, argv, api, cli):
+    """The note said load(..., root=...) to command-line users: the library's note keeps the API's words, the
+    command line says them as its options (API_PHRASES), in its table and in its JSON."""
+    robot = bi.load(argv[0], root=argv[2] if len(argv) > 1 else None)
+    assert any(api in n for n in bi.analyse(robot, max_joints=0, max_frames=0).notes)
+    for json_flag in ([], ["--json"]):
+        assert main(["analyse", *argv, "--joints", "0", "--frames", "0", *json_flag]) == 0
+        out = capsys.readouterr().out
+        notes = json.loads(out)["notes"] if json_flag else [x for x in out.splitlines() if x.startswith("note: ")]
+        assert len(notes) == 1 and cli in notes[0], notes
+        assert "load(" not in notes[0] and "='" not in notes[0], notes
+
+
 def test_foot_guards_stand_on_the_ground():
     """Guards at heights from the standing pose: the lowest foot at z = 0, none below the ground."""
     for name, feet in (("a1", 4), ("talos", 2)):
