@@ -42,6 +42,12 @@ API_PHRASES = {
     "needs kind='planar'": "needs --strike planar",
     "try load(..., root='free-flyer')": "try --root free-flyer",
     "(root='fixed')": "(--root fixed)",
+    # walk infers the walker from its URDF (bi.gait.walker_spec); the Python API's WalkerSpec has no option here
+    "pass a WalkerSpec(feet=...)": "walk finds a walker's feet by these names: name the foot links of the URDF so",
+    "pass a WalkerSpec(swap=...)": "walk swaps the legs of a biped whose two legs are alike: make them mirror each "
+                                   "other in the URDF",
+    "pass a WalkerSpec(spoke_joint=...)": "walk takes a wheel whose spoke tips sit on one joint's link, evenly "
+                                          "spaced at one radius",
 }
 """Phrases of the library's messages that name its keywords, and the command line's options for them."""
 

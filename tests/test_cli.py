@@ -135,6 +135,40 @@ def test_errors_speak_the_options_of_the_command_line(capsys, argv, says):
     assert "='" not in err and "load(" not in err and "t_final" not in err and "JointModel" not in err, err
 
 
+def _edited_walker(tmp_path: Path, name: str, edits: dict[str, str]) -> Path:
+    """A shipped walker's URDF with each key of ``edits`` replaced by its value (a walker walk cannot infer)."""
+    text = (catalog.robots_dir() / f"{name}.urdf").read_text()
+    for old, new in edits.items():
+        assert old in text
+        text = text.replace(old, new) if old.startswith("_") else text.replace(old, new, 1)  # "_foot": every one
+    path = tmp_path / f"{name}_edited.urdf"
+    path.write_text(text)
+    return path
+
+
+_HUB = 'ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.0"'
+"""The rimless wheel's point-mass hub (a singular mass matrix, which load refuses by path): given an inertia."""
+
+
+@pytest.mark.parametrize(("name", "edits", "says"), [
+    ("compass_gait", {"_foot": "_end"}, "walk finds a walker's feet by these names: name the foot links of the URDF "
+     "so"),
+    ("compass_gait", {'origin xyz="0 0 -1.0"': 'origin xyz="0 0 -0.9"'}, "walk swaps the legs of a biped whose two "
+     "legs are alike: make them mirror each other in the URDF"),
+    ("rimless_wheel", {'origin xyz="0.0 0 -1.0"': 'origin xyz="0.0 0 -0.9"', _HUB: _HUB.replace("0.0", "0.1")},
+     "walk takes a wheel whose spoke tips sit on one joint's link, evenly spaced at one radius"),
+], ids=["no-feet", "unlike-legs", "uneven-spokes"])
+def test_a_walker_walk_cannot_infer_is_refused_in_the_command_lines_words(capsys, tmp_path, name, edits, says):
+    """The refusal told command-line users to pass a WalkerSpec, a class of the Python API they cannot reach."""
+    path = _edited_walker(tmp_path, name, edits)
+    with pytest.raises(bi.InvalidInputError, match=r"pass a WalkerSpec\("):  # the library's words, for its users
+        bi.gait.walker_spec(bi.load(path))
+    assert main(["walk", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("bundleimpact: error: ") and err.count("\n") == 1 and says in err, err
+    assert "WalkerSpec" not in err, err
+
+
 def test_walk_takes_the_walkers_it_names():
     """WALKERS, which the refusal lists, are the shipped robots that are sagittal walkers."""
     from bundleimpact._cli_run import WALKERS, load_walker
