@@ -63,7 +63,8 @@ class Bundle:
         robot: The robot.
         group: A `SymmetryGroup` of that robot.
         allow_broken: Accept a group that breaks the kinetic energy (with a warning).
-        samples: Random configurations for the symmetry check (besides ``q0``).
+        samples: Random configurations for the symmetry check besides ``q0`` (>= 1): q0 alone can be where a
+            group that is no symmetry changes nothing to first order (the pendulum cart's theta at the bottom).
         seed: Seed of those samples.
 
     Attributes:
@@ -89,7 +90,7 @@ class Bundle:
         if not isinstance(group, SymmetryGroup) or group.robot is not robot:
             raise InvalidInputError("group must be a SymmetryGroup built on the same robot")
         allow_broken = inputs.flag(allow_broken, "allow_broken")
-        samples = inputs.count(samples, "samples", minimum=0)
+        samples = inputs.count(samples, "samples")  # >= 1: q0 alone is no check (see the docstring)
         seed = inputs.count(seed, "seed", minimum=0)
         self.robot = robot
         self.group = group

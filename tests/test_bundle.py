@@ -722,6 +722,16 @@ def test_symmetry_check_draws_its_own_samples():
     assert min(gaps) > 1e-3
 
 
+def test_the_symmetry_check_takes_random_samples_besides_q0(cart):
+    """samples=0 checked q0 alone, where the pendulum hangs at theta = 0 and a shift of theta changes neither the
+    mass matrix nor, to first order, the potential: theta passed as a symmetry. At least one random sample."""
+    theta = bi.JointGroup(cart, ["theta"])
+    with pytest.raises(bi.InvalidInputError, match="samples must be an integer >= 1"):
+        bi.Bundle(cart, theta, samples=0)
+    with pytest.raises(bi.NotASymmetryError):
+        bi.Bundle(cart, theta, samples=1)
+
+
 @pytest.mark.parametrize("option, value", [("samples", -1), ("samples", 2.5), ("seed", -1), ("seed", "0"),
                                            ("allow_broken", 1)])
 def test_bundle_options_are_checked(cart, option, value):

@@ -142,7 +142,7 @@ GARBAGE: dict[str, Slot] = {
     "group.generators.q": (lambda: S.bad_configurations(env().ff), lambda x: env().ff_bundle.group.generators(x)),
     # Bundle
     "Bundle.group": (lambda: _JUNK_OBJECTS, lambda x: bi.Bundle(env().cart, x)),
-    "Bundle.samples": (lambda: S.bad_counts(0), lambda x: bi.Bundle(env().cart, env().cart_bundle.group, samples=x)),
+    "Bundle.samples": (lambda: S.bad_counts(1), lambda x: bi.Bundle(env().cart, env().cart_bundle.group, samples=x)),
     "Bundle.seed": (lambda: S.bad_counts(0).filter(lambda x: x is not None),
                     lambda x: bi.Bundle(env().cart, env().cart_bundle.group, seed=x)),
     **{f"Bundle.{m}.q[{b}]": (lambda b=b: S.bad_configurations(getattr(env(), b).robot),
