@@ -135,6 +135,40 @@ def test_errors_speak_the_options_of_the_command_line(capsys, argv, says):
     assert "='" not in err and "load(" not in err and "t_final" not in err and "JointModel" not in err, err
 
 
+def _edited_walker(tmp_path: Path, name: str, edits: dict[str, str]) -> Path:
+    """A shipped walker's URDF with each key of ``edits`` replaced by its value (a walker walk cannot infer)."""
+    text = (catalog.robots_dir() / f"{name}.urdf").read_text()
+    for old, new in edits.items():
+        assert old in text
+        text = text.replace(old, new) if old.startswith("_") else text.replace(old, new, 1)  # "_foot": every one
+    path = tmp_path / f"{name}_edited.urdf"
+    path.write_text(text)
+    return path
+
+
+_HUB = 'ixx="0.0" ixy="0" ixz="0" iyy="0.0" iyz="0" izz="0.0"'
+"""The rimless wheel's point-mass hub (a singular mass matrix, which load refuses by path): given an inertia."""
+
+
+@pytest.mark.parametrize(("name", "edits", "says"), [
+    ("compass_gait", {"_foot": "_end"}, "walk finds a walker's feet by these names: name the foot links of the URDF "
+     "so"),
+    ("compass_gait", {'origin xyz="0 0 -1.0"': 'origin xyz="0 0 -0.9"'}, "walk swaps the legs of a biped whose two "
+     "legs are alike: make them mirror each other in the URDF"),
+    ("rimless_wheel", {'origin xyz="0.0 0 -1.0"': 'origin xyz="0.0 0 -0.9"', _HUB: _HUB.replace("0.0", "0.1")},
+     "walk takes a wheel whose spoke tips sit on one joint's link, evenly spaced at one radius"),
+], ids=["no-feet", "unlike-legs", "uneven-spokes"])
+def test_a_walker_walk_cannot_infer_is_refused_in_the_command_lines_words(capsys, tmp_path, name, edits, says):
+    """The refusal told command-line users to pass a WalkerSpec, a class of the Python API they cannot reach."""
+    path = _edited_walker(tmp_path, name, edits)
+    with pytest.raises(bi.InvalidInputError, match=r"pass a WalkerSpec\("):  # the library's words, for its users
+        bi.gait.walker_spec(bi.load(path))
+    assert main(["walk", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("bundleimpact: error: ") and err.count("\n") == 1 and says in err, err
+    assert "WalkerSpec" not in err, err
+
+
 def test_walk_takes_the_walkers_it_names():
     """WALKERS, which the refusal lists, are the shipped robots that are sagittal walkers."""
     from bundleimpact._cli_run import WALKERS, load_walker
@@ -379,6 +413,29 @@ def test_path_errors_name_the_path(capsys, tmp_path):
 
 
 
+@pytest.mark.parametrize(("argv", "option", "name", "valid"), [
+    (["simulate", "pendulum_cart", "-o"], "--output", "x.txt", ".npz"),
+    (["simulate", "pendulum_cart", "-o"], "--output", "result", ".npz"),
+    (["simulate", "pendulum_cart", "--html"], "--html", "page.txt", ".html, .htm"),
+    (["walk", "compass_gait", "--plot"], "--plot", "cycle.svg", ".png"),
+    (["walk", "compass_gait", "--sweep", "3:3.1:0.1", "--plot-sweep"], "--plot-sweep", "sweep.pdf", ".png"),
+    (["walk", "compass_gait", "--continue", "slope=3:3.1deg", "--table"], "--table", "gaits.txt", ".csv, .json"),
+    (["walk", "compass_gait", "--continue", "slope=3:3.1deg", "--plot-family"], "--plot-family", "f.jpg", ".png"),
+    (["scenario", "solo12_stand", "--plot"], "--plot", "s.html", ".png"),
+    (["scenario", "solo12_stand", "--html"], "--html", "s.npz", ".html, .htm"),
+], ids=["output-txt", "output-none", "html", "plot", "plot-sweep", "table", "plot-family", "scenario-plot",
+        "scenario-html"])
+def test_an_output_with_an_unknown_suffix_is_refused_before_the_run(capsys, tmp_path, argv, option, name, valid):
+    """-o x.txt wrote a .npz archive into x.txt without a word: the suffix says what is written, so it must be one
+    the option writes."""
+    path = tmp_path / "new" / name
+    assert main([*argv, str(path)]) == 1
+    err = capsys.readouterr().err
+    suffix = f"the unknown suffix {path.suffix!r}" if path.suffix else "no suffix"
+    assert err == f"bundleimpact: error: {option} {str(path)!r} has {suffix}; valid suffixes: {valid}\n"
+    assert list(tmp_path.iterdir()) == []  # refused before anything is made, its folder included
+
+
 @pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs /proc, where no file can be made")
 def test_an_output_that_cannot_be_written_is_refused_before_the_run(capsys, tmp_path):
     """--html in /proc was refused after the run, the .npz already written; -o's missing folder named no option."""
@@ -478,6 +535,24 @@ def test_floating_base_path_gets_the_free_flyer_hint(capsys):
         assert json.loads(capsys.readouterr().out)["notes"] == []
 
 
+@pytest.mark.parametrize(("argv", "api", "cli"), [
+    ([str(catalog.erd_path("anymal_b_simple_description/robots/anymal.urdf"))], "try load(..., root='free-flyer')",
+     "try --root free-flyer"),
+    (["anymal", "--root", "fixed"], "fixed as asked (root='fixed')", "fixed as asked (--root fixed)"),
+])
+def test_analyse_notes_speak_the_options_of_the_command_line(capsys, argv, api, cli):
+    """The note said load(..., root=...) to command-line users: the library's note keeps the API's words, the
+    command line says them as its options (API_PHRASES), in its table and in its JSON."""
+    robot = bi.load(argv[0], root=argv[2] if len(argv) > 1 else None)
+    assert any(api in n for n in bi.analyse(robot, max_joints=0, max_frames=0).notes)
+    for json_flag in ([], ["--json"]):
+        assert main(["analyse", *argv, "--joints", "0", "--frames", "0", *json_flag]) == 0
+        out = capsys.readouterr().out
+        notes = json.loads(out)["notes"] if json_flag else [x for x in out.splitlines() if x.startswith("note: ")]
+        assert len(notes) == 1 and cli in notes[0], notes
+        assert "load(" not in notes[0] and "='" not in notes[0], notes
+
+
 def test_foot_guards_stand_on_the_ground():
     """Guards at heights from the standing pose: the lowest foot at z = 0, none below the ground."""
     for name, feet in (("a1", 4), ("talos", 2)):
@@ -525,6 +600,28 @@ def test_guards_are_on_frames_that_move(tmp_path):
     assert "RFinger23" in algebra.massless and frames
     assert all(romeo.model.names[f.parentJoint] not in algebra.massless for f in frames)
     assert {"l_sole", "r_sole"} <= {f.name for f in frames}
+
+
+TURNTABLE = """<robot name="turntable">
+  <link name="world"/>
+  <link name="arm"><inertial><origin xyz="0.2 0 0"/><mass value="1.0"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="tip"/>
+  <joint name="turn" type="revolute"><parent link="world"/><child link="arm"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="0" velocity="0"/></joint>
+  <joint name="tip_joint" type="fixed"><parent link="arm"/><child link="tip"/><origin xyz="0.4 0 0"/></joint>
+</robot>"""
+
+
+def test_an_end_frame_that_never_changes_height_gets_no_height_guard(tmp_path):
+    """An arm turning in the horizontal plane: its tip moves, never up or down; FrameGuard refuses its height, and
+    analyse goes on with the joint guard instead of failing."""
+    path = tmp_path / "turntable.urdf"
+    path.write_text(TURNTABLE)
+    robot = bi.load(path)
+    assert [g.name for g in natural_guards(robot, bi.find_symmetries(robot), max_joints=1, max_frames=4)] == \
+        ["turn >= -3"]
+    assert [g.name for g in bi.analyse(robot, samples=2).guards] == ["turn >= -3"]
 
 
 def test_analyse_without_a_bundle_says_why_once():

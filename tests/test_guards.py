@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pinocchio as pin
@@ -103,6 +104,23 @@ def test_continuous_joint_guard_near_the_branch_cut(cart):
     assert guard.value(cart_q(0.0, math.pi - 0.03)) == pytest.approx(-0.02, abs=1e-12)
 
 
+@pytest.mark.parametrize("value", [4.0, -4.0, 2 * math.pi, 7.0, math.nextafter(math.pi, 4.0)])
+def test_a_continuous_joint_guard_outside_the_circle_is_refused(cart, value):
+    """theta >= 4 was taken as theta >= 4 - 2 pi without a word: refused, naming the angle on the circle."""
+    with pytest.raises(bi.InvalidInputError, match=r"continuous joint 'theta' must be an angle in \[-pi, pi\]") as info:
+        bi.JointGuard(cart, "theta", value, limit="upper")
+    assert f"write {math.remainder(value, 2 * math.pi):.6g} for that angle" in str(info.value)
+
+
+def test_the_ends_of_the_circle_and_a_revolute_joint_beyond_pi_are_kept(cart, talos):
+    for end in (math.pi, -math.pi):
+        assert bi.JointGuard(cart, "theta", end).limit_value == end
+    guard = bi.JointGuard(talos, "arm_right_1_joint", 4.0)  # a joint with limits: a coordinate, not an angle
+    q = np.array(talos.q0)
+    iq = talos.model.joints[talos.joint_id("arm_right_1_joint")].idx_q
+    assert guard.value(q) == q[iq] - 4.0
+
+
 def test_joint_guard_errors(talos, cart):
     with pytest.raises(bi.UnknownNameError) as info:
         bi.JointGuard(talos, "root_joint", 0.0)
@@ -116,6 +134,28 @@ def test_joint_guard_errors(talos, cart):
 
 
 # ------------------------------------------------------------- frame guards
+@pytest.mark.parametrize(("robot", "frame", "normal", "says"), [
+    ("pendulum_cart", "universe", [0, 0, 1], "frame 'universe' is fixed to the world, so it cannot move along"),
+    ("pendulum_cart", "world", [1, 0, 0], "frame 'world' is fixed to the world, so it cannot move along"),
+    ("ur5", "base_link", [0, 0, 1], "frame 'base_link' is fixed to the world"),
+    ("solo12", "universe", [0, 0, 1], "frame 'universe' is fixed to the world"),
+    ("pendulum_cart", "cart", [0, 0, 1], "frame 'cart' cannot move along the normal [0.0, 0.0, 1.0]: dh = 0 at q0"),
+    ("pendulum_cart", "cart", [0, 1, 0], "frame 'cart' cannot move along the normal [0.0, 1.0, 0.0]"),
+])
+def test_a_frame_that_cannot_move_along_the_normal_is_refused(robot, frame, normal, says):
+    """Its h is constant: classify found no point on it ("could not find 8 points") and simulate ran silently."""
+    r = bi.load(robot)
+    with pytest.raises(bi.InvalidInputError, match=re.escape(says)):
+        bi.FrameGuard(r, frame, normal, 0.1)
+
+
+def test_a_frame_that_moves_along_the_normal_somewhere_is_kept(cart):
+    """The cart slides along x only: any normal with an x part is a surface; the bob swings in x-z."""
+    for normal in ([1, 0, 0], [1, 0, 1], [0.01, 1, 0]):
+        bi.FrameGuard(cart, "cart", normal, 0.1)
+    bi.FrameGuard(cart, "bob", [0, 0, 1], -0.5)
+
+
 @pytest.mark.parametrize(
     "normal, offset, point",
     [

@@ -35,6 +35,9 @@ from bundleimpact.tolerances import GRADIENT_TOL, NORM_TOL, PROJECT_TOL, SURFACE
 
 _F64 = np.dtype(np.float64)
 
+MOVE_SAMPLES = 8
+"""Random configurations (after ``robot.q0``) at which a `FrameGuard`'s point is tried for a motion along the normal."""
+
 
 class Kinematics:
     """One pinocchio Data of a robot shared by its frame guards: one kinematics pass per configuration.
@@ -210,12 +213,16 @@ class JointGuard(Guard):
     Args:
         robot: The robot.
         joint: Name of a 1-DoF joint (revolute, continuous or prismatic).
-        value: The limit in [rad] or [m]; for continuous joints an angle in (-pi, pi].
+        value: The limit in [rad] or [m]. For a continuous joint (an unbounded revolute joint, which pinocchio
+            keeps on the circle as (cos, sin)) an angle in [-pi, pi]: h is the angle to it wrapped to
+            [-pi, pi], so 4.0 would be the same surface as 4.0 - 2 pi; a value outside is refused, the
+            message naming that angle. A revolute joint with limits is a coordinate on the line, never wrapped.
         limit: "lower" (admissible above the value) or "upper" (admissible below).
 
     Raises:
         UnknownNameError: ``joint`` is not a 1-DoF joint; lists the valid ones.
-        InvalidInputError: ``value`` is not a finite real number, or ``limit`` is neither "lower" nor "upper".
+        InvalidInputError: ``value`` is not a finite real number (in [-pi, pi] for a continuous joint), or
+            ``limit`` is neither "lower" nor "upper".
     """
 
     def __init__(self, robot: Robot, joint: str, value: float, *, limit: str = "lower") -> None:
@@ -224,6 +231,10 @@ class JointGuard(Guard):
         if limit not in ("lower", "upper"):
             raise InvalidInputError(f"limit must be 'lower' or 'upper', got {limit!r}")
         value = inputs.real(value, "value (the joint limit)")
+        if robot.model.joints[robot.joint_id(joint)].nq == 2 and not abs(value) <= math.pi:
+            raise InvalidInputError(
+                f"value {value:g} of continuous joint {joint!r} must be an angle in [-pi, pi] (pinocchio keeps the "
+                f"joint on the circle, as cos and sin): write {math.remainder(value, 2 * math.pi):.6g} for that angle")
         super().__init__(robot, f"{joint} {'>=' if limit == 'lower' else '<='} {value + 0.0:g}")  # no "-0"
         jmodel = robot.model.joints[robot.joint_id(joint)]
         self.joint, self.limit_value, self.limit = joint, float(value), limit
@@ -266,7 +277,9 @@ class FrameGuard(Guard):
     Raises:
         UnknownNameError: no such frame; lists the valid ones.
         InvalidInputError: a normal that is not a finite non-zero 3-vector, a point that is not a finite
-            3-vector, or an offset that is not a finite real number.
+            3-vector, or an offset that is not a finite real number; a point that cannot move along the
+            normal (a frame fixed to the world, or dh = 0 at ``robot.q0`` and `MOVE_SAMPLES` random
+            configurations): h would be constant, its surface all of Q or nothing.
     """
 
     def __init__(
@@ -289,6 +302,28 @@ class FrameGuard(Guard):
         self._has_point = bool(p.any())
         self._normal_list = self.normal.tolist()
         self._memo: list[tuple[np.ndarray, bytes, float]] = []  # the last two (q, its bytes, h(q))
+        self._check_moves()
+
+    def _check_moves(self) -> None:
+        """Refuse a guarded point that cannot move along the normal: a frame on the universe joint, or dh = 0 at
+        ``robot.q0`` and at `MOVE_SAMPLES` random configurations (seeded; one Jacobian where q0 already moves it).
+
+        Raises:
+            InvalidInputError: it cannot move along the normal.
+        """
+        robot, normal = self.robot, np.round(self.normal, 3).tolist()
+        if robot.model.frames[self.frame_index].parentJoint == 0:
+            raise InvalidInputError(f"frame {self.frame!r} is fixed to the world, so it cannot move along the normal "
+                                    f"{normal} (h is constant): guard a frame of a moving link")
+        rng = np.random.default_rng(0)
+        for k in range(1 + MOVE_SAMPLES):
+            q = np.array(robot.q0) if k == 0 else robot.random_configuration(rng)
+            dh = self.gradient(q)
+            if math.sqrt(dh.dot(dh)) >= GRADIENT_TOL:
+                return
+        raise InvalidInputError(f"frame {self.frame!r} cannot move along the normal {normal}: dh = 0 at q0 and "
+                                f"{MOVE_SAMPLES} random configurations (h is constant); choose a normal the frame "
+                                "moves along")
 
     def position(self, q: np.ndarray) -> np.ndarray:
         """World position p(q) of the guarded point (3,), in [m].
