@@ -42,6 +42,8 @@ API_PHRASES = {
     "needs kind='planar'": "needs --strike planar",
     "try load(..., root='free-flyer')": "try --root free-flyer",
     "(root='fixed')": "(--root fixed)",
+    "load(..., validate=False) skips this check": "the command line always checks; the Python API's "
+                                                  "bi.load(path, validate=False) skips the check",
     # walk infers the walker from its URDF (bi.gait.walker_spec); the Python API's WalkerSpec has no option here
     "pass a WalkerSpec(feet=...)": "walk finds a walker's feet by these names: name the foot links of the URDF so",
     "pass a WalkerSpec(swap=...)": "walk swaps the legs of a biped whose two legs are alike: make them mirror each "

@@ -772,3 +772,17 @@ def test_the_readme_passive_anymal_collapses_sliding_and_its_hind_feet_stick_aga
     sticks = {e.name: e.time for e in run.events if e.kind == bi.EventKind.STICK}
     assert {"LH_FOOT", "RH_FOOT"} <= set(sticks) and all(abs(t - 0.51) < 0.01 for t in sticks.values())
     assert run.q[np.searchsorted(run.t, 0.4), 2] < 0.0 < run.q[0, 2]  # the body, unguarded, below the ground at 0.4 s
+
+
+def test_a_refused_urdf_names_no_option_the_command_line_lacks(tmp_path, capsys):
+    """A URDF the validation refuses (a joint's limits with lower > upper): the library's message names
+    load(..., validate=False); the command line, which has no such option, says it always checks and where the
+    Python API skips it."""
+    bad = tmp_path / "bad_limits.urdf"
+    bad.write_text(CART_POLE.replace('lower="-10" upper="10"', 'lower="1" upper="-1"'))
+    with pytest.raises(bi.errors.InvalidInputError, match=r"load\(\.\.\., validate=False\) skips this check"):
+        bi.load(str(bad))
+    assert main(["analyse", str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "lower <= upper" in err
+    assert "load(..., validate=False)" not in err and "the command line always checks" in err
