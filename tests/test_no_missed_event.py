@@ -67,6 +67,24 @@ def test_a_rise_below_what_h_resolves_is_a_strike_at_once(block: bi.Robot) -> No
     assert run.q[:, 2].min() >= -SURFACE_TOL
 
 
+def test_a_foot_rising_from_its_surface_and_back_between_the_first_two_dense_samples_is_struck_there(
+        block: bi.Robot) -> None:
+    """Rising at vz from h = 0, its peak (vz / g) before the first dense sample of its first step and its return
+    (2 vz / g) before the second: struck there, at the closed form's time, then slides and sticks (that sample
+    up was not counted as up, so the return was missed: "failure")."""
+    simulate_module = importlib.import_module("bundleimpact.hybrid.simulate")
+    spacing = simulate_module._FIRST_STEP / (simulate_module._DENSE_SAMPLES - 1)  # the first step's dense samples
+    vz = 0.75 * G * spacing  # peak at 3/4 of the first sample's time, back at 3/2 of it
+    run = _rise(block, 0.0, vz)
+    assert run.status == "finished", run.message
+    strike = run.events[0]
+    assert strike.kind == bi.EventKind.IMPACT
+    assert spacing < strike.time < 2 * spacing  # between the first two samples, where it was missed
+    assert strike.time == pytest.approx(2 * vz / G, rel=1e-6)
+    assert run.q[:, 2].min() >= -SURFACE_TOL
+    assert run.events[-1].kind == bi.EventKind.STICK
+
+
 def _aimed_early(monkeypatch: pytest.MonkeyPatch) -> None:
     """Newton's iterates aimed half an event_tol before the root (the perturbation that found the defect)."""
     monkeypatch.setattr(_events, "newton_crossing", functools.partial(_events.newton_crossing, aim=0.5))

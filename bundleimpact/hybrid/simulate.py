@@ -26,10 +26,13 @@ than the event resolution is located as a new strike too.
 No crossing goes unseen: an armed guard that starts a step on its surface but below it
 (-SURFACE_TOL <= h0 < 0: a projection's rounding, a released foot's anchor) is crossed where h
 goes below h0 (a foot rising by less than |h0| and falling back is struck there; one whose rise h
-does not resolve at all is struck at once); a released foot that sinks SINK_TOL below min(0, h)
-where it was released, never having risen above its surface, has its guard armed and the step
-retried (its return located as a strike); and a guard seen going through its surface within a
-step with no event located (below -SURFACE_TOL where the accepted step ends) stops the run with
+does not resolve at all is struck at once); a foot released rising and back below within the step
+is struck at its return, bracketed by the dense samples either side of it (its rise peaking before
+the first sample after the start or after it), or looked for closer to the start where it is below
+at that first sample already; a released foot that sinks SINK_TOL below min(0, h) where it was
+released, never having risen above its surface, has its guard armed and the step retried (its
+return located as a strike); and a guard seen going through its surface within a step with no
+event located (below -SURFACE_TOL where the accepted step ends) stops the run with
 "failure", never a run that goes on inside it.
 
 Contacts carry a Coulomb coefficient, and a held point or planar contact sticks or slides
@@ -569,14 +572,17 @@ class _Run:
             if leaving:  # a foot released rising, on its surface, back within the step: a new strike
                 fr = list(np.linspace(0.0, 1.0, max(_DENSE_SAMPLES, len(fr))))
                 values = dense(fr, values)
-                bracket, seen = crossing_bracket(values[1:], False, guard.max_jump)  # from where it is up
-                bracket = None if bracket is None else (bracket[0] + 1, bracket[1] + 1)
-                if bracket is None and values[1] < 0.0:  # up and back before the first sample: look closer
+                bracket, seen = None, True  # armed: seen on its admissible side at the start
+                if values[1] < 0.0:  # up and back before the first sample: look closer
                     found = self._brief_rise(guard, step, fr[1], level)
                     if found is not None:
                         fr, values, bracket = [0.0, found[0], 2.0 * found[0]], [values[0], found[1], found[2]], (1, 2)
                     else:  # a rise below what h resolves, and back below its start: a strike where it is
                         at_once = True
+                else:  # up at the first sample: the first sample below after it (the next one, for a rise that
+                    # peaks before it) brackets the return; counted from there as armed, it is seen up already
+                    bracket, seen = crossing_bracket(values[1:], True, guard.max_jump)
+                    bracket = None if bracket is None else (bracket[0] + 1, bracket[1] + 1)
             else:
                 bracket, seen = crossing_bracket(values, self.armed[i], guard.max_jump)
             tau: float | None = None
