@@ -21,7 +21,8 @@ from points import load_block
 import bundleimpact as bi
 from bundleimpact.hybrid import _events
 from bundleimpact.legged import scenarios
-from bundleimpact.tolerances import SURFACE_TOL
+from bundleimpact.tolerances import COMPLEMENTARITY_TOL, SURFACE_TOL
+from tests.conftest import assert_close
 
 G = 9.81
 
@@ -122,3 +123,82 @@ def test_a_crossing_the_locator_misses_stops_the_run_instead_of_finishing(block:
     assert run.status == "failure"
     assert "'foot.z >= 0'" in run.message and "missed event" in run.message
     assert run.q[:, 2].min() >= -SURFACE_TOL
+
+
+SOLO_FEET = ("FL_FOOT", "FR_FOOT", "HL_FOOT", "HR_FOOT")
+
+
+@functools.cache
+def _tumbling_solo(seed: int) -> tuple[bi.Robot, list[bi.FrameGuard], bi.SimulationResult]:
+    """solo12 rolled 0.1 rad about the world x axis, tumbling (base rates 0.5 N(0, 1), joint rates N(0, 1) of
+    ``seed``), dropped with its lowest foot 5 cm up onto four plastic point-foot strikes, no control."""
+    robot = bi.load("solo12")
+    guards = [bi.FrameGuard(robot, f, normal=[0, 0, 1], offset=0.0) for f in SOLO_FEET]
+    q = np.array(robot.q0)
+    base = pin.XYZQUATToSE3(q[:7])
+    base.rotation = pin.rpy.rpyToMatrix(0.1, 0.0, 0.0) @ base.rotation
+    q[:7] = pin.SE3ToXYZQUAT(base)
+    q[2] += 0.05 - min(g.value(q) for g in guards)
+    rng = np.random.default_rng(seed)
+    nv = robot.model.nv
+    v = np.zeros(nv)
+    v[:6], v[6:] = 0.5 * rng.normal(size=6), rng.normal(size=nv - 6)
+    resets = [bi.Reset(g, add=[bi.Contact(robot, g.frame, "point")]) for g in guards]
+    return robot, guards, bi.simulate(robot, q, v, t_final=0.15, guards=resets)
+
+
+def _jacobian(robot: bi.Robot, q: np.ndarray, frame: str) -> np.ndarray:
+    """The world-aligned Jacobian (6, nv) of ``frame`` at q, from pinocchio."""
+    data = robot.model.createData()
+    pin.computeJointJacobians(robot.model, data, q)
+    pin.updateFramePlacements(robot.model, data)
+    return pin.getFrameJacobian(robot.model, data, robot.frame_id(frame), pin.LOCAL_WORLD_ALIGNED)
+
+
+def _normal_velocity(robot: bi.Robot, q: np.ndarray, v: np.ndarray, frame: str) -> float:
+    """The world z velocity [m/s] of ``frame`` at (q, v)."""
+    return float((_jacobian(robot, q, frame) @ v)[2])
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_a_foot_released_rising_at_a_strike_and_back_within_the_next_step_is_struck_again(seed: int) -> None:
+    """A foot released at its neighbour's strike (held, its impulse would pull) leaves at a few mm/s and is back
+    on the ground within the next step, its dense samples up at the first and below at the second: that return is
+    a new strike, located, and the drop goes on (it stopped "failure", a missed event). Every foot stays above
+    -SURFACE_TOL at every recorded state and on every step's dense output; every strike is complementary
+    (pinocchio's Jacobians and mass matrix) and, plastic, loses kinetic energy."""
+    robot, guards, run = _tumbling_solo(seed)
+    assert run.status == "finished", run.message
+    model = robot.model
+    index = {g.frame: k for k, g in enumerate(guards)}
+    leaving = [(e, f) for e in run.impacts for f in e.released
+               if _normal_velocity(robot, e.q, e.v_plus, f) > 0.0]
+    assert leaving, "no foot released rising at a strike: the run no longer shows the defect's event"
+    for e, f in leaving:  # each is struck again later, approaching the ground
+        again = [x for x in run.impacts if x.time > e.time and index[f] in x.guard_indices]
+        assert again, f"{f}, released at t = {e.time:.9g} s, is never struck again"
+        assert _normal_velocity(robot, again[0].q, again[0].v_minus, f) < 0.0
+    worst = min(g.value(q) for g in guards for q in run.q)
+    assert worst >= -SURFACE_TOL, f"a foot {worst:.2e} m below the ground at a recorded state"
+    for step in run.steps:
+        for t in np.linspace(step.t0, step.t1, 9)[1:-1]:
+            q = step.state(t, model)[0]
+            depth = min(g.value(q) for g in guards)
+            assert depth >= -SURFACE_TOL, f"a foot {depth:.2e} m below the ground at t = {t:.9g} s (dense output)"
+    data = model.createData()
+    for e in run.impacts:
+        M = pin.crba(model, data, e.q)
+        M = np.triu(M) + np.triu(M, 1).T
+        generalized = np.zeros(model.nv)
+        scale = max(1e-3, float(np.abs(e.contact_impulses).max()))
+        for f in e.contact_frames:
+            p, J = e.impulse_of(f), _jacobian(robot, e.q, f)
+            vn = float((J @ e.v_plus)[2])
+            assert p[2] >= -COMPLEMENTARITY_TOL * scale, f"{f} pulled by {p[2]:.2e} N s at t = {e.time:.9g} s"
+            assert vn >= -COMPLEMENTARITY_TOL, f"{f} enters the ground at {vn:.2e} m/s after t = {e.time:.9g} s"
+            assert abs(p[2] * vn) <= COMPLEMENTARITY_TOL * scale, f"{f}: lambda_n v_n = {p[2] * vn:.2e}"
+            generalized += J.T @ p
+        assert_close(M @ (e.v_plus - e.v_minus), generalized, atol=1e-9 * max(1.0, float(np.abs(generalized).max())),
+                     what="M dv = J^T p")  # the logged impulses are the impact's
+        lost = 0.5 * e.v_minus @ M @ e.v_minus - 0.5 * e.v_plus @ M @ e.v_plus
+        assert lost >= 0.0 and e.energy_lost >= 0.0, f"the strike at t = {e.time:.9g} s gains {-lost:.2e} J"
