@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import sys
 
 import numpy as np
 import pinocchio as pin
@@ -576,3 +577,20 @@ def test_a_guard_enabled_within_a_step_still_fires(ball, enable_at, fires):
     floor = bi.Reset(bi.JointGuard(ball, "z", 0.0), when=lambda q, frames: q[0] > enable_at)
     res = bi.simulate(ball, [0.0, 1.0], [1.0, 0.0], t_final=0.6, guards=[floor])
     assert [abs(e.time - math.sqrt(2.0 / G)) < 2e-12 for e in res.impacts] == ([True] if fires else [])
+
+
+@pytest.mark.skipif(sys.version_info < (3, 11), reason="exception notes (PEP 678) are Python >= 3.11")
+def test_a_users_control_that_raises_passes_through_with_the_time_of_the_run(cart):
+    """A control that raises its own error after 0.2 s: the error passes through as it is (its type, its message,
+    the user's frame in its traceback), with a note of the step's start time, within one step of 0.2 s."""
+    def control(t, q, v):
+        if t > 0.2:
+            raise ZeroDivisionError("the user's own bug")
+        return np.zeros(cart.model.nv)
+
+    with pytest.raises(ZeroDivisionError, match="the user's own bug") as info:
+        bi.simulate(cart, cart.q0, np.zeros(cart.model.nv), t_final=1.0, control=control, max_step=0.01)
+    (note,) = info.value.__notes__
+    started = float(note.split("from t = ")[1].split(" s")[0])
+    assert 0.19 <= started <= 0.2 and "the control" in note
+    assert info.traceback[-1].name == "control"  # the user's own frame is where it was raised

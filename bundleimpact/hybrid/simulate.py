@@ -69,7 +69,7 @@ import pinocchio as pin
 
 from bundleimpact import _inputs as inputs
 from bundleimpact.bundle import Bundle
-from bundleimpact.errors import ImpactEnergyWarning, InvalidInputError
+from bundleimpact.errors import BundleImpactError, ImpactEnergyWarning, InvalidInputError
 from bundleimpact.hybrid._events import StepControl, ahead, bracketed_root, crossing_bracket, locate, zeno_time
 from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank, drift_tol
 from bundleimpact.hybrid._hermite import hermite
@@ -182,6 +182,8 @@ def simulate(
         InvalidInputError: bad arguments or options, a robot whose mass matrix is singular by design (the
             textbook point-mass walkers: `bundleimpact.gait.Walker` solves them), an initial state on the wrong
             side of a guard, or a control returning non-finite torques or the wrong shape (the message gives the time).
+        Exception: whatever a function the run calls raises (the control, a guard's or a surface's function, the
+            progress callback) passes through as it is, with a note (Python >= 3.11) of the time the run was at.
     """
     robot = inputs.robot(robot)
     opts = resolve(options, SimulationOptions(), rtol=rtol, atol=atol, max_step=max_step, max_steps=max_steps,
@@ -229,7 +231,14 @@ def simulate(
     q, v = flow.project(q, v)
     run = _Run(robot, flow, resets, bundle, opts)
     run.progress = None if progress is None else (lambda t: progress((t - t0) / (t_final - t0)))
-    return run.run(t0, q, v, t_final)
+    try:
+        return run.run(t0, q, v, t_final)
+    except Exception as exc:  # a user's function raised (or the package did): say where the run was, keep it
+        if not isinstance(exc, BundleImpactError) and hasattr(exc, "add_note"):  # PEP 678, Python >= 3.11
+            exc.add_note(f"bundleimpact.simulate: raised in the step from t = {run.ts[-1] if run.ts else t0:.9g} s "
+                         "(by a function the run calls: the control, a guard's or a surface's function, the "
+                         "progress callback, or the package itself)")
+        raise
 
 
 def _takes_one(f: object) -> bool:
