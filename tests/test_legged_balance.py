@@ -230,7 +230,7 @@ def test_the_same_trot_at_the_reference_pose_slips_at_a_strike_onto_the_diagonal
     assert slips, "the bent stance's strikes leave the cones"
     for e in slips:
         assert min(abs(e.time - t) for t in strikes) < 1e-3  # at a strike
-        again = [k.time for k in sticks if k.contact_frames == e.contact_frames and k.time >= e.time]
+        again = [k.time for k in sticks if e.name in k.name.split("+") and k.time >= e.time]  # the foot's stick
         assert again and again[0] - e.time < 1e-3  # and sticks again at once
 
 

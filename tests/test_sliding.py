@@ -304,6 +304,34 @@ def test_every_strike_of_the_drops_is_in_the_cone_and_loses_energy(drop) -> None
         assert e.energy_lost >= -1e-12
 
 
+def test_every_stick_logs_the_impulse_that_takes_out_the_residual_slip(drop) -> None:  # noqa: ANN001
+    """A contact that stops sliding sticks with the slip left at the located stop projected out (a plastic
+    impulse on the contacts held there): its stick event logs that impulse, the sticking contact first, so that
+    M (v+ - v-) = sum_c J_c^T w_c with pinocchio's own mass matrix and frame Jacobians (world-aligned, at the
+    frames' origins) and the logged world wrench impulses w_c, to 1e-9 of the impulse's own size."""
+    run = drop.result
+    model = drop.bundle.robot.model
+    data = model.createData()
+    sticks = [e for e in run.events if e.kind == bi.EventKind.STICK]
+    assert sticks
+    moved = 0
+    for e in sticks:
+        n = len(e.contact_frames)
+        assert n and e.contact_impulses.shape == (6 * n,)
+        assert e.contact_frames[0] in e.name.split("+")  # the sticking contact first
+        pin.computeJointJacobians(model, data, e.q)
+        gen = np.zeros(model.nv)
+        for f in e.contact_frames:
+            J = pin.getFrameJacobian(model, data, model.getFrameId(f), pin.LOCAL_WORLD_ALIGNED)
+            gen += J.T @ e.impulse_of(f)
+        M = pin.crba(model, data, e.q)
+        M = np.triu(M) + np.triu(M, 1).T
+        dv = M @ (e.v_plus - e.v_minus)
+        moved += float(np.abs(dv).max()) > 0.0
+        assert np.abs(dv - gen).max() <= 1e-9 * max(1e-6, float(np.abs(gen).max())), e
+    assert moved  # some stick took a residual slip out (the identity is not 0 = 0 throughout)
+
+
 def test_steering_reports_where_the_slip_turned_against_its_held_direction(block: bi.Robot) -> None:
     """`_Run._steer` at a step's end: a slip along the held direction keeps the dynamics (False: the start's
     acceleration stands); one turned against it (v_t . s < 0, where `Sliding.direction` kept s) changes the
@@ -431,8 +459,9 @@ def test_a_slip_that_turns_a_right_angle_within_a_step_slides_on_instead_of_stic
     """anymal dropped tilted and turning under a soft PD: RF's slip turns ~90 degrees within one step, so its stop
     function v_t . s (s held from the step's start) crosses zero while the foot slides at 3.9 cm/s. That used to be
     a stick with no impulse logged (0.5 mJ and 0.027 N s of SE(2) momentum gone with it); now the foot slides on
-    along v_t (its sliding dynamics then jam: a tangential impact, its impulses logged), and every stick with no
-    impulse is of a foot that had stopped (below 1 mm/s, its momentum change below 1e-3 N s)."""
+    along v_t (its sliding dynamics then jam: a tangential impact, its impulses logged, in their cones), and every
+    stick whose logged impulse is below 1e-3 N s (the residual slip of a located stop projected out) is of a foot
+    that had stopped (below 1 mm/s, its momentum change below 1e-3 N s)."""
     robot = bi.load("anymal")
     model, data = robot.model, robot.model.createData()
     feet = ["LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT"]
@@ -448,8 +477,15 @@ def test_a_slip_that_turns_a_right_angle_within_a_step_slides_on_instead_of_stic
     run = bi.simulate(robot, q, v, t_final=0.16, guards=resets, bundle=bundle,
                       control=bi.JointPD(robot, robot.q0, kp=40.0, kd=0.2))
     assert run.status == "finished", run.message
-    quiet = [e for e in run.events if e.kind == "stick" and not len(e.impulse)]
-    assert quiet
+    sticks = [e for e in run.events if e.kind == "stick"]
+    quiet = [e for e in sticks if float(np.abs(e.contact_impulses).max(initial=0.0)) < 1e-3]
+    assert quiet and len(quiet) < len(sticks)
+    for e in sticks:
+        if any(e is x for x in quiet):
+            continue
+        for f in e.contact_frames:  # a tangential impact: each contact's impulse in its (unit) Coulomb cone
+            p = e.impulse_of(f)[:3]
+            assert p[2] >= -1e-12 and math.hypot(p[0], p[1]) <= p[2] * (1 + 1e-9) + 1e-12, (e.time, f, p)
     for e in quiet:
         pin.forwardKinematics(model, data, e.q, e.v_minus)
         pin.updateFramePlacements(model, data)

@@ -86,12 +86,15 @@ class ImpactEvent:
         guard_index: For an impact, the index of its guard in the ``guards`` given to
             `bundleimpact.hybrid.simulate` (the first one of a simultaneous strike); -1 for a lift-off.
         guard_indices: Every guard struck in this one impact problem (a simultaneous strike), or ().
-        contact_frames: The contacts of the impact problem (struck, then resting), or those released at a
-            lift-off; for each, 6 entries of ``contact_impulses``.
+        contact_frames: The contacts of the impact problem (struck, then resting), those released at a
+            lift-off, or at a stick the contact that sticks, then the others held there (the plastic impulse that
+            takes the located stop's residual slip out acts on all of them); for each, 6 entries of
+            ``contact_impulses``.
         contact_impulses: Per contact of ``contact_frames``, the impulse [N s] (a wrench impulse [N s, N m s]
             for a flat contact) the world applied, as [linear; angular] in world axes at the frame's origin,
-            flattened (6 k,); zeros for a contact the complementarity released. Empty for a lift-off and for
-            impacts on plain guards.
+            flattened (6 k,); zeros for a contact the complementarity released, and for a stick decided at a
+            strike (the strike's impulse is on its impact event). Empty for a lift-off, a slip and impacts on
+            plain guards.
         released: Contacts released at this event: by the impact's complementarity (an impulse that would
             pull), or at a lift-off (a normal force reaching zero, with the acceleration complementarity).
         energy_lost: Kinetic energy lost T(v-) - T(v+) [J] (>= 0 for a plastic strike, Moreau's impact with

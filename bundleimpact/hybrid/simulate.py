@@ -73,7 +73,7 @@ from bundleimpact.errors import BundleImpactError, ImpactEnergyWarning, InvalidI
 from bundleimpact.hybrid._events import StepControl, ahead, bracketed_root, crossing_bracket, locate, zeno_time
 from bundleimpact.hybrid._flow import Control, Flow, Step, check_rank, drift_tol
 from bundleimpact.hybrid._hermite import hermite
-from bundleimpact.hybrid._sliding import Sliding, can_slide, onset_direction, tangential
+from bundleimpact.hybrid._sliding import Sliding, can_slide, normal_of, onset_direction, tangential
 from bundleimpact.hybrid.complementarity import ForceSolution, solve_forces, solve_impulses, worst_cone
 from bundleimpact.hybrid.contacts import Contact, relative_offset, stacked_at, velocities
 from bundleimpact.hybrid.guards import FrameGuard, Guard
@@ -1091,7 +1091,8 @@ class _Run:
                 base.cone_margin(f) >= -COMPLEMENTARITY_TOL * scale:
             self._make(sticking, q)  # a new anchor where the contact stopped
             q2, v2 = flow.project(q, v)
-            self._log(EventKind.STICK, c.frame, -1, t, q, v, v2, np.zeros(0), frames=(c.frame,))
+            frames, impulses, wrenches = self._projected(k, q2, v, v2)
+            self._log(EventKind.STICK, c.frame, -1, t, q, v, v2, impulses, frames=frames, wrenches=wrenches)
             self._record(t, q2, v2)
             return None
         ft = tangential(base, f) if f is not None else c.reference
@@ -1100,6 +1101,35 @@ class _Run:
         flow.set_contacts(contacts[:k] + [Sliding(base, s)] + contacts[k + 1 :], q)
         self._log(EventKind.SLIP, c.frame, -1, t, q, v, v, np.zeros(0), frames=(c.frame,))
         return None
+
+    def _projected(self, first: int, q: np.ndarray, v: np.ndarray,
+                   v_plus: np.ndarray) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+        r"""(frames, impulses, world wrench impulses) of the active contacts at q for `Flow.project`'s velocity step
+        from v to ``v_plus`` (the residual slip a stop leaves, taken out by a plastic impulse):
+        :math:`M (v^+ - v) = J^T p`, p by least squares on :math:`J^T` (exact where J has full row rank, as
+        `check_rank` keeps the contacts); contact ``first`` (the one that sticks) first, zeros where nothing moved.
+        A sliding contact's impulse is along its one row, the normal (the projection is frictionless)."""
+        contacts = list(self.flow.contacts)
+        if v_plus is v:
+            p = np.zeros(sum(c.dim for c in contacts))
+        else:
+            J = self.flow.contact_jacobian(q)
+            M = pin.crba(self.robot.model, self._work, q)
+            M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
+            p = np.linalg.lstsq(J.T, M.dot(np.asarray(v_plus) - v), rcond=None)[0]
+        blocks, i = [], 0
+        for c in contacts:
+            blocks.append(p[i : i + c.dim])
+            i += c.dim
+        order = [first] + [j for j in range(len(contacts)) if j != first]
+        frames = tuple(contacts[j].frame for j in order)
+        impulses = np.concatenate([blocks[j] for j in order])
+
+        def wrench(c: Contact, b: np.ndarray) -> np.ndarray:  # a sliding contact's row is its normal: no friction
+            return c.base.world_wrench(float(b[0]) * normal_of(c)) if isinstance(c, Sliding) else c.world_wrench(b)
+
+        wrenches = np.concatenate([wrench(contacts[j], blocks[j]) for j in order])
+        return frames, impulses, wrenches
 
     def _slip_speed(self, c: Sliding, q: np.ndarray, v: np.ndarray) -> tuple[float, np.ndarray]:
         """(|v_t| [m/s], v_t) of sliding contact c at (q, v)."""
@@ -1211,13 +1241,15 @@ class _Run:
     def _log_modes(self, t: float, q: np.ndarray, v: np.ndarray, before: Sequence[Contact],
                    after: Sequence[Contact]) -> None:
         """Log a slip event for each contact of ``after`` that slides and did not before, and a stick event for each
-        that slid before and sticks now (a strike's impact problem decides the modes of the contacts it holds)."""
+        that slid before and sticks now (a strike's impact problem decides the modes of the contacts it holds; the
+        strike's impulse is on its impact event, a stick's own is zero)."""
         was = {c.frame for c in before if isinstance(c, Sliding)}
         for c in after:
             if isinstance(c, Sliding) and c.frame not in was:
                 self._log(EventKind.SLIP, c.frame, -1, t, q, v, v, np.zeros(0), frames=(c.frame,))
-            elif not isinstance(c, Sliding) and c.frame in was:
-                self._log(EventKind.STICK, c.frame, -1, t, q, v, v, np.zeros(0), frames=(c.frame,))
+            elif not isinstance(c, Sliding) and c.frame in was:  # no impulse of its own: the strike's is logged
+                self._log(EventKind.STICK, c.frame, -1, t, q, v, v, np.zeros(c.dim), frames=(c.frame,),
+                          wrenches=np.zeros(6))
 
     def _settle(self, t: float, q: np.ndarray, v: np.ndarray, contacts: list[Contact],
                 forced_out: Sequence[int] = ()) -> tuple[list[Contact], ForceSolution] | None:
