@@ -643,8 +643,8 @@ class _Run:
             if tau is None:
                 if not late and start >= -SURFACE_TOL > end and max(np.abs(np.diff(values))) <= guard.max_jump:
                     self._suspects.append(i)  # through its surface with no event: checked where the step ends
-                elif self.armed[i] and len(values) == 3 and end > 0.0:
-                    self._ahead = min(self._ahead, ahead(values[0], values[1], end, h))
+                elif self.armed[i] and len(values) == 3 and values[2] > 0.0:  # (measured from ``level``)
+                    self._ahead = min(self._ahead, ahead(values[0], values[1], values[2], h))
                 continue
             if tau is not None and (best is None or tau < best[0]):
                 best = (tau, EventKind.IMPACT, i)
