@@ -171,7 +171,8 @@ def natural_guards(robot: Robot, algebra: SymmetryAlgebra, *, max_joints: int = 
 
     Joint limits: the lower limit of the cyclic joints of the algebra first, then
     of other 1-DoF joints with finite limits (massless ones left out), ``max_joints``
-    in all. End frames (see `end_frames`), lowest first, ``max_frames`` in all, each
+    in all; a joint whose range is empty (``lower = upper``, a URDF's way of writing
+    "no limits") has no limit to guard. End frames (see `end_frames`), lowest first, ``max_frames`` in all, each
     guarded by its height z in the standing pose: ``q0``, with a free-flyer's base
     lifted so that the lowest end frame stands at z = 0 (heights rounded to 1 um);
     a frame whose height no joint changes (an arm turning in the horizontal plane) has
@@ -191,8 +192,9 @@ def natural_guards(robot: Robot, algebra: SymmetryAlgebra, *, max_joints: int = 
         if len(guards) >= max_joints:
             break
         joint = model.joints[robot.joint_id(name)]
-        lo = model.lowerPositionLimit[joint.idx_q]
-        if joint.nq == 1 and math.isfinite(lo) and abs(lo) < 1e6:
+        lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+        # an empty range (lower = upper, a URDF's "no limits") has no stop: `Robot.random_configuration`
+        if joint.nq == 1 and math.isfinite(lo) and abs(lo) < 1e6 and hi > lo:
             guards.append(JointGuard(robot, name, float(lo)))
     frames = end_frames(robot, algebra.massless) if max_frames else []
     data = model.createData()

@@ -786,3 +786,33 @@ def test_a_refused_urdf_names_no_option_the_command_line_lacks(tmp_path, capsys)
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "lower <= upper" in err
     assert "load(..., validate=False)" not in err and "the command line always checks" in err
+
+
+UNLIMITED_WHEEL = """<robot name="unlimited_wheel">
+  <link name="world"/>
+  <link name="wheel"><inertial><origin xyz="0 0 0.1"/><mass value="1.0"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.02" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="arm"><inertial><origin xyz="0.2 0 0"/><mass value="1.0"/>
+    <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="tip"/>
+  <joint name="spin" type="revolute"><parent link="world"/><child link="wheel"/><axis xyz="0 0 1"/>
+    <limit effort="1" velocity="1"/></joint>
+  <joint name="lift" type="revolute"><parent link="wheel"/><child link="arm"/><origin xyz="0 0 0.1"/>
+    <axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+  <joint name="tip_joint" type="fixed"><parent link="arm"/><child link="tip"/><origin xyz="0.4 0 0"/></joint>
+</robot>"""
+
+
+def test_a_joint_without_limits_gets_no_joint_limit_guard(tmp_path):
+    """A revolute joint whose URDF gives no lower and upper (centauro's wheels) has the empty range [0, 0], which
+    means unlimited: it has no stop, so analyse classifies no 'spin >= 0' as if it were a joint limit."""
+    path = tmp_path / "unlimited_wheel.urdf"
+    path.write_text(UNLIMITED_WHEEL)
+    robot = bi.load(path)
+    joint = robot.model.joints[robot.joint_id("spin")]
+    assert robot.model.lowerPositionLimit[joint.idx_q] == robot.model.upperPositionLimit[joint.idx_q]
+    algebra = bi.find_symmetries(robot)
+    assert "spin" in algebra.names  # the cyclic joint comes first in the order of joint guards
+    names = [g.name for g in natural_guards(robot, algebra, max_joints=2, max_frames=0)]
+    lift = robot.model.lowerPositionLimit[robot.model.joints[robot.joint_id("lift")].idx_q]
+    assert names == [bi.JointGuard(robot, "lift", float(lift)).name]
