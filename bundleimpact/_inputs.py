@@ -18,6 +18,22 @@ import numpy as np
 
 from bundleimpact.errors import InvalidInputError, UnknownNameError
 
+_FINITE_SCALES: dict[int, np.ndarray] = {}
+"""Per length n, the vector (2^-60, ..., 2^-60) that `all_finite` dots with."""
+
+
+def all_finite(x: np.ndarray) -> bool:
+    """Whether every entry of the float64 vector ``x`` is finite, for one dot product: the fast test of the hot paths.
+
+    ``x . x`` would overflow (numpy's "overflow encountered in dot" warning, printed to the user) for any entry
+    beyond 1e154; ``x . (2^-60, ...)`` stays finite for every finite ``x`` of fewer than 2^60 entries, and is NaN or
+    infinite as soon as one entry is.
+    """
+    scale = _FINITE_SCALES.get(x.size)
+    if scale is None:
+        scale = _FINITE_SCALES[x.size] = np.full(x.size, 2.0**-60)
+    return math.isfinite(x.dot(scale))
+
 
 def _is_real(x: Any) -> bool:
     return isinstance(x, numbers.Real) and not isinstance(x, bool | np.bool_)

@@ -150,9 +150,9 @@ class Robot:
             InvalidInputError: wrong shape, a non-finite entry, or a joint off its manifold.
         """
         model = self.model
-        if (type(q) is np.ndarray and q.shape == (model.nq,) and q.dtype == _F64 and math.isfinite(q.dot(q))
+        if (type(q) is np.ndarray and q.shape == (model.nq,) and q.dtype == _F64 and inputs.all_finite(q)
                 and pin.isNormalized(model, q, NORM_TOL)):
-            return q  # fast path (about 1 us): a float64 (nq,) array, finite (q.q is NaN or inf otherwise), on Q
+            return q  # fast path (about 1 us): a float64 (nq,) array, finite, on Q
         q = _vector(q, model.nq, "q")
         if not pin.isNormalized(self.model, q, NORM_TOL):
             raise InvalidInputError(
@@ -167,7 +167,7 @@ class Robot:
         Raises:
             InvalidInputError: wrong shape or a non-finite entry.
         """
-        if type(v) is np.ndarray and v.shape == (self.model.nv,) and v.dtype == _F64 and math.isfinite(v.dot(v)):
+        if type(v) is np.ndarray and v.shape == (self.model.nv,) and v.dtype == _F64 and inputs.all_finite(v):
             return v
         return _vector(v, self.model.nv, "v")
 

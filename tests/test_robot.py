@@ -356,6 +356,27 @@ def test_check_q_and_v_return_a_valid_float_array_itself(anymal):
     assert anymal.mass_matrix(list(q)).shape == (18, 18)
 
 
+def test_huge_finite_input_passes_the_fast_checks_without_a_numpy_warning(anymal):
+    """The fast test of q and v (a robot's, a guard's) was q.q finite: a finite entry beyond 1e154 overflowed it, and
+    numpy's "overflow encountered in dot" reached the user (the command line printed it as a warning) before the
+    full check accepted the input; a NaN or an infinity is still refused."""
+    import warnings
+
+    q, v = np.array(anymal.q0), np.zeros(anymal.model.nv)
+    q[0], v[0] = 1e200, -1e300
+    guard = bi.JointGuard(anymal, "LF_KFE", 0.0)  # its h and dh do not involve the huge base entries
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert anymal.check_q(q) is q and anymal.check_v(v) is v
+        assert math.isfinite(guard.value(q)) and guard.rate(q, v) == 0.0
+    for bad in (np.nan, np.inf):
+        q[0] = v[0] = bad
+        with pytest.raises(bi.InvalidInputError):
+            anymal.check_q(q)
+        with pytest.raises(bi.InvalidInputError):
+            anymal.check_v(v)
+
+
 # ------------------------------------------------------------ pendulum_cart
 def test_shipped_urdf_equals_template():
     assert CART_URDF.read_text() == models.pendulum_cart()

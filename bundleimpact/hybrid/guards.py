@@ -117,7 +117,7 @@ class Guard(ABC):
         Raises:
             InvalidInputError: not a configuration of the robot (shape, type, non-finite entry, off the manifold).
         """
-        if (type(q) is np.ndarray and q.shape == self._qshape and q.dtype == _F64 and math.isfinite(q.dot(q))
+        if (type(q) is np.ndarray and q.shape == self._qshape and q.dtype == _F64 and inputs.all_finite(q)
                 and (self._flat or pin.isNormalized(self.robot.model, q, NORM_TOL))):
             return q
         return self.robot.check_q(q)
@@ -128,7 +128,7 @@ class Guard(ABC):
         Raises:
             InvalidInputError: not a velocity of the robot (shape, type, non-finite entry).
         """
-        if type(v) is np.ndarray and v.shape == self._vshape and v.dtype == _F64 and math.isfinite(v.dot(v)):
+        if type(v) is np.ndarray and v.shape == self._vshape and v.dtype == _F64 and inputs.all_finite(v):
             return v
         return self.robot.check_v(v)
 
