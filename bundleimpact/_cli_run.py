@@ -18,7 +18,7 @@ import pinocchio as pin
 
 from bundleimpact import _inputs as inputs
 from bundleimpact.bundle import Bundle
-from bundleimpact.errors import BundleImpactError, InvalidInputError, NotASymmetryWarning
+from bundleimpact.errors import BundleImpactError, InvalidInputError, NotASymmetryError, NotASymmetryWarning
 from bundleimpact.groups import FREE_FLYER_KINDS, FreeFlyerGroup, JointGroup, one_dof_joints
 from bundleimpact.hybrid.contacts import DEFAULT_FRICTION, Contact
 from bundleimpact.hybrid.guards import ComGuard, FrameGuard, Guard, JointGuard
@@ -42,6 +42,8 @@ API_PHRASES = {
     "needs kind='planar'": "needs --strike planar",
     "try load(..., root='free-flyer')": "try --root free-flyer",
     "(root='fixed')": "(--root fixed)",
+    "use bundleimpact.find_symmetries to see which of": "'bundleimpact analyse ROBOT' lists the symmetries: see "
+                                                         "which of",
     "load(..., validate=False) skips this check": "the command line always checks; the Python API's "
                                                   "bi.load(path, validate=False) skips the check",
     # walk infers the walker from its URDF (bi.gait.walker_spec); the Python API's WalkerSpec has no option here
@@ -381,6 +383,9 @@ def bundle_for(robot: Robot, spec: str) -> Bundle | None:
         try:
             return Bundle(robot, group)
         except BundleImpactError as exc:
+            if isinstance(exc, NotASymmetryError) and spec != "auto":  # the library names the group by its repr
+                raise NotASymmetryError(str(exc).replace(repr(group), f"--group {spec}", 1),
+                                        exc.kinetic_residual, exc.potential_residual) from None
             if spec != "auto":
                 raise
             print(f"bundleimpact: note: no momentum or connection logged (--group auto): {exc}", file=sys.stderr)

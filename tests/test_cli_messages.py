@@ -25,3 +25,14 @@ def test_a_point_strike_on_a_planar_robot_is_told_to_strike_planar(capsys, tmp_p
                  "--t-final", "0.5", "-o", str(tmp_path / "b.npz")]) == 1
     err = capsys.readouterr().err
     assert "needs --strike planar" in err and "kind=" not in err, err
+
+
+def test_a_named_group_that_is_no_symmetry_is_refused_in_the_command_lines_words(capsys, tmp_path):
+    """--group joints:theta on the pendulum cart (theta's shift changes the kinetic energy): the library's refusal
+    names the group by its repr and bundleimpact.find_symmetries; the CLI names --group and its analyse command."""
+    assert main(["simulate", "pendulum_cart", "--group", "joints:theta", "--t-final", "0.1",
+                 "-o", str(tmp_path / "c.npz")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("bundleimpact: error: --group joints:theta is not a symmetry") and err.count("\n") == 1, err
+    assert "bundleimpact analyse" in err, err
+    assert "JointGroup(" not in err and "find_symmetries" not in err, err
