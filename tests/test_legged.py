@@ -49,6 +49,16 @@ def test_joint_pd_clips_at_the_urdf_effort_limits_and_leaves_the_root_alone(anym
     assert np.abs(loose(0.0, q, np.zeros(18))).max() == pytest.approx(0.05)
 
 
+def test_a_gain_mapping_of_an_unknown_joint_lists_the_actuated_joints_alone(anymal):
+    """A {joint: gain} with a name that is no joint: the refusal lists the names a mapping takes, the actuated
+    joints, not the root joint it would then refuse as carrying no torque."""
+    with pytest.raises(bi.errors.UnknownNameError) as info:
+        bi.JointPD(anymal, anymal.q0, {"nope": 1.0}, 0.0)
+    assert info.value.valid == tuple(anymal.model.names[2:])  # every joint after the root (all actuated)
+    with pytest.raises(bi.errors.InvalidInputError, match="not actuated"):
+        bi.JointPD(anymal, anymal.q0, {anymal.model.names[1]: 1.0}, 0.0)
+
+
 def test_contact_consistent_gravity_holds_a_standing_robot_in_static_equilibrium(anymal):
     """With the four feet pinned and v = 0, the feed-forward alone gives zero acceleration (S^T tau + J^T f = g)."""
     pd = bi.JointPD(anymal, anymal.q0, 0.0, 0.0, gravity=True)

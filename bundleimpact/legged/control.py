@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from bundleimpact import _inputs as inputs
-from bundleimpact.errors import InvalidInputError
+from bundleimpact.errors import InvalidInputError, UnknownNameError
 from bundleimpact.hybrid.contacts import KINDS, Contact
 from bundleimpact.robot import Robot
 
@@ -47,7 +47,11 @@ def _per_joint(x: Any, robot: Robot, dofs: np.ndarray, what: str, *, allow_inf: 
     model, n = robot.model, len(dofs)
     if isinstance(x, Mapping):
         out = np.full(n, math.nan)
+        actuated = [model.names[j] for j in range(1, model.njoints)
+                    if ((dofs >= model.idx_vs[j]) & (dofs < model.idx_vs[j] + model.nvs[j])).any()]
         for name, value in x.items():
+            if not (isinstance(name, str) and model.existJointName(name)):  # the names a mapping takes: actuated
+                raise UnknownNameError("actuated joint", str(name), actuated)
             j = robot.joint_id(name)
             cols = np.flatnonzero((dofs >= model.idx_vs[j]) & (dofs < model.idx_vs[j] + model.nvs[j]))
             if not len(cols):
