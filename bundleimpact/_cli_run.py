@@ -56,11 +56,16 @@ API_PHRASES = {
 """Phrases of the library's messages that name its keywords, and the command line's options for them."""
 
 
+_GROUP_REPR = re.compile(r"\b[A-Z]\w*Group\('[^']*', \[([^\]]*)\]\)")
+"""A symmetry group's Python repr (`SymmetryGroup.__repr__`: FreeFlyerGroup('bolt', ['x', 'y', 'z']))."""
+
+
 def cli_words(message: str) -> str:
-    """``message`` with the library's keywords (`API_PHRASES`) said as the command line's options."""
+    """``message`` with the library's keywords (`API_PHRASES`) said as the command line's options, and a
+    symmetry group's Python repr as the group of its directions ("the group of x, y, z")."""
     for api, cli in API_PHRASES.items():
         message = message.replace(api, cli)
-    return message
+    return _GROUP_REPR.sub(lambda m: "the group of " + m.group(1).replace("'", ""), message)
 
 
 def to_json(data: object, indent: int = 2) -> str:

@@ -361,8 +361,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001
-    """A warning as one line on stderr, without the source line Python adds."""
-    print(f"bundleimpact: warning: {_one_line(message)}", file=sys.stderr)
+    """A warning as one line on stderr in the command line's words (`cli_words`), without the source line Python
+    adds."""
+    print(f"bundleimpact: warning: {cli_words(_one_line(message))}", file=sys.stderr)
 
 
 def _run(command, args: argparse.Namespace) -> int:  # noqa: ANN001, C901

@@ -13,6 +13,18 @@ def test_a_named_group_broken_by_gravity_warns_in_one_line(capsys, tmp_path):
     err = capsys.readouterr().err
     lines = [x for x in err.splitlines() if "warning" in x]
     assert len(lines) == 1 and "J is not conserved by the flow" in lines[0], err
+    assert "Group(" not in lines[0] and "the group of x, y, z, roll, pitch, yaw" in lines[0], err  # not its repr
+
+
+def test_the_words_of_the_command_line_replace_a_groups_python_repr():
+    """`cli_words` says a group's repr (`SymmetryGroup.__repr__`) as the group of its directions, for any group."""
+    import bundleimpact as bi
+    from bundleimpact._cli_run import cli_words
+
+    robot = bi.load("pendulum_cart")
+    for group, names in ((bi.JointGroup(robot, ["x"]), "x"), (bi.JointGroup(robot, ["x", "theta"]), "x, theta")):
+        said = cli_words(f"{group!r} is no symmetry")
+        assert said == f"the group of {names} is no symmetry", said
 
 
 def test_the_symmetry_algebras_own_group_does_not_warn(capsys, tmp_path):
