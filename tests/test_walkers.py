@@ -359,3 +359,21 @@ def test_simulate_refuses_a_singular_mass_matrix_in_one_line_and_takes_the_hub_w
     hub = bi.load("rimless_wheel", hub_inertia=1e-4)
     assert not hub.singular_mass
     assert bi.simulate(hub, hub.q0, np.zeros(hub.model.nv), t_final=0.05).status == "finished"
+
+
+def test_a_walker_that_falls_is_said_to_fall_and_no_gait_is_found():
+    """The compass gait on tiny slopes: continued from its tabulated gait to 1e-9 rad, Newton's first iterate
+    falls backwards (its center of mass reaches the slope through the stance foot before any foot strikes); and
+    halving the slope from 4.4e-3 down to 6.8e-5 rad, each gait from the last, the step to 3.4e-5 rad falls too.
+    Both are "no gait found" in one line naming the fall; the second used to integrate the fallen walker's pinned
+    dynamics through the ground for the whole t_max (minutes), the first to say its strike came from below."""
+    robot = bi.load("compass_gait")
+    with pytest.raises(bi.errors.BundleImpactError, match=r"no gait found on the .* slope from the guess: the walker "
+                                                          r"falls: its center of mass reaches the slope"):
+        bi.gait.find_limit_cycle(robot, slope=1e-9)
+    slope, x = math.radians(0.5), default_guess(robot, math.radians(0.5))
+    while slope > 1e-4:
+        slope /= 2.0
+        x = bi.gait.find_limit_cycle(robot, slope=slope, guess=x).fixed_point
+    with pytest.raises(bi.errors.BundleImpactError, match="the walker falls"):
+        bi.gait.find_limit_cycle(robot, slope=slope / 2.0, guess=x)

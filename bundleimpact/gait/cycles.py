@@ -147,17 +147,28 @@ def find_limit_cycle(
     x = inputs.vector(default_guess(robot, slope) if guess is None else guess, n, "guess")
     if method == "exact":
         P = Coordinates(lambda y: ((j := poincare_jacobian(walker, y)).image, j), lambda y, j: j.jacobian)
-        x, history = newton(P, x, tol=tol, max_iter=max_iter)
+        x, history = _newton(P, x, tol, max_iter, slope)
         jac = P.extra
         mult = multipliers(jac.section_jacobian)
         _, run = walker.return_map(x)
     else:
         P = Coordinates(walker.return_map, lambda y, _: central(lambda z: walker.return_map(z)[0], y, fd_step))
-        x, history = newton(P, x, tol=tol, max_iter=max_iter)
+        x, history = _newton(P, x, tol, max_iter, slope)
         run, jac = P.extra, None
         B = section_basis(walker, x, released_foot(walker, P.px))
         mult = multipliers(B.T @ P.derivative() @ B)
     return _cycle(walker, x, mult, run, history[-1], history, jac)
+
+
+def _newton(P: Coordinates, x: np.ndarray, tol: float, max_iter: int, slope: float) -> tuple[np.ndarray, list[float]]:
+    """`newton` on the return map, its failures said as no gait found on the slope (the cause kept)."""
+    try:
+        return newton(P, x, tol=tol, max_iter=max_iter)
+    except BundleImpactError as err:
+        if isinstance(err, InvalidInputError) or str(err).startswith("no gait found"):
+            raise
+        raise BundleImpactError(f"no gait found on the {math.degrees(slope):.6g} deg slope from the guess: {err}") \
+            from None
 
 
 def _cycle(walker: Walker, x: np.ndarray, mult: np.ndarray, run: SimulationResult, residual: float,

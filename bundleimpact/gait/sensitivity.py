@@ -364,7 +364,8 @@ def _phase(walker: Walker, stance: PinnedDynamics | _Minimal, contacts: list[Con
     or knee, q, v, Phi) there.
 
     Raises:
-        BundleImpactError: neither happens by t_max.
+        BundleImpactError: neither happens by t_max, or the walker falls first (its center of mass reaches the
+            slope through the stance foot: the pinned dynamics would run on through it).
     """
     model = walker.robot.model
     active = {c.frame for c in contacts}
@@ -380,11 +381,19 @@ def _phase(walker: Walker, stance: PinnedDynamics | _Minimal, contacts: list[Con
         k = model.joints[lock.joint_id].idx_q
         return lambda _t, q: float(q[k] - lock.value)
 
+    work = model.createData()
+
+    def fallen(_t: float, q: np.ndarray) -> float:  # the center of mass's height over the stance foot's slope
+        return float(walker.normal @ (pin.centerOfMass(model, work, q) - walker.foot(q, stance_foot)))
+
     names = [f for f in walker.spec.feet if f != stance_foot] + [k for k in walker.locks if k not in active]
     events = [foot_guard(n) if n in walker.contacts else knee_guard(n) for n in names]
-    end = integrate(stance, model, t0, q, v, Phi, t_max, tol, events=events)
+    end = integrate(stance, model, t0, q, v, Phi, t_max, tol, events=[*events, fallen])
     if end.event is None:
         raise BundleImpactError(f"no foot strike within t_max = {t_max} s")
+    if end.event == len(events):  # down on the slope: the pinned dynamics would run on through it until t_max
+        raise BundleImpactError(f"the walker falls: its center of mass reaches the slope at t = {end.t:.6g} s "
+                                "with no foot strike before")
     return end.t, names[end.event], end.q, end.v, end.sensitivity
 
 
