@@ -163,9 +163,25 @@ def test_find_limit_cycle_refuses_a_slope_that_is_not_downhill(slope):
         bi.gait.find_limit_cycle(bi.load("compass_gait"), slope=slope)
 
 
-def test_a_strike_crossing_the_guard_from_below_is_not_called_grazing():
-    """The shape a diverging Newton reached on a level floor: the foot meets the ground from below at once."""
-    walker = Walker(bi.load("compass_gait"), 0.0)
+def test_a_strike_crossing_the_guard_from_below_is_not_called_grazing(monkeypatch):
+    """A strike met with the foot moving up (dh/dt > 0) is no impact: the step says it crossed from below, never
+    that it grazes. The phase is made to end at once on the trailing foot, which the strike just released and which
+    rises. The shape a diverging Newton reached on a level floor (rates of 1e7 rad/s) is said to fall: its center of
+    mass reaches the floor 2e-8 s in, before that foot's guard."""
+    from bundleimpact.gait import sensitivity
+
+    robot = bi.load("compass_gait")
+    walker = Walker(robot, 0.0)
     shape = [-3381.3712057223784, -3488.7023735477096, -24900086.77101876, 5321675.873417528]
-    with pytest.raises(bi.BundleImpactError, match=r"crosses the guard the wrong way, from below \(dh/dt = .* > 0\)"):
+    with pytest.raises(bi.BundleImpactError, match="the walker falls"):
         bi.gait.poincare_jacobian(walker, shape)
+    walker = Walker(robot, math.radians(3.0))
+    gait = bi.gait.find_limit_cycle(robot, slope=math.radians(3.0))
+    trailing = walker.spec.feet[1]
+
+    def at_once(walker, stance, contacts, t, q, v, Phi, t_max, tol):  # noqa: ANN001, ANN202
+        return t, trailing, q, v, Phi
+
+    monkeypatch.setattr(sensitivity, "_phase", at_once)
+    with pytest.raises(bi.BundleImpactError, match=r"crosses the guard the wrong way, from below \(dh/dt = .* > 0\)"):
+        bi.gait.poincare_jacobian(walker, gait.fixed_point)

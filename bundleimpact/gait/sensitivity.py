@@ -388,7 +388,8 @@ def _phase(walker: Walker, stance: PinnedDynamics | _Minimal, contacts: list[Con
 
     names = [f for f in walker.spec.feet if f != stance_foot] + [k for k in walker.locks if k not in active]
     events = [foot_guard(n) if n in walker.contacts else knee_guard(n) for n in names]
-    end = integrate(stance, model, t0, q, v, Phi, t_max, tol, events=[*events, fallen])
+    watch = [fallen] if fallen(t0, q) > 0.0 else []  # a shape that starts down there is left to the strikes' checks
+    end = integrate(stance, model, t0, q, v, Phi, t_max, tol, events=[*events, *watch])
     if end.event is None:
         raise BundleImpactError(f"no foot strike within t_max = {t_max} s")
     if end.event == len(events):  # down on the slope: the pinned dynamics would run on through it until t_max
