@@ -165,7 +165,7 @@ def _newton(P: Coordinates, x: np.ndarray, tol: float, max_iter: int, slope: flo
     try:
         return newton(P, x, tol=tol, max_iter=max_iter)
     except BundleImpactError as err:
-        if isinstance(err, InvalidInputError) or str(err).startswith("no gait found"):
+        if isinstance(err, InvalidInputError):
             raise
         raise BundleImpactError(f"no gait found on the {math.degrees(slope):.6g} deg slope from the guess: {err}") \
             from None

@@ -382,9 +382,10 @@ def _phase(walker: Walker, stance: PinnedDynamics | _Minimal, contacts: list[Con
         return lambda _t, q: float(q[k] - lock.value)
 
     work = model.createData()
+    pivot = float(walker.normal @ walker.foot(q, stance_foot))  # the stance foot is pinned: its height stays
 
     def fallen(_t: float, q: np.ndarray) -> float:  # the center of mass's height over the stance foot's slope
-        return float(walker.normal @ (pin.centerOfMass(model, work, q) - walker.foot(q, stance_foot)))
+        return float(walker.normal @ pin.centerOfMass(model, work, q)) - pivot
 
     names = [f for f in walker.spec.feet if f != stance_foot] + [k for k in walker.locks if k not in active]
     events = [foot_guard(n) if n in walker.contacts else knee_guard(n) for n in names]

@@ -1114,9 +1114,7 @@ class _Run:
             p = np.zeros(sum(c.dim for c in contacts))
         else:
             J = self.flow.contact_jacobian(q)
-            M = pin.crba(self.robot.model, self._work, q)
-            M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
-            p = np.linalg.lstsq(J.T, M.dot(np.asarray(v_plus) - v), rcond=None)[0]
+            p = np.linalg.lstsq(J.T, self.robot.mass_matrix(q).dot(np.asarray(v_plus) - v), rcond=None)[0]
         blocks, i = [], 0
         for c in contacts:
             blocks.append(p[i : i + c.dim])
